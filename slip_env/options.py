@@ -1,0 +1,111 @@
+"""Modelling choices the paper leaves open, as named options with documented defaults.
+
+Each default was chosen by the calibration study in ``docs/MODEL.md`` (``python -m
+slip_env calibrate``). The evidence is summarised beside each option here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+THETA_SIGNS = ("reversed", "printed")
+SPEED_MEASURES = ("apex", "touchdown")
+EV_INITS = ("zero", "first", "initial")
+TAKEOFFS = ("length", "force")
+AMPLITUDES = ("half_peak_to_peak", "peak_to_peak", "apex_above_touchdown")
+ANGLE_UNITS = ("rad", "deg")
+
+STATUS_NAMES = (
+    "ok",
+    "apex_below_touchdown",
+    "below_floor",
+    "backwards",
+    "no_liftoff",
+    "nonfinite",
+)
+"""Run status codes as returned by the kernel: index = code."""
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Open modelling choices (see docs/MODEL.md, "Open choices", for the calibration evidence).
+
+    Attributes:
+        theta_sign: ``"reversed"`` applies ``theta(i+1) = theta(i) - K_theta (e_v(i) - e_v(i-1))``;
+            ``"printed"`` uses Eq. 6's ``+``. With the printed sign every participant falls within
+            a few steps (MODEL-NOTES point 1, confirmed by our calibration).
+        speed_measure: what v_ave(i) is: ``"apex"`` (apex-to-apex mean horizontal speed of step i)
+            or ``"touchdown"`` (between the last two touchdowns).
+        ev_init: e_v(-1) for the first theta update: ``"zero"``, ``"first"`` (= e_v(0), so the
+            first update is zero) or ``"initial"`` (= v_ref - vx0, the speed error of the
+            initial apex state of Table 2).
+        takeoff: ``"length"`` (leg back at L0, as the paper states) or ``"force"`` (the first of
+            zero leg force and l = L0).
+        amplitude: per-step COG amplitude: ``"peak_to_peak"`` (highest minus lowest COG point of
+            the step, section 4.2 read literally), ``"half_peak_to_peak"``, or
+            ``"apex_above_touchdown"`` (apex height minus touchdown height L0 cos theta).
+        angle_units: units in which K_theta acts on theta: ``"rad"`` or ``"deg"``.
+        floor_frac: a fall is declared when the COG drops below ``floor_frac * L0``.
+        max_stance_s: a stance longer than this is "no_liftoff".
+        dt_s: step of the fast integrator (8th-order Dormand-Prince, fixed step with exact
+            event location).
+        rtol: relative tolerance of the reference integrator (scipy solve_ivp, DOP853);
+            atol is ``rtol * 1e-2`` in SI units.
+        window_s: steady-state window for summaries: the last ``window_s`` seconds of the run.
+        settle_tol: relative band for the settling time (speed within ``settle_tol`` of v_ref
+            and stride within ``settle_tol`` of the window mean, for every later step).
+    """
+
+    theta_sign: str = "reversed"
+    speed_measure: str = "apex"
+    ev_init: str = "initial"
+    takeoff: str = "length"
+    amplitude: str = "half_peak_to_peak"
+    angle_units: str = "rad"
+    floor_frac: float = 0.5
+    max_stance_s: float = 1.0
+    dt_s: float = 0.02
+    rtol: float = 1e-11
+    window_s: float = 20.0
+    settle_tol: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name, allowed in (
+            ("theta_sign", THETA_SIGNS),
+            ("speed_measure", SPEED_MEASURES),
+            ("ev_init", EV_INITS),
+            ("takeoff", TAKEOFFS),
+            ("amplitude", AMPLITUDES),
+            ("angle_units", ANGLE_UNITS),
+        ):
+            v = getattr(self, name)
+            if v not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {v!r}")
+        from .participants import check_range
+
+        check_range("floor_frac", self.floor_frac, 0.0, 1.0, False, False)
+        check_range("max_stance_s", self.max_stance_s, 0.0, 60.0, False, True)
+        check_range("dt_s", self.dt_s, 1e-5, 0.05, True, True)
+        check_range("rtol", self.rtol, 1e-14, 1e-3, True, True)
+        check_range("window_s", self.window_s, 0.0, 3600.0, False, True)
+        check_range("settle_tol", self.settle_tol, 0.0, 1.0, False, True)
+
+    def replace(self, **kw: Any) -> "ModelOptions":
+        return dataclasses.replace(self, **kw)
+
+    # integer codes for the kernel
+    @property
+    def codes(self) -> tuple[int, int, int, int, int, int]:
+        return (
+            THETA_SIGNS.index(self.theta_sign),
+            SPEED_MEASURES.index(self.speed_measure),
+            EV_INITS.index(self.ev_init),
+            TAKEOFFS.index(self.takeoff),
+            AMPLITUDES.index(self.amplitude),
+            ANGLE_UNITS.index(self.angle_units),
+        )
+
+
+DEFAULT_OPTIONS = ModelOptions()

@@ -1,0 +1,356 @@
+"""Participants P1-P4 of Kitagawa et al. (Appl. Sci. 2025, 15(6), 3221), Tables 1-5.
+
+Every number is stored in an immutable record and tagged with its source: the
+``source`` entry of each dataclass field's metadata names the table (or section)
+it comes from, e.g. ``field_sources(Participant)["k_n_per_m"] == "Table 1"``.
+
+Users define new runners in TOML (:func:`load_participant`) or override any parameter
+of an existing one (:meth:`Participant.replace`, CLI ``--set name=value``).
+
+Units: SI throughout (kg, N/m, N s/m, m, m/s, J); the landing angle is stored in
+degrees as printed in Table 2 (``theta0_deg``) and converted by the model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+G_MPS2 = 9.81
+"""Gravitational acceleration used throughout (m/s^2); the paper gives no value, 9.81 is
+what reproduces Table 3's E_min closest (see docs/MODEL.md)."""
+
+V_REF_MPS = 2.22
+"""Reference (treadmill) speed, section 4.1 of the paper."""
+
+
+def _src(source: str, **kw: Any) -> Any:
+    return field(metadata={"source": source}, **kw)
+
+
+@dataclass(frozen=True)
+class GaitStats:
+    """Mean and SD of stride (m), cadence (steps/s) and amplitude (mm): one side of Table 5."""
+
+    stride_m: float
+    stride_sd_m: float
+    cadence_hz: float
+    cadence_sd_hz: float
+    amplitude_mm: float
+    amplitude_sd_mm: float
+
+    def as_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Participant:
+    """One runner: SLIP parameters, initial apex state, base gains, weights and targets.
+
+    Field metadata ``source`` names the table each value comes from.
+    """
+
+    name: str = _src("Table 1")
+    height_m: float = _src("Table 1")
+    mass_kg: float = _src("Table 1 (m)")
+    k_n_per_m: float = _src("Table 1 (k)")
+    c_ns_per_m: float = _src("Table 1 (c)")
+    l0_m: float = _src("Table 1 (L0)")
+    theta0_deg: float = _src("Table 2 (theta0)")
+    vx0_mps: float = _src("Table 2 (vx0)")
+    y0_m: float = _src("Table 2 (y0)")
+    k_k_base: float = _src("Table 3 (K_k_base), N/m per m/s")
+    k_theta_base: float = _src("Table 3 (K_theta_base), rad per m/s")
+    k_f_base: float = _src("Table 3 (K_f_base), N per J")
+    e_min_j: float = _src("Table 3 (E_min)")
+    table4_weights: tuple[float, float, float] = _src("Table 4 (w_k, w_theta, w_f)")
+    table4_e_ref_j: float = _src("Table 4 (E_ref)")
+    paper_sim: GaitStats | None = _src("Table 5 (Sim)", default=None)
+    experiment: GaitStats | None = _src("Table 5 (Exp)", default=None)
+    v_ref_mps: float = _src("Section 4.1 (treadmill speed)", default=V_REF_MPS)
+    f_in0_n: float = _src("not in the paper: initial push-off force, default 0", default=0.0)
+    base_gains_source: str = _src("provenance note", default="Table 3")
+
+    def __post_init__(self) -> None:
+        validate_participant(self)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def theta0_rad(self) -> float:
+        return math.radians(self.theta0_deg)
+
+    @property
+    def base_gains(self) -> tuple[float, float, float]:
+        """(K_k_base, K_theta_base, K_f_base), Table 3."""
+        return (self.k_k_base, self.k_theta_base, self.k_f_base)
+
+    def e_min_formula_j(self, g: float = G_MPS2) -> float:
+        """E_min = m g L0 cos(theta0) + m v_ref^2 / 2 (section 3.2.3; Table 3 rounds it)."""
+        return self.mass_kg * g * self.l0_m * math.cos(self.theta0_rad) + 0.5 * self.mass_kg * self.v_ref_mps**2
+
+    def replace(self, **overrides: Any) -> "Participant":
+        """A copy with parameters overridden; accepts field names or the short aliases
+        of :data:`ALIASES` (``m, k, c, L0, theta0, vx0, y0, K_k, K_theta, K_f, E_min, v_ref``)."""
+        resolved: dict[str, Any] = {}
+        for key, value in overrides.items():
+            name = resolve_field(key)
+            resolved[name] = _coerce(name, value)
+        return dataclasses.replace(self, **resolved)
+
+    def targets(self) -> GaitStats:
+        """The experimental means of Table 5 (what tuners match by default)."""
+        if self.experiment is None:
+            raise ValueError(f"participant {self.name!r} has no experimental targets ([experiment] in its TOML)")
+        return self.experiment
+
+    def to_toml_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if isinstance(v, GaitStats):
+                d[f.name] = v.as_dict()
+            elif isinstance(v, tuple):
+                d[f.name] = list(v)
+            else:
+                d[f.name] = v
+        return d
+
+
+ALIASES: dict[str, str] = {
+    "m": "mass_kg",
+    "mass": "mass_kg",
+    "k": "k_n_per_m",
+    "c": "c_ns_per_m",
+    "L0": "l0_m",
+    "l0": "l0_m",
+    "theta0": "theta0_deg",
+    "vx0": "vx0_mps",
+    "y0": "y0_m",
+    "K_k": "k_k_base",
+    "K_theta": "k_theta_base",
+    "K_f": "k_f_base",
+    "E_min": "e_min_j",
+    "e_min": "e_min_j",
+    "v_ref": "v_ref_mps",
+    "f_in0": "f_in0_n",
+    "E_ref": "table4_e_ref_j",
+    "e_ref": "table4_e_ref_j",
+}
+
+_FIELD_NAMES = {f.name for f in dataclasses.fields(Participant)}
+
+# (low, high, low_inclusive, high_inclusive) for numeric fields; ranges are physical sanity.
+RANGES: dict[str, tuple[float, float, bool, bool]] = {
+    "height_m": (0.0, 3.0, False, True),
+    "mass_kg": (0.0, 500.0, False, True),
+    "k_n_per_m": (0.0, 1e6, False, True),
+    "c_ns_per_m": (0.0, 1e5, True, True),
+    "l0_m": (0.0, 3.0, False, True),
+    "theta0_deg": (0.0, 60.0, True, False),
+    "vx0_mps": (0.0, 15.0, False, True),
+    "y0_m": (0.0, 5.0, False, True),
+    "k_k_base": (-1e6, 1e6, True, True),
+    "k_theta_base": (-10.0, 10.0, True, True),
+    "k_f_base": (-1e4, 1e4, True, True),
+    "e_min_j": (0.0, 1e5, False, True),
+    "table4_e_ref_j": (0.0, 1e5, False, True),
+    "v_ref_mps": (0.0, 15.0, False, True),
+    "f_in0_n": (-1e5, 1e5, True, True),
+}
+
+WEIGHT_RANGE = (0.0, 2.0)
+"""Allowed tactic weights w_j (section 3.2.3: 0.0 <= w <= 2.0)."""
+
+
+def _range_text(lo: float, hi: float, lo_inc: bool, hi_inc: bool) -> str:
+    return f"{'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
+
+
+def check_range(name: str, value: float, lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -> float:
+    """Raise ValueError naming ``name`` and the allowed range unless lo <= value <= hi and finite."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number in {_range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}") from None
+    ok = math.isfinite(v) and (v >= lo if lo_inc else v > lo) and (v <= hi if hi_inc else v < hi)
+    if not ok:
+        raise ValueError(f"{name} must be finite and in {_range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}")
+    return v
+
+
+def check_weights(weights: Any, name: str = "weights") -> tuple[float, float, float]:
+    """Validate a (w_k, w_theta, w_f) triple against [0, 2]."""
+    try:
+        w = tuple(float(x) for x in weights)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be three numbers (w_k, w_theta, w_f) in [0, 2], got {weights!r}") from None
+    if len(w) != 3:
+        raise ValueError(f"{name} must have 3 entries (w_k, w_theta, w_f), got {len(w)}")
+    for label, x in zip(("w_k", "w_theta", "w_f"), w):
+        check_range(f"{name}.{label}", x, *WEIGHT_RANGE)
+    return w  # type: ignore[return-value]
+
+
+def validate_participant(p: Participant) -> None:
+    if not isinstance(p.name, str) or not p.name:
+        raise ValueError(f"participant name must be a non-empty string, got {p.name!r}")
+    for fname, (lo, hi, li, hi_inc) in RANGES.items():
+        check_range(fname, getattr(p, fname), lo, hi, li, hi_inc)
+    check_weights(p.table4_weights, "table4_weights")
+    for label in ("paper_sim", "experiment"):
+        stats = getattr(p, label)
+        if stats is not None:
+            for f in dataclasses.fields(GaitStats):
+                check_range(f"{label}.{f.name}", getattr(stats, f.name), 0.0, 1e4)
+
+
+def resolve_field(key: str) -> str:
+    name = ALIASES.get(key, key)
+    if name not in _FIELD_NAMES or name == "name":
+        allowed = sorted(set(ALIASES) | (_FIELD_NAMES - {"name", "paper_sim", "experiment", "base_gains_source"}))
+        raise ValueError(f"unknown participant parameter {key!r}; allowed: {', '.join(allowed)}")
+    return name
+
+
+def _coerce(name: str, value: Any) -> Any:
+    if name in ("paper_sim", "experiment"):
+        if value is None or isinstance(value, GaitStats):
+            return value
+        if isinstance(value, Mapping):
+            try:
+                return GaitStats(**{k: float(v) for k, v in value.items()})
+            except TypeError as e:
+                raise ValueError(f"{name}: {e}; keys: {[f.name for f in dataclasses.fields(GaitStats)]}") from None
+        raise ValueError(f"{name} must be a table of {[f.name for f in dataclasses.fields(GaitStats)]}")
+    if name == "table4_weights":
+        return check_weights(value, name)
+    if name == "base_gains_source":
+        return str(value)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+
+
+def field_sources(cls: type = Participant) -> dict[str, str]:
+    """Map each field name to the table it comes from."""
+    return {f.name: f.metadata.get("source", "") for f in dataclasses.fields(cls)}
+
+
+def _p(name: str, height: float, m: float, k_kn: float, c: float, l0: float, theta0: float, vx0: float, y0: float,
+       kk: float, kth: float, kf: float, emin: float, w: tuple[float, float, float], eref: float,
+       sim: tuple[float, ...], exp: tuple[float, ...]) -> Participant:
+    return Participant(
+        name=name, height_m=height, mass_kg=m, k_n_per_m=k_kn * 1000.0, c_ns_per_m=c, l0_m=l0,
+        theta0_deg=theta0, vx0_mps=vx0, y0_m=y0, k_k_base=kk, k_theta_base=kth, k_f_base=kf, e_min_j=emin,
+        table4_weights=w, table4_e_ref_j=eref, paper_sim=GaitStats(*sim), experiment=GaitStats(*exp),
+    )
+
+
+#  Table 1: height, m, k (kN/m), c, L0 | Table 2: theta0 deg, vx0, y0 | Table 3: K_k, K_theta, K_f, E_min
+#  Table 4: (w_k, w_theta, w_f), E_ref | Table 5 sim / exp: stride, SD, cadence, SD, amplitude mm, SD
+PARTICIPANTS: dict[str, Participant] = {
+    "P1": _p("P1", 1.76, 72.4, 28.5, 205, 1.03, 10.7, 2.25, 1.10, -1000, 0.15, 11, 900, (0.6, 1.2, 0.6), 936,
+             (0.796, 1.40e-4, 2.79, 5.40e-4, 50.1, 2.85e-2), (0.797, 2.22e-2, 2.79, 2.05e-2, 41.4, 1.05)),
+    "P2": _p("P2", 1.72, 71.6, 27.3, 121, 1.02, 11.8, 2.29, 1.05, -1200, 0.16, 10, 890, (0.6, 1.0, 2.0), 926,
+             (0.871, 7.00e-4, 2.55, 3.79e-3, 61.8, 2.45e-1), (0.873, 2.31e-2, 2.55, 1.47e-2, 43.4, 1.26)),
+    "P3": _p("P3", 1.64, 64.7, 31.8, 264, 0.97, 10.6, 2.29, 1.01, -2000, 0.16, 14, 770, (0.4, 1.0, 0.4), 804,
+             (0.819, 8.90e-4, 2.71, 3.37e-3, 56.5, 1.76e-1), (0.817, 2.48e-2, 2.71, 2.12e-2, 46.8, 1.01)),
+    "P4": _p("P4", 1.71, 55.0, 20.0, 67, 1.00, 11.7, 2.28, 1.05, -600, 0.15, 8, 660, (1.0, 0.8, 1.8), 710,
+             (0.954, 3.70e-4, 2.33, 2.00e-3, 77.9, 1.69e-1), (0.958, 3.05e-2, 2.32, 2.14e-2, 60.2, 1.93)),
+}
+
+TABLE5_CI_95: dict[str, dict[str, tuple[float, float]]] = {
+    # Table 5, 95 % CI of the mean difference (sim - exp) as printed; amplitude in mm.
+    "P1": {"stride_m": (-7.15e-3, 5.15e-3), "cadence_hz": (-8.59e-3, 2.79e-3), "amplitude_mm": (8.43, 9.01)},
+    "P2": {"stride_m": (-4.81e-3, 1.93e-3), "cadence_hz": (7.42e-4, 6.26e-3), "amplitude_mm": (18.2, 18.7)},
+    "P3": {"stride_m": (-1.86e-3, 4.88e-3), "cadence_hz": (-4.25e-3, 2.25e-3), "amplitude_mm": (9.54, 9.86)},
+    "P4": {"stride_m": (-8.05e-3, 1.03e-3), "cadence_hz": (2.58e-3, 9.22e-3), "amplitude_mm": (17.4, 18.0)},
+}
+
+
+def load_participant(path: str | Path, base: Participant | None = None) -> Participant:
+    """Read a participant TOML file.
+
+    Keys are :class:`Participant` field names or :data:`ALIASES`; ``base = "P1"`` starts from
+    a built-in participant and overrides what the file sets. ``[experiment]`` and
+    ``[paper_sim]`` are tables of :class:`GaitStats` fields. Errors are ``ValueError``.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"participant file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"participant file {str(path)!r} is not valid TOML: {e}") from None
+    return participant_from_dict(data, base=base, origin=str(path))
+
+
+def participant_from_dict(data: Mapping[str, Any], base: Participant | None = None, origin: str = "dict") -> Participant:
+    data = dict(data)
+    base_name = data.pop("base", None)
+    if base_name is not None:
+        base = get_participant(str(base_name))
+    name = data.pop("name", None)
+    if base is not None:
+        p = base.replace(**data)
+        return dataclasses.replace(p, name=str(name)) if name else p
+    if not name:
+        raise ValueError(f"{origin}: a participant without 'base' needs a 'name'")
+    kwargs: dict[str, Any] = {"name": str(name)}
+    for key, value in data.items():
+        fname = resolve_field(key)
+        kwargs[fname] = _coerce(fname, value)
+    required = [f.name for f in dataclasses.fields(Participant)
+                if f.default is dataclasses.MISSING and f.name not in kwargs]
+    if required:
+        raise ValueError(f"{origin}: missing participant parameters: {', '.join(required)}")
+    return Participant(**kwargs)
+
+
+def save_participant(p: Participant, path: str | Path, comment: str = "") -> None:
+    import tomli_w
+
+    text = tomli_w.dumps(p.to_toml_dict())
+    header = "".join(f"# {line}\n" for line in comment.splitlines()) if comment else ""
+    Path(path).write_text(header + text)
+
+
+def get_participant(name: str | Participant, **overrides: Any) -> Participant:
+    """A built-in participant by name (``"P1"``..``"P4"``, case-insensitive) or a TOML path,
+    with optional overrides."""
+    if isinstance(name, Participant):
+        p = name
+    elif isinstance(name, str) and (name.endswith(".toml") or "/" in name):
+        p = load_participant(name)
+    else:
+        key = str(name).upper()
+        if key not in PARTICIPANTS:
+            raise ValueError(f"unknown participant {name!r}; known: {', '.join(PARTICIPANTS)} or a path to a .toml file")
+        p = PARTICIPANTS[key]
+    return p.replace(**overrides) if overrides else p
+
+
+def parse_set(items: list[str] | None) -> dict[str, float]:
+    """Parse CLI ``--set name=value`` items into overrides (ValueError on malformed input)."""
+    out: dict[str, float] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--set expects name=value, got {item!r}")
+        key, _, raw = item.partition("=")
+        key = key.strip()
+        fname = resolve_field(key)
+        try:
+            value = float(raw)
+        except ValueError:
+            raise ValueError(f"--set {key}: value must be a number, got {raw!r}") from None
+        lo, hi, li, hi_inc = RANGES.get(fname, (-math.inf, math.inf, True, True))
+        check_range(key, value, lo, hi, li, hi_inc)
+        out[key] = value
+    return out

@@ -1,0 +1,284 @@
+"""Public simulation API: one run (fast or reference integrator) and batches of runs.
+
+Tuners (grid search, CMA-ES) and the environment use only this module and
+:mod:`slip_env.kernel`'s array layouts; nothing here knows about Gymnasium.
+
+Example::
+
+    from slip_env import simulate, get_participant
+    run = simulate("P1", weights=(0.6, 1.2, 0.6), e_ref_j=936)
+    run.summary.stride_m, run.summary.cadence_hz
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from . import kernel as K
+from .options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from .participants import G_MPS2, Participant, check_range, check_weights, get_participant
+
+INTEGRATORS = ("fast", "reference")
+E_REF_RANGE = (0.0, 1e5)
+DURATION_RANGE = (0.0, 3600.0)
+
+
+# --------------------------------------------------------------------------- arrays
+def make_params(p: Participant, weights: Sequence[float] = (1.0, 1.0, 1.0), e_ref_j: float | None = None,
+                options: ModelOptions = DEFAULT_OPTIONS, duration_s: float = 60.0) -> np.ndarray:
+    """Kernel parameter vector (layout ``kernel.P_*``) for one run; validates its inputs.
+
+    ``e_ref_j=None`` takes the participant's Table 4 E_ref.
+    """
+    w = check_weights(weights)
+    e_ref = p.table4_e_ref_j if e_ref_j is None else check_range("e_ref_j", e_ref_j, *E_REF_RANGE, False, True)
+    dur = check_range("duration_s", duration_s, *DURATION_RANGE, False, True)
+    th_sign, speed, evinit, takeoff, amp, deg = options.codes
+    par = np.zeros(K.NP)
+    par[K.P_M] = p.mass_kg
+    par[K.P_C] = p.c_ns_per_m
+    par[K.P_L0] = p.l0_m
+    par[K.P_G] = G_MPS2
+    par[K.P_VREF] = p.v_ref_mps
+    par[K.P_KK] = w[0] * p.k_k_base
+    par[K.P_KTH] = w[1] * p.k_theta_base
+    par[K.P_KF] = w[2] * p.k_f_base
+    par[K.P_EREF] = e_ref
+    par[K.P_FLOOR] = options.floor_frac * p.l0_m
+    par[K.P_MAXST] = options.max_stance_s
+    par[K.P_DT] = options.dt_s
+    par[K.P_THSIGN] = -1.0 if th_sign == 0 else 1.0
+    par[K.P_SPEED] = speed
+    par[K.P_EVINIT] = evinit
+    par[K.P_TAKEOFF] = takeoff
+    par[K.P_AMP] = amp
+    par[K.P_DEG] = deg
+    par[K.P_DUR] = dur
+    par[K.P_WINDOW] = options.window_s
+    par[K.P_SETTLE] = options.settle_tol
+    return par
+
+
+def make_state(p: Participant, par: np.ndarray) -> np.ndarray:
+    """Kernel state vector (layout ``kernel.S_*``) at the initial apex of Table 2."""
+    state = np.zeros(K.NS)
+    K.init_state(par, p.k_n_per_m, p.theta0_rad, p.f_in0_n, 0.0, p.y0_m, p.vx0_mps, state)
+    return state
+
+
+def set_gains(par: np.ndarray, p: Participant, weights: Sequence[float]) -> None:
+    """Write K_j = w_j K_j_base (Eq. 8-10) into a parameter vector (weights not validated)."""
+    par[K.P_KK] = weights[0] * p.k_k_base
+    par[K.P_KTH] = weights[1] * p.k_theta_base
+    par[K.P_KF] = weights[2] * p.k_f_base
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class Summary:
+    """Steady-state summary of one run (window: the last ``window_s`` seconds)."""
+
+    status: str
+    stride_m: float
+    stride_sd_m: float
+    cadence_hz: float
+    cadence_sd_hz: float
+    speed_mps: float
+    speed_sd_mps: float
+    amplitude_mm: float
+    amplitude_sd_mm: float
+    settling_time_s: float
+    settled: bool
+    n_steps: int
+    n_window: int
+    t_end_s: float
+    energy_mean_j: float
+    k_end_n_per_m: float
+    theta_end_deg: float
+    f_in_end_n: float
+
+    @classmethod
+    def from_array(cls, u: np.ndarray) -> "Summary":
+        return cls(
+            status=STATUS_NAMES[int(u[K.U_STATUS])],
+            stride_m=float(u[K.U_STRIDE]), stride_sd_m=float(u[K.U_STRIDE_SD]),
+            cadence_hz=float(u[K.U_CAD]), cadence_sd_hz=float(u[K.U_CAD_SD]),
+            speed_mps=float(u[K.U_SPEED]), speed_sd_mps=float(u[K.U_SPEED_SD]),
+            amplitude_mm=float(u[K.U_AMP]) * 1e3, amplitude_sd_mm=float(u[K.U_AMP_SD]) * 1e3,
+            settling_time_s=float(u[K.U_SETTLE]), settled=bool(u[K.U_SETTLED]),
+            n_steps=int(u[K.U_NSTEPS]), n_window=int(u[K.U_NWIN]), t_end_s=float(u[K.U_T_END]),
+            energy_mean_j=float(u[K.U_E_MEAN]), k_end_n_per_m=float(u[K.U_K_END]),
+            theta_end_deg=math.degrees(float(u[K.U_TH_END])), f_in_end_n=float(u[K.U_F_END]),
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+STRIDE_JSON_FIELDS = {
+    "touchdown_time_s": K.R_TD_T, "touchdown_x_m": K.R_TD_X, "liftoff_time_s": K.R_LO_T,
+    "apex_time_s": K.R_APEX_T, "apex_height_m": K.R_APEX_Y, "apex_speed_mps": K.R_APEX_VX,
+    "min_height_m": K.R_MIN_Y, "speed_mps": K.R_SPEED, "energy_j": K.R_E, "k_n_per_m": K.R_K,
+    "f_in_n": K.R_F, "stride_m": K.R_STRIDE, "period_s": K.R_PERIOD, "amplitude_m": K.R_AMP,
+}
+
+
+@dataclass
+class RunResult:
+    """One simulated run: per-step records (array of shape (n_steps, kernel.NR)) and summary."""
+
+    participant: Participant
+    weights: tuple[float, float, float]
+    e_ref_j: float
+    duration_s: float
+    options: ModelOptions
+    integrator: str
+    records: np.ndarray
+    summary: Summary
+    wall_s: float = 0.0
+    params: np.ndarray = field(default_factory=lambda: np.zeros(K.NP), repr=False)
+
+    @property
+    def status(self) -> str:
+        return self.summary.status
+
+    @property
+    def n_complete(self) -> int:
+        """Number of complete steps (a failing last step is excluded)."""
+        return len(self.records) if self.status == "ok" else max(len(self.records) - 1, 0)
+
+    def column(self, name: str) -> np.ndarray:
+        """A record column by ``kernel.RECORD_FIELDS`` name, complete steps only."""
+        return self.records[: self.n_complete, K.RECORD_FIELDS.index(name)]
+
+    def strides(self) -> list[dict[str, float]]:
+        out = []
+        for r in self.records[: self.n_complete]:
+            d = {key: float(r[idx]) for key, idx in STRIDE_JSON_FIELDS.items()}
+            d["theta_deg"] = math.degrees(float(r[K.R_TH]))
+            out.append(d)
+        return out
+
+    def to_json_dict(self) -> dict[str, Any]:
+        return {
+            "participant": self.participant.name,
+            "weights": list(self.weights),
+            "e_ref_j": self.e_ref_j,
+            "duration_s": self.duration_s,
+            "integrator": self.integrator,
+            "options": asdict(self.options),
+            "status": self.status,
+            "strides": self.strides(),
+            "summary": self.summary.as_dict(),
+            "wall_s": self.wall_s,
+        }
+
+
+# --------------------------------------------------------------------------- runs
+def simulate(participant: str | Participant = "P1", weights: Sequence[float] | None = None,
+             e_ref_j: float | None = None, duration_s: float = 60.0, options: ModelOptions = DEFAULT_OPTIONS,
+             integrator: str = "fast", **overrides: Any) -> RunResult:
+    """Simulate one run from the participant's initial apex (Table 2).
+
+    Args:
+        participant: ``"P1"``..``"P4"``, a TOML path or a :class:`Participant`.
+        weights: (w_k, w_theta, w_f) in [0, 2]; ``None`` = the Table 4 weights.
+        e_ref_j: reference energy (J); ``None`` = Table 4's E_ref.
+        duration_s: simulated time (s), (0, 3600].
+        options: open modelling choices (:class:`ModelOptions`).
+        integrator: ``"fast"`` (compiled kernel) or ``"reference"`` (scipy solve_ivp).
+        **overrides: participant parameters (``m``, ``k``, ``c``, ``L0``, ...).
+    """
+    p = get_participant(participant, **overrides)
+    w = p.table4_weights if weights is None else check_weights(weights)
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}; got {integrator!r}")
+    par = make_params(p, w, e_ref_j, options, duration_s)
+    state = make_state(p, par)
+    recs = np.zeros((K.max_steps_for(duration_s), K.NR))
+    t0 = time.perf_counter()
+    if integrator == "fast":
+        status, n = K.run_one(par, state, recs)
+    else:
+        from .reference import run_one_reference
+
+        status, n = run_one_reference(par, state, recs, options.rtol)
+    wall = time.perf_counter() - t0
+    u = np.zeros(K.NU)
+    K.summarize(recs, n, status, par, state, u)
+    return RunResult(p, tuple(w), float(par[K.P_EREF]), float(duration_s), options, integrator,
+                     recs[:n].copy(), Summary.from_array(u), wall, par)
+
+
+def simulate_batch(participants: Participant | str | Sequence[Participant | str], weights: np.ndarray,
+                   e_ref_j: np.ndarray, duration_s: float = 60.0, options: ModelOptions = DEFAULT_OPTIONS,
+                   threads: int | None = None, records: bool = False) -> dict[str, np.ndarray]:
+    """Run a batch of (participant, weights, E_ref) combinations in one compiled call.
+
+    Args:
+        participants: one participant for all rows, or one per row.
+        weights: (N, 3) array of (w_k, w_theta, w_f) in [0, 2].
+        e_ref_j: (N,) reference energies (J).
+        threads: numba threads to use (default: all).
+        records: also return per-step records ``"records"`` (N, max_steps, NR) and ``"n_steps"``.
+
+    Returns a dict of (N,) arrays keyed by ``kernel.SUMMARY_FIELDS`` (SI units; amplitude in m)
+    plus ``"status_name"``.
+    """
+    w = np.ascontiguousarray(weights, dtype=np.float64).reshape(-1, 3)
+    e = np.ascontiguousarray(e_ref_j, dtype=np.float64).reshape(-1)
+    n = w.shape[0]
+    if e.shape[0] != n:
+        raise ValueError(f"e_ref_j has {e.shape[0]} entries but weights has {n} rows")
+    if not np.all(np.isfinite(w)) or w.min(initial=0.0) < 0.0 or w.max(initial=0.0) > 2.0:
+        raise ValueError("weights must be finite and in [0, 2]")
+    if not np.all(np.isfinite(e)) or (n and e.min() <= 0.0):
+        raise ValueError("e_ref_j must be finite and > 0")
+    if isinstance(participants, (str, Participant)):
+        plist = [get_participant(participants)] * n
+    else:
+        plist = [get_participant(q) for q in participants]
+        if len(plist) != n:
+            raise ValueError(f"{len(plist)} participants for {n} rows")
+    params = np.empty((n, K.NP))
+    states = np.empty((n, K.NS))
+    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for i, p in enumerate(plist):
+        key = id(p)
+        if key not in cache:
+            par = make_params(p, (1.0, 1.0, 1.0), p.table4_e_ref_j, options, duration_s)
+            cache[key] = (par, make_state(p, par))
+        params[i] = cache[key][0]
+        states[i] = cache[key][1]
+        set_gains(params[i], p, w[i])
+    params[:, K.P_EREF] = e
+    max_steps = K.max_steps_for(duration_s)
+    summaries = np.zeros((n, K.NU))
+    recs = np.zeros((n, max_steps, K.NR)) if records else np.zeros((1, 1, K.NR))
+    import numba
+
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        nsteps = K.run_batch(params, states, max_steps, summaries, recs, records)
+    finally:
+        numba.set_num_threads(old)
+    out = {name: summaries[:, i].copy() for i, name in enumerate(K.SUMMARY_FIELDS)}
+    out["status_name"] = np.array([STATUS_NAMES[int(s)] for s in out["status"]])
+    if records:
+        out["records"] = recs
+        out["n_steps"] = nsteps
+    return out
+
+
+def summaries_to_records(batch: dict[str, np.ndarray]) -> Iterable[Summary]:
+    """Turn a :func:`simulate_batch` result into :class:`Summary` objects."""
+    arr = np.stack([batch[name] for name in K.SUMMARY_FIELDS], axis=1)
+    for row in arr:
+        yield Summary.from_array(row)
