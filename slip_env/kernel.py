@@ -153,14 +153,52 @@ def _hermite_root(h, g0, d0, g1, d1):
 
 
 @njit(cache=True)
+def rk4_nudge(s, d, k, c, l0, m, g, push):
+    """Advance s in place by a tiny time d (|d| << dt) with one classical RK4 step."""
+    x, y, vx, vy = s[0], s[1], s[2], s[3]
+    a1x, a1y, _, _, _ = stance_accel(x, y, vx, vy, k, c, l0, m, g, push)
+    h2 = 0.5 * d
+    a2x, a2y, _, _, _ = stance_accel(x + h2 * vx, y + h2 * vy, vx + h2 * a1x, vy + h2 * a1y, k, c, l0, m, g, push)
+    v2x = vx + h2 * a1x
+    v2y = vy + h2 * a1y
+    a3x, a3y, _, _, _ = stance_accel(x + h2 * v2x, y + h2 * v2y, vx + h2 * a2x, vy + h2 * a2y, k, c, l0, m, g, push)
+    v3x = vx + h2 * a2x
+    v3y = vy + h2 * a2y
+    v4x = vx + d * a3x
+    v4y = vy + d * a3y
+    a4x, a4y, _, _, _ = stance_accel(x + d * v3x, y + d * v3y, v4x, v4y, k, c, l0, m, g, push)
+    s[0] = x + d / 6.0 * (vx + 2.0 * v2x + 2.0 * v3x + v4x)
+    s[1] = y + d / 6.0 * (vy + 2.0 * v2y + 2.0 * v3y + v4y)
+    s[2] = vx + d / 6.0 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x)
+    s[3] = vy + d / 6.0 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y)
+
+
+@njit(cache=True)
 def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push):
     """Length tau in [0, h] of the step from s at which the event function is 0; ``out`` holds
-    the state there. Starts from the cubic Hermite root, then Newton on tau with full RK steps
-    (safeguarded by bisection), stopping when the Newton correction is below 1e-13 s."""
+    the state there.
+
+    One DOP853 step to the cubic Hermite root (accurate to ~1e-6 s), then Newton corrections
+    applied as RK4 micro-steps of the correction's length (local error ~ (omega d)^5, below
+    1e-20 for d ~ 1e-6 s), until the correction is below 1e-13 s. Falls back to Newton with
+    full steps, safeguarded by bisection, if a correction leaves [0, h].
+    """
     tau = _hermite_root(h, g0, d0, g1, d1)
+    rk_step(s, tau, kst, out, k, c, l0, m, g, push)
+    for _ in range(6):
+        gv, dg = event_value(kind, out, k, c, l0, m, g, push)
+        if dg == 0.0:
+            break
+        d = -gv / dg
+        if abs(d) <= 1e-13:
+            return tau
+        if tau + d < 0.0 or tau + d > h or abs(d) > 1e-3 * h:
+            break
+        rk4_nudge(out, d, k, c, l0, m, g, push)
+        tau += d
     lo = 0.0
     hi = h
-    for _ in range(40):
+    for _ in range(60):
         rk_step(s, tau, kst, out, k, c, l0, m, g, push)
         gv, dg = event_value(kind, out, k, c, l0, m, g, push)
         if gv < 0.0:
