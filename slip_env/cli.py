@@ -366,3 +366,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CLIError, ValueError) as e:
         print(f"error: {_one_line(e)}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as e:  # e.g. --participant naming a directory or an unreadable file
+        name = f" {e.filename!r}" if getattr(e, "filename", None) else ""
+        print(f"error: cannot read{name}: {_one_line(e.strerror or e)}", file=sys.stderr)
+        return EXIT_USAGE

@@ -1,0 +1,206 @@
+"""Bad input (issue 2, "Bad input"): a ValueError naming the parameter and its allowed range,
+and on the command line a one-line error with exit status 2. Never a NaN, a hang or a
+silent clip."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from slip_env import ModelOptions, get_participant, load_participant, simulate, simulate_batch
+from slip_env.cli import main
+from slip_env.participants import parse_set
+
+NONFINITE = [math.nan, math.inf, -math.inf]
+
+
+# --------------------------------------------------------------------------- Python API
+def test_unknown_participant_lists_known_ones():
+    with pytest.raises(ValueError, match=r"unknown participant 'P9'.*P1, P2, P3, P4"):
+        get_participant("P9")
+    with pytest.raises(ValueError, match=r"unknown participant"):
+        simulate("nobody")
+
+
+@pytest.mark.parametrize("alias,field,value,rng", [
+    ("m", "mass_kg", 0.0, r"\(0, 500\]"), ("m", "mass_kg", -70.0, r"\(0, 500\]"),
+    ("k", "k_n_per_m", 0.0, r"\(0, 1e\+06\]"), ("k", "k_n_per_m", -1.0, r"\(0, 1e\+06\]"),
+    ("L0", "l0_m", 0.0, r"\(0, 3\]"), ("L0", "l0_m", -1.0, r"\(0, 3\]"),
+    ("c", "c_ns_per_m", -1.0, r"\[0, 100000\]"),
+])
+def test_physical_parameter_ranges(alias, field, value, rng):
+    with pytest.raises(ValueError, match=field + r" must be finite and in " + rng):
+        simulate("P1", duration_s=1.0, **{alias: value})
+    with pytest.raises(ValueError, match=field + r" must be finite and in " + rng):
+        get_participant("P1").replace(**{field: value})
+
+
+@pytest.mark.parametrize("bad", NONFINITE)
+@pytest.mark.parametrize("alias,field", [("m", "mass_kg"), ("k", "k_n_per_m"), ("c", "c_ns_per_m"),
+                                         ("L0", "l0_m"), ("theta0", "theta0_deg"), ("vx0", "vx0_mps"),
+                                         ("y0", "y0_m"), ("K_k", "k_k_base"), ("K_theta", "k_theta_base"),
+                                         ("K_f", "k_f_base"), ("v_ref", "v_ref_mps")])
+def test_nonfinite_participant_values(alias, field, bad):
+    with pytest.raises(ValueError, match=field + r" must be finite and in [\[(]"):
+        simulate("P1", duration_s=1.0, **{alias: bad})
+
+
+@pytest.mark.parametrize("weights,label", [((2.1, 1, 1), "w_k"), ((1, -0.1, 1), "w_theta"),
+                                           ((1, 1, 2.0001), "w_f"), ((math.nan, 1, 1), "w_k"),
+                                           ((1, math.inf, 1), "w_theta")])
+def test_weights_outside_range(weights, label):
+    with pytest.raises(ValueError, match=rf"weights\.{label} must be finite and in \[0, 2\]"):
+        simulate("P1", weights=weights, duration_s=1.0)
+
+
+def test_weights_shape_and_batch():
+    with pytest.raises(ValueError, match=r"3 entries"):
+        simulate("P1", weights=(1, 1), duration_s=1.0)
+    with pytest.raises(ValueError, match=r"weights must be finite and in \[0, 2\]"):
+        simulate_batch("P1", np.array([[1.0, 2.5, 1.0]]), np.array([930.0]), duration_s=1.0)
+    with pytest.raises(ValueError, match=r"e_ref_j must be finite"):
+        simulate_batch("P1", np.array([[1.0, 1.0, 1.0]]), np.array([math.nan]), duration_s=1.0)
+
+
+@pytest.mark.parametrize("kw,msg", [
+    (dict(e_ref_j=math.nan), r"e_ref_j must be finite and in \(0, 100000\]"),
+    (dict(e_ref_j=0.0), r"e_ref_j must be finite and in \(0, 100000\]"),
+    (dict(duration_s=0.0), r"duration_s must be finite and in \(0, 3600\]"),
+    (dict(duration_s=math.inf), r"duration_s must be finite and in \(0, 3600\]"),
+    (dict(integrator="rk4"), r"integrator must be one of fast, reference"),
+])
+def test_run_arguments(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        simulate("P1", **kw)
+
+
+@pytest.mark.parametrize("kw,msg", [
+    (dict(dt_s=math.nan), r"dt_s must be finite and in \[1e-05, 0.05\]"),
+    (dict(dt_s=0.5), r"dt_s must be finite and in \[1e-05, 0.05\]"),
+    (dict(window_s=0.0), r"window_s must be finite and in \(0, 3600\]"),
+    (dict(theta_sign="up"), r"theta_sign must be one of reversed, printed"),
+    (dict(speed_measure="foot"), r"speed_measure must be one of apex, touchdown"),
+])
+def test_model_options(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        ModelOptions(**kw)
+
+
+@pytest.mark.parametrize("items,msg", [
+    (["k"], r"--set expects name=value, got 'k'"),
+    (["k=abc"], r"--set k: value must be a number, got 'abc'"),
+    (["k="], r"--set k: value must be a number"),
+    (["foo=1"], r"unknown participant parameter 'foo'; allowed: .*\bk\b"),
+    (["=1"], r"unknown participant parameter ''"),
+    (["k=nan"], r"k must be finite and in \(0, 1e\+06\]"),
+    (["m=-3"], r"m must be finite and in \(0, 500\]"),
+    (["c=-0.5"], r"c must be finite and in \[0, 100000\]"),
+])
+def test_malformed_set(items, msg):
+    with pytest.raises(ValueError, match=msg):
+        parse_set(items)
+
+
+@pytest.mark.parametrize("text,msg", [
+    ('base = "P1"\nk = = 3\n', r"is not valid TOML"),
+    ('base = "P1"\nfoo = 3\n', r"unknown participant parameter 'foo'"),
+    ('base = "P1"\nk = -5\n', r"k_n_per_m must be finite and in \(0, 1e\+06\]"),
+    ('base = "P1"\nk = nan\n', r"k_n_per_m must be finite and in \(0, 1e\+06\]"),
+    ('base = "P1"\nc = -inf\n', r"c_ns_per_m must be finite and in \[0, 100000\]"),
+    ('base = "P1"\ntable4_weights = [1, 3, 1]\n', r"table4_weights\.w_theta must be finite and in \[0, 2\]"),
+    ('base = "P7"\n', r"unknown participant 'P7'"),
+    ('k = 3\n', r"needs a 'name'"),
+    ('name = "X"\nk = 3\n', r"missing participant parameters: .*mass_kg"),
+])
+def test_malformed_toml(tmp_path, text, msg):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=msg):
+        load_participant(path)
+    with pytest.raises(ValueError, match=msg):
+        get_participant(str(path))
+
+
+def test_missing_toml_file(tmp_path):
+    with pytest.raises(ValueError, match=r"does not exist"):
+        get_participant(str(tmp_path / "none.toml"))
+
+
+# Gaps in the core's validation found while writing these tests (reported to the lead; strict
+# xfail so that the fix turns them into failures that remind us to drop the marker).
+@pytest.mark.xfail(strict=True, reason="core gap: a non-numeric value names the parameter but not its range")
+def test_non_numeric_value_names_range(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text('base = "P1"\nk = "abc"\n')
+    with pytest.raises(ValueError, match=r"k_n_per_m must be .*\(0, 1e\+06\]"):
+        load_participant(path)
+
+
+@pytest.mark.xfail(strict=True, reason="core gap: a TOML boolean is silently taken as 1.0 / 0.0")
+def test_toml_boolean_rejected(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text('base = "P1"\nk = true\n')
+    with pytest.raises(ValueError, match=r"k_n_per_m"):
+        load_participant(path)
+
+
+@pytest.mark.xfail(strict=True, reason="core gap: a directory as participant path raises IsADirectoryError")
+def test_directory_as_participant_path(tmp_path):
+    with pytest.raises(ValueError):
+        get_participant(str(tmp_path) + "/")
+
+
+# --------------------------------------------------------------------------- command line
+def _cli_error(capsys, argv):
+    rc = main(argv)
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert rc == 2, (rc, cap.err)
+    assert len(lines) == 1, cap.err
+    assert lines[0].startswith("error: ")
+    return lines[0]
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["simulate", "--participant", "P9"], "known: P1, P2, P3, P4"),
+    (["simulate", "--set", "m=0"], "m must be finite and in (0, 500]"),
+    (["simulate", "--set", "k=-1"], "k must be finite and in (0, 1e+06]"),
+    (["simulate", "--set", "L0=0"], "L0 must be finite and in (0, 3]"),
+    (["simulate", "--set", "c=-1"], "c must be finite and in [0, 100000]"),
+    (["simulate", "--set", "k=nan"], "k must be finite"),
+    (["simulate", "--set", "k=inf"], "k must be finite"),
+    (["simulate", "--set", "k"], "--set expects name=value"),
+    (["simulate", "--set", "k=abc"], "--set k: value must be a number"),
+    (["simulate", "--set", "bogus=1"], "unknown participant parameter 'bogus'"),
+    (["simulate", "--weights", "0.6,2.2,0.6"], "weights.w_theta must be finite and in [0, 2]"),
+    (["simulate", "--weights", "0.6,1.2"], "--weights must be three comma-separated numbers"),
+    (["simulate", "--weights", "nan,1,1"], "weights.w_k must be finite and in [0, 2]"),
+    (["simulate", "--e-ref", "-5"], "e_ref_j must be finite and in (0, 100000]"),
+    (["simulate", "--e-ref", "abc"], "e_ref_j must be a number in (0, 100000]"),
+    (["simulate", "--duration", "inf"], "duration_s must be finite and in (0, 3600]"),
+    (["simulate", "--dt", "1"], "dt_s must be finite and in [1e-05, 0.05]"),
+    (["simulate", "--dt", "fast"], "dt_s must be a number in [1e-05, 0.05]"),
+    (["simulate", "--theta-sign", "up"], "theta_sign must be one of reversed, printed"),
+    (["simulate", "--integrator", "rk4"], "invalid choice: 'rk4'"),
+    (["simulate", "--bogus"], "unrecognized arguments: --bogus"),
+    (["reproduce", "--duration", "0"], "duration_s must be finite and in (0, 3600]"),
+    (["reproduce", "--window", "-1"], "window_s must be finite and in (0, 3600]"),
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+    ([], "a command is required"),
+])
+def test_cli_one_line_errors(capsys, argv, needle):
+    assert needle in _cli_error(capsys, argv)
+
+
+def test_cli_bad_toml_and_paths(capsys, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('base = "P1"\nk = = 3\n')
+    assert "is not valid TOML" in _cli_error(capsys, ["simulate", "--participant", str(bad)])
+    neg = tmp_path / "neg.toml"
+    neg.write_text('base = "P1"\nL0 = -1\n')
+    assert "l0_m must be finite and in (0, 3]" in _cli_error(capsys, ["simulate", "--participant", str(neg)])
+    assert "does not exist" in _cli_error(capsys, ["simulate", "--participant", str(tmp_path / "no.toml")])
+    line = _cli_error(capsys, ["simulate", "--duration", "1", "--json", str(tmp_path / "no" / "dir" / "x.json")])
+    assert "cannot write" in line
