@@ -340,7 +340,10 @@ def _dispatch(command: str, rest: list[str]) -> int:
         if e.name == f"{__package__}.{module}":
             raise ValueError(f"'{command}' is not available: module slip_env.{module} is missing") from None
         raise
-    return int(getattr(mod, func)(rest) or 0)
+    entry = getattr(mod, func, None)
+    if entry is None:
+        raise ValueError(f"'{command}' is not available: slip_env.{module} has no {func}()")
+    return int(entry(rest) or 0)
 
 
 def _one_line(msg: object) -> str:
