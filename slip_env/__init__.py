@@ -4,9 +4,13 @@
 from .options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from .participants import PARTICIPANTS, GaitStats, Participant, get_participant, load_participant
 from .simulate import RunResult, Summary, simulate, simulate_batch
+from .env import SlipRunEnv
+from .vector_env import SlipRunVectorEnv
 
 __all__ = [
     "DEFAULT_OPTIONS", "STATUS_NAMES", "ModelOptions", "PARTICIPANTS", "GaitStats", "Participant",
     "get_participant", "load_participant", "RunResult", "Summary", "simulate", "simulate_batch",
+    "SlipRunEnv", "SlipRunVectorEnv",
 ]
 __version__ = "0.1.0"
+from .registration import register_envs as _r; _r()  # noqa: E402,E702  (SlipRun-v0)
