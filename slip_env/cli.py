@@ -148,7 +148,7 @@ def _simulate_parser(sub: Any) -> None:
                         description="Simulate one run from the participant's initial apex (Table 2).")
     ap.add_argument("--participant", default="P1", help="P1-P4 or a participant .toml file [P1]")
     ap.add_argument("--weights", help="w_k,w_theta,w_f in [0, 2] [the participant's Table 4 weights]")
-    ap.add_argument("--e-ref", dest="e_ref", help="reference energy E_ref in J, > 0 [Table 4 E_ref]")
+    ap.add_argument("--e-ref", dest="e_ref", help="reference energy E_ref in J, (0, 100000] [Table 4 E_ref]")
     ap.add_argument("--duration", default="60", help="simulated time in s, (0, 3600] [60]")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
                     help="override a participant parameter (m, k, c, L0, theta0, vx0, y0, K_k, K_theta, K_f, "
@@ -320,7 +320,9 @@ _DISPATCH = {"identify": ("identify", "cli_identify"), "calibrate": ("calibrate"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="python -m slip_env", description=__doc__.split("\n")[0])
+    ap = _Parser(prog="python -m slip_env",
+                 description="SlipRun: the SLIP + motion-tactics running model of Kitagawa et al. "
+                             "(Appl. Sci. 2025, 15(6), 3221).")
     sub = ap.add_subparsers(dest="command", metavar="{simulate,reproduce,identify,calibrate}")
     _simulate_parser(sub)
     _reproduce_parser(sub)
