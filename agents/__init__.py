@@ -1,0 +1,29 @@
+"""Policies, tuners and their evaluation for SlipRun-v0.
+
+Light on import: the names below load their module (and Stable-Baselines3 / torch where they
+need it) on first use.
+
+* ``TacticsPolicy`` (:mod:`agents.baseline`): the paper's tactics with fixed weights as a policy.
+* ``evaluate_policy``, ``Evaluation`` (:mod:`agents.evaluate`): one evaluation for every policy.
+* ``SlipRunSB3VecEnv`` (:mod:`agents.vec_env`): Stable-Baselines3 VecEnv over the batched env.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_LAZY = {
+    "TacticsPolicy": "agents.baseline",
+    "evaluate_policy": "agents.evaluate",
+    "Evaluation": "agents.evaluate",
+    "SlipRunSB3VecEnv": "agents.vec_env",
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'agents' has no attribute {name!r}")

@@ -1,0 +1,141 @@
+"""Stable-Baselines3 ``VecEnv`` adapter over :class:`slip_env.vector_env.SlipRunVectorEnv`.
+
+Stable-Baselines3 does not accept Gymnasium vector envs, so this class speaks SB3's VecEnv API
+(``reset() -> obs``, ``step_async`` / ``step_wait -> (obs, rewards, dones, infos)``, a list of
+per-env info dicts with ``terminal_observation`` and ``TimeLimit.truncated``) on top of the
+batched env, which it drives in ``SAME_STEP`` autoreset mode: as in SB3's own ``DummyVecEnv``,
+an ended env is reset within the step, the returned observation is the reset one and the
+last observation is in ``infos[i]["terminal_observation"]``.
+
+Usage::
+
+    from stable_baselines3 import PPO
+    from agents.vec_env import SlipRunSB3VecEnv
+    venv = SlipRunSB3VecEnv(num_envs=8, participant="P3")   # any SlipRunEnv argument
+    model = PPO("MlpPolicy", venv).learn(100_000)
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from slip_env.env import I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS
+from slip_env.options import STATUS_NAMES
+from slip_env.vector_env import SlipRunVectorEnv
+
+PER_ROW_ATTRS = ("config", "participant")
+"""Attributes that ``get_attr`` returns row by row (from ``SlipRunVectorEnv.configs``)."""
+
+
+class SlipRunSB3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` of N SlipRun-v0 runners stepped by one compiled call.
+
+    Args:
+        num_envs: number of runners (ignored when ``venv`` is given).
+        venv: an existing ``SlipRunVectorEnv`` with ``autoreset_mode=SAME_STEP``; by default
+            one is built from ``num_envs`` and ``env_kwargs``.
+        **env_kwargs: :class:`slip_env.env.SlipRunEnv` arguments (participant, decision, ...).
+
+    Per-env infos: the metrics of ``slip_env.env.INFO_KEYS``, ``status``, ``fall_reason`` on a
+    fall, ``TimeLimit.truncated`` (truncated and not terminated) and, when the episode ended,
+    ``terminal_observation``. Rewards are float32, as in ``DummyVecEnv``.
+
+    ``seed(s)`` (SB3: env i gets s + i at the next reset) and ``set_options`` are honoured by the
+    next ``reset()``. ``get_attr`` returns the batched env's attribute for every index (per row
+    for ``config`` and ``participant``); ``set_attr`` and ``env_method`` act on the batched env
+    as a whole (so ``indices`` must select all envs for ``set_attr``); no env is wrapped.
+    """
+
+    def __init__(self, num_envs: int = 8, venv: SlipRunVectorEnv | None = None, **env_kwargs: Any):
+        if venv is None:
+            venv = SlipRunVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
+        elif env_kwargs:
+            raise ValueError("pass either venv or env keyword arguments, not both")
+        if venv.autoreset_mode != AutoresetMode.SAME_STEP:
+            raise ValueError("the SlipRunVectorEnv must use autoreset_mode=AutoresetMode.SAME_STEP")
+        self.venv = venv
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ SB3 API
+    def reset(self) -> np.ndarray:
+        seeds: list[int | None] | None = list(self._seeds) if any(s is not None for s in self._seeds) else None
+        options = self._options
+        if all(o == options[0] for o in options):
+            obs, _ = self.venv.reset(seed=seeds, options=dict(options[0]) or None)
+        else:  # per-env options: one masked reset per env
+            obs, _ = self.venv.reset(seed=seeds)
+            for i, opt in enumerate(options):
+                if opt:
+                    mask = np.zeros(self.num_envs, dtype=np.bool_)
+                    mask[i] = True
+                    obs, _ = self.venv.reset(options={**opt, "reset_mask": mask})
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_async() must be called before step_wait()")
+        obs, rows, _, final_obs = self.venv.step_arrays(self._actions)
+        self._actions = None
+        term = rows[:, I_TERM] == 1.0
+        trunc = rows[:, I_TRUNC] == 1.0
+        dones = term | trunc
+        infos = self._infos(rows, term, trunc)
+        if final_obs is not None:
+            for k, i in enumerate(np.flatnonzero(dones)):
+                infos[i]["terminal_observation"] = final_obs[k]
+        return obs, rows[:, I_REWARD].astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        idx = list(self._get_indices(indices))
+        if attr_name in PER_ROW_ATTRS:
+            configs = self.venv.configs
+            return [configs[i] if attr_name == "config" else configs[i].participant for i in idx]
+        value = getattr(self.venv, attr_name)
+        return [value for _ in idx]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        if sorted(self._get_indices(indices)) != list(range(self.num_envs)):
+            raise ValueError("set_attr acts on the batched env as a whole: indices must select every env")
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> list[Any]:
+        idx = list(self._get_indices(indices))
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result for _ in idx]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        frames = self.venv.render()
+        return [None] * self.num_envs if frames is None else list(frames)
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _infos(rows: np.ndarray, term: np.ndarray, trunc: np.ndarray) -> list[dict[str, Any]]:
+        infos = []
+        for v, te, tr in zip(rows.tolist(), term.tolist(), trunc.tolist()):
+            info: dict[str, Any] = dict(zip(INFO_KEYS, v[I_STRIDE:]))
+            status = int(v[I_STATUS])
+            info["status"] = status
+            if te:
+                info["fall_reason"] = STATUS_NAMES[status]
+            info["TimeLimit.truncated"] = tr and not te
+            infos.append(info)
+        return infos

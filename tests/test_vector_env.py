@@ -1,0 +1,209 @@
+"""SlipRunVectorEnv and the SB3 adapter: make_vec, exact equality with N single envs (through
+Gymnasium's SyncVectorEnv, both autoreset modes), per-row participants, reset masks, and the
+Stable-Baselines3 VecEnv (PPO, terminal observations, SubprocVecEnv workers)."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import data_equivalence
+from gymnasium.vector import AutoresetMode
+
+import slip_env  # noqa: F401  (registers SlipRun-v0)
+from slip_env import PARTICIPANTS
+from slip_env.env import SlipRunEnv
+from slip_env.vector_env import SlipRunVectorEnv
+
+
+def random_actions(rng, n, dim=4):
+    """Mostly sensible actions (E_ref near E_min + 30..75 J) with some extremes that make falls."""
+    a = rng.uniform(-1.3, 1.3, size=(n, dim)).astype(np.float32)
+    if dim == 4:
+        a[:, 3] = rng.uniform(-0.8, -0.5, size=n)
+    return a
+
+
+def test_make_vec_vector_entry_point():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        venv = gym.make_vec("SlipRun-v0", num_envs=5, vectorization_mode="vector_entry_point", participant="P2")
+        venv_default = gym.make_vec("SlipRun-v0", num_envs=2)  # vector entry point is the default
+    assert isinstance(venv, SlipRunVectorEnv) and isinstance(venv_default, SlipRunVectorEnv)
+    assert venv.num_envs == 5 and venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert venv.single_observation_space.shape == (14,) and venv.observation_space.shape == (5, 14)
+    assert venv.single_action_space.shape == (4,) and venv.action_space.shape == (5, 4)
+    obs, info = venv.reset(seed=0)
+    assert obs.shape == (5, 14) and obs.dtype == np.float32 and info == {}
+    assert all(c.participant.name == "P2" for c in venv.configs)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize("decision", ["step", "episode"])
+def test_vector_equals_sync_vector_of_single_envs(mode, decision):
+    """Observations, rewards, flags and the whole info dict equal Gymnasium's SyncVectorEnv over
+    single SlipRunEnvs, step by step, through falls, truncations and autoresets."""
+    kw = dict(init_noise=0.6, duration_s=4.0, participant="P3", decision=decision)
+    sync = gym.make_vec("SlipRun-v0", num_envs=4, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": mode}, **kw)
+    vec = gym.make_vec("SlipRun-v0", num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw)
+    for x, y in zip(sync.reset(seed=11), vec.reset(seed=11)):
+        assert data_equivalence(x, y, exact=True)
+    rng = np.random.default_rng(0)
+    n_term = n_trunc = 0
+    for t in range(80):
+        a = random_actions(rng, 4)
+        ref, got = sync.step(a), vec.step(a)
+        for x, y in zip(ref, got):
+            assert data_equivalence(x, y, exact=True), t
+        n_term += int(ref[2].sum())
+        n_trunc += int(ref[3].sum())
+    assert n_term > 0 and n_trunc > 0  # both kinds of episode end were exercised
+
+
+def test_per_row_participants_equal_single_envs():
+    names = ["P1", "P2", "P3", "P4", "P2"]
+    vec = SlipRunVectorEnv(len(names), participant=names, init_noise=[0.0, 0.3, 0.0, 1.0, 0.5], duration_s=3.0)
+    singles = [SlipRunEnv(n, init_noise=s, duration_s=3.0) for n, s in zip(names, [0.0, 0.3, 0.0, 1.0, 0.5])]
+    obs, _ = vec.reset(seed=100)
+    for i, e in enumerate(singles):
+        o, _ = e.reset(seed=100 + i)
+        assert np.array_equal(o, obs[i])
+    rng = np.random.default_rng(5)
+    done = np.zeros(len(names), dtype=bool)
+    for _ in range(12):
+        a = random_actions(rng, len(names)) * 0.3 + np.array([0, 0, 0, -0.5], np.float32)
+        obs, rew, term, trunc, info = vec.step(a)
+        for i, e in enumerate(singles):
+            if done[i]:
+                continue
+            o, r, te, tr, inf = e.step(a[i])
+            assert np.array_equal(o, obs[i]) and r == rew[i] and (te, tr) == (term[i], trunc[i])
+            assert inf["stride_m"] == info["stride_m"][i]
+            done[i] = te or tr
+
+
+def test_reset_mask_and_disabled_mode():
+    vec = SlipRunVectorEnv(3, duration_s=1.0, autoreset_mode="Disabled")
+    vec.reset(seed=0)
+    a = np.tile(np.array([-0.4, 0.2, -0.4, -0.76], np.float32), (3, 1))
+    ended = np.zeros(3, dtype=bool)
+    while not ended.any():
+        _, _, term, trunc, _ = vec.step(a)
+        ended = term | trunc
+    with pytest.raises(RuntimeError, match="reset_mask"):
+        vec.step(a)
+    before = vec.kernel_states
+    obs, _ = vec.reset(options={"reset_mask": np.array([True, False, False]), "participant": "P4"})
+    after = vec.kernel_states
+    assert after[0, 0] == 0.0 and np.array_equal(before[1:], after[1:])  # only row 0 reset
+    assert [c.participant.name for c in vec.configs] == ["P4", "P1", "P1"]
+    with pytest.raises(ValueError, match="reset_mask"):
+        vec.reset(options={"reset_mask": np.zeros(3, dtype=bool)})
+    with pytest.raises(ValueError, match="reset_mask"):
+        vec.reset(options={"reset_mask": [True, False, True]})
+
+
+def test_vector_bad_input():
+    with pytest.raises(ValueError, match="num_envs"):
+        SlipRunVectorEnv(0)
+    with pytest.raises(ValueError, match="participant"):
+        SlipRunVectorEnv(3, participant=["P1", "P2"])
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        SlipRunVectorEnv(2, autoreset_mode="sometimes")
+    vec = SlipRunVectorEnv(2)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        vec.step(np.array([[0, 0, 0, 0], [0, np.nan, 0, 0]], np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        vec.step(np.zeros((3, 4)))
+
+
+def test_vector_render_frames():
+    vec = SlipRunVectorEnv(2, render_mode="rgb_array")
+    vec.reset(seed=0)
+    vec.step(np.zeros((2, 4)))
+    frames = vec.render()
+    assert len(frames) == 2 and all(f.shape == (400, 600, 3) and f.dtype == np.uint8 for f in frames)
+
+
+# --------------------------------------------------------------------------- SB3 adapter
+def test_sb3_adapter_matches_vector_env_and_marks_episode_ends():
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv = SlipRunSB3VecEnv(num_envs=3, participant="P1", duration_s=2.0)
+    ref = SlipRunVectorEnv(3, participant="P1", duration_s=2.0, autoreset_mode=AutoresetMode.SAME_STEP)
+    venv.seed(21)
+    obs = venv.reset()
+    robs, _ = ref.reset(seed=21)
+    assert np.array_equal(obs, robs)
+    rng = np.random.default_rng(2)
+    seen_trunc = seen_term = False
+    for _ in range(30):
+        a = random_actions(rng, 3)
+        obs, rew, dones, infos = venv.step(a)
+        robs, rrew, rterm, rtrunc, rinfo = ref.step(a)
+        assert np.array_equal(obs, robs) and np.array_equal(rew, rrew.astype(np.float32))
+        assert np.array_equal(dones, rterm | rtrunc) and rew.dtype == np.float32
+        for i in np.flatnonzero(dones):
+            assert np.array_equal(infos[i]["terminal_observation"], rinfo["final_obs"][i])
+            assert infos[i]["TimeLimit.truncated"] == (bool(rtrunc[i]) and not rterm[i])
+            seen_trunc |= infos[i]["TimeLimit.truncated"]
+            seen_term |= "fall_reason" in infos[i]
+        for i in np.flatnonzero(~dones):
+            assert "terminal_observation" not in infos[i] and infos[i]["TimeLimit.truncated"] is False
+    assert seen_trunc and seen_term
+    assert venv.get_attr("render_mode") == [None] * 3
+    assert [p.name for p in venv.get_attr("participant")] == ["P1"] * 3
+    assert venv.env_is_wrapped(gym.Wrapper) == [False] * 3
+    assert venv.env_method("action_to_controls", np.zeros((3, 4)))[0].shape == (3, 4)
+    with pytest.raises(AttributeError):
+        venv.get_attr("no_such_attribute")
+    with pytest.raises(ValueError, match="every env"):
+        venv.set_attr("render_mode", None, indices=[0])
+
+
+def test_sb3_adapter_seed_and_options_reproducible():
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv = SlipRunSB3VecEnv(num_envs=2, init_noise=1.0)
+    venv.seed(3)
+    o1 = venv.reset()
+    venv.seed(3)
+    o2 = venv.reset()
+    assert np.array_equal(o1, o2)
+    venv.set_options([{"participant": "P4"}, {}])
+    venv.reset()
+    assert [p.name for p in venv.get_attr("participant")] == ["P4", "P1"]
+
+
+def test_ppo_learns_on_adapter():
+    from stable_baselines3 import PPO
+
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv = SlipRunSB3VecEnv(num_envs=4, participant="P2", duration_s=3.0)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=128)
+    assert model.num_timesteps == 128
+    actions, _ = model.predict(venv.reset(), deterministic=True)
+    assert actions.shape == (4, 4)
+
+
+def test_subproc_workers_make_env_from_module_prefixed_id():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venv = make_vec_env("slip_env:SlipRun-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv,
+                        env_kwargs={"participant": "P3", "duration_s": 2.0})
+    try:
+        obs = venv.reset()
+        a = np.tile(np.array([-0.6, 0.0, -0.6, -0.77], np.float32), (2, 1))
+        for _ in range(8):
+            obs, rew, dones, infos = venv.step(a)
+        assert obs.shape == (2, 14) and np.all(np.isfinite(rew))
+        assert [p.name for p in venv.get_attr("participant")] == ["P3", "P3"]
+    finally:
+        venv.close()
