@@ -539,6 +539,8 @@ class SlipRunEnv(gym.Env):
       ``info["fall_reason"]`` names it.
     * Truncation: the apex time reaches ``duration_s`` (60 s by default, the paper's run length).
 
+    ``step`` after the episode ended (or before the first ``reset``) raises ``RuntimeError``.
+
     ## Arguments
 
     | argument | default | meaning |

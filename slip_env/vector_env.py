@@ -17,7 +17,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .env import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, NI, RewardSpec, RunnerBatch,
-                  RunnerConfig, SlipRunEnv, action_space_for, check_actions, check_init_noise, given_defaults,
+                  RunnerConfig, action_space_for, check_actions, check_init_noise, given_defaults,
                   observation_space)
 from .options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from .participants import Participant
@@ -280,4 +280,4 @@ class SlipRunVectorEnv(VectorEnv):
         return f"SlipRunVectorEnv(num_envs={self.num_envs}, participant={self._batch.configs[0].participant.name})"
 
 
-__all__ = ["SlipRunVectorEnv", "SlipRunEnv"]
+__all__ = ["SlipRunVectorEnv"]

@@ -3,6 +3,7 @@ action contract, episode ends, reward, reset options, rendering and a property-b
 
 from __future__ import annotations
 
+import importlib
 import subprocess
 import sys
 import warnings
@@ -71,6 +72,7 @@ def test_registration_plain_id_and_repeat_is_silent():
         warnings.simplefilter("error")
         register_envs()
         register_envs()
+        importlib.reload(slip_env)  # importing the package again registers again: silently
     env = gym.make("SlipRun-v0", participant="P3")
     assert isinstance(env.unwrapped, SlipRunEnv)
     assert env.unwrapped.participant.name == "P3"

@@ -13,7 +13,6 @@ from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode
 
 import slip_env  # noqa: F401  (registers SlipRun-v0)
-from slip_env import PARTICIPANTS
 from slip_env.env import SlipRunEnv
 from slip_env.vector_env import SlipRunVectorEnv
 
