@@ -13,16 +13,32 @@ Pipeline (:func:`identify`):
 2. Stance where the filtered resultant GRF >= 50 N (section 4.1). A *complete step* is a stance
    that starts and ends inside the record; fewer than 10 is an error.
 3. Belt frame: ``x_belt = x + v_b t`` (v_b = belt speed, default v_ref), where the foot is still
-   during stance, as in the simulator. The COP is filtered per stance (it is undefined in flight).
-4. Leg: ``l(t) = |COG - COP|``, ``u = (COG - COP) / l``, ``l'`` by central differences, leg force
+   during stance, as in the simulator. The COP is only trusted inside the stance (it is undefined
+   in flight, and the 50 N stance of the filtered force starts a few ms before the real contact):
+   it is filtered per stance over the samples ``edge_trim_s`` = 30 ms inside the 50 N crossings and
+   held constant from there to the stance edges.
+4. Leg: ``l(t) = |COG - COP|``, ``u = (COG - COP) / l``, ``l' = u . (COG' - COP')``, leg force
    ``f_grf = GRF . u`` (the GRF along the leg).
 5. Eq. 11 by linear least squares over all stances: ``f_grf = k L0 - k l - c l' + f_push P(t)``,
-   linear in (k L0, k, c, f_push); P(t) = 1 from maximum compression (min l) to take-off. The
-   push-off term is Eq. 4's f_push: the simulator's runners push with f_in = 180-580 N in steady
-   state, and leaving it out biases k, c and L0 by several percent (``push_term=False`` fits
-   Eq. 11 exactly as printed). Samples within ``edge_trim_s`` of touchdown and take-off are left
-   out: the 20 Hz filter smears the force steps there (F jumps to -c l' at touchdown and from
-   -c l' + f_push to 0 at take-off) over about +-25 ms.
+   linear in (k L0, k, c, f_push); P(t) = 1 from maximum compression (l' = 0) to take-off.
+
+   *Push-off term*: Eq. 4's f_push. The simulator's runners push with f_in = 180-585 N in steady
+   state; without the term (``push_term=False``, Eq. 11 as printed) the fit of a synthetic trial
+   gives c < 0 (P1: -0.98 N s/m), i.e. it cannot represent the runner.
+
+   *Filter-matched model* (``filter_model=True``): the measured force is low-passed, so the model
+   force is too. The raw model force is ``S(t) [k (L0 - l) - c l' + f_push P(t)] u`` with S the
+   contact indicator; the force jumps at touchdown (to -c l'), at maximum compression (by f_push)
+   and at take-off (to 0), and the 20 Hz filter smears each jump over about +-25 ms. Each regressor
+   (``S u``, ``-S l u``, ``-S l' u``, ``S P u``) goes through the same zero-lag filter and is projected
+   on u, so filtered data are compared with the filtered model; the fit stays linear. Contact S is
+   where l <= the fitted L0 (``contact_rule="leg_length"``: the SLIP's own touchdown and take-off
+   condition), iterated from the 50 N stance until the contact samples repeat. Measured on the
+   noise-free synthetic trials (``benchmarks/bench_identify.py``): Eq. 11 with the raw model on the
+   filtered force (``filter_model=False``, samples 30 ms away from the stance edges) misses c by
+   -42 to -53 % and k by -0.8 to -4.1 %; contact = the 50 N stance misses c by -1.2 to -4.8 %; the
+   default stays within 0.61 % (the rest is the 20 Hz filtering of the COG, whose acceleration
+   jumps at the same instants: with the raw COG the error is below 0.07 %).
 6. Mass: ``--mass`` or the mean filtered vertical GRF over whole cycles (first to last complete
    touchdown) / g.
 7. Initial apex state: theta0 from touchdown geometry (the leg angle where l falls to the fitted
@@ -82,8 +98,11 @@ class IdentifyConfig:
         filter_order: Butterworth order (section 4.1: 4; zero-lag = applied forwards and backwards).
         stance_threshold_n: stance where the filtered resultant GRF >= this (N), section 4.1: 50.
         min_steps: fewer complete steps is an error (issue 5: 10).
-        edge_trim_s: regression samples start/end this long (s) after touchdown / before take-off.
+        edge_trim_s: the COP is trusted from this long (s) after the 50 N touchdown crossing to this
+            long before the take-off crossing; also the regression window of ``filter_model=False``.
         push_term: fit Eq. 4's push-off force f_push along with Eq. 11 (see the module docstring).
+        filter_model: filter the model's regressors like the data (see the module docstring).
+        contact_rule: contact in the model force, one of :data:`CONTACT_RULES`.
         min_stance_s: shorter supra-threshold segments are ignored as spikes (s).
         time_jitter: allowed relative deviation of a sample interval from the median interval.
         amplitude: amplitude definition, one of ``options.AMPLITUDES`` (the simulator's default).
@@ -582,8 +601,9 @@ def plot_identification(ident: Identification, path: str | Path, n_stances: int 
         cm = np.flatnonzero(s["contact"]) + s["e0"]
         ax0.axvspan(t[cm[0]], t[cm[-1]], ymax=0.08, color="tab:orange", alpha=0.8,
                     label="contact in the model (l <= L0)" if j == 0 else None)
+    ax0.set_ylim(-0.05 * d["f_res_n"][i0:i1].max(), 1.35 * d["f_res_n"][i0:i1].max())
     ax0.set_ylabel("GRF (N)")
-    ax0.legend(loc="upper left", fontsize=7, ncol=2)
+    ax0.legend(loc="upper center", fontsize=7, ncol=3)
     ax0.set_title("stance detection")
     seg = d["seg_index"]
     tt = np.concatenate([t[s["a"]:s["b"]] if ident.config.filter_model else t[s["lo"]:s["hi"]] for s in d["steps"]])
@@ -591,13 +611,15 @@ def plot_identification(ident: Identification, path: str | Path, n_stances: int 
     for j in range(1, 1 + n_stances):
         m = seg == j
         ax1.plot(tt[m], d["f_leg_n"][m], color="k", lw=1, label="measured f_grf (GRF along the leg)" if first else None)
-        ax1.plot(tt[m], d["f_fit_n"][m], color="tab:red", ls="--", lw=1, label="fitted (Eq. 11)" if first else None)
+        ax1.plot(tt[m], d["f_fit_n"][m], color="tab:red", ls="--", lw=1, label=("fitted: Eq. 11" + (" + push" if ident.config.push_term else "")
+                        + (", filter-matched" if ident.config.filter_model else "")) if first else None)
         first = False
     ax1.set_xlabel("time (s)")
     ax1.set_ylabel("leg force (N)")
     ax1.set_title(f"k = {ident.k_n_per_m:.0f} N/m, c = {ident.c_ns_per_m:.1f} N s/m, L0 = {ident.l0_m:.4f} m, "
                   f"f_push = {ident.f_push_n:.0f} N; R^2 = {ident.r2:.5f}, RMS = {ident.rms_n:.2f} N", fontsize=9)
-    ax1.legend(loc="upper left", fontsize=7)
+    ax1.set_ylim(top=1.25 * d["f_leg_n"].max())
+    ax1.legend(loc="upper center", fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
