@@ -109,3 +109,16 @@ def test_leg_force_at_touchdown_is_damping_only(p1):
 def test_bad_rate(rate):
     with pytest.raises(ValueError, match="rate_hz"):
         sample_trajectory("P1", duration_s=1.0, rate_hz=rate)
+
+
+def test_falling_run_stops_at_last_complete_apex():
+    from slip_env import DEFAULT_OPTIONS
+
+    opts = DEFAULT_OPTIONS.replace(theta_sign="printed")  # falls within a few steps (docs/MODEL.md)
+    tr = sample_trajectory("P1", duration_s=20.0, options=opts)
+    ref = simulate("P1", duration_s=20.0, options=opts, integrator="reference")
+    run = tr["run"]
+    assert run.status == ref.status != "ok"
+    assert np.array_equal(run.records, ref.records)
+    t_apex = run.records[run.n_complete - 1, K.R_APEX_T]
+    assert tr["time_s"][-1] <= t_apex < tr["time_s"][-1] + 1e-3
