@@ -84,12 +84,13 @@ def random_batch(settings: Settings) -> tuple[list[str], np.ndarray, np.ndarray]
     return who, weights, e_ref
 
 
-def batch_once(settings: Settings, batch, threads: int) -> tuple[float, int]:
+def batch_once(settings: Settings, batch, threads: int) -> tuple[float, int, float]:
+    """Wall time (s), simulated steps and fraction of runs that did not fall, for one batch."""
     who, weights, e_ref = batch
     t0 = time.perf_counter()
     out = simulate_batch(who, weights, e_ref, duration_s=settings.duration_s, threads=threads)
     wall = time.perf_counter() - t0
-    return wall, int(out["n_steps"].sum())
+    return wall, int(out["n_steps"].sum()), float(np.mean(out["status_name"] == "ok"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,15 +143,16 @@ def main(argv: list[str] | None = None) -> int:
     # 3. batch throughput, 1 and 2 threads, alternating
     res: dict[int, list[float]] = {1: [], 2: []}
     steps_batch = 0
+    ok_frac = 0.0
     thread_counts = (1, 2) if max_threads >= 2 else (1,)
     for _ in range(settings.batch_repeats):
         for th in thread_counts:
-            wall, steps_batch = batch_once(settings, batch, th)
+            wall, steps_batch, ok_frac = batch_once(settings, batch, th)
             res[th].append(steps_batch / wall)
     one = med(res[1])
     two = med(res[2]) if res[2] else float("nan")
     print(f"\n3. batch of {settings.batch_size} random (participant, weights, E_ref), {settings.duration_s:g} s each, "
-          f"{steps_batch} steps per batch")
+          f"{steps_batch} steps per batch ({100 * ok_frac:.0f} % of the runs last the full duration, the rest fall)")
     print(f"   1 thread:  {one:12.0f} steps/s = {1e6 / one:.3f} us/step   (" +
           ", ".join(f"{x:.0f}" for x in res[1]) + ")")
     if res[2]:
@@ -172,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         "samples": {"reference_us_per_stride": ref_us, "fast_us_per_stride": fast_us,
                     "batch_strides_per_s_1core": res[1], "batch_strides_per_s_2cores": res[2]},
         "steps": {"same_runs": fast_steps, "single_run": single_steps, "batch": steps_batch},
+        "batch_ok_fraction": ok_frac,
         "targets": {
             "batch_1core_le_5us_per_stride": 1e6 / one <= 5.0,
             "fast_ge_300x_reference": ref_med / fast_med >= 300.0,
