@@ -444,6 +444,21 @@ def post_stance(state, par, rec, td, res):
     return ST_OK
 
 
+STIFF_STEP = 0.6
+"""The fast integrator's step is min(dt_s, STIFF_STEP / (sqrt(|k|/m) + c/m)): for the paper's
+participants (omega = sqrt(k/m) + c/m = 22-27 rad/s) that is dt_s = 20 ms; much stiffer or more
+damped legs get proportionally shorter steps, so the accuracy does not depend on k and c."""
+
+
+@njit(cache=True)
+def stance_dt(par, k):
+    """Step of the fast integrator for a stance with stiffness k (see STIFF_STEP)."""
+    m = par[P_M]
+    rate = math.sqrt(abs(k) / m) + par[P_C] / m
+    h = STIFF_STEP / rate if rate > 0.0 else par[P_DT]
+    return h if h < par[P_DT] else par[P_DT]
+
+
 @njit(cache=True)
 def simulate_step(state, par, rec):
     """Simulate one running step from the current apex to the next with the current controls
@@ -456,7 +471,8 @@ def simulate_step(state, par, rec):
     if st != ST_OK:
         return st
     st = stance(td[TD_XREL], td[TD_Y], td[TD_VX], td[TD_VY], state[S_K], par[P_C], par[P_L0], par[P_M],
-                par[P_G], state[S_F], par[P_DT], int(par[P_TAKEOFF]), par[P_FLOOR], par[P_MAXST], res, work)
+                par[P_G], state[S_F], stance_dt(par, state[S_K]), int(par[P_TAKEOFF]), par[P_FLOOR],
+                par[P_MAXST], res, work)
     if st != ST_OK:
         state[S_STATUS] = st
         return st

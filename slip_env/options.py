@@ -49,8 +49,9 @@ class ModelOptions:
         angle_units: units in which K_theta acts on theta: ``"rad"`` or ``"deg"``.
         floor_frac: a fall is declared when the COG drops below ``floor_frac * L0``.
         max_stance_s: a stance longer than this is "no_liftoff".
-        dt_s: step of the fast integrator (8th-order Dormand-Prince, fixed step with exact
-            event location).
+        dt_s: largest step of the fast integrator (8th-order Dormand-Prince, fixed step with exact
+            event location); stiff or heavily damped legs use ``kernel.STIFF_STEP / (sqrt(k/m) +
+            c/m)`` when that is shorter (never for P1-P4).
         rtol: relative tolerance of the reference integrator (scipy solve_ivp, DOP853);
             atol is ``rtol * 1e-2`` in SI units.
         window_s: steady-state window for summaries: the last ``window_s`` seconds of the run.

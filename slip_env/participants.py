@@ -173,7 +173,10 @@ def _range_text(lo: float, hi: float, lo_inc: bool, hi_inc: bool) -> str:
 
 
 def check_range(name: str, value: float, lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -> float:
-    """Raise ValueError naming ``name`` and the allowed range unless lo <= value <= hi and finite."""
+    """Raise ValueError naming ``name`` and the allowed range unless lo <= value <= hi and finite.
+    Booleans are not numbers here (a TOML ``true`` is an error, not 1.0)."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be a number in {_range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -232,10 +235,8 @@ def _coerce(name: str, value: Any) -> Any:
         return check_weights(value, name)
     if name == "base_gains_source":
         return str(value)
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    lo, hi, li, hi_inc = RANGES.get(name, (-math.inf, math.inf, True, True))
+    return check_range(name, value, lo, hi, li, hi_inc)
 
 
 def field_sources(cls: type = Participant) -> dict[str, str]:
@@ -287,6 +288,10 @@ def load_participant(path: str | Path, base: Participant | None = None) -> Parti
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise ValueError(f"participant file {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"participant file {str(path)!r} is a directory, not a .toml file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValueError(f"participant file {str(path)!r} cannot be read: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"participant file {str(path)!r} is not valid TOML: {e}") from None
     return participant_from_dict(data, base=base, origin=str(path))

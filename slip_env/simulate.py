@@ -130,7 +130,11 @@ STRIDE_JSON_FIELDS = {
 
 @dataclass
 class RunResult:
-    """One simulated run: per-step records (array of shape (n_steps, kernel.NR)) and summary."""
+    """One simulated run: per-step records (array of shape (n_steps, kernel.NR)) and summary.
+
+    For a run that failed, the last record is the failing step's partial record (entries the
+    step never reached are 0, never NaN); :attr:`n_complete` counts the complete steps.
+    """
 
     participant: Participant
     weights: tuple[float, float, float]
@@ -209,6 +213,10 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
 
         status, n = run_one_reference(par, state, recs, options.rtol)
     wall = time.perf_counter() - t0
+    if status != K.ST_OK and n > 0:
+        # the failing step's record is partial (documented): never expose a non-finite entry
+        last = recs[n - 1]
+        last[~np.isfinite(last)] = 0.0
     u = np.zeros(K.NU)
     K.summarize(recs, n, status, par, state, u)
     return RunResult(p, tuple(w), float(par[K.P_EREF]), float(duration_s), options, integrator,
@@ -235,10 +243,14 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     n = w.shape[0]
     if e.shape[0] != n:
         raise ValueError(f"e_ref_j has {e.shape[0]} entries but weights has {n} rows")
-    if not np.all(np.isfinite(w)) or w.min(initial=0.0) < 0.0 or w.max(initial=0.0) > 2.0:
-        raise ValueError("weights must be finite and in [0, 2]")
-    if not np.all(np.isfinite(e)) or (n and e.min() <= 0.0):
-        raise ValueError("e_ref_j must be finite and > 0")
+    bad_w = ~(np.isfinite(w) & (w >= 0.0) & (w <= 2.0)).all(axis=1)
+    if bad_w.any():
+        i = int(np.flatnonzero(bad_w)[0])
+        raise ValueError(f"weights must be finite and in [0, 2]; row {i} is {w[i].tolist()}")
+    bad_e = ~(np.isfinite(e) & (e > E_REF_RANGE[0]) & (e <= E_REF_RANGE[1]))
+    if bad_e.any():
+        i = int(np.flatnonzero(bad_e)[0])
+        raise ValueError(f"e_ref_j must be finite and in ({E_REF_RANGE[0]:g}, {E_REF_RANGE[1]:g}] J; row {i} is {e[i]!r}")
     if isinstance(participants, (str, Participant)):
         plist = [get_participant(participants)] * n
     else:

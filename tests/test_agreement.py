@@ -142,3 +142,15 @@ def test_paper_ci_implies_about_52_steps_for_p1():
     assert all(50 < n < 55 for n in ns), ns
     chk = paper_ci_check(p)
     assert np.all((chk["width_ratio"] > 2.4) & (chk["width_ratio"] < 2.8))
+
+
+@pytest.mark.parametrize("overrides", [{"k": 1e6}, {"c": 40000.0}, {"c": 1e5}, {"k": 2e5, "c": 5000.0}])
+def test_stiff_and_damped_legs_agree(overrides):
+    """The fast step shrinks with sqrt(k/m) + c/m (kernel.STIFF_STEP): extreme but allowed k and c
+    give the reference integrator's outcome too."""
+    fast = simulate("P1", weights=(1.0, 1.0, 1.0), duration_s=3.0, **overrides)
+    ref = simulate("P1", weights=(1.0, 1.0, 1.0), duration_s=3.0, integrator="reference", **overrides)
+    assert fast.status == ref.status
+    n = min(fast.n_complete, ref.n_complete)
+    assert np.abs(fast.records[:n, K.R_APEX_Y] - ref.records[:n, K.R_APEX_Y]).max(initial=0.0) <= 1e-7
+    assert np.abs(fast.records[:n, K.R_TD_X] - ref.records[:n, K.R_TD_X]).max(initial=0.0) <= 1e-7

@@ -128,9 +128,6 @@ def test_missing_toml_file(tmp_path):
         get_participant(str(tmp_path / "none.toml"))
 
 
-# Gaps in the core's validation found while writing these tests (reported to the lead; strict
-# xfail so that the fix turns them into failures that remind us to drop the marker).
-@pytest.mark.xfail(strict=True, reason="core gap: a non-numeric value names the parameter but not its range")
 def test_non_numeric_value_names_range(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text('base = "P1"\nk = "abc"\n')
@@ -138,7 +135,6 @@ def test_non_numeric_value_names_range(tmp_path):
         load_participant(path)
 
 
-@pytest.mark.xfail(strict=True, reason="core gap: a TOML boolean is silently taken as 1.0 / 0.0")
 def test_toml_boolean_rejected(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text('base = "P1"\nk = true\n')
@@ -146,10 +142,18 @@ def test_toml_boolean_rejected(tmp_path):
         load_participant(path)
 
 
-@pytest.mark.xfail(strict=True, reason="core gap: a directory as participant path raises IsADirectoryError")
 def test_directory_as_participant_path(tmp_path):
     with pytest.raises(ValueError):
         get_participant(str(tmp_path) + "/")
+
+
+def test_batch_rejects_bad_rows_naming_row_and_range():
+    from slip_env import simulate_batch
+
+    with pytest.raises(ValueError, match=r"e_ref_j must be finite and in \(0, 100000\] J; row 1"):
+        simulate_batch("P1", np.ones((2, 3)), np.array([900.0, 2e5]))
+    with pytest.raises(ValueError, match=r"weights must be finite and in \[0, 2\]; row 0"):
+        simulate_batch("P1", np.array([[1.0, 2.5, 1.0]]), np.array([900.0]))
 
 
 # --------------------------------------------------------------------------- command line

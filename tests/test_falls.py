@@ -35,10 +35,17 @@ CRAFTED = [
     # vertical leg, almost no forward speed, heavy damper: the mass settles on the leg and the
     # stance exceeds max_stance_s = 1 s
     ("no_liftoff", dict(theta0=0, vx0=1e-3, c=5000), ("fast", "reference")),
-    # a 1 g runner on a 1e6 N/m spring: omega dt = 632, the fixed-step integrator blows up and
-    # the non-finite state is caught
-    ("nonfinite", dict(m=0.001, k=1e6, c=0), ("fast",)),
+    # "nonfinite" cannot be reached through validated inputs (the fast step shrinks with the leg's
+    # stiffness, kernel.STIFF_STEP): it is crafted at kernel level below.
 ]
+
+
+def test_extreme_stiffness_stays_finite():
+    """A 1 g runner on a 1e6 N/m spring (omega = 3e4 rad/s) used to blow up a fixed 20 ms step;
+    the stiffness-scaled step integrates it, and nothing is NaN."""
+    run = simulate("P1", duration_s=2.0, m=0.001, k=1e6, c=0)
+    assert run.status != "nonfinite"
+    _assert_no_nan(run)
 
 
 @pytest.mark.parametrize("status,overrides,integrators", CRAFTED, ids=[c[0] for c in CRAFTED])
