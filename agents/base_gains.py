@@ -1,0 +1,226 @@
+"""The paper's search for the base gains that reach steady state fastest (section 3.2.3).
+
+Kitagawa et al. (Appl. Sci. 2025, 15(6), 3221), section 3.2.3: "the base gain K_base was
+determined through an exhaustive search to minimize the time required to reach a steady
+state ... The corresponding weight was set to 1.0." Table 3 lists the result (K_k_base,
+K_theta_base, K_f_base) for P1-P4; the paper gives neither the search ranges nor the E_ref used.
+
+Our protocol (docs/GRID.md, "Base gains"):
+
+* weights 1 (K_j = K_j_base, Eq. 8-10), 60 s runs, the default :class:`ModelOptions`;
+* E_ref = the participant's Table 4 E_ref (the only E_ref the paper pairs with each runner;
+  ``--e-ref`` overrides it);
+* exhaustive grid, by default at Table 3's own resolution:
+  K_k_base in [-3000, 0] N/m per m/s step 100 (31 values; Table 3: -600..-2000),
+  K_theta_base in [0, 0.40] rad per m/s step 0.01 (41; Table 3: 0.15-0.16),
+  K_f_base in [0, 30] N per J step 1 (31; Table 3: 8-14) -> 39,401 runs;
+* criterion: among runs that meet the speed objective (status ``ok``, ``settled`` and
+  ``|speed - v_ref| <= 0.002 m/s``, as in agents.grid), the smallest ``settling_time_s`` (slip_env.kernel.summarize:
+  the apex time after which every step has its speed within 1 % of v_ref and its stride
+  within 1 % of the steady-state mean); ties go to the smaller |speed - v_ref|, then to the
+  smaller stride SD, then to the lowest run index.
+
+Usage::
+
+    python -m agents.base_gains --participant P1
+    python -m agents.base_gains --participant P1 --kk -2000 0 50 --json base_P1.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+
+from slip_env.options import DEFAULT_OPTIONS, ModelOptions
+from slip_env.participants import RANGES, Participant, check_range, get_participant
+from slip_env.simulate import DURATION_RANGE, E_REF_RANGE, simulate, simulate_batch
+
+from .grid import SPEED_TOL_MPS, default_workers
+
+DEFAULT_KK = (-3000.0, 0.0, 100.0)
+DEFAULT_KTH = (0.0, 0.40, 0.01)
+DEFAULT_KF = (0.0, 30.0, 1.0)
+BATCH_RUNS = 2048
+MAX_RUNS = 5_000_000
+
+
+@dataclass(frozen=True)
+class GainAxis:
+    """One searched gain: values lo, lo + step, ... up to hi (inclusive)."""
+
+    name: str
+    lo: float
+    hi: float
+    step: float
+
+    def values(self) -> np.ndarray:
+        field = {"K_k": "k_k_base", "K_theta": "k_theta_base", "K_f": "k_f_base"}[self.name]
+        lo_r, hi_r, li, hi_inc = RANGES[field]
+        lo = check_range(f"{self.name} low", self.lo, lo_r, hi_r, li, hi_inc)
+        hi = check_range(f"{self.name} high", self.hi, lo_r, hi_r, li, hi_inc)
+        if hi < lo:
+            raise ValueError(f"{self.name} range: high ({hi:g}) must be >= low ({lo:g})")
+        step = check_range(f"{self.name} step", self.step, 0.0, 1e6, False, True)
+        n = int(np.floor((hi - lo) / step + 1e-9)) + 1
+        if n > 10**6:
+            raise ValueError(f"{self.name} range has {n} values; increase its step")
+        return np.round(lo + np.arange(n) * step, 10)
+
+
+def search_table(participant: str | Participant, kk: Sequence[float] = DEFAULT_KK,
+                 kth: Sequence[float] = DEFAULT_KTH, kf: Sequence[float] = DEFAULT_KF, e_ref_j: float | None = None,
+                 duration_s: float = 60.0, options: ModelOptions = DEFAULT_OPTIONS, workers: int | None = None,
+                 progress: bool = True) -> pd.DataFrame:
+    """Simulate every (K_k_base, K_theta_base, K_f_base) of the ranges with weights 1.
+
+    Ranges are ``(low, high, step)``; units N/m per m/s, rad per m/s, N per J. ``e_ref_j`` (J)
+    defaults to the participant's Table 4 E_ref. Returns one row per run with the gains,
+    ``status, stride_m, stride_sd_m, cadence_hz, speed_mps, speed_sd_mps, settling_time_s,
+    settled, n_steps``.
+    """
+    p = get_participant(participant)
+    axes = [GainAxis("K_k", *kk).values(), GainAxis("K_theta", *kth).values(), GainAxis("K_f", *kf).values()]
+    n = int(np.prod([len(a) for a in axes]))
+    if n > MAX_RUNS:
+        raise ValueError(f"the gain grid has {n:,} runs (max {MAX_RUNS:,}); use coarser steps")
+    e_ref = p.table4_e_ref_j if e_ref_j is None else check_range("e_ref_j", e_ref_j, *E_REF_RANGE, False, True)
+    duration_s = check_range("duration_s", duration_s, *DURATION_RANGE, False, True)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    # Participants per row carry the candidate base gains; weights 1 make K_j = K_j_base.
+    plist = [p.replace(k_k_base=float(a), k_theta_base=float(b), k_f_base=float(c)) for a, b, c in g]
+    ones = np.ones((n, 3))
+    eref = np.full(n, e_ref)
+    cols: dict[str, list[np.ndarray]] = {}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, unit="run", unit_scale=True, desc=f"base gains {p.name}", mininterval=0.5)
+    try:
+        for a in range(0, n, BATCH_RUNS):
+            b = min(a + BATCH_RUNS, n)
+            out = simulate_batch(plist[a:b], ones[a:b], eref[a:b], duration_s, options,
+                                 threads=workers or default_workers())
+            for key in ("status_name", "stride_m", "stride_sd_m", "cadence_hz", "speed_mps", "speed_sd_mps",
+                        "settling_time_s", "settled", "n_steps"):
+                cols.setdefault(key, []).append(out[key])
+            if bar is not None:
+                bar.update(b - a)
+    finally:
+        if bar is not None:
+            bar.close()
+    df = pd.DataFrame({"run": np.arange(n), "k_k_base": g[:, 0], "k_theta_base": g[:, 1], "k_f_base": g[:, 2]})
+    for key, parts in cols.items():
+        df["status" if key == "status_name" else key] = np.concatenate(parts)
+    df["settled"] = df["settled"] > 0.5
+    df["n_steps"] = df["n_steps"].astype(np.int64)
+    df.attrs.update({"participant": p.name, "e_ref_j": e_ref, "duration_s": duration_s})
+    return df
+
+
+def fastest(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_MPS) -> dict[str, Any]:
+    """The fastest-settling gains of a :func:`search_table` (criterion in the module docstring)."""
+    dv = np.abs(df["speed_mps"].to_numpy() - v_ref_mps)
+    ok = (df["status"].astype(str) == "ok").to_numpy() & df["settled"].to_numpy() & (dv <= speed_tol_mps)
+    if not ok.any():
+        raise ValueError(f"no gains reach a steady state at {v_ref_mps} m/s within the searched ranges")
+    c = df[ok].assign(_dv=dv[ok])
+    c = c.sort_values(["settling_time_s", "_dv", "stride_sd_m", "run"], kind="mergesort")
+    r = c.iloc[0]
+    return {"k_k_base": float(r["k_k_base"]), "k_theta_base": float(r["k_theta_base"]),
+            "k_f_base": float(r["k_f_base"]), "settling_time_s": float(r["settling_time_s"]),
+            "speed_mps": float(r["speed_mps"]), "stride_m": float(r["stride_m"]),
+            "cadence_hz": float(r["cadence_hz"]), "n_settled": int(ok.sum()), "n_runs": int(len(df)),
+            "n_ok": int((df["status"].astype(str) == "ok").sum())}
+
+
+def table3_run(p: Participant, e_ref_j: float, duration_s: float = 60.0,
+               options: ModelOptions = DEFAULT_OPTIONS) -> dict[str, Any]:
+    """Table 3's base gains with weights 1, simulated with our model (same E_ref)."""
+    s = simulate(p, weights=(1.0, 1.0, 1.0), e_ref_j=e_ref_j, duration_s=duration_s, options=options).summary
+    return {"k_k_base": p.k_k_base, "k_theta_base": p.k_theta_base, "k_f_base": p.k_f_base, "status": s.status,
+            "settled": s.settled, "settling_time_s": s.settling_time_s, "speed_mps": s.speed_mps,
+            "stride_m": s.stride_m, "cadence_hz": s.cadence_hz}
+
+
+def search(participant: str | Participant, kk: Sequence[float] = DEFAULT_KK, kth: Sequence[float] = DEFAULT_KTH,
+           kf: Sequence[float] = DEFAULT_KF, e_ref_j: float | None = None, duration_s: float = 60.0,
+           options: ModelOptions = DEFAULT_OPTIONS, workers: int | None = None, progress: bool = True,
+           speed_tol_mps: float = SPEED_TOL_MPS) -> dict[str, Any]:
+    """Run the base-gain search; returns ours (``"best"``) beside Table 3 (``"table3"``)."""
+    p = get_participant(participant)
+    t0 = time.perf_counter()
+    df = search_table(p, kk, kth, kf, e_ref_j, duration_s, options, workers, progress)
+    wall = time.perf_counter() - t0
+    e_ref = df.attrs["e_ref_j"]
+    counts = df["status"].value_counts()
+    try:
+        best: dict[str, Any] | None = fastest(df, p.v_ref_mps, speed_tol_mps)
+        why = None
+    except ValueError as e:
+        best, why = None, str(e)
+    return {
+        "participant": p.name, "e_ref_j": e_ref, "duration_s": duration_s,
+        "ranges": {"k_k_base": list(kk), "k_theta_base": list(kth), "k_f_base": list(kf)},
+        "speed_tol_mps": speed_tol_mps, "n_runs": int(len(df)),
+        "status_counts": {str(k): int(v) for k, v in counts.items()},
+        "best": best, "best_error": why, "table3": table3_run(p, e_ref, duration_s, options), "wall_s": round(wall, 2),
+        "total_steps": int(df["n_steps"].sum()),
+    }
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = _Parser(prog="python -m agents.base_gains", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--participant", required=True, help="P1..P4 or a participant TOML file")
+    ap.add_argument("--kk", type=float, nargs=3, default=DEFAULT_KK, metavar=("LOW", "HIGH", "STEP"),
+                    help="K_k_base range, N/m per m/s (default -3000 0 100)")
+    ap.add_argument("--kth", type=float, nargs=3, default=DEFAULT_KTH, metavar=("LOW", "HIGH", "STEP"),
+                    help="K_theta_base range, rad per m/s (default 0 0.4 0.01)")
+    ap.add_argument("--kf", type=float, nargs=3, default=DEFAULT_KF, metavar=("LOW", "HIGH", "STEP"),
+                    help="K_f_base range, N per J (default 0 30 1)")
+    ap.add_argument("--e-ref", type=float, default=None, help="E_ref in J (default: the participant's Table 4)")
+    ap.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
+    ap.add_argument("--workers", type=int, default=None, help="threads (default: cores)")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--json", default=None, help="also write the result to this JSON file")
+    args = ap.parse_args(argv)
+    try:
+        p = get_participant(args.participant)
+        res = search(p, args.kk, args.kth, args.kf, args.e_ref, args.duration, DEFAULT_OPTIONS, args.workers,
+                     not args.no_progress)
+    except ValueError as e:
+        ap.error(str(e))
+    b, t = res["best"], res["table3"]
+    print(f"base gains {res['participant']} (weights 1, E_ref {res['e_ref_j']:g} J, {res['n_runs']:,} runs, "
+          f"{res['total_steps']:,} steps, {res['wall_s']:.1f} s; status {res['status_counts']})")
+    if b is None:
+        print(f"  ours   : none ({res['best_error']})")
+    else:
+        print(f"  ours   : K_k {b['k_k_base']:g}, K_theta {b['k_theta_base']:g}, K_f {b['k_f_base']:g} -> "
+              f"settling {b['settling_time_s']:.2f} s, speed {b['speed_mps']:.4f} m/s, stride {b['stride_m']:.4f} m "
+              f"({b['n_settled']:,} runs settle with the speed objective)")
+    print(f"  Table 3: K_k {t['k_k_base']:g}, K_theta {t['k_theta_base']:g}, K_f {t['k_f_base']:g} -> "
+          f"{t['status']}, {'settling' if t['settled'] else 'NOT settled by'} {t['settling_time_s']:.2f} s, "
+          f"speed {t['speed_mps']:.4f} m/s")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+    return 0 if b is not None else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,336 @@
+"""Grid search (agents.grid): stored rows equal direct simulations, crash-safe resume, Ray
+backend equals local, best-match criterion, argument errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from agents import grid as G
+from agents.shards import ShardStore, StoreLockedError
+from slip_env import DEFAULT_OPTIONS, PARTICIPANTS, simulate
+
+REPO = Path(__file__).resolve().parents[1]
+# tiny grid: weights {0, 1, 2}, E_ref in {E_min, E_min + 20, E_min + 40} -> 81 runs
+TINY = dict(w_step=1.0, e_step=20.0, e_span=40.0)
+
+
+def _shard_stats(root: Path) -> dict[str, tuple[int, int]]:
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in sorted(root.glob("shard-*.parquet"))}
+
+
+def _log_shards(root: Path) -> list[list[int]]:
+    """Shards computed per session, in log order."""
+    sessions: dict[str, list[int]] = {}
+    for line in (root / "log.jsonl").read_text().splitlines():
+        d = json.loads(line)
+        sessions.setdefault(d["session"], []).append(d["shard"])
+    return list(sessions.values())
+
+
+@pytest.fixture(scope="module")
+def tiny_ref(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref")
+    df = G.run_grid("P1", out, **TINY, workers=1, progress=False, shard_runs=10)
+    return out, df
+
+
+# --------------------------------------------------------------------------- axes
+def test_paper_axes_and_size():
+    w, e = G.grid_axes("P1")
+    assert w.tolist() == [round(0.1 * i, 1) for i in range(21)]
+    assert e[0] == PARTICIPANTS["P1"].e_min_j == 900.0 and e[-1] == 1200.0 and len(e) == 301
+    assert np.all(np.diff(e) == 1.0)
+    spec = G.GridSpec.build("P3")
+    assert spec.n_runs == 2_787_561 == 21 * 21 * 21 * 301  # the issue text says 2,787,621: an arithmetic slip
+    w2, e2 = G.grid_axes("P4", w_step=0.3, e_step=7.0, e_span=20.0)
+    assert w2.tolist() == [0.0, 0.3, 0.6, 0.9, 1.2, 1.5, 1.8]
+    assert e2.tolist() == [660.0, 667.0, 674.0]
+
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(w_step=0.0), "w_step"), (dict(w_step=-0.1), "w_step"), (dict(w_step=2.5), "w_step"),
+    (dict(e_step=0.0), "e_step"), (dict(e_step=float("nan")), "e_step"), (dict(e_span=-1.0), "e_span"),
+])
+def test_axes_reject_bad_steps(kw, name):
+    with pytest.raises(ValueError, match=name):
+        G.grid_axes("P1", **kw)
+
+
+def test_run_grid_rejects_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="unknown participant"):
+        G.run_grid("P9", tmp_path, **TINY)
+    with pytest.raises(ValueError, match="workers"):
+        G.run_grid("P1", tmp_path, **TINY, workers=0)
+    with pytest.raises(ValueError, match="backend"):
+        G.run_grid("P1", tmp_path, **TINY, backend="dask")
+    with pytest.raises(ValueError, match="shard_runs"):
+        G.run_grid("P1", tmp_path, **TINY, shard_runs=0)
+    assert not any(tmp_path.iterdir())  # nothing written on bad input
+
+
+def test_signature_separates_settings(tmp_path):
+    base = G.grid_dir(tmp_path, "P1", **TINY)
+    others = [
+        G.grid_dir(tmp_path, "P1", w_step=1.0, e_step=10.0, e_span=40.0),
+        G.grid_dir(tmp_path, "P1", **TINY, duration_s=30.0),
+        G.grid_dir(tmp_path, "P1", **TINY, options=DEFAULT_OPTIONS.replace(ev_init="zero")),
+        G.grid_dir(tmp_path, PARTICIPANTS["P1"].replace(k=30000.0), **TINY),
+        G.grid_dir(tmp_path, "P1", **TINY, shard_runs=7),
+    ]
+    assert base.parent.name == "P1"
+    assert len({base, *others}) == 6
+    assert G.grid_dir(tmp_path, "p1", **TINY) == base
+
+
+# --------------------------------------------------------------------------- content
+def test_tiny_grid_rows_equal_direct_simulations(tiny_ref, tmp_path):
+    out, ref = tiny_ref
+    # the same grid with 2 worker processes gives the identical table
+    df = G.run_grid("P1", tmp_path, **TINY, workers=2, progress=False, shard_runs=10)
+    pd.testing.assert_frame_equal(df, ref)
+    assert list(df.columns) == list(G.GRID_COLUMNS)
+    assert len(df) == 81 and df["run"].tolist() == list(range(81))
+    assert set(df["status"].astype(str)) - {"ok"}, "the tiny grid should contain falls too"
+    assert (df["status"].astype(str) == "ok").sum() > 0
+    for r in df.itertuples():
+        run = simulate("P1", weights=(r.w_k, r.w_theta, r.w_f), e_ref_j=r.e_ref_j, duration_s=60.0)
+        s = run.summary
+        assert r.status == s.status
+        assert r.n_steps == s.n_steps == len(run.records)
+        for col in ("stride_m", "stride_sd_m", "cadence_hz", "cadence_sd_hz", "speed_mps", "speed_sd_mps",
+                    "amplitude_mm", "amplitude_sd_mm", "settling_time_s"):
+            assert getattr(r, col) == pytest.approx(getattr(s, col), rel=1e-12, abs=1e-12), col
+        assert r.settled == s.settled
+    # grid order is C order over (w_k, w_theta, w_f, e_ref_j)
+    w, e = G.grid_axes("P1", **TINY)
+    row = df.iloc[((2 * 3 + 0) * 3 + 1) * 3 + 2]
+    assert (row.w_k, row.w_theta, row.w_f, row.e_ref_j) == (w[2], w[0], w[1], e[2])
+    # pandas reads one shard directly
+    root = G.grid_dir(tmp_path, "P1", **TINY, shard_runs=10)
+    one = pd.read_parquet(root / "shard-000003.parquet")
+    assert one["run"].tolist() == list(range(30, 40))
+    manifest = json.loads((root / "manifest.json").read_text())
+    assert manifest["n_runs"] == 81 and manifest["n_shards"] == 9 and manifest["w_step"] == 1.0
+    assert json.loads((root / "complete.json").read_text())["status_counts"] == G.status_counts(df)
+
+
+def test_load_grid(tiny_ref, tmp_path):
+    out, ref = tiny_ref
+    pd.testing.assert_frame_equal(G.load_grid(out, "P1", **TINY, shard_runs=10), ref)
+    assert G.load_grid(out, "P1", w_step=1.0, e_step=10.0, e_span=40.0, shard_runs=10) is None  # not run
+    found = G.find_complete_grids(out, "P1")
+    assert len(found) == 1 and found[0]["n_runs"] == 81
+    assert G.find_complete_grids(tmp_path, "P1") == []
+
+
+# --------------------------------------------------------------------------- crash safety
+def test_interrupt_mid_write_then_resume(tiny_ref, tmp_path, monkeypatch):
+    """An interrupt arriving while shard 4 is being written: shards 0-3 survive, the
+    half-written one is never taken as finished, the restart computes exactly the rest."""
+    _, ref = tiny_ref
+    real_write = ShardStore.write
+    calls = []
+
+    def flaky_write(self, i, table):
+        calls.append(i)
+        if len(calls) == 5:  # leave a half-written temp file, as a kill during the write would
+            (self.root / f".tmp-shard-{i:06d}.parquet.{os.getpid()}").write_bytes(b"PAR1 half a shard")
+            raise KeyboardInterrupt
+        return real_write(self, i, table)
+
+    monkeypatch.setattr(ShardStore, "write", flaky_write)
+    with pytest.raises(KeyboardInterrupt):
+        G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False, shard_runs=10)
+    monkeypatch.setattr(ShardStore, "write", real_write)
+    root = G.grid_dir(tmp_path, "P1", **TINY, shard_runs=10)
+    before = _shard_stats(root)
+    assert sorted(before) == [f"shard-{i:06d}.parquet" for i in range(4)]
+    assert G.load_grid(tmp_path, "P1", **TINY, shard_runs=10) is None  # incomplete
+    df = G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False, shard_runs=10)
+    pd.testing.assert_frame_equal(df, ref)
+    after = _shard_stats(root)
+    assert all(after[name] == st for name, st in before.items())  # not rewritten
+    assert _log_shards(root) == [[0, 1, 2, 3], [4, 5, 6, 7, 8]]
+    assert not list(root.glob(".tmp-*"))
+
+
+def test_damaged_shard_is_recomputed(tiny_ref, tmp_path):
+    _, ref = tiny_ref
+    G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False, shard_runs=10)
+    root = G.grid_dir(tmp_path, "P1", **TINY, shard_runs=10)
+    victim = root / "shard-000002.parquet"
+    victim.write_bytes(victim.read_bytes()[:100])  # truncated under its final name
+    with pytest.warns(UserWarning, match="shard-000002"):
+        assert G.load_grid(tmp_path, "P1", **TINY, shard_runs=10) is None
+    with pytest.warns(UserWarning, match="shard-000002"):
+        df = G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False, shard_runs=10)
+    pd.testing.assert_frame_equal(df, ref)
+    assert _log_shards(root)[-1] == [2]
+
+
+def test_writer_lock(tmp_path):
+    store = ShardStore(tmp_path / "s", 1, lambda i: 1)
+    store.acquire()
+    try:
+        with pytest.raises(StoreLockedError, match="another process"):
+            ShardStore(tmp_path / "s", 1, lambda i: 1).acquire()
+    finally:
+        store.release()
+    ShardStore(tmp_path / "s", 1, lambda i: 1).acquire()  # free again
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "agents.grid", *args]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL])
+def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
+    """A real process killed mid-grid (SIGTERM, Ctrl-C to the process group, or kill -9),
+    then restarted with the same command: nothing finished is lost or recomputed."""
+    args = ["--participant", "P2", "--w-step", "0.25", "--e-step", "10", "--e-span", "20", "--duration", "30",
+            "--shard-runs", "20", "--workers", "2", "--out", str(tmp_path), "--no-progress"]
+    spec = G.GridSpec.build("P2", 0.25, 10.0, 20.0, 30.0, shard_runs=20)
+    root = spec.root(tmp_path)
+    proc = subprocess.Popen(_cli(*args), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while len(list(root.glob("shard-*.parquet"))) < 3:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "no shard appeared"
+        time.sleep(0.005)
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)  # what Ctrl-C in a terminal does
+    else:
+        proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    if sig == signal.SIGKILL:
+        assert proc.returncode == -signal.SIGKILL
+        time.sleep(0.5)  # orphaned workers see the closed pipe and exit
+    else:
+        assert proc.returncode == 130, err
+        assert err.strip().splitlines()[-1].startswith("interrupted:")
+    before = _shard_stats(root)
+    assert 3 <= len(before) < spec.n_shards, "the grid should have been stopped mid-way"
+    res = subprocess.run(_cli(*args), cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    after = _shard_stats(root)
+    assert len(after) == spec.n_shards
+    assert all(after[name] == st for name, st in before.items())
+    sessions = _log_shards(root)
+    first_done = {int(n[6:12]) for n in before}
+    assert set(sessions[-1]) == set(range(spec.n_shards)) - first_done  # exactly the missing ones
+    assert len(sessions[-1]) == len(set(sessions[-1]))
+    df = G.load_grid(tmp_path, "P2", 0.25, 10.0, 20.0, 30.0, shard_runs=20)
+    assert df is not None and df["run"].tolist() == list(range(spec.n_runs))
+    probe = df.iloc[[0, 137, spec.n_runs - 1]]
+    for r in probe.itertuples():
+        s = simulate("P2", weights=(r.w_k, r.w_theta, r.w_f), e_ref_j=r.e_ref_j, duration_s=30.0).summary
+        assert (r.status, r.n_steps) == (s.status, s.n_steps) and r.stride_m == pytest.approx(s.stride_m, rel=1e-12)
+
+
+# --------------------------------------------------------------------------- Ray
+def test_ray_backend_equals_local(tiny_ref, tmp_path):
+    pytest.importorskip("ray")
+    _, ref = tiny_ref
+    df = G.run_grid("P1", tmp_path, **TINY, workers=2, backend="ray", progress=False, shard_runs=10)
+    pd.testing.assert_frame_equal(df, ref)
+    import ray
+
+    assert not ray.is_initialized()  # the local Ray it started is shut down again
+
+
+# --------------------------------------------------------------------------- best match
+def _frame(rows):
+    cols = ["run", "w_k", "w_theta", "w_f", "e_ref_j", "status", "stride_m", "cadence_hz", "speed_mps",
+            "amplitude_mm", "settling_time_s", "settled"]
+    return pd.DataFrame([dict(zip(cols, r)) for r in rows])
+
+
+def test_best_match_criterion():
+    p = PARTICIPANTS["P1"]  # experiment: stride 0.797 m, cadence 2.79 steps/s, v_ref 2.22 m/s
+    df = _frame([
+        (0, 0.0, 0.0, 0.0, 900.0, "below_floor", 0.797, 2.79, 2.22, 40.0, 60.0, False),  # perfect but fell
+        (1, 0.1, 0.0, 0.0, 900.0, "ok", 0.797, 2.79, 2.2221, 40.0, 9.0, True),          # speed off by 0.0021
+        (2, 0.2, 0.0, 0.0, 900.0, "ok", 0.800, 2.77, 2.2185, 45.0, 9.0, True),          # 3 mm, -0.02
+        (3, 0.3, 0.0, 0.0, 901.0, "ok", 0.795, 2.80, 2.2219, 46.0, 9.0, True),          # -2 mm, +0.01
+        (4, 0.4, 0.0, 0.0, 902.0, "ok", 0.797, 2.79, 2.2200, 47.0, 60.0, False),        # never settled
+        (5, 0.5, 0.0, 0.0, 903.0, "ok", 0.797, 2.81, 2.2390, 47.0, 9.0, True),          # speed off
+    ])
+    b = G.best_match(df, p)
+    assert b["run"] == 3 and b["weights"] == (0.3, 0.0, 0.0) and b["e_ref_j"] == 901.0
+    assert b["stride_error_m"] == pytest.approx(-0.002) and b["cadence_error_hz"] == pytest.approx(0.01)
+    assert b["amplitude_error_mm"] == pytest.approx(46.0 - 41.4)
+    assert b["match_error"] == pytest.approx(np.hypot(0.002 / 0.797, 0.01 / 2.79))
+    assert (b["n_runs"], b["n_ok"], b["n_speed_ok"]) == (6, 5, 2)
+    assert G.speed_objective(df, 2.22).tolist() == [False, False, True, True, False, False]
+    # a looser speed objective admits run 1 (exact stride and cadence); dropping `settled` run 4
+    assert G.best_match(df, p, speed_tol_mps=0.0025)["run"] == 1
+    assert G.best_match(df, p, require_settled=False)["run"] == 4
+    # targets as a mapping
+    assert G.best_match(df, {"stride_m": 0.800, "cadence_hz": 2.77})["run"] == 2
+    with pytest.raises(ValueError, match="speed objective"):
+        G.best_match(df[df["status"] != "ok"], p)
+    with pytest.raises(ValueError, match="stride_m"):
+        G.best_match(df, {"cadence_hz": 2.7})
+
+
+def test_nearest_table4_and_within_target():
+    t4 = G.nearest_table4({"weights": (0.4, 1.0, 0.5), "e_ref_j": 800.0}, "P3")
+    assert t4["own"]["participant"] == "P3" and t4["own"]["weight_diff"] == [0.0, 0.0, 0.1]
+    assert t4["own"]["e_above_min_diff_j"] == -4.0  # 800 - 770 = 30 J vs Table 4's 804 - 770 = 34 J
+    assert t4["nearest"]["participant"] == "P3" and t4["nearest"]["max_weight_diff"] == pytest.approx(0.1)
+    # E_ref is compared above each runner's E_min: P1's 936 J (E_min + 36) matches P2's 926 J (E_min + 36)
+    far = G.nearest_table4({"weights": (0.6, 1.0, 2.0), "e_ref_j": 936.0}, "P1")
+    assert far["nearest"]["participant"] == "P2" and far["nearest"]["e_above_min_diff_j"] == 0.0
+    df = _frame([
+        (0, 0, 0, 0, 900.0, "ok", 0.7989, 2.7801, 2.2181, 0, 0, True),   # 1.9 mm, -0.0099: inside
+        (1, 0, 0, 0, 900.0, "ok", 0.7991, 2.7801, 2.2181, 0, 0, True),   # 2.1 mm: outside
+        (2, 0, 0, 0, 900.0, "ok", 0.7970, 2.8001, 2.2181, 0, 0, True),   # cadence +0.0101: outside
+        (3, 0, 0, 0, 900.0, "ok", 0.7970, 2.7900, 2.2221, 0, 0, True),   # speed objective missed
+        (4, 0, 0, 0, 900.0, "backwards", 0.797, 2.79, 2.22, 0, 0, False),
+    ])
+    assert G.within_target(df, "P1").tolist() == [True, False, False, False, False]
+
+
+# --------------------------------------------------------------------------- CLI
+@pytest.mark.parametrize("argv, needle", [
+    (["--participant", "P9"], "unknown participant"),
+    (["--participant", "P1", "--w-step", "0"], "w_step"),
+    (["--participant", "P1", "--w-step", "-0.1"], "w_step"),
+    (["--participant", "P1", "--e-step", "0"], "e_step"),
+    (["--participant", "P1", "--e-span", "-1"], "e_span"),
+    (["--participant", "P1", "--workers", "0"], "workers"),
+    (["--participant", "P1", "--backend", "dask"], "backend"),
+    (["--participant", "P1", "--address", "1.2.3.4:6379"], "address"),
+    (["--participant", "P1", "--w-step", "abc"], "w-step"),
+    ([], "participant"),
+])
+def test_cli_bad_arguments_exit_2(argv, needle, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        G.main([*argv, "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and err.startswith("python -m agents.grid: error:")
+    assert not any(tmp_path.iterdir())
+
+
+def test_cli_subprocess_exit_code_and_summary(tmp_path):
+    bad = subprocess.run(_cli("--participant", "P1", "--e-span", "-5"), cwd=REPO, capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "e_span" in bad.stderr
+    ok = subprocess.run(_cli("--participant", "P3", "--w-step", "1", "--e-step", "20", "--e-span", "40",
+                             "--workers", "1", "--out", str(tmp_path), "--no-progress", "--json",
+                             str(tmp_path / "s.json")), cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stderr
+    assert "81 runs" in ok.stdout and "best match" in ok.stdout
+    s = json.loads((tmp_path / "s.json").read_text())
+    assert s["n_runs"] == 81 and sum(s["status_counts"].values()) == 81
