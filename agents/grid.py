@@ -39,6 +39,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -133,6 +134,22 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
 
 
 # --------------------------------------------------------------------------- spec
+CODE_FILES = ("kernel.py", "simulate.py", "options.py")
+"""Simulator sources whose bytes enter a grid's signature (:func:`code_fingerprint`)."""
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """SHA-256 (first 16 hex digits) of the simulator sources that determine a run's result
+    (:data:`CODE_FILES` of ``slip_env``). Any edit there starts a new grid instead of mixing
+    results of two simulator versions; the old grid stays on disk."""
+    h = hashlib.sha256()
+    base = Path(slip_env.__file__).parent
+    for name in CODE_FILES:
+        h.update(name.encode() + b"\0" + (base / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
 @dataclass(frozen=True)
 class GridSpec:
     """Everything that defines one grid (and so its storage signature)."""
@@ -187,6 +204,7 @@ class GridSpec:
         return {
             "schema": SCHEMA_VERSION,
             "sliprun_version": slip_env.__version__,
+            "code": code_fingerprint(),
             "participant": self.participant.to_toml_dict(),
             "w_step": self.w_step, "e_step_j": self.e_step, "e_span_j": self.e_span,
             "duration_s": self.duration_s,
@@ -481,7 +499,10 @@ def load_grid(out_dir: str | Path, participant: str | Participant, w_step: float
 
 
 def find_complete_grids(out_dir: str | Path, participant: str | Participant) -> list[dict[str, Any]]:
-    """Manifests (plus ``"path"``) of the complete grids stored for a participant, largest first."""
+    """Manifests of the complete grids stored for a participant, plus ``"path"`` and
+    ``"current_code"`` (made by the simulator sources as they are now, see
+    :func:`code_fingerprint`); current ones first, then the largest first. Read one with
+    ``ShardStore``/``pandas.read_parquet`` or, if current, :func:`load_grid` with its settings."""
     p = get_participant(participant)
     base = Path(out_dir) / p.name
     found = []
@@ -495,8 +516,8 @@ def find_complete_grids(out_dir: str | Path, participant: str | Participant) -> 
             runs, shard_runs = int(m.get("n_runs", 0)), int(m.get("shard_runs", 1))
             store = ShardStore(d, n, lambda i: min(shard_runs, runs - i * shard_runs))
             if n > 0 and len(store.finished()) == n:
-                found.append({**m, "path": str(d)})
-    return sorted(found, key=lambda m: -m["n_runs"])
+                found.append({**m, "path": str(d), "current_code": m.get("code") == code_fingerprint()})
+    return sorted(found, key=lambda m: (not m["current_code"], -m["n_runs"]))
 
 
 # --------------------------------------------------------------------------- best match

@@ -92,6 +92,18 @@ def test_signature_separates_settings(tmp_path):
     assert G.grid_dir(tmp_path, "p1", **TINY) == base
 
 
+def test_simulator_edit_starts_a_new_grid(tiny_ref, monkeypatch):
+    """A change of the simulator sources changes the signature: old results are never mixed in."""
+    out, _ = tiny_ref
+    before = G.grid_dir(out, "P1", **TINY, shard_runs=10)
+    assert json.loads((before / "manifest.json").read_text())["code"] == G.code_fingerprint()
+    monkeypatch.setattr(G, "code_fingerprint", lambda: "0123456789abcdef")
+    assert G.grid_dir(out, "P1", **TINY, shard_runs=10) != before
+    assert G.load_grid(out, "P1", **TINY, shard_runs=10) is None
+    found = G.find_complete_grids(out, "P1")
+    assert [f["current_code"] for f in found] == [False] and found[0]["path"] == str(before)
+
+
 # --------------------------------------------------------------------------- content
 def test_tiny_grid_rows_equal_direct_simulations(tiny_ref, tmp_path):
     out, ref = tiny_ref
