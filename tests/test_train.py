@@ -1,0 +1,224 @@
+"""train.py and agents.ppo: a smoke run writes every artifact and a schema-valid comparison,
+resume recomputes nothing, bad arguments exit 2 with one line, the PPO helpers do what they say."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import train  # noqa: E402
+from agents import compare  # noqa: E402
+from agents.ppo import (EpisodeBandit, HYPERPARAMS, NormalizedPolicy, TrainingMonitor, env_kwargs_for,  # noqa: E402
+                        evaluate_run, train_ppo, warm_start_constant)
+from slip_env.env import SlipRunEnv  # noqa: E402
+from slip_env.simulate import simulate  # noqa: E402
+
+SMOKE = ["--participant", "P3", "--timesteps", "3000", "--eval-freq", "1000", "--coarse-w-step", "1.0",
+         "--coarse-e-step", "50", "--grid-workers", "1", "--cmaes-evals", "16", "--no-progress"]
+PHASE_FILES = ("model.zip", "vecnormalize.pkl", "evaluations.csv", "evaluations.json", "progress.json")
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """One tiny end-to-end run of train.py (empty grid folder, so it runs its coarse grid)."""
+    tmp = tmp_path_factory.mktemp("train")
+    out = tmp / "cmp.json"
+    argv = SMOKE + ["--log-folder", str(tmp / "logs"), "--grid-dir", str(tmp / "grids"), "--json", str(out)]
+    assert train.main(argv) == 0
+    run_dir = tmp / "logs" / "ppo" / "SlipRun-v0_P3_1"
+    return {"tmp": tmp, "run_dir": run_dir, "json": out, "argv": argv}
+
+
+def test_smoke_run_writes_every_artifact(smoke):
+    run_dir = smoke["run_dir"]
+    for name in ("config.json", "comparison.json", "comparison.txt", "comparison.png", "cmaes.json",
+                 "ppo_episode/snapshot.json"):
+        assert (run_dir / name).is_file(), name
+    for phase in ("ppo_episode", "ppo_step"):
+        for name in PHASE_FILES:
+            assert (run_dir / phase / name).is_file(), f"{phase}/{name}"
+    for m in compare.METHODS:
+        assert (run_dir / "rows" / f"{m}.json").is_file()
+    assert (run_dir / "comparison.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    cfg = json.loads((run_dir / "config.json").read_text())
+    assert cfg["args"]["timesteps"] == 3000 and cfg["args"]["seed"] == 0
+    assert cfg["args"]["hyperparams"]["episode"]["learning_rate"] == HYPERPARAMS["episode"]["learning_rate"]
+    # the saved model and statistics load and act
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    model = PPO.load(str(run_dir / "ppo_step" / "model.zip"), device="cpu")
+    vn = VecNormalize.load(str(run_dir / "ppo_step" / "vecnormalize.pkl"),
+                           DummyVecEnv([lambda: SlipRunEnv("P3")]))
+    obs = SlipRunEnv("P3").reset(seed=0)[0]
+    act, _ = NormalizedPolicy(model, vn).predict(obs[None])
+    assert act.shape == (1, 4) and np.all(np.isfinite(act))
+    curve = (run_dir / "ppo_episode" / "evaluations.csv").read_text().splitlines()
+    assert curve[0].startswith("env_steps,") and len(curve) >= 3  # header + evaluations at 1000, 2000, ... and end
+
+
+def test_smoke_comparison_json_is_schema_valid(smoke):
+    doc = json.loads(smoke["json"].read_text())
+    assert doc == json.loads((smoke["run_dir"] / "comparison.json").read_text())
+    compare.validate_comparison(doc)  # raises on any schema problem
+    assert doc["participant"] == "P3"
+    assert doc["target"]["stride_m"] == 0.817 and doc["target"]["cadence_hz"] == 2.71  # Table 5 (Exp), P3
+    rows = {r["method"]: r for r in doc["rows"]}
+    assert list(rows) == list(compare.METHODS)
+    for r in rows.values():
+        for key in ("weights", "e_ref_j", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm", "stride_error_m",
+                    "cadence_error_hz", "amplitude_error_mm", "strides_simulated", "wall_s"):
+            assert key in r
+    assert rows["grid"]["grid_kind"] == "coarse" and "coarse grid" in rows["grid"]["note"]
+    assert rows["grid"]["strides_simulated"] > 0 and rows["cmaes"]["strides_simulated"] > 0
+    assert rows["base"]["strides_simulated"] == 0
+    # PPO rows cost what was simulated: at least the budget, at most one extra vec-step of bandit pulls
+    for m in ("ppo_episode", "ppo_step"):
+        assert 3000 <= rows[m]["strides_simulated"] <= 3000 + 8 * 200
+    # base row = a direct simulation of weights 1 with Table 4's E_ref
+    s = simulate("P3", weights=(1, 1, 1), e_ref_j=804).summary
+    assert rows["base"]["stride_m"] == pytest.approx(s.stride_m, abs=1e-12)
+    assert rows["base"]["stride_error_m"] == pytest.approx(s.stride_m - 0.817, abs=1e-12)
+
+
+def test_resume_recomputes_nothing(smoke):
+    run_dir = smoke["run_dir"]
+    before = {p: p.stat().st_mtime_ns for p in (run_dir / "rows").glob("*.json")}
+    models = {ph: (run_dir / ph / "model.zip").stat().st_mtime_ns for ph in ("ppo_episode", "ppo_step")}
+    old = json.loads((run_dir / "comparison.json").read_text())
+    assert train.main(["--resume", str(run_dir), "--no-progress"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in (run_dir / "rows").glob("*.json")} == before
+    assert {ph: (run_dir / ph / "model.zip").stat().st_mtime_ns for ph in models} == models
+    new = json.loads((run_dir / "comparison.json").read_text())
+    assert new["rows"] == old["rows"]
+    assert not (run_dir.parent / "SlipRun-v0_P3_2").exists()
+
+
+def test_next_run_gets_next_number(tmp_path):
+    a = train.new_run_dir(str(tmp_path), "P1")
+    b = train.new_run_dir(str(tmp_path), "P1")
+    assert (a.name, b.name) == ("SlipRun-v0_P1_1", "SlipRun-v0_P1_2")
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--participant", "P9"], "unknown participant"),
+    (["--timesteps", "0"], "--timesteps"),
+    (["--n-envs", "0"], "--n-envs"),
+    (["--step-fraction", "1.5"], "--step-fraction"),
+    (["--eval-freq", "-1"], "--eval-freq"),
+    (["--coarse-w-step", "0"], "--coarse-w-step"),
+    (["--coarse-e-step", "-1"], "--coarse-e-step"),
+    (["--decision", "sometimes"], "--decision"),
+    (["--resume", "/nonexistent/run"], "--resume"),
+    (["--seed", "-3"], "--seed"),
+    (["--timesteps", "many"], "--timesteps"),
+])
+def test_bad_arguments_exit_2_with_one_line(extra, words, capsys):
+    with pytest.raises(SystemExit) as e:
+        train.parse_args(extra)
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err and err.startswith("train.py: error:")
+
+
+def test_bad_argument_from_the_shell():
+    r = subprocess.run([sys.executable, str(ROOT / "train.py"), "--participant", "P9"], capture_output=True,
+                       text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and "unknown participant 'P9'" in r.stderr
+
+
+# --------------------------------------------------------------------------- agents.ppo
+def test_bandit_reward_is_the_mean_env_reward_over_the_steady_window():
+    a = np.array([-0.4, 0.2, 0.1, -0.75])
+    kw = env_kwargs_for("P3", "episode")
+    bandit = EpisodeBandit(SlipRunEnv(**kw), transform="mean")
+    obs0, _ = bandit.reset(seed=0)
+    obs, r, term, trunc, info = bandit.step(a)
+    assert term and not trunc and np.array_equal(obs, obs0)
+    env = SlipRunEnv(**kw)
+    env.reset(seed=0)
+    total, n = 0.0, 0
+    while True:  # independent recomputation: later actions are ignored by decision="episode"
+        _, ri, te, tr, inf = env.step(a if n == 0 else -a)
+        n += 1
+        if inf["apex_time_s"] >= 60.0 - 20.0 and inf["cadence_hz"] > 0:
+            total += ri
+        if te or tr:
+            break
+    assert info["env_steps"] == n and not info["fell"]
+    assert r == pytest.approx(total / (20.0 * 2.71), rel=1e-12)
+    log_bandit = EpisodeBandit(SlipRunEnv(**kw), transform="log")
+    log_bandit.reset(seed=0)
+    assert log_bandit.step(a)[1] == pytest.approx(-np.log(-r + 1e-3), rel=1e-12)
+
+
+def test_bandit_fall_is_worse_than_any_finished_run():
+    kw = env_kwargs_for("P1", "episode")
+    bandit = EpisodeBandit(SlipRunEnv(**kw), transform="mean")
+    bandit.reset(seed=0)
+    _, r_fall, _, _, info = bandit.step(np.array([0.0, -1.0, 0.0, -1.0]))  # w_theta = 0, E_min: falls
+    assert info["fell"] and info["env_steps"] < 100
+    bandit.reset(seed=0)
+    _, r_far, _, _, info2 = bandit.step(np.array([0.0, 0.0, 0.0, 1.0]))  # E_min + 300 J: far off, no fall
+    assert not info2["fell"] and r_fall < r_far
+
+
+def test_evaluate_run_matches_a_direct_simulation_and_the_shared_evaluation():
+    from agents.baseline import TacticsPolicy
+    from agents.evaluate import evaluate_policy
+
+    pi = TacticsPolicy((0.4, 1.0, 0.4), 804.0, participant="P3")
+    ev = evaluate_run(pi, "P3", "step")
+    s = simulate("P3", weights=(0.4, 1.0, 0.4), e_ref_j=804.0).summary
+    assert ev["status"] == "ok" and ev["n_window"] == s.n_window
+    assert ev["stride_m"] == pytest.approx(s.stride_m, rel=1e-12)
+    assert ev["cadence_hz"] == pytest.approx(s.cadence_hz, rel=1e-12)
+    assert ev["amplitude_mm"] == pytest.approx(s.amplitude_mm, rel=1e-12)
+    shared = evaluate_policy(pi, participant="P3", term_clip=1e6)
+    assert ev["stride_m"] == pytest.approx(shared.stride_m, rel=1e-12)
+    assert ev["return"] == pytest.approx(shared.mean_return, rel=1e-9)
+    assert ev["weights_range"][0][0] == ev["weights_range"][0][1] == pytest.approx(0.4)
+    assert ev["e_ref_range_j"][0] == pytest.approx(804.0)
+    assert ev["stride_error_m"] == pytest.approx(s.stride_m - 0.817, rel=1e-12)
+
+
+def test_warm_start_makes_the_policy_constant():
+    from agents.ppo import make_train_env, new_model
+
+    hp = HYPERPARAMS["step"]
+    venv = make_train_env("P2", "step", 2, 0, hp)
+    model = new_model(venv, hp, 0)
+    target = np.array([0.1, -0.2, 0.3, -0.7])
+    warm_start_constant(model, target)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        obs = rng.normal(size=(1, 14)).astype(np.float32)
+        act, _ = model.predict(obs, deterministic=True)
+        assert np.allclose(act[0], target, atol=1e-6)
+
+
+def test_learning_rate_decays_linearly_in_simulated_steps():
+    mon = TrainingMonitor(lambda: {}, 1e-3, 0.0, 100, 1100, 1100, 0, start_steps=100, lr_power=1.0)
+    assert mon.lr_now() == pytest.approx(1e-3)
+    mon.steps_done = 600
+    assert mon.lr_now() == pytest.approx(5e-4)
+    mon.steps_done = 5000
+    assert mon.lr_now() == 0.0
+
+
+def test_same_seed_same_result(tmp_path):
+    a = train_ppo("P4", tmp_path / "a", seed=3, timesteps=2500, decision="episode", eval_freq=0, progress=False)
+    b = train_ppo("P4", tmp_path / "b", seed=3, timesteps=2500, decision="episode", eval_freq=0, progress=False)
+    c = train_ppo("P4", tmp_path / "c", seed=4, timesteps=2500, decision="episode", eval_freq=0, progress=False)
+    fa, fb, fc = (x["ppo_episode"]["final"] for x in (a, b, c))
+    assert fa["weights"] == fb["weights"] and fa["e_ref_j"] == fb["e_ref_j"] and fa["stride_m"] == fb["stride_m"]
+    assert fa["e_ref_j"] != fc["e_ref_j"]
