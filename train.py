@@ -33,7 +33,6 @@ import argparse
 import copy
 import dataclasses
 import json
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -295,15 +294,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                     tensorboard=args.tensorboard, progress=args.progress, hyperparams=args.hyperparams)
     for method, rec in ppo.items():
         f = rec["final"]
+        picked = (f"best of {len(rec['curve'])} evaluations (at {f['env_steps']:,} training steps); cost = "
+                  f"{rec['training_steps']:,} training + {rec['evaluation_steps']:,} evaluation steps")
         if method == "ppo_episode":
-            note = (f"PPO, decision=episode as a one-step bandit, {rec['strides_simulated']:,} steps; weights and "
-                    "E_ref = the held action")
+            note = f"PPO, decision=episode as a one-step bandit; weights, E_ref = the held action; {picked}"
         elif rec.get("warm_start"):
-            ws = rec["warm_start"]
-            note = (f"PPO, decision=step, warm-started from ppo_episode's strategy at {ws['env_steps']:,} steps "
-                    f"(counted); weights = mean over the steady window")
+            note = (f"PPO, decision=step, warm-started from ppo_episode's best strategy at "
+                    f"{rec['warm_start']['env_steps']:,} steps (counted); weights = steady-window mean; {picked}")
         else:
-            note = "PPO, decision=step from the neutral action; weights = mean over the steady window"
+            note = f"PPO, decision=step from the neutral action; weights = steady-window mean; {picked}"
         rows.append(cached_row(run_dir, method, lambda: compare.make_row(
             method, f["weights"], f["e_ref_j"], f["stride_m"], f["cadence_hz"], f["speed_mps"], f["amplitude_mm"],
             target, rec["strides_simulated"], rec["wall_s"], status=f["status"], note=note,
@@ -314,8 +313,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     methods = [r["method"] for r in rows]
     meta = {"env_id": ENV_ID, "run_dir": str(run_dir), "seed": args.seed, "timesteps": args.timesteps,
             "decision": args.decision, "methods": methods, "wall_s_total": round(time.perf_counter() - t_start, 2),
-            "ppo_evaluations_excluded_from_cost": "deterministic evaluation runs (one 60 s run each) are not "
-                                                  "counted in strides_simulated"}
+            "ppo_cost": "strides_simulated of a PPO row = its training steps + its deterministic evaluation "
+                        "runs (they pick the reported model: the best by the env's steady-window reward)"}
     doc = compare.comparison_document(participant, rows, meta=meta)
     compare.write_json(doc, run_dir / "comparison.json")
     if args.json:

@@ -5,30 +5,37 @@ piece: :data:`HYPERPARAMS` (the one documented place for PPO's settings), :class
 (``decision="episode"`` as the contextual bandit it is), :func:`make_train_env`, :func:`new_model`,
 :class:`TrainingMonitor` (budget in simulated steps, learning-rate decay, evaluation curve,
 checkpoints, progress bar), :func:`evaluate_run` (the deterministic evaluation over the steady
-window) and :func:`train_phase`.
+window) and :func:`train_ppo` (the two phases train.py runs, resumable).
 
-What it takes to reach millimetre accuracy (measured while building this; see docs/TUNING.md):
+What it takes to reach millimetre accuracy (measured while building this; docs/TUNING.md has
+the numbers):
 
 * **The reward must keep its slope far from the target.** The env's default soft clip
   (``term_clip = 100``) flattens every stride error above ~10 cm, and the neutral first action
-  (weights 1, E_ref = E_min + 150 J) runs ~0.5 m too long: PPO then sees no slope and does not
-  move. ``term_clip = 1e6`` (:data:`ENV_KWARGS`) keeps each term quadratic over the whole action
-  box; the scales stay the env's (5 mm, 0.02 steps/s, 0.02 m/s), so a 1 mm error still costs.
-* **decision="episode" is a contextual bandit**: the first action is the whole strategy and every
-  later step of the episode only reports its consequences. :class:`EpisodeBandit` makes that one
-  decision one SB3 step, rewarded with the env's mean reward over the steady window (the last
-  ``window_s`` = 20 s, what the comparison measures) — no discounting, no credit assignment over
-  160 ignored actions. PPO is then a natural-gradient-like search for the best constant action.
-* **Decay the learning rate to ~0** (linear in simulated steps): the policy mean stops drifting
-  with the sampling noise of the last batches, which is what settles it within a millimetre.
+  (weights 1, E_ref = E_min + 150 J) runs ~0.5 m too long: PPO then sees almost no slope and
+  does not move. ``term_clip = 1e6`` (:data:`ENV_KWARGS`) keeps each term quadratic over the
+  whole action box; the scales stay the env's (5 mm, 0.02 steps/s, 0.02 m/s).
+* **decision="episode" is a contextual bandit**: the first action is the whole strategy and
+  every later step only reports its consequences. :class:`EpisodeBandit` makes that decision one
+  SB3 step, rewarded with the env's mean reward over the steady window (the last ``window_s`` =
+  20 s, what the comparison measures): no discounting, no credit assignment over 160 ignored
+  actions. The reward is then ``-log`` of the mean per-step penalty, which keeps the resolution
+  near the optimum (millimetres) as large as far from it (a rank-like shaping, as CMA-ES uses).
+* **Decay the learning rate linearly to 0** (in simulated steps). Adam moves the parameters by
+  ~lr per gradient step whatever the gradient's size, so a constant or slowly decayed rate
+  leaves the policy mean drifting by joules of E_ref (millimetres of stride) with the sampling
+  noise of the last batches; a fast (power 3) decay freezes it before it has arrived.
 * **decision="step" from scratch is slow**: an action held for one step has a transient effect
   only (the energy tactic integrates E_ref - E and returns to the same steady state), so the
   signal of a consistent shift is spread over 160 noisy per-step decisions; in our measurements it
   was still ~0.1 m off after 500 000 steps. ``train.py`` therefore fine-tunes the step policy
-  from the bandit's constant strategy (:func:`warm_start_constant`) with a small exploration
-  noise: the per-step policy starts where the constant one is and learns to adapt around it.
-* Observations are normalised with ``VecNormalize`` (running mean/variance; the statistics are
-  saved next to the model); the observation includes the stride/cadence/speed errors.
+  from the bandit's constant strategy (:func:`warm_start_constant`) with a **small exploration
+  noise** (std 0.011 = 1.7 J of E_ref: a per-step E_ref noise is integrated into the push-off
+  force and shifts the noisy steady state, with std 0.05 the policy learned an E_ref 1-2 J too
+  high) and **rewarded only in the steady window** (:class:`SteadyWindowReward`; with the whole
+  episode's reward it traded steady-state accuracy for a shorter transient: +2 to +3 mm).
+* Observations of the step policy are normalised with ``VecNormalize`` (running mean/variance,
+  saved next to the model as ``vecnormalize.pkl``); they include the stride/cadence/speed errors.
 """
 
 from __future__ import annotations
@@ -37,7 +44,6 @@ import json
 import math
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -45,10 +51,10 @@ import gymnasium as gym
 import numpy as np
 
 from slip_env.env import SlipRunEnv
-from slip_env.options import DEFAULT_OPTIONS, STATUS_NAMES
+from slip_env.options import STATUS_NAMES
 from slip_env.participants import GaitStats, Participant, get_participant
 
-from .cmaes import meets_target
+from .cmaes import meets_target, strategy_to_action
 
 ENV_KWARGS: dict[str, Any] = {"term_clip": 1e6}
 """SlipRunEnv arguments for training and evaluation (everything else is the env's default).
@@ -56,26 +62,29 @@ ENV_KWARGS: dict[str, Any] = {"term_clip": 1e6}
 
 HYPERPARAMS: dict[str, dict[str, Any]] = {
     # decision="episode" as a one-step bandit (EpisodeBandit): 8 envs x 8 pulls = 64 strategies
-    # per update, 30 epochs over them in minibatches of 32; gamma = 0 (each pull is its own
-    # episode); lr 3e-3 decayed linearly to 2 % of it over the budget; std 0.37 at the start.
+    # (~10 000 simulated steps) per update, 30 epochs over them in minibatches of 32; gamma = 0
+    # (each pull is its own episode); lr 3e-3 decayed linearly to 0 over the budget; initial
+    # std exp(-0.5) = 0.61 (the first batches span most of the action box); reward -log(penalty).
     "episode": {"n_envs": 8, "n_steps": 8, "batch_size": 32, "n_epochs": 30, "learning_rate": 3e-3,
-                "lr_final_fraction": 0.0, "lr_power": 1.0, "gamma": 0.0, "gae_lambda": 1.0, "clip_range": 0.2, "ent_coef": 0.0,
-                "vf_coef": 0.5, "max_grad_norm": 0.5, "log_std_init": -0.5, "net_arch": [64, 64],
-                "norm_obs": False, "norm_reward": True, "bandit_reward": "log"},
-    # decision="step": 8 envs x 256 steps = 2048 steps per update, 10 epochs, minibatches of 512;
-    # gamma 0.95 (a ~20-step horizon: several settling times of the tactics' loops); a small
-    # exploration noise (std 0.05 = 7.5 J of E_ref per step) because per-step E_ref noise is
-    # integrated into the push-off force; lr 3e-4 decayed linearly to 2 %.
+                "lr_final_fraction": 0.0, "lr_power": 1.0, "gamma": 0.0, "gae_lambda": 1.0, "clip_range": 0.2,
+                "ent_coef": 0.0, "vf_coef": 0.5, "max_grad_norm": 0.5, "log_std_init": -0.5,
+                "net_arch": [64, 64], "norm_obs": False, "norm_reward": True, "bandit_reward": "log"},
+    # decision="step", warm-started from the bandit's strategy: 8 envs x 256 steps = 2048 steps
+    # per update, 10 epochs, minibatches of 512; gamma 0.95 (a ~20-step horizon, several settling
+    # times of the tactics' loops); std exp(-4.5) = 0.011 (1.7 J of E_ref per step); reward only
+    # in the steady window; lr 1e-4 decayed as (1 - progress)^2 to 0.
     "step": {"n_envs": 8, "n_steps": 256, "batch_size": 512, "n_epochs": 10, "learning_rate": 1e-4,
-             "lr_final_fraction": 0.0, "lr_power": 2.0, "gamma": 0.95, "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0,
-             "vf_coef": 0.5, "max_grad_norm": 0.5, "log_std_init": -4.5, "net_arch": [64, 64],
+             "lr_final_fraction": 0.0, "lr_power": 2.0, "gamma": 0.95, "gae_lambda": 0.95, "clip_range": 0.2,
+             "ent_coef": 0.0, "vf_coef": 0.5, "max_grad_norm": 0.5, "log_std_init": -4.5, "net_arch": [64, 64],
              "norm_obs": True, "norm_reward": True, "steady_window_reward": True},
 }
 """PPO hyperparameters per decision mode: the one place they are set (train.py copies them into
 its resolved config, so a run's config.json says exactly what it used). Keys other than the SB3
-``PPO`` arguments: ``n_envs``, ``lr_final_fraction`` (linear decay of the learning rate to this
-fraction of it, in simulated steps), ``log_std_init`` and ``net_arch`` (policy_kwargs),
-``norm_obs`` / ``norm_reward`` (VecNormalize)."""
+``PPO`` arguments: ``n_envs``; ``lr_power`` and ``lr_final_fraction`` (learning rate
+``lr (1 - progress)^lr_power``, floored at ``lr_final_fraction lr``, progress = simulated steps of
+the phase / its budget); ``log_std_init`` and ``net_arch`` (policy_kwargs); ``norm_obs`` /
+``norm_reward`` (VecNormalize); ``bandit_reward`` (``"mean"`` or ``"log"``, :class:`EpisodeBandit`);
+``steady_window_reward`` (:class:`SteadyWindowReward`)."""
 
 PPO_ARGS = ("n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef",
             "max_grad_norm")
@@ -209,12 +218,6 @@ def new_model(venv: Any, hp: dict[str, Any], seed: int, device: str = "cpu", ten
                **{k: hp[k] for k in PPO_ARGS})
 
 
-def policy_mean_action(model: Any, obs: np.ndarray) -> np.ndarray:
-    """The deterministic action (the Gaussian's mean, clipped to the box) for one raw-normalised obs."""
-    act, _ = model.predict(obs[None], deterministic=True)
-    return np.clip(np.asarray(act[0], dtype=np.float64), -1.0, 1.0)
-
-
 def warm_start_constant(model: Any, action: np.ndarray) -> None:
     """Make ``model``'s policy output the constant mean ``action`` (action-net weights 0, bias
     ``action``); its feature layers, value net and log-std keep their initialisation."""
@@ -251,13 +254,15 @@ def evaluate_run(policy: Any, participant: str | Participant, decision: str, see
     means ``stride_m, cadence_hz, speed_mps, amplitude_mm``, the errors against ``target``
     (default: Table 5's experimental means), ``meets_target``, and the strategy the policy used
     in the window: ``weights`` (means), ``weights_range`` ([min, max] each), ``e_ref_j``,
-    ``e_ref_range_j``."""
+    ``e_ref_range_j``; ``window_reward`` (the env's mean reward per step in the window, the score
+    by which :func:`train_ppo` keeps its best model; a fall scores -1e12 + steps)."""
     p = get_participant(participant)
     tgt = p.targets() if target is None else target
     env = SlipRunEnv(**env_kwargs_for(p, decision, env_extra))
     window_s = env.config.options.window_s
     obs, _ = env.reset(seed=seed)
     rows: list[dict[str, Any]] = []
+    rewards: list[float] = []
     total = 0.0
     status = "ok"
     while True:
@@ -268,12 +273,18 @@ def evaluate_run(policy: Any, participant: str | Participant, decision: str, see
             status = info.get("fall_reason", STATUS_NAMES[int(info["status"])])
             break
         rows.append(info)
+        rewards.append(float(r))
         if trunc:
             break
     out: dict[str, Any] = {"status": status, "steps": len(rows) + (status != "ok"), "return": float(total)}
     t_end = rows[-1]["apex_time_s"] if rows else 0.0
-    win = [r for i, r in enumerate(rows) if i >= 1 and r["apex_time_s"] >= t_end - window_s]
+    in_win = [i >= 1 and r["apex_time_s"] >= t_end - window_s for i, r in enumerate(rows)]
+    win = [r for r, w in zip(rows, in_win) if w]
     out["n_window"] = len(win)
+    # selection score: the env's mean reward per step in the steady window; a fall ranks below any
+    # finished run, longer survival first
+    out["window_reward"] = float(np.mean([r for r, w in zip(rewards, in_win) if w])) if status == "ok" and win \
+        else -1e12 + out["steps"]
 
     def col(k: str) -> np.ndarray:
         return np.array([r[k] for r in win], dtype=np.float64)
@@ -329,6 +340,9 @@ class TrainingMonitor:
         self.wall_before = float(wall_before)
         self.t0 = time.perf_counter()
         self._next_eval = self._after(self.steps_done)
+        self.eval_steps = int(self.curve[-1]["eval_steps"]) if self.curve else 0
+        self.save_best: Callable[[], None] | None = None
+        self.best = max(self.curve, key=lambda r: r["window_reward"]) if self.curve else None
 
     def _after(self, steps: int) -> int | None:
         return (steps // self.eval_freq + 1) * self.eval_freq if self.eval_freq > 0 else None
@@ -340,12 +354,23 @@ class TrainingMonitor:
     def wall_s(self) -> float:
         return self.wall_before + time.perf_counter() - self.t0
 
+    def cost(self) -> int:
+        """Simulated steps so far: training plus the evaluation runs (they select the best model)."""
+        return self.steps_done + self.eval_steps
+
     def record_eval(self) -> dict[str, Any]:
-        row = {"env_steps": self.steps_done, "wall_s": round(self.wall_s(), 3), **self.evaluate()}
+        """Evaluate; keep the model if it scores best so far (``window_reward``); checkpoint."""
         if self.curve and self.curve[-1]["env_steps"] == self.steps_done:
-            self.curve[-1] = row
-        else:
-            self.curve.append(row)
+            return self.curve[-1]  # already evaluated at this point
+        res = self.evaluate()
+        self.eval_steps += int(res["steps"])
+        row = {"env_steps": self.steps_done, "eval_steps": self.eval_steps, "cost_steps": self.cost(),
+               "wall_s": round(self.wall_s(), 3), **res}
+        self.curve.append(row)
+        if self.best is None or row["window_reward"] > self.best["window_reward"]:
+            self.best = row
+            if self.save_best is not None:
+                self.save_best()
         if self.checkpoint is not None:
             self.checkpoint()
         return row
@@ -430,10 +455,11 @@ def save_checkpoint(out_dir: Path, model: Any, venv: Any, mon: TrainingMonitor, 
 
 
 def first_met(curve: list[dict[str, Any]]) -> int | None:
-    """Simulated steps at the first evaluation that met the target (``None`` if none did)."""
+    """Cost (training + evaluation steps) at the first evaluation that met the target (``None``
+    if none did)."""
     for row in curve:
         if row.get("meets_target"):
-            return int(row["env_steps"])
+            return int(row["cost_steps"])
     return None
 
 
@@ -473,6 +499,15 @@ def _phase(name: str, participant: Participant, decision: str, out_dir: Path, se
                           stop_points[-1], eval_freq, steps, None, progress, f"{name} {participant.name}", curve,
                           wall_before, hp.get("lr_power", 1.0))
     mon.checkpoint = lambda: save_checkpoint(out_dir, model, venv, mon, state)
+
+    def save_best() -> None:
+        model.save(str(out_dir / ".tmp-best_model"))
+        os.replace(out_dir / ".tmp-best_model.zip", out_dir / "best_model.zip")
+        venv.save(str(out_dir / ".tmp-best_vecnormalize.pkl"))
+        os.replace(out_dir / ".tmp-best_vecnormalize.pkl", out_dir / "best_vecnormalize.pkl")
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    mon.save_best = save_best
     if not done:
         for stop in stop_points:
             if mon.steps_done < stop:
@@ -484,9 +519,10 @@ def _phase(name: str, participant: Participant, decision: str, out_dir: Path, se
                 on_stop(stop, model, mon)
         state["done"] = True
         save_checkpoint(out_dir, model, venv, mon, state)
-    final = mon.curve[-1]
     venv.close()
-    return {"final": final, "curve": mon.curve, "strides_simulated": int(mon.steps_done),
+    assert mon.best is not None
+    return {"final": mon.best, "last": mon.curve[-1], "curve": mon.curve, "strides_simulated": int(mon.cost()),
+            "training_steps": int(mon.steps_done), "evaluation_steps": int(mon.eval_steps),
             "strides_to_target": first_met(mon.curve), "wall_s": round(mon.wall_s(), 3),
             "start_steps": int(start_steps), "dir": str(out_dir)}
 
@@ -525,11 +561,12 @@ def train_ppo(participant: str | Participant, run_dir: str | Path, seed: int = 0
     snapshot_path = run_dir / "ppo_episode" / "snapshot.json"
 
     def snapshot(stop: int, model: Any, mon: TrainingMonitor) -> None:
+        # the best constant strategy evaluated so far (its held action) seeds the step policy
         if stop == warm_steps and not snapshot_path.is_file():
-            obs0 = SlipRunEnv(**env_kwargs_for(p, "episode")).reset(seed=0)[0]
-            act = policy_mean_action(model, obs0)
-            write_json_atomic(snapshot_path, {"env_steps": mon.steps_done, "wall_s": round(mon.wall_s(), 3),
-                                              "action": act.tolist(), "evaluation": mon.curve[-1]})
+            assert mon.best is not None
+            act = strategy_to_action(mon.best["weights"], mon.best["e_ref_j"], p.e_min_j)
+            write_json_atomic(snapshot_path, {"env_steps": mon.cost(), "wall_s": round(mon.wall_s(), 3),
+                                              "action": np.clip(act, -1.0, 1.0).tolist(), "evaluation": mon.best})
 
     if decision in ("both", "episode"):
         stops = [warm_steps, T] if decision == "both" else [T]

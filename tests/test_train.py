@@ -23,7 +23,8 @@ from slip_env.simulate import simulate  # noqa: E402
 
 SMOKE = ["--participant", "P3", "--timesteps", "3000", "--eval-freq", "1000", "--coarse-w-step", "1.0",
          "--coarse-e-step", "50", "--grid-workers", "1", "--cmaes-evals", "16", "--no-progress"]
-PHASE_FILES = ("model.zip", "vecnormalize.pkl", "evaluations.csv", "evaluations.json", "progress.json")
+PHASE_FILES = ("model.zip", "vecnormalize.pkl", "best_model.zip", "best_vecnormalize.pkl", "evaluations.csv",
+               "evaluations.json", "progress.json")
 
 
 @pytest.fixture(scope="module")
@@ -80,13 +81,30 @@ def test_smoke_comparison_json_is_schema_valid(smoke):
     assert rows["grid"]["grid_kind"] == "coarse" and "coarse grid" in rows["grid"]["note"]
     assert rows["grid"]["strides_simulated"] > 0 and rows["cmaes"]["strides_simulated"] > 0
     assert rows["base"]["strides_simulated"] == 0
-    # PPO rows cost what was simulated: at least the budget, at most one extra vec-step of bandit pulls
+    # PPO rows cost what was simulated: at least the budget, at most one extra vec-step of bandit
+    # pulls and the evaluation runs (at most 6 here, ~165 steps each)
     for m in ("ppo_episode", "ppo_step"):
-        assert 3000 <= rows[m]["strides_simulated"] <= 3000 + 8 * 200
+        assert 3000 <= rows[m]["strides_simulated"] <= 3000 + 8 * 200 + 6 * 200
     # base row = a direct simulation of weights 1 with Table 4's E_ref
     s = simulate("P3", weights=(1, 1, 1), e_ref_j=804).summary
     assert rows["base"]["stride_m"] == pytest.approx(s.stride_m, abs=1e-12)
     assert rows["base"]["stride_error_m"] == pytest.approx(s.stride_m - 0.817, abs=1e-12)
+
+
+def test_ppo_rows_are_the_best_evaluation_and_count_evaluation_steps(smoke):
+    run_dir = smoke["run_dir"]
+    rows = {r["method"]: r for r in json.loads((run_dir / "comparison.json").read_text())["rows"]}
+    for m in ("ppo_episode", "ppo_step"):
+        curve = json.loads((run_dir / m / "evaluations.json").read_text())
+        best = max(curve, key=lambda r: r["window_reward"])
+        assert rows[m]["e_ref_j"] == pytest.approx(best["e_ref_j"], abs=1e-12)
+        assert rows[m]["stride_m"] == pytest.approx(best["stride_m"], abs=1e-12)
+        last = curve[-1]
+        assert last["cost_steps"] == last["env_steps"] + last["eval_steps"] == rows[m]["strides_simulated"]
+        assert last["eval_steps"] == sum(r["steps"] for r in curve)
+    snap = json.loads((run_dir / "ppo_episode" / "snapshot.json").read_text())
+    step_curve = json.loads((run_dir / "ppo_step" / "evaluations.json").read_text())
+    assert step_curve[0]["env_steps"] > snap["env_steps"]  # the step phase's count starts at the copy
 
 
 def test_resume_recomputes_nothing(smoke):
