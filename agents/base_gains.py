@@ -10,10 +10,13 @@ Our protocol (docs/GRID.md, "Base gains"):
 * weights 1 (K_j = K_j_base, Eq. 8-10), 60 s runs, the default :class:`ModelOptions`;
 * E_ref = the participant's Table 4 E_ref (the only E_ref the paper pairs with each runner;
   ``--e-ref`` overrides it);
-* exhaustive grid, by default at Table 3's own resolution:
-  K_k_base in [-3000, 0] N/m per m/s step 100 (31 values; Table 3: -600..-2000),
-  K_theta_base in [0, 0.40] rad per m/s step 0.01 (41; Table 3: 0.15-0.16),
-  K_f_base in [0, 30] N per J step 1 (31; Table 3: 8-14) -> 39,401 runs;
+* exhaustive grid at Table 3's own resolution (100, 0.01, 1), wide enough that the optimum
+  is inside it (a first search over Table 3's neighbourhood, K_k >= -3000 and K_f <= 30, put
+  the optimum on that boundary; a coarse search out to K_k = -20000, K_theta = 1 and
+  K_f = 150 put P1's optimum at -5500 / 0.22 / 50):
+  K_k_base in [-8000, 0] N/m per m/s step 100 (81 values; Table 3: -600..-2000),
+  K_theta_base in [0, 0.60] rad per m/s step 0.01 (61; Table 3: 0.15-0.16),
+  K_f_base in [0, 80] N per J step 1 (81; Table 3: 8-14) -> 400,221 runs;
 * criterion: among runs that meet the speed objective (status ``ok``, ``settled`` and
   ``|speed - v_ref| <= 0.002 m/s``, as in agents.grid), the smallest ``settling_time_s`` (slip_env.kernel.summarize:
   the apex time after which every step has its speed within 1 % of v_ref and its stride
@@ -45,9 +48,9 @@ from slip_env.simulate import DURATION_RANGE, E_REF_RANGE, simulate, simulate_ba
 
 from .grid import SPEED_TOL_MPS, default_workers
 
-DEFAULT_KK = (-3000.0, 0.0, 100.0)
-DEFAULT_KTH = (0.0, 0.40, 0.01)
-DEFAULT_KF = (0.0, 30.0, 1.0)
+DEFAULT_KK = (-8000.0, 0.0, 100.0)
+DEFAULT_KTH = (0.0, 0.60, 0.01)
+DEFAULT_KF = (0.0, 80.0, 1.0)
 BATCH_RUNS = 2048
 MAX_RUNS = 5_000_000
 
@@ -96,8 +99,6 @@ def search_table(participant: str | Participant, kk: Sequence[float] = DEFAULT_K
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    # Participants per row carry the candidate base gains; weights 1 make K_j = K_j_base.
-    plist = [p.replace(k_k_base=float(a), k_theta_base=float(b), k_f_base=float(c)) for a, b, c in g]
     ones = np.ones((n, 3))
     eref = np.full(n, e_ref)
     cols: dict[str, list[np.ndarray]] = {}
@@ -109,7 +110,9 @@ def search_table(participant: str | Participant, kk: Sequence[float] = DEFAULT_K
     try:
         for a in range(0, n, BATCH_RUNS):
             b = min(a + BATCH_RUNS, n)
-            out = simulate_batch(plist[a:b], ones[a:b], eref[a:b], duration_s, options,
+            # one participant per row carries the candidate base gains; weights 1 make K_j = K_j_base
+            plist = [p.replace(k_k_base=float(x), k_theta_base=float(y), k_f_base=float(z)) for x, y, z in g[a:b]]
+            out = simulate_batch(plist, ones[a:b], eref[a:b], duration_s, options,
                                  threads=workers or default_workers())
             for key in ("status_name", "stride_m", "stride_sd_m", "cadence_hz", "speed_mps", "speed_sd_mps",
                         "settling_time_s", "settled", "n_steps"):
@@ -124,7 +127,9 @@ def search_table(participant: str | Participant, kk: Sequence[float] = DEFAULT_K
         df["status" if key == "status_name" else key] = np.concatenate(parts)
     df["settled"] = df["settled"] > 0.5
     df["n_steps"] = df["n_steps"].astype(np.int64)
-    df.attrs.update({"participant": p.name, "e_ref_j": e_ref, "duration_s": duration_s})
+    df.attrs.update({"participant": p.name, "e_ref_j": e_ref, "duration_s": duration_s,
+                     "bounds": {"k_k_base": (axes[0][0], axes[0][-1]), "k_theta_base": (axes[1][0], axes[1][-1]),
+                                "k_f_base": (axes[2][0], axes[2][-1])}})
     return df
 
 
@@ -137,8 +142,10 @@ def fastest(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL
     c = df[ok].assign(_dv=dv[ok])
     c = c.sort_values(["settling_time_s", "_dv", "stride_sd_m", "run"], kind="mergesort")
     r = c.iloc[0]
+    bounds = df.attrs.get("bounds", {})
+    edge = [k for k, (lo, hi) in bounds.items() if float(r[k]) in (float(lo), float(hi)) and lo != hi]
     return {"k_k_base": float(r["k_k_base"]), "k_theta_base": float(r["k_theta_base"]),
-            "k_f_base": float(r["k_f_base"]), "settling_time_s": float(r["settling_time_s"]),
+            "k_f_base": float(r["k_f_base"]), "on_range_edge": edge, "settling_time_s": float(r["settling_time_s"]),
             "speed_mps": float(r["speed_mps"]), "stride_m": float(r["stride_m"]),
             "cadence_hz": float(r["cadence_hz"]), "n_settled": int(ok.sum()), "n_runs": int(len(df)),
             "n_ok": int((df["status"].astype(str) == "ok").sum())}
@@ -213,7 +220,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         print(f"  ours   : K_k {b['k_k_base']:g}, K_theta {b['k_theta_base']:g}, K_f {b['k_f_base']:g} -> "
               f"settling {b['settling_time_s']:.2f} s, speed {b['speed_mps']:.4f} m/s, stride {b['stride_m']:.4f} m "
-              f"({b['n_settled']:,} runs settle with the speed objective)")
+              f"({b['n_settled']:,} runs settle with the speed objective)"
+              + (f"; on the edge of the searched range: {', '.join(b['on_range_edge'])}" if b["on_range_edge"] else ""))
     print(f"  Table 3: K_k {t['k_k_base']:g}, K_theta {t['k_theta_base']:g}, K_f {t['k_f_base']:g} -> "
           f"{t['status']}, {'settling' if t['settled'] else 'NOT settled by'} {t['settling_time_s']:.2f} s, "
           f"speed {t['speed_mps']:.4f} m/s")

@@ -52,7 +52,7 @@ import time
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -433,7 +433,8 @@ def run_grid(participant: str | Participant, out_dir: str | Path = "grid_out", w
             atomic_write_json(store.manifest_path, manifest)
         done = store.finished()
         todo = [i for i in range(spec.n_shards) if i not in done]
-        session = {"session": uuid.uuid4().hex[:12], "pid": os.getpid(), "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "backend": backend}
+        session = {"session": uuid.uuid4().hex[:12], "pid": os.getpid(),
+                   "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "backend": backend}
         tasks = []
         for i in todo:
             a, b = spec.shard_range(i)

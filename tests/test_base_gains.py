@@ -27,7 +27,7 @@ def small_table():
 def test_default_ranges_cover_table3():
     kk, kth, kf = (B.GainAxis(n, *r).values() for n, r in
                    (("K_k", B.DEFAULT_KK), ("K_theta", B.DEFAULT_KTH), ("K_f", B.DEFAULT_KF)))
-    assert (len(kk), len(kth), len(kf)) == (31, 41, 31)
+    assert (len(kk), len(kth), len(kf)) == (81, 61, 81)
     for p in PARTICIPANTS.values():  # Table 3 lies on the default grid
         assert np.isclose(kk, p.k_k_base).any() and np.isclose(kth, p.k_theta_base).any()
         assert np.isclose(kf, p.k_f_base).any()
@@ -52,6 +52,9 @@ def test_fastest_criterion(small_table):
                         & ((small_table["speed_mps"] - v_ref).abs() <= B.SPEED_TOL_MPS)]
     assert best["n_settled"] == len(valid) > 0
     assert best["settling_time_s"] == valid["settling_time_s"].min()
+    for key, (lo, hi) in (("k_k_base", SMALL["kk"][:2]), ("k_theta_base", SMALL["kth"][:2]),
+                          ("k_f_base", SMALL["kf"][:2])):
+        assert (key in best["on_range_edge"]) == (best[key] in (lo, hi))
     # synthetic: a fall or an unsettled run never wins, ties go to the smaller speed error
     df = pd.DataFrame({
         "run": [0, 1, 2, 3, 4], "k_k_base": [-1.0, -2.0, -3.0, -4.0, -5.0], "k_theta_base": [0.1] * 5,
@@ -61,6 +64,8 @@ def test_fastest_criterion(small_table):
         "cadence_hz": [2.7] * 5,
     })
     assert B.fastest(df, 2.22)["k_k_base"] == -4.0
+    df.attrs["bounds"] = {"k_k_base": (-5.0, -1.0), "k_theta_base": (0.1, 0.1), "k_f_base": (0.0, 1.0)}
+    assert B.fastest(df, 2.22)["on_range_edge"] == ["k_f_base"]  # a fixed axis is not an edge
     with pytest.raises(ValueError, match="no gains"):
         B.fastest(df.iloc[:2], 2.22)
 
