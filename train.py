@@ -49,7 +49,7 @@ class Args:
     participant: str = "P3"
     """runner: P1..P4 or a participant TOML file (--participant)"""
     timesteps: int = 500_000
-    """PPO budget in simulated running steps (= env steps) per PPO row (--timesteps)"""
+    """PPO budget per PPO row in simulated running steps (= env steps), evaluations included (--timesteps)"""
     seed: int = 0
     """seed of PPO, its envs and CMA-ES (--seed)"""
     n_envs: int = 8
@@ -294,7 +294,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     tensorboard=args.tensorboard, progress=args.progress, hyperparams=args.hyperparams)
     for method, rec in ppo.items():
         f = rec["final"]
-        picked = (f"best of {len(rec['curve'])} evaluations (at {f['env_steps']:,} training steps); cost = "
+        picked = (f"best of {len(rec['curve'])} evaluations (at {f['cost_steps']:,} steps); cost = "
                   f"{rec['training_steps']:,} training + {rec['evaluation_steps']:,} evaluation steps")
         if method == "ppo_episode":
             note = f"PPO, decision=episode as a one-step bandit; weights, E_ref = the held action; {picked}"

@@ -314,12 +314,17 @@ def evaluate_run(policy: Any, participant: str | Participant, decision: str, see
 class TrainingMonitor:
     """Bookkeeping of one training phase, used through :meth:`callback` (an SB3 callback).
 
-    Counts simulated running steps (``info["env_steps"]`` of a bandit pull, else 1 per env step)
-    in ``steps_done`` (absolute: a warm start or resume starts above 0), stops SB3's ``learn`` at
-    ``stop_at``, decays the learning rate linearly from ``lr0`` at ``lr_from`` to
-    ``lr0 * lr_final_fraction`` at ``lr_to`` steps, evaluates every ``eval_freq`` steps
-    (``curve``: one dict per evaluation, ``env_steps``, ``wall_s`` and :func:`evaluate_run`'s
-    result), calls ``checkpoint()`` after each evaluation and shows a tqdm progress bar.
+    Counts simulated running steps: training steps (``info["env_steps"]`` of a bandit pull, else 1
+    per env step) in ``steps_done`` (absolute: a warm start or resume starts above 0) and the
+    deterministic evaluation runs in ``eval_steps``; their sum is the phase's cost (:meth:`cost`).
+    Evaluates every ``eval_freq`` steps of cost (``curve``: one dict per evaluation with
+    ``env_steps``, ``eval_steps``, ``cost_steps``, ``wall_s`` and :func:`evaluate_run`'s result),
+    keeps the best evaluation (``best``, by ``window_reward``; ``save_best()`` is called on each new
+    best), calls ``checkpoint()`` after each evaluation and shows a tqdm progress bar. Stops SB3's
+    ``learn`` before the cost could pass ``stop_at``: when cost + the largest vec-step seen + the
+    longest evaluation seen would exceed it, so the phase, its final evaluation included, stays
+    within budget. The learning rate is ``lr0 (1 - progress)^lr_power`` (floored at
+    ``lr0 lr_final_fraction``) with progress = (cost - lr_from) / (lr_to - lr_from).
     """
 
     def __init__(self, evaluate: Callable[[], dict[str, Any]], lr0: float, lr_final_fraction: float,
@@ -339,20 +344,26 @@ class TrainingMonitor:
         self.curve = curve if curve is not None else []
         self.wall_before = float(wall_before)
         self.t0 = time.perf_counter()
-        self._next_eval = self._after(self.steps_done)
         self.eval_steps = int(self.curve[-1]["eval_steps"]) if self.curve else 0
+        self.max_vec_steps = 0
+        self.eval_reserve = max([int(r["steps"]) for r in self.curve], default=200)
         self.save_best: Callable[[], None] | None = None
         self.best = max(self.curve, key=lambda r: r["window_reward"]) if self.curve else None
+        self._next_eval = self._after(self.cost())
 
     def _after(self, steps: int) -> int | None:
         return (steps // self.eval_freq + 1) * self.eval_freq if self.eval_freq > 0 else None
 
     def lr_now(self) -> float:
-        frac = min(max((self.steps_done - self.lr_from) / max(self.lr_to - self.lr_from, 1), 0.0), 1.0)
+        frac = min(max((self.cost() - self.lr_from) / max(self.lr_to - self.lr_from, 1), 0.0), 1.0)
         return self.lr0 * max((1.0 - frac) ** self.lr_power, self.lr_final_fraction)
 
     def wall_s(self) -> float:
         return self.wall_before + time.perf_counter() - self.t0
+
+    def must_stop(self) -> bool:
+        """Would one more vec-step and a final evaluation take the cost past ``stop_at``?"""
+        return self.cost() + self.max_vec_steps + self.eval_reserve > self.stop_at
 
     def cost(self) -> int:
         """Simulated steps so far: training plus the evaluation runs (they select the best model)."""
@@ -364,6 +375,7 @@ class TrainingMonitor:
             return self.curve[-1]  # already evaluated at this point
         res = self.evaluate()
         self.eval_steps += int(res["steps"])
+        self.eval_reserve = max(self.eval_reserve, int(res["steps"]))
         row = {"env_steps": self.steps_done, "eval_steps": self.eval_steps, "cost_steps": self.cost(),
                "wall_s": round(self.wall_s(), 3), **res}
         self.curve.append(row)
@@ -391,22 +403,23 @@ class TrainingMonitor:
                 if mon.progress:
                     from tqdm import tqdm
 
-                    self.bar = tqdm(total=mon.stop_at, initial=min(mon.steps_done, mon.stop_at), unit="step",
+                    self.bar = tqdm(total=mon.stop_at, initial=min(mon.cost(), mon.stop_at), unit="step",
                                     unit_scale=True, desc=mon.desc, dynamic_ncols=True, mininterval=0.5)
                 self._set_lr()
 
             def _on_step(self) -> bool:
                 n = sum(int(info.get("env_steps", 1)) for info in self.locals["infos"])
                 mon.steps_done += n
-                if self.bar is not None:
-                    self.bar.update(max(0, min(mon.steps_done, mon.stop_at) - self.bar.n))
-                if mon._next_eval is not None and mon.steps_done >= mon._next_eval and mon.steps_done < mon.stop_at:
+                mon.max_vec_steps = max(mon.max_vec_steps, n)
+                if mon._next_eval is not None and mon.cost() >= mon._next_eval and not mon.must_stop():
                     row = mon.record_eval()
-                    mon._next_eval = mon._after(mon.steps_done)
+                    mon._next_eval = mon._after(mon.cost())
                     if self.bar is not None and row["status"] == "ok":
                         self.bar.set_postfix_str(f"stride {row['stride_error_m'] * 1e3:+.2f} mm, "
                                                  f"cadence {row['cadence_error_hz']:+.4f}/s", refresh=False)
-                return mon.steps_done < mon.stop_at
+                if self.bar is not None:
+                    self.bar.update(max(0, min(mon.cost(), mon.stop_at) - self.bar.n))
+                return not mon.must_stop()
 
             def _on_rollout_end(self) -> None:
                 self._set_lr()
@@ -510,11 +523,11 @@ def _phase(name: str, participant: Participant, decision: str, out_dir: Path, se
     mon.save_best = save_best
     if not done:
         for stop in stop_points:
-            if mon.steps_done < stop:
-                mon.stop_at = stop
+            mon.stop_at = stop
+            if not mon.must_stop():
                 model.learn(total_timesteps=10**12, callback=mon.callback(), reset_num_timesteps=False,
                             tb_log_name=name)
-                mon.record_eval()
+            mon.record_eval()  # (skipped if this point is already evaluated)
             if on_stop is not None:
                 on_stop(stop, model, mon)
         state["done"] = True
@@ -536,11 +549,11 @@ def train_ppo(participant: str | Participant, run_dir: str | Path, seed: int = 0
     (only the trained ones). Each phase lives in ``run_dir/<row>/`` and resumes from its last
     checkpoint if one is there.
 
-    * ``decision="both"`` (default): the episode policy (bandit) trains for ``timesteps`` simulated
-      steps; at ``(1 - step_fraction) timesteps`` its constant strategy is copied, and the step
-      policy starts from it (:func:`warm_start_constant`) and trains for the remaining
-      ``step_fraction timesteps``. Both rows then cost ``timesteps`` steps (the step row's count
-      includes the episode steps before the copy).
+    * ``decision="both"`` (default): the episode policy (bandit) trains until its cost reaches
+      ``timesteps`` simulated steps; at ``(1 - step_fraction) timesteps`` its best constant
+      strategy so far is copied, and the step policy starts from it (:func:`warm_start_constant`)
+      and trains for the rest. Each row costs at most ``timesteps`` steps, its evaluation runs
+      included (the step row's count includes the episode phase up to the copy).
     * ``decision="episode"``: the bandit alone; ``decision="step"``: the step policy alone, from
       the neutral constant action (weights 1, E_ref = E_min + 150 J), for ``timesteps`` steps.
 
@@ -579,8 +592,7 @@ def train_ppo(participant: str | Participant, run_dir: str | Path, seed: int = 0
             out["ppo_episode"]["snapshot"] = snap
         else:
             init, start = np.zeros(4), 0
-        stop = start + (T - warm_steps if decision == "both" else T)
-        rec = _phase("ppo_step", p, "step", run_dir / "ppo_step", seed, hps["step"], start, [stop], (start, stop),
+        rec = _phase("ppo_step", p, "step", run_dir / "ppo_step", seed, hps["step"], start, [T], (start, T),
                      eval_freq, device, tb, progress, init)
         rec["warm_start"] = None
         if decision == "both":  # the step row's cost includes the episode phase up to the copy

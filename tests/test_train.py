@@ -81,10 +81,9 @@ def test_smoke_comparison_json_is_schema_valid(smoke):
     assert rows["grid"]["grid_kind"] == "coarse" and "coarse grid" in rows["grid"]["note"]
     assert rows["grid"]["strides_simulated"] > 0 and rows["cmaes"]["strides_simulated"] > 0
     assert rows["base"]["strides_simulated"] == 0
-    # PPO rows cost what was simulated: at least the budget, at most one extra vec-step of bandit
-    # pulls and the evaluation runs (at most 6 here, ~165 steps each)
+    # PPO rows cost what was simulated, evaluation runs included, and stay within the budget
     for m in ("ppo_episode", "ppo_step"):
-        assert 3000 <= rows[m]["strides_simulated"] <= 3000 + 8 * 200 + 6 * 200
+        assert 1000 <= rows[m]["strides_simulated"] <= 3000
     # base row = a direct simulation of weights 1 with Table 4's E_ref
     s = simulate("P3", weights=(1, 1, 1), e_ref_j=804).summary
     assert rows["base"]["stride_m"] == pytest.approx(s.stride_m, abs=1e-12)
