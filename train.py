@@ -96,25 +96,33 @@ class _Parser(argparse.ArgumentParser):
 def parse_args(argv: Sequence[str] | None = None) -> Args:
     """Command line -> validated :class:`Args` (a bad value exits 2 with a one-line error)."""
     d = Args()
-    ap = _Parser(prog="train.py", description=__doc__.split("\n\n")[0] if __doc__ else None)
+    ap = _Parser(prog="train.py", description=__doc__.split("\n\n")[0] if __doc__ else None,
+                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--participant", default=d.participant, help="P1..P4 or a participant TOML file")
-    ap.add_argument("--timesteps", type=int, default=d.timesteps, help="simulated steps per PPO row")
-    ap.add_argument("--seed", type=int, default=d.seed)
-    ap.add_argument("--n-envs", type=int, default=d.n_envs)
-    ap.add_argument("--decision", choices=("both", "step", "episode"), default=d.decision)
-    ap.add_argument("--step-fraction", type=float, default=d.step_fraction)
-    ap.add_argument("--eval-freq", type=int, default=d.eval_freq)
-    ap.add_argument("--log-folder", default=d.log_folder)
-    ap.add_argument("--tensorboard", action="store_true")
-    ap.add_argument("--resume", default=None, metavar="PATH", help="run directory to continue")
-    ap.add_argument("--device", default=d.device)
+    ap.add_argument("--timesteps", type=int, default=d.timesteps,
+                    help="budget of each PPO row in simulated running steps, evaluation runs included")
+    ap.add_argument("--seed", type=int, default=d.seed, help="seed of PPO, its envs and CMA-ES")
+    ap.add_argument("--n-envs", type=int, default=d.n_envs, help="parallel envs of each PPO phase")
+    ap.add_argument("--decision", choices=("both", "step", "episode"), default=d.decision,
+                    help="PPO rows: both (episode, then step warm-started from it), or one of them alone")
+    ap.add_argument("--step-fraction", type=float, default=d.step_fraction,
+                    help="with --decision both: share of --timesteps spent on the step phase")
+    ap.add_argument("--eval-freq", type=int, default=d.eval_freq,
+                    help="evaluate and checkpoint every this many simulated steps (0: only at the end)")
+    ap.add_argument("--log-folder", default=d.log_folder, help="runs go to <log-folder>/ppo/SlipRun-v0_<P>_<n>/")
+    ap.add_argument("--tensorboard", action="store_true", help="also log to <run>/tensorboard (needs tensorboard)")
+    ap.add_argument("--resume", default=None, metavar="PATH",
+                    help="continue the run in this directory with its saved settings")
+    ap.add_argument("--device", default=d.device, help="PyTorch device")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write the comparison JSON here")
-    ap.add_argument("--grid-dir", default=d.grid_dir)
-    ap.add_argument("--coarse-w-step", type=float, default=d.coarse_w_step)
-    ap.add_argument("--coarse-e-step", type=float, default=d.coarse_e_step)
-    ap.add_argument("--grid-workers", type=int, default=None)
-    ap.add_argument("--cmaes-evals", type=int, default=d.cmaes_evals)
-    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--grid-dir", default=d.grid_dir,
+                    help="agents.grid's store; a finished full grid of the participant there is used")
+    ap.add_argument("--coarse-w-step", type=float, default=d.coarse_w_step,
+                    help="weight step of the coarse grid run when no full grid is stored")
+    ap.add_argument("--coarse-e-step", type=float, default=d.coarse_e_step, help="its E_ref step (J)")
+    ap.add_argument("--grid-workers", type=int, default=None, help="coarse grid workers (None: all cores)")
+    ap.add_argument("--cmaes-evals", type=int, default=d.cmaes_evals, help="CMA-ES budget in 60 s runs")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ns = ap.parse_args(argv)
     if ns.resume is not None:
         cfg = Path(ns.resume) / "config.json"
