@@ -209,9 +209,11 @@ def _cli(*args: str) -> list[str]:
 def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
     """A real process killed mid-grid (SIGTERM, Ctrl-C to the process group, or kill -9),
     then restarted with the same command: nothing finished is lost or recomputed."""
-    args = ["--participant", "P2", "--w-step", "0.25", "--e-step", "10", "--e-span", "20", "--duration", "30",
+    # ~6,500 runs of 60 s (seconds of work even on an idle machine), so the signal, sent once 3 shards
+    # exist, always lands mid-grid (a smaller grid could finish before the signal on a fast machine)
+    args = ["--participant", "P2", "--w-step", "0.25", "--e-step", "5", "--e-span", "40", "--duration", "60",
             "--shard-runs", "20", "--workers", "2", "--out", str(tmp_path), "--no-progress"]
-    spec = G.GridSpec.build("P2", 0.25, 10.0, 20.0, 30.0, shard_runs=20)
+    spec = G.GridSpec.build("P2", 0.25, 5.0, 40.0, 60.0, shard_runs=20)
     root = spec.root(tmp_path)
     proc = subprocess.Popen(_cli(*args), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -230,7 +232,8 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
         time.sleep(0.5)  # orphaned workers see the closed pipe and exit
     else:
         assert proc.returncode == 130, err
-        assert err.strip().splitlines()[-1].startswith("interrupted:")
+        # the driver's one-line report (a worker torn down by the same Ctrl-C may add a line after it)
+        assert any(line.startswith("interrupted:") for line in err.strip().splitlines()), err
     before = _shard_stats(root)
     assert 3 <= len(before) < spec.n_shards, "the grid should have been stopped mid-way"
     res = subprocess.run(_cli(*args), cwd=REPO, capture_output=True, text=True, timeout=300)
@@ -242,11 +245,11 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
     first_done = {int(n[6:12]) for n in before}
     assert set(sessions[-1]) == set(range(spec.n_shards)) - first_done  # exactly the missing ones
     assert len(sessions[-1]) == len(set(sessions[-1]))
-    df = G.load_grid(tmp_path, "P2", 0.25, 10.0, 20.0, 30.0, shard_runs=20)
+    df = G.load_grid(tmp_path, "P2", 0.25, 5.0, 40.0, 60.0, shard_runs=20)
     assert df is not None and df["run"].tolist() == list(range(spec.n_runs))
     probe = df.iloc[[0, 137, spec.n_runs - 1]]
     for r in probe.itertuples():
-        s = simulate("P2", weights=(r.w_k, r.w_theta, r.w_f), e_ref_j=r.e_ref_j, duration_s=30.0).summary
+        s = simulate("P2", weights=(r.w_k, r.w_theta, r.w_f), e_ref_j=r.e_ref_j, duration_s=60.0).summary
         assert (r.status, r.n_steps) == (s.status, s.n_steps) and r.stride_m == pytest.approx(s.stride_m, rel=1e-12)
 
 
