@@ -201,6 +201,10 @@ def test_writer_lock(tmp_path):
     ShardStore(tmp_path / "s", 1, lambda i: 1).acquire()  # free again
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "agents.grid", *args]
 
@@ -215,8 +219,10 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
             "--shard-runs", "20", "--workers", "2", "--out", str(tmp_path), "--no-progress"]
     spec = G.GridSpec.build("P2", 0.25, 5.0, 40.0, 60.0, shard_runs=20)
     root = spec.root(tmp_path)
+    # preexec: SIGINT at its default, as in a terminal (a job started in the background by a
+    # non-interactive shell inherits SIGINT *ignored*, and Python keeps that)
     proc = subprocess.Popen(_cli(*args), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 120
     while len(list(root.glob("shard-*.parquet"))) < 3:
         assert proc.poll() is None, proc.communicate()
