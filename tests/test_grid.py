@@ -238,8 +238,9 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
         time.sleep(0.5)  # orphaned workers see the closed pipe and exit
     else:
         assert proc.returncode == 130, err
-        # the driver's one-line report (a worker torn down by the same Ctrl-C may add a line after it)
-        assert any(line.startswith("interrupted:") for line in err.strip().splitlines()), err
+        # the driver's one-line report; workers hit by the same Ctrl-C while they start up may print
+        # their KeyboardInterrupt on the shared stderr, interleaved with it
+        assert "interrupted: " in err and " shards are stored in " in err, err
     before = _shard_stats(root)
     assert 3 <= len(before) < spec.n_shards, "the grid should have been stopped mid-way"
     res = subprocess.run(_cli(*args), cwd=REPO, capture_output=True, text=True, timeout=300)
