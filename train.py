@@ -146,7 +146,7 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
 
 def validate(args: Args) -> None:
     """ValueError naming the first bad setting and its allowed range."""
-    from slip_env.participants import get_participant
+    from slip_env.model.participants import get_participant
 
     get_participant(args.participant)
     if args.timesteps < 1:
@@ -211,7 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     from agents import compare
     from agents.ppo import ENV_KWARGS, HYPERPARAMS
-    from slip_env.participants import get_participant
+    from slip_env.model.participants import get_participant
     from slip_env.simulate import simulate
 
     participant = get_participant(args.participant)

@@ -18,7 +18,7 @@ Our protocol (docs/GRID.md, "Base gains"):
   K_theta_base in [0, 0.60] rad per m/s step 0.01 (61; Table 3: 0.15-0.16),
   K_f_base in [0, 80] N per J step 1 (81; Table 3: 8-14) -> 400,221 runs;
 * criterion: among runs that meet the speed objective (status ``ok``, ``settled`` and
-  ``|speed - v_ref| <= 0.002 m/s``, as in agents.grid), the smallest ``settling_time_s`` (slip_env.kernel.summarize:
+  ``|speed - v_ref| <= 0.002 m/s``, as in agents.grid), the smallest ``settling_time_s`` (slip_env.model.kernel.summarize:
   the apex time after which every step has its speed within 1 % of v_ref and its stride
   within 1 % of the steady-state mean); ties go to the smaller |speed - v_ref|, then to the
   smaller stride SD, then to the lowest run index.
@@ -42,8 +42,9 @@ from typing import Any, Sequence
 import numpy as np
 import pandas as pd
 
-from slip_env.options import DEFAULT_OPTIONS, ModelOptions
-from slip_env.participants import RANGES, Participant, check_range, get_participant
+from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
+from slip_env.checks import check_range
+from slip_env.model.participants import RANGES, Participant, get_participant
 from slip_env.simulate import DURATION_RANGE, E_REF_RANGE, simulate, simulate_batch
 
 from .grid import SPEED_TOL_MPS, default_workers

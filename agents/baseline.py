@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from slip_env.env import E_REF_SPAN_J
-from slip_env.participants import Participant, check_range, check_weights, get_participant
+from slip_env.checks import check_range
+from slip_env.model.participants import Participant, check_weights, get_participant
 
 
 class TacticsPolicy:

@@ -42,8 +42,9 @@ from typing import Any
 
 import numpy as np
 
-from slip_env.options import DEFAULT_OPTIONS, ModelOptions
-from slip_env.participants import GaitStats, Participant, check_range, get_participant
+from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
+from slip_env.checks import check_range
+from slip_env.model.participants import GaitStats, Participant, get_participant
 from slip_env.simulate import simulate_batch
 
 from .grid import SPEED_TOL_MPS as GRID_SPEED_TOL_MPS

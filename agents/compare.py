@@ -40,7 +40,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from slip_env.participants import V_REF_MPS, GaitStats, Participant
+from slip_env.model.participants import V_REF_MPS, GaitStats, Participant
 
 from .cmaes import CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, meets_target
 

@@ -59,8 +59,9 @@ import pandas as pd
 import pyarrow as pa
 
 import slip_env
-from slip_env.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
-from slip_env.participants import GaitStats, Participant, check_range, get_participant
+from slip_env.model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from slip_env.checks import check_range
+from slip_env.model.participants import GaitStats, Participant, get_participant
 from slip_env.simulate import DURATION_RANGE, simulate_batch
 
 from .shards import ShardStore, StoreLockedError, atomic_write_json
@@ -92,7 +93,7 @@ GRID_COLUMNS = ("run", "w_k", "w_theta", "w_f", "e_ref_j", "status", "stride_m",
                 "cadence_hz", "cadence_sd_hz", "speed_mps", "speed_sd_mps", "amplitude_mm",
                 "amplitude_sd_mm", "settling_time_s", "settled", "n_steps")
 """Columns of a grid table. Units: weights dimensionless, J, m, steps/s (``cadence_hz``), m/s,
-mm, s; ``status`` is one of ``slip_env.options.STATUS_NAMES``; ``n_steps`` counts the simulated
+mm, s; ``status`` is one of ``slip_env.model.options.STATUS_NAMES``; ``n_steps`` counts the simulated
 steps of the run (its cost). Means/SDs are over the last ``window_s`` (20 s) of the run."""
 
 
@@ -134,7 +135,7 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
 
 
 # --------------------------------------------------------------------------- spec
-CODE_FILES = ("kernel.py", "simulate.py", "options.py")
+CODE_FILES = ("model/kernel.py", "model/layout.py", "model/options.py", "simulate.py")
 """Simulator sources whose bytes enter a grid's signature (:func:`code_fingerprint`)."""
 
 
@@ -173,7 +174,7 @@ class GridSpec:
         w_step, e_step, e_span = _check_steps(w_step, e_step, e_span)
         duration_s = check_range("duration_s", duration_s, *DURATION_RANGE, False, True)
         if not isinstance(options, ModelOptions):
-            raise ValueError(f"options must be a slip_env.options.ModelOptions, got {type(options).__name__}")
+            raise ValueError(f"options must be a slip_env.model.options.ModelOptions, got {type(options).__name__}")
         if isinstance(shard_runs, bool) or not isinstance(shard_runs, (int, np.integer)) or not 1 <= shard_runs <= 10**7:
             raise ValueError(f"shard_runs must be an integer in [1, 10000000], got {shard_runs!r}")
         w, e = grid_axes(p, w_step, e_step, e_span)
@@ -411,7 +412,7 @@ def run_grid(participant: str | Participant, out_dir: str | Path = "grid_out", w
         address: Ray cluster address for ``backend="ray"`` (default: start a local Ray on loopback).
         progress: show a tqdm progress bar (runs, with ETA) on stderr.
         duration_s: simulated time per run (s), (0, 3600].
-        options: modelling options (:class:`slip_env.options.ModelOptions`).
+        options: modelling options (:class:`slip_env.model.options.ModelOptions`).
         shard_runs: runs per shard (part of the signature).
 
     Interrupting (Ctrl-C, SIGTERM) raises ``KeyboardInterrupt`` after the workers are
@@ -535,11 +536,11 @@ def _targets(t: Any) -> tuple[float, float, float, float | None]:
         g = p.targets()
         return g.stride_m, g.cadence_hz, p.v_ref_mps, g.amplitude_mm
     if isinstance(t, GaitStats):
-        return t.stride_m, t.cadence_hz, slip_env.participants.V_REF_MPS, t.amplitude_mm
+        return t.stride_m, t.cadence_hz, slip_env.model.participants.V_REF_MPS, t.amplitude_mm
     if isinstance(t, Mapping):
         try:
             return (float(t["stride_m"]), float(t["cadence_hz"]),
-                    float(t.get("v_ref_mps", slip_env.participants.V_REF_MPS)),
+                    float(t.get("v_ref_mps", slip_env.model.participants.V_REF_MPS)),
                     None if t.get("amplitude_mm") is None else float(t["amplitude_mm"]))
         except KeyError as e:
             raise ValueError(f"targets need stride_m and cadence_hz (and optionally v_ref_mps); missing {e}") from None
@@ -571,7 +572,7 @@ def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: flo
     Criterion (docs/GRID.md):
 
     1. speed objective met (:func:`speed_objective`): ``status == "ok"`` (no fall in 60 s),
-       ``settled`` (steady state reached within the run, ``slip_env.kernel.summarize``) and
+       ``settled`` (steady state reached within the run, ``slip_env.model.kernel.summarize``) and
        ``|speed_mps - v_ref| <= speed_tol_mps`` (default 0.002 m/s; mean over the last 20 s);
     2. among those, the smallest :func:`match_error`, i.e. the root of the summed squared
        *relative* errors of stride and cadence against the experimental means (Table 5).

@@ -51,8 +51,8 @@ import gymnasium as gym
 import numpy as np
 
 from slip_env.env import SlipRunEnv
-from slip_env.options import STATUS_NAMES
-from slip_env.participants import GaitStats, Participant, get_participant
+from slip_env.model.options import STATUS_NAMES
+from slip_env.model.participants import GaitStats, Participant, get_participant
 
 from .cmaes import meets_target, strategy_to_action
 

@@ -25,7 +25,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from slip_env.env import I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS
-from slip_env.options import STATUS_NAMES
+from slip_env.model.options import STATUS_NAMES
 from slip_env.vector_env import SlipRunVectorEnv
 
 PER_ROW_ATTRS = ("config", "participant")

@@ -160,7 +160,7 @@ def summarize(results: dict[tuple[str, int], dict], grids: dict[str, dict]) -> d
 
 
 def print_report(summary: dict[str, Any]) -> None:
-    from slip_env.participants import get_participant
+    from slip_env.model.participants import get_participant
 
     print(f"{'P':<3} {'method':<12} {'met':>5} {'stride error mm (per seed)':<28} {'cadence error /s':<28} "
           f"{'amplitude error mm':<22} {'steps (total)':<26} {'steps to target':<26} {'% of grid':<16}")
@@ -208,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
-    from slip_env.participants import get_participant
+    from slip_env.model.participants import get_participant
 
     try:
         names = [get_participant(p).name for p in args.participants]

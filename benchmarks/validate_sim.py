@@ -18,7 +18,7 @@ import json
 import numpy as np
 
 from slip_env import PARTICIPANTS, simulate
-from slip_env import kernel as K
+from slip_env.model import kernel as K
 
 PASSIVE_THETA0_DEG = {"P1": 10.6, "P2": 11.25, "P3": 10.25, "P4": 11.55}
 SUMMARY_KEYS = ("stride_m", "cadence_hz", "speed_mps", "amplitude_mm", "stride_sd_m", "cadence_sd_hz")

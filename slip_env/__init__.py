@@ -1,8 +1,8 @@
 """SlipRun: the SLIP + motion-tactics running model of Kitagawa et al. (Appl. Sci. 2025,
 15(6), 3221) as a validated fast simulator and a Gymnasium environment ``SlipRun-v0``."""
 
-from .options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
-from .participants import PARTICIPANTS, GaitStats, Participant, get_participant, load_participant
+from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from .model.participants import PARTICIPANTS, GaitStats, Participant, get_participant, load_participant
 from .simulate import RunResult, Summary, simulate, simulate_batch
 from .env import SlipRunEnv
 from .vector_env import SlipRunVectorEnv

@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from . import kernel as K
-from .options import AMPLITUDES, ANGLE_UNITS, EV_INITS, SPEED_MEASURES, TAKEOFFS, THETA_SIGNS, ModelOptions
-from .participants import PARTICIPANTS
+from .model import kernel as K
+from .model.options import AMPLITUDES, ANGLE_UNITS, EV_INITS, SPEED_MEASURES, TAKEOFFS, THETA_SIGNS, ModelOptions
+from .model.participants import PARTICIPANTS
 from .simulate import simulate, simulate_batch
 
 FIG3A_SETTLE_S = 10.0  # section 4.2 / Fig. 3a: steady state after about 10 s with base gains

@@ -9,7 +9,7 @@ Commands:
 * ``identify``  parameter identification (:mod:`slip_env.identify`).
 * ``calibrate`` the calibration study of the open modelling choices (:mod:`slip_env.calibrate`).
 
-Every :class:`~slip_env.options.ModelOptions` field has a flag, generated from the dataclass
+Every :class:`~slip_env.model.options.ModelOptions` field has a flag, generated from the dataclass
 (``--theta-sign``, ``--speed-measure``, ``--ev-init``, ``--takeoff``, ``--amplitude``,
 ``--angle-units``, ``--floor-frac``, ``--max-stance``, ``--dt``, ``--rtol``, ``--window``,
 ``--settle-tol``; a trailing ``_s`` unit is dropped from the flag, the full name, e.g.
@@ -29,9 +29,10 @@ import sys
 from pathlib import Path
 from typing import Any, NoReturn, Sequence
 
-from . import options as _options_mod
-from .options import DEFAULT_OPTIONS, ModelOptions
-from .participants import PARTICIPANTS, Participant, check_range, check_weights, get_participant, parse_set
+from .model import options as _options_mod
+from .model.options import DEFAULT_OPTIONS, ModelOptions
+from .checks import check_range
+from .model.participants import PARTICIPANTS, Participant, check_weights, get_participant, parse_set
 
 EXIT_USAGE = 2
 SUMMARY_ROWS = (  # (Summary attribute, its SD attribute, label, GaitStats attribute or None, format)

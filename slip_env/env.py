@@ -1,7 +1,7 @@
 """``SlipRun-v0``: the SLIP + motion-tactics runner as a Gymnasium environment.
 
 One environment step is one running step (apex to apex) of the fast compiled simulator
-(:mod:`slip_env.kernel`). The policy chooses the tactic weights (and optionally E_ref), the
+(:mod:`slip_env.model.kernel`). The policy chooses the tactic weights (and optionally E_ref), the
 simulator runs the step, and the reward measures how far the step's stride, cadence and
 speed are from the participant's targets. See :class:`SlipRunEnv` for the full contract.
 
@@ -22,9 +22,10 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
-from . import kernel as K
-from .options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
-from .participants import G_MPS2, Participant, check_range, get_participant
+from .model import kernel as K
+from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from .checks import check_range
+from .model.participants import G_MPS2, Participant, get_participant
 from .simulate import DURATION_RANGE, E_REF_RANGE, make_params
 
 # --------------------------------------------------------------------------- action map

@@ -43,13 +43,13 @@ Pipeline (:func:`identify`):
    touchdown) / g.
 7. Initial apex state: theta0 from touchdown geometry (the leg angle where l falls to the fitted
    L0, else at the 50 N crossing), vx0 and y0 the mean apex speed and height of the flights.
-8. Targets, with the simulator's definitions (``slip_env.kernel.post_stance``): stride = distance
+8. Targets, with the simulator's definitions (``slip_env.model.kernel.post_stance``): stride = distance
    between consecutive landing points (belt frame), cadence = 1 / time between consecutive
    touchdowns, amplitude per ``ModelOptions.amplitude`` (default half the highest-minus-lowest COG
    height of the step); mean and SD (ddof 1).
 9. Goodness of fit: R^2 of Eq. 11 and the residual RMS (N).
 
-Output: a participant TOML (:func:`slip_env.participants.save_participant`) with the identified
+Output: a participant TOML (:func:`slip_env.model.participants.save_participant`) with the identified
 parameters, base gains of the paper's participant nearest in mass (Table 3, named in
 ``base_gains_source``), ``table4_weights = (1, 1, 1)``, ``table4_e_ref_j`` = the measured mean flight
 energy (so the energy tactic holds the measured energy), ``f_in0_n`` = the identified f_push and
@@ -70,9 +70,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .options import AMPLITUDES, DEFAULT_OPTIONS
-from .participants import (G_MPS2, PARTICIPANTS, V_REF_MPS, GaitStats, Participant, check_range,
-                           save_participant)
+from .model.options import AMPLITUDES, DEFAULT_OPTIONS
+from .checks import check_range
+from .model.participants import G_MPS2, PARTICIPANTS, V_REF_MPS, GaitStats, Participant, save_participant
 
 REQUIRED_COLUMNS = ("time_s", "grf_x_n", "grf_y_n", "cop_x_m", "cog_x_m", "cog_y_m")
 """CSV columns the pipeline needs (others are ignored)."""

@@ -4,7 +4,7 @@
   one row per complete running step (apex to apex), SI units in the column names.
 * :func:`steady_mask` / :func:`window_stats` re-derive the steady-state summary from those
   rows with the kernel's window rule (see below), so the summary can be checked
-  independently of :func:`slip_env.kernel.summarize`.
+  independently of :func:`slip_env.model.kernel.summarize`.
 * :func:`table5_comparison` compares a run with the experiment of Table 5 (Kitagawa et al.
   2025): mean difference (simulation - experiment) with a 95 % Welch confidence interval,
   beside the paper's printed interval (``participants.TABLE5_CI_95``).
@@ -13,7 +13,7 @@ Steady-state window
     The last ``options.window_s`` seconds of the run (default 20 s): the steps ``i >= 1``
     (the first step has no previous touchdown, hence no stride) whose apex time is at least
     ``t_end - window_s``, ``t_end`` being the apex time of the last complete step. This is
-    the rule of :func:`slip_env.kernel.summarize`.
+    the rule of :func:`slip_env.model.kernel.summarize`.
 
 Experimental sample size (assumed; the paper does not state it)
     The experimental side of Table 5 is given only as mean and SD. The Welch interval also
@@ -38,8 +38,8 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from . import kernel as K
-from .participants import TABLE5_CI_95, GaitStats, Participant
+from .model import kernel as K
+from .model.participants import TABLE5_CI_95, GaitStats, Participant
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import RunResult
@@ -48,7 +48,7 @@ EXPERIMENT_DURATION_S = 120.0
 """Length of the treadmill trial (section 2 of the paper: "measured for 2 min")."""
 
 TABLE5_METRICS = ("stride_m", "cadence_hz", "amplitude_mm")
-"""Table 5's three metrics, named as in :class:`~slip_env.participants.GaitStats`."""
+"""Table 5's three metrics, named as in :class:`~slip_env.model.participants.GaitStats`."""
 
 _SD_FIELD = {"stride_m": "stride_sd_m", "cadence_hz": "cadence_sd_hz", "amplitude_mm": "amplitude_sd_mm"}
 

@@ -25,7 +25,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from . import kernel as K
+from .model import kernel as K
 
 if TYPE_CHECKING:  # pragma: no cover
     from .simulate import RunResult

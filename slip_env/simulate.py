@@ -1,7 +1,7 @@
 """Public simulation API: one run (fast or reference integrator) and batches of runs.
 
 Tuners (grid search, CMA-ES) and the environment use only this module and
-:mod:`slip_env.kernel`'s array layouts; nothing here knows about Gymnasium.
+:mod:`slip_env.model.kernel`'s array layouts; nothing here knows about Gymnasium.
 
 Example::
 
@@ -19,9 +19,10 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from . import kernel as K
-from .options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
-from .participants import G_MPS2, Participant, check_range, check_weights, get_participant
+from .model import kernel as K
+from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from .checks import check_range
+from .model.participants import G_MPS2, Participant, check_weights, get_participant
 
 INTEGRATORS = ("fast", "reference")
 E_REF_RANGE = (0.0, 1e5)
@@ -209,7 +210,7 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
     if integrator == "fast":
         status, n = K.run_one(par, state, recs)
     else:
-        from .reference import run_one_reference
+        from .model.reference import run_one_reference
 
         status, n = run_one_reference(par, state, recs, options.rtol)
     wall = time.perf_counter() - t0

@@ -42,9 +42,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import kernel as K
-from .options import DEFAULT_OPTIONS, ModelOptions
-from .participants import Participant, check_range, get_participant
+from .model import kernel as K
+from .model.options import DEFAULT_OPTIONS, ModelOptions
+from .checks import check_range
+from .model.participants import Participant, get_participant
 from .trajectory import sample_trajectory
 
 CSV_COLUMNS = ("time_s", "grf_x_n", "grf_y_n", "cop_x_m", "cog_x_m", "cog_y_m")

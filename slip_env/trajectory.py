@@ -5,9 +5,9 @@ run with the reference integrator (``scipy.integrate.solve_ivp``, DOP853, with d
 samples it on a uniform time grid, for plots (Fig. 3's COG-height panel) and for synthetic
 force-plate / motion-capture trials (:mod:`slip_env.synthetic`).
 
-The step sequence is exactly :func:`slip_env.reference.run_one_reference`'s: for each step,
+The step sequence is exactly :func:`slip_env.model.reference.run_one_reference`'s: for each step,
 ``kernel.update_controls``, ``kernel.pre_stance`` (flight to touchdown), the stance by
-:func:`slip_env.reference.stance_reference` (``dense=True``) and ``kernel.post_stance``; so the
+:func:`slip_env.model.reference.stance_reference` (``dense=True``) and ``kernel.post_stance``; so the
 step records equal ``simulate(..., integrator="reference")``'s bit for bit.
 
 Frame: the simulator's ground frame (x forward along the ground, y up, ground at y = 0, the
@@ -29,10 +29,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import kernel as K
-from .options import DEFAULT_OPTIONS, ModelOptions
-from .participants import Participant, check_range, check_weights, get_participant
-from .reference import stance_reference
+from .model import kernel as K
+from .model.options import DEFAULT_OPTIONS, ModelOptions
+from .checks import check_range
+from .model.participants import Participant, check_weights, get_participant
+from .model.reference import stance_reference
 from .simulate import RunResult, Summary, make_params, make_state
 
 RATE_RANGE_HZ = (1.0, 1e5)

@@ -19,8 +19,8 @@ from gymnasium.vector.utils import batch_space
 from .env import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, NI, RewardSpec, RunnerBatch,
                   RunnerConfig, action_space_for, check_actions, check_init_noise, given_defaults,
                   observation_space)
-from .options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
-from .participants import Participant
+from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from .model.participants import Participant
 
 
 def _per_row(value: Any, n: int, name: str) -> list[Any]:

@@ -11,7 +11,7 @@ import pytest
 
 from slip_env import ModelOptions, get_participant, load_participant, simulate, simulate_batch
 from slip_env.cli import main
-from slip_env.participants import parse_set
+from slip_env.model.participants import parse_set
 
 NONFINITE = [math.nan, math.inf, -math.inf]
 

@@ -9,7 +9,7 @@ import pytest
 from agents import grid
 from agents.cmaes import (FEASIBLE_BELOW, CMAESConfig, action_to_strategy, batch_loss, meets_target, run_cmaes,
                           strategy_to_action)
-from slip_env.participants import get_participant
+from slip_env.model.participants import get_participant
 from slip_env.simulate import simulate, simulate_batch
 
 

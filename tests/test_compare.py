@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agents import compare
-from slip_env.participants import get_participant
+from slip_env.model.participants import get_participant
 from slip_env.simulate import simulate
 
 P = get_participant("P2")

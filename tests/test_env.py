@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import slip_env
-import slip_env.kernel as K
+import slip_env.model.kernel as K
 from slip_env import PARTICIPANTS, get_participant, simulate
 from slip_env.env import INFO_KEYS, OBS_NAMES, SlipRunEnv
 from slip_env.registration import ENV_ID, register_envs

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from slip_env import ModelOptions, PARTICIPANTS, simulate
-from slip_env import kernel as K
-from slip_env.options import STATUS_NAMES
+from slip_env.model import kernel as K
+from slip_env.model.options import STATUS_NAMES
 
 V_REF = 2.22
 

@@ -9,8 +9,8 @@ import math
 
 import pytest
 
-from slip_env import participants as P
-from slip_env.participants import GaitStats, Participant
+from slip_env.model import participants as P
+from slip_env.model.participants import GaitStats, Participant
 
 # Table 1: height m, mass kg, k kN/m, c Ns/m, L0 m
 TABLE1 = {

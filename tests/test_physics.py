@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from slip_env import get_participant, simulate
-from slip_env import kernel as K
-from slip_env.participants import G_MPS2
+from slip_env.model import kernel as K
+from slip_env.model.participants import G_MPS2
 from slip_env.trajectory import sample_trajectory
 
 N_STEPS = 10

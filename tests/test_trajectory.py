@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from slip_env import get_participant, simulate
-from slip_env import kernel as K
-from slip_env.participants import G_MPS2
+from slip_env.model import kernel as K
+from slip_env.model.participants import G_MPS2
 from slip_env.trajectory import TRAJECTORY_FIELDS, leg_geometry, sample_trajectory
 
 

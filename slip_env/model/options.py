@@ -10,6 +10,9 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from ..checks import check_range
+from .layout import STATUS_NAMES
+
 THETA_SIGNS = ("reversed", "printed")
 SPEED_MEASURES = ("apex", "touchdown")
 EV_INITS = ("zero", "first", "initial")
@@ -17,15 +20,6 @@ TAKEOFFS = ("length", "force")
 AMPLITUDES = ("half_peak_to_peak", "peak_to_peak", "apex_above_touchdown")
 ANGLE_UNITS = ("rad", "deg")
 
-STATUS_NAMES = (
-    "ok",
-    "apex_below_touchdown",
-    "below_floor",
-    "backwards",
-    "no_liftoff",
-    "nonfinite",
-)
-"""Run status codes as returned by the kernel: index = code."""
 
 
 @dataclass(frozen=True)
@@ -84,8 +78,6 @@ class ModelOptions:
             v = getattr(self, name)
             if v not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {v!r}")
-        from .participants import check_range
-
         check_range("floor_frac", self.floor_frac, 0.0, 1.0, False, False)
         check_range("max_stance_s", self.max_stance_s, 0.0, 60.0, False, True)
         check_range("dt_s", self.dt_s, 1e-5, 0.05, True, True)

@@ -29,7 +29,7 @@ def _rhs_factory(k: float, c: float, l0: float, m: float, g: float, push: float)
 def stance_reference(x0: float, y0: float, vx0: float, vy0: float, k: float, c: float, l0: float, m: float,
                      g: float, f_in: float, takeoff_rule: int, floor_y: float, max_st: float, res: np.ndarray,
                      rtol: float = 1e-11, dense: bool = False) -> tuple[int, list]:
-    """Reference twin of :func:`slip_env.kernel.stance` (same ``res`` layout).
+    """Reference twin of :func:`slip_env.model.kernel.stance` (same ``res`` layout).
 
     Returns (status, list of solve_ivp solutions, one per phase; dense output if ``dense``).
     """
@@ -86,22 +86,22 @@ def stance_reference(x0: float, y0: float, vx0: float, vy0: float, k: float, c: 
         s0 = sol.y_events[0][0].copy()
         if phase == 0:
             t_mc = t
-    res[0] = t
-    res[1:5] = s0
-    res[5] = t_mc
-    res[6] = ymin
+    res[K.TO_DUR] = t
+    res[K.TO_X:K.TO_VY + 1] = s0
+    res[K.TO_T_MC] = t_mc
+    res[K.TO_Y_MIN] = ymin
     if ymin < floor_y:
         return K.ST_FLOOR, sols
     return K.ST_OK, sols
 
 
 def simulate_step_reference(state: np.ndarray, par: np.ndarray, rec: np.ndarray, rtol: float = 1e-11) -> int:
-    """Reference twin of :func:`slip_env.kernel.simulate_step`."""
+    """Reference twin of :func:`slip_env.model.kernel.simulate_step`."""
     td = np.empty(K.NTD)
     st = K.pre_stance(state, par, rec, td)
     if st != K.ST_OK:
         return int(st)
-    res = np.empty(7)
+    res = np.empty(K.NTO)
     st, _ = stance_reference(td[K.TD_XREL], td[K.TD_Y], td[K.TD_VX], td[K.TD_VY], state[K.S_K], par[K.P_C],
                              par[K.P_L0], par[K.P_M], par[K.P_G], state[K.S_F], int(par[K.P_TAKEOFF]),
                              par[K.P_FLOOR], par[K.P_MAXST], res, rtol)
@@ -112,7 +112,7 @@ def simulate_step_reference(state: np.ndarray, par: np.ndarray, rec: np.ndarray,
 
 
 def run_one_reference(par: np.ndarray, state: np.ndarray, recs: np.ndarray, rtol: float = 1e-11) -> tuple[int, int]:
-    """Reference twin of :func:`slip_env.kernel.run_one`."""
+    """Reference twin of :func:`slip_env.model.kernel.run_one`."""
     n = 0
     status = K.ST_OK
     while n < recs.shape[0] and state[K.S_T] < par[K.P_DUR]:

@@ -10,13 +10,14 @@ Model (Kitagawa et al. 2025, Eq. 4-10; see docs/MODEL.md):
 * Stance, foot at the origin, r = (x, y), l = |r|, u = r / l, l' = r.v / l:
   ``m a = [k (L0 - l) - c l' + f_push] u - m g e_y`` with ``f_push = f_in`` from maximum
   compression (l' = 0) to take-off, 0 before.
-* Integrated with the 8th-order Dormand-Prince tableau (DOP853, coefficients from SciPy) at a
+* Integrated with the 8th-order Dormand-Prince tableau (``scipy.integrate.DOP853``'s) at a
   fixed step ``dt_s``; the events (maximum compression, take-off, lowest COG point) are located
   exactly by Newton iteration on the length of the last step, so the push-off discontinuity
   falls on a step boundary.
 
-Array layouts are given by the ``P_*`` (parameters), ``S_*`` (runner state), ``R_*`` (per-step
-record) and ``U_*`` (run summary) index constants below.
+Array layouts (``P_*`` parameters, ``S_*`` runner state, ``R_*`` per-step record, ``U_*`` run
+summary, ``TD_*`` touchdown, ``TO_*`` take-off, ``ST_*`` status codes) are declared in
+:mod:`slip_env.model.layout`.
 """
 
 from __future__ import annotations
@@ -25,44 +26,17 @@ import math
 
 import numpy as np
 from numba import njit, prange
-from scipy.integrate._ivp import dop853_coefficients as _dop
+from scipy.integrate import DOP853
+
+from .layout import *  # noqa: F401,F403  (the P_, S_, R_, U_, TD_, TO_ and ST_ constants)
+from .layout import LAYOUT_STAMP, refresh_stale_cache
 
 # --------------------------------------------------------------------------- tableau
-_NST = 12
-RK_A = np.ascontiguousarray(_dop.A[:_NST, :_NST], dtype=np.float64)
-RK_B = np.ascontiguousarray(_dop.B, dtype=np.float64)
-RK_C = np.ascontiguousarray(_dop.C[:_NST], dtype=np.float64)
-
-# --------------------------------------------------------------------------- layouts
-# parameters of one runner
-P_M, P_C, P_L0, P_G, P_VREF, P_KK, P_KTH, P_KF, P_EREF, P_FLOOR, P_MAXST, P_DT = range(12)
-P_THSIGN, P_SPEED, P_EVINIT, P_TAKEOFF, P_AMP, P_DEG, P_DUR, P_WINDOW, P_SETTLE = range(12, 21)
-NP = 21
-
-# state of one runner at an apex (and the controller's memory)
-S_T, S_X, S_Y, S_VX, S_VY, S_K, S_TH, S_F, S_EVL, S_EVP, S_EL, S_N, S_TDT, S_TDX, S_STATUS = range(15)
-NS = 15
-
-# record of one step
-(R_TD_T, R_TD_X, R_LO_T, R_APEX_T, R_APEX_X, R_APEX_Y, R_APEX_VX, R_MIN_Y, R_SPEED, R_E,
- R_K, R_TH, R_F, R_STRIDE, R_PERIOD, R_AMP, R_TD_Y, R_MC_T, R_START_Y) = range(19)
-NR = 19
-RECORD_FIELDS = ("touchdown_time_s", "touchdown_x_m", "liftoff_time_s", "apex_time_s", "apex_x_m",
-                 "apex_height_m", "apex_speed_mps", "min_height_m", "speed_mps", "energy_j",
-                 "k_n_per_m", "theta_rad", "f_in_n", "stride_m", "period_s", "amplitude_m",
-                 "touchdown_height_m", "max_compression_time_s", "start_apex_height_m")
-
-# summary of one run
-(U_STATUS, U_NSTEPS, U_T_END, U_NWIN, U_STRIDE, U_STRIDE_SD, U_CAD, U_CAD_SD, U_SPEED, U_SPEED_SD,
- U_AMP, U_AMP_SD, U_SETTLE, U_SETTLED, U_K_END, U_TH_END, U_F_END, U_E_MEAN) = range(18)
-NU = 18
-SUMMARY_FIELDS = ("status", "n_steps", "t_end_s", "n_window", "stride_m", "stride_sd_m", "cadence_hz",
-                  "cadence_sd_hz", "speed_mps", "speed_sd_mps", "amplitude_m", "amplitude_sd_m",
-                  "settling_time_s", "settled", "k_end_n_per_m", "theta_end_rad", "f_in_end_n",
-                  "energy_mean_j")
-
-# status codes (names in options.STATUS_NAMES)
-ST_OK, ST_APEX_LOW, ST_FLOOR, ST_BACK, ST_NOLIFT, ST_NONFINITE = range(6)
+N_STAGES = DOP853.n_stages
+"""Stages of the 8th-order Dormand-Prince step (12; SciPy's DOP853 tableau)."""
+RK_A = np.ascontiguousarray(DOP853.A, dtype=np.float64)
+RK_B = np.ascontiguousarray(DOP853.B, dtype=np.float64)
+RK_C = np.ascontiguousarray(DOP853.C, dtype=np.float64)
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -79,7 +53,7 @@ def stance_accel(x, y, vx, vy, k, c, l0, m, g, push):
 @njit(cache=True)
 def rk_step(s, h, kst, out, k, c, l0, m, g, push):
     """One DOP853 step of size h from s (x, y, vx, vy) into out; kst is (12, 4) work space."""
-    for i in range(_NST):
+    for i in range(N_STAGES):
         x = s[0]
         y = s[1]
         vx = s[2]
@@ -98,7 +72,7 @@ def rk_step(s, h, kst, out, k, c, l0, m, g, push):
         kst[i, 3] = ay
     for d in range(4):
         acc = 0.0
-        for i in range(_NST):
+        for i in range(N_STAGES):
             acc += RK_B[i] * kst[i, d]
         out[d] = s[d] + h * acc
 
@@ -218,13 +192,13 @@ def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push):
 def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work):
     """Integrate one stance from touchdown (foot at the origin) to take-off.
 
-    res receives [duration, x, y, vx, vy, t_max_compression, y_min]; work is (15, 4) scratch.
+    ``res`` receives the take-off (layout ``TO_*``); ``work`` is (N_STAGES + 3, 4) scratch.
     Returns a status code.
     """
-    kst = work[:_NST]
-    s = work[_NST]
-    sn = work[_NST + 1]
-    tmp = work[_NST + 2]
+    kst = work[:N_STAGES]
+    s = work[N_STAGES]
+    sn = work[N_STAGES + 1]
+    tmp = work[N_STAGES + 2]
     s[0] = x0
     s[1] = y0
     s[2] = vx0
@@ -280,13 +254,13 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
         ay0 = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push)[1]
         if t > max_st:
             return ST_NOLIFT
-    res[0] = t
-    res[1] = s[0]
-    res[2] = s[1]
-    res[3] = s[2]
-    res[4] = s[3]
-    res[5] = t_mc
-    res[6] = ymin
+    res[TO_DUR] = t
+    res[TO_X] = s[0]
+    res[TO_Y] = s[1]
+    res[TO_VX] = s[2]
+    res[TO_VY] = s[3]
+    res[TO_T_MC] = t_mc
+    res[TO_Y_MIN] = ymin
     return ST_OK
 
 
@@ -323,11 +297,6 @@ def update_controls(state, par):
     state[S_TH] += dth
     state[S_F] += par[P_KF] * (par[P_EREF] - state[S_EL])
     state[S_EVP] = ev
-
-
-# touchdown buffer layout (pre_stance -> stance -> post_stance)
-TD_XREL, TD_Y, TD_VX, TD_VY, TD_FOOT, TD_T, TD_X = range(7)
-NTD = 7
 
 
 @njit(cache=True)
@@ -379,11 +348,11 @@ def post_stance(state, par, rec, td, res):
     n = state[S_N]
     t_td = td[TD_T]
     x_td = td[TD_X]
-    t_lo = t_td + res[0]
-    x_lo = td[TD_FOOT] + res[1]
-    y_lo = res[2]
-    vx_lo = res[3]
-    vy_lo = res[4]
+    t_lo = t_td + res[TO_DUR]
+    x_lo = td[TD_FOOT] + res[TO_X]
+    y_lo = res[TO_Y]
+    vx_lo = res[TO_VX]
+    vy_lo = res[TO_VY]
     if vx_lo <= 0.0:
         state[S_STATUS] = ST_BACK
         return ST_BACK
@@ -405,7 +374,7 @@ def post_stance(state, par, rec, td, res):
     if speed <= 0.0:
         state[S_STATUS] = ST_BACK
         return ST_BACK
-    ymin = res[6]
+    ymin = res[TO_Y_MIN]
     top = y0 if y0 > y_ap else y_ap
     amp_mode = par[P_AMP]
     if amp_mode == 0.0:
@@ -423,7 +392,7 @@ def post_stance(state, par, rec, td, res):
     rec[R_SPEED] = speed
     rec[R_E] = energy
     rec[R_AMP] = amp
-    rec[R_MC_T] = t_td + res[5]
+    rec[R_MC_T] = t_td + res[TO_T_MC]
     if n >= 1.0:
         rec[R_STRIDE] = x_td - state[S_TDX]
         rec[R_PERIOD] = t_td - state[S_TDT]
@@ -463,8 +432,8 @@ def stance_dt(par, k):
 def simulate_step(state, par, rec):
     """Simulate one running step from the current apex to the next with the current controls
     (k, theta, f_in); write its record into ``rec`` and advance ``state``. Returns a status."""
-    work = np.empty((_NST + 3, 4))
-    buf = np.empty(NTD + 7)
+    work = np.empty((N_STAGES + 3, 4))
+    buf = np.empty(NTD + NTO)
     td = buf[:NTD]
     res = buf[NTD:]
     st = pre_stance(state, par, rec, td)
@@ -614,3 +583,13 @@ def step_batch_serial(params, states, records, active):
             update_controls(states[i], params[i])
             status[i] = simulate_step(states[i], params[i], records[i])
     return status
+
+
+# --------------------------------------------------------------------------- cache guard
+@njit(cache=True)
+def _layout_stamp():
+    """The layout fingerprint this module's cached machine code was compiled with."""
+    return LAYOUT_STAMP
+
+
+refresh_stale_cache(_layout_stamp, globals())

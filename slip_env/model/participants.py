@@ -20,12 +20,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from ..checks import check_range
+
 G_MPS2 = 9.81
 """Gravitational acceleration used throughout (m/s^2); the paper gives no value, 9.81 is
 what reproduces Table 3's E_min closest (see docs/MODEL.md)."""
 
 V_REF_MPS = 2.22
 """Reference (treadmill) speed, section 4.1 of the paper."""
+
+
+def e_min_j(mass_kg: float, l0_m: float, theta0_rad: float, v_ref_mps: float, g: float = G_MPS2) -> float:
+    """E_min = m g L0 cos(theta0) + m v_ref^2 / 2 (section 3.2.3): the energy of a runner at the
+    reference speed with its COG at the touchdown height, the low end of the paper's E_ref sweep."""
+    return mass_kg * g * (l0_m * math.cos(theta0_rad)) + 0.5 * mass_kg * v_ref_mps**2
 
 
 def _src(source: str, **kw: Any) -> Any:
@@ -89,8 +97,8 @@ class Participant:
         return (self.k_k_base, self.k_theta_base, self.k_f_base)
 
     def e_min_formula_j(self, g: float = G_MPS2) -> float:
-        """E_min = m g L0 cos(theta0) + m v_ref^2 / 2 (section 3.2.3; Table 3 rounds it)."""
-        return self.mass_kg * g * self.l0_m * math.cos(self.theta0_rad) + 0.5 * self.mass_kg * self.v_ref_mps**2
+        """E_min of section 3.2.3 from this runner's parameters (:func:`e_min_j`; Table 3 rounds it)."""
+        return e_min_j(self.mass_kg, self.l0_m, self.theta0_rad, self.v_ref_mps, g)
 
     def replace(self, **overrides: Any) -> "Participant":
         """A copy with parameters overridden; accepts field names or the short aliases
@@ -166,25 +174,6 @@ RANGES: dict[str, tuple[float, float, bool, bool]] = {
 
 WEIGHT_RANGE = (0.0, 2.0)
 """Allowed tactic weights w_j (section 3.2.3: 0.0 <= w <= 2.0)."""
-
-
-def _range_text(lo: float, hi: float, lo_inc: bool, hi_inc: bool) -> str:
-    return f"{'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
-
-
-def check_range(name: str, value: float, lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -> float:
-    """Raise ValueError naming ``name`` and the allowed range unless lo <= value <= hi and finite.
-    Booleans are not numbers here (a TOML ``true`` is an error, not 1.0)."""
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a number in {_range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in {_range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}") from None
-    ok = math.isfinite(v) and (v >= lo if lo_inc else v > lo) and (v <= hi if hi_inc else v < hi)
-    if not ok:
-        raise ValueError(f"{name} must be finite and in {_range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}")
-    return v
 
 
 def check_weights(weights: Any, name: str = "weights") -> tuple[float, float, float]:

@@ -1,0 +1,56 @@
+"""Argument checks shared by every layer: a bad value raises ``ValueError`` with one line that
+names the parameter and its allowed range, before any work is done.
+
+Only generic checks live here (numbers in a range, integers, choices, flags); the domain's own
+ranges stay with the records they belong to (``model.participants.RANGES``, ``ModelOptions``).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any, Sequence
+
+
+def range_text(lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -> str:
+    """``[lo, hi]``, ``(lo, hi]``, ... as printed in error messages."""
+    return f"{'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
+
+
+def check_range(name: str, value: Any, lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -> float:
+    """``float(value)``, or ValueError naming ``name`` and the allowed range unless it is finite and
+    in the range. Booleans are not numbers here (a TOML ``true`` is an error, not 1.0)."""
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}") from None
+    ok = math.isfinite(v) and (v >= lo if lo_inc else v > lo) and (v <= hi if hi_inc else v < hi)
+    if not ok:
+        raise ValueError(f"{name} must be finite and in {range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}")
+    return v
+
+
+def check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
+    """``int(value)`` for an integer (numpy's too; not a bool) in [lo, hi] (hi = None: no upper bound)."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        v = int(value)
+        if v >= lo and (hi is None or v <= hi):
+            return v
+    bound = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
+    raise ValueError(f"{name} must be {bound}, got {value!r}")
+
+
+def check_choice(name: str, value: Any, allowed: Sequence[str]) -> str:
+    """``value`` if it is one of ``allowed``, else ValueError listing them."""
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+    return value
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """``value`` if it is True or False (numpy's bool too), else ValueError."""
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        return bool(value)
+    raise ValueError(f"{name} must be True or False, got {value!r}")
