@@ -47,7 +47,9 @@ from slip_env.checks import check_range
 from slip_env.model.participants import RANGES, Participant, get_participant
 from slip_env.simulate import DURATION_RANGE, E_REF_RANGE, simulate, simulate_batch
 
-from .grid import SPEED_TOL_MPS, default_workers
+from slip_env.measure import SPEED_TOL_MPS, speed_ok
+
+from .grid import default_workers
 
 DEFAULT_KK = (-8000.0, 0.0, 100.0)
 DEFAULT_KTH = (0.0, 0.60, 0.01)
@@ -137,7 +139,7 @@ def search_table(participant: str | Participant, kk: Sequence[float] = DEFAULT_K
 def fastest(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_MPS) -> dict[str, Any]:
     """The fastest-settling gains of a :func:`search_table` (criterion in the module docstring)."""
     dv = np.abs(df["speed_mps"].to_numpy() - v_ref_mps)
-    ok = (df["status"].astype(str) == "ok").to_numpy() & df["settled"].to_numpy() & (dv <= speed_tol_mps)
+    ok = (df["status"].astype(str) == "ok").to_numpy() & df["settled"].to_numpy() & speed_ok(df["speed_mps"].to_numpy(), v_ref_mps, speed_tol_mps)
     if not ok.any():
         raise ValueError(f"no gains reach a steady state at {v_ref_mps} m/s within the searched ranges")
     c = df[ok].assign(_dv=dv[ok])

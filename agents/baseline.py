@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from slip_env.env import E_REF_SPAN_J
+from slip_env.strategy import E_REF_SPAN_J, strategy_to_action
 from slip_env.checks import check_range
 from slip_env.model.participants import Participant, check_weights, get_participant
 
@@ -35,9 +35,9 @@ class TacticsPolicy:
         participant: whose E_min defines the action map (name, TOML path or Participant).
         energy_action: whether the env's action has the E_ref component (4 entries) or not (3).
 
-    The action is a = (w_k - 1, w_theta - 1, w_f - 1, (E_ref - E_min) / 150 J - 1) in float64,
-    the inverse of the env's map w = 1 + a, E_ref = E_min + 150 (1 + a_3); the env recovers the
-    weights and E_ref to within a rounding error (exactly for weights in [0.5, 2]).
+    The action is :func:`slip_env.strategy.strategy_to_action` of (weights, E_ref) with E_ref's range
+    starting at E_min (Table 3), the inverse of the env's map; the env recovers the weights and
+    E_ref to within a rounding error (exactly for weights in [0.5, 2]).
     """
 
     def __init__(self, weights: Any = (1.0, 1.0, 1.0), e_ref_j: float | None = None,
@@ -52,10 +52,7 @@ class TacticsPolicy:
             raise ValueError("e_ref_j must be None when energy_action=False (set e_ref_j on the env instead)")
         else:
             self.e_ref_j = None
-        a = [w - 1.0 for w in self.weights]
-        if energy_action:
-            a.append((self.e_ref_j - p.e_min_j) / (0.5 * E_REF_SPAN_J) - 1.0)
-        self.action = np.array(a, dtype=np.float64)
+        self.action = strategy_to_action(self.weights, self.e_ref_j, p.e_min_j)
 
     @classmethod
     def table4(cls, participant: str | Participant, **kw: Any) -> "TacticsPolicy":

@@ -1,28 +1,25 @@
 """CMA-ES over constant tactic weights and E_ref: what a practitioner would use instead of a grid.
 
 The search space is the environment's action box, so every tuner in this project parameterises
-a strategy the same way (``SlipRunEnv``'s documented affine map)::
-
-    z in [-1, 1]^4:   w_j   = 1 + z_j            (j = k, theta, f; w_j in [0, 2], section 3.2.3)
-                      E_ref = E_min + 150 (1 + z_3) J  (E_min .. E_min + 300 J, section 3.2.3;
-                                                        E_min from Table 3)
+a strategy the same way (:mod:`slip_env.strategy`, with E_ref from E_min, Table 3, to
+E_min + 300 J, section 3.2.3).
 
 Each generation is simulated in one :func:`slip_env.simulate.simulate_batch` call (60 s runs from the
 initial apex of Table 2, parallel over numba threads), so the optimiser only sees the simulator's
 public API. It minimises the grid search's own criterion (:func:`agents.grid.best_match`), so the
 two answer the same question:
 
-* a run that meets the speed objective (:func:`agents.grid.speed_objective`: no fall, settled,
-  ``|speed - v_ref| <= 0.002 m/s`` over the last 20 s) scores ``match_error^2``, the squared
-  root-sum of the relative stride and cadence errors against the experimental means of Table 5
-  (:func:`agents.grid.match_error`; always < 10 in practice);
+* a run that meets the speed objective (no fall, settled, :func:`slip_env.measure.speed_ok` over
+  the last 20 s) scores ``match_error^2``, the squared root-sum of the relative stride and cadence
+  errors against the experimental means of Table 5 (:func:`slip_env.measure.match_error`; always
+  < 10 in practice);
 * a run that runs 60 s but misses the speed objective scores ``10 + |speed - v_ref| / 0.002 m/s
   (capped at 50) + 1 if not settled``;
 * a fall scores ``100 + 100 x (fraction of the 60 s not run)``,
 
 so every feasible run ranks above every infeasible one, and infeasible ones still rank by how
-close they came (CMA-ES only uses the ranking). :func:`meets_target` is issue 4's accuracy
-target: ``|stride error| <= 2 mm`` and ``|cadence error| <= 0.01 steps/s``.
+close they came (CMA-ES only uses the ranking). Success is the accuracy target of
+:func:`slip_env.measure.meets_target`.
 
 Cost is counted in simulated running steps (``strides_simulated``), the unit every tuner is
 compared in (one environment step = one running step).
@@ -45,54 +42,18 @@ import numpy as np
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import GaitStats, Participant, get_participant
+from slip_env.measure import SPEED_TOL_MPS, match_error, meets_target, speed_ok
 from slip_env.simulate import simulate_batch
-
-from .grid import SPEED_TOL_MPS as GRID_SPEED_TOL_MPS
-from .grid import match_error
-
-E_SPAN_J = 300.0
-"""Width of the E_ref search range above E_min (section 3.2.3: E_min .. E_min + 300 J)."""
-
-STRIDE_TOL_M = 0.002
-"""Stride tolerance of issue 4's target (2 mm; the paper reached up to 4 mm, Table 5)."""
-
-CADENCE_TOL_HZ = 0.01
-"""Cadence tolerance of issue 4's target (0.01 steps/s, the paper's accuracy, Table 5)."""
+from slip_env.strategy import actions_to_strategies
 
 FEASIBLE_BELOW = 10.0
 """Scores below this meet the speed objective (see module docstring)."""
-
-SPEED_TOL_MPS = GRID_SPEED_TOL_MPS
-"""The speed objective of the grid's best match (0.002 m/s, :data:`agents.grid.SPEED_TOL_MPS`)."""
-
-
-# --------------------------------------------------------------------------- action map
-def action_to_strategy(z: np.ndarray, e_min_j: float, e_span_j: float = E_SPAN_J) -> tuple[np.ndarray, np.ndarray]:
-    """Map actions z in [-1, 1]^4 (shape (N, 4)) to weights (N, 3) in [0, 2] and E_ref (N,) in J.
-
-    Values outside [-1, 1] are clipped (the documented contract of the env's action box)."""
-    z = np.clip(np.asarray(z, dtype=np.float64).reshape(-1, 4), -1.0, 1.0)
-    weights = 1.0 + z[:, :3]
-    e_ref = e_min_j + 0.5 * e_span_j * (1.0 + z[:, 3])
-    return weights, e_ref
-
-
-def strategy_to_action(weights: Any, e_ref_j: float, e_min_j: float, e_span_j: float = E_SPAN_J) -> np.ndarray:
-    """Inverse of :func:`action_to_strategy` for one strategy (weights (3,), E_ref in J)."""
-    w = np.asarray(weights, dtype=np.float64).reshape(3)
-    return np.concatenate([w - 1.0, [(e_ref_j - e_min_j) / (0.5 * e_span_j) - 1.0]])
 
 
 # --------------------------------------------------------------------------- loss
 def errors(stride_m: Any, cadence_hz: Any, target: GaitStats) -> tuple[np.ndarray, np.ndarray]:
     """Signed errors (simulated - experimental mean) of stride (m) and cadence (steps/s)."""
     return np.asarray(stride_m) - target.stride_m, np.asarray(cadence_hz) - target.cadence_hz
-
-
-def meets_target(stride_error_m: float, cadence_error_hz: float, stride_tol_m: float = STRIDE_TOL_M,
-                 cadence_tol_hz: float = CADENCE_TOL_HZ) -> bool:
-    """Issue 4's accuracy target: |stride error| <= 2 mm and |cadence error| <= 0.01 steps/s."""
-    return bool(abs(stride_error_m) <= stride_tol_m and abs(cadence_error_hz) <= cadence_tol_hz)
 
 
 def batch_loss(batch: dict[str, np.ndarray], p: Participant, target: GaitStats, duration_s: float,
@@ -103,7 +64,7 @@ def batch_loss(batch: dict[str, np.ndarray], p: Participant, target: GaitStats, 
     ok = batch["status"] == 0
     settled = batch["settled"] == 1.0
     dv = np.abs(np.nan_to_num(batch["speed_mps"], nan=1e3) - p.v_ref_mps)
-    feasible = ok & settled & (dv <= speed_tol_mps) & (batch["n_window"] > 0)
+    feasible = ok & settled & speed_ok(np.nan_to_num(batch["speed_mps"], nan=1e3), p.v_ref_mps, speed_tol_mps) & (batch["n_window"] > 0)
     slow = 10.0 + np.minimum(dv / speed_tol_mps, 50.0) + (~settled) + np.minimum(err, 9.0) ** 2 * 1e-3
     fell = 100.0 + 100.0 * (1.0 - np.clip(batch["t_end_s"] / duration_s, 0.0, 1.0))
     return np.where(feasible, np.minimum(err, 9.0) ** 2, np.where(ok, slow, fell))
@@ -222,7 +183,7 @@ def run_cmaes(participant: str | Participant, config: CMAESConfig = CMAESConfig(
             break
         xs = es.ask()
         z = np.asarray(xs)
-        weights, e_ref = action_to_strategy(z, p.e_min_j)
+        weights, e_ref = actions_to_strategies(z, p.e_min_j)
         batch = simulate_batch(p, weights, e_ref, config.duration_s, options, threads=config.threads)
         loss = batch_loss(batch, p, tgt, config.duration_s, config.speed_tol_mps)
         es.tell(xs, loss.tolist())

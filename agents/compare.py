@@ -42,7 +42,7 @@ import numpy as np
 
 from slip_env.model.participants import V_REF_MPS, GaitStats, Participant
 
-from .cmaes import CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, meets_target
+from slip_env.measure import CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, meets_target, speed_ok
 
 METHODS = ("base", "paper_table4", "grid", "cmaes", "ppo_step", "ppo_episode")
 """Row names, in table order."""
@@ -109,7 +109,7 @@ def make_row(method: str, weights: Sequence[float], e_ref_j: float, stride_m: fl
         "amplitude_mm": _f(amplitude_mm),
         "stride_error_m": _f(es), "cadence_error_hz": _f(ec), "amplitude_error_mm": _f(ea),
         "meets_target": bool(ok and meets_target(es, ec)),
-        "speed_ok": bool(ok and math.isfinite(float(speed_mps)) and abs(float(speed_mps) - v_ref_mps) <= SPEED_TOL_MPS),
+        "speed_ok": bool(ok and math.isfinite(float(speed_mps)) and speed_ok(float(speed_mps), v_ref_mps)),
         "status": str(status),
         "strides_simulated": int(strides_simulated),
         "strides_to_target": None if strides_to_target is None else int(strides_to_target),

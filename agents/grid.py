@@ -62,7 +62,9 @@ import slip_env
 from slip_env.model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import GaitStats, Participant, get_participant
+from slip_env.measure import CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, match_error, speed_ok, within_tolerance
 from slip_env.simulate import DURATION_RANGE, simulate_batch
+from slip_env.strategy import E_REF_SPAN_J
 
 from .shards import ShardStore, StoreLockedError, atomic_write_json
 
@@ -71,19 +73,12 @@ from .shards import ShardStore, StoreLockedError, atomic_write_json
 W_MAX = 2.0
 DEFAULT_W_STEP = 0.1
 DEFAULT_E_STEP_J = 1.0
-DEFAULT_E_SPAN_J = 300.0
+DEFAULT_E_SPAN_J = E_REF_SPAN_J
 DEFAULT_DURATION_S = 60.0
 DEFAULT_SHARD_RUNS = 4096
 MAX_RUNS = 10**10
 BACKENDS = ("local", "ray")
 SCHEMA_VERSION = 1
-
-SPEED_TOL_MPS = 0.002
-"""Speed objective of :func:`best_match`: ``|speed_mps - v_ref| <= 0.002 m/s`` (0.09 % of the
-2.22 m/s treadmill speed, section 4.1), with ``speed_mps`` the mean over the summary window
-(last 20 s), on top of ``status == "ok"`` and ``settled``. The speed tactic integrates the
-speed error (k += K_k e_v, Eq. 5), so a converged run holds v_ref to ~1e-4 m/s; a run several
-mm/s off is still drifting (docs/GRID.md shows what a 0.01 m/s tolerance admits)."""
 
 RAY_OBJECT_STORE_BYTES = 100 * 1024**2
 """Object store of the local Ray started by ``backend="ray"`` without an address (a shard
@@ -547,19 +542,12 @@ def _targets(t: Any) -> tuple[float, float, float, float | None]:
     raise ValueError(f"targets must be a participant, GaitStats or mapping, got {type(t).__name__}")
 
 
-def match_error(stride_m: Any, cadence_hz: Any, stride_target_m: float, cadence_target_hz: float) -> Any:
-    """Combined stride/cadence error of :func:`best_match` (dimensionless):
-    ``sqrt(((stride - stride*) / stride*)^2 + ((cadence - cadence*) / cadence*)^2)``."""
-    return np.hypot((np.asarray(stride_m) - stride_target_m) / stride_target_m,
-                    (np.asarray(cadence_hz) - cadence_target_hz) / cadence_target_hz)
-
-
 def speed_objective(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_MPS,
                     require_settled: bool = True) -> np.ndarray:
     """Mask of the runs that meet the speed objective: ``status == "ok"`` (no fall), ``settled``
     (unless ``require_settled=False``) and ``|speed_mps - v_ref| <= speed_tol_mps``."""
     tol = check_range("speed_tol_mps", speed_tol_mps, 0.0, 10.0, True, True)
-    m = (df["status"].astype(str) == "ok").to_numpy() & (np.abs(df["speed_mps"].to_numpy() - v_ref_mps) <= tol)
+    m = (df["status"].astype(str) == "ok").to_numpy() & speed_ok(df["speed_mps"].to_numpy(), v_ref_mps, tol)
     if require_settled:
         m &= df["settled"].to_numpy(dtype=bool)
     return m
@@ -574,7 +562,7 @@ def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: flo
     1. speed objective met (:func:`speed_objective`): ``status == "ok"`` (no fall in 60 s),
        ``settled`` (steady state reached within the run, ``slip_env.model.kernel.summarize``) and
        ``|speed_mps - v_ref| <= speed_tol_mps`` (default 0.002 m/s; mean over the last 20 s);
-    2. among those, the smallest :func:`match_error`, i.e. the root of the summed squared
+    2. among those, the smallest :func:`slip_env.measure.match_error`, i.e. the root of the summed squared
        *relative* errors of stride and cadence against the experimental means (Table 5).
        Relative errors make the two terms commensurable without a tuning constant;
        ties go to the lowest run index.
@@ -637,14 +625,14 @@ def nearest_table4(best: Mapping[str, Any], participant: str | Participant) -> d
     return {"e_above_min_j": above, "own": own, "nearest": rows[0], "all": rows}
 
 
-def within_target(df: pd.DataFrame, participant_or_targets: Any, stride_tol_m: float = 0.002,
-                  cadence_tol_hz: float = 0.01, speed_tol_mps: float = SPEED_TOL_MPS) -> np.ndarray:
+def within_target(df: pd.DataFrame, participant_or_targets: Any, stride_tol_m: float = STRIDE_TOL_M,
+                  cadence_tol_hz: float = CADENCE_TOL_HZ, speed_tol_mps: float = SPEED_TOL_MPS) -> np.ndarray:
     """Mask of the runs that meet the speed objective and the issue's accuracy target
     (|stride error| <= 2 mm and |cadence error| <= 0.01 steps/s by default)."""
     s_t, c_t, v_ref, _ = _targets(participant_or_targets)
     ok = speed_objective(df, v_ref, speed_tol_mps)
-    return (ok & (np.abs(df["stride_m"].to_numpy() - s_t) <= stride_tol_m)
-            & (np.abs(df["cadence_hz"].to_numpy() - c_t) <= cadence_tol_hz))
+    return ok & within_tolerance(df["stride_m"].to_numpy() - s_t, df["cadence_hz"].to_numpy() - c_t, stride_tol_m,
+                                 cadence_tol_hz)
 
 
 # --------------------------------------------------------------------------- CLI

@@ -54,7 +54,8 @@ from slip_env.env import SlipRunEnv
 from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import GaitStats, Participant, get_participant
 
-from .cmaes import meets_target, strategy_to_action
+from slip_env.measure import meets_target
+from slip_env.strategy import strategy_to_action
 
 ENV_KWARGS: dict[str, Any] = {"term_clip": 1e6}
 """SlipRunEnv arguments for training and evaluation (everything else is the env's default).

@@ -33,6 +33,7 @@ import numpy as np
 
 from .model import kernel as K
 from .model.options import AMPLITUDES, ANGLE_UNITS, EV_INITS, SPEED_MEASURES, TAKEOFFS, THETA_SIGNS, ModelOptions
+from .measure import record_amplitude_m, window_mask
 from .model.participants import PARTICIPANTS
 from .simulate import simulate, simulate_batch
 
@@ -40,22 +41,9 @@ FIG3A_SETTLE_S = 10.0  # section 4.2 / Fig. 3a: steady state after about 10 s wi
 SPREAD_WEIGHTS = (0.5, 1.0, 1.5)
 
 
-def amplitude_of(records: np.ndarray, definition: str) -> np.ndarray:
-    """Per-step amplitude (m) from kernel records under any definition of ``options.AMPLITUDES``."""
-    top = np.maximum(records[:, K.R_START_Y], records[:, K.R_APEX_Y])
-    if definition == "peak_to_peak":
-        return top - records[:, K.R_MIN_Y]
-    if definition == "half_peak_to_peak":
-        return 0.5 * (top - records[:, K.R_MIN_Y])
-    if definition == "apex_above_touchdown":
-        return records[:, K.R_APEX_Y] - records[:, K.R_TD_Y]
-    raise ValueError(f"amplitude must be one of {', '.join(AMPLITUDES)}; got {definition!r}")
-
-
 def _window_mean(run, values: np.ndarray) -> float:
     t = run.column("apex_time_s")
-    sel = (t >= t[-1] - run.options.window_s) & (np.arange(len(t)) >= 1)
-    return float(values[: len(t)][sel].mean())
+    return float(values[: len(t)][window_mask(t, run.options.window_s)].mean())
 
 
 def evaluate_options(opts: ModelOptions, duration_s: float = 60.0, spread: bool = True) -> dict[str, Any]:
@@ -80,7 +68,7 @@ def evaluate_options(opts: ModelOptions, duration_s: float = 60.0, spread: bool 
             assert ps is not None
             errs += [abs(s.stride_m / ps.stride_m - 1), abs(s.cadence_hz / ps.cadence_hz - 1)]
             for a in AMPLITUDES:
-                amp = _window_mean(t4, amplitude_of(t4.records, a)) * 1e3
+                amp = _window_mean(t4, record_amplitude_m(t4.records, a)) * 1e3
                 entry[f"amp_{a}_mm"] = amp
                 amp_err[a].append(abs(amp / ps.amplitude_mm - 1))
         if base.status == "ok":

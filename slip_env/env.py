@@ -27,11 +27,7 @@ from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from .checks import check_range
 from .model.participants import G_MPS2, Participant, get_participant
 from .simulate import DURATION_RANGE, E_REF_RANGE, make_params
-
-# --------------------------------------------------------------------------- action map
-E_REF_SPAN_J = 300.0
-"""E_ref range above E_min covered by the action: the paper sweeps E_ref from E_min to
-E_min + 300 J in 1 J steps (section 3.2.3)."""
+from .strategy import E_REF_SPAN_J, controls_from_action
 
 DECISIONS = ("step", "episode")
 
@@ -92,22 +88,6 @@ def _fit(x, lo, hi):
 
 
 @njit(cache=True)
-def controls_from_action(act, cfg, ctl):
-    """Map one action (float64, >= 3 entries) to ctl = (w_k, w_theta, w_f, E_ref).
-
-    Each entry is clipped to [-1, 1]; w_j = 1 + a_j (so [-1, 1] -> [0, 2], Table 4's range) and
-    E_ref = E_min + 150 (1 + a_3) J (so [-1, 1] -> [E_min, E_min + 300] J, section 3.2.3), or the
-    fixed E_ref when the action has no energy component (cfg[C_EACT] == 0).
-    """
-    for j in range(3):
-        ctl[j] = 1.0 + min(max(act[j], -1.0), 1.0)
-    if cfg[C_EACT] == 1.0:
-        ctl[3] = cfg[C_EMIN] + 0.5 * E_REF_SPAN_J * (1.0 + min(max(act[3], -1.0), 1.0))
-    else:
-        ctl[3] = cfg[C_EREF]
-
-
-@njit(cache=True)
 def _pre_step(params, states, cfgs, acts, ctls, active):
     """For each active row: map the action (every step, or only at the first step of an episode
     when decision="episode") and write K_j = w_j K_j_base and E_ref into the row's parameters."""
@@ -117,7 +97,7 @@ def _pre_step(params, states, cfgs, acts, ctls, active):
         c = cfgs[i]
         u = ctls[i]
         if c[C_EPISODE] == 0.0 or states[i, K.S_N] == 0.0:
-            controls_from_action(acts[i], c, u)
+            controls_from_action(acts[i], c[C_EMIN], E_REF_SPAN_J, c[C_EREF], c[C_EACT] == 1.0, u)
         params[i, K.P_KK] = u[0] * c[C_KKB]  # same products as simulate.set_gains
         params[i, K.P_KTH] = u[1] * c[C_KTHB]
         params[i, K.P_KF] = u[2] * c[C_KFB]
@@ -234,7 +214,7 @@ def _baked_layout():
 _LIVE_LAYOUT = (K.NP, K.NS, K.NR, K.P_KK, K.P_KTH, K.P_KF, K.P_EREF, K.P_M, K.P_G, K.P_DUR, K.S_N, K.S_T, K.S_Y,
                 K.S_VX, K.S_VY, K.S_K, K.S_TH, K.S_F, K.S_EVP, K.S_EL, K.R_SPEED, K.R_PERIOD, K.R_STRIDE,
                 K.R_AMP, K.R_E, K.R_APEX_Y, K.R_APEX_T, K.R_K, K.R_TH, K.R_F, K.ST_OK)
-_COMPILED = (_fit, controls_from_action, _pre_step, _soft_sq, _observe, _post_step, _reset_obs)
+_COMPILED = (_fit, _pre_step, _soft_sq, _observe, _post_step, _reset_obs)
 
 
 def _check_compiled_layout() -> None:
@@ -631,7 +611,8 @@ class SlipRunEnv(gym.Env):
         a = np.zeros(4)
         a[: self.action_space.shape[0]] = check_actions(action, 1, self.action_space.shape[0])[0]
         ctl = np.zeros(4)
-        controls_from_action(a, self._batch.cfgs[0], ctl)
+        c = self._batch.cfgs[0]
+        controls_from_action(a, c[C_EMIN], E_REF_SPAN_J, c[C_EREF], c[C_EACT] == 1.0, ctl)
         return (float(ctl[0]), float(ctl[1]), float(ctl[2])), float(ctl[3])
 
     # ------------------------------------------------------------------ API

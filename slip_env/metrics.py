@@ -10,10 +10,8 @@
   beside the paper's printed interval (``participants.TABLE5_CI_95``).
 
 Steady-state window
-    The last ``options.window_s`` seconds of the run (default 20 s): the steps ``i >= 1``
-    (the first step has no previous touchdown, hence no stride) whose apex time is at least
-    ``t_end - window_s``, ``t_end`` being the apex time of the last complete step. This is
-    the rule of :func:`slip_env.model.kernel.summarize`.
+    :func:`slip_env.measure.window_mask`: the last ``options.window_s`` seconds of the run
+    (default 20 s), the rule of :func:`slip_env.model.kernel.summarize`.
 
 Experimental sample size (assumed; the paper does not state it)
     The experimental side of Table 5 is given only as mean and SD. The Welch interval also
@@ -39,6 +37,7 @@ import pandas as pd
 from scipy import optimize, stats
 
 from .model import kernel as K
+from .measure import mean_sd, window_mask
 from .model.participants import TABLE5_CI_95, GaitStats, Participant
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -85,15 +84,8 @@ def steps_frame(run: "RunResult") -> pd.DataFrame:
 
 def steady_mask(run: "RunResult") -> np.ndarray:
     """Boolean mask over the complete steps: True for the steps of the steady-state window
-    (``i >= 1`` and apex time >= t_end - ``run.options.window_s``)."""
-    n = run.n_complete
-    mask = np.zeros(n, dtype=bool)
-    if n == 0:
-        return mask
-    t_apex = run.records[:n, K.R_APEX_T]
-    t_start = t_apex[-1] - run.options.window_s
-    mask[1:] = t_apex[1:] >= t_start
-    return mask
+    (:func:`slip_env.measure.window_mask` with ``run.options.window_s``)."""
+    return window_mask(run.column("apex_time_s"), run.options.window_s)
 
 
 def window_samples(run: "RunResult") -> dict[str, np.ndarray]:
@@ -119,8 +111,8 @@ def window_stats(run: "RunResult") -> dict[str, float]:
     out: dict[str, float] = {}
     n = len(samples["stride_m"])
     for name, x in samples.items():
-        out[name] = float(np.mean(x)) if n else 0.0
-        out[f"{name}_sd"] = float(np.std(x, ddof=1)) if n > 1 else 0.0
+        m, sd = mean_sd(x) if n else (0.0, 0.0)
+        out[name], out[f"{name}_sd"] = m, sd
     out["n_window"] = float(n)
     return out
 
@@ -234,8 +226,7 @@ def table5_comparison(run: "RunResult", n_exp: int | None = None, level: float =
     rows = []
     for metric in TABLE5_METRICS:
         x = samples[metric]
-        m_s = float(np.mean(x))
-        sd_s = float(np.std(x, ddof=1))
+        m_s, sd_s = mean_sd(x)
         m_e = float(getattr(exp, metric))
         sd_e = float(getattr(exp, _SD_FIELD[metric]))
         ci = welch_ci(m_s, sd_s, ns, m_e, sd_e, ne, level)

@@ -192,13 +192,15 @@ class SlipRunVectorEnv(VectorEnv):
 
     def action_to_controls(self, actions: Any) -> np.ndarray:
         """(N, 4) array of the (w_k, w_theta, w_f, E_ref) each row's action maps to."""
-        from .env import controls_from_action
+        from .env import C_EACT, C_EMIN, C_EREF
+        from .strategy import E_REF_SPAN_J, controls_from_action
 
         acts = np.zeros((self.num_envs, 4))
         acts[:, : self._act_dim] = check_actions(actions, self.num_envs, self._act_dim)
         out = np.zeros((self.num_envs, 4))
         for i in range(self.num_envs):
-            controls_from_action(acts[i], self._batch.cfgs[i], out[i])
+            c = self._batch.cfgs[i]
+            controls_from_action(acts[i], c[C_EMIN], E_REF_SPAN_J, c[C_EREF], c[C_EACT] == 1.0, out[i])
         return out
 
     # ------------------------------------------------------------------ helpers

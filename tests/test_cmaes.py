@@ -7,10 +7,11 @@ import pandas as pd
 import pytest
 
 from agents import grid
-from agents.cmaes import (FEASIBLE_BELOW, CMAESConfig, action_to_strategy, batch_loss, meets_target, run_cmaes,
-                          strategy_to_action)
+from agents.cmaes import FEASIBLE_BELOW, CMAESConfig, batch_loss, run_cmaes
 from slip_env.model.participants import get_participant
+from slip_env.measure import match_error, meets_target
 from slip_env.simulate import simulate, simulate_batch
+from slip_env.strategy import actions_to_strategies, strategy_to_action
 
 
 def test_action_map_matches_the_env_and_round_trips():
@@ -18,7 +19,7 @@ def test_action_map_matches_the_env_and_round_trips():
 
     env = SlipRunEnv("P2")
     z = np.array([[-1.0, 0.0, 1.0, -1.0], [0.3, -0.2, 0.5, 0.1], [2.0, -3.0, 0.0, 5.0]])
-    w, e = action_to_strategy(z, 890.0)
+    w, e = actions_to_strategies(z, 890.0)
     for i in range(len(z)):
         ww, ee = env.action_to_controls(z[i])
         assert np.allclose(w[i], ww, atol=1e-12) and e[i] == pytest.approx(ee, abs=1e-9)
@@ -34,7 +35,7 @@ def test_loss_is_the_grids_criterion_and_ranks_falls_last():
     df = pd.DataFrame({"status": b["status_name"], "settled": b["settled"].astype(bool), "speed_mps": b["speed_mps"]})
     feasible = grid.speed_objective(df, p.v_ref_mps)
     assert feasible[:2].all() and not feasible[2]  # index 2 falls (w_theta = 0, E_min)
-    want = grid.match_error(b["stride_m"], b["cadence_hz"], 0.797, 2.79) ** 2
+    want = match_error(b["stride_m"], b["cadence_hz"], 0.797, 2.79) ** 2
     assert np.allclose(loss[feasible], want[feasible], rtol=1e-12)
     assert (loss[feasible] < FEASIBLE_BELOW).all() and (loss[~feasible] >= FEASIBLE_BELOW).all()
     assert loss[2] >= 100.0 > loss[~feasible & (b["status"] == 0)].max()

@@ -1,0 +1,70 @@
+"""A strategy and its action: the map between an action in [-1, 1]^4 and the motion-tactics
+controls (w_k, w_theta, w_f, E_ref), defined once for the environment, the tuners and the
+baseline policy.
+
+::
+
+    w_j   = 1 + a_j                              j = k, theta, f;   [-1, 1] -> [0, 2]
+    E_ref = e_low + e_span (1 + a_3) / 2         [-1, 1] -> [e_low, e_low + e_span] J
+
+SlipRun-v0 (and the grid and CMA-ES) use ``e_low = E_min`` (the participant's Table 3 value) and
+``e_span = 300 J``: the paper's sweep of E_ref from E_min to E_min + 300 J (section 3.2.3); [0, 2]
+is the paper's weight range (section 3.2.3). Finite entries outside [-1, 1] are clipped. Without
+an energy component (``energy_action=False``) E_ref is a fixed value.
+
+:func:`controls_from_action` is compiled (numba) so that the environment's compiled step calls
+it; :func:`actions_to_strategies` applies the same function to a batch from Python.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+from numba import njit
+
+E_REF_SPAN_J = 300.0
+"""E_ref range covered by the action above its low end: the paper sweeps E_ref from E_min to
+E_min + 300 J in 1 J steps (section 3.2.3)."""
+
+
+@njit(cache=True)
+def controls_from_action(act, e_low_j, e_span_j, e_ref_fixed_j, energy_action, ctl):
+    """Map one action (float64, >= 3 entries; >= 4 with ``energy_action``) to
+    ``ctl = (w_k, w_theta, w_f, E_ref)`` (module docstring); each entry is clipped to [-1, 1]."""
+    for j in range(3):
+        ctl[j] = 1.0 + min(max(act[j], -1.0), 1.0)
+    if energy_action:
+        ctl[3] = e_low_j + 0.5 * e_span_j * (1.0 + min(max(act[3], -1.0), 1.0))
+    else:
+        ctl[3] = e_ref_fixed_j
+
+
+@njit(cache=True)
+def _controls_batch(acts, e_low_j, e_span_j, out):
+    for i in range(acts.shape[0]):
+        controls_from_action(acts[i], e_low_j, e_span_j, 0.0, True, out[i])
+
+
+def actions_to_strategies(actions: Any, e_low_j: float, e_span_j: float = E_REF_SPAN_J) -> tuple[np.ndarray, np.ndarray]:
+    """Actions (N, 4) -> (weights (N, 3) in [0, 2], E_ref (N,) in J), by :func:`controls_from_action`."""
+    z = np.ascontiguousarray(actions, dtype=np.float64).reshape(-1, 4)
+    out = np.empty((z.shape[0], 4))
+    _controls_batch(z, float(e_low_j), float(e_span_j), out)
+    return out[:, :3].copy(), out[:, 3].copy()
+
+
+def strategy_to_action(weights: Sequence[float], e_ref_j: float | None, e_low_j: float,
+                       e_span_j: float = E_REF_SPAN_J) -> np.ndarray:
+    """The action (float64) that maps to ``weights`` and ``e_ref_j``: (w - 1, (E_ref - e_low) /
+    (e_span / 2) - 1); 3 entries when ``e_ref_j`` is None (no energy component). Exact for weights
+    in [0.5, 2]; within a rounding error elsewhere."""
+    a = [float(w) - 1.0 for w in weights]
+    if len(a) != 3:
+        raise ValueError(f"weights must have 3 entries (w_k, w_theta, w_f), got {len(a)}")
+    if e_ref_j is not None:
+        a.append((float(e_ref_j) - e_low_j) / (0.5 * e_span_j) - 1.0)
+    return np.array(a, dtype=np.float64)
+
+
+__all__ = ["E_REF_SPAN_J", "controls_from_action", "actions_to_strategies", "strategy_to_action"]
