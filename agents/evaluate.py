@@ -24,11 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from slip_env.env import I_APEX_T, I_AMP, I_CAD, I_EREF, I_REWARD, I_SPEED, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, \
+from slip_env.env.core import I_APEX_T, I_AMP, I_CAD, I_EREF, I_REWARD, I_SPEED, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, \
     I_WF, I_WK, I_WTH
 from slip_env.model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from slip_env.model.participants import Participant
-from slip_env.vector_env import SlipRunVectorEnv
+from slip_env.env import SlipRunVectorEnv
 
 
 @dataclass(frozen=True)

@@ -24,9 +24,9 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from slip_env.env import I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS
+from slip_env.env.core import I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS
 from slip_env.model.options import STATUS_NAMES
-from slip_env.vector_env import SlipRunVectorEnv
+from slip_env.env import SlipRunVectorEnv
 
 PER_ROW_ATTRS = ("config", "participant")
 """Attributes that ``get_attr`` returns row by row (from ``SlipRunVectorEnv.configs``)."""

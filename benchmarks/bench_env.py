@@ -82,7 +82,7 @@ def bench_single(cfg: Settings) -> float:
 def bench_vector(n: int, cfg: Settings) -> tuple[float, float]:
     """(vector env steps/s, bare kernel steps/s) for N = n."""
     import slip_env.model.kernel as K
-    from slip_env.vector_env import SlipRunVectorEnv
+    from slip_env.env import SlipRunVectorEnv
 
     names = [("P1", "P2", "P3", "P4")[i % 4] for i in range(n)]
     venv = SlipRunVectorEnv(n, participant=names)

@@ -4,8 +4,7 @@
 from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from .model.participants import PARTICIPANTS, GaitStats, Participant, get_participant, load_participant
 from .simulate import RunResult, Summary, simulate, simulate_batch
-from .env import SlipRunEnv
-from .vector_env import SlipRunVectorEnv
+from .env import SlipRunEnv, SlipRunVectorEnv
 
 __all__ = [
     "DEFAULT_OPTIONS", "STATUS_NAMES", "ModelOptions", "PARTICIPANTS", "GaitStats", "Participant",
@@ -13,4 +12,4 @@ __all__ = [
     "SlipRunEnv", "SlipRunVectorEnv",
 ]
 __version__ = "0.1.0"
-from .registration import register_envs as _r; _r()  # noqa: E402,E702  (SlipRun-v0)
+from .env.registration import register_envs as _r; _r()  # noqa: E402,E702  (SlipRun-v0)

@@ -26,12 +26,16 @@ from .model.participants import G_MPS2, Participant, check_weights, get_particip
 
 INTEGRATORS = ("fast", "reference")
 E_REF_RANGE = (0.0, 1e5)
+"""Allowed E_ref (J): (0, 100000]."""
 DURATION_RANGE = (0.0, 3600.0)
+"""Allowed simulated duration (s): (0, 3600]."""
+DEFAULT_DURATION_S = 60.0
+"""Length of a run (s): the paper's 60 s runs (section 3.2.3)."""
 
 
 # --------------------------------------------------------------------------- arrays
 def make_params(p: Participant, weights: Sequence[float] = (1.0, 1.0, 1.0), e_ref_j: float | None = None,
-                options: ModelOptions = DEFAULT_OPTIONS, duration_s: float = 60.0) -> np.ndarray:
+                options: ModelOptions = DEFAULT_OPTIONS, duration_s: float = DEFAULT_DURATION_S) -> np.ndarray:
     """Kernel parameter vector (layout ``kernel.P_*``) for one run; validates its inputs.
 
     ``e_ref_j=None`` takes the participant's Table 4 E_ref.
@@ -186,7 +190,7 @@ class RunResult:
 
 # --------------------------------------------------------------------------- runs
 def simulate(participant: str | Participant = "P1", weights: Sequence[float] | None = None,
-             e_ref_j: float | None = None, duration_s: float = 60.0, options: ModelOptions = DEFAULT_OPTIONS,
+             e_ref_j: float | None = None, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
              integrator: str = "fast", **overrides: Any) -> RunResult:
     """Simulate one run from the participant's initial apex (Table 2).
 
@@ -225,7 +229,7 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
 
 
 def simulate_batch(participants: Participant | str | Sequence[Participant | str], weights: np.ndarray,
-                   e_ref_j: np.ndarray, duration_s: float = 60.0, options: ModelOptions = DEFAULT_OPTIONS,
+                   e_ref_j: np.ndarray, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
                    threads: int | None = None, records: bool = False) -> dict[str, np.ndarray]:
     """Run a batch of (participant, weights, E_ref) combinations in one compiled call.
 

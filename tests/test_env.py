@@ -20,8 +20,8 @@ import slip_env
 import slip_env.model.kernel as K
 from slip_env import PARTICIPANTS, get_participant, simulate
 from slip_env.env import INFO_KEYS, OBS_NAMES, SlipRunEnv
-from slip_env.registration import ENV_ID, register_envs
-from slip_env.render import FRAME_SHAPE, MASS
+from slip_env.env.registration import ENV_ID, register_envs
+from slip_env.env.render import FRAME_SHAPE, MASS
 
 LAYOUTS = [(d, e) for d in ("step", "episode") for e in (True, False)]
 

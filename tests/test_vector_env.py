@@ -14,7 +14,7 @@ from gymnasium.vector import AutoresetMode
 
 import slip_env  # noqa: F401  (registers SlipRun-v0)
 from slip_env.env import SlipRunEnv
-from slip_env.vector_env import SlipRunVectorEnv
+from slip_env.env import SlipRunVectorEnv
 
 
 def random_actions(rng, n, dim=4):

@@ -28,8 +28,9 @@ import numpy as np
 from numba import njit, prange
 from scipy.integrate import DOP853
 
+from . import layout
+from .jit import refresh_stale_cache, source_stamp
 from .layout import *  # noqa: F401,F403  (the P_, S_, R_, U_, TD_, TO_ and ST_ constants)
-from .layout import LAYOUT_STAMP, refresh_stale_cache
 
 # --------------------------------------------------------------------------- tableau
 N_STAGES = DOP853.n_stages
@@ -586,10 +587,13 @@ def step_batch_serial(params, states, records, active):
 
 
 # --------------------------------------------------------------------------- cache guard
+DEPENDENCY_STAMP = source_stamp(layout)
+"""Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
+
+
 @njit(cache=True)
-def _layout_stamp():
-    """The layout fingerprint this module's cached machine code was compiled with."""
-    return LAYOUT_STAMP
+def _dependency_stamp():
+    return DEPENDENCY_STAMP
 
 
-refresh_stale_cache(_layout_stamp, globals())
+refresh_stale_cache(_dependency_stamp, globals(), DEPENDENCY_STAMP)

@@ -19,15 +19,13 @@ TAKEOFF   ``TO_``     the stance's result at take-off (stance -> flight)
 STATUS    ``ST_``     (codes, not columns) how a step or run ended
 ========  ==========  ==========================================================
 
-Numba's on-disk cache freezes these constants into the compiled code of the module that uses
-them and only notices edits to that module's own file; :func:`refresh_stale_cache` recompiles a
-module whose cache was built with another layout.
+Numba's on-disk cache freezes these constants into the compiled code of the modules that use
+them; :mod:`slip_env.model.jit` recompiles a module whose cache was built with another layout.
 """
 
 from __future__ import annotations
 
-import zlib
-from typing import Any, Iterable, Mapping
+from typing import Iterable
 
 import numpy as np
 
@@ -147,35 +145,5 @@ RECORD_FIELDS = RECORD.fields
 SUMMARY_FIELDS = SUMMARY.fields
 
 
-def layout_stamp(layouts: Iterable[Layout] = LAYOUTS) -> int:
-    """A stable 31-bit fingerprint of the layouts (prefixes and keys, in order)."""
-    text = "|".join(f"{lay.prefix}:{','.join(lay.keys)}" for lay in layouts)
-    return zlib.crc32(text.encode()) & 0x7FFFFFFF
-
-
-LAYOUT_STAMP = layout_stamp()
-"""The fingerprint of this module's layouts, frozen into each compiled module's cache."""
-
-
-def refresh_stale_cache(baked_stamp: Any, namespace: Mapping[str, Any], live_stamp: int = LAYOUT_STAMP) -> bool:
-    """Recompile the cached numba functions of a module whose on-disk cache was built with other
-    layout constants.
-
-    ``baked_stamp`` is the module's own ``@njit(cache=True)`` function returning the stamp it was
-    compiled with (a global it reads, frozen by numba); ``namespace`` is the module's ``globals()``.
-    Returns True if the cache was stale (and has been flushed).
-    """
-    if baked_stamp() == live_stamp:
-        return False
-    from numba.core.registry import CPUDispatcher
-
-    module = namespace.get("__name__")
-    for obj in list(namespace.values()):
-        if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == module:
-            obj.recompile()  # flushes the function's on-disk cache, recompiles loaded signatures
-    return True
-
-
 __all__ = ["Layout", "PARAMS", "STATE", "RECORD", "SUMMARY", "TOUCHDOWN", "TAKEOFF", "STATUS", "LAYOUTS",
-           "CONSTANTS", "STATUS_NAMES", "RECORD_FIELDS", "SUMMARY_FIELDS", "LAYOUT_STAMP", "layout_stamp",
-           "refresh_stale_cache", *CONSTANTS]
+           "CONSTANTS", "STATUS_NAMES", "RECORD_FIELDS", "SUMMARY_FIELDS", *CONSTANTS]

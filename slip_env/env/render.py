@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .model import kernel as K
+from ..model import kernel as K
 
 WIDTH_PX = 600
 HEIGHT_PX = 400

@@ -1,0 +1,497 @@
+"""What the single and the vector environment share: the settings, the layouts of the per-runner
+arrays, the compiled step and :class:`RunnerBatch`.
+
+The per-runner arithmetic (action map, gains, observation, reward) lives in small compiled
+functions operating on batches of runners; :class:`~slip_env.env.sliprun.SlipRunEnv` is a batch
+of one and :class:`~slip_env.env.vector.SlipRunVectorEnv` a batch of N, so both give bit-identical
+results by construction. Nothing here knows about a learning algorithm.
+
+Layouts (declared once, like the kernel's in :mod:`slip_env.model.layout`):
+
+* ``OBS`` (``O_*``): the observation, with its bounds (:data:`OBS_SPEC`);
+* ``INFO`` (``I_*``): one step's reward, status, episode flags and the per-step ``info`` entries;
+* ``CFG`` (``C_*``): the per-runner constants the compiled step reads (targets, reward, gains).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from gymnasium import spaces
+from numba import njit
+
+from .. import strategy
+from ..checks import check_bool, check_choice, check_range
+from ..model import kernel as K
+from ..model import layout
+from ..model.jit import refresh_stale_cache, source_stamp
+from ..model.layout import Layout
+from ..model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from ..model.participants import G_MPS2, Participant, get_participant
+from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, make_params
+from ..strategy import E_REF_SPAN_J, controls_from_action
+
+DECISIONS = ("step", "episode")
+"""``decision``: a new action every step, or the first action held for the whole episode."""
+
+# --------------------------------------------------------------------------- observation
+OBS_SPEC: tuple[tuple[str, str, float, float, str], ...] = (
+    # (key, name, low, high, description); float32, finite bounds, values clipped into them
+    ("STRIDE", "stride_m", 0.0, 5.0, "last step's stride: touchdown to touchdown distance (m); 0 before the 2nd step"),
+    ("CAD", "cadence_hz", 0.0, 20.0,
+     "last step's cadence 1/(touchdown to touchdown time) (steps/s); 0 before the 2nd step"),
+    ("SPEED", "speed_mps", 0.0, 20.0, "last step's mean speed v_ave (ModelOptions.speed_measure) (m/s); 0 at reset"),
+    ("ESTRIDE", "stride_error", -20.0, 20.0, "(stride - target_stride_m) / scale_stride_m; 0 without a stride"),
+    ("ECAD", "cadence_error", -20.0, 20.0, "(cadence - target_cadence_hz) / scale_cadence_hz; 0 without a stride"),
+    ("ESPEED", "speed_error", -20.0, 20.0, "(v_ave - v_ref) / scale_speed_mps; 0 at reset"),
+    ("EENERGY", "energy_error", -20.0, 20.0, "(E - E_ref) / 100 J: last flight's energy minus the E_ref in force"),
+    ("K", "k_rel", 0.0, 10.0, "leg stiffness k / participant's k (Table 1)"),
+    ("TH", "theta_rad", -1.5, 1.5, "landing angle theta for the next step (rad)"),
+    ("F", "f_in_rel", -10.0, 10.0, "push-off force f_in / (m g)"),
+    ("Y", "apex_height_m", 0.0, 10.0, "COG height at the current apex (m)"),
+    ("VX", "apex_vx_mps", -20.0, 20.0, "horizontal COG speed at the current apex (m/s)"),
+    ("EPREV", "speed_error_prev", -20.0, 20.0,
+     "the controller's stored previous speed error -e_v(i-1) / scale_speed_mps"),
+    ("TIME", "time_frac", 0.0, 1.0, "elapsed simulated time / duration_s"),
+)
+OBS = Layout("O", ((k, n) for k, n, *_ in OBS_SPEC))
+OBS_FIELDS = tuple((n, lo, hi, d) for _, n, lo, hi, d in OBS_SPEC)
+"""(name, low, high, description) of each observation entry."""
+OBS_NAMES = OBS.fields
+OBS_LOW = np.array([f[2] for f in OBS_SPEC], dtype=np.float32)
+OBS_HIGH = np.array([f[3] for f in OBS_SPEC], dtype=np.float32)
+_OBS_LOW64 = OBS_LOW.astype(np.float64)
+_OBS_HIGH64 = OBS_HIGH.astype(np.float64)
+ENERGY_OBS_SCALE_J = 100.0
+"""Scale of the ``energy_error`` observation (J)."""
+
+# --------------------------------------------------------------------------- info
+INFO = Layout("I", (
+    ("REWARD", "reward"), ("STATUS", "status"), ("TERM", "terminated"), ("TRUNC", "truncated"),
+    ("STRIDE", "stride_m"), ("CAD", "cadence_hz"), ("SPEED", "speed_mps"), ("AMP", "amplitude_m"),
+    ("ENERGY", "energy_j"), ("APEX_Y", "apex_height_m"), ("APEX_T", "apex_time_s"), ("K", "k_n_per_m"),
+    ("TH", "theta_rad"), ("F", "f_in_n"), ("WK", "w_k"), ("WTH", "w_theta"), ("WF", "w_f"), ("EREF", "e_ref_j"),
+    ("RSTRIDE", "reward_stride"), ("RCAD", "reward_cadence"), ("RSPEED", "reward_speed"), ("RFALL", "reward_fall"),
+))
+"""One step of one runner: reward, status (index into ``STATUS_NAMES``), terminated, truncated,
+then the per-step ``info`` entries (:data:`INFO_KEYS`)."""
+INFO_KEYS = INFO.fields[4:]
+"""Per-step ``info`` entries (floats), in addition to ``status`` (int, index into
+``options.STATUS_NAMES``) and, on a fall only, ``fall_reason`` (its name)."""
+
+# --------------------------------------------------------------------------- per-runner constants
+CFG = Layout("C", (
+    ("TSTRIDE", "target_stride_m"), ("TCAD", "target_cadence_hz"), ("VREF", "v_ref_mps"),
+    ("SSTRIDE", "scale_stride_m"), ("SCAD", "scale_cadence_hz"), ("SSPEED", "scale_speed_mps"),
+    ("WSTRIDE", "w_stride"), ("WCAD", "w_cadence"), ("WSPEED", "w_speed"), ("CLIP", "term_clip"),
+    ("FALL", "fall_penalty"), ("KKB", "k_k_base"), ("KTHB", "k_theta_base"), ("KFB", "k_f_base"),
+    ("ELOW", "e_ref_low_j"), ("ESPAN", "e_ref_span_j"), ("EREF", "e_ref_j"), ("EACT", "energy_action"),
+    ("EPISODE", "episode_decision"), ("K0", "k0_n_per_m"), ("MG", "weight_n"),
+))
+"""Constants of one runner read by the compiled step (:meth:`RunnerConfig.cfg` fills them)."""
+
+for _lay in (OBS, INFO, CFG):
+    globals().update(_lay.constants())
+NO, NI, NC = OBS.size, INFO.size, CFG.size
+
+INIT_NOISE_HALF_WIDTHS = {"theta0_deg": 2.0, "vx0_mps": 0.1, "y0_m": 0.02}
+"""Half-widths of the uniform initial-apex perturbation at ``init_noise = 1`` (scaled
+linearly by ``init_noise`` in [0, 1]): theta0 +- 2 deg, vx0 +- 0.1 m/s, y0 +- 0.02 m."""
+
+
+# --------------------------------------------------------------------------- compiled core
+@njit(cache=True)
+def _fit(x, lo, hi):
+    """x clipped into [lo, hi]; NaN becomes 0 (then clipped)."""
+    if x != x:
+        x = 0.0
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True, inline="always")
+def _put(o, j, x):
+    """o[j] = x clipped into observation entry j's bounds (OBS_SPEC)."""
+    o[j] = _fit(x, _OBS_LOW64[j], _OBS_HIGH64[j])
+
+
+@njit(cache=True)
+def _pre_step(params, states, cfgs, acts, ctls, active):
+    """For each active row: map the action (every step, or only at the first step of an episode
+    when decision="episode") and write K_j = w_j K_j_base and E_ref into the row's parameters."""
+    for i in range(params.shape[0]):
+        if not active[i]:
+            continue
+        c = cfgs[i]
+        u = ctls[i]
+        if c[C_EPISODE] == 0.0 or states[i, K.S_N] == 0.0:
+            controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)
+        params[i, K.P_KK] = u[0] * c[C_KKB]  # same products as simulate.set_gains
+        params[i, K.P_KTH] = u[1] * c[C_KTHB]
+        params[i, K.P_KF] = u[2] * c[C_KFB]
+        params[i, K.P_EREF] = u[3]
+
+
+@njit(cache=True)
+def _soft_sq(e, clip):
+    """e^2 / (1 + e^2 / clip): ~e^2 for small e, increasing, always < clip (the term clip)."""
+    e2 = e * e
+    return e2 / (1.0 + e2 / clip)
+
+
+@njit(cache=True)
+def _observe(par, s, c, u, stride, cad, spd, es, ec, ev, o):
+    """Fill the float32 observation row o (layout O_*) from the state and the step metrics,
+    each entry clipped into its bounds (OBS_SPEC)."""
+    if s[K.S_N] > 0.0:
+        energy = s[K.S_EL]
+    else:  # at the initial apex (vy = 0): its energy
+        energy = 0.5 * par[K.P_M] * (s[K.S_VX] ** 2 + s[K.S_VY] ** 2) + par[K.P_M] * par[K.P_G] * s[K.S_Y]
+    _put(o, O_STRIDE, stride)
+    _put(o, O_CAD, cad)
+    _put(o, O_SPEED, spd)
+    _put(o, O_ESTRIDE, es)
+    _put(o, O_ECAD, ec)
+    _put(o, O_ESPEED, ev)
+    _put(o, O_EENERGY, (energy - u[3]) / ENERGY_OBS_SCALE_J)
+    _put(o, O_K, s[K.S_K] / c[C_K0])
+    _put(o, O_TH, s[K.S_TH])
+    _put(o, O_F, s[K.S_F] / c[C_MG])
+    _put(o, O_Y, s[K.S_Y])
+    _put(o, O_VX, s[K.S_VX])
+    _put(o, O_EPREV, -s[K.S_EVP] / c[C_SSPEED])
+    _put(o, O_TIME, s[K.S_T] / par[K.P_DUR])
+
+
+@njit(cache=True)
+def _post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
+    """For each active row after the simulated step: reward terms, termination (fall),
+    truncation (apex time >= duration), info row (layout I_*) and observation row."""
+    for i in range(params.shape[0]):
+        if not active[i]:
+            continue
+        par = params[i]
+        s = states[i]
+        r = recs[i]
+        c = cfgs[i]
+        u = ctls[i]
+        f = info[i]
+        f[:] = 0.0
+        ok = status[i] == K.ST_OK
+        stride = cad = spd = es = ec = ev = 0.0
+        rs = rc = rv = rf = 0.0
+        if ok:
+            spd = r[K.R_SPEED]
+            ev = (spd - c[C_VREF]) / c[C_SSPEED]
+            if r[K.R_PERIOD] > 0.0:  # touchdown to touchdown: from the 2nd step on
+                stride = r[K.R_STRIDE]
+                cad = 1.0 / r[K.R_PERIOD]
+                es = (stride - c[C_TSTRIDE]) / c[C_SSTRIDE]
+                ec = (cad - c[C_TCAD]) / c[C_SCAD]
+            rs = -c[C_WSTRIDE] * _soft_sq(es, c[C_CLIP])
+            rc = -c[C_WCAD] * _soft_sq(ec, c[C_CLIP])
+            rv = -c[C_WSPEED] * _soft_sq(ev, c[C_CLIP])
+            f[I_AMP] = r[K.R_AMP]
+            f[I_ENERGY] = r[K.R_E]
+            f[I_APEX_Y] = r[K.R_APEX_Y]
+            f[I_APEX_T] = r[K.R_APEX_T]
+            f[I_TRUNC] = 1.0 if s[K.S_T] >= par[K.P_DUR] else 0.0
+        else:  # a fall: the worst tracking penalty for every step left, plus fall_penalty
+            n_left = max(par[K.P_DUR] - s[K.S_T], 0.0) * c[C_TCAD]
+            rf = -(c[C_FALL] + c[C_CLIP] * (c[C_WSTRIDE] + c[C_WCAD] + c[C_WSPEED]) * n_left)
+            f[I_TERM] = 1.0
+        f[I_REWARD] = rs + rc + rv + rf
+        f[I_STATUS] = status[i]
+        f[I_STRIDE] = stride
+        f[I_CAD] = cad
+        f[I_SPEED] = spd
+        f[I_K] = r[K.R_K]
+        f[I_TH] = r[K.R_TH]
+        f[I_F] = r[K.R_F]
+        f[I_WK] = u[0]
+        f[I_WTH] = u[1]
+        f[I_WF] = u[2]
+        f[I_EREF] = u[3]
+        f[I_RSTRIDE] = rs
+        f[I_RCAD] = rc
+        f[I_RSPEED] = rv
+        f[I_RFALL] = rf
+        _observe(par, s, c, u, stride, cad, spd, es, ec, ev, obs[i])
+
+
+@njit(cache=True)
+def _reset_obs(params, states, cfgs, ctls, rows, obs):
+    """Nominal controls (weights 1, the nominal E_ref) and the initial observation of ``rows``."""
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        u = ctls[i]
+        u[0] = 1.0
+        u[1] = 1.0
+        u[2] = 1.0
+        u[3] = cfgs[i, C_EREF]
+        _observe(params[i], states[i], cfgs[i], u, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, obs[i])
+
+
+# --------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class RewardSpec:
+    """Reward weights, error scales (units of the error) and clips; see :class:`SlipRunEnv`.
+    These fields are the env's reward keyword arguments, and their defaults are the env's."""
+
+    w_stride: float = 1.0
+    w_cadence: float = 1.0
+    w_speed: float = 1.0
+    scale_stride_m: float = 0.005
+    scale_cadence_hz: float = 0.02
+    scale_speed_mps: float = 0.02
+    term_clip: float = 100.0
+    fall_penalty: float = 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("w_stride", "w_cadence", "w_speed", "fall_penalty"):
+            check_range(name, getattr(self, name), 0.0, 1e6, True, True)
+        for name in ("scale_stride_m", "scale_cadence_hz", "scale_speed_mps"):
+            check_range(name, getattr(self, name), 0.0, 100.0, False, True)
+        check_range("term_clip", self.term_clip, 0.0, 1e6, False, True)
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """The env's keyword arguments other than the participant, the reward, ``init_noise`` and
+    ``render_mode``, with their defaults (``None``: the participant's own value)."""
+
+    decision: str = "step"
+    energy_action: bool = True
+    e_ref_j: float | None = None
+    duration_s: float = DEFAULT_DURATION_S
+    target_stride_m: float | None = None
+    target_cadence_hz: float | None = None
+    options: ModelOptions = DEFAULT_OPTIONS
+
+
+ENV_KWARGS = tuple(f.name for f in dataclasses.fields(EnvSettings)) + tuple(
+    f.name for f in dataclasses.fields(RewardSpec))
+"""Keyword arguments shared by the single and the vector env (besides participant, init_noise and
+render_mode): the fields of :class:`EnvSettings` and :class:`RewardSpec`."""
+
+
+def settings_from_kwargs(kwargs: Mapping[str, Any]) -> tuple[EnvSettings, RewardSpec]:
+    """Split the env's keyword arguments into (:class:`EnvSettings`, :class:`RewardSpec`); an
+    unknown name is a ValueError listing the allowed ones. Reward values are validated here."""
+    unknown = sorted(set(kwargs) - set(ENV_KWARGS))
+    if unknown:
+        raise ValueError(f"unknown SlipRun argument(s) {unknown}; allowed: participant, init_noise, render_mode, "
+                         f"{', '.join(ENV_KWARGS)}")
+    reward = RewardSpec(**{k: v for k, v in kwargs.items() if k in RewardSpec.__dataclass_fields__})
+    settings = EnvSettings(**{k: v for k, v in kwargs.items() if k in EnvSettings.__dataclass_fields__})
+    return settings, reward
+
+
+@dataclass(frozen=True)
+class RunnerConfig:
+    """What one runner of a batch needs: participant, targets, E_ref and the action layout, all
+    resolved (the participant's Table 5 targets and Table 4 E_ref where ``settings`` leaves None)."""
+
+    participant: Participant
+    target_stride_m: float
+    target_cadence_hz: float
+    e_ref_j: float
+    energy_action: bool
+    decision: str
+    duration_s: float
+    options: ModelOptions
+    reward: RewardSpec
+    settings: EnvSettings = dataclasses.field(repr=False, default=EnvSettings())
+
+    @classmethod
+    def build(cls, participant: str | Participant = "P1", settings: EnvSettings = EnvSettings(),
+              reward: RewardSpec = RewardSpec()) -> "RunnerConfig":
+        """Validate (ValueError naming the parameter and its range) and fill the defaults."""
+        p = get_participant(participant)
+        st = settings
+        check_choice("decision", st.decision, DECISIONS)
+        check_bool("energy_action", st.energy_action)
+        if not isinstance(st.options, ModelOptions):
+            raise ValueError(f"options must be a ModelOptions, got {type(st.options).__name__}")
+        stride = p.targets().stride_m if st.target_stride_m is None else st.target_stride_m
+        cadence = p.targets().cadence_hz if st.target_cadence_hz is None else st.target_cadence_hz
+        e_ref = p.table4_e_ref_j if st.e_ref_j is None else st.e_ref_j
+        return cls(
+            participant=p,
+            target_stride_m=check_range("target_stride_m", stride, 0.0, 5.0, False, True),
+            target_cadence_hz=check_range("target_cadence_hz", cadence, 0.0, 20.0, False, True),
+            e_ref_j=check_range("e_ref_j", e_ref, *E_REF_RANGE, False, True),
+            energy_action=bool(st.energy_action), decision=st.decision,
+            duration_s=check_range("duration_s", st.duration_s, *DURATION_RANGE, False, True),
+            options=st.options, reward=reward, settings=st,
+        )
+
+    def with_participant(self, participant: str | Participant) -> "RunnerConfig":
+        """The same settings for another participant; the defaults the settings leave to the
+        participant (targets, E_ref) follow the new one."""
+        return RunnerConfig.build(participant, self.settings, self.reward)
+
+    def params(self) -> np.ndarray:
+        """Kernel parameter row (gains and E_ref are overwritten by every step's action)."""
+        return make_params(self.participant, (1.0, 1.0, 1.0), self.e_ref_j, self.options, self.duration_s)
+
+    def cfg(self) -> np.ndarray:
+        """Config row (layout C_*) for the compiled functions."""
+        p, rw = self.participant, self.reward
+        c = np.zeros(NC)
+        c[C_TSTRIDE] = self.target_stride_m
+        c[C_TCAD] = self.target_cadence_hz
+        c[C_VREF] = p.v_ref_mps
+        c[C_SSTRIDE] = rw.scale_stride_m
+        c[C_SCAD] = rw.scale_cadence_hz
+        c[C_SSPEED] = rw.scale_speed_mps
+        c[C_WSTRIDE] = rw.w_stride
+        c[C_WCAD] = rw.w_cadence
+        c[C_WSPEED] = rw.w_speed
+        c[C_CLIP] = rw.term_clip
+        c[C_FALL] = rw.fall_penalty
+        c[C_KKB], c[C_KTHB], c[C_KFB] = p.k_k_base, p.k_theta_base, p.k_f_base
+        c[C_ELOW] = p.e_min_j  # the action's E_ref range: E_min (Table 3) .. E_min + 300 J
+        c[C_ESPAN] = E_REF_SPAN_J
+        c[C_EREF] = self.e_ref_j
+        c[C_EACT] = 1.0 if self.energy_action else 0.0
+        c[C_EPISODE] = 1.0 if self.decision == "episode" else 0.0
+        c[C_K0] = p.k_n_per_m
+        c[C_MG] = p.mass_kg * G_MPS2
+        return c
+
+    @property
+    def action_dim(self) -> int:
+        return 4 if self.energy_action else 3
+
+
+def check_init_noise(value: Any) -> float:
+    return check_range("init_noise", value, 0.0, 1.0, True, True)
+
+
+def check_render_mode(render_mode: Any, allowed: Sequence[str]) -> None:
+    if render_mode is not None and render_mode not in allowed:
+        raise ValueError(f"render_mode must be None or one of {', '.join(map(repr, allowed))}, got {render_mode!r}")
+
+
+def action_space_for(energy_action: bool) -> spaces.Box:
+    """``Box(-1, 1, (4,))``, or ``(3,)`` without the energy component."""
+    n = 4 if energy_action else 3
+    return spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+
+
+def observation_space() -> spaces.Box:
+    """``Box(OBS_LOW, OBS_HIGH, (14,), float32)``."""
+    return spaces.Box(OBS_LOW.copy(), OBS_HIGH.copy(), dtype=np.float32)
+
+
+def check_actions(actions: Any, n: int, dim: int) -> np.ndarray:
+    """Actions as a float64 (n, dim) array; ValueError on a wrong shape or a NaN/inf entry."""
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be numbers of shape ({dim},), got {actions!r}") from None
+    if a.size != n * dim:
+        want = f"({dim},)" if n == 1 else f"({n}, {dim})"
+        raise ValueError(f"action must have shape {want} (Box(-1, 1)), got shape {a.shape}")
+    a = a.reshape(n, dim)
+    if not np.isfinite(a).all():
+        bad = np.argwhere(~np.isfinite(a))[0]
+        raise ValueError(f"action must be finite (NaN/inf are rejected; finite values are clipped to "
+                         f"[-1, 1]); got {a[tuple(bad)]} at index {tuple(int(x) for x in bad)}")
+    return a
+
+
+def step_info(row: np.ndarray) -> tuple[float, bool, bool, dict[str, Any]]:
+    """(reward, terminated, truncated, info dict) of one info row (layout I_*): the info dict has
+    :data:`INFO_KEYS`, ``status`` and, on a fall, ``fall_reason``."""
+    values = row.tolist()
+    info: dict[str, Any] = dict(zip(INFO_KEYS, values[I_STRIDE:]))
+    status = int(values[I_STATUS])
+    info["status"] = status
+    terminated = values[I_TERM] == 1.0
+    if terminated:
+        info["fall_reason"] = STATUS_NAMES[status]
+    return values[I_REWARD], terminated, values[I_TRUNC] == 1.0, info
+
+
+# --------------------------------------------------------------------------- batch of runners
+class RunnerBatch:
+    """N runners' kernel arrays and the compiled step shared by the single and vector envs.
+
+    ``step(actions, active)`` runs: ``_pre_step`` (action -> gains, E_ref), one
+    ``kernel.step_batch_serial`` call (update_controls then simulate_step for every active
+    row, as ``kernel.run_one`` does), ``_post_step`` (reward, flags, info, observation).
+    """
+
+    def __init__(self, configs: Sequence[RunnerConfig], init_noise: Sequence[float]):
+        n = len(configs)
+        self.n = n
+        self.configs = list(configs)
+        self.init_noise = np.array([check_init_noise(x) for x in init_noise], dtype=np.float64)
+        self.params = np.zeros((n, K.NP))
+        self.states = np.zeros((n, K.NS))
+        self.records = np.zeros((n, K.NR))
+        self.cfgs = np.zeros((n, NC))
+        self.ctls = np.zeros((n, 4))
+        self.obs = np.zeros((n, NO), dtype=np.float32)
+        self.acts = np.zeros((n, 4))
+        for i, cfg in enumerate(self.configs):
+            self.set_config(i, cfg)
+
+    def set_config(self, i: int, cfg: RunnerConfig) -> None:
+        self.configs[i] = cfg
+        self.params[i] = cfg.params()
+        self.cfgs[i] = cfg.cfg()
+
+    def reset_rows(self, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """Put ``rows`` at their initial apex (Table 2, perturbed by init_noise with the rows'
+        generators ``rngs``, one per row in order) with nominal controls; fills their obs."""
+        rows = np.asarray(rows, dtype=np.int64)
+        hw = INIT_NOISE_HALF_WIDTHS
+        for i, rng in zip(rows, rngs):
+            p = self.configs[i].participant
+            theta0, vx0, y0 = p.theta0_rad, p.vx0_mps, p.y0_m
+            s = self.init_noise[i]
+            if s > 0.0:
+                u = rng.uniform(-1.0, 1.0, size=3)
+                theta0 = theta0 + math.radians(hw["theta0_deg"]) * s * u[0]
+                vx0 = vx0 + hw["vx0_mps"] * s * u[1]
+                y0 = y0 + hw["y0_m"] * s * u[2]
+            K.init_state(self.params[i], p.k_n_per_m, theta0, p.f_in0_n, 0.0, y0, vx0, self.states[i])
+        self.records[rows] = 0.0
+        _reset_obs(self.params, self.states, self.cfgs, self.ctls, rows, self.obs)
+
+    def step(self, actions: np.ndarray, active: np.ndarray, info: np.ndarray) -> None:
+        """Advance the active rows by one running step; ``actions`` (N, 3 or 4) float64 (finite),
+        ``info`` (N, NI) output. Observations are left in ``self.obs``."""
+        self.acts[:, : actions.shape[1]] = actions
+        _pre_step(self.params, self.states, self.cfgs, self.acts, self.ctls, active)
+        status = K.step_batch_serial(self.params, self.states, self.records, active)
+        _post_step(self.params, self.states, self.records, self.cfgs, self.ctls, status, active, self.obs, info)
+
+    def controls(self, actions: np.ndarray) -> np.ndarray:
+        """(N, 4) array of the (w_k, w_theta, w_f, E_ref) each row's action (N, 3 or 4) maps to."""
+        acts = np.zeros((self.n, 4))
+        acts[:, : actions.shape[1]] = actions
+        out = np.zeros((self.n, 4))
+        for i in range(self.n):
+            c = self.cfgs[i]
+            controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, out[i])
+        return out
+
+
+# --------------------------------------------------------------------------- cache guard
+DEPENDENCY_STAMP = source_stamp(layout, strategy)
+"""Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
+
+
+@njit(cache=True)
+def _dependency_stamp():
+    return DEPENDENCY_STAMP
+
+
+refresh_stale_cache(_dependency_stamp, globals(), DEPENDENCY_STAMP)

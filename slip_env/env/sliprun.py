@@ -1,0 +1,246 @@
+"""``SlipRun-v0``: the SLIP + motion-tactics runner as a Gymnasium environment.
+
+One environment step is one running step (apex to apex) of the fast compiled simulator
+(:mod:`slip_env.model.kernel`). The policy chooses the tactic weights (and optionally E_ref), the
+simulator runs the step, and the reward measures how far the step's stride, cadence and
+speed are from the participant's targets. See :class:`SlipRunEnv` for the full contract; the
+arithmetic is :mod:`slip_env.env.core`'s, shared with the vector env.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ..model.participants import Participant
+from .core import (NI, RunnerBatch, RunnerConfig, action_space_for, check_actions, check_init_noise,
+                   check_render_mode, observation_space, settings_from_kwargs, step_info)
+
+RENDER_HISTORY_STEPS = 8
+"""Recorded steps drawn as the COG trace by ``render()``."""
+
+
+class SlipRunEnv(gym.Env):
+    r"""
+    ## Description
+
+    A planar spring-loaded inverted pendulum (SLIP) runner with the three "motion tactics" of
+    Kitagawa, Tanaka, Murai and Kusaka, *Motion Tactics Model Combining Multiple Tactics to
+    Represent Individual Differences in Human Running Motion*, Appl. Sci. 2025, 15(6), 3221
+    (Eq. 4-10). After every step the tactics adapt the leg stiffness (speed tactic T_k), the
+    landing angle (stability tactic T_theta) and the push-off force (energy tactic T_f) with
+    gains K_j = w_j K_j_base (Table 3). The agent chooses the tactic weights w_j (and the
+    reference energy E_ref) and is rewarded for running with the participant's stride and
+    cadence (Table 5) at the treadmill speed v_ref = 2.22 m/s (section 4.1).
+
+    **One environment step is one running step**, apex to apex, of the fast compiled simulator.
+    Step with action a_t: map a_t to (w, E_ref); write K_j = w_j K_j_base and E_ref into the
+    runner's kernel parameters; ``kernel.update_controls`` (the tactics, using the last step's
+    measurements); ``kernel.simulate_step``. This is the sequence of ``kernel.run_one``, so a
+    constant action reproduces ``simulate(participant, weights, e_ref_j)`` step for step (bit
+    for bit, records equal).
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)``, or ``(3,)`` with ``energy_action=False``. Affine map:
+
+    | index | action | mapped to | range |
+    |---|---|---|---|
+    | 0 | a_0 | w_k = 1 + a_0 | [0, 2] |
+    | 1 | a_1 | w_theta = 1 + a_1 | [0, 2] |
+    | 2 | a_2 | w_f = 1 + a_2 | [0, 2] |
+    | 3 | a_3 | E_ref = E_min + 150 (1 + a_3) J | [E_min, E_min + 300] J |
+
+    E_min is the participant's Table 3 value; [0, 2] is the weight range and E_min..E_min + 300 J
+    the E_ref sweep of section 3.2.3. Without the energy component E_ref is the constructor's
+    ``e_ref_j`` (default: Table 4). Contract: finite out-of-range entries are clipped to [-1, 1];
+    NaN or inf raise ``ValueError``; float64 actions are used at full precision.
+    ``decision="step"`` applies every action; ``decision="episode"`` holds the first action
+    of the episode for the whole run (later actions are checked but ignored), a constant
+    strategy as in the paper's grid search.
+
+    ## Observation Space
+
+    ``Box(low, high, (14,), float32)`` with finite bounds; every entry is clipped into its
+    bounds (NaN -> 0 first), so observations are always finite and inside the space.
+
+    | index | name | low | high | meaning |
+    |---|---|---|---|---|
+    | 0 | stride_m | 0 | 5 | last step's stride, touchdown to touchdown (m) |
+    | 1 | cadence_hz | 0 | 20 | 1 / touchdown-to-touchdown time (steps/s) |
+    | 2 | speed_mps | 0 | 20 | last step's mean speed v_ave (m/s) |
+    | 3 | stride_error | -20 | 20 | (stride - stride*) / scale_stride_m |
+    | 4 | cadence_error | -20 | 20 | (cadence - cadence*) / scale_cadence_hz |
+    | 5 | speed_error | -20 | 20 | (v_ave - v_ref) / scale_speed_mps |
+    | 6 | energy_error | -20 | 20 | (E - E_ref) / 100 J (last flight's energy) |
+    | 7 | k_rel | 0 | 10 | k / participant's k (Table 1) |
+    | 8 | theta_rad | -1.5 | 1.5 | landing angle for the next step (rad) |
+    | 9 | f_in_rel | -10 | 10 | push-off force f_in / (m g) |
+    | 10 | apex_height_m | 0 | 10 | COG height at the current apex (m) |
+    | 11 | apex_vx_mps | -20 | 20 | horizontal speed at the current apex (m/s) |
+    | 12 | speed_error_prev | -20 | 20 | controller's stored -e_v(i-1) / scale_speed_mps |
+    | 13 | time_frac | 0 | 1 | elapsed time / duration_s |
+
+    Stride and cadence need two touchdowns: they and their errors are 0 on the first step and at
+    reset; speed and its error are 0 at reset. At reset E is the initial apex energy and E_ref the
+    nominal one (``e_ref_j``); afterwards E_ref is the one of the last action.
+
+    ## Rewards
+
+    With e_s = (stride - stride*) / s_stride, e_c = (cadence - cadence*) / s_cadence,
+    e_v = (v_ave - v_ref) / s_speed and the soft clip q(e) = e^2 / (1 + e^2 / term_clip) (~e^2 for
+    small e, increasing, always below ``term_clip``, so rewards are finite and bounded):
+
+        r = -(w_stride q(e_s) + w_cadence q(e_c) + w_speed q(e_v))        (e_s = e_c = 0 on step 1)
+
+    Defaults s_stride = 5 mm, s_cadence = 0.02 steps/s, s_speed = 0.02 m/s, term_clip = 100: a 2 mm
+    stride error costs 0.16 and 1 mm 0.04 per step, while errors up to ~10 cm stay on the
+    increasing part, so the reward discriminates at the millimetre level. A fall ends the episode
+    with ``r = -(fall_penalty + term_clip (w_stride + w_cadence + w_speed) n_left)``, n_left =
+    (duration_s - t) x cadence* the steps left, so falling is never cheaper than running on. The
+    terms are in ``info`` (``reward_stride``, ``reward_cadence``, ``reward_speed``, ``reward_fall``).
+
+    ## Starting State
+
+    The participant's initial apex of Table 2 (theta0, vx0, y0; vy = 0), k of Table 1 and
+    f_in = 0. With ``init_noise`` = s in [0, 1], theta0, vx0 and y0 are perturbed uniformly by
+    +- 2 s deg, +- 0.1 s m/s and +- 0.02 s m, drawn from the env's seeded ``np_random``.
+
+    ## Episode End
+
+    * Termination: a fall, i.e. the kernel's status is not ``"ok"`` (apex below touchdown height,
+      COG below ``floor_frac`` L0, running backwards, no take-off, non-finite state);
+      ``info["fall_reason"]`` names it.
+    * Truncation: the apex time reaches ``duration_s`` (60 s by default, the paper's run length).
+
+    ``step`` after the episode ended (or before the first ``reset``) raises ``RuntimeError``.
+
+    ## Arguments
+
+    Keyword arguments (defaults: :class:`~slip_env.env.core.EnvSettings` and
+    :class:`~slip_env.env.core.RewardSpec`, which these rows restate):
+
+    | argument | default | meaning |
+    |---|---|---|
+    | participant | "P1" | "P1".."P4", a TOML path or a ``Participant`` |
+    | decision | "step" | "step" or "episode" (hold the first action) |
+    | energy_action | True | 4th action component sets E_ref; else E_ref = e_ref_j |
+    | e_ref_j | None | E_ref (J) without energy action; None = Table 4 |
+    | duration_s | 60.0 | run length (s), (0, 3600] |
+    | target_stride_m | None | stride target (m); None = Table 5 experimental mean |
+    | target_cadence_hz | None | cadence target (steps/s); None = Table 5 experimental mean |
+    | w_stride, w_cadence, w_speed | 1.0 | reward weights, >= 0 |
+    | scale_stride_m | 0.005 | stride error scale (m) |
+    | scale_cadence_hz | 0.02 | cadence error scale (steps/s) |
+    | scale_speed_mps | 0.02 | speed error scale (m/s); speed target = participant's v_ref |
+    | term_clip | 100.0 | bound of each reward term |
+    | fall_penalty | 100.0 | extra penalty on a fall |
+    | init_noise | 0.0 | initial-state perturbation scale in [0, 1] |
+    | options | DEFAULT_OPTIONS | the simulator's open modelling choices (``ModelOptions``) |
+    | render_mode | None | None or "rgb_array" |
+
+    ``reset(seed=..., options={"participant": ..., "init_noise": ...})``: Gymnasium seeding; the
+    options change the env's participant (targets and E_ref defaults follow it unless given to
+    the constructor) and noise from this reset on, and persist across later resets.
+
+    ``render_mode="rgb_array"`` returns a (400, 600, 3) uint8 picture: ground, the leg at the next
+    landing angle, the mass and the COG trace of the last steps.
+
+    ## Vectorized environment
+
+    ``gymnasium.make_vec("SlipRun-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+    returns :class:`slip_env.vector_env.SlipRunVectorEnv`, which advances all N runners with one
+    compiled kernel call per step and gives exactly what N of these envs give (seeds seed + i).
+    For Stable-Baselines3 use ``agents.vec_env.SlipRunSB3VecEnv``.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 3}
+
+    def __init__(self, participant: str | Participant = "P1", *, init_noise: float = 0.0,
+                 render_mode: str | None = None, **kwargs: Any):
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        settings, reward = settings_from_kwargs(kwargs)
+        cfg = RunnerConfig.build(participant, settings, reward)
+        self.render_mode = render_mode
+        self.action_space = action_space_for(cfg.energy_action)
+        self.observation_space = observation_space()
+        self._batch = RunnerBatch([cfg], [init_noise])
+        self._active = np.ones(1, dtype=np.bool_)
+        self._history: deque[np.ndarray] = deque(maxlen=RENDER_HISTORY_STEPS)
+        self._needs_reset = True
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def config(self) -> RunnerConfig:
+        """The runner's settings (participant, targets, E_ref, decision, duration, reward)."""
+        return self._batch.configs[0]
+
+    @property
+    def participant(self) -> Participant:
+        return self.config.participant
+
+    @property
+    def last_record(self) -> np.ndarray:
+        """The last simulated step's record (layout ``kernel.R_*``), a copy."""
+        return self._batch.records[0].copy()
+
+    @property
+    def kernel_state(self) -> np.ndarray:
+        """The runner's kernel state (layout ``kernel.S_*``), a copy."""
+        return self._batch.states[0].copy()
+
+    def action_to_controls(self, action: Any) -> tuple[tuple[float, float, float], float]:
+        """The (w_k, w_theta, w_f) and E_ref (J) an action maps to (clipped; NaN/inf rejected)."""
+        ctl = self._batch.controls(check_actions(action, 1, self.action_space.shape[0]))[0]
+        return (float(ctl[0]), float(ctl[1]), float(ctl[2])), float(ctl[3])
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if options:
+            self._apply_reset_options(options)
+        self._batch.reset_rows(np.zeros(1, dtype=np.int64), [self.np_random])
+        self._history.clear()
+        self._needs_reset = False
+        return self._batch.obs[0].copy(), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (and after an episode ended)")
+        acts = check_actions(action, 1, self.action_space.shape[0])
+        info_row = np.empty((1, NI))
+        self._batch.step(acts, self._active, info_row)
+        reward, terminated, truncated, info = step_info(info_row[0])
+        self._needs_reset = terminated or truncated
+        if self.render_mode is not None and not terminated:
+            self._history.append(self._batch.records[0].copy())
+        return self._batch.obs[0].copy(), reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        from .render import render_runner
+
+        return render_runner(list(self._history), self._batch.states[0], self._batch.params[0])
+
+    # ------------------------------------------------------------------ helpers
+    def _apply_reset_options(self, options: dict[str, Any]) -> None:
+        unknown = set(options) - {"participant", "init_noise"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: participant, init_noise")
+        if "participant" in options:
+            self._batch.set_config(0, self.config.with_participant(options["participant"]))
+        if "init_noise" in options:
+            self._batch.init_noise[0] = check_init_noise(options["init_noise"])
+
+
+__all__ = ["SlipRunEnv"]

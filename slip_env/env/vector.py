@@ -1,0 +1,266 @@
+"""``SlipRunVectorEnv``: N SlipRun runners advanced together by one compiled kernel call per step.
+
+A native :class:`gymnasium.vector.VectorEnv` (what ``gymnasium.make_vec("SlipRun-v0",
+num_envs=N, vectorization_mode="vector_entry_point")`` returns). It shares the compiled step of
+:class:`~slip_env.env.sliprun.SlipRunEnv` (:class:`~slip_env.env.core.RunnerBatch`), so row i gives exactly
+what a single env seeded with ``seed + i`` gives, step by step, and its ``info`` dict has the
+layout Gymnasium's ``SyncVectorEnv`` builds from the single envs' infos.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any, Sequence
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..model.options import STATUS_NAMES
+from ..model.participants import Participant
+from .core import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, NI, RunnerBatch, RunnerConfig,
+                   action_space_for, check_actions, check_init_noise, check_render_mode, observation_space,
+                   settings_from_kwargs)
+from .sliprun import RENDER_HISTORY_STEPS
+
+
+def _per_row(value: Any, n: int, name: str) -> list[Any]:
+    """One value for all rows, or a list/tuple with one value per row."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != n:
+            raise ValueError(f"{name} has {len(value)} entries for num_envs={n}")
+        return list(value)
+    return [value] * n
+
+
+class SlipRunVectorEnv(VectorEnv):
+    """N independent SlipRun-v0 runners in one batch (see :class:`~slip_env.env.sliprun.SlipRunEnv`
+    for actions, observations, rewards and episode ends; all its keyword arguments are accepted
+    here and apply to every row).
+
+    Extra arguments:
+
+    | argument | default | meaning |
+    |---|---|---|
+    | num_envs | 1 | number of runners N >= 1 |
+    | participant | "P1" | one participant for all rows, or a list of N (names, TOML paths, Participant) |
+    | init_noise | 0.0 | one value or a list of N values in [0, 1] |
+    | autoreset_mode | NEXT_STEP | ``AutoresetMode`` (or its value string) |
+
+    Autoreset (``metadata["autoreset_mode"]``):
+
+    * ``NEXT_STEP`` (default, Gymnasium's): a row that ended is reset by the following
+      ``step``, whose action for that row is ignored; that step returns the reset observation,
+      reward 0, terminated = truncated = False, and no step info for the row (masks False).
+    * ``SAME_STEP``: ended rows are reset within the same ``step``; the returned observation is
+      the reset one and ``info["final_obs"]`` / ``info["final_info"]`` (with masks
+      ``_final_obs`` / ``_final_info``) hold the last observation and step info.
+    * ``DISABLED``: ended rows must be reset with ``reset(options={"reset_mask": mask})``
+      before the next step (else RuntimeError).
+
+    Seeding: ``reset(seed=s)`` seeds row i's generator with s + i (a list gives one seed per
+    row), as ``SyncVectorEnv`` seeds its sub-envs; autoresets draw from the row's generator.
+    ``reset(options=...)`` accepts ``participant`` (one or a list of N), ``init_noise`` and
+    ``reset_mask`` (bool array (N,): reset only those rows); participant and noise persist.
+
+    Each ``step`` makes one ``kernel.step_batch_serial`` call for all rows (one numba thread)
+    between two small compiled calls (action map, then reward/observation).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 3, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, participant: str | Participant | Sequence[str | Participant] = "P1", *,
+                 init_noise: float | Sequence[float] = 0.0, render_mode: str | None = None,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            allowed = ", ".join(m.value for m in AutoresetMode)
+            raise ValueError(f"autoreset_mode must be one of {allowed}; got {autoreset_mode!r}") from None
+        n = int(num_envs)
+        settings, reward = settings_from_kwargs(kwargs)
+        configs = [RunnerConfig.build(p, settings, reward) for p in _per_row(participant, n, "participant")]
+        self._batch = RunnerBatch(configs, _per_row(init_noise, n, "init_noise"))
+        self.num_envs = n
+        self.autoreset_mode = mode
+        self.metadata = dict(type(self).metadata, autoreset_mode=mode)
+        self.render_mode = render_mode
+        self.single_action_space = action_space_for(configs[0].energy_action)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.single_observation_space = observation_space()
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self._act_dim = self.single_action_space.shape[0]
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._ended = np.zeros(n, dtype=np.bool_)  # row finished its episode in the last step
+        self._has_reset = False
+        self._history: list[deque[np.ndarray]] = [deque(maxlen=RENDER_HISTORY_STEPS) for _ in range(n)]
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def configs(self) -> list[RunnerConfig]:
+        """Per-row settings (participant, targets, E_ref, ...)."""
+        return list(self._batch.configs)
+
+    @property
+    def kernel_states(self) -> np.ndarray:
+        """Kernel states (N, kernel.NS), a copy."""
+        return self._batch.states.copy()
+
+    @property
+    def last_records(self) -> np.ndarray:
+        """Last step's records (N, kernel.NR), a copy."""
+        return self._batch.records.copy()
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
+        opts = dict(options or {})
+        mask = self._reset_mask(opts.pop("reset_mask", None))
+        rows = np.flatnonzero(mask)
+        seeds = self._row_seeds(seed)
+        for i in rows:
+            if seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i] = seeding.np_random(seeds[i])[0]
+        self._apply_reset_options(opts, rows)
+        self._reset(rows)
+        self._has_reset = True
+        return self._batch.obs.copy(), {}
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        obs, info_rows, stepped, final_obs = self.step_arrays(actions)
+        rew = info_rows[:, I_REWARD].copy()
+        term = info_rows[:, I_TERM] == 1.0
+        trunc = info_rows[:, I_TRUNC] == 1.0
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            ended = term | trunc
+            infos = self._info_dict(info_rows, stepped & ~ended, term & ~ended)
+            if ended.any():
+                infos.update(self._final_infos(info_rows, final_obs, ended, term))
+        else:
+            infos = self._info_dict(info_rows, stepped, term)
+        return obs, rew, term, trunc, infos
+
+    def step_arrays(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """The step as arrays: (observations (N, 14) float32, info rows (N, env.NI) with reward,
+        status, terminated and truncated in columns env.I_REWARD, I_STATUS, I_TERM, I_TRUNC and
+        the metrics of ``INFO_KEYS`` from env.I_STRIDE on, mask of the rows that were stepped,
+        final observations of the rows that ended (SAME_STEP mode; else None))."""
+        if not self._has_reset:
+            raise RuntimeError("call reset() before step()")
+        acts = check_actions(actions, self.num_envs, self._act_dim)
+        stepped = ~self._ended
+        if self._ended.any():
+            if self.autoreset_mode == AutoresetMode.DISABLED:
+                raise RuntimeError("autoreset_mode=DISABLED: reset the ended rows with "
+                                   "reset(options={'reset_mask': mask}) before stepping")
+            self._reset(np.flatnonzero(self._ended))  # NEXT_STEP
+        info_rows = np.zeros((self.num_envs, NI))
+        self._batch.step(acts, stepped, info_rows)
+        ended = (info_rows[:, I_TERM] == 1.0) | (info_rows[:, I_TRUNC] == 1.0)
+        if self.render_mode is not None:
+            self._remember(stepped & (info_rows[:, I_TERM] == 0.0))
+        final_obs = None
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            if ended.any():
+                final_obs = self._batch.obs[ended].copy()
+                self._reset(np.flatnonzero(ended))
+            self._ended[:] = False
+        else:
+            self._ended = ended
+        return self._batch.obs.copy(), info_rows, stepped, final_obs
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            return None
+        from .render import render_runner
+
+        b = self._batch
+        return tuple(render_runner(list(self._history[i]), b.states[i], b.params[i]) for i in range(self.num_envs))
+
+    def action_to_controls(self, actions: Any) -> np.ndarray:
+        """(N, 4) array of the (w_k, w_theta, w_f, E_ref) each row's action maps to."""
+        return self._batch.controls(check_actions(actions, self.num_envs, self._act_dim))
+
+    # ------------------------------------------------------------------ helpers
+    def _reset(self, rows: np.ndarray) -> None:
+        self._batch.reset_rows(rows, [self._rngs[i] for i in rows])
+        self._ended[rows] = False
+        for i in rows:
+            self._history[i].clear()
+
+    def _reset_mask(self, mask: Any) -> np.ndarray:
+        if mask is None:
+            return np.ones(self.num_envs, dtype=np.bool_)
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+            raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape ({self.num_envs},)")
+        if not mask.any():
+            raise ValueError("options['reset_mask'] must select at least one row")
+        return mask
+
+    def _row_seeds(self, seed: Any) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, (int, np.integer)):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed list has {len(seeds)} entries for num_envs={self.num_envs}")
+        return seeds
+
+    def _apply_reset_options(self, opts: dict[str, Any], rows: np.ndarray) -> None:
+        unknown = set(opts) - {"participant", "init_noise"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: participant, init_noise, "
+                             "reset_mask")
+        if "participant" in opts:
+            people = _per_row(opts["participant"], self.num_envs, "options['participant']")
+            for i in rows:
+                self._batch.set_config(i, self._batch.configs[i].with_participant(people[i]))
+        if "init_noise" in opts:
+            noise = _per_row(opts["init_noise"], self.num_envs, "options['init_noise']")
+            for i in rows:
+                self._batch.init_noise[i] = check_init_noise(noise[i])
+
+    def _info_dict(self, info_rows: np.ndarray, mask: np.ndarray, fell: np.ndarray) -> dict[str, Any]:
+        """Gymnasium vector info: each key's (N,) array (0 where masked out, as ``SyncVectorEnv``
+        fills it) plus a bool mask ``_key``."""
+        cols = info_rows.T.copy()
+        if not mask.all():
+            cols[:, ~mask] = 0.0
+        masks = np.repeat(mask[None, :], len(INFO_KEYS) + 1, axis=0)
+        infos: dict[str, Any] = {}
+        for j, key in enumerate(INFO_KEYS):
+            infos[key] = cols[I_STRIDE + j]
+            infos["_" + key] = masks[j]
+        infos["status"] = cols[I_STATUS].astype(np.int64)
+        infos["_status"] = masks[-1]
+        if fell.any():
+            reasons = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(fell):
+                reasons[i] = STATUS_NAMES[int(info_rows[i, I_STATUS])]
+            infos["fall_reason"] = reasons
+            infos["_fall_reason"] = fell.copy()
+        return infos
+
+    def _final_infos(self, info_rows: np.ndarray, final_obs: np.ndarray, ended: np.ndarray,
+                     term: np.ndarray) -> dict[str, Any]:
+        obs_arr = np.full(self.num_envs, None, dtype=object)
+        for k, i in enumerate(np.flatnonzero(ended)):
+            obs_arr[i] = final_obs[k]
+        return {"final_obs": obs_arr, "_final_obs": ended.copy(),
+                "final_info": self._info_dict(info_rows, ended, term), "_final_info": ended.copy()}
+
+    def _remember(self, rows_ok: np.ndarray) -> None:
+        for i in np.flatnonzero(rows_ok):
+            self._history[i].append(self._batch.records[i].copy())
+
+    def __repr__(self) -> str:
+        return f"SlipRunVectorEnv(num_envs={self.num_envs}, participant={self._batch.configs[0].participant.name})"
+
+
+__all__ = ["SlipRunVectorEnv"]
