@@ -1,13 +1,14 @@
-"""One evaluation for every policy: deterministic SlipRun-v0 episodes -> return and steady gait.
+"""The one evaluation of a policy: deterministic SlipRun episodes -> return and steady gait.
 
 Works for anything with SB3's ``predict(obs, state=None, episode_start=None,
-deterministic=True) -> (actions, state)``: a :class:`agents.baseline.TacticsPolicy` or a
-trained Stable-Baselines3 model. The episodes run side by side in one
-:class:`slip_env.vector_env.SlipRunVectorEnv` (row i seeded with ``seed + i``).
+deterministic=True) -> (actions, state)``: a :class:`agents.baseline.TacticsPolicy`, a trained
+Stable-Baselines3 model or :class:`agents.ppo.NormalizedPolicy`. The episodes run side by side in
+one :class:`slip_env.env.SlipRunVectorEnv` (row i seeded with ``seed + i``), which gives exactly
+what single envs give.
 
-The steady state is computed as the simulator's run summary does (``kernel.summarize``): over
-the complete steps with a stride (from the 2nd step on) whose apex time is within the last
-``ModelOptions.window_s`` seconds of the episode.
+The steady state is measured with the simulator's own rule (:func:`slip_env.measure.window_mask`:
+the complete steps from the 2nd on whose apex time lies within the last ``ModelOptions.window_s``
+seconds of the episode), so a constant policy's evaluation equals ``simulate()``'s summary.
 
 Example::
 
@@ -19,16 +20,43 @@ Example::
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
-from slip_env.env.core import I_APEX_T, I_AMP, I_CAD, I_EREF, I_REWARD, I_SPEED, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, \
-    I_WF, I_WK, I_WTH
+from slip_env.checks import check_int
+from slip_env.env import SlipRunVectorEnv
+from slip_env.env.core import INFO
+from slip_env.measure import mean_sd, meets_target, window_mask
 from slip_env.model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from slip_env.model.participants import Participant
-from slip_env.env import SlipRunVectorEnv
+
+FALL_SCORE = -1e12
+"""``window_reward`` of an episode that fell: below any finished run (plus its steps, so that
+surviving longer ranks higher)."""
+
+
+@dataclass(frozen=True)
+class EpisodeStats:
+    """One episode's steady window (SI units; amplitude in mm). Means are NaN for an empty window."""
+
+    status: str
+    steps: int
+    total_reward: float
+    window_reward: float
+    n_window: int
+    stride_m: float
+    stride_sd_m: float
+    cadence_hz: float
+    cadence_sd_hz: float
+    speed_mps: float
+    amplitude_mm: float
+    weights: tuple[float, float, float]
+    weights_range: tuple[tuple[float, float], ...]
+    e_ref_j: float
+    e_ref_range_j: tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -56,6 +84,8 @@ class Evaluation:
     target_stride_m: float
     target_cadence_hz: float
     v_ref_mps: float
+    episodes: tuple[EpisodeStats, ...] = ()
+    target_amplitude_mm: float | None = None
 
     @property
     def stride_error_m(self) -> float:
@@ -65,11 +95,48 @@ class Evaluation:
     def cadence_error_hz(self) -> float:
         return self.cadence_hz - self.target_cadence_hz
 
+    @property
+    def amplitude_error_mm(self) -> float:
+        return math.nan if self.target_amplitude_mm is None else self.amplitude_mm - self.target_amplitude_mm
+
+    @property
+    def status(self) -> str:
+        """``ok``, or the first fall's reason."""
+        return self.fall_reasons[0] if self.fall_reasons else "ok"
+
+    @property
+    def meets_target(self) -> bool:
+        """No fall and the accuracy target (:func:`slip_env.measure.meets_target`) in the window."""
+        es, ec = self.stride_error_m, self.cadence_error_hz
+        return bool(self.n_falls == 0 and math.isfinite(es) and math.isfinite(ec) and meets_target(es, ec))
+
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
+        d.pop("episodes")
         d["stride_error_m"] = self.stride_error_m
         d["cadence_error_hz"] = self.cadence_error_hz
         return d
+
+    def curve_row(self) -> dict[str, Any]:
+        """The first episode as one row of an evaluation curve (``evaluations.json``): status,
+        steps, return, n_window, window_reward (the score a training run keeps its best model
+        by), the strategy in the window (weights and E_ref, means and [min, max]), the steady
+        means and their errors, meets_target."""
+        ep = self.episodes[0]
+        return {
+            "status": ep.status, "steps": ep.steps, "return": ep.total_reward, "n_window": ep.n_window,
+            "window_reward": ep.window_reward, "weights": list(ep.weights),
+            "weights_range": [list(r) for r in ep.weights_range], "e_ref_j": ep.e_ref_j,
+            "e_ref_range_j": list(ep.e_ref_range_j), "stride_m": ep.stride_m, "cadence_hz": ep.cadence_hz,
+            "speed_mps": ep.speed_mps, "amplitude_mm": ep.amplitude_mm,
+            "stride_error_m": ep.stride_m - self.target_stride_m,
+            "cadence_error_hz": ep.cadence_hz - self.target_cadence_hz,
+            "amplitude_error_mm": (math.nan if self.target_amplitude_mm is None
+                                   else ep.amplitude_mm - self.target_amplitude_mm),
+            "meets_target": bool(ep.status == "ok" and math.isfinite(ep.stride_m - self.target_stride_m)
+                                 and meets_target(ep.stride_m - self.target_stride_m,
+                                                  ep.cadence_hz - self.target_cadence_hz)),
+        }
 
 
 def _run_episodes(model: Any, venv: SlipRunVectorEnv, seed: int, deterministic: bool) -> list[np.ndarray]:
@@ -85,7 +152,8 @@ def _run_episodes(model: Any, venv: SlipRunVectorEnv, seed: int, deterministic: 
         starts = np.zeros(n, dtype=np.bool_)
         for i in np.flatnonzero(stepped & ~done):
             rows[i].append(info[i])
-        done |= (info[:, I_TERM] == 1.0) | (info[:, I_TRUNC] == 1.0)
+        ended = INFO.columns(info)
+        done |= (ended["terminated"] == 1.0) | (ended["truncated"] == 1.0)
     return [np.array(r) for r in rows]
 
 
@@ -96,29 +164,39 @@ def _exact_mean(x: np.ndarray) -> float:
     return float(x[0]) if np.all(x == x[0]) else float(x.mean())
 
 
-def _steady(ep: np.ndarray, window_s: float) -> dict[str, np.ndarray | int]:
-    """Window statistics of one episode's info rows, as ``kernel.summarize`` computes them."""
-    ok = ep[:, I_STATUS] == 0.0
-    n_ok = int(ok.sum())
-    t_end = ep[n_ok - 1, I_APEX_T] if n_ok > 0 else 0.0
-    idx = np.arange(len(ep))
-    win = ok & (idx >= 1) & (ep[:, I_APEX_T] >= t_end - window_s)
-    w = ep[win]
-    out: dict[str, Any] = {"n": int(win.sum())}
-    for key, col in (("stride", I_STRIDE), ("cadence", I_CAD), ("speed", I_SPEED), ("amp", I_AMP)):
-        out[key] = float(w[:, col].mean()) if len(w) else float("nan")
-    for key, col in (("wk", I_WK), ("wth", I_WTH), ("wf", I_WF), ("eref", I_EREF)):
-        out[key] = _exact_mean(w[:, col])
-    dd = max(len(w) - 1, 1)
-    out["stride_sd"] = float(np.sqrt(((w[:, I_STRIDE] - out["stride"]) ** 2).sum() / dd)) if len(w) else float("nan")
-    out["cadence_sd"] = float(np.sqrt(((w[:, I_CAD] - out["cadence"]) ** 2).sum() / dd)) if len(w) else float("nan")
-    return out
+def episode_stats(ep: np.ndarray, window_s: float) -> EpisodeStats:
+    """The steady window of one episode's info rows (layout ``INFO``; the last row may be a fall)."""
+    c = INFO.columns(ep)
+    n_ok = int((c["status"] == 0.0).sum())  # the steps before a fall (a fall ends the episode)
+    win = np.zeros(len(ep), dtype=bool)
+    win[:n_ok] = window_mask(c["apex_time_s"][:n_ok], window_s)
+    w = {k: v[win] for k, v in c.items()}
+    fell = bool(ep[-1, INFO.index("terminated")] == 1.0)
+    status = STATUS_NAMES[int(ep[-1, INFO.index("status")])] if fell else "ok"
+    n_win = int(win.sum())
+    stride, stride_sd = mean_sd(w["stride_m"])
+    cad, cad_sd = mean_sd(w["cadence_hz"])
+    if n_win:
+        src = w
+    else:  # no window: the strategy of the last step simulated
+        last = max(n_ok, 1) - 1
+        src = {k: v[last:last + 1] for k, v in c.items()}
+    controls = [src[k] for k in ("w_k", "w_theta", "w_f", "e_ref_j")]
+    return EpisodeStats(
+        status=status, steps=len(ep), total_reward=float(c["reward"].sum()),
+        window_reward=float(w["reward"].mean()) if status == "ok" and n_win else FALL_SCORE + len(ep),
+        n_window=n_win, stride_m=stride, stride_sd_m=stride_sd, cadence_hz=cad, cadence_sd_hz=cad_sd,
+        speed_mps=mean_sd(w["speed_mps"])[0], amplitude_mm=mean_sd(w["amplitude_m"])[0] * 1e3,
+        weights=tuple(_exact_mean(x) for x in controls[:3]),  # type: ignore[arg-type]
+        weights_range=tuple((float(x.min()), float(x.max())) for x in controls[:3]),
+        e_ref_j=_exact_mean(controls[3]), e_ref_range_j=(float(controls[3].min()), float(controls[3].max())),
+    )
 
 
 def evaluate_policy(model: Any, participant: str | Participant = "P1", n_episodes: int = 1, seed: int = 0,
                     init_noise: float = 0.0, deterministic: bool = True,
                     options: ModelOptions = DEFAULT_OPTIONS, **env_kwargs: Any) -> Evaluation:
-    """Run ``n_episodes`` deterministic episodes of SlipRun-v0 with ``model.predict``.
+    """Run ``n_episodes`` deterministic SlipRun-v0 episodes with ``model.predict``.
 
     Args:
         model: a TacticsPolicy, an SB3 model or anything with SB3's ``predict``.
@@ -132,28 +210,32 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", n_episode
             reward weights, ...).
 
     Returns an :class:`Evaluation`: mean/std return, falls, steady stride/cadence/speed/amplitude
-    and the weights and E_ref the policy used in the window (means).
+    and the weights and E_ref the policy used in the window (means), and each episode's
+    :class:`EpisodeStats`.
     """
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
-        raise ValueError(f"n_episodes must be an integer >= 1, got {n_episodes!r}")
-    venv = SlipRunVectorEnv(int(n_episodes), participant=participant, init_noise=init_noise, options=options,
+    n_episodes = check_int("n_episodes", n_episodes, 1)
+    venv = SlipRunVectorEnv(n_episodes, participant=participant, init_noise=init_noise, options=options,
                             **env_kwargs)
-    episodes = _run_episodes(model, venv, seed, deterministic)
-    returns = [float(ep[:, I_REWARD].sum()) for ep in episodes]
-    falls = [STATUS_NAMES[int(ep[-1, I_STATUS])] for ep in episodes if ep[-1, I_TERM] == 1.0]
-    st = [_steady(ep, options.window_s) for ep in episodes]
+    episodes = [episode_stats(ep, options.window_s) for ep in _run_episodes(model, venv, seed, deterministic)]
+    returns = [e.total_reward for e in episodes]
+    falls = [e.status for e in episodes if e.status != "ok"]
 
     def mean(key: str) -> float:
-        return _exact_mean(np.array([s[key] for s in st]))
+        return _exact_mean(np.array([getattr(e, key) for e in episodes]))
 
     cfg = venv.configs[0]
+    p = cfg.participant
     return Evaluation(
-        participant=cfg.participant.name, n_episodes=int(n_episodes), mean_return=float(np.mean(returns)),
-        std_return=float(np.std(returns)), returns=tuple(returns), episode_steps=tuple(len(ep) for ep in episodes),
-        n_falls=len(falls), fall_reasons=tuple(falls), stride_m=mean("stride"), cadence_hz=mean("cadence"),
-        speed_mps=mean("speed"), amplitude_mm=mean("amp") * 1e3, stride_sd_m=mean("stride_sd"),
-        cadence_sd_hz=mean("cadence_sd"), n_window=int(min(s["n"] for s in st)),
-        weights=(mean("wk"), mean("wth"), mean("wf")), e_ref_j=mean("eref"),
-        target_stride_m=cfg.target_stride_m, target_cadence_hz=cfg.target_cadence_hz,
-        v_ref_mps=cfg.participant.v_ref_mps,
+        participant=p.name, n_episodes=n_episodes, mean_return=float(np.mean(returns)),
+        std_return=float(np.std(returns)), returns=tuple(returns), episode_steps=tuple(e.steps for e in episodes),
+        n_falls=len(falls), fall_reasons=tuple(falls), stride_m=mean("stride_m"), cadence_hz=mean("cadence_hz"),
+        speed_mps=mean("speed_mps"), amplitude_mm=mean("amplitude_mm"), stride_sd_m=mean("stride_sd_m"),
+        cadence_sd_hz=mean("cadence_sd_hz"), n_window=int(min(e.n_window for e in episodes)),
+        weights=tuple(_exact_mean(np.array([e.weights[j] for e in episodes])) for j in range(3)),  # type: ignore
+        e_ref_j=mean("e_ref_j"), target_stride_m=cfg.target_stride_m, target_cadence_hz=cfg.target_cadence_hz,
+        v_ref_mps=p.v_ref_mps, episodes=tuple(episodes),
+        target_amplitude_mm=None if p.experiment is None else p.experiment.amplitude_mm,
     )
+
+
+__all__ = ["Evaluation", "EpisodeStats", "evaluate_policy", "episode_stats", "FALL_SCORE"]

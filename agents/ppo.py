@@ -4,7 +4,7 @@ Used by ``train.py`` (the script users run) and ``benchmarks/bench_tuners.py``. 
 piece: :data:`HYPERPARAMS` (the one documented place for PPO's settings), :class:`EpisodeBandit`
 (``decision="episode"`` as the contextual bandit it is), :func:`make_train_env`, :func:`new_model`,
 :class:`TrainingMonitor` (budget in simulated steps, learning-rate decay, evaluation curve,
-checkpoints, progress bar), :func:`evaluate_run` (the deterministic evaluation over the steady
+checkpoints, progress bar), :func:`evaluate_phase` (the deterministic evaluation over the steady
 window) and :func:`train_ppo` (the two phases train.py runs, resumable).
 
 What it takes to reach millimetre accuracy (measured while building this; docs/TUNING.md has
@@ -51,6 +51,8 @@ import gymnasium as gym
 import numpy as np
 
 from slip_env.env import SlipRunEnv
+
+from .evaluate import evaluate_policy
 from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import GaitStats, Participant, get_participant
 
@@ -245,70 +247,11 @@ class NormalizedPolicy:
 
 
 # --------------------------------------------------------------------------- evaluation
-def evaluate_run(policy: Any, participant: str | Participant, decision: str, seed: int = 0,
-                 env_extra: dict[str, Any] | None = None, target: GaitStats | None = None) -> dict[str, Any]:
-    """One deterministic SlipRun-v0 episode with ``policy.predict``; statistics over the steady
-    window as ``kernel.summarize`` computes them (steps from the 2nd on whose apex time is within
-    the last ``window_s`` of the episode).
-
-    Returns ``status`` (``ok`` or the fall reason), ``steps``, ``return``, ``n_window``, steady
-    means ``stride_m, cadence_hz, speed_mps, amplitude_mm``, the errors against ``target``
-    (default: Table 5's experimental means), ``meets_target``, and the strategy the policy used
-    in the window: ``weights`` (means), ``weights_range`` ([min, max] each), ``e_ref_j``,
-    ``e_ref_range_j``; ``window_reward`` (the env's mean reward per step in the window, the score
-    by which :func:`train_ppo` keeps its best model; a fall scores -1e12 + steps)."""
-    p = get_participant(participant)
-    tgt = p.targets() if target is None else target
-    env = SlipRunEnv(**env_kwargs_for(p, decision, env_extra))
-    window_s = env.config.options.window_s
-    obs, _ = env.reset(seed=seed)
-    rows: list[dict[str, Any]] = []
-    rewards: list[float] = []
-    total = 0.0
-    status = "ok"
-    while True:
-        act, _ = policy.predict(obs[None], deterministic=True)
-        obs, r, term, trunc, info = env.step(np.asarray(act, dtype=np.float64).reshape(-1))
-        total += r
-        if term:
-            status = info.get("fall_reason", STATUS_NAMES[int(info["status"])])
-            break
-        rows.append(info)
-        rewards.append(float(r))
-        if trunc:
-            break
-    out: dict[str, Any] = {"status": status, "steps": len(rows) + (status != "ok"), "return": float(total)}
-    t_end = rows[-1]["apex_time_s"] if rows else 0.0
-    in_win = [i >= 1 and r["apex_time_s"] >= t_end - window_s for i, r in enumerate(rows)]
-    win = [r for r, w in zip(rows, in_win) if w]
-    out["n_window"] = len(win)
-    # selection score: the env's mean reward per step in the steady window; a fall ranks below any
-    # finished run, longer survival first
-    out["window_reward"] = float(np.mean([r for r, w in zip(rewards, in_win) if w])) if status == "ok" and win \
-        else -1e12 + out["steps"]
-
-    def col(k: str) -> np.ndarray:
-        return np.array([r[k] for r in win], dtype=np.float64)
-
-    if win:
-        stride, cad, spd, amp = col("stride_m").mean(), col("cadence_hz").mean(), col("speed_mps").mean(), \
-            col("amplitude_m").mean() * 1e3
-        w = np.stack([col("w_k"), col("w_theta"), col("w_f")], axis=1)
-        e = col("e_ref_j")
-        out.update(weights=[float(x) for x in w.mean(axis=0)],
-                   weights_range=[[float(a), float(b)] for a, b in zip(w.min(axis=0), w.max(axis=0))],
-                   e_ref_j=float(e.mean()), e_ref_range_j=[float(e.min()), float(e.max())])
-    else:
-        stride = cad = spd = amp = float("nan")
-        last = rows[-1] if rows else info
-        w0 = [float(last["w_k"]), float(last["w_theta"]), float(last["w_f"])]
-        out.update(weights=w0, weights_range=[[v, v] for v in w0], e_ref_j=float(last["e_ref_j"]),
-                   e_ref_range_j=[float(last["e_ref_j"])] * 2)
-    es, ec = stride - tgt.stride_m, cad - tgt.cadence_hz
-    out.update(stride_m=float(stride), cadence_hz=float(cad), speed_mps=float(spd), amplitude_mm=float(amp),
-               stride_error_m=float(es), cadence_error_hz=float(ec), amplitude_error_mm=float(amp - tgt.amplitude_mm),
-               meets_target=bool(status == "ok" and math.isfinite(es) and meets_target(es, ec)))
-    return out
+def evaluate_phase(policy: Any, participant: str | Participant, decision: str,
+                   env_extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One deterministic episode of the phase's env (:func:`agents.evaluate.evaluate_policy`) as an
+    evaluation-curve row (:meth:`agents.evaluate.Evaluation.curve_row`)."""
+    return evaluate_policy(policy, **env_kwargs_for(participant, decision, env_extra)).curve_row()
 
 
 # --------------------------------------------------------------------------- training
@@ -319,7 +262,7 @@ class TrainingMonitor:
     per env step) in ``steps_done`` (absolute: a warm start or resume starts above 0) and the
     deterministic evaluation runs in ``eval_steps``; their sum is the phase's cost (:meth:`cost`).
     Evaluates every ``eval_freq`` steps of cost (``curve``: one dict per evaluation with
-    ``env_steps``, ``eval_steps``, ``cost_steps``, ``wall_s`` and :func:`evaluate_run`'s result),
+    ``env_steps``, ``eval_steps``, ``cost_steps``, ``wall_s`` and :func:`evaluate_phase`'s result),
     keeps the best evaluation (``best``, by ``window_reward``; ``save_best()`` is called on each new
     best), calls ``checkpoint()`` after each evaluation and shows a tqdm progress bar. Stops SB3's
     ``learn`` before the cost could pass ``stop_at``: when cost + the largest vec-step seen + the
@@ -506,7 +449,7 @@ def _phase(name: str, participant: Participant, decision: str, out_dir: Path, se
         curve, steps, wall_before, done = [], int(start_steps), 0.0, False
 
     def evaluate() -> dict[str, Any]:
-        return evaluate_run(NormalizedPolicy(model, venv), participant, decision)
+        return evaluate_phase(NormalizedPolicy(model, venv), participant, decision)
 
     state = {"phase": name, "decision": decision, "seed": seed, "start_steps": int(start_steps), "done": False}
     mon = TrainingMonitor(evaluate, hp["learning_rate"], hp["lr_final_fraction"], lr_span[0], lr_span[1],

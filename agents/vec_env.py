@@ -24,9 +24,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from slip_env.env.core import I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS
-from slip_env.model.options import STATUS_NAMES
 from slip_env.env import SlipRunVectorEnv
+from slip_env.env.core import INFO, step_info
 
 PER_ROW_ATTRS = ("config", "participant")
 """Attributes that ``get_attr`` returns row by row (from ``SlipRunVectorEnv.configs``)."""
@@ -41,9 +40,10 @@ class SlipRunSB3VecEnv(VecEnv):
             one is built from ``num_envs`` and ``env_kwargs``.
         **env_kwargs: :class:`slip_env.env.SlipRunEnv` arguments (participant, decision, ...).
 
-    Per-env infos: the metrics of ``slip_env.env.INFO_KEYS``, ``status``, ``fall_reason`` on a
-    fall, ``TimeLimit.truncated`` (truncated and not terminated) and, when the episode ended,
-    ``terminal_observation``. Rewards are float32, as in ``DummyVecEnv``.
+    Per-env infos: the single env's (:func:`slip_env.env.core.step_info`: the metrics of
+    ``INFO_KEYS``, ``status``, ``fall_reason`` on a fall) plus ``TimeLimit.truncated`` (truncated
+    and not terminated) and, when the episode ended, ``terminal_observation``. Rewards are
+    float32, as in ``DummyVecEnv``.
 
     ``seed(s)`` (SB3: env i gets s + i at the next reset) and ``set_options`` are honoured by the
     next ``reset()``. ``get_attr`` returns the batched env's attribute for every index (per row
@@ -88,14 +88,13 @@ class SlipRunSB3VecEnv(VecEnv):
             raise RuntimeError("step_async() must be called before step_wait()")
         obs, rows, _, final_obs = self.venv.step_arrays(self._actions)
         self._actions = None
-        term = rows[:, I_TERM] == 1.0
-        trunc = rows[:, I_TRUNC] == 1.0
-        dones = term | trunc
-        infos = self._infos(rows, term, trunc)
+        cols = INFO.columns(rows)
+        dones = (cols["terminated"] == 1.0) | (cols["truncated"] == 1.0)
+        infos = [self._info(row) for row in rows]
         if final_obs is not None:
             for k, i in enumerate(np.flatnonzero(dones)):
                 infos[i]["terminal_observation"] = final_obs[k]
-        return obs, rows[:, I_REWARD].astype(np.float32), dones, infos
+        return obs, cols["reward"].astype(np.float32), dones, infos
 
     def close(self) -> None:
         self.venv.close()
@@ -128,14 +127,7 @@ class SlipRunSB3VecEnv(VecEnv):
 
     # ------------------------------------------------------------------ helpers
     @staticmethod
-    def _infos(rows: np.ndarray, term: np.ndarray, trunc: np.ndarray) -> list[dict[str, Any]]:
-        infos = []
-        for v, te, tr in zip(rows.tolist(), term.tolist(), trunc.tolist()):
-            info: dict[str, Any] = dict(zip(INFO_KEYS, v[I_STRIDE:]))
-            status = int(v[I_STATUS])
-            info["status"] = status
-            if te:
-                info["fall_reason"] = STATUS_NAMES[status]
-            info["TimeLimit.truncated"] = tr and not te
-            infos.append(info)
-        return infos
+    def _info(row: np.ndarray) -> dict[str, Any]:
+        _, terminated, truncated, info = step_info(row)
+        info["TimeLimit.truncated"] = truncated and not terminated
+        return info

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT))
 import train  # noqa: E402
 from agents import compare  # noqa: E402
 from agents.ppo import (EpisodeBandit, HYPERPARAMS, NormalizedPolicy, TrainingMonitor, env_kwargs_for,  # noqa: E402
-                        evaluate_run, train_ppo, warm_start_constant)
+                        evaluate_phase, train_ppo, warm_start_constant)
 from slip_env.env import SlipRunEnv  # noqa: E402
 from slip_env.simulate import simulate  # noqa: E402
 
@@ -194,7 +194,7 @@ def test_evaluate_run_matches_a_direct_simulation_and_the_shared_evaluation():
     from agents.evaluate import evaluate_policy
 
     pi = TacticsPolicy((0.4, 1.0, 0.4), 804.0, participant="P3")
-    ev = evaluate_run(pi, "P3", "step")
+    ev = evaluate_phase(pi, "P3", "step")
     s = simulate("P3", weights=(0.4, 1.0, 0.4), e_ref_j=804.0).summary
     assert ev["status"] == "ok" and ev["n_window"] == s.n_window
     assert ev["stride_m"] == pytest.approx(s.stride_m, rel=1e-12)
