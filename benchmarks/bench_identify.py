@@ -5,7 +5,7 @@ Run ``python benchmarks/bench_identify.py [--json FILE] [--duration S] [--seeds 
 
 For each of P1-P4 (Table 4 weights and E_ref, default options): simulate ``warmup_s`` + ``duration_s``
 with the reference integrator, write the last ``duration_s`` at 1 kHz in the treadmill frame
-(:mod:`slip_env.synthetic`), once noise-free and ``seeds`` times with issue 5's noise (force SD 1 %
+(:mod:`slip_env.identify.synthetic`), once noise-free and ``seeds`` times with issue 5's noise (force SD 1 %
 of the peak resultant GRF, position SD 1 mm), and identify it (:func:`slip_env.identify.identify`,
 default pipeline). Truth: c and L0 of Table 1; k = the mean k of the trial's steps (the speed tactic
 moves k away from Table 1's value: by -3.7, -9.4, -12.8, -3.9 % for P1-P4); mass; f_in. Targets: the simulator's own
@@ -31,7 +31,7 @@ import time
 from dataclasses import asdict, dataclass
 
 from slip_env.identify import IdentificationError, IdentifyConfig, identify
-from slip_env.synthetic import NOISE_FREE, NOISY, WARMUP_S, synthetic_trial
+from slip_env.identify.synthetic import NOISE_FREE, NOISY, WARMUP_S, synthetic_trial
 
 
 @dataclass(frozen=True)

@@ -48,30 +48,52 @@ def _fsync_file(path: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: str | Path, data: bytes | str | Callable[[Path], Any]) -> Path:
-    """Write ``data`` to ``path`` atomically and durably (see the module docstring).
+Content = bytes | str | Callable[[Path], Any]
+"""A file's bytes, its text (UTF-8), or a callable that writes the file at the path it is given
+(``lambda tmp: fig.savefig(tmp)``)."""
 
-    ``data`` is the file's bytes, its text (UTF-8), or a callable that writes the file at the
-    path it is given (``lambda tmp: fig.savefig(tmp)``). Raises ``ValueError("cannot write
-    '<path>': <reason>")`` naming ``path`` (never the temporary name) if it cannot be written.
-    """
-    path = Path(path)
+
+def _write_temp(path: Path, data: Content) -> Path:
     tmp = temp_path(path)
+    if callable(data):
+        data(tmp)
+    else:
+        with open(tmp, "wb") as fh:
+            fh.write(data.encode() if isinstance(data, str) else data)
+    _fsync_file(tmp)
+    return tmp
+
+
+def atomic_write(path: str | Path, data: Content) -> Path:
+    """Write ``data`` to ``path`` atomically and durably (see the module docstring). Raises
+    ``ValueError("cannot write '<path>': <reason>")`` naming ``path`` (never the temporary name)."""
+    return write_together([(path, data)])[0]
+
+
+def write_together(files: list[tuple[str | Path, Content]]) -> list[Path]:
+    """Write several files as one: every file goes to its temporary name first, and only when all
+    are written are they renamed onto their targets. A failed write leaves none of them behind
+    (no partial output of a command); ValueError names the file that could not be written."""
+    done: list[tuple[Path, Path]] = []
+    path = Path(".")
     try:
-        if callable(data):
-            data(tmp)
-        else:
-            with open(tmp, "wb") as fh:
-                fh.write(data.encode() if isinstance(data, str) else data)
-        _fsync_file(tmp)
-        os.replace(tmp, path)
-        fsync_dir(path.parent)
+        for target, data in files:
+            path = Path(target)
+            done.append((_write_temp(path, data), path))
+        for tmp, path in done:
+            os.replace(tmp, path)
+        for parent in {p.parent for _, p in done}:
+            fsync_dir(parent)
     except OSError as e:
         raise ValueError(f"cannot write {str(path)!r}: {e.strerror or e}") from None
     finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+        for tmp, _ in done:
+            if tmp.exists():
+                tmp.unlink()
+        leftover = temp_path(path)
+        if leftover.exists():
+            leftover.unlink()
+    return [p for _, p in done]
 
 
 def atomic_write_json(path: str | Path, obj: Any, *, indent: int | None = 2, sort_keys: bool = False,

@@ -15,7 +15,7 @@ from scipy import stats
 
 from slip_env import PARTICIPANTS, simulate, simulate_batch
 from slip_env.model import kernel as K
-from slip_env.metrics import (experimental_n, implied_experimental_n, paper_ci_check, steady_mask, steps_frame,
+from slip_env.analysis.metrics import (experimental_n, implied_experimental_n, paper_ci_check, steady_mask, steps_frame,
                               table5_comparison, welch_ci, window_stats)
 from slip_env.simulate import Summary
 

@@ -122,8 +122,8 @@ def test_dispatch_help(command, capsys):
     import importlib.util
 
     func = {"identify": "cli_identify", "calibrate": "cli_calibrate"}[command]
-    if importlib.util.find_spec(f"slip_env.{command}") is None or \
-            not hasattr(importlib.import_module(f"slip_env.{command}"), func):
+    if importlib.util.find_spec(f"slip_env.cli.{command}") is None or \
+            not hasattr(importlib.import_module(f"slip_env.cli.{command}"), func):
         rc = main([command])  # not written yet: a one-line error, not a traceback
         assert rc == 2 and "not available" in capsys.readouterr().err
         return

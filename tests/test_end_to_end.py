@@ -16,7 +16,7 @@ sys.path.insert(0, str(ROOT))
 import train  # noqa: E402
 from slip_env import get_participant, simulate  # noqa: E402
 from slip_env.cli import main as cli_main  # noqa: E402
-from slip_env.synthetic import NOISY, write_synthetic_trial  # noqa: E402
+from slip_env.identify.synthetic import NOISY, write_synthetic_trial  # noqa: E402
 
 SMOKE = ["--timesteps", "2000", "--eval-freq", "1000", "--coarse-w-step", "1.0", "--coarse-e-step", "50",
          "--grid-workers", "1", "--cmaes-evals", "8", "--no-progress"]

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from slip_env import get_participant, load_participant, simulate
-from slip_env.identify import (CONTACT_RULES, IdentificationError, IdentifyConfig, check_physical, cli_identify,
-                               identify, nearest_participant, read_trial, to_participant)
+from slip_env.cli.identify import cli_identify
+from slip_env.identify import (CONTACT_RULES, IdentificationError, IdentifyConfig, check_physical, identify,
+                               nearest_participant, read_trial, to_participant)
 from slip_env.model.participants import save_participant
-from slip_env.synthetic import CSV_COLUMNS, NOISY, synthetic_trial, write_synthetic_trial, write_trial_csv
+from slip_env.identify.synthetic import CSV_COLUMNS, NOISY, synthetic_trial, write_synthetic_trial, write_trial_csv
 
 # Short trials keep the tests fast (the 2 min trials of issue 5 are in benchmarks/bench_identify.py).
 TRIAL_S = 30.0

@@ -36,19 +36,20 @@ positions". The same seed gives the same trial.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from .model import kernel as K
-from .model.options import DEFAULT_OPTIONS, ModelOptions
-from .checks import check_range
-from .model.participants import Participant, get_participant
-from .trajectory import sample_trajectory
+from ..checks import check_range
+from ..files import atomic_write
+from ..model import kernel as K
+from ..model.options import DEFAULT_OPTIONS, ModelOptions
+from ..model.participants import Participant, get_participant
+from ..trajectory import sample_trajectory
+from .trial import REQUIRED_COLUMNS
 
-CSV_COLUMNS = ("time_s", "grf_x_n", "grf_y_n", "cop_x_m", "cog_x_m", "cog_y_m")
+CSV_COLUMNS = REQUIRED_COLUMNS
 """Columns of a treadmill trial CSV (issue 5), in this order."""
 
 NOISE_FREE = (0.0, 0.0)
@@ -191,9 +192,8 @@ def write_trial_csv(cols: dict[str, np.ndarray], path: str | Path) -> None:
     """Write trial columns (:data:`CSV_COLUMNS`) as CSV with a header row; atomic (temp + rename)."""
     path = Path(path)
     data = np.column_stack([cols[name] for name in CSV_COLUMNS])
-    tmp = path.with_name(path.name + ".tmp")
-    np.savetxt(tmp, data, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: np.savetxt(tmp, data, delimiter=",", header=",".join(CSV_COLUMNS), comments="",
+                                              fmt="%.10g"))
 
 
 def write_synthetic_trial(participant: str | Participant, path: str | Path, duration_s: float = 120.0,

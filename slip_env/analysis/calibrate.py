@@ -1,4 +1,5 @@
-"""Calibration study for the modelling choices the paper leaves open (``python -m slip_env calibrate``).
+"""Calibration study for the modelling choices the paper leaves open (``python -m slip_env calibrate``,
+:mod:`slip_env.cli.calibrate`).
 
 Every combination of the dynamics options (theta sign x speed measure x e_v(-1) x take-off
 rule x angle units = 48) is run for P1-P4 with base gains (weights 1, Table 4 E_ref) and
@@ -21,21 +22,17 @@ Score (lower is better; unstable combinations are ranked last):
 
 from __future__ import annotations
 
-import argparse
 import itertools
-import json
 import math
-import sys
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
-from .model import kernel as K
-from .model.options import AMPLITUDES, ANGLE_UNITS, EV_INITS, SPEED_MEASURES, TAKEOFFS, THETA_SIGNS, ModelOptions
-from .measure import record_amplitude_m, window_mask
-from .model.participants import PARTICIPANTS
-from .simulate import simulate, simulate_batch
+from ..model import kernel as K
+from ..model.options import AMPLITUDES, ANGLE_UNITS, EV_INITS, SPEED_MEASURES, TAKEOFFS, THETA_SIGNS, ModelOptions
+from ..measure import record_amplitude_m, window_mask
+from ..model.participants import PARTICIPANTS
+from ..simulate import DEFAULT_DURATION_S, simulate, simulate_batch
 
 FIG3A_SETTLE_S = 10.0  # section 4.2 / Fig. 3a: steady state after about 10 s with base gains
 SPREAD_WEIGHTS = (0.5, 1.0, 1.5)
@@ -46,7 +43,7 @@ def _window_mean(run, values: np.ndarray) -> float:
     return float(values[: len(t)][window_mask(t, run.options.window_s)].mean())
 
 
-def evaluate_options(opts: ModelOptions, duration_s: float = 60.0, spread: bool = True) -> dict[str, Any]:
+def evaluate_options(opts: ModelOptions, duration_s: float = DEFAULT_DURATION_S, spread: bool = True) -> dict[str, Any]:
     """Run P1-P4 with base gains and Table 4 weights under ``opts``; return the scores."""
     row: dict[str, Any] = {k: getattr(opts, k) for k in ("theta_sign", "speed_measure", "ev_init", "takeoff",
                                                          "angle_units")}
@@ -94,7 +91,7 @@ def evaluate_options(opts: ModelOptions, duration_s: float = 60.0, spread: bool 
     return row
 
 
-def run_study(duration_s: float = 60.0) -> list[dict[str, Any]]:
+def run_study(duration_s: float = DEFAULT_DURATION_S) -> list[dict[str, Any]]:
     rows = []
     for ts, sm, ev, to, au in itertools.product(THETA_SIGNS, SPEED_MEASURES, EV_INITS, TAKEOFFS, ANGLE_UNITS):
         opts = ModelOptions(theta_sign=ts, speed_measure=sm, ev_init=ev, takeoff=to, angle_units=au)
@@ -136,7 +133,7 @@ def format_best(best: dict[str, Any]) -> str:
 
 
 def weight_effects(opts: ModelOptions, values: tuple[float, ...] = (0.2, 1.0, 1.8),
-                   duration_s: float = 60.0) -> list[dict[str, Any]]:
+                   duration_s: float = DEFAULT_DURATION_S) -> list[dict[str, Any]]:
     """MODEL-NOTES point 3: do constant weights move the steady state? For each participant at its
     Table 4 E_ref, vary one weight at a time (the others at 1) and record the steady stride/cadence
     and the final landing angle."""
@@ -164,32 +161,3 @@ def format_effects(rows: list[dict[str, Any]]) -> str:
                      f"{r['stride_m']:.4f} | {r['cadence_hz']:.3f} | {r['theta_end_deg']:.3f} | "
                      f"{r['theta_pred_deg']:.3f} |")
     return "\n".join(lines)
-
-
-def cli_calibrate(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m slip_env calibrate", description=__doc__.split("\n")[0])
-    ap.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
-    ap.add_argument("--json", help="write all rows as JSON to this file")
-    args = ap.parse_args(argv)
-    if not (args.duration > 0 and math.isfinite(args.duration)):
-        print("error: --duration must be > 0", file=sys.stderr)
-        return 2
-    rows = run_study(args.duration)
-    print(format_table(rows))
-    print()
-    best = rows[0]
-    print("best:", {k: best[k] for k in ("theta_sign", "speed_measure", "ev_init", "takeoff", "angle_units")})
-    print(format_best(best))
-    print()
-    print("Point 3 (one weight varied, others 1, Table 4 E_ref), default options:")
-    effects = weight_effects(ModelOptions(), duration_s=args.duration)
-    print(format_effects(effects))
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"rows": rows, "weight_effects": effects, "default": asdict(ModelOptions())}, fh, indent=1,
-                      default=float)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(cli_calibrate())

@@ -36,12 +36,12 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from .model import kernel as K
-from .measure import mean_sd, window_mask
-from .model.participants import TABLE5_CI_95, GaitStats, Participant
+from ..model import kernel as K
+from ..measure import mean_sd, window_mask
+from ..model.participants import TABLE5_CI_95, GaitStats, Participant
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .simulate import RunResult
+    from ..simulate import RunResult
 
 EXPERIMENT_DURATION_S = 120.0
 """Length of the treadmill trial (section 2 of the paper: "measured for 2 min")."""

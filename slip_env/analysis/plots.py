@@ -25,10 +25,14 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .model import kernel as K
+from ..files import atomic_write
+from ..model import kernel as K
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .simulate import RunResult
+    from ..simulate import RunResult
+
+PLOT_DPI = 110
+"""Resolution of the PNG figures (dots per inch)."""
 
 TRAJECTORY_RATE_HZ = 500.0
 """Sampling rate (Hz) of the COG-height panel."""
@@ -36,7 +40,7 @@ TRAJECTORY_RATE_HZ = 500.0
 
 def cog_trajectory(run: "RunResult", t_max_s: float | None = None, rate_hz: float = TRAJECTORY_RATE_HZ) -> dict[str, Any]:
     """Dense COG samples of ``run`` (re-simulated by the reference integrator up to ``t_max_s``)."""
-    from .trajectory import sample_trajectory
+    from ..trajectory import sample_trajectory
 
     duration = run.duration_s if t_max_s is None else min(run.duration_s, float(t_max_s))
     return sample_trajectory(run.participant, weights=run.weights, e_ref_j=run.e_ref_j, duration_s=duration,
@@ -104,12 +108,7 @@ def figure3(run: "RunResult", t_max_s: float | None = None, title: str | None = 
 
 
 def plot_run(run: "RunResult", path: str | Path, t_max_s: float | None = None, title: str | None = None,
-             dpi: int = 110) -> Path:
-    """Write :func:`figure3` of ``run`` to ``path`` (PNG; ValueError if it cannot be written)."""
+             dpi: int = PLOT_DPI) -> Path:
+    """Write :func:`figure3` of ``run`` to ``path`` atomically (PNG; ValueError if it cannot be written)."""
     fig = figure3(run, t_max_s, title)
-    path = Path(path)
-    try:
-        fig.savefig(path, dpi=dpi)
-    except OSError as e:
-        raise ValueError(f"cannot write plot {str(path)!r}: {e.strerror or e}") from None
-    return path
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi))

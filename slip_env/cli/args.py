@@ -1,0 +1,156 @@
+"""Settings as dataclass fields, command-line flags generated from them.
+
+A settings dataclass declares each setting once: its default, its help text and its allowed range
+sit in the field (:func:`setting`). :func:`add_flags` makes one flag per field, :func:`from_flags`
+builds the dataclass from the parsed flags, and :func:`check_settings` validates every field
+against its range, naming the field (or, for a command's own settings, its flag)::
+
+    @dataclass
+    class Args:
+        seed: int = setting(0, "seed of everything random", low=0)
+        decision: str = setting("both", "PPO rows to train", choices=("both", "step", "episode"))
+
+    ap = Parser(prog="train.py"); add_flags(ap, Args)
+    args = from_flags(Args, ap.parse_args(argv))      # Args.__post_init__ calls check_settings
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from dataclasses import MISSING, Field
+from typing import Any, Callable, Sequence, TypeVar
+
+from ..checks import check_choice, check_int, check_range
+
+T = TypeVar("T")
+
+
+def setting(default: Any = MISSING, help: str = "", *, flag: str | None = None, low: float | None = None,
+            high: float | None = None, low_inclusive: bool = True, high_inclusive: bool = True,
+            choices: Sequence[str] | None = None, metavar: str | None = None, negate: str | None = None,
+            cli: bool = True, nargs: int | str | None = None, default_factory: Callable[[], Any] | None = None) -> Any:
+    """A dataclass field that is also a command-line flag.
+
+    Args:
+        default: the default (or ``default_factory``); ``None`` allowed for "not given".
+        help: the flag's help text (the default is appended).
+        flag: the flag (default ``--<name-with-dashes>``).
+        low, high, low_inclusive, high_inclusive: the allowed range of a number.
+        choices: the allowed values of a string.
+        metavar: argparse's metavar.
+        negate: for a boolean defaulting to True, the flag that turns it off (``--no-progress``).
+        cli: False for a field that is not a flag (resolved values, say).
+        nargs: argparse's nargs for a tuple-valued setting.
+    """
+    meta = {"help": help, "flag": flag, "low": low, "high": high, "low_inclusive": low_inclusive,
+            "high_inclusive": high_inclusive, "choices": tuple(choices) if choices else None, "metavar": metavar,
+            "negate": negate, "cli": cli, "nargs": nargs}
+    if default_factory is not None:
+        return dataclasses.field(default_factory=default_factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def flag_of(f: Field) -> str:
+    """The flag of a field: its ``flag`` metadata or ``--<name-with-dashes>``."""
+    return f.metadata.get("flag") or "--" + f.name.replace("_", "-")
+
+
+def _cli_fields(cls: type) -> list[Field]:
+    return [f for f in dataclasses.fields(cls) if f.metadata.get("cli", True) and "help" in f.metadata]
+
+
+def _default(f: Field) -> Any:
+    if f.default is not MISSING:
+        return f.default
+    if f.default_factory is not MISSING:  # type: ignore[misc]
+        return f.default_factory()  # type: ignore[misc]
+    return None
+
+
+def _kind(f: Field, default: Any) -> type | None:
+    """int, float, bool or str (from the annotation, else the default's type); None: unknown."""
+    ann = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    for name, typ in (("bool", bool), ("int", int), ("float", float), ("str", str)):
+        if ann.split("|")[0].strip() == name:
+            return typ
+    return type(default) if isinstance(default, (bool, int, float, str)) else None
+
+
+def add_flags(parser: argparse.ArgumentParser | Any, cls: type, *, dest_prefix: str = "",
+              flag: Callable[[Field], Sequence[str]] | None = None) -> None:
+    """One flag per CLI field of ``cls`` (dest ``<dest_prefix><name>``; its default: the field's).
+
+    Numbers and strings are handed over as typed (a malformed number is an argparse error naming
+    the flag); ``bool`` fields become ``--flag`` (default False) or their ``negate`` flag (default
+    True). ``flag`` overrides the flag names (several names allowed).
+    """
+    for f in _cli_fields(cls):
+        meta = f.metadata
+        default = _default(f)
+        names = list(flag(f)) if flag else [flag_of(f)]
+        kind = _kind(f, default)
+        shown = "none" if default is None else default
+        help_text = f"{meta['help']} [{shown}]" if meta["help"] else f"[{shown}]"
+        kw: dict[str, Any] = {"dest": dest_prefix + f.name, "help": help_text}
+        if kind is bool:
+            if meta.get("negate"):
+                parser.add_argument(meta["negate"], action="store_false", **kw)
+            else:
+                parser.add_argument(*names, action="store_true", **kw)
+            parser.set_defaults(**{dest_prefix + f.name: default})
+            continue
+        if f.default is MISSING and f.default_factory is MISSING:  # type: ignore[misc]
+            kw["required"] = True
+            kw["help"] = meta["help"]
+        else:
+            kw["default"] = default
+        if meta.get("metavar"):
+            kw["metavar"] = meta["metavar"]
+        if meta.get("nargs") is not None:
+            kw["nargs"] = meta["nargs"]
+        if meta.get("choices"):
+            kw["choices"] = meta["choices"]
+        if kind in (int, float):
+            kw["type"] = kind
+        parser.add_argument(*names, **kw)
+
+
+def from_flags(cls: type[T], ns: argparse.Namespace, *, dest_prefix: str = "", **extra: Any) -> T:
+    """Build ``cls`` from parsed flags (plus ``extra`` field values)."""
+    values = {f.name: getattr(ns, dest_prefix + f.name) for f in _cli_fields(cls) if hasattr(ns, dest_prefix + f.name)}
+    values.update(extra)
+    for f in dataclasses.fields(cls):
+        if f.metadata.get("nargs") is not None and isinstance(values.get(f.name), list):
+            values[f.name] = tuple(values[f.name])
+    return cls(**values)
+
+
+def check_settings(obj: Any, *, label: Callable[[Field], str] | None = None) -> None:
+    """Validate every field of a settings dataclass against its metadata (range, integer,
+    choices); ValueError names the field (``label`` picks the name: e.g. :func:`flag_of`).
+    ``None`` passes (the "not given" default)."""
+    for f in dataclasses.fields(obj):
+        meta = f.metadata
+        v = getattr(obj, f.name)
+        if v is None or "help" not in meta:
+            continue
+        name = label(f) if label else f.name
+        if meta.get("choices"):
+            check_choice(name, v, meta["choices"])
+        lo, hi = meta.get("low"), meta.get("high")
+        if lo is None and hi is None:
+            continue
+        values = v if isinstance(v, tuple) else (v,)
+        for x in values:
+            if _kind(f, _default(f)) is int and not isinstance(v, tuple):
+                x = check_int(name, x, int(lo) if lo is not None else -(2**63), None if hi is None else int(hi))
+            else:
+                check_range(name, x, -math.inf if lo is None else lo, math.inf if hi is None else hi,
+                            meta["low_inclusive"], meta["high_inclusive"])
+
+
+def settings_dict(obj: Any) -> dict[str, Any]:
+    """A settings dataclass as a JSON-ready dict (nested dataclasses as dicts)."""
+    return dataclasses.asdict(obj)

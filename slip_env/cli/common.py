@@ -1,0 +1,170 @@
+"""What every command line of SlipRun shares: the parser, the one error path, the model-option
+flags, participant and weight arguments, and output files.
+
+Error path: bad input is reported as one line on stderr, ``<label>error: <message>``, with exit
+status 2, before any work is done. :class:`Parser` turns argparse's own errors into
+:class:`CLIError`; :func:`fail` prints the line and exits; :func:`run` is the guard around a
+command (``ValueError`` and unreadable files become :func:`fail`). Entry points that return an
+exit status (``python -m slip_env``) catch the ``SystemExit``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable, NoReturn, Sequence
+
+from ..files import atomic_write
+from ..model import options as _options_mod
+from ..model.options import DEFAULT_OPTIONS, ModelOptions
+from ..model.participants import Participant, check_weights, get_participant, parse_set
+
+EXIT_USAGE = 2
+
+
+class CLIError(ValueError):
+    """A usage error: reported as one line on stderr, exit status 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors raise :class:`CLIError` (one line) instead of printing usage."""
+
+    def error(self, message: str) -> NoReturn:
+        raise CLIError(message)
+
+
+def one_line(msg: object) -> str:
+    """``msg`` as a single line (whitespace runs collapsed)."""
+    return " ".join(str(msg).split())
+
+
+def fail(label: str, message: object) -> NoReturn:
+    """Print ``<label>error: <message>`` as one line on stderr and exit with status 2."""
+    print(f"{label}error: {one_line(message)}", file=sys.stderr)
+    raise SystemExit(EXIT_USAGE)
+
+
+def run(label: str, command: Callable[[], int]) -> int:
+    """Run ``command``; bad input (``CLIError``, ``ValueError``) or an unreadable file becomes
+    :func:`fail` with ``label``."""
+    try:
+        return command()
+    except ValueError as e:  # CLIError, range errors, IdentificationError, ...
+        fail(label, e)
+    except OSError as e:  # e.g. --participant naming a directory or an unreadable file
+        name = f" {e.filename!r}" if getattr(e, "filename", None) else ""
+        fail(label, f"cannot read{name}: {e.strerror or e}")
+
+
+def exit_status(command: Callable[[], int]) -> int:
+    """``command()``'s exit status, also when it exits (``SystemExit``: --help, a usage error)."""
+    try:
+        return int(command() or 0)
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else EXIT_USAGE)
+
+
+# --------------------------------------------------------------------------- model options
+def option_flag(field_name: str) -> str:
+    """CLI flag of a ModelOptions field: ``dt_s`` -> ``--dt``, ``theta_sign`` -> ``--theta-sign``."""
+    base = field_name[:-2] if field_name.endswith("_s") else field_name
+    return "--" + base.replace("_", "-")
+
+
+def option_choices(field_name: str) -> tuple[str, ...] | None:
+    """Allowed values of a string option, from the tuple ``options.<NAME>S`` (or ``<NAME>``)."""
+    for attr in (field_name.upper() + "S", field_name.upper()):
+        v = getattr(_options_mod, attr, None)
+        if isinstance(v, tuple) and all(isinstance(x, str) for x in v):
+            return v
+    return None
+
+
+def add_option_flags(ap: argparse.ArgumentParser) -> None:
+    """One flag per :class:`ModelOptions` field (dest ``opt_<field>``; default: unchanged). The
+    values are handed to ``ModelOptions`` as given, so that its checks name the field and range."""
+    g = ap.add_argument_group("model options (docs/MODEL.md, 'Open choices'; default in brackets)")
+    for f in dataclasses.fields(ModelOptions):
+        flags = [option_flag(f.name)]
+        full = "--" + f.name.replace("_", "-")
+        if full not in flags:
+            flags.append(full)
+        default = getattr(DEFAULT_OPTIONS, f.name)
+        choices = option_choices(f.name) if isinstance(default, str) else None
+        what = f"one of {', '.join(choices)}" if choices else ("text" if isinstance(default, str) else "number")
+        g.add_argument(*flags, dest=f"opt_{f.name}", default=None, metavar=f.name.upper(),
+                       help=f"{f.name}: {what} [{default}]")
+
+
+def options_from_args(args: argparse.Namespace) -> ModelOptions:
+    """Build ModelOptions from the generated flags (ValueError names the option and its range)."""
+    kw: dict[str, Any] = {}
+    for f in dataclasses.fields(ModelOptions):
+        raw = getattr(args, f"opt_{f.name}", None)
+        if raw is None:
+            continue
+        default = getattr(DEFAULT_OPTIONS, f.name)
+        if isinstance(default, str):
+            kw[f.name] = raw
+        else:
+            try:
+                kw[f.name] = type(default)(raw)
+            except ValueError:
+                kw[f.name] = raw  # ModelOptions' validation names the field and its allowed range
+    opts = DEFAULT_OPTIONS.replace(**kw)
+    for name, value in kw.items():  # a field without validation must not keep a string
+        if type(getattr(opts, name)) is not type(getattr(DEFAULT_OPTIONS, name)):
+            raise ValueError(f"{option_flag(name)} must be a number, got {value!r}")
+    return opts
+
+
+def changed_options(opts: ModelOptions) -> dict[str, Any]:
+    """The options that differ from the defaults."""
+    return {f.name: getattr(opts, f.name) for f in dataclasses.fields(ModelOptions)
+            if getattr(opts, f.name) != getattr(DEFAULT_OPTIONS, f.name)}
+
+
+# --------------------------------------------------------------------------- participant, weights
+def parse_weights(text: str) -> tuple[float, float, float]:
+    """``"0.6,1.2,0.6"`` -> (w_k, w_theta, w_f), each in [0, 2]."""
+    parts = [s.strip() for s in str(text).split(",")]
+    if len(parts) != 3 or not all(parts):
+        raise ValueError(f"--weights must be three comma-separated numbers w_k,w_theta,w_f in [0, 2], got {text!r}")
+    return check_weights(parts, "weights")
+
+
+def resolve_participant(name: str, sets: Sequence[str] | None) -> Participant:
+    """``--participant`` (P1-P4 or a .toml path) with ``--set name=value`` overrides applied."""
+    return get_participant(name, **parse_set(list(sets or [])))
+
+
+# --------------------------------------------------------------------------- outputs
+def check_output(label: str, path: str | Path | None) -> Path | None:
+    """``path`` if a file can be written there (its directory exists and is writable, and it is
+    not a directory), else ValueError naming ``label`` and the path; None passes. Called before any
+    work, so that a bad output path fails at once."""
+    if path is None:
+        return None
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise ValueError(f"cannot write {label} {str(p)!r}: it is a directory")
+    if not parent.is_dir():
+        raise ValueError(f"cannot write {label} {str(p)!r}: directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"cannot write {label} {str(p)!r}: directory {str(parent)!r} is not writable")
+    return p
+
+
+def json_text(data: Any) -> str:
+    """``data`` as the commands' JSON (indented; strict: NaN/inf are an error)."""
+    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+
+
+def write_json(path: str | Path, data: Any) -> None:
+    """Write :func:`json_text` of ``data`` atomically."""
+    atomic_write(path, json_text(data))

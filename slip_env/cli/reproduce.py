@@ -1,0 +1,60 @@
+"""``python -m slip_env reproduce``: Table 5 for P1-P4 under base gains (weights 1, Table 4 E_ref)
+and Table 4's weights, beside the paper's simulation and the experiment; Fig. 3a/3b."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..analysis.metrics import experimental_n
+from ..analysis.reproduce import format_reproduce_table, reproduce_json, reproduce_runs
+from ..checks import check_range
+from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, INTEGRATORS
+from ..files import write_together
+from .common import add_option_flags, changed_options, check_output, json_text, options_from_args
+
+HELP = "Table 5 and Fig. 3a/3b for P1-P4"
+DESCRIPTION = ("Table 5 for P1-P4 under base gains (weights 1, Table 4 E_ref) and Table 4 weights, beside the "
+               "paper's simulation and the experiment.")
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--json", help="write {participant: {base, table4, paper_sim, experiment, ...}} as JSON")
+    ap.add_argument("--plots", help="directory for fig3a_<P>.png (base gains, first 20 s) and fig3b_<P>.png")
+    ap.add_argument("--duration", default=f"{DEFAULT_DURATION_S:g}",
+                    help=f"simulated time in s, (0, 3600] [{DEFAULT_DURATION_S:g}]")
+    ap.add_argument("--integrator", default="fast", choices=INTEGRATORS, help="[fast]")
+    add_option_flags(ap)
+
+
+def run(args: argparse.Namespace) -> int:
+    duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
+    opts = options_from_args(args)
+    check_output("--json", args.json)
+    if args.plots:
+        try:
+            Path(args.plots).mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise ValueError(f"cannot create plot directory {args.plots!r}: {e.strerror or e}") from None
+    runs = reproduce_runs(duration, opts, args.integrator)
+    print(f"Table 5 reproduction: {duration:g} s runs, {args.integrator} integrator, options "
+          f"{changed_options(opts) or 'default'}; steady window = last {opts.window_s:g} s")
+    print(format_reproduce_table(runs))
+    print("Welch CI: simulation steps of the steady window vs Table 5's experimental mean/SD with assumed n_exp = "
+          "2 min x cadence (" + ", ".join(f"{n}: {experimental_n(pair['table4'].participant)}"
+                                          for n, pair in runs.items()) + ")")
+    outputs: list = []
+    if args.json:
+        outputs.append((args.json, json_text(reproduce_json(runs))))
+    if args.plots:
+        from ..analysis.plots import PLOT_DPI, figure3
+
+        for name, pair in runs.items():
+            for fig_name, result, kw in (
+                    ("fig3a", pair["base"], {"t_max_s": 20.0, "title": f"Fig. 3a ({name}): base gains, first 20 s"}),
+                    ("fig3b", pair["table4"], {"title": f"Fig. 3b ({name}): Table 4 weights {pair['table4'].weights}"})):
+                fig = figure3(result, **kw)
+                outputs.append((Path(args.plots) / f"{fig_name}_{name}.png",
+                                lambda tmp, fig=fig: fig.savefig(tmp, dpi=PLOT_DPI)))
+    write_together(outputs)
+    return 0

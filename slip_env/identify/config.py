@@ -1,0 +1,61 @@
+"""Settings and errors of the identification pipeline (paper section 4.1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..checks import check_choice, check_range
+from ..model.options import AMPLITUDES, DEFAULT_OPTIONS
+
+CONTACT_RULES = ("leg_length", "threshold")
+"""Contact (foot on the belt) in the model force: where l <= the fitted L0 (iterated), or the 50 N stance."""
+
+
+class IdentificationError(ValueError):
+    """Bad input or a failed identification; the message is one line naming the problem."""
+
+
+@dataclass(frozen=True)
+class IdentifyConfig:
+    """Settings of the identification pipeline.
+
+    Attributes:
+        cutoff_hz: low-pass cutoff (Hz), section 4.1: 20.
+        filter_order: Butterworth order (section 4.1: 4; zero-lag = applied forwards and backwards).
+        stance_threshold_n: stance where the filtered resultant GRF >= this (N), section 4.1: 50.
+        min_steps: fewer complete steps is an error (issue 5: 10).
+        edge_trim_s: the COP is trusted from this long (s) after the 50 N touchdown crossing to this
+            long before the take-off crossing; also the regression window of ``filter_model=False``.
+        push_term: fit Eq. 4's push-off force f_push along with Eq. 11 (see the package docstring).
+        filter_model: filter the model's regressors like the data (see the package docstring).
+        contact_rule: contact in the model force, one of :data:`CONTACT_RULES`.
+        min_stance_s: shorter supra-threshold segments are ignored as spikes (s).
+        time_jitter: allowed relative deviation of a sample interval from the median interval.
+        amplitude: amplitude definition, one of ``options.AMPLITUDES`` (the simulator's default).
+    """
+
+    cutoff_hz: float = 20.0
+    filter_order: int = 4
+    stance_threshold_n: float = 50.0
+    min_steps: int = 10
+    edge_trim_s: float = 0.03
+    push_term: bool = True
+    filter_model: bool = True
+    contact_rule: str = "leg_length"
+    min_stance_s: float = 0.08
+    time_jitter: float = 0.01
+    amplitude: str = DEFAULT_OPTIONS.amplitude
+
+    def __post_init__(self) -> None:
+        check_range("cutoff_hz", self.cutoff_hz, 0.0, 1e4, False, True)
+        check_range("filter_order", self.filter_order, 1, 12)
+        check_range("stance_threshold_n", self.stance_threshold_n, 0.0, 1e5, False, True)
+        check_range("min_steps", self.min_steps, 2, 1e6)
+        check_range("edge_trim_s", self.edge_trim_s, 0.0, 1.0)
+        check_range("min_stance_s", self.min_stance_s, 0.0, 10.0)
+        check_range("time_jitter", self.time_jitter, 0.0, 0.5)
+        check_choice("contact_rule", self.contact_rule, CONTACT_RULES)
+        check_choice("amplitude", self.amplitude, AMPLITUDES)
+
+
+DEFAULT_CONFIG = IdentifyConfig()

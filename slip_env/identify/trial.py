@@ -1,0 +1,88 @@
+"""Treadmill trials in: the CSV format, its checks, and the columns the pipeline needs.
+
+One row per sample, uniformly sampled at >= 200 Hz, columns (extra ones ignored)
+``time_s, grf_x_n, grf_y_n, cop_x_m, cog_x_m, cog_y_m`` (s, N, N, m, m, m): the ground reaction
+force on the runner (x forward, y up), the centre of pressure along the belt and the centre of
+gravity, in the treadmill (laboratory) frame, y = 0 on the belt (:mod:`slip_env.identify.synthetic`
+documents the frame and writes such trials from the simulator).
+"""
+
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+
+import numpy as np
+
+from .config import DEFAULT_CONFIG, IdentificationError, IdentifyConfig
+
+REQUIRED_COLUMNS = ("time_s", "grf_x_n", "grf_y_n", "cop_x_m", "cog_x_m", "cog_y_m")
+"""CSV columns the pipeline needs (others are ignored)."""
+
+MIN_RATE_HZ = 200.0
+"""Lowest accepted sampling rate (Hz; issue 5: motion capture at 200 Hz, section 4.1)."""
+
+
+def read_trial(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a trial CSV into float64 arrays keyed by :data:`REQUIRED_COLUMNS` (validated by
+    :func:`validate_trial`). Raises :class:`IdentificationError`."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise IdentificationError(f"--csv: file {str(path)!r} does not exist")
+    try:
+        df = pd.read_csv(path)
+    except Exception as e:  # pandas raises several kinds (EmptyDataError, ParserError, ...)
+        raise IdentificationError(f"--csv: cannot read {str(path)!r} as CSV: {str(e).splitlines()[0]}") from None
+    cols = [str(c).strip() for c in df.columns]
+    df.columns = cols
+    missing = [c for c in REQUIRED_COLUMNS if c not in cols]
+    if missing:
+        hints = []
+        unused = [c for c in cols if c not in REQUIRED_COLUMNS]
+        for m in missing:
+            close = difflib.get_close_matches(m, unused, n=1, cutoff=0.6)
+            hints.append(f"{m} (found {close[0]!r}?)" if close else m)
+        raise IdentificationError(f"CSV is missing column(s) {', '.join(hints)}; need {', '.join(REQUIRED_COLUMNS)}")
+    data = {}
+    for c in REQUIRED_COLUMNS:
+        v = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=np.float64)
+        data[c] = v
+    validate_trial(data)
+    return data
+
+
+def validate_trial(data: dict[str, np.ndarray], config: IdentifyConfig = DEFAULT_CONFIG) -> float:
+    """Check columns, finiteness and uniform increasing time; return the sampling rate (Hz)."""
+    for c in REQUIRED_COLUMNS:
+        if c not in data:
+            raise IdentificationError(f"trial is missing column {c}")
+    n = len(data["time_s"])
+    if n < 3:
+        raise IdentificationError(f"trial has {n} samples; need a few seconds of running")
+    for c in REQUIRED_COLUMNS:
+        v = np.asarray(data[c], dtype=np.float64)
+        if v.shape != (n,):
+            raise IdentificationError(f"column {c} has {v.size} samples, time_s has {n}")
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise IdentificationError(f"column {c} has {bad.size} NaN/non-numeric/infinite sample(s), "
+                                      f"first at data row {bad[0] + 1}")
+    dt = np.diff(np.asarray(data["time_s"], dtype=np.float64))
+    if np.any(dt <= 0.0):
+        i = int(np.flatnonzero(dt <= 0.0)[0])
+        raise IdentificationError(f"time_s is not strictly increasing (data row {i + 2}: "
+                                  f"{data['time_s'][i + 1]!r} after {data['time_s'][i]!r})")
+    med = float(np.median(dt))
+    dev = np.abs(dt - med)
+    if dev.max() > config.time_jitter * med:
+        i = int(np.argmax(dev))
+        raise IdentificationError(f"time_s is not uniformly sampled: interval {dt[i]:.6g} s at data row {i + 2} "
+                                  f"vs median {med:.6g} s (allowed +-{100 * config.time_jitter:g} %)")
+    rate = 1.0 / med
+    if rate < MIN_RATE_HZ:
+        raise IdentificationError(f"sampling rate {rate:.4g} Hz is below {MIN_RATE_HZ:g} Hz")
+    if config.cutoff_hz >= 0.5 * rate:
+        raise IdentificationError(f"cutoff {config.cutoff_hz:g} Hz must be below the Nyquist frequency {0.5 * rate:g} Hz")
+    return rate
