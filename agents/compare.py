@@ -32,15 +32,16 @@ means and SDs of Table 5, the tolerances, and the paper's own errors of Table 5 
 
 from __future__ import annotations
 
-import json
 import math
-import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from slip_env.files import atomic_write, atomic_write_json
 from slip_env.model.participants import V_REF_MPS, GaitStats, Participant
+from slip_env.records import Record
 
 from slip_env.measure import CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, meets_target, speed_ok
 
@@ -84,11 +85,41 @@ def _f(x: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def make_row(method: str, weights: Sequence[float], e_ref_j: float, stride_m: float, cadence_hz: float,
+@dataclass(frozen=True)
+class ComparisonRow(Record):
+    """One row of the comparison (:data:`ROW_FIELDS`; the grid row also names its grid)."""
+
+    method: str
+    weights: list[float]
+    weights_range: list[list[float]]
+    e_ref_j: float
+    e_ref_range_j: list[float]
+    stride_m: float | None
+    cadence_hz: float | None
+    speed_mps: float | None
+    amplitude_mm: float | None
+    stride_error_m: float | None
+    cadence_error_hz: float | None
+    amplitude_error_mm: float | None
+    meets_target: bool
+    speed_ok: bool
+    status: str
+    strides_simulated: int
+    strides_to_target: int | None
+    wall_s: float
+    note: str
+    grid_kind: str | None = None
+    grid_path: str | None = None
+
+    _omit_none = ("grid_kind", "grid_path")
+
+
+def make_row(method: str, *, weights: Sequence[float], e_ref_j: float, stride_m: float, cadence_hz: float,
              speed_mps: float, amplitude_mm: float, target: GaitStats, strides_simulated: int, wall_s: float,
              status: str = "ok", note: str = "", weights_range: Sequence[Sequence[float]] | None = None,
              e_ref_range_j: Sequence[float] | None = None, strides_to_target: int | None = None,
-             v_ref_mps: float = V_REF_MPS) -> dict[str, Any]:
+             v_ref_mps: float = V_REF_MPS, grid_kind: str | None = None, grid_path: str | None = None
+             ) -> ComparisonRow:
     """One comparison row; the errors, ``meets_target`` and ``speed_ok`` are computed here."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
@@ -97,34 +128,31 @@ def make_row(method: str, weights: Sequence[float], e_ref_j: float, stride_m: fl
     ec = float(cadence_hz) - target.cadence_hz
     ea = float(amplitude_mm) - target.amplitude_mm
     ok = status == "ok" and math.isfinite(es) and math.isfinite(ec)
-    return {
-        "method": method,
-        "weights": w,
-        "weights_range": [[float(a), float(b)] for a, b in weights_range] if weights_range is not None
+    return ComparisonRow(
+        method=method, weights=w,
+        weights_range=[[float(a), float(b)] for a, b in weights_range] if weights_range is not None
         else [[v, v] for v in w],
-        "e_ref_j": float(e_ref_j),
-        "e_ref_range_j": [float(v) for v in e_ref_range_j] if e_ref_range_j is not None
+        e_ref_j=float(e_ref_j),
+        e_ref_range_j=[float(v) for v in e_ref_range_j] if e_ref_range_j is not None
         else [float(e_ref_j), float(e_ref_j)],
-        "stride_m": _f(stride_m), "cadence_hz": _f(cadence_hz), "speed_mps": _f(speed_mps),
-        "amplitude_mm": _f(amplitude_mm),
-        "stride_error_m": _f(es), "cadence_error_hz": _f(ec), "amplitude_error_mm": _f(ea),
-        "meets_target": bool(ok and meets_target(es, ec)),
-        "speed_ok": bool(ok and math.isfinite(float(speed_mps)) and speed_ok(float(speed_mps), v_ref_mps)),
-        "status": str(status),
-        "strides_simulated": int(strides_simulated),
-        "strides_to_target": None if strides_to_target is None else int(strides_to_target),
-        "wall_s": float(wall_s),
-        "note": str(note),
-    }
+        stride_m=_f(stride_m), cadence_hz=_f(cadence_hz), speed_mps=_f(speed_mps), amplitude_mm=_f(amplitude_mm),
+        stride_error_m=_f(es), cadence_error_hz=_f(ec), amplitude_error_mm=_f(ea),
+        meets_target=bool(ok and meets_target(es, ec)),
+        speed_ok=bool(ok and math.isfinite(float(speed_mps)) and speed_ok(float(speed_mps), v_ref_mps)),
+        status=str(status), strides_simulated=int(strides_simulated),
+        strides_to_target=None if strides_to_target is None else int(strides_to_target),
+        wall_s=float(wall_s), note=str(note), grid_kind=grid_kind, grid_path=grid_path,
+    )
 
 
-def row_from_summary(method: str, weights: Sequence[float], e_ref_j: float, summary: Any, target: GaitStats,
+def row_from_summary(method: str, *, weights: Sequence[float], e_ref_j: float, summary: Any, target: GaitStats,
                      strides_simulated: int, wall_s: float, note: str = "", strides_to_target: int | None = None,
-                     v_ref_mps: float = V_REF_MPS) -> dict[str, Any]:
+                     v_ref_mps: float = V_REF_MPS, **extra: Any) -> ComparisonRow:
     """A row for a constant strategy from a :class:`slip_env.simulate.Summary` of its 60 s run."""
-    return make_row(method, weights, e_ref_j, summary.stride_m, summary.cadence_hz, summary.speed_mps,
-                    summary.amplitude_mm, target, strides_simulated, wall_s, status=summary.status, note=note,
-                    strides_to_target=strides_to_target, v_ref_mps=v_ref_mps)
+    return make_row(method, weights=weights, e_ref_j=e_ref_j, stride_m=summary.stride_m, cadence_hz=summary.cadence_hz,
+                    speed_mps=summary.speed_mps, amplitude_mm=summary.amplitude_mm, target=target,
+                    strides_simulated=strides_simulated, wall_s=wall_s, status=summary.status, note=note,
+                    strides_to_target=strides_to_target, v_ref_mps=v_ref_mps, **extra)
 
 
 def comparison_document(p: Participant, rows: Iterable[Mapping[str, Any]], target: GaitStats | None = None,
@@ -200,10 +228,7 @@ def write_json(doc: Mapping[str, Any], path: str | Path) -> Path:
     validate_comparison(doc, [r["method"] for r in doc["rows"]])
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".tmp-{path.name}.{os.getpid()}")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    os.replace(tmp, path)
-    return path
+    return atomic_write_json(path, doc)
 
 
 # --------------------------------------------------------------------------- table
@@ -241,75 +266,96 @@ MARKERS = {"base": ("o", "tab:gray"), "paper_table4": ("s", "tab:blue"), "grid":
            "cmaes": ("^", "tab:orange"), "ppo_step": ("*", "tab:purple"), "ppo_episode": ("P", "tab:brown")}
 
 
-def plot_comparison(doc: Mapping[str, Any], path: str | Path, grid_stride_m: np.ndarray | None = None,
-                    grid_cadence_hz: np.ndarray | None = None, grid_e_ref_j: np.ndarray | None = None,
-                    v_ref_mps: float = 2.22, max_points: int = 200_000, grid_label: str = "grid runs") -> Path:
-    """Fig. 4-style PNG: stride vs cadence of the grid's runs coloured by E_ref, the curve
-    cadence = v_ref / stride, the experiment as a red cross (mean +- SD, Table 5) and each
-    method's result. Left: the whole grid; right: zoom on the experiment with the target box
-    (+-2 mm, +-0.01 steps/s). At most ``max_points`` grid runs are drawn (a fixed-seed sample)."""
-    import matplotlib
+def _grid_sample(stride: np.ndarray, cadence: np.ndarray, e_ref: np.ndarray, max_points: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The grid runs to draw: finite and positive, at most ``max_points`` (a fixed-seed sample);
+    returns (stride, cadence, E_ref, number of drawable runs)."""
+    s, c, e = (np.asarray(x, float) for x in (stride, cadence, e_ref))
+    idx = np.flatnonzero(np.isfinite(s) & np.isfinite(c) & (s > 0) & (c > 0))
+    n_all = len(idx)
+    if n_all > max_points:
+        idx = np.sort(np.random.default_rng(0).choice(idx, max_points, replace=False))
+    return s[idx], c[idx], e[idx], n_all
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def _views(doc: Mapping[str, Any], grid: tuple[np.ndarray, np.ndarray] | None) -> list[tuple[float, ...]]:
+    """(x0, x1, y0, y1) of the two panels: the whole grid (or the rows) and the zoom on the experiment."""
     t = doc["target"]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5.2), layout="constrained")
-    have_grid = grid_stride_m is not None and len(grid_stride_m) > 0
-    sc = None
-    if have_grid:
-        s = np.asarray(grid_stride_m, float)
-        c = np.asarray(grid_cadence_hz, float)
-        e = np.asarray(grid_e_ref_j, float)
-        keep = np.isfinite(s) & np.isfinite(c) & (s > 0) & (c > 0)
-        idx = np.flatnonzero(keep)
-        if len(idx) > max_points:
-            idx = np.sort(np.random.default_rng(0).choice(idx, max_points, replace=False))
-        for ax in axes:
-            sc = ax.scatter(s[idx], c[idx], c=e[idx], s=2, cmap="viridis", alpha=0.5, linewidths=0, rasterized=True)
-        if len(idx) < keep.sum():
-            grid_label = f"{grid_label} ({len(idx):,} of {int(keep.sum()):,} drawn)"
-    # ranges
-    pts = [(r["stride_m"], r["cadence_hz"]) for r in doc["rows"] if r["stride_m"] is not None and r["cadence_hz"]]
-    if have_grid and len(idx):
-        s_lo, s_hi = np.percentile(s[idx], [0.5, 99.5])
-        c_lo, c_hi = np.percentile(c[idx], [0.5, 99.5])
+    if grid is not None and len(grid[0]):
+        s_lo, s_hi = np.percentile(grid[0], [0.5, 99.5])
+        c_lo, c_hi = np.percentile(grid[1], [0.5, 99.5])
     else:
+        pts = [(r["stride_m"], r["cadence_hz"]) for r in doc["rows"] if r["stride_m"] is not None and r["cadence_hz"]]
         s_lo = min([p[0] for p in pts] + [t["stride_m"]]) * 0.95
         s_hi = max([p[0] for p in pts] + [t["stride_m"]]) * 1.05
         c_lo = min([p[1] for p in pts] + [t["cadence_hz"]]) * 0.95
         c_hi = max([p[1] for p in pts] + [t["cadence_hz"]]) * 1.05
     zs = max(1.25 * t["stride_sd_m"], 0.008)
     zc = max(1.25 * t["cadence_sd_hz"], 0.03)
-    views = [(min(s_lo, t["stride_m"] - zs), max(s_hi, t["stride_m"] + zs), min(c_lo, t["cadence_hz"] - zc),
-              max(c_hi, t["cadence_hz"] + zc)),
-             (t["stride_m"] - zs, t["stride_m"] + zs, t["cadence_hz"] - zc, t["cadence_hz"] + zc)]
-    for ax, (x0, x1, y0, y1) in zip(axes, views):
-        xs = np.linspace(x0, x1, 200)
-        ax.plot(xs, v_ref_mps / xs, "k-", lw=1, label=f"cadence = {v_ref_mps:g} / stride")
-        ax.errorbar([t["stride_m"]], [t["cadence_hz"]], xerr=[t["stride_sd_m"]], yerr=[t["cadence_sd_hz"]],
-                    fmt="none", ecolor="red", elinewidth=1.5, capsize=0, zorder=5, label="experiment (mean ± SD)")
-        for r in doc["rows"]:
-            if r["stride_m"] is None or r["cadence_hz"] is None:
-                continue
-            mk, col = MARKERS.get(r["method"], ("x", "k"))
-            ax.plot(r["stride_m"], r["cadence_hz"], mk, color=col, ms=9 if mk == "*" else 7, mec="k", mew=0.6,
-                    zorder=6, label=r["method"])
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-        ax.set_xlabel("stride (m)")
-        ax.set_ylabel("cadence (steps/s)")
+    return [(min(s_lo, t["stride_m"] - zs), max(s_hi, t["stride_m"] + zs), min(c_lo, t["cadence_hz"] - zc),
+             max(c_hi, t["cadence_hz"] + zc)),
+            (t["stride_m"] - zs, t["stride_m"] + zs, t["cadence_hz"] - zc, t["cadence_hz"] + zc)]
+
+
+def _draw_panel(ax: Any, doc: Mapping[str, Any], view: tuple[float, ...], v_ref_mps: float) -> None:
+    """The curve cadence = v_ref / stride, the experiment (mean +- SD) and each row's result."""
+    t = doc["target"]
+    x0, x1, y0, y1 = view
+    xs = np.linspace(x0, x1, 200)
+    ax.plot(xs, v_ref_mps / xs, "k-", lw=1, label=f"cadence = {v_ref_mps:g} / stride")
+    ax.errorbar([t["stride_m"]], [t["cadence_hz"]], xerr=[t["stride_sd_m"]], yerr=[t["cadence_sd_hz"]],
+                fmt="none", ecolor="red", elinewidth=1.5, capsize=0, zorder=5, label="experiment (mean ± SD)")
+    for r in doc["rows"]:
+        if r["stride_m"] is None or r["cadence_hz"] is None:
+            continue
+        mk, col = MARKERS.get(r["method"], ("x", "k"))
+        ax.plot(r["stride_m"], r["cadence_hz"], mk, color=col, ms=9 if mk == "*" else 7, mec="k", mew=0.6,
+                zorder=6, label=r["method"])
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_xlabel("stride (m)")
+    ax.set_ylabel("cadence (steps/s)")
+
+
+def figure_comparison(doc: Mapping[str, Any], grid_stride_m: np.ndarray | None = None,
+                      grid_cadence_hz: np.ndarray | None = None, grid_e_ref_j: np.ndarray | None = None,
+                      v_ref_mps: float = V_REF_MPS, max_points: int = 200_000, grid_label: str = "grid runs") -> Any:
+    """Fig. 4-style figure: stride vs cadence of the grid's runs coloured by E_ref, the curve
+    cadence = v_ref / stride, the experiment as a red cross (mean +- SD, Table 5) and each
+    method's result. Left: the whole grid; right: zoom on the experiment with the target box
+    (+-2 mm, +-0.01 steps/s). At most ``max_points`` grid runs are drawn (a fixed-seed sample)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Rectangle
+
+    t = doc["target"]
+    fig = Figure(figsize=(12, 5.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    grid, sc = None, None
+    if grid_stride_m is not None and len(grid_stride_m) > 0:
+        gs, gc, ge, n_all = _grid_sample(grid_stride_m, grid_cadence_hz, grid_e_ref_j, max_points)
+        grid = (gs, gc)
+        for ax in axes:
+            sc = ax.scatter(gs, gc, c=ge, s=2, cmap="viridis", alpha=0.5, linewidths=0, rasterized=True)
+        if len(gs) < n_all:
+            grid_label = f"{grid_label} ({len(gs):,} of {n_all:,} drawn)"
+    for ax, view in zip(axes, _views(doc, grid)):
+        _draw_panel(ax, doc, view, v_ref_mps)
     tol_s, tol_c = t["stride_tol_m"], t["cadence_tol_hz"]
-    axes[1].add_patch(matplotlib.patches.Rectangle((t["stride_m"] - tol_s, t["cadence_hz"] - tol_c), 2 * tol_s,
-                                                   2 * tol_c, fill=False, ec="red", ls="--", lw=1,
-                                                   label="target (±2 mm, ±0.01 /s)"))
-    axes[0].set_title(f"{doc['participant']}: {grid_label if have_grid else 'no grid runs'}")
+    axes[1].add_patch(Rectangle((t["stride_m"] - tol_s, t["cadence_hz"] - tol_c), 2 * tol_s, 2 * tol_c, fill=False,
+                                ec="red", ls="--", lw=1, label="target (±2 mm, ±0.01 /s)"))
+    axes[0].set_title(f"{doc['participant']}: {grid_label if grid is not None else 'no grid runs'}")
     axes[1].set_title("zoom on the experiment")
     if sc is not None:
         fig.colorbar(sc, ax=list(axes), label="E_ref (J)", shrink=0.9)
     axes[1].legend(fontsize=7, loc="upper right")
+    return fig
+
+
+def plot_comparison(doc: Mapping[str, Any], path: str | Path, *args: Any, **kwargs: Any) -> Path:
+    """Write :func:`figure_comparison` (same arguments after ``path``) as a PNG, atomically."""
+    fig = figure_comparison(doc, *args, **kwargs)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110))

@@ -19,28 +19,34 @@ T = P.targets()
 def _rows():
     rows = []
     for i, m in enumerate(compare.METHODS):
-        rows.append(compare.make_row(m, (1.0, 0.5 + 0.1 * i, 1.5), 920.0 + i, 0.873 + 0.001 * i, 2.55 - 0.004 * i,
-                                     2.2201, 60.0 + i, T, 1000 * i, 0.5 * i, note=f"row {i}"))
+        rows.append(compare.make_row(m, weights=(1.0, 0.5 + 0.1 * i, 1.5), e_ref_j=920.0 + i, stride_m=0.873 + 0.001 * i,
+                                     cadence_hz=2.55 - 0.004 * i, speed_mps=2.2201, amplitude_mm=60.0 + i, target=T,
+                                     strides_simulated=1000 * i, wall_s=0.5 * i, note=f"row {i}"))
     return rows
 
 
 def test_make_row_computes_errors_target_and_speed_flags():
-    r = compare.make_row("grid", (0.6, 1.0, 2.0), 926.0, 0.8745, 2.545, 2.2215, 61.8, T, 123, 1.5)
+    r = compare.make_row("grid", weights=(0.6, 1.0, 2.0), e_ref_j=926.0, stride_m=0.8745, cadence_hz=2.545,
+                         speed_mps=2.2215, amplitude_mm=61.8, target=T, strides_simulated=123, wall_s=1.5)
     assert r["stride_error_m"] == pytest.approx(0.0015) and r["cadence_error_hz"] == pytest.approx(-0.005)
     assert r["amplitude_error_mm"] == pytest.approx(61.8 - 43.4)
     assert r["meets_target"] and r["speed_ok"]
-    far = compare.make_row("grid", (0.6, 1.0, 2.0), 926.0, 0.8755, 2.545, 2.2225, 61.8, T, 123, 1.5)
+    far = compare.make_row("grid", weights=(0.6, 1.0, 2.0), e_ref_j=926.0, stride_m=0.8755, cadence_hz=2.545,
+                           speed_mps=2.2225, amplitude_mm=61.8, target=T, strides_simulated=123, wall_s=1.5)
     assert not far["meets_target"] and not far["speed_ok"]  # 2.5 mm; 2.5 mm/s
-    fell = compare.make_row("cmaes", (1, 1, 1), 900.0, float("nan"), float("nan"), float("nan"), float("nan"), T,
-                            5, 0.1, status="backwards")
+    nan = float("nan")
+    fell = compare.make_row("cmaes", weights=(1, 1, 1), e_ref_j=900.0, stride_m=nan, cadence_hz=nan, speed_mps=nan,
+                            amplitude_mm=nan, target=T, strides_simulated=5, wall_s=0.1, status="backwards")
     assert fell["stride_m"] is None and not fell["meets_target"]
     with pytest.raises(ValueError, match="method"):
-        compare.make_row("random", (1, 1, 1), 900.0, 0.8, 2.7, 2.22, 50.0, T, 0, 0.0)
+        compare.make_row("random", weights=(1, 1, 1), e_ref_j=900.0, stride_m=0.8, cadence_hz=2.7, speed_mps=2.22,
+                         amplitude_mm=50.0, target=T, strides_simulated=0, wall_s=0.0)
 
 
 def test_row_from_summary_uses_the_run():
     s = simulate(P, weights=P.table4_weights).summary
-    r = compare.row_from_summary("paper_table4", P.table4_weights, P.table4_e_ref_j, s, T, 0, 0.01)
+    r = compare.row_from_summary("paper_table4", weights=P.table4_weights, e_ref_j=P.table4_e_ref_j, summary=s, target=T,
+                                 strides_simulated=0, wall_s=0.01)
     assert r["stride_m"] == s.stride_m and r["amplitude_mm"] == s.amplitude_mm
     assert r["stride_error_m"] == pytest.approx(s.stride_m - 0.873)
 

@@ -11,12 +11,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-import train  # noqa: E402
-from slip_env import get_participant, simulate  # noqa: E402
-from slip_env.cli import main as cli_main  # noqa: E402
-from slip_env.identify.synthetic import NOISY, write_synthetic_trial  # noqa: E402
+from agents import train
+from slip_env import get_participant, simulate
+from slip_env.cli import main as cli_main
+from slip_env.identify.synthetic import NOISY, write_synthetic_trial
 
 SMOKE = ["--timesteps", "2000", "--eval-freq", "1000", "--coarse-w-step", "1.0", "--coarse-e-step", "50",
          "--grid-workers", "1", "--cmaes-evals", "8", "--no-progress"]

@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 
 from agents import grid as G
-from agents.shards import ShardStore, StoreLockedError
+from agents.grid.store import ShardStore, StoreLockedError
 from slip_env import DEFAULT_OPTIONS, PARTICIPANTS, simulate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -97,7 +97,7 @@ def test_simulator_edit_starts_a_new_grid(tiny_ref, monkeypatch):
     out, _ = tiny_ref
     before = G.grid_dir(out, "P1", **TINY, shard_runs=10)
     assert json.loads((before / "manifest.json").read_text())["code"] == G.code_fingerprint()
-    monkeypatch.setattr(G, "code_fingerprint", lambda: "0123456789abcdef")
+    monkeypatch.setattr(G.spec, "code_fingerprint", lambda: "0123456789abcdef")
     assert G.grid_dir(out, "P1", **TINY, shard_runs=10) != before
     assert G.load_grid(out, "P1", **TINY, shard_runs=10) is None
     found = G.find_complete_grids(out, "P1")

@@ -12,14 +12,13 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-import train  # noqa: E402
-from agents import compare  # noqa: E402
-from agents.ppo import (EpisodeBandit, HYPERPARAMS, NormalizedPolicy, TrainingMonitor, env_kwargs_for,  # noqa: E402
+from agents import train
+from agents import compare
+from agents.ppo import (HYPERPARAMS, EpisodeBandit, LRSchedule, NormalizedPolicy, TrainingMonitor, env_kwargs_for,
                         evaluate_phase, train_ppo, warm_start_constant)
-from slip_env.env import SlipRunEnv  # noqa: E402
-from slip_env.simulate import simulate  # noqa: E402
+from slip_env.env import SlipRunEnv
+from slip_env.simulate import simulate
 
 SMOKE = ["--participant", "P3", "--timesteps", "3000", "--eval-freq", "1000", "--coarse-w-step", "1.0",
          "--coarse-e-step", "50", "--grid-workers", "1", "--cmaes-evals", "16", "--no-progress"]
@@ -224,7 +223,8 @@ def test_warm_start_makes_the_policy_constant():
 
 
 def test_learning_rate_decays_linearly_in_simulated_steps():
-    mon = TrainingMonitor(lambda: {}, 1e-3, 0.0, 100, 1100, 1100, 0, start_steps=100, lr_power=1.0)
+    mon = TrainingMonitor(evaluate=lambda: {}, schedule=LRSchedule(lr0=1e-3, from_steps=100, to_steps=1100, power=1.0),
+                          stop_at=1100, eval_freq=0, start_steps=100)
     assert mon.lr_now() == pytest.approx(1e-3)
     mon.steps_done = 600
     assert mon.lr_now() == pytest.approx(5e-4)

@@ -9,10 +9,10 @@ A sweep of ``n_shards`` shards lives in one directory::
 
 Durability contract (what makes resume safe):
 
-* A shard is written to a hidden temporary name, flushed and ``fsync``-ed, then renamed
-  onto its final name with :func:`os.replace` (atomic on POSIX) and the directory is
-  ``fsync``-ed. A file under a final name is therefore always a whole shard; a run killed
-  mid-write leaves only a temporary file, which is never read and is removed on restart.
+* A shard is written with :func:`slip_env.files.atomic_write`: a hidden temporary name, flushed
+  and ``fsync``-ed, renamed onto its final name with :func:`os.replace` (atomic on POSIX), the
+  directory ``fsync``-ed. A file under a final name is therefore always a whole shard; a run
+  killed mid-write leaves only a temporary file, which is never read and is removed on restart.
 * :meth:`ShardStore.finished` also checks each final file's Parquet footer (row count), so
   a damaged file (e.g. disk trouble) is reported and recomputed instead of being trusted.
 * Only one process writes a store at a time (an ``flock`` on ``.lock``, released by the
@@ -27,39 +27,19 @@ import os
 import re
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Sequence
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from slip_env.files import atomic_write, is_temp
+from slip_env.model.participants import get_participant
+
+from . import spec as _spec
+from .spec import GridSpec, as_spec
+
 SHARD_RE = re.compile(r"^shard-(\d{6})\.parquet$")
-TMP_PREFIX = ".tmp-"
-
-
-def fsync_dir(path: Path) -> None:
-    """fsync a directory so that a rename inside it survives a crash."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temp name in the same directory, fsync, replace)."""
-    path = Path(path)
-    tmp = path.with_name(f"{TMP_PREFIX}{path.name}.{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    fsync_dir(path.parent)
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
 
 
 class StoreLockedError(RuntimeError):
@@ -114,7 +94,7 @@ class ShardStore:
         fh.flush()
         self._lock_fh = fh
         for p in self.root.iterdir():
-            if p.name.startswith(TMP_PREFIX):  # left by a killed writer: never a finished shard
+            if is_temp(p):  # left by a killed writer: never a finished shard
                 p.unlink(missing_ok=True)
 
     def release(self) -> None:
@@ -163,20 +143,88 @@ class ShardStore:
             table = pa.Table.from_pandas(table, preserve_index=False)
         if table.num_rows != self.rows_of(i):
             raise ValueError(f"shard {i} has {table.num_rows} rows, expected {self.rows_of(i)}")
-        final = self.path(i)
-        tmp = final.with_name(f"{TMP_PREFIX}{final.name}.{os.getpid()}")
-        with open(tmp, "wb") as fh:
-            pq.write_table(table, fh, compression="zstd")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, final)
-        fsync_dir(self.root)
-        return final
+        return atomic_write(self.path(i), lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
-    def read(self, indices: Iterable[int] | None = None) -> pd.DataFrame:
-        """The shards (all by default), concatenated in index order, as one DataFrame."""
+    def read(self, indices: Iterable[int] | None = None, columns: Sequence[str] | None = None) -> pd.DataFrame:
+        """The shards (all by default), concatenated in index order, as one DataFrame (only
+        ``columns`` if given)."""
         idx = range(self.n_shards) if indices is None else sorted(indices)
-        tables = [pq.read_table(self.path(i)) for i in idx]
+        tables = [pq.read_table(self.path(i), columns=None if columns is None else list(columns)) for i in idx]
         if not tables:
             raise ValueError(f"no shards to read in {self.root}")
         return pa.concat_tables(tables, promote_options="permissive").to_pandas()
+
+
+# --------------------------------------------------------------------------- a grid's store
+def grid_store(spec: GridSpec, out_dir: str | Path) -> ShardStore:
+    """The :class:`ShardStore` of a grid."""
+    return ShardStore(spec.root(out_dir), spec.n_shards, spec.rows_of)
+
+
+def grid_dir(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, **spec_kwargs: Any) -> Path:
+    """Directory in which :func:`agents.grid.run_grid` stores that grid (a GridSpec, or the
+    participant and ``GridSpec.build``'s settings)."""
+    return as_spec(spec_or_participant, *spec_args, **spec_kwargs).root(out_dir)
+
+
+def load_grid(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, columns: Sequence[str] | None = None,
+              **spec_kwargs: Any) -> pd.DataFrame | None:
+    """The stored grid as a DataFrame (only ``columns`` if given), or ``None`` unless every shard
+    of it is finished."""
+    spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
+    store = grid_store(spec, out_dir)
+    if not store.manifest_path.exists() or len(store.finished()) != spec.n_shards:
+        return None
+    return store.read(columns=columns)
+
+
+def read_complete(root: str | Path, columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """Every shard of the finished grid stored in ``root`` (as its manifest describes it)."""
+    m = json.loads((Path(root) / "manifest.json").read_text())
+    runs, shard_runs = int(m["n_runs"]), int(m["shard_runs"])
+    return ShardStore(root, int(m["n_shards"]), lambda i: min(shard_runs, runs - i * shard_runs)).read(columns=columns)
+
+
+def find_complete_grids(out_dir: str | Path, participant: Any) -> list[dict[str, Any]]:
+    """Manifests of the complete grids stored for a participant, plus ``"path"`` and
+    ``"current_code"`` (made by the simulator sources as they are now, see
+    :func:`agents.grid.spec.code_fingerprint`); current ones first, then the largest first. Read
+    one with :func:`read_complete` or, if current, :func:`load_grid` with its settings."""
+    p = get_participant(participant)
+    base = Path(out_dir) / p.name
+    found = []
+    if base.is_dir():
+        for d in sorted(base.iterdir()):
+            mpath = d / "manifest.json"
+            if not mpath.is_file():
+                continue
+            m = json.loads(mpath.read_text())
+            n = int(m.get("n_shards", -1))
+            runs, shard_runs = int(m.get("n_runs", 0)), int(m.get("shard_runs", 1))
+            store = ShardStore(d, n, lambda i: min(shard_runs, runs - i * shard_runs))
+            if n > 0 and len(store.finished()) == n:
+                found.append({**m, "path": str(d), "current_code": m.get("code") == _spec.code_fingerprint()})
+    return sorted(found, key=lambda m: (not m["current_code"], -m["n_runs"]))
+
+
+def stored_wall_s(root: str | Path) -> float:
+    """Compute time of a stored grid: the wall time of the session that computed all of it
+    (``complete.json``), else the sum of its shards' wall times (``log.jsonl``) divided by the
+    workers."""
+    root = Path(root)
+    try:
+        c = json.loads((root / "complete.json").read_text())
+        last = c.get("last_session", {})
+        if int(last.get("shards_computed", -1)) == int(c.get("n_shards", -2)):
+            return float(last["wall_s"])
+    except (OSError, ValueError, KeyError):
+        pass
+    total, workers = 0.0, 1
+    try:
+        for line in (root / "log.jsonl").read_text().splitlines():
+            rec = json.loads(line)
+            total += float(rec.get("wall_s", 0.0))
+        workers = max(int(json.loads((root / "complete.json").read_text())["last_session"].get("workers", 1)), 1)
+    except (OSError, ValueError, KeyError):
+        pass
+    return total / workers

@@ -1,0 +1,279 @@
+"""Running a grid: one shard per task, on local worker processes or on Ray, written by the
+driver alone into the crash-safe store (:mod:`.store`), resumable after any interruption."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from slip_env.checks import check_choice, check_int
+from slip_env.files import atomic_write_json
+from slip_env.model.options import STATUS_NAMES, ModelOptions
+from slip_env.model.participants import Participant
+from slip_env.simulate import simulate_batch
+
+from .select import status_counts
+from .spec import GRID_COLUMNS, GridSpec, as_spec, combos
+from .store import grid_store
+
+BACKENDS = ("local", "ray")
+"""Where the shards run: local worker processes, or Ray tasks."""
+
+RAY_OBJECT_STORE_BYTES = 100 * 1024**2
+"""Object store of the local Ray started by ``backend="ray"`` without an address (a shard
+result is about 1 MB)."""
+
+
+# --------------------------------------------------------------------------- one shard
+@dataclass(frozen=True)
+class ShardTask:
+    """One shard's work: runs ``start..stop-1`` of the grid with these axes (picklable, so that
+    multiprocessing and Ray can ship it)."""
+
+    index: int
+    participant: Participant
+    w_values: np.ndarray
+    e_values: np.ndarray
+    start: int
+    stop: int
+    duration_s: float
+    options: ModelOptions
+
+    @classmethod
+    def of(cls, spec: GridSpec, i: int) -> "ShardTask":
+        a, b = spec.shard_range(i)
+        return cls(i, spec.participant, spec.w_values, spec.e_values, a, b, spec.duration_s, spec.options)
+
+
+def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
+    """Simulate one shard on one core (``simulate_batch(..., threads=1)``); returns
+    ``(shard index, table, wall seconds)``."""
+    t0 = time.perf_counter()
+    run, weights, e_ref = combos(np.asarray(task.w_values), np.asarray(task.e_values), task.start, task.stop)
+    out = simulate_batch(task.participant, weights, e_ref, task.duration_s, task.options, threads=1)
+    status = pd.Categorical(out["status_name"], categories=list(STATUS_NAMES))
+    cols = {
+        "run": run,
+        "w_k": weights[:, 0], "w_theta": weights[:, 1], "w_f": weights[:, 2], "e_ref_j": e_ref,
+        "status": pa.DictionaryArray.from_arrays(pa.array(status.codes.astype(np.int8)),
+                                                 pa.array(list(STATUS_NAMES))),
+        "stride_m": out["stride_m"], "stride_sd_m": out["stride_sd_m"],
+        "cadence_hz": out["cadence_hz"], "cadence_sd_hz": out["cadence_sd_hz"],
+        "speed_mps": out["speed_mps"], "speed_sd_mps": out["speed_sd_mps"],
+        "amplitude_mm": out["amplitude_m"] * 1e3, "amplitude_sd_mm": out["amplitude_sd_m"] * 1e3,
+        "settling_time_s": out["settling_time_s"], "settled": out["settled"] > 0.5,
+        "n_steps": out["n_steps"].astype(np.int32),
+    }
+    table = pa.table({name: cols[name] for name in GRID_COLUMNS})
+    return task.index, table, time.perf_counter() - t0
+
+
+def _worker_init() -> None:
+    # Ctrl-C goes to the whole process group: only the driver handles it (and stops workers).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # If the driver is killed outright (kill -9) nobody terminates the pool: exit as soon as
+    # this process is re-parented, instead of lingering on a shared machine.
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into KeyboardInterrupt in the main thread (restored on exit)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+# --------------------------------------------------------------------------- backends
+def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[tuple[int, pa.Table, float]]:
+    if workers == 1 or len(tasks) <= 1:
+        for t in tasks:
+            yield run_shard(t)
+        return
+    ctx = mp.get_context("spawn")  # numba's threading layer is not fork-safe
+    with ctx.Pool(min(workers, len(tasks)), initializer=_worker_init) as pool:
+        yield from pool.imap_unordered(run_shard, tasks, chunksize=1)
+    # leaving the with-block (normally or by an exception) terminates the workers
+
+
+def _import_ray(local: bool) -> Any:
+    if local:
+        # Keep a local Ray on loopback: with this set, Ray's node address is 127.0.0.1
+        # (instead of the first routable interface) and all its servers bind there.
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--backend ray needs Ray: pip install '.[ray]'") from None
+    if local and os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER") == "0":
+        from ray._private import ray_constants
+
+        ray_constants.ENABLE_RAY_CLUSTER = False  # same effect if ray was imported earlier
+    return ray
+
+
+def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) -> Iterator[tuple[int, pa.Table, float]]:
+    ray = _import_ray(address is None)
+    started = False
+    if not ray.is_initialized():
+        if address is None:
+            ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
+                     object_store_memory=RAY_OBJECT_STORE_BYTES, _node_ip_address="127.0.0.1",
+                     log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+        started = True
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, _raise_interrupt)  # ray.init installs its own
+    pending: dict[Any, int] = {}
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=3)(run_shard)
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        cap = 2 * (workers or cpus)
+        queue = iter(tasks)
+        for t in queue:
+            pending[remote.remote(t)] = t.index
+            if len(pending) >= cap:
+                break
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            ref = ready[0]
+            pending.pop(ref)
+            result = ray.get(ref)
+            nxt = next(queue, None)
+            if nxt is not None:
+                pending[remote.remote(nxt)] = nxt.index
+            yield result
+    finally:
+        for ref in pending:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
+
+
+# --------------------------------------------------------------------------- run / load
+def check_backend(backend: str, workers: int | None, address: str | None) -> int | None:
+    """Validate the execution settings; returns ``workers`` as an int (or None)."""
+    check_choice("backend", backend, BACKENDS)
+    if workers is not None:
+        workers = check_int("workers", workers, 1)
+    if address is not None and backend != "ray":
+        raise ValueError("address is only used with backend='ray'")
+    return workers
+
+
+def default_workers() -> int:
+    """Cores available to this process."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover (not Linux)
+        return os.cpu_count() or 1
+
+
+def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | Path = "grid_out", *spec_args: Any,
+             workers: int | None = None, backend: str = "local", address: str | None = None, progress: bool = True,
+             **spec_kwargs: Any) -> pd.DataFrame:
+    """Run (or resume) a grid and return every run as a DataFrame (columns :data:`GRID_COLUMNS`).
+
+    Args:
+        spec_or_participant: a :class:`GridSpec`, or the participant (``"P1"``..``"P4"``, a TOML
+            path or a :class:`Participant`) with :meth:`GridSpec.build`'s settings in
+            ``spec_args`` / ``spec_kwargs`` (``w_step, e_step, e_span, duration_s, options,
+            shard_runs``; defaults are the paper's grid).
+        out_dir: root of the store; shards go to ``out_dir/<participant>/<signature>/``.
+        workers: parallel workers (default: the cores available; with Ray: the cluster's CPUs).
+        backend: ``"local"`` (multiprocessing) or ``"ray"``.
+        address: Ray cluster address for ``backend="ray"`` (default: start a local Ray on loopback).
+        progress: show a tqdm progress bar (runs, with ETA) on stderr.
+
+    Interrupting (Ctrl-C, SIGTERM) raises ``KeyboardInterrupt`` after the workers are
+    stopped; every shard finished before that is on disk and is not recomputed on restart.
+    Raises ``ValueError`` on bad arguments and :class:`agents.shards.StoreLockedError` if
+    another process is writing the same grid.
+    """
+    spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
+    workers = check_backend(backend, workers, address)
+    root = spec.root(out_dir)
+    store = grid_store(spec, out_dir)
+    with _sigterm_as_interrupt(), store:
+        manifest = spec.manifest()
+        if store.manifest_path.exists():
+            old = json.loads(store.manifest_path.read_text())
+            if {k: old.get(k) for k in spec.signature()} != json.loads(json.dumps(spec.signature(), default=str)):
+                raise ValueError(f"{root} holds a different grid (manifest mismatch); remove it or change --out")
+        else:
+            atomic_write_json(store.manifest_path, manifest)
+        done = store.finished()
+        todo = [i for i in range(spec.n_shards) if i not in done]
+        session = {"session": uuid.uuid4().hex[:12], "pid": os.getpid(),
+                   "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "backend": backend}
+        tasks = [ShardTask.of(spec, i) for i in todo]
+        n_workers = workers or (None if backend == "ray" else default_workers())
+        bar = _progress_bar(spec, sum(spec.rows_of(i) for i in done), progress)
+        t0 = time.perf_counter()
+        n_new = 0
+        try:
+            if tasks:
+                it = _iter_local(tasks, n_workers) if backend == "local" else _iter_ray(tasks, n_workers, address)
+                with contextlib.closing(it), open(root / "log.jsonl", "a") as log:
+                    for i, table, wall in it:
+                        store.write(i, table)
+                        n_new += 1
+                        log.write(json.dumps({**session, "shard": i, "rows": table.num_rows,
+                                              "steps": int(np.sum(table.column("n_steps").to_numpy())),
+                                              "wall_s": round(wall, 4)}) + "\n")
+                        log.flush()
+                        if bar is not None:
+                            bar.update(table.num_rows)
+        finally:
+            if bar is not None:
+                bar.close()
+        df = store.read()
+        if not store.complete_path.exists() or n_new:
+            atomic_write_json(store.complete_path, {
+                "n_runs": spec.n_runs, "n_shards": spec.n_shards,
+                "status_counts": status_counts(df), "total_steps": int(df["n_steps"].sum()),
+                "last_session": {**session, "shards_computed": n_new, "wall_s": round(time.perf_counter() - t0, 3),
+                                 "workers": n_workers},
+            })
+    return df
+
+
+def _progress_bar(spec: GridSpec, initial: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=spec.n_runs, initial=initial, unit="run", unit_scale=True, dynamic_ncols=True,
+                desc=f"grid {spec.participant.name}", mininterval=0.5, smoothing=0.05)

@@ -1,0 +1,242 @@
+"""Choosing from a grid: the best match to the experiment (the paper's Table 4 choice, section
+3.2.3), the comparison with Table 4, and the grid's summary. The criterion's rules (speed
+objective, match error, accuracy target) are :mod:`slip_env.measure`'s."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+from slip_env.checks import check_range
+from slip_env.measure import (CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, match_error, speed_ok,
+                              within_tolerance)
+from slip_env.model.options import STATUS_NAMES
+from slip_env.model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant, get_participant
+from slip_env.records import Record
+
+
+@dataclass(frozen=True)
+class MatchTarget(Record):
+    """What a grid is matched to: the experimental means (Table 5) and the reference speed."""
+
+    stride_m: float
+    cadence_hz: float
+    v_ref_mps: float
+    amplitude_mm: float | None
+
+
+@dataclass(frozen=True)
+class BestMatch(Record):
+    """The best run of a grid (errors = simulation - experiment) and the counts behind it."""
+
+    run: int
+    weights: tuple[float, float, float]
+    e_ref_j: float
+    status: str
+    stride_m: float
+    cadence_hz: float
+    speed_mps: float
+    amplitude_mm: float
+    settling_time_s: float
+    settled: bool
+    stride_error_m: float
+    cadence_error_hz: float
+    amplitude_error_mm: float | None
+    match_error: float
+    n_runs: int
+    n_ok: int
+    n_speed_ok: int
+    speed_tol_mps: float
+    require_settled: bool
+    target: MatchTarget
+
+    _derived = ("w_k", "w_theta", "w_f")
+
+    @property
+    def w_k(self) -> float:
+        return self.weights[0]
+
+    @property
+    def w_theta(self) -> float:
+        return self.weights[1]
+
+    @property
+    def w_f(self) -> float:
+        return self.weights[2]
+
+
+@dataclass(frozen=True)
+class Table4Row(Record):
+    """One participant's Table 4 row beside a result (E_ref as the energy above its own E_min)."""
+
+    participant: str
+    table4_weights: tuple[float, float, float]
+    table4_e_ref_j: float
+    table4_e_above_min_j: float
+    weight_diff: list[float]
+    max_weight_diff: float
+    e_above_min_diff_j: float
+
+
+@dataclass(frozen=True)
+class Table4Comparison(Record):
+    """A result beside the paper's Table 4: its own participant's row and the nearest row."""
+
+    e_above_min_j: float
+    own: Table4Row | None
+    nearest: Table4Row
+    all: list[Table4Row]
+
+
+@dataclass(frozen=True)
+class GridSummary(Record):
+    """Counts per status, total simulated steps, best match and its comparison with Table 4."""
+
+    participant: str
+    n_runs: int
+    status_counts: dict[str, int]
+    total_steps: int
+    best: BestMatch | None
+    best_error: str | None = None
+    table4: Table4Comparison | None = None
+    n_within_target: int | None = None
+    within_target_ranges: dict[str, list[float]] | None = None
+    table4_run: dict[str, Any] | None = None
+
+    _omit_none = ("best_error", "table4", "n_within_target", "within_target_ranges", "table4_run")
+
+
+def status_counts(df: pd.DataFrame) -> dict[str, int]:
+    """Runs per status (every name of ``STATUS_NAMES``, zeros included)."""
+    counts = df["status"].astype(str).value_counts()
+    return {name: int(counts.get(name, 0)) for name in STATUS_NAMES}
+
+
+def match_target(t: Any) -> MatchTarget:
+    """The target of a participant (its Table 5 experiment), a GaitStats or a mapping with
+    ``stride_m``, ``cadence_hz`` (and optionally ``v_ref_mps``, ``amplitude_mm``)."""
+    if isinstance(t, (str, Participant)):
+        p = get_participant(t)
+        g = p.targets()
+        return MatchTarget(g.stride_m, g.cadence_hz, p.v_ref_mps, g.amplitude_mm)
+    if isinstance(t, GaitStats):
+        return MatchTarget(t.stride_m, t.cadence_hz, V_REF_MPS, t.amplitude_mm)
+    if isinstance(t, Mapping):
+        try:
+            return MatchTarget(float(t["stride_m"]), float(t["cadence_hz"]), float(t.get("v_ref_mps", V_REF_MPS)),
+                               None if t.get("amplitude_mm") is None else float(t["amplitude_mm"]))
+        except KeyError as e:
+            raise ValueError(f"targets need stride_m and cadence_hz (and optionally v_ref_mps); missing {e}") from None
+    raise ValueError(f"targets must be a participant, GaitStats or mapping, got {type(t).__name__}")
+
+
+def speed_objective(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_MPS,
+                    require_settled: bool = True) -> np.ndarray:
+    """Mask of the runs that meet the speed objective: ``status == "ok"`` (no fall), ``settled``
+    (unless ``require_settled=False``) and ``|speed_mps - v_ref| <= speed_tol_mps``."""
+    tol = check_range("speed_tol_mps", speed_tol_mps, 0.0, 10.0, True, True)
+    m = (df["status"].astype(str) == "ok").to_numpy() & speed_ok(df["speed_mps"].to_numpy(), v_ref_mps, tol)
+    if require_settled:
+        m &= df["settled"].to_numpy(dtype=bool)
+    return m
+
+
+def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: float = SPEED_TOL_MPS,
+               require_settled: bool = True) -> BestMatch:
+    """The grid's best match to the experiment (the paper's Table 4 choice, section 3.2.3).
+
+    Criterion (docs/GRID.md):
+
+    1. speed objective met (:func:`speed_objective`): ``status == "ok"`` (no fall in 60 s),
+       ``settled`` (steady state reached within the run, ``slip_env.model.kernel.summarize``) and
+       ``|speed_mps - v_ref| <= speed_tol_mps`` (default 0.002 m/s; mean over the last 20 s);
+    2. among those, the smallest :func:`slip_env.measure.match_error`, i.e. the root of the summed
+       squared *relative* errors of stride and cadence against the experimental means (Table 5);
+       ties go to the lowest run index.
+
+    Raises ``ValueError`` if no run meets the speed objective.
+    """
+    tgt = match_target(participant_or_targets)
+    tol = check_range("speed_tol_mps", speed_tol_mps, 0.0, 10.0, True, True)
+    ok = (df["status"].astype(str) == "ok").to_numpy()
+    feasible = speed_objective(df, tgt.v_ref_mps, tol, require_settled)
+    if not feasible.any():
+        raise ValueError(f"no run meets the speed objective (status ok{', settled' if require_settled else ''} and "
+                         f"|speed - {tgt.v_ref_mps}| <= {tol} m/s) among {len(df)} runs ({int(ok.sum())} ok)")
+    cand = df[feasible]
+    err = match_error(cand["stride_m"].to_numpy(), cand["cadence_hz"].to_numpy(), tgt.stride_m, tgt.cadence_hz)
+    order = np.lexsort((cand["run"].to_numpy() if "run" in cand else np.arange(len(cand)), err))
+    row = cand.iloc[order[0]]
+    return BestMatch(
+        run=int(row["run"]) if "run" in row else int(cand.index[order[0]]),
+        weights=(float(row["w_k"]), float(row["w_theta"]), float(row["w_f"])), e_ref_j=float(row["e_ref_j"]),
+        status=str(row["status"]), stride_m=float(row["stride_m"]), cadence_hz=float(row["cadence_hz"]),
+        speed_mps=float(row["speed_mps"]), amplitude_mm=float(row["amplitude_mm"]),
+        settling_time_s=float(row["settling_time_s"]), settled=bool(row["settled"]),
+        stride_error_m=float(row["stride_m"]) - tgt.stride_m, cadence_error_hz=float(row["cadence_hz"]) - tgt.cadence_hz,
+        amplitude_error_mm=None if tgt.amplitude_mm is None else float(row["amplitude_mm"]) - tgt.amplitude_mm,
+        match_error=float(err[order[0]]), n_runs=int(len(df)), n_ok=int(ok.sum()), n_speed_ok=int(feasible.sum()),
+        speed_tol_mps=tol, require_settled=bool(require_settled), target=tgt,
+    )
+
+
+def nearest_table4(best: Mapping[str, Any], participant: str | Participant) -> Table4Comparison:
+    """How a result (``weights``, ``e_ref_j``) compares with the paper's Table 4 rows.
+
+    E_ref is compared as the energy above each runner's own E_min (Table 3), since E_min
+    differs by up to 240 J between participants. ``own``: the difference to the participant's
+    own Table 4 row; ``nearest``: the row (of any participant) with the smallest max-norm weight
+    difference, then the smallest |E_ref - E_min| difference.
+    """
+    p = get_participant(participant)
+    above = float(best["e_ref_j"]) - p.e_min_j
+    rows = []
+    for name, q in PARTICIPANTS.items():
+        dw = np.subtract(best["weights"], q.table4_weights)
+        rows.append(Table4Row(participant=name, table4_weights=q.table4_weights, table4_e_ref_j=q.table4_e_ref_j,
+                              table4_e_above_min_j=q.table4_e_ref_j - q.e_min_j,
+                              weight_diff=[round(float(x), 6) for x in dw],
+                              max_weight_diff=round(float(np.abs(dw).max()), 6),
+                              e_above_min_diff_j=round(above - (q.table4_e_ref_j - q.e_min_j), 6)))
+    own = next((r for r in rows if r.participant == p.name), None)
+    rows.sort(key=lambda r: (r.max_weight_diff, abs(r.e_above_min_diff_j)))
+    return Table4Comparison(e_above_min_j=above, own=own, nearest=rows[0], all=rows)
+
+
+def within_target(df: pd.DataFrame, participant_or_targets: Any, stride_tol_m: float = STRIDE_TOL_M,
+                  cadence_tol_hz: float = CADENCE_TOL_HZ, speed_tol_mps: float = SPEED_TOL_MPS) -> np.ndarray:
+    """Mask of the runs that meet the speed objective and the accuracy target
+    (|stride error| <= 2 mm and |cadence error| <= 0.01 steps/s by default)."""
+    tgt = match_target(participant_or_targets)
+    feasible = speed_objective(df, tgt.v_ref_mps, speed_tol_mps)
+    return feasible & within_tolerance(df["stride_m"].to_numpy() - tgt.stride_m,
+                                       df["cadence_hz"].to_numpy() - tgt.cadence_hz, stride_tol_m, cadence_tol_hz)
+
+
+def summarize_grid(df: pd.DataFrame, participant: str | Participant,
+                   speed_tol_mps: float = SPEED_TOL_MPS) -> GridSummary:
+    """Counts per status, total simulated steps, best match and nearest Table 4 row."""
+    p = get_participant(participant)
+    base = {"participant": p.name, "n_runs": int(len(df)), "status_counts": status_counts(df),
+            "total_steps": int(df["n_steps"].sum())}
+    try:
+        best = best_match(df, p, speed_tol_mps)
+    except ValueError as e:
+        return GridSummary(**base, best=None, best_error=str(e))
+    hit = within_target(df, p, speed_tol_mps=speed_tol_mps)
+    ranges = None
+    if hit.any():
+        sub = df[hit]
+        ranges = {c: [float(sub[c].min()), float(sub[c].max())] for c in ("w_k", "w_theta", "w_f", "e_ref_j")}
+    t4 = df[np.isclose(df["w_k"], p.table4_weights[0]) & np.isclose(df["w_theta"], p.table4_weights[1])
+            & np.isclose(df["w_f"], p.table4_weights[2]) & np.isclose(df["e_ref_j"], p.table4_e_ref_j)]
+    t4_run = None
+    if len(t4):
+        r = t4.iloc[0]
+        t4_run = {k: (str(r[k]) if k == "status" else float(r[k]))
+                  for k in ("status", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm")}
+    return GridSummary(**base, best=best, table4=nearest_table4(best, p), n_within_target=int(hit.sum()),
+                       within_target_ranges=ranges, table4_run=t4_run)

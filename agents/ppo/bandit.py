@@ -1,0 +1,99 @@
+"""What SB3 trains on besides the env itself: ``decision="episode"`` as the one-step bandit it is
+(:class:`EpisodeBandit`), and the per-step reward restricted to the steady window
+(:class:`SteadyWindowReward`). Both use the causal steady window of :mod:`slip_env.measure`."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from slip_env.env import SlipRunEnv
+from slip_env.measure import in_online_window
+
+
+class EpisodeBandit(gym.Wrapper):
+    """``decision="episode"`` as a one-step (contextual) bandit.
+
+    ``step(a)`` runs the wrapped ``SlipRunEnv(decision="episode")`` to its end with ``a`` (the env
+    holds the first action anyway) and returns one transition, ``terminated=True``, with reward
+
+        R = (sum of env rewards of the steps in the steady window + the env's fall reward) / n_nom
+
+    where the steady window is the causal one (:func:`slip_env.measure.in_online_window`: apex
+    time >= duration_s - window_s, 20 s) and
+    n_nom = window_s x target cadence is its nominal length: R is the env's mean per-step reward
+    in the window of a full run, and a fall (whose env reward charges every remaining step at the
+    worst term) is always worse than finishing. ``info`` has the last step's env info plus
+    ``env_steps`` (running steps simulated by this pull: the cost) and ``fell``. The observation
+    is the env's reset observation (the context; constant without ``init_noise``).
+    """
+
+    def __init__(self, env: gym.Env, window_s: float | None = None, transform: str = "mean"):
+        super().__init__(env)
+        if transform not in ("mean", "log"):
+            raise ValueError(f"transform must be 'mean' or 'log', got {transform!r}")
+        self.transform = transform
+        base: SlipRunEnv = env.unwrapped  # type: ignore[assignment]
+        if base.config.decision != "episode":
+            raise ValueError("EpisodeBandit needs SlipRunEnv(decision='episode')")
+        self.window_s = base.config.options.window_s if window_s is None else float(window_s)
+        self._obs0: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._obs0 = obs
+        return obs, info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        base: SlipRunEnv = self.env.unwrapped  # type: ignore[assignment]
+        duration_s = base.config.duration_s
+        n_nom = max(self.window_s * base.config.target_cadence_hz, 1.0)
+        total = 0.0
+        n = 0
+        while True:
+            obs, r, term, trunc, info = self.env.step(action)
+            n += 1
+            if term:
+                total += r
+                break
+            if in_online_window(info["apex_time_s"], duration_s, self.window_s) and info["cadence_hz"] > 0.0:
+                total += r
+            if trunc:
+                break
+        info = dict(info)
+        info["env_steps"] = n
+        info["fell"] = bool(term)
+        assert self._obs0 is not None
+        reward = total / n_nom
+        if self.transform == "log":  # -log of the mean per-step penalty (>= 0), floored at 1e-3
+            reward = -math.log(max(-reward, 0.0) + 1e-3)
+        return self._obs0, reward, True, False, info
+
+
+class SteadyWindowReward:
+    """SB3 ``VecEnvWrapper`` factory: keep the env's reward only for steps in the steady window
+    (:func:`slip_env.measure.in_online_window`) and for falls; 0 before the window. Aligns what the
+    per-step policy is trained on with what the comparison measures (the window's means)."""
+
+    @staticmethod
+    def wrap(venv: Any, duration_s: float, window_s: float) -> Any:
+        from stable_baselines3.common.vec_env import VecEnvWrapper
+
+
+        class _SteadyWindowReward(VecEnvWrapper):
+            def reset(self) -> Any:
+                return self.venv.reset()
+
+            def step_wait(self) -> Any:
+                obs, rew, dones, infos = self.venv.step_wait()
+                rew = rew.copy()
+                for i, info in enumerate(infos):
+                    if "fall_reason" not in info and not in_online_window(info.get("apex_time_s", 0.0), duration_s,
+                                                                           window_s):
+                        rew[i] = 0.0
+                return obs, rew, dones, infos
+
+        return _SteadyWindowReward(venv)

@@ -1,0 +1,149 @@
+"""PPO hyperparameters: read from ``agents/hyperparams/ppo.yml`` (RL Zoo's format), overridden
+with ``key:value`` items, and turned into Stable-Baselines3 arguments.
+
+An entry is RL Zoo's dict for one env id: SB3 ``PPO`` arguments (``n_steps``, ``batch_size``,
+``learning_rate``, ...), ``policy``, ``policy_kwargs`` (a ``dict(...)`` string, as in RL Zoo, or a
+mapping), ``normalize`` (``true``/``false`` or a ``{'norm_obs': ..., 'norm_reward': ...}`` string
+or mapping: VecNormalize), ``n_envs``, ``n_timesteps`` and ``env_kwargs``. train.py's own keys
+(not RL Zoo's) are :data:`TRAIN_KEYS`.
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+YAML_PATH = Path(__file__).resolve().parents[1] / "hyperparams" / "ppo.yml"
+"""The hyperparameter file (RL Zoo format)."""
+
+PHASE_ENTRIES = {"step": "SlipRun-v0", "episode": "SlipRun-v0-episode"}
+"""train.py's PPO phases on SlipRun-v0 -> their entry in :data:`YAML_PATH`."""
+
+ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "policy_kwargs", "normalize", "env_kwargs", "env_wrapper",
+            "callback", "frame_stack", "vec_env_wrapper")
+"""RL Zoo's keys that are not arguments of SB3's PPO."""
+
+TRAIN_KEYS = ("lr_power", "lr_final_fraction", "bandit_reward", "steady_window_reward")
+"""train.py's own keys: ``lr_power`` and ``lr_final_fraction`` (the learning rate is
+``lr (1 - progress)^lr_power``, floored at ``lr_final_fraction lr``, progress = simulated steps of
+the phase / its budget), ``bandit_reward`` (``"mean"`` or ``"log"``,
+:class:`agents.ppo.bandit.EpisodeBandit`) and ``steady_window_reward``
+(:class:`agents.ppo.bandit.SteadyWindowReward`)."""
+
+
+def load_hyperparams(path: str | Path = YAML_PATH) -> dict[str, dict[str, Any]]:
+    """Every entry of a hyperparameter file (``{env_id: entry}``); ValueError if unreadable."""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as e:
+        raise ValueError(f"cannot read the hyperparameters {str(path)!r}: {str(e).splitlines()[0]}") from None
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ValueError(f"{path}: expected one mapping of hyperparameters per env id")
+    return data
+
+
+def phase_hyperparams(path: str | Path = YAML_PATH) -> dict[str, dict[str, Any]]:
+    """train.py's phases (``{"step": entry, "episode": entry}``) from the file."""
+    entries = load_hyperparams(path)
+    missing = [e for e in PHASE_ENTRIES.values() if e not in entries]
+    if missing:
+        raise ValueError(f"{path} has no entry {', '.join(missing)}")
+    return {phase: copy.deepcopy(entries[env_id]) for phase, env_id in PHASE_ENTRIES.items()}
+
+
+def parse_overrides(items: Sequence[str], phases: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``["key:value", "step.key:value", ...]`` -> ``{phase: {key: value}}``. The value is read as
+    YAML (``1e-4``, ``true``, ``[64, 64]``, ``"dict(net_arch=[32])"``); a key without a phase prefix
+    applies to every phase. ValueError names a malformed item."""
+    out: dict[str, dict[str, Any]] = {ph: {} for ph in phases}
+    for item in items:
+        key, sep, raw = item.partition(":")
+        if not sep or not key.strip():
+            raise ValueError(f"--hyperparams expects key:value items, got {item!r}")
+        key = key.strip()
+        phase, dot, name = key.rpartition(".")
+        targets = [phase] if dot else list(phases)
+        if dot and phase not in phases:
+            raise ValueError(f"--hyperparams {item!r}: unknown phase {phase!r}; phases: {', '.join(phases)}")
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ValueError(f"--hyperparams {item!r}: the value is not valid YAML") from None
+        for ph in targets:
+            out[ph][name] = value
+    return out
+
+
+def apply_overrides(hps: Mapping[str, dict[str, Any]], overrides: Mapping[str, Mapping[str, Any]]
+                    ) -> dict[str, dict[str, Any]]:
+    """A copy of ``hps`` with ``overrides`` applied (each key must be one the phase knows or an SB3
+    PPO / RL Zoo / train.py key)."""
+    import inspect
+
+    from stable_baselines3 import PPO
+
+    known = set(inspect.signature(PPO.__init__).parameters) | set(ZOO_KEYS) | set(TRAIN_KEYS)
+    out = copy.deepcopy(dict(hps))
+    for phase, kv in overrides.items():
+        for key, value in kv.items():
+            if key not in known and key not in out[phase]:
+                raise ValueError(f"--hyperparams: {key!r} is not a PPO, RL Zoo or train.py hyperparameter")
+            out[phase][key] = value
+    return out
+
+
+# --------------------------------------------------------------------------- to SB3
+def _literal(node: ast.AST) -> Any:
+    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
+        import torch.nn as nn
+
+        return getattr(nn, node.attr)
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+        return {kw.arg: _literal(kw.value) for kw in node.keywords}
+    if isinstance(node, ast.Dict):
+        return {_literal(k): _literal(v) for k, v in zip(node.keys, node.values)}  # type: ignore[arg-type]
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return type(ast.literal_eval(ast.unparse(node)))(_literal(x) for x in node.elts)
+    return ast.literal_eval(node)
+
+
+def parse_mapping(value: Any, name: str) -> dict[str, Any]:
+    """An RL Zoo mapping value: a mapping, or a string ``"dict(a=1, b=[2, 3])"`` /
+    ``"{'a': 1}"`` (literals and ``nn.<Module>`` only; nothing is executed)."""
+    if value is None:
+        return {}
+    if isinstance(value, Mapping):
+        return dict(value)
+    if isinstance(value, str):
+        try:
+            out = _literal(ast.parse(value, mode="eval").body)
+        except (SyntaxError, ValueError, AttributeError) as e:
+            raise ValueError(f"{name}: cannot read {value!r} ({e})") from None
+        if isinstance(out, dict):
+            return out
+    raise ValueError(f"{name} must be a mapping or a dict(...) string, got {value!r}")
+
+
+def ppo_arguments(hp: Mapping[str, Any]) -> dict[str, Any]:
+    """SB3 ``PPO`` keyword arguments of an entry (policy_kwargs parsed; RL Zoo's and train.py's
+    own keys left out)."""
+    args = {k: v for k, v in hp.items() if k not in ZOO_KEYS and k not in TRAIN_KEYS}
+    args["policy_kwargs"] = parse_mapping(hp.get("policy_kwargs"), "policy_kwargs")
+    return args
+
+
+def normalize_arguments(hp: Mapping[str, Any]) -> dict[str, bool]:
+    """VecNormalize's ``norm_obs`` and ``norm_reward`` of an entry (RL Zoo's ``normalize``)."""
+    value = hp.get("normalize", False)
+    if isinstance(value, bool):
+        return {"norm_obs": value, "norm_reward": value}
+    d = parse_mapping(value, "normalize")
+    return {"norm_obs": bool(d.get("norm_obs", True)), "norm_reward": bool(d.get("norm_reward", True))}
+
+
+HYPERPARAMS: dict[str, dict[str, Any]] = phase_hyperparams()
+"""train.py's PPO phases as read from :data:`YAML_PATH` (``{"step": ..., "episode": ...}``)."""

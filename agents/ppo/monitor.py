@@ -1,0 +1,188 @@
+"""Bookkeeping of a PPO phase: its cost in simulated steps and budget, the learning-rate
+schedule, the evaluation curve, the best model, checkpoints (an SB3 callback)."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from slip_env.files import atomic_write, atomic_write_json
+
+
+@dataclass(frozen=True)
+class LRSchedule:
+    """The learning rate of a phase, in simulated steps: ``lr0 (1 - progress)^power``, floored at
+    ``lr0 final_fraction``, with progress = (cost - from_steps) / (to_steps - from_steps) in [0, 1]."""
+
+    lr0: float
+    from_steps: int
+    to_steps: int
+    power: float = 1.0
+    final_fraction: float = 0.0
+
+    def rate(self, cost: int) -> float:
+        frac = min(max((cost - self.from_steps) / max(self.to_steps - self.from_steps, 1), 0.0), 1.0)
+        return self.lr0 * max((1.0 - frac) ** self.power, self.final_fraction)
+
+
+class TrainingMonitor:
+    """Bookkeeping of one training phase, used through :meth:`callback` (an SB3 callback).
+
+    Counts simulated running steps: training steps (``info["env_steps"]`` of a bandit pull, else 1
+    per env step) in ``steps_done`` (absolute: a warm start or resume starts above 0) and the
+    deterministic evaluation runs in ``eval_steps``; their sum is the phase's cost (:meth:`cost`).
+    Evaluates every ``eval_freq`` steps of cost (``curve``: one dict per evaluation with
+    ``env_steps``, ``eval_steps``, ``cost_steps``, ``wall_s`` and :func:`evaluate_phase`'s result),
+    keeps the best evaluation (``best``, by ``window_reward``; ``save_best()`` is called on each new
+    best), calls ``checkpoint()`` after each evaluation and shows a tqdm progress bar. Stops SB3's
+    ``learn`` before the cost could pass ``stop_at``: when cost + the largest vec-step seen + the
+    longest evaluation seen would exceed it, so the phase, its final evaluation included, stays
+    within budget. The learning rate follows ``schedule`` (:class:`LRSchedule`) in the phase's cost.
+    """
+
+    def __init__(self, *, evaluate: Callable[[], dict[str, Any]], schedule: LRSchedule, stop_at: int,
+                 eval_freq: int, start_steps: int = 0, checkpoint: Callable[[], None] | None = None,
+                 progress: bool = True, desc: str = "ppo", curve: list[dict[str, Any]] | None = None,
+                 wall_before: float = 0.0):
+        self.evaluate = evaluate
+        self.schedule = schedule
+        self.stop_at = int(stop_at)
+        self.eval_freq = int(eval_freq)
+        self.steps_done = int(start_steps)
+        self.checkpoint = checkpoint
+        self.progress = progress
+        self.desc = desc
+        self.curve = curve if curve is not None else []
+        self.wall_before = float(wall_before)
+        self.t0 = time.perf_counter()
+        self.eval_steps = int(self.curve[-1]["eval_steps"]) if self.curve else 0
+        self.max_vec_steps = 0
+        self.eval_reserve = max([int(r["steps"]) for r in self.curve], default=200)
+        self.save_best: Callable[[], None] | None = None
+        self.best = max(self.curve, key=lambda r: r["window_reward"]) if self.curve else None
+        self._next_eval = self._after(self.cost())
+
+    def _after(self, steps: int) -> int | None:
+        return (steps // self.eval_freq + 1) * self.eval_freq if self.eval_freq > 0 else None
+
+    def lr_now(self) -> float:
+        return self.schedule.rate(self.cost())
+
+    def wall_s(self) -> float:
+        return self.wall_before + time.perf_counter() - self.t0
+
+    def must_stop(self) -> bool:
+        """Would one more vec-step and a final evaluation take the cost past ``stop_at``?"""
+        return self.cost() + self.max_vec_steps + self.eval_reserve > self.stop_at
+
+    def cost(self) -> int:
+        """Simulated steps so far: training plus the evaluation runs (they select the best model)."""
+        return self.steps_done + self.eval_steps
+
+    def record_eval(self) -> dict[str, Any]:
+        """Evaluate; keep the model if it scores best so far (``window_reward``); checkpoint."""
+        if self.curve and self.curve[-1]["env_steps"] == self.steps_done:
+            return self.curve[-1]  # already evaluated at this point
+        res = self.evaluate()
+        self.eval_steps += int(res["steps"])
+        self.eval_reserve = max(self.eval_reserve, int(res["steps"]))
+        row = {"env_steps": self.steps_done, "eval_steps": self.eval_steps, "cost_steps": self.cost(),
+               "wall_s": round(self.wall_s(), 3), **res}
+        self.curve.append(row)
+        if self.best is None or row["window_reward"] > self.best["window_reward"]:
+            self.best = row
+            if self.save_best is not None:
+                self.save_best()
+        if self.checkpoint is not None:
+            self.checkpoint()
+        return row
+
+    def callback(self) -> Any:
+        from stable_baselines3.common.callbacks import BaseCallback
+        from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule
+
+        mon = self
+
+        class _Monitor(BaseCallback):
+            bar: Any = None
+
+            def _set_lr(self) -> None:
+                self.model.lr_schedule = FloatSchedule(ConstantSchedule(mon.lr_now()))
+
+            def _on_training_start(self) -> None:
+                if mon.progress:
+                    from tqdm import tqdm
+
+                    self.bar = tqdm(total=mon.stop_at, initial=min(mon.cost(), mon.stop_at), unit="step",
+                                    unit_scale=True, desc=mon.desc, dynamic_ncols=True, mininterval=0.5)
+                self._set_lr()
+
+            def _on_step(self) -> bool:
+                n = sum(int(info.get("env_steps", 1)) for info in self.locals["infos"])
+                mon.steps_done += n
+                mon.max_vec_steps = max(mon.max_vec_steps, n)
+                if mon._next_eval is not None and mon.cost() >= mon._next_eval and not mon.must_stop():
+                    row = mon.record_eval()
+                    mon._next_eval = mon._after(mon.cost())
+                    if self.bar is not None and row["status"] == "ok":
+                        self.bar.set_postfix_str(f"stride {row['stride_error_m'] * 1e3:+.2f} mm, "
+                                                 f"cadence {row['cadence_error_hz']:+.4f}/s", refresh=False)
+                if self.bar is not None:
+                    self.bar.update(max(0, min(mon.cost(), mon.stop_at) - self.bar.n))
+                return not mon.must_stop()
+
+            def _on_rollout_end(self) -> None:
+                self._set_lr()
+
+            def _on_training_end(self) -> None:
+                if self.bar is not None:
+                    self.bar.close()
+
+        return _Monitor()
+
+
+CURVE_COLUMNS = ("env_steps", "wall_s", "status", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm",
+                 "stride_error_m", "cadence_error_hz", "amplitude_error_mm", "meets_target", "return", "e_ref_j")
+
+
+def write_curve(out_dir: Path, curve: list[dict[str, Any]]) -> None:
+    """The evaluation curve as ``evaluations.json`` (every field) and ``evaluations.csv``."""
+    atomic_write_json(out_dir / "evaluations.json", curve, indent=1)
+    lines = [",".join(CURVE_COLUMNS + ("w_k", "w_theta", "w_f"))]
+    for row in curve:
+        vals = [row.get(c) for c in CURVE_COLUMNS] + list(row.get("weights", [None] * 3))
+        lines.append(",".join("" if v is None else (f"{v:.9g}" if isinstance(v, float) else str(v)) for v in vals))
+    atomic_write(out_dir / "evaluations.csv", "\n".join(lines) + "\n")
+
+
+def save_checkpoint(out_dir: Path, model: Any, venv: Any, mon: TrainingMonitor, extra: dict[str, Any]) -> None:
+    """``model.zip``, ``vecnormalize.pkl``, the curve, then ``progress.json`` (last: it is what a
+    resume trusts, and it is written only after the files it describes)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    save_model(out_dir, model, venv)
+    write_curve(out_dir, mon.curve)
+    atomic_write_json(out_dir / "progress.json", {**extra, "env_steps": mon.steps_done, "wall_s": round(mon.wall_s(), 3)},
+                      indent=1)
+
+
+def save_model(out_dir: Path, model: Any, venv: Any, prefix: str = "") -> None:
+    """``<prefix>model.zip`` and ``<prefix>vecnormalize.pkl`` (each written atomically)."""
+    atomic_write(out_dir / f"{prefix}model.zip", lambda tmp: model.save(str(tmp)))
+    atomic_write(out_dir / f"{prefix}vecnormalize.pkl", lambda tmp: venv.save(str(tmp)))
+
+
+def first_met(curve: list[dict[str, Any]]) -> int | None:
+    """Cost (training + evaluation steps) at the first evaluation that met the target (``None``
+    if none did)."""
+    for row in curve:
+        if row.get("meets_target"):
+            return int(row["cost_steps"])
+    return None
+
+
+def load_progress(out_dir: Path) -> dict[str, Any] | None:
+    path = out_dir / "progress.json"
+    return json.loads(path.read_text()) if path.is_file() else None

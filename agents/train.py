@@ -1,0 +1,358 @@
+"""Tune a SlipRun runner with PPO and compare it with the paper's grid search and with CMA-ES
+(the logic of ``python train.py``).
+
+    python train.py --participant P3                   # defaults: ~1 minute on 2 cores
+    python train.py --participant P1 --seed 2 --json p1.json
+    python train.py --participant P3 --hyperparams step.n_epochs:5 episode.learning_rate:1e-3
+    python train.py --resume logs/ppo/SlipRun-v0_P3_1  # continue an interrupted run
+
+Kitagawa et al. (Appl. Sci. 2025, 15(6), 3221) tune the motion-tactics weights of each runner by
+an exhaustive grid (section 3.2.3) and name automatic tuning as future work. This script trains
+PPO (Stable-Baselines3) on ``SlipRun-v0`` to do that tuning and ends with one comparison table
+(printed, ``comparison.json``, ``comparison.png``) of six rows against the experimental means of
+Table 5: ``base`` (weights 1, Table 4 E_ref), ``paper_table4`` (Table 4), ``grid`` (the full paper
+grid's best if one is stored in ``--grid-dir``, else a coarse grid run here), ``cmaes`` (what a
+practitioner would use instead), ``ppo_step`` and ``ppo_episode``.
+
+Readable top to bottom (CleanRL style): every setting is a field of :class:`Args`, which is the
+command line (one flag per field, generated), its defaults and the logged config; PPO's
+hyperparameters are ``agents/hyperparams/ppo.yml`` (RL Zoo's format), overridden with
+``--hyperparams [phase.]key:value`` and copied into the run's ``config.json``. Everything lands in
+``<log-folder>/ppo/SlipRun-v0_<participant>_<n>/`` (RL Zoo's layout, n = 1, 2, ...):
+
+    config.json                     resolved settings (arguments, hyperparameters)
+    ppo_episode/, ppo_step/         model.zip, vecnormalize.pkl, evaluations.csv/.json (the
+                                    evaluation curve), progress.json (checkpoint state)
+    rows/<method>.json              each finished comparison row (a resumed run skips them)
+    comparison.json, comparison.txt, comparison.png
+
+Every phase checkpoints as it goes: ``--resume DIR`` continues where it stopped, with the settings
+saved in DIR/config.json, and recomputes nothing that finished.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
+from slip_env.cli.common import Parser, check_output, run
+from slip_env.files import atomic_write, atomic_write_json
+from slip_env.model.participants import GaitStats, Participant, get_participant
+
+ENV_ID = "SlipRun-v0"
+LABEL = "train.py: "
+"""Prefix of the error line (``train.py: error: ...``)."""
+
+
+@dataclass
+class Args:
+    """All settings of a run: the command line (one flag each), its defaults, and the logged config."""
+
+    participant: str = setting("P3", "runner: P1..P4 or a participant TOML file")
+    timesteps: int = setting(500_000, "PPO budget per PPO row in simulated running steps (= env steps), "
+                                      "evaluations included", low=1)
+    seed: int = setting(0, "seed of PPO, its envs and CMA-ES", low=0)
+    n_envs: int | None = setting(None, "parallel envs of each PPO phase (none: the hyperparameters' n_envs)",
+                                 low=1, high=1024)
+    decision: str = setting("both", "PPO rows to train: both (episode, then step warm-started from it), step or "
+                                    "episode", choices=("both", "step", "episode"))
+    step_fraction: float = setting(0.2, "with --decision both: the share of --timesteps spent on the step phase",
+                                   low=0.0, high=1.0, low_inclusive=False, high_inclusive=False)
+    eval_freq: int = setting(25_000, "deterministic evaluation (and checkpoint) every this many simulated steps; "
+                                     "0 = only at the end", low=0)
+    log_folder: str = setting("logs", "runs go to <log-folder>/ppo/SlipRun-v0_<P>_<n>/")
+    tensorboard: bool = setting(False, "also log to <run>/tensorboard (needs the tensorboard package)")
+    resume: str | None = setting(None, "continue the run in this directory with its saved settings", metavar="PATH")
+    device: str = setting("cpu", "PyTorch device")
+    json: str | None = setting(None, "also write the comparison JSON here", metavar="FILE")
+    grid_dir: str = setting("grid_out", "agents.grid's store; a finished full grid of the participant there is used")
+    coarse_w_step: float = setting(0.5, "weight step of the coarse grid run when no full grid is stored",
+                                   low=0.0, high=2.0, low_inclusive=False)
+    coarse_e_step: float = setting(1.0, "E_ref step (J) of that coarse grid", low=0.0, low_inclusive=False)
+    grid_workers: int | None = setting(None, "worker processes of the coarse grid (none: all cores)", low=1)
+    cmaes_evals: int = setting(1200, "CMA-ES budget in 60 s runs (at least one generation, 8)", low=8)
+    progress: bool = setting(True, "progress bars", negate="--no-progress")
+    hyperparam_overrides: tuple[str, ...] = setting((), "override PPO hyperparameters: [episode.|step.]key:value ...",
+                                                    flag="--hyperparams", nargs="+", metavar="KEY:VALUE")
+    hyperparams: dict[str, dict[str, Any]] = setting(default_factory=dict, cli=False,
+                                                     help="resolved PPO hyperparameters (agents/hyperparams/ppo.yml "
+                                                          "with the overrides)")
+
+    def __post_init__(self) -> None:
+        check_settings(self, label=flag_of)
+
+
+def parse_args(argv: Sequence[str] | None = None) -> Args:
+    """Command line -> validated :class:`Args` (a bad value exits 2 with one line, before any work)."""
+    return run(LABEL, lambda: _parse(argv))  # type: ignore[return-value]
+
+
+def _parse(argv: Sequence[str] | None) -> Args:
+    ap = Parser(prog="train.py", description=__doc__.split("\n\n")[0] if __doc__ else None)
+    add_flags(ap, Args)
+    ns = ap.parse_args(argv)
+    if ns.resume is not None:
+        return resumed_args(ns.resume, json=ns.json, progress=ns.progress)
+    args = from_flags(Args, ns)
+    args.hyperparams = resolve_hyperparams(args)
+    validate(args)
+    return args
+
+
+def resolve_hyperparams(args: Args) -> dict[str, dict[str, Any]]:
+    """The yaml's phases with ``--n-envs`` and ``--hyperparams`` applied."""
+    from agents.ppo.hyperparams import HYPERPARAMS, apply_overrides, parse_overrides
+
+    overrides = parse_overrides(args.hyperparam_overrides, list(HYPERPARAMS))
+    if args.n_envs is not None:
+        for kv in overrides.values():
+            kv.setdefault("n_envs", args.n_envs)
+    return apply_overrides(HYPERPARAMS, overrides)
+
+
+def resumed_args(run_dir: str, json: str | None, progress: bool) -> Args:
+    """The saved settings of a run directory (its config.json), to continue it."""
+    cfg = Path(run_dir) / "config.json"
+    if not cfg.is_file():
+        raise ValueError(f"--resume: {run_dir!r} is not a run directory (no config.json)")
+    saved = _json_load(cfg)["args"]
+    known = {f.name for f in dataclasses.fields(Args)}
+    args = Args(**{k: (tuple(v) if k == "hyperparam_overrides" else v) for k, v in saved.items() if k in known})
+    args.resume, args.json, args.progress = run_dir, json, progress
+    return args
+
+
+def _json_load(path: Path) -> Any:
+    return json.loads(path.read_text())
+
+
+def validate(args: Args) -> None:
+    """The checks beyond the fields' ranges: the participant, the device, tensorboard and the
+    output paths (ValueError naming the first bad setting, before any work)."""
+    get_participant(args.participant)
+    import torch
+
+    try:
+        torch.device(args.device)
+    except (RuntimeError, ValueError):
+        raise ValueError(f"--device must be a PyTorch device such as cpu or cuda, got {args.device!r}") from None
+    if args.tensorboard:
+        try:
+            import tensorboard  # noqa: F401
+        except ImportError:
+            raise ValueError("--tensorboard needs the tensorboard package (pip install tensorboard)") from None
+    check_output("--json", args.json)
+
+
+def new_run_dir(log_folder: str, participant: str) -> Path:
+    """``<log_folder>/ppo/SlipRun-v0_<participant>_<n>`` with the next free n (RL Zoo's rule)."""
+    base = Path(log_folder) / "ppo"
+    base.mkdir(parents=True, exist_ok=True)
+    n = 1
+    while True:
+        d = base / f"{ENV_ID}_{participant}_{n}"
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            n += 1
+
+
+def cached_row(run_dir: Path, method: str, compute: Callable[[], Mapping[str, Any]]) -> dict[str, Any]:
+    """The row stored in ``run_dir/rows/<method>.json``, else ``compute()`` and store it."""
+    path = run_dir / "rows" / f"{method}.json"
+    if path.is_file():
+        return _json_load(path)
+    row = dict(compute())
+    path.parent.mkdir(exist_ok=True)
+    atomic_write_json(path, row, indent=1)
+    return row
+
+
+# --------------------------------------------------------------------------- the rows
+@dataclass(frozen=True)
+class Study:
+    """What every row of one comparison shares: the runner, its target and the settings."""
+
+    participant: Participant
+    target: GaitStats
+    args: Args
+    run_dir: Path
+
+
+def constant_row(study: Study, method: str, weights: Sequence[float], e_ref_j: float, note: str) -> Mapping[str, Any]:
+    """A row for a constant strategy of the paper (no tuning cost)."""
+    from agents import compare
+    from slip_env.simulate import simulate
+
+    t0 = time.perf_counter()
+    s = simulate(study.participant, weights=weights, e_ref_j=e_ref_j).summary
+    return compare.row_from_summary(method, weights=weights, e_ref_j=e_ref_j, summary=s, target=study.target,
+                                    strides_simulated=0, wall_s=time.perf_counter() - t0, note=note)
+
+
+def paper_rows(study: Study) -> list[dict[str, Any]]:
+    """``base`` (weights 1, Table 4 E_ref) and ``paper_table4`` (Table 4)."""
+    p = study.participant
+    return [
+        cached_row(study.run_dir, "base", lambda: constant_row(
+            study, "base", (1.0, 1.0, 1.0), p.table4_e_ref_j, "weights 1 (Table 3 base gains), Table 4 E_ref")),
+        cached_row(study.run_dir, "paper_table4", lambda: constant_row(
+            study, "paper_table4", p.table4_weights, p.table4_e_ref_j,
+            "Table 4 weights and E_ref (found by the paper's full grid; cost not counted here)")),
+    ]
+
+
+def grid_row(study: Study) -> Mapping[str, Any]:
+    """The grid search's best: the stored full paper grid, else a coarse grid run here."""
+    from agents import compare, grid
+    from slip_env.simulate import simulate
+
+    args, p = study.args, study.participant
+    t0 = time.perf_counter()
+    full = grid.GridSpec.build(p)
+    df = grid.load_grid(args.grid_dir, full)
+    if df is not None:
+        kind, root = "full", full.root(args.grid_dir)
+        wall = grid.stored_wall_s(root)
+        note = f"full paper grid ({len(df):,} runs) loaded from {root}; wall_s = its stored compute time"
+    else:
+        coarse = grid.GridSpec.build(p, w_step=args.coarse_w_step, e_step=args.coarse_e_step)
+        kind, root = "coarse", coarse.root(args.grid_dir)
+        print(f"no finished full grid for {p.name} in {args.grid_dir}: running a coarse grid "
+              f"(w step {args.coarse_w_step:g}, E_ref step {args.coarse_e_step:g} J)", flush=True)
+        df = grid.run_grid(coarse, args.grid_dir, workers=args.grid_workers, progress=args.progress)
+        wall = time.perf_counter() - t0
+        note = (f"coarse grid (w step {args.coarse_w_step:g}, E_ref step {args.coarse_e_step:g} J, "
+                f"{len(df):,} runs) run here, stored in {root}")
+    best = grid.best_match(df, p)
+    s = simulate(p, weights=best.weights, e_ref_j=best.e_ref_j).summary
+    return compare.row_from_summary("grid", weights=best.weights, e_ref_j=best.e_ref_j, summary=s,
+                                    target=study.target, strides_simulated=int(df["n_steps"].sum()), wall_s=wall,
+                                    note=note, grid_kind=kind, grid_path=str(root))
+
+
+def cmaes_row(study: Study) -> Mapping[str, Any]:
+    """CMA-ES over the constant weights and E_ref (``cmaes.json`` holds its whole result)."""
+    from agents import compare
+    from agents.cmaes import CMAESConfig, run_cmaes
+    from slip_env.simulate import simulate
+
+    p = study.participant
+    r = run_cmaes(p, CMAESConfig(seed=study.args.seed, max_evals=study.args.cmaes_evals))
+    s = simulate(p, weights=r.weights, e_ref_j=r.e_ref_j).summary
+    atomic_write_json(study.run_dir / "cmaes.json", r.as_dict(), indent=1)
+    return compare.row_from_summary(
+        "cmaes", weights=r.weights, e_ref_j=r.e_ref_j, summary=s, target=study.target,
+        strides_simulated=r.strides_simulated, wall_s=r.wall_s,
+        note=f"cma {r.evals} runs of 60 s from weights 1, E_min + 150 J (sigma0 0.3, stop: {r.stop_reason})",
+        strides_to_target=r.strides_to_target)
+
+
+def ppo_rows(study: Study) -> list[dict[str, Any]]:
+    """The PPO rows (:func:`agents.ppo.train_ppo`): the best evaluation of each phase."""
+    from agents import compare
+    from agents.ppo import train_ppo
+
+    args, p = study.args, study.participant
+    ppo = train_ppo(p, study.run_dir, seed=args.seed, timesteps=args.timesteps, step_fraction=args.step_fraction,
+                    decision=args.decision, eval_freq=args.eval_freq, device=args.device,
+                    tensorboard=args.tensorboard, progress=args.progress, hyperparams=args.hyperparams)
+    rows = []
+    for method, rec in ppo.items():
+        f = rec.final
+        picked = (f"best of {len(rec.curve)} evaluations (at {f['cost_steps']:,} steps); cost = "
+                  f"{rec.training_steps:,} training + {rec.evaluation_steps:,} evaluation steps")
+        if method == "ppo_episode":
+            note = f"PPO, decision=episode as a one-step bandit; weights, E_ref = the held action; {picked}"
+        elif rec.warm_start:
+            note = (f"PPO, decision=step, warm-started from ppo_episode's best strategy at "
+                    f"{rec.warm_start['env_steps']:,} steps (counted); weights = steady-window mean; {picked}")
+        else:
+            note = f"PPO, decision=step from the neutral action; weights = steady-window mean; {picked}"
+        rows.append(cached_row(study.run_dir, method, lambda: compare.make_row(
+            method, weights=f["weights"], e_ref_j=f["e_ref_j"], stride_m=f["stride_m"], cadence_hz=f["cadence_hz"],
+            speed_mps=f["speed_mps"], amplitude_mm=f["amplitude_mm"], target=study.target,
+            strides_simulated=rec.strides_simulated, wall_s=rec.wall_s, status=f["status"], note=note,
+            weights_range=f["weights_range"], e_ref_range_j=f["e_ref_range_j"],
+            strides_to_target=rec.strides_to_target, v_ref_mps=p.v_ref_mps)))
+    return rows
+
+
+def grid_runs_for_plot(rows: list[dict[str, Any]]) -> tuple[tuple[Any, Any, Any], str]:
+    """The grid row's runs that did not fall (stride, cadence, E_ref), read back from its store."""
+    from agents import grid
+
+    g = next(r for r in rows if r["method"] == "grid")
+    df = grid.read_complete(g["grid_path"], columns=["status", "stride_m", "cadence_hz", "e_ref_j"])
+    ok = df["status"].astype(str) == "ok"
+    return ((df["stride_m"].to_numpy()[ok], df["cadence_hz"].to_numpy()[ok], df["e_ref_j"].to_numpy()[ok]),
+            f"{g['grid_kind']} grid: runs that did not fall")
+
+
+# --------------------------------------------------------------------------- the run
+def start_run(args: Args, participant: Participant) -> Path:
+    """The run directory: the one resumed, or a new one with the resolved config.json."""
+    if args.resume:
+        return Path(args.resume)
+    pname = participant.name if participant.name.isidentifier() else Path(args.participant).stem
+    run_dir = new_run_dir(args.log_folder, pname)
+    config = {"env_id": ENV_ID, "args": dataclasses.asdict(args), "participant": participant.to_toml_dict(),
+              "target": participant.targets().as_dict(), "command": sys.argv,
+              "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    atomic_write(run_dir / "config.json", json.dumps(config, indent=2, default=str) + "\n")
+    return run_dir
+
+
+def write_comparison(study: Study, rows: list[dict[str, Any]], t_start: float) -> None:
+    """comparison.json (and --json), comparison.txt and comparison.png; print the table."""
+    from agents import compare
+
+    args, run_dir, p = study.args, study.run_dir, study.participant
+    meta = {"env_id": ENV_ID, "run_dir": str(run_dir), "seed": args.seed, "timesteps": args.timesteps,
+            "decision": args.decision, "methods": [r["method"] for r in rows],
+            "wall_s_total": round(time.perf_counter() - t_start, 2),
+            "ppo_cost": "strides_simulated of a PPO row = its training steps + its deterministic evaluation "
+                        "runs (they pick the reported model: the best by the env's steady-window reward)"}
+    doc = compare.comparison_document(p, rows, meta=meta)
+    compare.write_json(doc, run_dir / "comparison.json")
+    if args.json:
+        compare.write_json(doc, args.json)
+    table = compare.format_table(doc)
+    atomic_write(run_dir / "comparison.txt", table + "\n")
+    grid_arrays, label = grid_runs_for_plot(rows)
+    compare.plot_comparison(doc, run_dir / "comparison.png", *grid_arrays, v_ref_mps=p.v_ref_mps, grid_label=label)
+    print(table)
+    print(f"wrote {run_dir / 'comparison.json'}, {run_dir / 'comparison.png'}"
+          + (f" and {args.json}" if args.json else "") + f" in {time.perf_counter() - t_start:.1f} s")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    participant = get_participant(args.participant)
+    run_dir = start_run(args, participant)
+    print(f"run directory: {run_dir}", flush=True)
+    t_start = time.perf_counter()
+    study = Study(participant=participant, target=participant.targets(), args=args, run_dir=run_dir)
+    rows = paper_rows(study)
+    rows.append(cached_row(run_dir, "grid", lambda: grid_row(study)))
+    rows.append(cached_row(run_dir, "cmaes", lambda: cmaes_row(study)))
+    rows += ppo_rows(study)
+    write_comparison(study, rows, t_start)
+    return 0
+
+
+def entry() -> None:
+    """``python train.py``: :func:`main`, with Ctrl-C reported in one line (exit status 130)."""
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("interrupted: finished rows and PPO checkpoints are kept; continue with --resume <run directory>",
+              file=sys.stderr)
+        sys.exit(130)
