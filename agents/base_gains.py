@@ -31,23 +31,24 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Sequence
+from dataclasses import MISSING, dataclass
+from typing import Sequence
 
 import numpy as np
 import pandas as pd
 
+from slip_env.cli.args import add_flags, from_flags, setting
+from slip_env.cli.common import Parser, check_output, run
+from slip_env.files import atomic_write_json
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import RANGES, Participant, get_participant
-from slip_env.simulate import DURATION_RANGE, E_REF_RANGE, simulate, simulate_batch
+from slip_env.simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, simulate, simulate_batch
 
 from slip_env.measure import SPEED_TOL_MPS, speed_ok
+from slip_env.records import Record
 
 from .grid import default_workers
 
@@ -81,9 +82,9 @@ class GainAxis:
         return np.round(lo + np.arange(n) * step, 10)
 
 
-def search_table(participant: str | Participant, kk: Sequence[float] = DEFAULT_KK,
+def search_table(participant: str | Participant, *, kk: Sequence[float] = DEFAULT_KK,
                  kth: Sequence[float] = DEFAULT_KTH, kf: Sequence[float] = DEFAULT_KF, e_ref_j: float | None = None,
-                 duration_s: float = 60.0, options: ModelOptions = DEFAULT_OPTIONS, workers: int | None = None,
+                 duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS, workers: int | None = None,
                  progress: bool = True) -> pd.DataFrame:
     """Simulate every (K_k_base, K_theta_base, K_f_base) of the ranges with weights 1.
 
@@ -136,101 +137,161 @@ def search_table(participant: str | Participant, kk: Sequence[float] = DEFAULT_K
     return df
 
 
-def fastest(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_MPS) -> dict[str, Any]:
+@dataclass(frozen=True)
+class FastestGains(Record):
+    """The fastest-settling base gains of a search, and the counts behind them."""
+
+    k_k_base: float
+    k_theta_base: float
+    k_f_base: float
+    on_range_edge: list[str]
+    settling_time_s: float
+    speed_mps: float
+    stride_m: float
+    cadence_hz: float
+    n_settled: int
+    n_runs: int
+    n_ok: int
+
+
+@dataclass(frozen=True)
+class GainsRun(Record):
+    """One set of base gains with weights 1, simulated."""
+
+    k_k_base: float
+    k_theta_base: float
+    k_f_base: float
+    status: str
+    settled: bool
+    settling_time_s: float
+    speed_mps: float
+    stride_m: float
+    cadence_hz: float
+
+
+@dataclass(frozen=True)
+class BaseGainSearch(Record):
+    """A base-gain search: ours (``best``, None if nothing settled: see ``best_error``) beside
+    Table 3's gains (``table3``)."""
+
+    participant: str
+    e_ref_j: float
+    duration_s: float
+    ranges: dict[str, list[float]]
+    speed_tol_mps: float
+    n_runs: int
+    status_counts: dict[str, int]
+    best: FastestGains | None
+    best_error: str | None
+    table3: GainsRun
+    wall_s: float
+    total_steps: int
+
+
+def fastest(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_MPS) -> FastestGains:
     """The fastest-settling gains of a :func:`search_table` (criterion in the module docstring)."""
-    dv = np.abs(df["speed_mps"].to_numpy() - v_ref_mps)
-    ok = (df["status"].astype(str) == "ok").to_numpy() & df["settled"].to_numpy() & speed_ok(df["speed_mps"].to_numpy(), v_ref_mps, speed_tol_mps)
+    speed = df["speed_mps"].to_numpy()
+    ok = (df["status"].astype(str) == "ok").to_numpy() & df["settled"].to_numpy() & speed_ok(speed, v_ref_mps,
+                                                                                               speed_tol_mps)
     if not ok.any():
         raise ValueError(f"no gains reach a steady state at {v_ref_mps} m/s within the searched ranges")
-    c = df[ok].assign(_dv=dv[ok])
+    c = df[ok].assign(_dv=np.abs(speed - v_ref_mps)[ok])
     c = c.sort_values(["settling_time_s", "_dv", "stride_sd_m", "run"], kind="mergesort")
     r = c.iloc[0]
     bounds = df.attrs.get("bounds", {})
     edge = [k for k, (lo, hi) in bounds.items() if float(r[k]) in (float(lo), float(hi)) and lo != hi]
-    return {"k_k_base": float(r["k_k_base"]), "k_theta_base": float(r["k_theta_base"]),
-            "k_f_base": float(r["k_f_base"]), "on_range_edge": edge, "settling_time_s": float(r["settling_time_s"]),
-            "speed_mps": float(r["speed_mps"]), "stride_m": float(r["stride_m"]),
-            "cadence_hz": float(r["cadence_hz"]), "n_settled": int(ok.sum()), "n_runs": int(len(df)),
-            "n_ok": int((df["status"].astype(str) == "ok").sum())}
+    return FastestGains(k_k_base=float(r["k_k_base"]), k_theta_base=float(r["k_theta_base"]),
+                        k_f_base=float(r["k_f_base"]), on_range_edge=edge, settling_time_s=float(r["settling_time_s"]),
+                        speed_mps=float(r["speed_mps"]), stride_m=float(r["stride_m"]),
+                        cadence_hz=float(r["cadence_hz"]), n_settled=int(ok.sum()), n_runs=int(len(df)),
+                        n_ok=int((df["status"].astype(str) == "ok").sum()))
 
 
-def table3_run(p: Participant, e_ref_j: float, duration_s: float = 60.0,
-               options: ModelOptions = DEFAULT_OPTIONS) -> dict[str, Any]:
+def table3_run(p: Participant, e_ref_j: float, duration_s: float = DEFAULT_DURATION_S,
+               options: ModelOptions = DEFAULT_OPTIONS) -> GainsRun:
     """Table 3's base gains with weights 1, simulated with our model (same E_ref)."""
     s = simulate(p, weights=(1.0, 1.0, 1.0), e_ref_j=e_ref_j, duration_s=duration_s, options=options).summary
-    return {"k_k_base": p.k_k_base, "k_theta_base": p.k_theta_base, "k_f_base": p.k_f_base, "status": s.status,
-            "settled": s.settled, "settling_time_s": s.settling_time_s, "speed_mps": s.speed_mps,
-            "stride_m": s.stride_m, "cadence_hz": s.cadence_hz}
+    return GainsRun(k_k_base=p.k_k_base, k_theta_base=p.k_theta_base, k_f_base=p.k_f_base, status=s.status,
+                    settled=s.settled, settling_time_s=s.settling_time_s, speed_mps=s.speed_mps, stride_m=s.stride_m,
+                    cadence_hz=s.cadence_hz)
 
 
-def search(participant: str | Participant, kk: Sequence[float] = DEFAULT_KK, kth: Sequence[float] = DEFAULT_KTH,
-           kf: Sequence[float] = DEFAULT_KF, e_ref_j: float | None = None, duration_s: float = 60.0,
+def search(participant: str | Participant, *, kk: Sequence[float] = DEFAULT_KK, kth: Sequence[float] = DEFAULT_KTH,
+           kf: Sequence[float] = DEFAULT_KF, e_ref_j: float | None = None, duration_s: float = DEFAULT_DURATION_S,
            options: ModelOptions = DEFAULT_OPTIONS, workers: int | None = None, progress: bool = True,
-           speed_tol_mps: float = SPEED_TOL_MPS) -> dict[str, Any]:
-    """Run the base-gain search; returns ours (``"best"``) beside Table 3 (``"table3"``)."""
+           speed_tol_mps: float = SPEED_TOL_MPS) -> BaseGainSearch:
+    """Run the base-gain search; returns ours (``best``) beside Table 3 (``table3``)."""
     p = get_participant(participant)
     t0 = time.perf_counter()
-    df = search_table(p, kk, kth, kf, e_ref_j, duration_s, options, workers, progress)
+    df = search_table(p, kk=kk, kth=kth, kf=kf, e_ref_j=e_ref_j, duration_s=duration_s, options=options,
+                      workers=workers, progress=progress)
     wall = time.perf_counter() - t0
     e_ref = df.attrs["e_ref_j"]
     counts = df["status"].value_counts()
     try:
-        best: dict[str, Any] | None = fastest(df, p.v_ref_mps, speed_tol_mps)
+        best: FastestGains | None = fastest(df, p.v_ref_mps, speed_tol_mps)
         why = None
     except ValueError as e:
         best, why = None, str(e)
-    return {
-        "participant": p.name, "e_ref_j": e_ref, "duration_s": duration_s,
-        "ranges": {"k_k_base": list(kk), "k_theta_base": list(kth), "k_f_base": list(kf)},
-        "speed_tol_mps": speed_tol_mps, "n_runs": int(len(df)),
-        "status_counts": {str(k): int(v) for k, v in counts.items()},
-        "best": best, "best_error": why, "table3": table3_run(p, e_ref, duration_s, options), "wall_s": round(wall, 2),
-        "total_steps": int(df["n_steps"].sum()),
-    }
+    return BaseGainSearch(
+        participant=p.name, e_ref_j=e_ref, duration_s=duration_s,
+        ranges={"k_k_base": list(kk), "k_theta_base": list(kth), "k_f_base": list(kf)},
+        speed_tol_mps=speed_tol_mps, n_runs=int(len(df)), status_counts={str(k): int(v) for k, v in counts.items()},
+        best=best, best_error=why, table3=table3_run(p, e_ref, duration_s, options), wall_s=round(wall, 2),
+        total_steps=int(df["n_steps"].sum()),
+    )
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
+PROG = "python -m agents.base_gains"
+
+
+@dataclass(frozen=True)
+class BaseGainsArgs:
+    """The command's settings (one flag each); the ranges are checked by :class:`GainAxis`."""
+
+    participant: str = setting(MISSING, "P1..P4 or a participant TOML file")
+    kk: tuple[float, float, float] = setting(DEFAULT_KK, "K_k_base range LOW HIGH STEP, N/m per m/s", nargs=3,
+                                             metavar=("LOW", "HIGH", "STEP"))
+    kth: tuple[float, float, float] = setting(DEFAULT_KTH, "K_theta_base range LOW HIGH STEP, rad per m/s", nargs=3,
+                                              metavar=("LOW", "HIGH", "STEP"))
+    kf: tuple[float, float, float] = setting(DEFAULT_KF, "K_f_base range LOW HIGH STEP, N per J", nargs=3,
+                                             metavar=("LOW", "HIGH", "STEP"))
+    e_ref: float | None = setting(None, "E_ref in J (none: the participant's Table 4)")
+    duration: float = setting(DEFAULT_DURATION_S, "seconds per run")
+    workers: int | None = setting(None, "threads (none: the cores)")
+    progress: bool = setting(True, "progress bar", negate="--no-progress")
+    json: str | None = setting(None, "also write the result to this JSON file")
+
+
+def run_command(argv: Sequence[str] | None) -> int:
+    ap = Parser(prog=PROG, description=__doc__.split("\n\n")[0])
+    add_flags(ap, BaseGainsArgs)
+    args = from_flags(BaseGainsArgs, ap.parse_args(argv))
+    p = get_participant(args.participant)
+    check_output("--json", args.json)
+    res = search(p, kk=args.kk, kth=args.kth, kf=args.kf, e_ref_j=args.e_ref, duration_s=args.duration,
+                 workers=args.workers, progress=args.progress)
+    b, t = res.best, res.table3
+    print(f"base gains {res.participant} (weights 1, E_ref {res.e_ref_j:g} J, {res.n_runs:,} runs, "
+          f"{res.total_steps:,} steps, {res.wall_s:.1f} s; status {res.status_counts})")
+    if b is None:
+        print(f"  ours   : none ({res.best_error})")
+    else:
+        print(f"  ours   : K_k {b.k_k_base:g}, K_theta {b.k_theta_base:g}, K_f {b.k_f_base:g} -> "
+              f"settling {b.settling_time_s:.2f} s, speed {b.speed_mps:.4f} m/s, stride {b.stride_m:.4f} m "
+              f"({b.n_settled:,} runs settle with the speed objective)"
+              + (f"; on the edge of the searched range: {', '.join(b.on_range_edge)}" if b.on_range_edge else ""))
+    print(f"  Table 3: K_k {t.k_k_base:g}, K_theta {t.k_theta_base:g}, K_f {t.k_f_base:g} -> "
+          f"{t.status}, {'settling' if t.settled else 'NOT settled by'} {t.settling_time_s:.2f} s, "
+          f"speed {t.speed_mps:.4f} m/s")
+    if args.json:
+        atomic_write_json(args.json, res.as_dict())
+    return 0 if b is not None else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = _Parser(prog="python -m agents.base_gains", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--participant", required=True, help="P1..P4 or a participant TOML file")
-    ap.add_argument("--kk", type=float, nargs=3, default=DEFAULT_KK, metavar=("LOW", "HIGH", "STEP"),
-                    help="K_k_base range, N/m per m/s (default -3000 0 100)")
-    ap.add_argument("--kth", type=float, nargs=3, default=DEFAULT_KTH, metavar=("LOW", "HIGH", "STEP"),
-                    help="K_theta_base range, rad per m/s (default 0 0.4 0.01)")
-    ap.add_argument("--kf", type=float, nargs=3, default=DEFAULT_KF, metavar=("LOW", "HIGH", "STEP"),
-                    help="K_f_base range, N per J (default 0 30 1)")
-    ap.add_argument("--e-ref", type=float, default=None, help="E_ref in J (default: the participant's Table 4)")
-    ap.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
-    ap.add_argument("--workers", type=int, default=None, help="threads (default: cores)")
-    ap.add_argument("--no-progress", action="store_true")
-    ap.add_argument("--json", default=None, help="also write the result to this JSON file")
-    args = ap.parse_args(argv)
-    try:
-        p = get_participant(args.participant)
-        res = search(p, args.kk, args.kth, args.kf, args.e_ref, args.duration, DEFAULT_OPTIONS, args.workers,
-                     not args.no_progress)
-    except ValueError as e:
-        ap.error(str(e))
-    b, t = res["best"], res["table3"]
-    print(f"base gains {res['participant']} (weights 1, E_ref {res['e_ref_j']:g} J, {res['n_runs']:,} runs, "
-          f"{res['total_steps']:,} steps, {res['wall_s']:.1f} s; status {res['status_counts']})")
-    if b is None:
-        print(f"  ours   : none ({res['best_error']})")
-    else:
-        print(f"  ours   : K_k {b['k_k_base']:g}, K_theta {b['k_theta_base']:g}, K_f {b['k_f_base']:g} -> "
-              f"settling {b['settling_time_s']:.2f} s, speed {b['speed_mps']:.4f} m/s, stride {b['stride_m']:.4f} m "
-              f"({b['n_settled']:,} runs settle with the speed objective)"
-              + (f"; on the edge of the searched range: {', '.join(b['on_range_edge'])}" if b["on_range_edge"] else ""))
-    print(f"  Table 3: K_k {t['k_k_base']:g}, K_theta {t['k_theta_base']:g}, K_f {t['k_f_base']:g} -> "
-          f"{t['status']}, {'settling' if t['settled'] else 'NOT settled by'} {t['settling_time_s']:.2f} s, "
-          f"speed {t['speed_mps']:.4f} m/s")
-    if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
-    return 0 if b is not None else 1
+    """Entry point; bad arguments exit with status 2 and one line (``SystemExit``)."""
+    return run(f"{PROG}: ", lambda: run_command(argv))
 
 
 if __name__ == "__main__":

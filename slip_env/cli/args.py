@@ -72,8 +72,11 @@ def _default(f: Field) -> Any:
 def _kind(f: Field, default: Any) -> type | None:
     """int, float, bool or str (from the annotation, else the default's type); None: unknown."""
     ann = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    first = ann.split("|")[0].strip()
+    if first.startswith("tuple[") or first.startswith("list["):  # a tuple setting: its elements' type
+        first = first.split("[", 1)[1].split(",")[0].rstrip("]").strip()
     for name, typ in (("bool", bool), ("int", int), ("float", float), ("str", str)):
-        if ann.split("|")[0].strip() == name:
+        if first == name:
             return typ
     return type(default) if isinstance(default, (bool, int, float, str)) else None
 
