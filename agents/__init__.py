@@ -1,4 +1,4 @@
-"""Policies, tuners and their evaluation for SlipRun-v0.
+"""Policies, tuners and their evaluation for SlipRun, built on :mod:`slip_env`'s public API.
 
 Light on import: the names below load their module (and Stable-Baselines3 / torch where they
 need it) on first use.
@@ -6,6 +6,10 @@ need it) on first use.
 * ``TacticsPolicy`` (:mod:`agents.baseline`): the paper's tactics with fixed weights as a policy.
 * ``evaluate_policy``, ``Evaluation`` (:mod:`agents.evaluate`): one evaluation for every policy.
 * ``SlipRunSB3VecEnv`` (:mod:`agents.vec_env`): Stable-Baselines3 VecEnv over the batched env.
+
+The tuners: :mod:`agents.grid` (the paper's grid search), :mod:`agents.base_gains`,
+:mod:`agents.cmaes`, :mod:`agents.ppo`; :mod:`agents.compare` (the comparison) and
+:mod:`agents.train` (``python train.py``).
 """
 
 from __future__ import annotations

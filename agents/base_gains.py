@@ -116,7 +116,7 @@ def search_table(participant: str | Participant, *, kk: Sequence[float] = DEFAUL
             b = min(a + BATCH_RUNS, n)
             # one participant per row carries the candidate base gains; weights 1 make K_j = K_j_base
             plist = [p.replace(k_k_base=float(x), k_theta_base=float(y), k_f_base=float(z)) for x, y, z in g[a:b]]
-            out = simulate_batch(plist, ones[a:b], eref[a:b], duration_s, options,
+            out = simulate_batch(plist, ones[a:b], eref[a:b], duration_s=duration_s, options=options,
                                  threads=workers or default_workers())
             for key in ("status_name", "stride_m", "stride_sd_m", "cadence_hz", "speed_mps", "speed_sd_mps",
                         "settling_time_s", "settled", "n_steps"):

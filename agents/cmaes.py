@@ -184,7 +184,7 @@ def run_cmaes(participant: str | Participant, config: CMAESConfig = CMAESConfig(
         xs = es.ask()
         z = np.asarray(xs)
         weights, e_ref = actions_to_strategies(z, p.e_min_j)
-        batch = simulate_batch(p, weights, e_ref, config.duration_s, options, threads=config.threads)
+        batch = simulate_batch(p, weights, e_ref, duration_s=config.duration_s, options=options, threads=config.threads)
         loss = batch_loss(batch, p, tgt, config.duration_s, config.speed_tol_mps)
         es.tell(xs, loss.tolist())
         evals += len(xs)

@@ -317,7 +317,7 @@ def _draw_panel(ax: Any, doc: Mapping[str, Any], view: tuple[float, ...], v_ref_
     ax.set_ylabel("cadence (steps/s)")
 
 
-def figure_comparison(doc: Mapping[str, Any], grid_stride_m: np.ndarray | None = None,
+def figure_comparison(doc: Mapping[str, Any], *, grid_stride_m: np.ndarray | None = None,
                       grid_cadence_hz: np.ndarray | None = None, grid_e_ref_j: np.ndarray | None = None,
                       v_ref_mps: float = V_REF_MPS, max_points: int = 200_000, grid_label: str = "grid runs") -> Any:
     """Fig. 4-style figure: stride vs cadence of the grid's runs coloured by E_ref, the curve
@@ -353,9 +353,12 @@ def figure_comparison(doc: Mapping[str, Any], grid_stride_m: np.ndarray | None =
     return fig
 
 
-def plot_comparison(doc: Mapping[str, Any], path: str | Path, *args: Any, **kwargs: Any) -> Path:
-    """Write :func:`figure_comparison` (same arguments after ``path``) as a PNG, atomically."""
-    fig = figure_comparison(doc, *args, **kwargs)
+def plot_comparison(doc: Mapping[str, Any], path: str | Path, grid_stride_m: np.ndarray | None = None,
+                    grid_cadence_hz: np.ndarray | None = None, grid_e_ref_j: np.ndarray | None = None,
+                    **kwargs: Any) -> Path:
+    """Write :func:`figure_comparison` (the grid's runs, then its keyword arguments) as a PNG, atomically."""
+    fig = figure_comparison(doc, grid_stride_m=grid_stride_m, grid_cadence_hz=grid_cadence_hz,
+                            grid_e_ref_j=grid_e_ref_j, **kwargs)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110))

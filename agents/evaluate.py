@@ -193,7 +193,7 @@ def episode_stats(ep: np.ndarray, window_s: float) -> EpisodeStats:
     )
 
 
-def evaluate_policy(model: Any, participant: str | Participant = "P1", n_episodes: int = 1, seed: int = 0,
+def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_episodes: int = 1, seed: int = 0,
                     init_noise: float = 0.0, deterministic: bool = True,
                     options: ModelOptions = DEFAULT_OPTIONS, **env_kwargs: Any) -> Evaluation:
     """Run ``n_episodes`` deterministic SlipRun-v0 episodes with ``model.predict``.

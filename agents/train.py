@@ -326,8 +326,9 @@ def write_comparison(study: Study, rows: list[dict[str, Any]], t_start: float) -
         compare.write_json(doc, args.json)
     table = compare.format_table(doc)
     atomic_write(run_dir / "comparison.txt", table + "\n")
-    grid_arrays, label = grid_runs_for_plot(rows)
-    compare.plot_comparison(doc, run_dir / "comparison.png", *grid_arrays, v_ref_mps=p.v_ref_mps, grid_label=label)
+    (stride, cadence, e_ref), label = grid_runs_for_plot(rows)
+    compare.plot_comparison(doc, run_dir / "comparison.png", grid_stride_m=stride, grid_cadence_hz=cadence,
+                            grid_e_ref_j=e_ref, v_ref_mps=p.v_ref_mps, grid_label=label)
     print(table)
     print(f"wrote {run_dir / 'comparison.json'}, {run_dir / 'comparison.png'}"
           + (f" and {args.json}" if args.json else "") + f" in {time.perf_counter() - t_start:.1f} s")

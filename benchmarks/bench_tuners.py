@@ -49,14 +49,14 @@ GRID_SHARE_TARGET = 0.05  # issue 4: "simulating <= 5 % of the steps the full gr
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:
-    tmp = path.with_name(f".tmp-{path.name}.{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=1, default=float) + "\n")
-    os.replace(tmp, path)
+    from slip_env.files import atomic_write_json
+
+    atomic_write_json(path, obj, indent=1, default=float)
 
 
 def method_record(stride_error_m: float, cadence_error_hz: float, amplitude_error_mm: float, speed_mps: float,
                   status: str, strides: int, strides_to_target: int | None, wall_s: float, **extra: Any) -> dict:
-    from agents.cmaes import meets_target
+    from slip_env.measure import meets_target
 
     ok = status == "ok" and np.isfinite(stride_error_m)
     return {"stride_error_mm": float(stride_error_m) * 1e3, "cadence_error_hz": float(cadence_error_hz),
@@ -80,13 +80,13 @@ def run_pair(participant: str, seed: int, out: Path, timesteps: int, cmaes_evals
     ppo = train_ppo(participant, out / "runs" / f"{participant}_seed{seed}", seed=seed, timesteps=timesteps,
                     progress=progress)
     for m in ("ppo_episode", "ppo_step"):
-        r, f = ppo[m], ppo[m]["final"]
+        r, f = ppo[m], ppo[m].final
         rec[m] = method_record(f["stride_error_m"], f["cadence_error_hz"], f["amplitude_error_mm"], f["speed_mps"],
-                               f["status"], r["strides_simulated"], r["strides_to_target"], r["wall_s"],
+                               f["status"], r.strides_simulated, r.strides_to_target, r.wall_s,
                                weights=f["weights"], weights_range=f["weights_range"], e_ref_j=f["e_ref_j"],
                                e_ref_range_j=f["e_ref_range_j"],
                                curve=[(row["env_steps"], row["stride_error_m"], row["cadence_error_hz"],
-                                       row["meets_target"]) for row in r["curve"]])
+                                       row["meets_target"]) for row in r.curve])
     rec["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S")
     return rec
 
@@ -108,9 +108,9 @@ def grid_cost(participant: str, grid_dir: str, sample: int) -> dict[str, Any]:
             df = grid.load_grid(grid_dir, participant) if m["current_code"] else None
             if df is not None:
                 b = grid.best_match(df, participant)
-                out["best"] = method_record(b["stride_error_m"], b["cadence_error_hz"], b["amplitude_error_mm"],
-                                            b["speed_mps"], b["status"], out["total_steps"], None,
-                                            0.0, weights=list(b["weights"]), e_ref_j=b["e_ref_j"])
+                out["best"] = method_record(b.stride_error_m, b.cadence_error_hz, b.amplitude_error_mm,
+                                            b.speed_mps, b.status, out["total_steps"], None,
+                                            0.0, weights=list(b.weights), e_ref_j=b.e_ref_j)
             return out
     w, e = grid.grid_axes(participant)
     rng = np.random.default_rng(0)

@@ -20,6 +20,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from .model import kernel as K
+from .model.layout import RECORD, SUMMARY
 from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from .checks import check_range
 from .model.participants import G_MPS2, Participant, check_weights, get_participant
@@ -125,12 +126,10 @@ class Summary:
         return asdict(self)
 
 
-STRIDE_JSON_FIELDS = {
-    "touchdown_time_s": K.R_TD_T, "touchdown_x_m": K.R_TD_X, "liftoff_time_s": K.R_LO_T,
-    "apex_time_s": K.R_APEX_T, "apex_height_m": K.R_APEX_Y, "apex_speed_mps": K.R_APEX_VX,
-    "min_height_m": K.R_MIN_Y, "speed_mps": K.R_SPEED, "energy_j": K.R_E, "k_n_per_m": K.R_K,
-    "f_in_n": K.R_F, "stride_m": K.R_STRIDE, "period_s": K.R_PERIOD, "amplitude_m": K.R_AMP,
-}
+STRIDE_JSON_FIELDS = {name: RECORD.index(name) for name in (
+    "touchdown_time_s", "touchdown_x_m", "liftoff_time_s", "apex_time_s", "apex_height_m", "apex_speed_mps",
+    "min_height_m", "speed_mps", "energy_j", "k_n_per_m", "f_in_n", "stride_m", "period_s", "amplitude_m")}
+"""The record entries of a step in the JSON of ``simulate --json`` (with ``theta_deg`` added)."""
 
 
 @dataclass
@@ -162,8 +161,8 @@ class RunResult:
         return len(self.records) if self.status == "ok" else max(len(self.records) - 1, 0)
 
     def column(self, name: str) -> np.ndarray:
-        """A record column by ``kernel.RECORD_FIELDS`` name, complete steps only."""
-        return self.records[: self.n_complete, K.RECORD_FIELDS.index(name)]
+        """A record column by field name (``layout.RECORD``), complete steps only."""
+        return self.records[: self.n_complete, RECORD.index(name)]
 
     def strides(self) -> list[dict[str, float]]:
         out = []
@@ -190,7 +189,7 @@ class RunResult:
 
 # --------------------------------------------------------------------------- runs
 def simulate(participant: str | Participant = "P1", weights: Sequence[float] | None = None,
-             e_ref_j: float | None = None, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
+             e_ref_j: float | None = None, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
              integrator: str = "fast", **overrides: Any) -> RunResult:
     """Simulate one run from the participant's initial apex (Table 2).
 
@@ -229,7 +228,7 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
 
 
 def simulate_batch(participants: Participant | str | Sequence[Participant | str], weights: np.ndarray,
-                   e_ref_j: np.ndarray, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
+                   e_ref_j: np.ndarray, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
                    threads: int | None = None, records: bool = False) -> dict[str, np.ndarray]:
     """Run a batch of (participant, weights, E_ref) combinations in one compiled call.
 
@@ -286,7 +285,7 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         nsteps = K.run_batch(params, states, max_steps, summaries, recs, records)
     finally:
         numba.set_num_threads(old)
-    out = {name: summaries[:, i].copy() for i, name in enumerate(K.SUMMARY_FIELDS)}
+    out = {name: summaries[:, i].copy() for i, name in enumerate(SUMMARY.fields)}
     out["status_name"] = np.array([STATUS_NAMES[int(s)] for s in out["status"]])
     if records:
         out["records"] = recs
@@ -296,6 +295,6 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
 
 def summaries_to_records(batch: dict[str, np.ndarray]) -> Iterable[Summary]:
     """Turn a :func:`simulate_batch` result into :class:`Summary` objects."""
-    arr = np.stack([batch[name] for name in K.SUMMARY_FIELDS], axis=1)
+    arr = np.stack([batch[name] for name in SUMMARY.fields], axis=1)
     for row in arr:
         yield Summary.from_array(row)

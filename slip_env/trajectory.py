@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -34,7 +35,7 @@ from .model.options import DEFAULT_OPTIONS, ModelOptions
 from .checks import check_range
 from .model.participants import Participant, check_weights, get_participant
 from .model.reference import stance_reference
-from .simulate import RunResult, Summary, make_params, make_state
+from .simulate import DEFAULT_DURATION_S, RunResult, Summary, make_params, make_state
 
 RATE_RANGE_HZ = (1.0, 1e5)
 """Allowed sampling rates (Hz) of :func:`sample_trajectory`."""
@@ -53,8 +54,135 @@ def _flight(t: np.ndarray, t0: float, x0: float, y0: float, vx0: float, vy0: flo
     out["cog_vy_mps"][idx] = vy0 - g * tau
 
 
+@dataclass(frozen=True)
+class DenseStep:
+    """One complete step of a dense run: the apex it started from (t, x, y, vx, vy), its
+    touchdown (layout ``TD_*``) and take-off (``TO_*``), the stance's dense solutions (one per
+    phase), the controls it ran with and the time of the next apex."""
+
+    apex: tuple[float, float, float, float, float]
+    td: np.ndarray
+    res: np.ndarray
+    sols: list
+    k_n_per_m: float
+    f_in_n: float
+    t_next_apex_s: float
+
+
+def dense_run(p: Participant, weights: Sequence[float], e_ref_j: float | None, duration_s: float,
+              options: ModelOptions) -> tuple[RunResult, list[DenseStep]]:
+    """Stage 1: the run of :func:`slip_env.model.reference.run_one_reference` step by step, keeping
+    each stance's dense solutions."""
+    par = make_params(p, weights, e_ref_j, options, duration_s)
+    state = make_state(p, par)
+    recs = np.zeros((K.max_steps_for(duration_s), K.NR))
+    steps: list[DenseStep] = []
+    n = 0
+    status = K.ST_OK
+    t_wall = time.perf_counter()
+    while n < recs.shape[0] and state[K.S_T] < par[K.P_DUR]:
+        K.update_controls(state, par)
+        apex = (float(state[K.S_T]), float(state[K.S_X]), float(state[K.S_Y]), float(state[K.S_VX]),
+                float(state[K.S_VY]))
+        td = np.empty(K.NTD)
+        status = int(K.pre_stance(state, par, recs[n], td))
+        n += 1
+        if status != K.ST_OK:
+            break
+        res = np.empty(K.NTO)
+        k_now = float(state[K.S_K])
+        f_now = float(state[K.S_F])
+        status, sols = stance_reference(td[K.TD_XREL], td[K.TD_Y], td[K.TD_VX], td[K.TD_VY], k_now,
+                                        float(par[K.P_C]), float(par[K.P_L0]), float(par[K.P_M]), float(par[K.P_G]),
+                                        f_now, int(par[K.P_TAKEOFF]), float(par[K.P_FLOOR]), float(par[K.P_MAXST]),
+                                        res, options.rtol, dense=True)
+        status = int(status)
+        if status != K.ST_OK:
+            state[K.S_STATUS] = status
+            break
+        status = int(K.post_stance(state, par, recs[n - 1], td, res))
+        if status != K.ST_OK:
+            break
+        steps.append(DenseStep(apex, td.copy(), res.copy(), sols, k_now, f_now, float(state[K.S_T])))
+    wall = time.perf_counter() - t_wall
+    u = np.zeros(K.NU)
+    K.summarize(recs, n, status, par, state, u)
+    run = RunResult(p, tuple(weights), float(par[K.P_EREF]), float(duration_s), options, "reference",
+                    recs[:n].copy(), Summary.from_array(u), wall, par)
+    return run, steps
+
+
+def _stance_samples(step: DenseStep, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The stance state (4, n) at times ``tau`` after touchdown and the push-off force there."""
+    xs = np.empty((4, tau.size))
+    push = np.empty(tau.size)
+    t_mc = float(step.res[K.TO_T_MC])
+    if len(step.sols) == 2:
+        before = tau < t_mc
+        if before.any():
+            xs[:, before] = step.sols[0].sol(tau[before])
+        if (~before).any():
+            xs[:, ~before] = step.sols[1].sol(tau[~before])
+        push[:] = np.where(before, 0.0, step.f_in_n)
+    else:  # extending at touchdown: the push is on from the start
+        if tau.size:
+            xs[:] = step.sols[0].sol(tau)
+        push[:] = step.f_in_n
+    return xs, push
+
+
+def sample_steps(steps: list[DenseStep], par: np.ndarray, rate_hz: float) -> dict[str, np.ndarray]:
+    """Stage 2: the dense run sampled at ``rate_hz`` (the arrays of :data:`TRAJECTORY_FIELDS`)."""
+    g, l0, c = float(par[K.P_G]), float(par[K.P_L0]), float(par[K.P_C])
+    t_end = steps[-1].t_next_apex_s if steps else 0.0
+    n_samp = int(math.floor(t_end * rate_hz + 1e-9)) + 1
+    t = np.arange(n_samp) / rate_hz
+    out: dict[str, Any] = {name: np.zeros(n_samp) for name in TRAJECTORY_FIELDS}
+    out["time_s"] = t
+    out["in_stance"] = np.zeros(n_samp, dtype=bool)
+    cop = out["cop_x_m"]
+    last_foot = float(steps[0].td[K.TD_FOOT]) if steps else 0.0
+    cop[:] = last_foot
+    for i, step in enumerate(steps):
+        td, res = step.td, step.res
+        t_td = float(td[K.TD_T])
+        t_lo = t_td + float(res[K.TO_DUR])
+        foot = float(td[K.TD_FOOT])
+        last = i == len(steps) - 1
+        i_a = int(np.searchsorted(t, step.apex[0], side="left"))
+        i_td = int(np.searchsorted(t, t_td, side="left"))
+        i_lo = int(np.searchsorted(t, t_lo, side="right"))
+        i_n = n_samp if last else int(np.searchsorted(t, step.t_next_apex_s, side="left"))
+        # flight from the apex down to touchdown
+        sl = slice(i_a, i_td)
+        _flight(t[sl], *step.apex, g, out, sl)
+        cop[sl] = last_foot
+        # stance: dense interpolants, one per phase (no push, then push from maximum compression)
+        sl = slice(i_td, i_lo)
+        xs, push = _stance_samples(step, t[sl] - t_td)
+        xr, y, vx, vy = xs
+        ll = np.sqrt(xr * xr + y * y)
+        ld = (xr * vx + y * vy) / ll
+        f_leg = step.k_n_per_m * (l0 - ll) - c * ld + push
+        out["cog_x_m"][sl] = foot + xr
+        out["cog_y_m"][sl] = y
+        out["cog_vx_mps"][sl] = vx
+        out["cog_vy_mps"][sl] = vy
+        out["grf_x_n"][sl] = f_leg * xr / ll
+        out["grf_y_n"][sl] = f_leg * y / ll
+        cop[sl] = foot
+        out["in_stance"][sl] = True
+        last_foot = foot
+        # flight from take-off up to the next apex
+        sl = slice(i_lo, i_n)
+        _flight(t[sl], t_lo, foot + float(res[K.TO_X]), float(res[K.TO_Y]), float(res[K.TO_VX]), float(res[K.TO_VY]),
+                g, out, sl)
+        cop[sl] = foot
+    return out
+
+
 def sample_trajectory(participant: str | Participant = "P1", weights: Sequence[float] | None = None,
-                      e_ref_j: float | None = None, duration_s: float = 60.0,
+                      e_ref_j: float | None = None, *, duration_s: float = DEFAULT_DURATION_S,
                       options: ModelOptions = DEFAULT_OPTIONS, rate_hz: float = 1000.0,
                       **overrides: Any) -> dict[str, Any]:
     """Simulate one run (reference integrator) and sample it densely.
@@ -74,102 +202,8 @@ def sample_trajectory(participant: str | Participant = "P1", weights: Sequence[f
     rate = check_range("rate_hz", rate_hz, *RATE_RANGE_HZ)
     p = get_participant(participant, **overrides)
     w = p.table4_weights if weights is None else check_weights(weights)
-    par = make_params(p, w, e_ref_j, options, duration_s)
-    state = make_state(p, par)
-    recs = np.zeros((K.max_steps_for(duration_s), K.NR))
-    g = float(par[K.P_G])
-    l0 = float(par[K.P_L0])
-    c = float(par[K.P_C])
-    rtol = options.rtol
-    steps: list[tuple] = []  # (apex (t, x, y, vx, vy), td buffer, res, sols, k, f_in, apex_next)
-    n = 0
-    status = K.ST_OK
-    t_wall = time.perf_counter()
-    while n < recs.shape[0] and state[K.S_T] < par[K.P_DUR]:
-        K.update_controls(state, par)
-        apex = (float(state[K.S_T]), float(state[K.S_X]), float(state[K.S_Y]), float(state[K.S_VX]),
-                float(state[K.S_VY]))
-        td = np.empty(K.NTD)
-        status = int(K.pre_stance(state, par, recs[n], td))
-        n += 1
-        if status != K.ST_OK:
-            break
-        res = np.empty(7)
-        k_now = float(state[K.S_K])
-        f_now = float(state[K.S_F])
-        status, sols = stance_reference(td[K.TD_XREL], td[K.TD_Y], td[K.TD_VX], td[K.TD_VY], k_now, c, l0,
-                                        float(par[K.P_M]), g, f_now, int(par[K.P_TAKEOFF]),
-                                        float(par[K.P_FLOOR]), float(par[K.P_MAXST]), res, rtol, dense=True)
-        status = int(status)
-        if status != K.ST_OK:
-            state[K.S_STATUS] = status
-            break
-        status = int(K.post_stance(state, par, recs[n - 1], td, res))
-        if status != K.ST_OK:
-            break
-        steps.append((apex, td.copy(), res.copy(), sols, k_now, f_now, float(state[K.S_T])))
-    wall = time.perf_counter() - t_wall
-    u = np.zeros(K.NU)
-    K.summarize(recs, n, status, par, state, u)
-    run = RunResult(p, tuple(w), float(par[K.P_EREF]), float(duration_s), options, "reference",
-                    recs[:n].copy(), Summary.from_array(u), wall, par)
-
-    t_end = steps[-1][6] if steps else 0.0
-    n_samp = int(math.floor(t_end * rate + 1e-9)) + 1
-    t = np.arange(n_samp) / rate
-    out: dict[str, Any] = {name: np.zeros(n_samp) for name in TRAJECTORY_FIELDS}
-    out["time_s"] = t
-    out["in_stance"] = np.zeros(n_samp, dtype=bool)
-    cop = out["cop_x_m"]
-    last_foot = float(steps[0][1][K.TD_FOOT]) if steps else 0.0
-    cop[:] = last_foot
-    for i, (apex, td, res, sols, k_now, f_now, t_next) in enumerate(steps):
-        t_td = float(td[K.TD_T])
-        t_lo = t_td + float(res[0])
-        foot = float(td[K.TD_FOOT])
-        last = i == len(steps) - 1
-        i_a = int(np.searchsorted(t, apex[0], side="left"))
-        i_td = int(np.searchsorted(t, t_td, side="left"))
-        i_lo = int(np.searchsorted(t, t_lo, side="right"))
-        i_n = n_samp if last else int(np.searchsorted(t, t_next, side="left"))
-        # flight from the apex down to touchdown
-        sl = slice(i_a, i_td)
-        _flight(t[sl], *apex, g, out, sl)
-        cop[sl] = last_foot
-        # stance: dense interpolants, one per phase (no push, then push from maximum compression)
-        sl = slice(i_td, i_lo)
-        tau = t[sl] - t_td
-        xs = np.empty((4, tau.size))
-        push = np.empty(tau.size)
-        t_mc = float(res[5])
-        if len(sols) == 2:
-            before = tau < t_mc
-            if before.any():
-                xs[:, before] = sols[0].sol(tau[before])
-            if (~before).any():
-                xs[:, ~before] = sols[1].sol(tau[~before])
-            push[:] = np.where(before, 0.0, f_now)
-        else:  # extending at touchdown: the push is on from the start
-            if tau.size:
-                xs[:] = sols[0].sol(tau)
-            push[:] = f_now
-        xr, y, vx, vy = xs
-        ll = np.sqrt(xr * xr + y * y)
-        ld = (xr * vx + y * vy) / ll
-        f_leg = k_now * (l0 - ll) - c * ld + push
-        out["cog_x_m"][sl] = foot + xr
-        out["cog_y_m"][sl] = y
-        out["cog_vx_mps"][sl] = vx
-        out["cog_vy_mps"][sl] = vy
-        out["grf_x_n"][sl] = f_leg * xr / ll
-        out["grf_y_n"][sl] = f_leg * y / ll
-        cop[sl] = foot
-        out["in_stance"][sl] = True
-        last_foot = foot
-        # flight from take-off up to the next apex
-        sl = slice(i_lo, i_n)
-        _flight(t[sl], t_lo, foot + float(res[1]), float(res[2]), float(res[3]), float(res[4]), g, out, sl)
-        cop[sl] = foot
+    run, steps = dense_run(p, w, e_ref_j, duration_s, options)
+    out: dict[str, Any] = sample_steps(steps, run.params, rate)
     out["run"] = run
     return out
 

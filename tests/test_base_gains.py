@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -15,7 +14,6 @@ import pytest
 from agents import base_gains as B
 from slip_env import PARTICIPANTS, simulate
 
-REPO = Path(__file__).resolve().parents[1]
 SMALL = dict(kk=(-1500.0, -500.0, 500.0), kth=(0.10, 0.20, 0.05), kf=(5.0, 15.0, 5.0))  # 27 runs
 
 
@@ -106,11 +104,11 @@ def test_cli_bad_arguments_exit_2(argv, needle, capsys):
     assert exc.value.code == 2 and err.count("\n") == 1 and needle in err
 
 
-def test_cli_runs(tmp_path):
+def test_cli_runs(tmp_path, repo):
     out = tmp_path / "b.json"
     res = subprocess.run([sys.executable, "-m", "agents.base_gains", "--participant", "P3", "--kk", "-2000", "-1000",
                           "1000", "--kth", "0.16", "0.16", "0.01", "--kf", "14", "14", "1", "--no-progress",
-                          "--json", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
+                          "--json", str(out)], cwd=repo, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert "Table 3" in res.stdout and "ours" in res.stdout
     d = json.loads(out.read_text())

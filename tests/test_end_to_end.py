@@ -5,27 +5,22 @@ settings) -> a comparison JSON whose target is the identified runner's measured 
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
 
 from agents import train
 from slip_env import get_participant, simulate
 from slip_env.cli import main as cli_main
-from slip_env.identify.synthetic import NOISY, write_synthetic_trial
+from slip_env.identify.synthetic import NOISY
 
 SMOKE = ["--timesteps", "2000", "--eval-freq", "1000", "--coarse-w-step", "1.0", "--coarse-e-step", "50",
          "--grid-workers", "1", "--cmaes-evals", "8", "--no-progress"]
 
 
 @pytest.fixture(scope="module")
-def runner_toml(tmp_path_factory):
+def runner_toml(tmp_path_factory, trial_csv):
     tmp = tmp_path_factory.mktemp("e2e")
-    csv = tmp / "trial.csv"
-    write_synthetic_trial("P4", csv, duration_s=20.0, noise=NOISY, seed=1)
+    csv = trial_csv("P4", duration_s=20.0, noise=NOISY, seed=1)
     toml = tmp / "runner.toml"
     assert cli_main(["identify", "--csv", str(csv), "--out", str(toml), "--name", "runner"]) == 0
     return tmp, toml

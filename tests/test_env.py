@@ -26,14 +26,6 @@ from slip_env.env.render import FRAME_SHAPE, MASS
 LAYOUTS = [(d, e) for d in ("step", "episode") for e in (True, False)]
 
 
-def table4_action(p, energy_action=True):
-    """Action mapping to participant p's Table 4 weights and E_ref (float64)."""
-    a = [w - 1.0 for w in p.table4_weights]
-    if energy_action:
-        a.append((p.table4_e_ref_j - p.e_min_j) / 150.0 - 1.0)
-    return np.array(a)
-
-
 def run_episode(env, actions, seed=None, max_steps=10_000):
     """Steps until the episode ends; actions is one action or a callable step -> action."""
     obs, _ = env.reset(seed=seed)
@@ -90,7 +82,7 @@ def test_module_prefixed_id_works_without_prior_import():
 
 # --------------------------------------------------------------------------- equivalence
 @pytest.mark.parametrize("name", list(PARTICIPANTS))
-def test_constant_table4_action_reproduces_simulate_records(name):
+def test_constant_table4_action_reproduces_simulate_records(name, table4_action):
     p = PARTICIPANTS[name]
     env = SlipRunEnv(name)
     a = table4_action(p)
@@ -104,7 +96,7 @@ def test_constant_table4_action_reproduces_simulate_records(name):
     assert ep["info"][-1]["apex_time_s"] >= 60.0 > ep["info"][-2]["apex_time_s"]
 
 
-def test_episode_decision_holds_first_action():
+def test_episode_decision_holds_first_action(table4_action):
     p = PARTICIPANTS["P1"]
     a0 = table4_action(p)
     rng = np.random.default_rng(1)
@@ -231,7 +223,7 @@ def test_fall_during_run_terminates():
     assert all(np.isfinite(ep["rew"]))
 
 
-def test_duration_truncates_like_simulate():
+def test_duration_truncates_like_simulate(table4_action):
     env = SlipRunEnv("P4", duration_s=2.0)
     ep = run_episode(env, table4_action(PARTICIPANTS["P4"]), seed=0)
     assert ep["end"] == (False, True)
@@ -282,7 +274,7 @@ def test_targets_default_to_table5_and_can_be_overridden():
     assert (env2.config.target_stride_m, env2.config.target_cadence_hz) == (0.83, 2.6)
 
 
-def test_observation_table_and_info_keys():
+def test_observation_table_and_info_keys(table4_action):
     env = SlipRunEnv("P1")
     assert len(OBS_NAMES) == env.observation_space.shape[0] == 14
     assert np.all(np.isfinite(env.observation_space.low)) and np.all(np.isfinite(env.observation_space.high))
@@ -319,7 +311,7 @@ def test_reset_options_switch_participant_and_noise():
 
 
 # --------------------------------------------------------------------------- render
-def test_render_rgb_array():
+def test_render_rgb_array(table4_action):
     env = gym.make(ENV_ID, render_mode="rgb_array", duration_s=5.0)
     env.reset(seed=0)
     for _ in range(5):

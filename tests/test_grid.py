@@ -19,7 +19,6 @@ from agents import grid as G
 from agents.grid.store import ShardStore, StoreLockedError
 from slip_env import DEFAULT_OPTIONS, PARTICIPANTS, simulate
 
-REPO = Path(__file__).resolve().parents[1]
 # tiny grid: weights {0, 1, 2}, E_ref in {E_min, E_min + 20, E_min + 40} -> 81 runs
 TINY = dict(w_step=1.0, e_step=20.0, e_span=40.0)
 
@@ -210,7 +209,7 @@ def _cli(*args: str) -> list[str]:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL])
-def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
+def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig, repo):
     """A real process killed mid-grid (SIGTERM, Ctrl-C to the process group, or kill -9),
     then restarted with the same command: nothing finished is lost or recomputed."""
     # ~6,500 runs of 60 s (seconds of work even on an idle machine), so the signal, sent once 3 shards
@@ -221,7 +220,7 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
     root = spec.root(tmp_path)
     # preexec: SIGINT at its default, as in a terminal (a job started in the background by a
     # non-interactive shell inherits SIGINT *ignored*, and Python keeps that)
-    proc = subprocess.Popen(_cli(*args), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    proc = subprocess.Popen(_cli(*args), cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 120
     while len(list(root.glob("shard-*.parquet"))) < 3:
@@ -243,7 +242,7 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig):
         assert "interrupted: " in err and " shards are stored in " in err, err
     before = _shard_stats(root)
     assert 3 <= len(before) < spec.n_shards, "the grid should have been stopped mid-way"
-    res = subprocess.run(_cli(*args), cwd=REPO, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(_cli(*args), cwd=repo, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     after = _shard_stats(root)
     assert len(after) == spec.n_shards
@@ -346,12 +345,12 @@ def test_cli_bad_arguments_exit_2(argv, needle, capsys, tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-def test_cli_subprocess_exit_code_and_summary(tmp_path):
-    bad = subprocess.run(_cli("--participant", "P1", "--e-span", "-5"), cwd=REPO, capture_output=True, text=True)
+def test_cli_subprocess_exit_code_and_summary(tmp_path, repo):
+    bad = subprocess.run(_cli("--participant", "P1", "--e-span", "-5"), cwd=repo, capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "e_span" in bad.stderr
     ok = subprocess.run(_cli("--participant", "P3", "--w-step", "1", "--e-step", "20", "--e-span", "40",
                              "--workers", "1", "--out", str(tmp_path), "--no-progress", "--json",
-                             str(tmp_path / "s.json")), cwd=REPO, capture_output=True, text=True, timeout=300)
+                             str(tmp_path / "s.json")), cwd=repo, capture_output=True, text=True, timeout=300)
     assert ok.returncode == 0, ok.stderr
     assert "81 runs" in ok.stdout and "best match" in ok.stdout
     s = json.loads((tmp_path / "s.json").read_text())

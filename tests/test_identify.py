@@ -1,7 +1,6 @@
 """Identification of SLIP parameters from treadmill trials (issue 5): recovery on synthetic
 trials, the participant TOML, the CLI and every bad-input case."""
 
-import dataclasses
 import math
 
 import numpy as np

@@ -6,12 +6,9 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
 
 from agents import train
 from agents import compare
@@ -145,9 +142,9 @@ def test_bad_arguments_exit_2_with_one_line(extra, words, capsys):
     assert len(err.splitlines()) == 1 and words in err and err.startswith("train.py: error:")
 
 
-def test_bad_argument_from_the_shell():
-    r = subprocess.run([sys.executable, str(ROOT / "train.py"), "--participant", "P9"], capture_output=True,
-                       text=True, cwd=ROOT, timeout=120)
+def test_bad_argument_from_the_shell(repo):
+    r = subprocess.run([sys.executable, str(repo / "train.py"), "--participant", "P9"], capture_output=True,
+                       text=True, cwd=repo, timeout=120)
     assert r.returncode == 2 and r.stdout == ""
     assert len(r.stderr.strip().splitlines()) == 1 and "unknown participant 'P9'" in r.stderr
 

@@ -86,8 +86,8 @@ def print_summary(s: GridSummary, wall_s: float, root: object) -> None:
 def run_command(argv: Sequence[str] | None) -> int:
     ns = build_parser().parse_args(argv)
     args = from_flags(GridArgs, ns)
-    spec = GridSpec.build(args.participant, args.w_step, args.e_step, args.e_span, args.duration,
-                          options_from_args(ns), args.shard_runs)
+    spec = GridSpec.build(args.participant, w_step=args.w_step, e_step=args.e_step, e_span=args.e_span,
+                          duration_s=args.duration, options=options_from_args(ns), shard_runs=args.shard_runs)
     check_backend(args.backend, args.workers, args.address)
     check_range("speed_tol", args.speed_tol, 0.0, 10.0, True, True)
     check_output("--json", args.json)

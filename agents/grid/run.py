@@ -8,7 +8,6 @@ import json
 import multiprocessing as mp
 import os
 import signal
-import sys
 import threading
 import time
 import uuid
@@ -64,7 +63,7 @@ def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
     ``(shard index, table, wall seconds)``."""
     t0 = time.perf_counter()
     run, weights, e_ref = combos(np.asarray(task.w_values), np.asarray(task.e_values), task.start, task.stop)
-    out = simulate_batch(task.participant, weights, e_ref, task.duration_s, task.options, threads=1)
+    out = simulate_batch(task.participant, weights, e_ref, duration_s=task.duration_s, options=task.options, threads=1)
     status = pd.Categorical(out["status_name"], categories=list(STATUS_NAMES))
     cols = {
         "run": run,

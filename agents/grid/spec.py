@@ -110,7 +110,7 @@ class GridSpec:
     @classmethod
     def build(cls, participant: str | Participant, w_step: float = DEFAULT_W_STEP,
               e_step: float = DEFAULT_E_STEP_J, e_span: float = DEFAULT_E_SPAN_J,
-              duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
+              duration_s: float = DEFAULT_DURATION_S, *, options: ModelOptions = DEFAULT_OPTIONS,
               shard_runs: int = DEFAULT_SHARD_RUNS) -> "GridSpec":
         p = get_participant(participant)
         w_step, e_step, e_span = _check_steps(w_step, e_step, e_span)

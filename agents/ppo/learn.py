@@ -37,7 +37,7 @@ def env_kwargs_for(participant: str | Participant, decision: str, extra: Mapping
 
 
 def make_train_env(participant: str | Participant, decision: str, n_envs: int, seed: int,
-                   hp: Mapping[str, Any], env_extra: Mapping[str, Any] | None = None) -> Any:
+                   hp: Mapping[str, Any], *, env_extra: Mapping[str, Any] | None = None) -> Any:
     """The training VecEnv wrapped in ``VecNormalize``.
 
     ``decision="episode"``: ``n_envs`` :class:`EpisodeBandit` envs in a ``DummyVecEnv``;

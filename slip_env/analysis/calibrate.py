@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 
-from ..model import kernel as K
 from ..model.options import AMPLITUDES, ANGLE_UNITS, EV_INITS, SPEED_MEASURES, TAKEOFFS, THETA_SIGNS, ModelOptions
 from ..measure import record_amplitude_m, window_mask
 from ..model.participants import PARTICIPANTS
@@ -80,7 +79,7 @@ def evaluate_options(opts: ModelOptions, duration_s: float = DEFAULT_DURATION_S,
         for p in PARTICIPANTS.values():
             w = np.array(list(itertools.product(SPREAD_WEIGHTS, repeat=3)))
             out = simulate_batch(p, w, np.full(len(w), p.table4_e_ref_j), duration_s=duration_s, options=opts)
-            ok = out["status"] == K.ST_OK
+            ok = out["status_name"] == "ok"
             rngs.append(float(np.ptp(out["stride_m"][ok])) if ok.sum() > 1 else 0.0)
         row["spread_stride_mm"] = 1e3 * float(np.mean(rngs))
     else:

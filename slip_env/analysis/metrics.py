@@ -36,7 +36,7 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from ..model import kernel as K
+from ..model.layout import RECORD
 from ..measure import mean_sd, window_mask
 from ..model.participants import TABLE5_CI_95, GaitStats, Participant
 
@@ -60,7 +60,7 @@ def steps_frame(run: "RunResult") -> pd.DataFrame:
     """Per-step records of a run as a DataFrame (complete steps only; a failing last step is
     dropped, as in :meth:`RunResult.strides`).
 
-    Columns: ``step`` (0-based), every ``kernel.RECORD_FIELDS`` entry (SI units: s, m, m/s, J,
+    Columns: ``step`` (0-based), every ``layout.RECORD`` field (SI units: s, m, m/s, J,
     N/m, rad, N), and derived ``theta_deg``, ``amplitude_mm``, ``cadence_hz`` (1 / period,
     steps/s), ``has_stride`` (False for step 0, which has no previous touchdown: its
     ``stride_m``, ``period_s`` and ``cadence_hz`` are 0) and ``in_window`` (the step belongs
@@ -68,7 +68,7 @@ def steps_frame(run: "RunResult") -> pd.DataFrame:
     """
     n = run.n_complete
     rec = np.asarray(run.records[:n], dtype=float)
-    df = pd.DataFrame(rec, columns=list(K.RECORD_FIELDS))
+    df = pd.DataFrame(rec, columns=list(RECORD.fields))
     df.insert(0, "step", np.arange(n, dtype=np.int64))
     df["theta_deg"] = np.degrees(df["theta_rad"].to_numpy())
     df["amplitude_mm"] = df["amplitude_m"].to_numpy() * 1e3
@@ -92,12 +92,11 @@ def window_samples(run: "RunResult") -> dict[str, np.ndarray]:
     """Per-step samples of the steady-state window: ``stride_m``, ``cadence_hz`` (1/period),
     ``speed_mps`` (v_ave), ``amplitude_mm``."""
     mask = steady_mask(run)
-    r = run.records[: run.n_complete][mask]
     return {
-        "stride_m": r[:, K.R_STRIDE].copy(),
-        "cadence_hz": 1.0 / r[:, K.R_PERIOD],
-        "speed_mps": r[:, K.R_SPEED].copy(),
-        "amplitude_mm": r[:, K.R_AMP] * 1e3,
+        "stride_m": run.column("stride_m")[mask],
+        "cadence_hz": 1.0 / run.column("period_s")[mask],
+        "speed_mps": run.column("speed_mps")[mask],
+        "amplitude_mm": run.column("amplitude_m")[mask] * 1e3,
     }
 
 

@@ -26,7 +26,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..files import atomic_write
-from ..model import kernel as K
+from ..model.layout import RECORD
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulate import RunResult
@@ -61,8 +61,9 @@ def figure3(run: "RunResult", t_max_s: float | None = None, title: str | None = 
     traj = cog_trajectory(run, t_max_s) if trajectory is None else trajectory
     n = run.n_complete
     rec = run.records[:n]
-    t_apex = rec[:, K.R_APEX_T]
-    t_td = rec[:, K.R_TD_T]
+    col = RECORD.columns(rec)
+    t_apex = col["apex_time_s"]
+    t_td = col["touchdown_time_s"]
     keep_a = np.ones(n, dtype=bool) if t_max_s is None else t_apex <= t_max_s
     keep_t = np.ones(n, dtype=bool) if t_max_s is None else t_td <= t_max_s
     t_samp = np.asarray(traj["time_s"])
@@ -83,23 +84,23 @@ def figure3(run: "RunResult", t_max_s: float | None = None, title: str | None = 
     ax.set_ylabel("COG height (m)")
 
     ax = axes[1]
-    ax.plot(t_apex[keep_a], rec[keep_a, K.R_SPEED], color="tab:blue", marker=".", ms=3, lw=1, label="v_ave (per step)")
+    ax.plot(t_apex[keep_a], col["speed_mps"][keep_a], color="tab:blue", marker=".", ms=3, lw=1, label="v_ave (per step)")
     ax.axhline(p.v_ref_mps, color="tab:red", lw=1, label=f"v_ref = {p.v_ref_mps:g} m/s")
     ax.set_ylabel("speed (m/s)")
     ax.legend(loc="lower right", fontsize="small")
 
     ax = axes[2]
-    ax.plot(t_apex[keep_a], rec[keep_a, K.R_E], color="tab:purple", marker=".", ms=3, lw=1, label="E (per step)")
+    ax.plot(t_apex[keep_a], col["energy_j"][keep_a], color="tab:purple", marker=".", ms=3, lw=1, label="E (per step)")
     ax.axhline(run.e_ref_j, color="tab:red", lw=1, label=f"E_ref = {run.e_ref_j:g} J")
     ax.set_ylabel("energy (J)")
     ax.legend(loc="lower right", fontsize="small")
 
     ax = axes[3]
-    ax.plot(t_td[keep_t], np.degrees(rec[keep_t, K.R_TH]), color="tab:green", marker=".", ms=3, lw=1)
+    ax.plot(t_td[keep_t], np.degrees(col["theta_rad"][keep_t]), color="tab:green", marker=".", ms=3, lw=1)
     ax.set_ylabel("theta (deg)", color="tab:green")
     ax.tick_params(axis="y", colors="tab:green")
     ax2 = ax.twinx()
-    ax2.plot(t_td[keep_t], rec[keep_t, K.R_K] * 1e-3, color="tab:blue", marker=".", ms=3, lw=1)
+    ax2.plot(t_td[keep_t], col["k_n_per_m"][keep_t] * 1e-3, color="tab:blue", marker=".", ms=3, lw=1)
     ax2.set_ylabel("k (kN/m)", color="tab:blue")
     ax2.tick_params(axis="y", colors="tab:blue")
     ax.set_xlabel("time (s)")

@@ -1,6 +1,6 @@
 """``rgb_array`` picture of the SLIP runner (numpy only): ground, leg, mass, recent COG trace.
 
-The COG trace is rebuilt from the per-step records (layout ``kernel.R_*``): the flight
+The COG trace is rebuilt from the per-step records (``layout.RECORD``): the flight
 phases are the exact ballistic parabolas between apex, touchdown and take-off; the stance
 phase is the quadratic through touchdown, the lowest point (placed above the foot) and
 take-off, an approximation (the stance trajectory is not stored).
@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..model import kernel as K
+from ..model.layout import PARAMS, RECORD, STATE
 
 WIDTH_PX = 600
 HEIGHT_PX = 400
@@ -81,16 +81,17 @@ def _flight(x0: float, y0: float, x1: float, y1: float, apex_at_start: bool, n: 
 def step_trace(rec: np.ndarray, prev_apex: tuple[float, float] | None, l0_m: float, g: float) -> np.ndarray:
     """COG points (x, y) of one recorded step: flight from ``prev_apex`` (if known) to
     touchdown, stance through the lowest point, flight from take-off to the apex."""
-    td_x, td_y = rec[K.R_TD_X], rec[K.R_TD_Y]
-    ax, ay, vx = rec[K.R_APEX_X], rec[K.R_APEX_Y], rec[K.R_APEX_VX]
-    dt = rec[K.R_APEX_T] - rec[K.R_LO_T]
+    r = RECORD.as_dict(rec)
+    td_x, td_y = r["touchdown_x_m"], r["touchdown_height_m"]
+    ax, ay, vx = r["apex_x_m"], r["apex_height_m"], r["apex_speed_mps"]
+    dt = r["apex_time_s"] - r["liftoff_time_s"]
     lo_x, lo_y = ax - vx * dt, ay - 0.5 * g * dt * dt
-    foot_x = td_x + l0_m * math.sin(rec[K.R_TH])
+    foot_x = td_x + l0_m * math.sin(r["theta_rad"])
     parts = []
     if prev_apex is not None:
         parts.append(_flight(prev_apex[0], prev_apex[1], td_x, td_y, True))
     xs = np.array([td_x, foot_x, lo_x])
-    ys = np.array([td_y, rec[K.R_MIN_Y], lo_y])
+    ys = np.array([td_y, r["min_height_m"], lo_y])
     if np.all(np.diff(xs) > 0):
         xq = np.linspace(td_x, lo_x, 12)
         parts.append(np.stack([xq, np.polyval(np.polyfit(xs, ys, 2), xq)], axis=1))
@@ -101,11 +102,10 @@ def step_trace(rec: np.ndarray, prev_apex: tuple[float, float] | None, l0_m: flo
 
 
 def render_runner(history: Sequence[np.ndarray], state: np.ndarray, params: np.ndarray) -> np.ndarray:
-    """A (400, 600, 3) uint8 frame of the runner at its current apex ``state`` (layout
-    ``kernel.S_*``) with the COG trace of the recorded steps ``history`` (oldest first)."""
-    l0 = float(params[K.P_L0])
-    g = float(params[K.P_G])
-    x, y, th = float(state[K.S_X]), float(state[K.S_Y]), float(state[K.S_TH])
+    """A (400, 600, 3) uint8 frame of the runner at its current apex ``state`` (``layout.STATE``) with the COG trace of the recorded steps ``history`` (oldest first)."""
+    par, st = PARAMS.as_dict(params), STATE.as_dict(state)
+    l0, g = par["l0_m"], par["g_mps2"]
+    x, y, th = st["x_m"], st["y_m"], st["theta_rad"]
     if not all(math.isfinite(v) for v in (x, y, th, l0)):
         x, y, th = 0.0, l0, 0.0
     s = HEIGHT_PX / (1.7 * l0)
@@ -115,9 +115,10 @@ def render_runner(history: Sequence[np.ndarray], state: np.ndarray, params: np.n
     for rec in history:
         pts = step_trace(rec, prev, l0, g)
         cv.polyline(pts, TRACE, 2.5)
-        foot_x = rec[K.R_TD_X] + l0 * math.sin(rec[K.R_TH])
+        r = RECORD.as_dict(rec)
+        foot_x = r["touchdown_x_m"] + l0 * math.sin(r["theta_rad"])
         cv.segment((foot_x - 0.03, 0.0), (foot_x + 0.03, 0.0), FOOT, 4.0)
-        prev = (rec[K.R_APEX_X], rec[K.R_APEX_Y])
+        prev = (r["apex_x_m"], r["apex_height_m"])
     foot = (x + l0 * math.sin(th), y - l0 * math.cos(th))
     cv.segment((x, y), foot, LEG, 5.0)
     cv.disc((x, y), MASS_RADIUS_PX, MASS)

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..checks import check_range
 from ..files import atomic_write
-from ..model import kernel as K
+from ..model.layout import RECORD
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..model.participants import Participant, get_participant
 from ..trajectory import sample_trajectory
@@ -69,25 +69,25 @@ def _window_stats(run, t0: float, t1: float, amplitude_mode: str) -> dict[str, A
     neighbours are complete too (so both apexes are in the trial) -- the same rules as
     :mod:`slip_env.identify`.
     """
-    recs = run.records[: run.n_complete]
-    td = recs[:, K.R_TD_T]
-    lo = recs[:, K.R_LO_T]
+    rec = RECORD.columns(run.records[: run.n_complete])
+    td = rec["touchdown_time_s"]
+    lo = rec["liftoff_time_s"]
     comp = (td > t0) & (lo < t1)
     idx = np.flatnonzero(comp)
     pairs = idx[1:][np.diff(idx) == 1]
     amp_i = np.array([i for i in idx if i - 1 in set(idx) and i + 1 in set(idx)], dtype=int)
-    th = recs[idx, K.R_TH]
-    foot = recs[idx, K.R_TD_X] + run.participant.l0_m * np.sin(th)
+    th = rec["theta_rad"][idx]
+    foot = rec["touchdown_x_m"][idx] + run.participant.l0_m * np.sin(th)
 
     def ms(v: np.ndarray) -> tuple[float, float]:
         return (float(v.mean()), float(v.std(ddof=1))) if v.size > 1 else (math.nan, math.nan)
 
-    stride, stride_sd = ms(recs[pairs, K.R_STRIDE])
+    stride, stride_sd = ms(rec["stride_m"][pairs])
     foot_stride, foot_stride_sd = ms(np.diff(foot)[np.diff(idx) == 1])
-    cad, cad_sd = ms(1.0 / recs[pairs, K.R_PERIOD])
-    amp, amp_sd = ms(recs[amp_i, K.R_AMP])
-    k_mean, k_sd = ms(recs[idx, K.R_K])
-    f_mean, f_sd = ms(recs[idx, K.R_F])
+    cad, cad_sd = ms(1.0 / rec["period_s"][pairs])
+    amp, amp_sd = ms(rec["amplitude_m"][amp_i])
+    k_mean, k_sd = ms(rec["k_n_per_m"][idx])
+    f_mean, f_sd = ms(rec["f_in_n"][idx])
     th_mean, th_sd = ms(np.degrees(th))
     # apex state of the flights between complete steps (start apex of step i = apex of step i-1)
     ap = idx[:-1][np.diff(idx) == 1]
@@ -100,15 +100,15 @@ def _window_stats(run, t0: float, t1: float, amplitude_mode: str) -> dict[str, A
         "foot_stride_m": foot_stride, "foot_stride_sd_m": foot_stride_sd,
         "cadence_hz": cad, "cadence_sd_hz": cad_sd,
         "amplitude_mm": amp * 1e3, "amplitude_sd_mm": amp_sd * 1e3,
-        "apex_height_m": float(recs[ap, K.R_APEX_Y].mean()) if ap.size else math.nan,
-        "apex_speed_mps": float(recs[ap, K.R_APEX_VX].mean()) if ap.size else math.nan,
-        "energy_j": float(recs[ap, K.R_E].mean()) if ap.size else math.nan,
-        "speed_mps": float(recs[pairs, K.R_SPEED].mean()) if pairs.size else math.nan,
+        "apex_height_m": float(rec["apex_height_m"][ap].mean()) if ap.size else math.nan,
+        "apex_speed_mps": float(rec["apex_speed_mps"][ap].mean()) if ap.size else math.nan,
+        "energy_j": float(rec["energy_j"][ap].mean()) if ap.size else math.nan,
+        "speed_mps": float(rec["speed_mps"][pairs].mean()) if pairs.size else math.nan,
         "amplitude_mode": amplitude_mode,
     }
 
 
-def synthetic_trial(participant: str | Participant = "P1", duration_s: float = 120.0, rate_hz: float = 1000.0,
+def synthetic_trial(participant: str | Participant = "P1", *, duration_s: float = 120.0, rate_hz: float = 1000.0,
                     noise: Sequence[float] = NOISE_FREE, seed: int = 0, warmup_s: float = WARMUP_S,
                     belt_speed_mps: float | None = None, weights: Sequence[float] | None = None,
                     e_ref_j: float | None = None, options: ModelOptions = DEFAULT_OPTIONS,
@@ -141,34 +141,12 @@ def synthetic_trial(participant: str | Participant = "P1", duration_s: float = 1
     p_noise = check_range("noise[1] (position SD, m)", noise[1], 0.0, 1.0)
     p = get_participant(participant, **overrides)
     v_b = p.v_ref_mps if belt_speed_mps is None else check_range("belt_speed_mps", belt_speed_mps, 0.0, 15.0)
-    traj = sample_trajectory(p, weights, e_ref_j, warm + dur, options, rate_hz)
+    traj = sample_trajectory(p, weights, e_ref_j, duration_s=warm + dur, options=options, rate_hz=rate_hz)
     run = traj["run"]
     if run.status != "ok":
         raise ValueError(f"the simulated run of {p.name} failed ({run.status}); no trial written")
-    t = traj["time_s"]
-    i0 = int(np.searchsorted(t, warm - 1e-9))
-    i1 = int(np.searchsorted(t, warm + dur + 1e-9))
-    sl = slice(i0, i1)
-    ts = t[sl]
-    t0 = float(ts[0])
-    x0 = float(traj["cog_x_m"][i0])
-    shift = x0 + v_b * (ts - t0)
-    cols = {
-        "time_s": ts - t0,
-        "grf_x_n": traj["grf_x_n"][sl].copy(),
-        "grf_y_n": traj["grf_y_n"][sl].copy(),
-        "cop_x_m": traj["cop_x_m"][sl] - shift,
-        "cog_x_m": traj["cog_x_m"][sl] - shift,
-        "cog_y_m": traj["cog_y_m"][sl].copy(),
-    }
-    rng = np.random.default_rng(seed)
-    if f_noise > 0.0:
-        peak = float(np.hypot(cols["grf_x_n"], cols["grf_y_n"]).max())
-        for name in ("grf_x_n", "grf_y_n"):
-            cols[name] = cols[name] + rng.normal(0.0, f_noise * peak, ts.size)
-    if p_noise > 0.0:
-        for name in ("cop_x_m", "cog_x_m", "cog_y_m"):
-            cols[name] = cols[name] + rng.normal(0.0, p_noise, ts.size)
+    cols, t_range = treadmill_frame(traj, warm, dur, v_b)
+    add_noise(cols, f_noise, p_noise, seed)
     truth = {
         "participant": p.name,
         "mass_kg": p.mass_kg,
@@ -184,8 +162,45 @@ def synthetic_trial(participant: str | Participant = "P1", duration_s: float = 1
         "warmup_s": warm,
         "summary": run.summary.as_dict(),
     }
-    truth.update(_window_stats(run, t0, float(ts[-1]), options.amplitude))
+    truth.update(_window_stats(run, *t_range, options.amplitude))
     return cols, truth
+
+
+def treadmill_frame(traj: dict[str, Any], warm_s: float, duration_s: float, belt_speed_mps: float
+                    ) -> tuple[dict[str, np.ndarray], tuple[float, float]]:
+    """The samples of ``traj`` (:func:`slip_env.trajectory.sample_trajectory`) in
+    [warm_s, warm_s + duration_s], moved into the treadmill frame (module docstring), as the CSV's
+    columns; also the (first, last) sample time of the trial in the run's time."""
+    t = traj["time_s"]
+    i0 = int(np.searchsorted(t, warm_s - 1e-9))
+    i1 = int(np.searchsorted(t, warm_s + duration_s + 1e-9))
+    sl = slice(i0, i1)
+    ts = t[sl]
+    t0 = float(ts[0])
+    x0 = float(traj["cog_x_m"][i0])
+    shift = x0 + belt_speed_mps * (ts - t0)
+    cols = {
+        "time_s": ts - t0,
+        "grf_x_n": traj["grf_x_n"][sl].copy(),
+        "grf_y_n": traj["grf_y_n"][sl].copy(),
+        "cop_x_m": traj["cop_x_m"][sl] - shift,
+        "cog_x_m": traj["cog_x_m"][sl] - shift,
+        "cog_y_m": traj["cog_y_m"][sl].copy(),
+    }
+    return cols, (t0, float(ts[-1]))
+
+
+def add_noise(cols: dict[str, np.ndarray], force_frac: float, position_m: float, seed: int) -> None:
+    """Independent Gaussian noise (module docstring, "Noise") added to the columns in place."""
+    rng = np.random.default_rng(seed)
+    n = cols["time_s"].size
+    if force_frac > 0.0:
+        peak = float(np.hypot(cols["grf_x_n"], cols["grf_y_n"]).max())
+        for name in ("grf_x_n", "grf_y_n"):
+            cols[name] = cols[name] + rng.normal(0.0, force_frac * peak, n)
+    if position_m > 0.0:
+        for name in ("cop_x_m", "cog_x_m", "cog_y_m"):
+            cols[name] = cols[name] + rng.normal(0.0, position_m, n)
 
 
 def write_trial_csv(cols: dict[str, np.ndarray], path: str | Path) -> None:
@@ -196,14 +211,14 @@ def write_trial_csv(cols: dict[str, np.ndarray], path: str | Path) -> None:
                                               fmt="%.10g"))
 
 
-def write_synthetic_trial(participant: str | Participant, path: str | Path, duration_s: float = 120.0,
+def write_synthetic_trial(participant: str | Participant, path: str | Path, *, duration_s: float = 120.0,
                           rate_hz: float = 1000.0, noise: Sequence[float] = NOISE_FREE, seed: int = 0,
                           **kwargs: Any) -> dict[str, Any]:
     """Write a synthetic treadmill trial CSV (see the module docstring for the format and frame).
 
     Takes the arguments of :func:`synthetic_trial` and returns its ``truth`` dict.
     """
-    cols, truth = synthetic_trial(participant, duration_s, rate_hz, noise, seed, **kwargs)
+    cols, truth = synthetic_trial(participant, duration_s=duration_s, rate_hz=rate_hz, noise=noise, seed=seed, **kwargs)
     write_trial_csv(cols, path)
     return truth
 

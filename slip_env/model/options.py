@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..checks import check_range
-from .layout import STATUS_NAMES
+from .layout import STATUS_NAMES  # noqa: F401  (re-exported: the names of the status codes)
 
 THETA_SIGNS = ("reversed", "printed")
 SPEED_MEASURES = ("apex", "touchdown")
