@@ -43,7 +43,7 @@ from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import GaitStats, Participant, get_participant
 from slip_env.measure import SPEED_TOL_MPS, match_error, meets_target, speed_ok
-from slip_env.simulate import simulate_batch
+from slip_env.simulate import DEFAULT_DURATION_S, simulate_batch
 from slip_env.strategy import actions_to_strategies
 
 FEASIBLE_BELOW = 10.0
@@ -94,7 +94,7 @@ class CMAESConfig:
     popsize: int | None = None
     max_evals: int = 1200
     stop_at_target: bool = False
-    duration_s: float = 60.0
+    duration_s: float = DEFAULT_DURATION_S
     speed_tol_mps: float = SPEED_TOL_MPS
     threads: int | None = None
 

@@ -107,13 +107,15 @@ def _parse(argv: Sequence[str] | None) -> Args:
 
 def resolve_hyperparams(args: Args) -> dict[str, dict[str, Any]]:
     """The yaml's phases with ``--n-envs`` and ``--hyperparams`` applied."""
-    from agents.ppo.hyperparams import HYPERPARAMS, apply_overrides, parse_overrides
+    from agents.ppo.hyperparams import HYPERPARAMS, apply_overrides, check_hyperparams, parse_overrides
 
     overrides = parse_overrides(args.hyperparam_overrides, list(HYPERPARAMS))
     if args.n_envs is not None:
         for kv in overrides.values():
             kv.setdefault("n_envs", args.n_envs)
-    return apply_overrides(HYPERPARAMS, overrides)
+    hps = apply_overrides(HYPERPARAMS, overrides)
+    check_hyperparams(hps)
+    return hps
 
 
 def resumed_args(run_dir: str, json: str | None, progress: bool) -> Args:

@@ -12,7 +12,8 @@
 #                                lr_final_fraction lr, progress in simulated steps of the phase
 #   bandit_reward                "mean" or "log" (agents.ppo.bandit.EpisodeBandit)
 #   steady_window_reward         reward only in the steady window (agents.ppo.bandit.SteadyWindowReward)
-# Why these values: docs/TUNING.md and agents/ppo/__init__.py.
+# Why these values: docs/TUNING.md and agents/ppo/__init__.py. Write floats with a dot (1.0e-4):
+# YAML 1.1 reads 1e-4 as text.
 
 SlipRun-v0:
   # 8 envs x 256 steps = 2048 steps per update, 10 epochs, minibatches of 512; gamma 0.95 (a

@@ -69,13 +69,24 @@ def parse_overrides(items: Sequence[str], phases: Sequence[str]) -> dict[str, di
         targets = [phase] if dot else list(phases)
         if dot and phase not in phases:
             raise ValueError(f"--hyperparams {item!r}: unknown phase {phase!r}; phases: {', '.join(phases)}")
-        try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError:
-            raise ValueError(f"--hyperparams {item!r}: the value is not valid YAML") from None
+        value = _value(raw, item)
         for ph in targets:
             out[ph][name] = value
     return out
+
+
+def _value(raw: str, item: str) -> Any:
+    """A ``key:value`` item's value: a number (``1e-3`` too, which YAML 1.1 would read as text),
+    else YAML (``true``, ``[64, 64]``, text)."""
+    for kind in (int, float):
+        try:
+            return kind(raw)
+        except ValueError:
+            pass
+    try:
+        return yaml.safe_load(raw)
+    except yaml.YAMLError:
+        raise ValueError(f"--hyperparams {item!r}: the value is not valid YAML") from None
 
 
 def apply_overrides(hps: Mapping[str, dict[str, Any]], overrides: Mapping[str, Mapping[str, Any]]
@@ -94,6 +105,34 @@ def apply_overrides(hps: Mapping[str, dict[str, Any]], overrides: Mapping[str, M
                 raise ValueError(f"--hyperparams: {key!r} is not a PPO, RL Zoo or train.py hyperparameter")
             out[phase][key] = value
     return out
+
+
+INT_KEYS = {"n_envs": 1, "n_steps": 1, "batch_size": 1, "n_epochs": 1, "n_timesteps": 1}
+"""Integer hyperparameters and their lowest allowed value."""
+
+FLOAT_KEYS = {"learning_rate": (0.0, 1.0, False), "gamma": (0.0, 1.0, True), "gae_lambda": (0.0, 1.0, True),
+              "clip_range": (0.0, 10.0, False), "ent_coef": (0.0, 10.0, True), "vf_coef": (0.0, 10.0, True),
+              "max_grad_norm": (0.0, 1e6, False), "lr_power": (0.0, 10.0, True), "lr_final_fraction": (0.0, 1.0, True)}
+"""Numeric hyperparameters: (low, high, low inclusive); high is inclusive."""
+
+
+def check_hyperparams(hps: Mapping[str, Mapping[str, Any]]) -> None:
+    """ValueError naming the phase, the key and the allowed range of the first bad hyperparameter
+    (so that a bad override fails before any training)."""
+    from slip_env.checks import check_int, check_range
+
+    for phase, hp in hps.items():
+        for key, lo in INT_KEYS.items():
+            if key in hp:
+                check_int(f"hyperparameter {phase}.{key}", hp[key], lo)
+        for key, (lo, hi, lo_inc) in FLOAT_KEYS.items():
+            if key in hp:
+                check_range(f"hyperparameter {phase}.{key}", hp[key], lo, hi, lo_inc, True)
+        parse_mapping(hp.get("policy_kwargs"), f"hyperparameter {phase}.policy_kwargs")
+        normalize_arguments(hp)
+        if hp.get("bandit_reward", "mean") not in ("mean", "log"):
+            raise ValueError(f"hyperparameter {phase}.bandit_reward must be one of mean, log; "
+                             f"got {hp['bandit_reward']!r}")
 
 
 # --------------------------------------------------------------------------- to SB3

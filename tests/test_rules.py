@@ -1,0 +1,99 @@
+"""Each rule is defined once (issue 8): the compiled kernel's twins of the measurement rules equal
+:mod:`slip_env.measure`, the env's action map is :mod:`slip_env.strategy`'s, the layouts'
+constants are generated from their names, the numba cache guard notices a stale cache, and the
+env's documented argument defaults are the settings' own."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+
+from slip_env import PARTICIPANTS, ModelOptions, simulate
+from slip_env.env import SlipRunEnv
+from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, EnvSettings, RewardSpec
+from slip_env.measure import amplitude_m, mean_sd, record_amplitude_m, window_mask
+from slip_env.model import kernel as K
+from slip_env.model import layout as L
+from slip_env.model.jit import refresh_stale_cache, source_stamp
+from slip_env.model.options import AMPLITUDES
+from slip_env.strategy import actions_to_strategies, strategy_to_action
+
+
+@pytest.mark.parametrize("amplitude", AMPLITUDES)
+def test_kernel_amplitude_and_window_equal_the_measure_rules(amplitude):
+    for p in PARTICIPANTS.values():
+        run = simulate(p, duration_s=30.0, options=ModelOptions(amplitude=amplitude, window_s=7.0))
+        amp = run.column("amplitude_m")
+        assert np.array_equal(amp, record_amplitude_m(run.records[: run.n_complete], amplitude))
+        mask = window_mask(run.column("apex_time_s"), 7.0)
+        s = run.summary
+        assert mask.sum() == s.n_window > 0
+        m, sd = mean_sd(run.column("stride_m")[mask])
+        assert m == pytest.approx(s.stride_m, rel=1e-13) and sd == pytest.approx(s.stride_sd_m, rel=1e-9)
+        assert np.mean(amp[mask]) * 1e3 == pytest.approx(s.amplitude_mm, rel=1e-13)
+
+
+def test_amplitude_definitions_and_unknown_one():
+    assert amplitude_m(1.10, 0.98, 1.05, 1.00, "half_peak_to_peak") == pytest.approx(0.06)
+    assert amplitude_m(1.10, 0.98, 1.05, 1.00, "peak_to_peak") == pytest.approx(0.12)
+    assert amplitude_m(1.10, 0.98, 1.05, 1.00, "apex_above_touchdown") == pytest.approx(0.05)
+    with pytest.raises(ValueError, match="amplitude must be one of"):
+        amplitude_m(1.0, 0.9, 1.0, 0.9, "rms")
+
+
+def test_window_of_a_short_run():
+    assert window_mask(np.array([]), 20.0).tolist() == []
+    assert window_mask(np.array([0.4]), 20.0).tolist() == [False]  # the first step has no stride
+    assert window_mask(np.array([0.4, 0.8, 30.0, 50.0]), 20.0).tolist() == [False, False, True, True]
+
+
+def test_env_action_map_is_the_strategy_map():
+    env = SlipRunEnv("P3")
+    rng = np.random.default_rng(1)
+    z = rng.uniform(-1.5, 1.5, size=(20, 4))
+    w, e = actions_to_strategies(z, PARTICIPANTS["P3"].e_min_j)
+    for i in range(len(z)):
+        ww, ee = env.action_to_controls(z[i])
+        assert ww == tuple(w[i]) and ee == e[i]  # bit for bit: one compiled function
+    a = strategy_to_action((0.5, 1.25, 2.0), 850.0, 770.0)
+    assert a.tolist() == [-0.5, 0.25, 1.0, 80.0 / 150.0 - 1.0]
+    assert strategy_to_action((1, 1, 1), None, 770.0).shape == (3,)
+
+
+def test_layout_constants_are_generated_from_the_names():
+    for lay in L.LAYOUTS + (OBS, INFO, CFG):
+        for i, (key, field) in enumerate(zip(lay.keys, lay.fields)):
+            assert lay.index(field) == i
+            if lay in L.LAYOUTS:
+                assert getattr(K, f"{lay.prefix}_{key}") == i
+    assert (K.NP, K.NS, K.NR, K.NU) == (L.PARAMS.size, L.STATE.size, L.RECORD.size, L.SUMMARY.size)
+    assert L.STATUS_NAMES[K.ST_NONFINITE] == "nonfinite"
+    with pytest.raises(KeyError, match="not a R_ column"):
+        L.RECORD.index("stride_mm")
+    with pytest.raises(ValueError, match="unique"):
+        L.Layout("X", (("A", "a"), ("A", "b")))
+    assert OBS.fields == tuple(f[1] for f in OBS_SPEC)
+    assert OBS_LOW.tolist() == [f[2] for f in OBS_SPEC] and OBS_HIGH.tolist() == [f[3] for f in OBS_SPEC]
+
+
+def test_cache_guard_recompiles_only_a_stale_module():
+    assert refresh_stale_cache(lambda: 7, {"__name__": "m"}, 7) is False
+    assert refresh_stale_cache(lambda: 7, {"__name__": "m"}, 8) is True
+    assert K._dependency_stamp() == K.DEPENDENCY_STAMP == source_stamp(L)
+
+
+def test_env_docstring_states_the_settings_defaults():
+    """The Arguments table of SlipRunEnv's contract restates EnvSettings' and RewardSpec's defaults."""
+    rows = dict(re.findall(r"^\s*\| (\w[\w, ]*) \| ([^|]+) \|", SlipRunEnv.__doc__, re.M))
+    table = {}
+    for names, default in rows.items():
+        for name in names.split(", "):
+            table[name.strip()] = default.strip()
+    for f in dataclasses.fields(EnvSettings) + dataclasses.fields(RewardSpec):
+        if f.name == "options":
+            continue
+        want = f'"{f.default}"' if isinstance(f.default, str) else str(f.default)
+        assert table[f.name] == want, f.name

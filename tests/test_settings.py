@@ -1,0 +1,125 @@
+"""Settings defined once: the PPO hyperparameter file (RL Zoo format) and its overrides, flags
+generated from settings dataclasses, and the one atomic write."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import MISSING, dataclass
+
+import pytest
+
+from agents.ppo.hyperparams import (HYPERPARAMS, PHASE_ENTRIES, YAML_PATH, apply_overrides, load_hyperparams,
+                                    normalize_arguments, parse_mapping, parse_overrides, ppo_arguments)
+from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
+from slip_env.cli.common import Parser
+from slip_env.files import atomic_write, is_temp, write_together
+
+
+def test_the_yaml_is_rl_zoo_format_and_holds_train_pys_phases():
+    entries = load_hyperparams(YAML_PATH)
+    for phase, env_id in PHASE_ENTRIES.items():
+        hp = entries[env_id]
+        assert HYPERPARAMS[phase] == hp
+        assert hp["policy"] == "MlpPolicy" and isinstance(hp["policy_kwargs"], str)
+        args = ppo_arguments(hp)
+        assert set(args) >= {"n_steps", "batch_size", "learning_rate", "gamma", "policy_kwargs"}
+        assert "n_envs" not in args and "env_kwargs" not in args and "lr_power" not in args
+        assert args["policy_kwargs"]["net_arch"] == [64, 64]
+    assert normalize_arguments(HYPERPARAMS["step"]) == {"norm_obs": True, "norm_reward": True}
+    assert normalize_arguments(HYPERPARAMS["episode"]) == {"norm_obs": False, "norm_reward": True}
+    assert HYPERPARAMS["step"]["env_kwargs"] == {"decision": "step", "term_clip": 1e6}
+
+
+def test_overrides_apply_per_phase_and_unknown_keys_are_refused():
+    ov = parse_overrides(["learning_rate:1e-3", "step.n_epochs:5", "episode.policy_kwargs:dict(net_arch=[32])"],
+                         ["step", "episode"])
+    assert ov == {"step": {"learning_rate": 1e-3, "n_epochs": 5},
+                  "episode": {"learning_rate": 1e-3, "policy_kwargs": "dict(net_arch=[32])"}}
+    hp = apply_overrides(HYPERPARAMS, ov)
+    assert hp["step"]["n_epochs"] == 5 and hp["episode"]["n_epochs"] == HYPERPARAMS["episode"]["n_epochs"]
+    assert ppo_arguments(hp["episode"])["policy_kwargs"] == {"net_arch": [32]}
+    assert HYPERPARAMS["step"]["n_epochs"] == 10  # the loaded table is untouched
+    with pytest.raises(ValueError, match="not a PPO, RL Zoo or train.py hyperparameter"):
+        apply_overrides(HYPERPARAMS, {"step": {"learning_rat": 1.0}})
+    for bad, words in ((["lr"], "key:value"), (["walk.n_steps:3"], "unknown phase"), (["n_steps:[1"], "YAML")):
+        with pytest.raises(ValueError, match=words):
+            parse_overrides(bad, ["step", "episode"])
+
+
+def test_rl_zoo_mapping_strings_are_read_without_executing_anything():
+    import torch.nn as nn
+
+    assert parse_mapping("dict(log_std_init=-1, activation_fn=nn.Tanh, net_arch=dict(pi=[8], vf=[8]))", "p") == \
+        {"log_std_init": -1, "activation_fn": nn.Tanh, "net_arch": {"pi": [8], "vf": [8]}}
+    assert parse_mapping("{'norm_obs': False}", "n") == {"norm_obs": False}
+    with pytest.raises(ValueError, match="cannot read"):
+        parse_mapping("__import__('os').system('true')", "p")
+
+
+def test_train_py_copies_the_hyperparameters_it_used():
+    from agents import train
+
+    args = train.parse_args(["--hyperparams", "step.n_epochs:3", "--n-envs", "4"])
+    assert args.hyperparams["step"]["n_epochs"] == 3 and args.hyperparams["step"]["n_envs"] == 4
+    assert args.hyperparams["episode"]["n_envs"] == 4
+    assert json.loads(json.dumps(args.hyperparams))["episode"]["learning_rate"] == 3e-3
+
+
+@pytest.mark.parametrize("item, words", [("step.gama:0.9", "gama"), ("n_steps:0", "step.n_steps must be an integer"),
+                                         ("episode.gamma:1.5", "episode.gamma must be finite and in [0, 1]"),
+                                         ("policy_kwargs:dict(net_arch=", "policy_kwargs")])
+def test_bad_override_is_one_line_before_any_work(item, words, capsys):
+    from agents import train
+
+    with pytest.raises(SystemExit) as e:
+        train.parse_args(["--hyperparams", item])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and len(err.splitlines()) == 1 and err.startswith("train.py: error:") and words in err
+
+
+@dataclass
+class _Demo:
+    path: str = setting(MISSING, "a required path")
+    count: int = setting(3, "how many", low=1, high=9)
+    rate: float | None = setting(None, "a rate", low=0.0, low_inclusive=False)
+    mode: str = setting("a", "which", choices=("a", "b"))
+    triple: tuple[float, float, float] = setting((1.0, 2.0, 3.0), "three numbers", nargs=3)
+    quiet: bool = setting(False, "less output")
+    progress: bool = setting(True, "bars", negate="--no-progress")
+
+    def __post_init__(self) -> None:
+        check_settings(self, label=flag_of)
+
+
+def test_flags_are_generated_from_the_fields():
+    ap = Parser(prog="demo")
+    add_flags(ap, _Demo)
+    d = from_flags(_Demo, ap.parse_args(["--path", "x", "--count", "5", "--rate", "0.5", "--triple", "4", "5", "6",
+                                         "--quiet", "--no-progress"]))
+    assert d == _Demo("x", 5, 0.5, "a", (4.0, 5.0, 6.0), True, False)
+    assert from_flags(_Demo, ap.parse_args(["--path", "y"])) == _Demo("y")
+    with pytest.raises(ValueError, match=r"--count must be an integer in \[1, 9\]"):
+        from_flags(_Demo, ap.parse_args(["--path", "y", "--count", "10"]))
+    with pytest.raises(ValueError, match=r"--rate must be finite and in \(0, inf\]"):
+        from_flags(_Demo, ap.parse_args(["--path", "y", "--rate", "0"]))
+    for argv, words in ((["--count", "1"], "required: --path"), (["--path", "y", "--mode", "c"], "invalid choice"),
+                        (["--path", "y", "--count", "x"], "invalid int value")):
+        with pytest.raises(ValueError, match=words):
+            ap.parse_args(argv)
+
+
+def test_atomic_write_names_the_target_and_leaves_no_temporary_file(tmp_path):
+    target = tmp_path / "a.json"
+    atomic_write(target, "{}\n")
+    assert target.read_text() == "{}\n"
+    with pytest.raises(ValueError, match=f"cannot write '{tmp_path / 'no' / 'b.json'}'"):
+        atomic_write(tmp_path / "no" / "b.json", "x")
+
+    def broken(path):
+        path.write_text("half")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(ValueError, match="No space left"):
+        write_together([(tmp_path / "c.txt", "c"), (tmp_path / "d.png", broken)])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]  # neither c.txt nor d.png nor a temp
+    assert not any(is_temp(p) for p in tmp_path.iterdir())
