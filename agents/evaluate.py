@@ -157,6 +157,15 @@ def _run_episodes(model: Any, venv: SlipRunVectorEnv, seed: int, deterministic: 
     return [np.array(r) for r in rows]
 
 
+def _vector_env(env_id: str) -> type:
+    from slip_env.env import SlipRunV1VectorEnv
+
+    classes = {"SlipRun-v0": SlipRunVectorEnv, "SlipRun-v1": SlipRunV1VectorEnv}
+    if env_id not in classes:
+        raise ValueError(f"env_id must be one of {', '.join(classes)}; got {env_id!r}")
+    return classes[env_id]
+
+
 def _exact_mean(x: np.ndarray) -> float:
     """Mean that returns a constant column's value exactly (weights of a constant policy)."""
     if len(x) == 0:
@@ -195,8 +204,8 @@ def episode_stats(ep: np.ndarray, window_s: float) -> EpisodeStats:
 
 def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_episodes: int = 1, seed: int = 0,
                     init_noise: float = 0.0, deterministic: bool = True,
-                    options: ModelOptions = DEFAULT_OPTIONS, **env_kwargs: Any) -> Evaluation:
-    """Run ``n_episodes`` deterministic SlipRun-v0 episodes with ``model.predict``.
+                    options: ModelOptions = DEFAULT_OPTIONS, env_id: str = "SlipRun-v0", **env_kwargs: Any) -> Evaluation:
+    """Run ``n_episodes`` deterministic episodes of ``env_id`` (SlipRun-v0 or -v1) with ``model.predict``.
 
     Args:
         model: a TacticsPolicy, an SB3 model or anything with SB3's ``predict``.
@@ -206,7 +215,8 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
         init_noise: initial-state perturbation in [0, 1] (see SlipRunEnv).
         deterministic: passed to ``predict``.
         options: simulator options; its ``window_s`` is the steady window.
-        **env_kwargs: further SlipRunEnv arguments (decision, energy_action, duration_s, targets,
+        env_id: ``"SlipRun-v0"`` or ``"SlipRun-v1"`` (its vector env runs the episodes).
+        **env_kwargs: further arguments of that env (decision, energy_action, duration_s, targets,
             reward weights, ...).
 
     Returns an :class:`Evaluation`: mean/std return, falls, steady stride/cadence/speed/amplitude
@@ -214,8 +224,8 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
     :class:`EpisodeStats`.
     """
     n_episodes = check_int("n_episodes", n_episodes, 1)
-    venv = SlipRunVectorEnv(n_episodes, participant=participant, init_noise=init_noise, options=options,
-                            **env_kwargs)
+    venv = _vector_env(env_id)(n_episodes, participant=participant, init_noise=init_noise, options=options,
+                               **env_kwargs)
     episodes = [episode_stats(ep, options.window_s) for ep in _run_episodes(model, venv, seed, deterministic)]
     returns = [e.total_reward for e in episodes]
     falls = [e.status for e in episodes if e.status != "ok"]

@@ -1,6 +1,6 @@
 """A strategy and its action: the map between an action in [-1, 1]^4 and the motion-tactics
 controls (w_k, w_theta, w_f, E_ref), defined once for the environment, the tuners and the
-baseline policy.
+baseline policy; and the physical estimate of the E_ref a runner needs (:func:`feasible_energy_j`).
 
 ::
 
@@ -9,7 +9,9 @@ baseline policy.
 
 SlipRun-v0 (and the grid and CMA-ES) use ``e_low = E_min`` (the participant's Table 3 value) and
 ``e_span = 300 J``: the paper's sweep of E_ref from E_min to E_min + 300 J (section 3.2.3); [0, 2]
-is the paper's weight range (section 3.2.3). Finite entries outside [-1, 1] are clipped. Without
+is the paper's weight range (section 3.2.3). SlipRun-v1 centres the range on
+:func:`feasible_energy_j` (``e_low = E* - h``, ``e_span = 2 h``), so that the neutral action
+already runs near the target. Finite entries outside [-1, 1] are clipped. Without
 an energy component (``energy_action=False``) E_ref is a fixed value.
 
 :func:`controls_from_action` is compiled (numba) so that the environment's compiled step calls
@@ -18,10 +20,13 @@ it; :func:`actions_to_strategies` applies the same function to a batch from Pyth
 
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
 
 import numpy as np
 from numba import njit
+
+from .model.participants import G_MPS2, Participant
 
 E_REF_SPAN_J = 300.0
 """E_ref range covered by the action above its low end: the paper sweeps E_ref from E_min to
@@ -67,4 +72,33 @@ def strategy_to_action(weights: Sequence[float], e_ref_j: float | None, e_low_j:
     return np.array(a, dtype=np.float64)
 
 
-__all__ = ["E_REF_SPAN_J", "controls_from_action", "actions_to_strategies", "strategy_to_action"]
+def steady_theta_rad(p: Participant, w_theta: float = 1.0) -> float:
+    """The steady landing angle with constant weights: Eq. 6 telescopes to theta0 + w_theta
+    K_theta_base (v_ref - vx0) once the speed tactic holds v_ref (docs/MODEL.md, "Point 3"; the
+    defaults ``theta_sign="reversed"`` and ``ev_init="initial"``)."""
+    return p.theta0_rad + w_theta * p.k_theta_base * (p.v_ref_mps - p.vx0_mps)
+
+
+def feasible_energy_j(p: Participant, stride_m: float, w_theta: float = 1.0) -> float:
+    """E*: the flight energy at which the runner runs with stride ``stride_m`` at v_ref, from the
+    model's geometry alone (nothing fitted to P1-P4).
+
+    In steady state the energy tactic holds E = E_ref (Eq. 7 integrates E_ref - E), and a step
+    lasts stride / v_ref (speed = stride x cadence). The stance covers about the leg's sweep,
+    2 L0 sin(theta) at about v_ref, with theta the steady landing angle (:func:`steady_theta_rad`);
+    the rest of the step is flight, symmetric about the apex, t_f = stride / v_ref - 2 L0
+    sin(theta) / v_ref. The apex is then g t_f^2 / 8 above the touchdown height L0 cos(theta),
+    and E* = m v_ref^2 / 2 + m g (L0 cos(theta) + g t_f^2 / 8): E_min of section 3.2.3 at the
+    steady angle plus the flight's height. For P1-P4 at their Table 5 strides E* is 929.6,
+    919.3, 802.4 and 708.5 J: 4.4, 4.5, 3.3 and 3.0 J below the E_ref that meets their targets
+    with weights 1 (933.9, 923.8, 805.7, 711.4 J), where they run 31, 28, 23 and 20 mm short
+    (docs/MODEL.md, "SlipRun-v1's energy estimate").
+    """
+    theta = steady_theta_rad(p, w_theta)
+    v = p.v_ref_mps
+    t_flight = max(stride_m / v - 2.0 * p.l0_m * math.sin(theta) / v, 0.0)
+    return 0.5 * p.mass_kg * v**2 + p.mass_kg * G_MPS2 * (p.l0_m * math.cos(theta) + G_MPS2 * t_flight**2 / 8.0)
+
+
+__all__ = ["E_REF_SPAN_J", "controls_from_action", "actions_to_strategies", "strategy_to_action", "steady_theta_rad",
+           "feasible_energy_j"]

@@ -28,6 +28,8 @@ def random_actions(rng, n, dim=4):
 def test_make_vec_vector_entry_point():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        # Gymnasium's own notice that a newer version (SlipRun-v1) is registered is expected
+        warnings.filterwarnings("ignore", message=".*SlipRun-v0 is out of date", category=DeprecationWarning)
         venv = gym.make_vec("SlipRun-v0", num_envs=5, vectorization_mode="vector_entry_point", participant="P2")
         venv_default = gym.make_vec("SlipRun-v0", num_envs=2)  # vector entry point is the default
     assert isinstance(venv, SlipRunVectorEnv) and isinstance(venv_default, SlipRunVectorEnv)

@@ -58,16 +58,28 @@ OBS_SPEC: tuple[tuple[str, str, float, float, str], ...] = (
      "the controller's stored previous speed error -e_v(i-1) / scale_speed_mps"),
     ("TIME", "time_frac", 0.0, 1.0, "elapsed simulated time / duration_s"),
 )
-OBS = Layout("O", ((k, n) for k, n, *_ in OBS_SPEC))
+OBS_SPEC_V1 = OBS_SPEC + (
+    # SlipRun-v1 adds the controls in effect and a coarse stride error (what a closed-loop tuner needs)
+    ("WK", "w_k_in_effect", -1.0, 1.0, "w_k - 1 of the step just run (its action entry)"),
+    ("WTH", "w_theta_in_effect", -1.0, 1.0, "w_theta - 1 of the step just run"),
+    ("WF", "w_f_in_effect", -1.0, 1.0, "w_f - 1 of the step just run"),
+    ("EACT", "e_ref_in_effect", -1.0, 1.0, "(E_ref - E*) / half span: the energy action of the step just run"),
+    ("ESTRIDE_M", "stride_error_coarse", -10.0, 10.0, "(stride - target_stride_m) / 0.1 m; 0 without a stride"),
+)
+OBS = Layout("O", ((k, n) for k, n, *_ in OBS_SPEC_V1))
+"""Observation layout; SlipRun-v0's observation is its first ``NO`` entries (:data:`OBS_SPEC`)."""
 OBS_FIELDS = tuple((n, lo, hi, d) for _, n, lo, hi, d in OBS_SPEC)
-"""(name, low, high, description) of each observation entry."""
-OBS_NAMES = OBS.fields
-OBS_LOW = np.array([f[2] for f in OBS_SPEC], dtype=np.float32)
-OBS_HIGH = np.array([f[3] for f in OBS_SPEC], dtype=np.float32)
-_OBS_LOW64 = OBS_LOW.astype(np.float64)
-_OBS_HIGH64 = OBS_HIGH.astype(np.float64)
+"""(name, low, high, description) of each SlipRun-v0 observation entry."""
+OBS_NAMES = tuple(f[0] for f in OBS_FIELDS)
+OBS_NAMES_V1 = OBS.fields
+_OBS_LOW64 = np.array([f[2] for f in OBS_SPEC_V1], dtype=np.float64)
+_OBS_HIGH64 = np.array([f[3] for f in OBS_SPEC_V1], dtype=np.float64)
+OBS_LOW = _OBS_LOW64[: len(OBS_SPEC)].astype(np.float32)
+OBS_HIGH = _OBS_HIGH64[: len(OBS_SPEC)].astype(np.float32)
 ENERGY_OBS_SCALE_J = 100.0
 """Scale of the ``energy_error`` observation (J)."""
+STRIDE_OBS_COARSE_M = 0.1
+"""Scale of SlipRun-v1's ``stride_error_coarse`` observation (m): +-1 m before it is clipped."""
 
 # --------------------------------------------------------------------------- info
 INFO = Layout("I", (
@@ -90,13 +102,16 @@ CFG = Layout("C", (
     ("WSTRIDE", "w_stride"), ("WCAD", "w_cadence"), ("WSPEED", "w_speed"), ("CLIP", "term_clip"),
     ("FALL", "fall_penalty"), ("KKB", "k_k_base"), ("KTHB", "k_theta_base"), ("KFB", "k_f_base"),
     ("ELOW", "e_ref_low_j"), ("ESPAN", "e_ref_span_j"), ("EREF", "e_ref_j"), ("EACT", "energy_action"),
-    ("EPISODE", "episode_decision"), ("K0", "k0_n_per_m"), ("MG", "weight_n"),
+    ("EPISODE", "episode_decision"), ("K0", "k0_n_per_m"), ("MG", "weight_n"), ("VERSION", "version"),
+    ("FILTER", "control_filter"),
 ))
 """Constants of one runner read by the compiled step (:meth:`RunnerConfig.cfg` fills them)."""
 
 for _lay in (OBS, INFO, CFG):
     globals().update(_lay.constants())
-NO, NI, NC = OBS.size, INFO.size, CFG.size
+NO, NO_V1, NI, NC = len(OBS_SPEC), OBS.size, INFO.size, CFG.size
+VERSIONS = (0, 1)
+"""The env versions (``SlipRun-v0``, ``SlipRun-v1``)."""
 
 INIT_NOISE_HALF_WIDTHS = {"theta0_deg": 2.0, "vx0_mps": 0.1, "y0_m": 0.02}
 """Half-widths of the uniform initial-apex perturbation at ``init_noise = 1`` (scaled
@@ -119,16 +134,24 @@ def _put(o, j, x):
 
 
 @njit(cache=True)
-def _pre_step(params, states, cfgs, acts, ctls, active):
-    """For each active row: map the action (every step, or only at the first step of an episode
-    when decision="episode") and write K_j = w_j K_j_base and E_ref into the row's parameters."""
+def _pre_step(params, states, cfgs, acts, ctls, goal, active):
+    """For each active row: map the action to its controls (every step, or only at the first step
+    of an episode when decision="episode"), let the controls in effect follow them (SlipRun-v1,
+    decision="step": ``u += control_filter (goal - u)``; else at once) and write K_j = w_j K_j_base
+    and E_ref into the row's parameters. ``goal`` (N, 4) is scratch space."""
     for i in range(params.shape[0]):
         if not active[i]:
             continue
         c = cfgs[i]
         u = ctls[i]
         if c[C_EPISODE] == 0.0 or states[i, K.S_N] == 0.0:
-            controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)
+            if c[C_FILTER] == 1.0 or c[C_EPISODE] == 1.0:
+                controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)
+            else:
+                g = goal[i]
+                controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, g)
+                for j in range(4):
+                    u[j] += c[C_FILTER] * (g[j] - u[j])
         params[i, K.P_KK] = u[0] * c[C_KKB]  # same products as simulate.set_gains
         params[i, K.P_KTH] = u[1] * c[C_KTHB]
         params[i, K.P_KF] = u[2] * c[C_KFB]
@@ -140,6 +163,12 @@ def _soft_sq(e, clip):
     """e^2 / (1 + e^2 / clip): ~e^2 for small e, increasing, always < clip (the term clip)."""
     e2 = e * e
     return e2 / (1.0 + e2 / clip)
+
+
+@njit(cache=True)
+def _closeness(e):
+    """SlipRun-v1's per-term reward 1 / (1 + |e|): 1 on target, decreasing, in (0, 1]."""
+    return 1.0 / (1.0 + abs(e))
 
 
 @njit(cache=True)
@@ -164,6 +193,12 @@ def _observe(par, s, c, u, stride, cad, spd, es, ec, ev, o):
     _put(o, O_VX, s[K.S_VX])
     _put(o, O_EPREV, -s[K.S_EVP] / c[C_SSPEED])
     _put(o, O_TIME, s[K.S_T] / par[K.P_DUR])
+    if o.shape[0] > NO:  # SlipRun-v1: the controls in effect and the coarse stride error
+        _put(o, O_WK, u[0] - 1.0)
+        _put(o, O_WTH, u[1] - 1.0)
+        _put(o, O_WF, u[2] - 1.0)
+        _put(o, O_EACT, (u[3] - c[C_ELOW]) / (0.5 * c[C_ESPAN]) - 1.0)
+        _put(o, O_ESTRIDE_M, es * c[C_SSTRIDE] / STRIDE_OBS_COARSE_M)
 
 
 @njit(cache=True)
@@ -191,17 +226,25 @@ def _post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
                 cad = 1.0 / r[K.R_PERIOD]
                 es = (stride - c[C_TSTRIDE]) / c[C_SSTRIDE]
                 ec = (cad - c[C_TCAD]) / c[C_SCAD]
-            rs = -c[C_WSTRIDE] * _soft_sq(es, c[C_CLIP])
-            rc = -c[C_WCAD] * _soft_sq(ec, c[C_CLIP])
-            rv = -c[C_WSPEED] * _soft_sq(ev, c[C_CLIP])
+            if c[C_VERSION] == 0.0:
+                rs = -c[C_WSTRIDE] * _soft_sq(es, c[C_CLIP])
+                rc = -c[C_WCAD] * _soft_sq(ec, c[C_CLIP])
+                rv = -c[C_WSPEED] * _soft_sq(ev, c[C_CLIP])
+            else:  # a weighted mean of closeness terms, in (0, 1]
+                wsum = c[C_WSTRIDE] + c[C_WCAD] + c[C_WSPEED]
+                rs = c[C_WSTRIDE] * _closeness(es) / wsum
+                rc = c[C_WCAD] * _closeness(ec) / wsum
+                rv = c[C_WSPEED] * _closeness(ev) / wsum
             f[I_AMP] = r[K.R_AMP]
             f[I_ENERGY] = r[K.R_E]
             f[I_APEX_Y] = r[K.R_APEX_Y]
             f[I_APEX_T] = r[K.R_APEX_T]
             f[I_TRUNC] = 1.0 if s[K.S_T] >= par[K.P_DUR] else 0.0
-        else:  # a fall: the worst tracking penalty for every step left, plus fall_penalty
-            n_left = max(par[K.P_DUR] - s[K.S_T], 0.0) * c[C_TCAD]
-            rf = -(c[C_FALL] + c[C_CLIP] * (c[C_WSTRIDE] + c[C_WCAD] + c[C_WSPEED]) * n_left)
+        else:  # a fall: v0 charges the worst tracking penalty for every step left, plus fall_penalty;
+            # v1 simply ends the episode (reward 0: the positive rewards of the steps left are lost)
+            if c[C_VERSION] == 0.0:
+                n_left = max(par[K.P_DUR] - s[K.S_T], 0.0) * c[C_TCAD]
+                rf = -(c[C_FALL] + c[C_CLIP] * (c[C_WSTRIDE] + c[C_WCAD] + c[C_WSPEED]) * n_left)
             f[I_TERM] = 1.0
         f[I_REWARD] = rs + rc + rv + rf
         f[I_STATUS] = status[i]
@@ -272,21 +315,78 @@ class EnvSettings:
     options: ModelOptions = DEFAULT_OPTIONS
 
 
-ENV_KWARGS = tuple(f.name for f in dataclasses.fields(EnvSettings)) + tuple(
-    f.name for f in dataclasses.fields(RewardSpec))
-"""Keyword arguments shared by the single and the vector env (besides participant, init_noise and
-render_mode): the fields of :class:`EnvSettings` and :class:`RewardSpec`."""
+@dataclass(frozen=True)
+class RewardSpecV1:
+    """SlipRun-v1's reward: weights and error scales of its closeness terms (see
+    :class:`~slip_env.env.sliprun.SlipRunV1Env`); the fields are its reward keyword arguments."""
+
+    w_stride: float = 1.0
+    w_cadence: float = 1.0
+    w_speed: float = 1.0
+    scale_stride_m: float = 0.005
+    scale_cadence_hz: float = 0.02
+    scale_speed_mps: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("w_stride", "w_cadence", "w_speed"):
+            check_range(name, getattr(self, name), 0.0, 1e6, True, True)
+        if self.w_stride + self.w_cadence + self.w_speed <= 0.0:
+            raise ValueError("w_stride + w_cadence + w_speed must be > 0 (the reward is their weighted mean)")
+        for name in ("scale_stride_m", "scale_cadence_hz", "scale_speed_mps"):
+            check_range(name, getattr(self, name), 0.0, 100.0, False, True)
+
+    term_clip = math.inf  # (v0's clip and fall penalty: not used by v1, which has no penalties)
+    fall_penalty = 0.0
 
 
-def settings_from_kwargs(kwargs: Mapping[str, Any]) -> tuple[EnvSettings, RewardSpec]:
-    """Split the env's keyword arguments into (:class:`EnvSettings`, :class:`RewardSpec`); an
-    unknown name is a ValueError listing the allowed ones. Reward values are validated here."""
-    unknown = sorted(set(kwargs) - set(ENV_KWARGS))
+E_REF_HALF_SPAN_J = 40.0
+"""SlipRun-v1's energy action: E_ref = E* + 40 J a_3. At about 6 mm of stride per joule
+(MODEL-NOTES point 4) +-40 J spans about +-0.24 m of stride around the estimate E*, whose error for
+P1-P4 is 3.0-4.5 J (:func:`slip_env.strategy.feasible_energy_j`)."""
+
+
+CONTROL_FILTER = 0.25
+"""SlipRun-v1's controls follow the action with a first-order lag: each step closes this fraction of
+the gap between the controls in effect and the action's (a time constant of about 4 steps, 1.5 s).
+Per-step exploration noise then reaches the tactics averaged: with SB3's initial noise (std 1) and
+no lag, 100 % of P1-P4's runs fall within 6-13 steps (docs/TUNING.md, "SlipRun-v1"). 1 = no lag."""
+
+
+@dataclass(frozen=True)
+class EnvSettingsV1(EnvSettings):
+    """SlipRun-v1's keyword arguments besides the participant, the reward, ``init_noise`` and
+    ``render_mode``: v0's, plus the half span of the energy action around E*."""
+
+    e_ref_half_span_j: float = E_REF_HALF_SPAN_J
+    control_filter: float = CONTROL_FILTER
+
+
+SETTINGS = {0: (EnvSettings, RewardSpec), 1: (EnvSettingsV1, RewardSpecV1)}
+"""Per version: its settings and reward dataclasses (their fields are its keyword arguments)."""
+
+
+def env_kwargs(version: int = 0) -> tuple[str, ...]:
+    """The keyword arguments of a version's envs (besides participant, init_noise, render_mode)."""
+    settings_cls, reward_cls = SETTINGS[version]
+    return tuple(f.name for f in dataclasses.fields(settings_cls)) + tuple(f.name for f in dataclasses.fields(reward_cls))
+
+
+ENV_KWARGS = env_kwargs(0)
+"""Keyword arguments shared by the single and the vector env of SlipRun-v0 (besides participant,
+init_noise and render_mode): the fields of :class:`EnvSettings` and :class:`RewardSpec`."""
+
+
+def settings_from_kwargs(kwargs: Mapping[str, Any], version: int = 0) -> tuple[EnvSettings, Any]:
+    """Split an env's keyword arguments into its settings and reward dataclasses (:data:`SETTINGS`);
+    an unknown name is a ValueError listing the allowed ones. Reward values are validated here."""
+    settings_cls, reward_cls = SETTINGS[version]
+    allowed = env_kwargs(version)
+    unknown = sorted(set(kwargs) - set(allowed))
     if unknown:
-        raise ValueError(f"unknown SlipRun argument(s) {unknown}; allowed: participant, init_noise, render_mode, "
-                         f"{', '.join(ENV_KWARGS)}")
-    reward = RewardSpec(**{k: v for k, v in kwargs.items() if k in RewardSpec.__dataclass_fields__})
-    settings = EnvSettings(**{k: v for k, v in kwargs.items() if k in EnvSettings.__dataclass_fields__})
+        raise ValueError(f"unknown SlipRun-v{version} argument(s) {unknown}; allowed: participant, init_noise, "
+                         f"render_mode, {', '.join(allowed)}")
+    reward = reward_cls(**{k: v for k, v in kwargs.items() if k in reward_cls.__dataclass_fields__})
+    settings = settings_cls(**{k: v for k, v in kwargs.items() if k in settings_cls.__dataclass_fields__})
     return settings, reward
 
 
@@ -303,13 +403,21 @@ class RunnerConfig:
     decision: str
     duration_s: float
     options: ModelOptions
-    reward: RewardSpec
+    reward: Any
     settings: EnvSettings = dataclasses.field(repr=False, default=EnvSettings())
+    version: int = 0
+    e_ref_low_j: float = math.nan
+    e_ref_span_j: float = E_REF_SPAN_J
+    control_filter: float = 1.0
 
     @classmethod
     def build(cls, participant: str | Participant = "P1", settings: EnvSettings = EnvSettings(),
-              reward: RewardSpec = RewardSpec()) -> "RunnerConfig":
-        """Validate (ValueError naming the parameter and its range) and fill the defaults."""
+              reward: Any = RewardSpec(), version: int = 0) -> "RunnerConfig":
+        """Validate (ValueError naming the parameter and its range) and fill the defaults.
+
+        The action's E_ref range: v0, E_min (Table 3) .. E_min + 300 J (section 3.2.3); v1,
+        E* +- ``e_ref_half_span_j``, E* = :func:`slip_env.strategy.feasible_energy_j` at the
+        target stride (also v1's default ``e_ref_j``)."""
         p = get_participant(participant)
         st = settings
         check_choice("decision", st.decision, DECISIONS)
@@ -318,21 +426,29 @@ class RunnerConfig:
             raise ValueError(f"options must be a ModelOptions, got {type(st.options).__name__}")
         stride = p.targets().stride_m if st.target_stride_m is None else st.target_stride_m
         cadence = p.targets().cadence_hz if st.target_cadence_hz is None else st.target_cadence_hz
-        e_ref = p.table4_e_ref_j if st.e_ref_j is None else st.e_ref_j
+        stride = check_range("target_stride_m", stride, 0.0, 5.0, False, True)
+        if version == 1:
+            half = check_range("e_ref_half_span_j", st.e_ref_half_span_j, 0.0, 1e4, False, True)  # type: ignore
+            lag = check_range("control_filter", st.control_filter, 0.0, 1.0, False, True)  # type: ignore
+            centre = strategy.feasible_energy_j(p, stride)
+            low, span, default_e_ref = centre - half, 2.0 * half, centre
+        else:
+            low, span, default_e_ref, lag = p.e_min_j, E_REF_SPAN_J, p.table4_e_ref_j, 1.0
+        e_ref = default_e_ref if st.e_ref_j is None else st.e_ref_j
         return cls(
-            participant=p,
-            target_stride_m=check_range("target_stride_m", stride, 0.0, 5.0, False, True),
+            participant=p, target_stride_m=stride,
             target_cadence_hz=check_range("target_cadence_hz", cadence, 0.0, 20.0, False, True),
             e_ref_j=check_range("e_ref_j", e_ref, *E_REF_RANGE, False, True),
             energy_action=bool(st.energy_action), decision=st.decision,
             duration_s=check_range("duration_s", st.duration_s, *DURATION_RANGE, False, True),
-            options=st.options, reward=reward, settings=st,
+            options=st.options, reward=reward, settings=st, version=version, e_ref_low_j=low, e_ref_span_j=span,
+            control_filter=lag,
         )
 
     def with_participant(self, participant: str | Participant) -> "RunnerConfig":
         """The same settings for another participant; the defaults the settings leave to the
         participant (targets, E_ref) follow the new one."""
-        return RunnerConfig.build(participant, self.settings, self.reward)
+        return RunnerConfig.build(participant, self.settings, self.reward, self.version)
 
     def params(self) -> np.ndarray:
         """Kernel parameter row (gains and E_ref are overwritten by every step's action)."""
@@ -354,13 +470,15 @@ class RunnerConfig:
         c[C_CLIP] = rw.term_clip
         c[C_FALL] = rw.fall_penalty
         c[C_KKB], c[C_KTHB], c[C_KFB] = p.k_k_base, p.k_theta_base, p.k_f_base
-        c[C_ELOW] = p.e_min_j  # the action's E_ref range: E_min (Table 3) .. E_min + 300 J
-        c[C_ESPAN] = E_REF_SPAN_J
+        c[C_ELOW] = self.e_ref_low_j  # the action's E_ref range (see build)
+        c[C_ESPAN] = self.e_ref_span_j
         c[C_EREF] = self.e_ref_j
         c[C_EACT] = 1.0 if self.energy_action else 0.0
         c[C_EPISODE] = 1.0 if self.decision == "episode" else 0.0
         c[C_K0] = p.k_n_per_m
         c[C_MG] = p.mass_kg * G_MPS2
+        c[C_VERSION] = float(self.version)
+        c[C_FILTER] = self.control_filter
         return c
 
     @property
@@ -383,9 +501,10 @@ def action_space_for(energy_action: bool) -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
 
 
-def observation_space() -> spaces.Box:
-    """``Box(OBS_LOW, OBS_HIGH, (14,), float32)``."""
-    return spaces.Box(OBS_LOW.copy(), OBS_HIGH.copy(), dtype=np.float32)
+def observation_space(version: int = 0) -> spaces.Box:
+    """``Box(OBS_LOW, OBS_HIGH, (14,), float32)`` (v0), or v1's 19 entries (:data:`OBS_SPEC_V1`)."""
+    n = NO if version == 0 else NO_V1
+    return spaces.Box(_OBS_LOW64[:n].astype(np.float32), _OBS_HIGH64[:n].astype(np.float32), dtype=np.float32)
 
 
 def check_actions(actions: Any, n: int, dim: int) -> np.ndarray:
@@ -437,12 +556,19 @@ class RunnerBatch:
         self.records = np.zeros((n, K.NR))
         self.cfgs = np.zeros((n, NC))
         self.ctls = np.zeros((n, 4))
-        self.obs = np.zeros((n, NO), dtype=np.float32)
+        versions = {c.version for c in self.configs}
+        if len(versions) != 1:
+            raise ValueError(f"a batch runs one env version, got {sorted(versions)}")
+        self.version = versions.pop()
+        self.obs = np.zeros((n, NO if self.version == 0 else NO_V1), dtype=np.float32)
         self.acts = np.zeros((n, 4))
+        self.goal = np.zeros((n, 4))
         for i, cfg in enumerate(self.configs):
             self.set_config(i, cfg)
 
     def set_config(self, i: int, cfg: RunnerConfig) -> None:
+        if hasattr(self, "version") and cfg.version != self.version:
+            raise ValueError(f"a batch runs one env version ({self.version}), got a v{cfg.version} runner")
         self.configs[i] = cfg
         self.params[i] = cfg.params()
         self.cfgs[i] = cfg.cfg()
@@ -469,7 +595,7 @@ class RunnerBatch:
         """Advance the active rows by one running step; ``actions`` (N, 3 or 4) float64 (finite),
         ``info`` (N, NI) output. Observations are left in ``self.obs``."""
         self.acts[:, : actions.shape[1]] = actions
-        _pre_step(self.params, self.states, self.cfgs, self.acts, self.ctls, active)
+        _pre_step(self.params, self.states, self.cfgs, self.acts, self.ctls, self.goal, active)
         status = K.step_batch_serial(self.params, self.states, self.records, active)
         _post_step(self.params, self.states, self.records, self.cfgs, self.ctls, status, active, self.obs, info)
 

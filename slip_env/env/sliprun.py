@@ -162,15 +162,16 @@ class SlipRunEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 3}
+    version = 0
 
     def __init__(self, participant: str | Participant = "P1", *, init_noise: float = 0.0,
                  render_mode: str | None = None, **kwargs: Any):
         check_render_mode(render_mode, self.metadata["render_modes"])
-        settings, reward = settings_from_kwargs(kwargs)
-        cfg = RunnerConfig.build(participant, settings, reward)
+        settings, reward = settings_from_kwargs(kwargs, self.version)
+        cfg = RunnerConfig.build(participant, settings, reward, self.version)
         self.render_mode = render_mode
         self.action_space = action_space_for(cfg.energy_action)
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(self.version)
         self._batch = RunnerBatch([cfg], [init_noise])
         self._active = np.ones(1, dtype=np.bool_)
         self._history: deque[np.ndarray] = deque(maxlen=RENDER_HISTORY_STEPS)
@@ -243,4 +244,102 @@ class SlipRunEnv(gym.Env):
             self._batch.init_noise[0] = check_init_noise(options["init_noise"])
 
 
-__all__ = ["SlipRunEnv"]
+class SlipRunV1Env(SlipRunEnv):
+    r"""
+    ## Description
+
+    ``SlipRun-v1``: the runner of ``SlipRun-v0`` (the same model, step and action layout) with
+    rewards, an action range and observations made for standard reinforcement learning: a
+    standard algorithm with standard settings learns it from scratch (docs/TUNING.md,
+    "SlipRun-v1"). One environment step is one running step; the action sets the tactic weights
+    and the reference energy for that step.
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)``, or ``(3,)`` with ``energy_action=False``:
+
+    | index | action | mapped to | range |
+    |---|---|---|---|
+    | 0-2 | a_j | w_j = 1 + a_j (w_k, w_theta, w_f) | [0, 2] |
+    | 3 | a_3 | E_ref = E* + h a_3 | [E* - h, E* + h] J |
+
+    E* is :func:`slip_env.strategy.feasible_energy_j` of the runner at its target stride: the
+    energy at which the model runs that stride at v_ref, derived from its geometry (nothing fitted);
+    h = ``e_ref_half_span_j`` (40 J). The neutral action (weights 1, E*) already runs near the
+    target: for P1-P4, E* is 3.0-4.5 J below the E_ref that meets it, 20-31 mm of stride short.
+
+    ## Observation Space
+
+    ``Box(low, high, (19,), float32)``: SlipRun-v0's 14 entries, then the controls in effect and
+    a coarse stride error (what a closed-loop tuner needs: with the energy action in effect in
+    the observation, a memoryless policy can integrate the stride error):
+
+    | index | name | low | high | meaning |
+    |---|---|---|---|---|
+    | 0-13 | (as SlipRun-v0) | | | |
+    | 14-16 | w_k_in_effect, w_theta_in_effect, w_f_in_effect | -1 | 1 | w_j - 1 of the step just run |
+    | 17 | e_ref_in_effect | -1 | 1 | (E_ref - E*) / h of the step just run |
+    | 18 | stride_error_coarse | -10 | 10 | (stride - stride*) / 0.1 m |
+
+    ## Rewards
+
+    A per-step reward in (0, 1], like Hopper's healthy reward: the weighted mean of closeness
+    terms c(e) = 1 / (1 + |e|) of the normalised stride, cadence and speed errors,
+
+        r = (w_stride c(e_s) + w_cadence c(e_c) + w_speed c(e_v)) / (w_stride + w_cadence + w_speed)
+
+    with e_s = (stride - stride*) / scale_stride_m, e_c, e_v as in SlipRun-v0 (e_s = e_c = 0 on
+    the first step). It is 1 on target and decreases with every error without flattening: 0.71 at
+    2 mm of stride, 0.33 at 1 cm, 0.048 at 10 cm, 0.024 at 20 cm (halving again as the error
+    doubles). A fall ends the episode with reward 0: every reward is positive, so falling only
+    loses the rewards of the steps left and never pays. The terms are in ``info``
+    (``reward_stride``, ``reward_cadence``, ``reward_speed``; ``reward_fall`` is 0).
+
+    ## Starting State, Episode End, Rendering, Vectorized environment
+
+    As SlipRun-v0. ``gymnasium.make_vec("SlipRun-v1", num_envs=N,
+    vectorization_mode="vector_entry_point")`` gives the batched twin.
+
+    ## Arguments
+
+    Keyword arguments (defaults: :class:`~slip_env.env.core.EnvSettingsV1` and
+    :class:`~slip_env.env.core.RewardSpecV1`, which these rows restate):
+
+    | argument | default | meaning |
+    |---|---|---|
+    | participant | "P1" | "P1".."P4", a TOML path or a ``Participant`` |
+    | decision | "step" | "step" or "episode" (hold the first action) |
+    | energy_action | True | 4th action component sets E_ref; else E_ref = e_ref_j |
+    | e_ref_j | None | E_ref (J) without energy action; None = E* |
+    | e_ref_half_span_j | 40.0 | half span h of the energy action around E* (J) |
+    | duration_s | 60.0 | run length (s), (0, 3600] |
+    | target_stride_m | None | stride target (m); None = Table 5 experimental mean |
+    | target_cadence_hz | None | cadence target (steps/s); None = Table 5 experimental mean |
+    | w_stride, w_cadence, w_speed | 1.0 | reward weights, >= 0, not all 0 |
+    | scale_stride_m | 0.005 | stride error scale (m) |
+    | scale_cadence_hz | 0.02 | cadence error scale (steps/s) |
+    | scale_speed_mps | 0.02 | speed error scale (m/s) |
+    | init_noise | 0.0 | initial-state perturbation scale in [0, 1] |
+    | options | DEFAULT_OPTIONS | the simulator's open modelling choices (``ModelOptions``) |
+    | render_mode | None | None or "rgb_array" |
+
+    ## Version History
+
+    * v1: what standard RL needs (measured on v0 with SB3's defaults: +319 mm in step mode after
+      200k steps; RL Zoo: 6-step episodes, rewards of -4.7e4, value losses of 1.5e9):
+      - rewards in (0, 1] with a slope at every error, and a fall that simply ends the episode
+        (v0: negative squared errors soft-clipped at term_clip, flat beyond ~10 cm, and a fall
+        penalty of about 48,000);
+      - the energy action centred on the physical estimate E* with +-40 J (v0: E_min .. E_min +
+        300 J, whose neutral action runs about 0.5 m too long);
+      - the controls in effect and a coarse stride error in the observation (v0's stride error
+        saturates at 10 cm).
+      The model, the step, the weights' map, v0's 14 observation entries and the episode ends
+      are unchanged.
+    * v0: initial version (kept unchanged, for reproducibility).
+    """
+
+    version = 1
+
+
+__all__ = ["SlipRunEnv", "SlipRunV1Env"]

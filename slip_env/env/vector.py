@@ -69,6 +69,7 @@ class SlipRunVectorEnv(VectorEnv):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 3, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    version = 0
 
     def __init__(self, num_envs: int = 1, participant: str | Participant | Sequence[str | Participant] = "P1", *,
                  init_noise: float | Sequence[float] = 0.0, render_mode: str | None = None,
@@ -82,8 +83,8 @@ class SlipRunVectorEnv(VectorEnv):
             allowed = ", ".join(m.value for m in AutoresetMode)
             raise ValueError(f"autoreset_mode must be one of {allowed}; got {autoreset_mode!r}") from None
         n = int(num_envs)
-        settings, reward = settings_from_kwargs(kwargs)
-        configs = [RunnerConfig.build(p, settings, reward) for p in _per_row(participant, n, "participant")]
+        settings, reward = settings_from_kwargs(kwargs, self.version)
+        configs = [RunnerConfig.build(p, settings, reward, self.version) for p in _per_row(participant, n, "participant")]
         self._batch = RunnerBatch(configs, _per_row(init_noise, n, "init_noise"))
         self.num_envs = n
         self.autoreset_mode = mode
@@ -91,7 +92,7 @@ class SlipRunVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.single_action_space = action_space_for(configs[0].energy_action)
         self.action_space = batch_space(self.single_action_space, n)
-        self.single_observation_space = observation_space()
+        self.single_observation_space = observation_space(self.version)
         self.observation_space = batch_space(self.single_observation_space, n)
         self._act_dim = self.single_action_space.shape[0]
         self._rngs: list[np.random.Generator | None] = [None] * n
@@ -260,7 +261,14 @@ class SlipRunVectorEnv(VectorEnv):
             self._history[i].append(self._batch.records[i].copy())
 
     def __repr__(self) -> str:
-        return f"SlipRunVectorEnv(num_envs={self.num_envs}, participant={self._batch.configs[0].participant.name})"
+        return f"{type(self).__name__}(num_envs={self.num_envs}, participant={self._batch.configs[0].participant.name})"
 
 
-__all__ = ["SlipRunVectorEnv"]
+class SlipRunV1VectorEnv(SlipRunVectorEnv):
+    """N independent SlipRun-v1 runners in one batch (:class:`~slip_env.env.sliprun.SlipRunV1Env`'s
+    contract; everything else as :class:`SlipRunVectorEnv`)."""
+
+    version = 1
+
+
+__all__ = ["SlipRunVectorEnv", "SlipRunV1VectorEnv"]
