@@ -77,3 +77,75 @@ class TacticsPolicy:
 
     def __repr__(self) -> str:
         return f"TacticsPolicy(weights={self.weights}, e_ref_j={self.e_ref_j}, participant={self.participant.name})"
+
+
+class IntegralTuner:
+    """The online integral tuner: weights held at ``weights``, E_ref corrected once per step from
+    the last step's stride, ``E_ref <- E_ref - gain_j_per_m (stride - target stride)``.
+
+    A closed-loop baseline for the tuners (the ``online`` row of train.py's comparison): one run of
+    the env tunes the runner, so its cost is the steps it ran (about 160 in a 60 s run). A longer
+    stride than the target means too much energy (the tactics' push-off tracks E_ref), so E_ref
+    goes down by ``gain_j_per_m`` joules per metre of stride error.
+
+    Args:
+        participant: the runner (name, TOML path or Participant); its E_min and target stride.
+        gain_j_per_m: g (J/m), > 0. Default 10: chosen on P1-P4 (docs/TUNING.md, "The online
+            tuner": g = 5 was slower to settle, g = 20 overshot and fell on perturbed runners).
+        start_offset_j: E_ref of the first step = E_min + this (J), in [0, 300]. Default 75.
+        weights: the held tactic weights (each in [0, 2]); default 1, the base gains.
+        target_stride_m: the stride to reach (m); default the runner's Table 5 mean.
+
+    Works on SlipRun-v0 with ``decision="step"`` (the action is (weights, E_ref) with E_ref's range
+    starting at E_min; :func:`slip_env.strategy.strategy_to_action`). E_ref stays inside that
+    range, [E_min, E_min + 300 J] (the action box). ``predict`` follows SB3's signature with the
+    per-row E_ref as the recurrent ``state``, reset where ``episode_start`` is true, so that
+    :func:`agents.evaluate.evaluate_policy` runs it on any number of rows.
+    """
+
+    def __init__(self, participant: str | Participant = "P1", gain_j_per_m: float = 10.0,
+                 start_offset_j: float = 75.0, weights: Any = (1.0, 1.0, 1.0),
+                 target_stride_m: float | None = None):
+        from slip_env.env.core import OBS
+
+        p = get_participant(participant)
+        self.participant = p
+        self.gain_j_per_m = check_range("gain_j_per_m", gain_j_per_m, 0.0, 1e4, lo_inc=False)
+        self.start_offset_j = check_range("start_offset_j", start_offset_j, 0.0, E_REF_SPAN_J)
+        self.weights = check_weights(weights)
+        t = p.targets().stride_m if target_stride_m is None else target_stride_m
+        self.target_stride_m = check_range("target_stride_m", t, 0.0, 5.0, lo_inc=False)
+        self._stride_index = OBS.index("stride_m")
+
+    def start_e_ref_j(self) -> float:
+        """E_ref of the first step (J)."""
+        return self.participant.e_min_j + self.start_offset_j
+
+    def update(self, e_ref_j: np.ndarray, stride_m: np.ndarray) -> np.ndarray:
+        """One correction: the new E_ref (J) of each row, from its E_ref and last stride (m; 0 = no
+        stride yet: no change), kept in [E_min, E_min + 300 J]."""
+        e_min = self.participant.e_min_j
+        new = e_ref_j - self.gain_j_per_m * (stride_m - self.target_stride_m)
+        return np.where(stride_m > 0.0, np.clip(new, e_min, e_min + E_REF_SPAN_J), e_ref_j)
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """SB3-style: observations (obs_dim,) or (n, obs_dim) -> (actions, E_ref per row)."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs = obs.reshape(1, -1) if single else obs
+        n = obs.shape[0]
+        start = np.full(n, self.start_e_ref_j())
+        if state is None:
+            e = start
+        else:
+            e = np.asarray(state, dtype=np.float64).reshape(n)
+            if episode_start is not None:
+                e = np.where(np.asarray(episode_start, dtype=bool).reshape(n), start, e)
+            e = self.update(e, obs[:, self._stride_index])
+        actions = np.stack([strategy_to_action(self.weights, float(x), self.participant.e_min_j) for x in e])
+        return (actions[0], e) if single else (actions, e)
+
+    def __repr__(self) -> str:
+        return (f"IntegralTuner(participant={self.participant.name}, gain_j_per_m={self.gain_j_per_m:g}, "
+                f"start_offset_j={self.start_offset_j:g}, weights={self.weights})")

@@ -45,7 +45,7 @@ from slip_env.records import Record
 
 from slip_env.measure import CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, meets_target, speed_ok
 
-METHODS = ("base", "paper_table4", "grid", "cmaes", "ppo_step", "ppo_episode")
+METHODS = ("base", "paper_table4", "grid", "cmaes", "online", "ppo_step", "ppo_episode")
 """Row names, in table order."""
 
 ROW_FIELDS: dict[str, type | tuple[type, ...]] = {
@@ -263,7 +263,7 @@ def format_table(doc: Mapping[str, Any]) -> str:
 
 # --------------------------------------------------------------------------- figure
 MARKERS = {"base": ("o", "tab:gray"), "paper_table4": ("s", "tab:blue"), "grid": ("D", "tab:green"),
-           "cmaes": ("^", "tab:orange"), "ppo_step": ("*", "tab:purple"), "ppo_episode": ("P", "tab:brown")}
+           "cmaes": ("^", "tab:orange"), "online": ("v", "tab:red"), "ppo_step": ("*", "tab:purple"), "ppo_episode": ("P", "tab:brown")}
 
 
 def _grid_sample(stride: np.ndarray, cadence: np.ndarray, e_ref: np.ndarray, max_points: int

@@ -29,7 +29,7 @@ import numpy as np
 from slip_env.checks import check_int
 from slip_env.env import SlipRunVectorEnv
 from slip_env.env.core import INFO
-from slip_env.measure import mean_sd, meets_target, window_mask
+from slip_env.measure import mean_sd, meets_target, time_to_target, window_mask
 from slip_env.model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from slip_env.model.participants import Participant
 
@@ -57,6 +57,8 @@ class EpisodeStats:
     weights_range: tuple[tuple[float, float], ...]
     e_ref_j: float
     e_ref_range_j: tuple[float, float]
+    time_to_target_s: float | None = None
+    steps_to_target: int | None = None
 
 
 @dataclass(frozen=True)
@@ -133,6 +135,7 @@ class Evaluation:
             "cadence_error_hz": ep.cadence_hz - self.target_cadence_hz,
             "amplitude_error_mm": (math.nan if self.target_amplitude_mm is None
                                    else ep.amplitude_mm - self.target_amplitude_mm),
+            "time_to_target_s": ep.time_to_target_s, "steps_to_target": ep.steps_to_target,
             "meets_target": bool(ep.status == "ok" and math.isfinite(ep.stride_m - self.target_stride_m)
                                  and meets_target(ep.stride_m - self.target_stride_m,
                                                   ep.cadence_hz - self.target_cadence_hz)),
@@ -173,8 +176,11 @@ def _exact_mean(x: np.ndarray) -> float:
     return float(x[0]) if np.all(x == x[0]) else float(x.mean())
 
 
-def episode_stats(ep: np.ndarray, window_s: float) -> EpisodeStats:
-    """The steady window of one episode's info rows (layout ``INFO``; the last row may be a fall)."""
+def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None = None,
+                  target_cadence_hz: float | None = None) -> EpisodeStats:
+    """The steady window of one episode's info rows (layout ``INFO``; the last row may be a fall),
+    and, given the targets, its time to target (:func:`slip_env.measure.time_to_target`; None
+    after a fall)."""
     c = INFO.columns(ep)
     n_ok = int((c["status"] == 0.0).sum())  # the steps before a fall (a fall ends the episode)
     win = np.zeros(len(ep), dtype=bool)
@@ -191,6 +197,10 @@ def episode_stats(ep: np.ndarray, window_s: float) -> EpisodeStats:
         last = max(n_ok, 1) - 1
         src = {k: v[last:last + 1] for k, v in c.items()}
     controls = [src[k] for k in ("w_k", "w_theta", "w_f", "e_ref_j")]
+    reached = None
+    if target_stride_m is not None and target_cadence_hz is not None and status == "ok":
+        reached = time_to_target(c["apex_time_s"][:n_ok], c["stride_m"][:n_ok], c["cadence_hz"][:n_ok],
+                                 target_stride_m, target_cadence_hz, window_s)
     return EpisodeStats(
         status=status, steps=len(ep), total_reward=float(c["reward"].sum()),
         window_reward=float(w["reward"].mean()) if status == "ok" and n_win else FALL_SCORE + len(ep),
@@ -199,6 +209,8 @@ def episode_stats(ep: np.ndarray, window_s: float) -> EpisodeStats:
         weights=tuple(_exact_mean(x) for x in controls[:3]),  # type: ignore[arg-type]
         weights_range=tuple((float(x.min()), float(x.max())) for x in controls[:3]),
         e_ref_j=_exact_mean(controls[3]), e_ref_range_j=(float(controls[3].min()), float(controls[3].max())),
+        time_to_target_s=None if reached is None else reached[0],
+        steps_to_target=None if reached is None else reached[1],
     )
 
 
@@ -226,14 +238,15 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
     n_episodes = check_int("n_episodes", n_episodes, 1)
     venv = _vector_env(env_id)(n_episodes, participant=participant, init_noise=init_noise, options=options,
                                **env_kwargs)
-    episodes = [episode_stats(ep, options.window_s) for ep in _run_episodes(model, venv, seed, deterministic)]
+    cfg = venv.configs[0]
+    episodes = [episode_stats(ep, options.window_s, cfg.target_stride_m, cfg.target_cadence_hz)
+                for ep in _run_episodes(model, venv, seed, deterministic)]
     returns = [e.total_reward for e in episodes]
     falls = [e.status for e in episodes if e.status != "ok"]
 
     def mean(key: str) -> float:
         return _exact_mean(np.array([getattr(e, key) for e in episodes]))
 
-    cfg = venv.configs[0]
     p = cfg.participant
     return Evaluation(
         participant=p.name, n_episodes=n_episodes, mean_return=float(np.mean(returns)),

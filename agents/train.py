@@ -1,24 +1,27 @@
 """Tune a SlipRun runner with PPO and compare it with the paper's grid search and with CMA-ES
 (the logic of ``python train.py``).
 
-    python train.py --participant P3                   # defaults: ~1 minute on 2 cores
+    python train.py --participant P3                   # defaults: ~6 minutes on 2 cores
     python train.py --participant P1 --seed 2 --json p1.json
     python train.py --participant P3 --hyperparams step.n_epochs:5 episode.learning_rate:1e-3
-    python train.py --resume logs/ppo/SlipRun-v0_P3_1  # continue an interrupted run
+    python train.py --resume logs/ppo/SlipRun-v1_P3_1  # continue an interrupted run
 
 Kitagawa et al. (Appl. Sci. 2025, 15(6), 3221) tune the motion-tactics weights of each runner by
 an exhaustive grid (section 3.2.3) and name automatic tuning as future work. This script trains
-PPO (Stable-Baselines3) on ``SlipRun-v0`` to do that tuning and ends with one comparison table
-(printed, ``comparison.json``, ``comparison.png``) of six rows against the experimental means of
-Table 5: ``base`` (weights 1, Table 4 E_ref), ``paper_table4`` (Table 4), ``grid`` (the full paper
-grid's best if one is stored in ``--grid-dir``, else a coarse grid run here), ``cmaes`` (what a
-practitioner would use instead), ``ppo_step`` and ``ppo_episode``.
+PPO (Stable-Baselines3) from scratch on ``SlipRun-v1`` to do that tuning and ends with one
+comparison table (printed, ``comparison.json``, ``comparison.png``) of seven rows against the
+experimental means of Table 5, each with its cost in simulated running steps: ``base`` (weights 1,
+Table 4 E_ref), ``paper_table4`` (Table 4), ``grid`` (the full paper grid's best if one is stored
+in ``--grid-dir``, else a coarse grid run here), ``cmaes`` (CMA-ES over the constant strategy),
+``online`` (the online integral tuner on E_ref, :class:`agents.baseline.IntegralTuner`: one run),
+``ppo_step`` (PPO, one decision per running step, on SlipRun-v1) and ``ppo_episode`` (PPO on
+SlipRun-v0's ``decision="episode"`` as a one-step bandit).
 
 Readable top to bottom (CleanRL style): every setting is a field of :class:`Args`, which is the
 command line (one flag per field, generated), its defaults and the logged config; PPO's
 hyperparameters are ``agents/hyperparams/ppo.yml`` (RL Zoo's format), overridden with
 ``--hyperparams [phase.]key:value`` and copied into the run's ``config.json``. Everything lands in
-``<log-folder>/ppo/SlipRun-v0_<participant>_<n>/`` (RL Zoo's layout, n = 1, 2, ...):
+``<log-folder>/ppo/SlipRun-v1_<participant>_<n>/`` (RL Zoo's layout, n = 1, 2, ...):
 
     config.json                     resolved settings (arguments, hyperparameters)
     ppo_episode/, ppo_step/         model.zip, vecnormalize.pkl, evaluations.csv/.json (the
@@ -45,7 +48,8 @@ from slip_env.cli.common import Parser, check_output, run
 from slip_env.files import atomic_write, atomic_write_json
 from slip_env.model.participants import GaitStats, Participant, get_participant
 
-ENV_ID = "SlipRun-v0"
+ENV_ID = "SlipRun-v1"
+"""The env of the main PPO row (``ppo_step``); run directories are named after it."""
 LABEL = "train.py: "
 """Prefix of the error line (``train.py: error: ...``)."""
 
@@ -55,18 +59,18 @@ class Args:
     """All settings of a run: the command line (one flag each), its defaults, and the logged config."""
 
     participant: str = setting("P3", "runner: P1..P4 or a participant TOML file")
-    timesteps: int = setting(500_000, "PPO budget per PPO row in simulated running steps (= env steps), "
-                                      "evaluations included", low=1)
+    timesteps: int | None = setting(None, "PPO budget per PPO row in simulated running steps (= env steps), "
+                                             "evaluations included (none: each row's n_timesteps in the "
+                                             "hyperparameters: 1,000,000 for SlipRun-v1, 500,000 for the bandit)",
+                                    low=1)
     seed: int = setting(0, "seed of PPO, its envs and CMA-ES", low=0)
     n_envs: int | None = setting(None, "parallel envs of each PPO phase (none: the hyperparameters' n_envs)",
                                  low=1, high=1024)
-    decision: str = setting("both", "PPO rows to train: both (episode, then step warm-started from it), step or "
-                                    "episode", choices=("both", "step", "episode"))
-    step_fraction: float = setting(0.2, "with --decision both: the share of --timesteps spent on the step phase",
-                                   low=0.0, high=1.0, low_inclusive=False, high_inclusive=False)
+    decision: str = setting("both", "PPO rows to train, each from scratch: both, step (ppo_step, SlipRun-v1) or "
+                                    "episode (ppo_episode, SlipRun-v0's bandit)", choices=("both", "step", "episode"))
     eval_freq: int = setting(25_000, "deterministic evaluation (and checkpoint) every this many simulated steps; "
                                      "0 = only at the end", low=0)
-    log_folder: str = setting("logs", "runs go to <log-folder>/ppo/SlipRun-v0_<P>_<n>/")
+    log_folder: str = setting("logs", "runs go to <log-folder>/ppo/SlipRun-v1_<P>_<n>/")
     tensorboard: bool = setting(False, "also log to <run>/tensorboard (needs the tensorboard package)")
     resume: str | None = setting(None, "continue the run in this directory with its saved settings", metavar="PATH")
     device: str = setting("cpu", "PyTorch device")
@@ -153,7 +157,7 @@ def validate(args: Args) -> None:
 
 
 def new_run_dir(log_folder: str, participant: str) -> Path:
-    """``<log_folder>/ppo/SlipRun-v0_<participant>_<n>`` with the next free n (RL Zoo's rule)."""
+    """``<log_folder>/ppo/SlipRun-v1_<participant>_<n>`` with the next free n (RL Zoo's rule)."""
     base = Path(log_folder) / "ppo"
     base.mkdir(parents=True, exist_ok=True)
     n = 1
@@ -257,13 +261,43 @@ def cmaes_row(study: Study) -> Mapping[str, Any]:
         strides_to_target=r.strides_to_target)
 
 
+def curve_row(study: Study, method: str, f: Mapping[str, Any], *, strides_simulated: int, wall_s: float,
+              note: str, strides_to_target: int | None) -> Mapping[str, Any]:
+    """A row from an evaluation run (:meth:`agents.evaluate.Evaluation.curve_row`): the steady
+    window's strategy (means and ranges) and gait."""
+    from agents import compare
+
+    return compare.make_row(
+        method, weights=f["weights"], e_ref_j=f["e_ref_j"], stride_m=f["stride_m"], cadence_hz=f["cadence_hz"],
+        speed_mps=f["speed_mps"], amplitude_mm=f["amplitude_mm"], target=study.target,
+        strides_simulated=strides_simulated, wall_s=wall_s, status=f["status"], note=note,
+        weights_range=f["weights_range"], e_ref_range_j=f["e_ref_range_j"], strides_to_target=strides_to_target,
+        v_ref_mps=study.participant.v_ref_mps)
+
+
+def online_row(study: Study) -> Mapping[str, Any]:
+    """The online integral tuner (:class:`agents.baseline.IntegralTuner`, its documented gain and
+    start) in one deterministic SlipRun-v0 run; its cost is the steps of that run."""
+    from agents.baseline import IntegralTuner
+    from agents.evaluate import evaluate_policy
+
+    t0 = time.perf_counter()
+    tuner = IntegralTuner(study.participant)
+    f = evaluate_policy(tuner, participant=study.participant).curve_row()
+    reached = ("not met and held" if f["time_to_target_s"] is None
+               else f"target met and held from {f['time_to_target_s']:.1f} s (step {f['steps_to_target']})")
+    note = (f"online integral tuner: weights 1, E_ref <- E_ref - {tuner.gain_j_per_m:g} J/m x stride error per step "
+            f"from E_min + {tuner.start_offset_j:g} J, one 60 s run; {reached}; weights, E_ref = steady-window means")
+    return curve_row(study, "online", f, strides_simulated=int(f["steps"]), wall_s=time.perf_counter() - t0,
+                     note=note, strides_to_target=f["steps_to_target"])
+
+
 def ppo_rows(study: Study) -> list[dict[str, Any]]:
     """The PPO rows (:func:`agents.ppo.train_ppo`): the best evaluation of each phase."""
-    from agents import compare
     from agents.ppo import train_ppo
 
-    args, p = study.args, study.participant
-    ppo = train_ppo(p, study.run_dir, seed=args.seed, timesteps=args.timesteps, step_fraction=args.step_fraction,
+    args = study.args
+    ppo = train_ppo(study.participant, study.run_dir, seed=args.seed, timesteps=args.timesteps,
                     decision=args.decision, eval_freq=args.eval_freq, device=args.device,
                     tensorboard=args.tensorboard, progress=args.progress, hyperparams=args.hyperparams)
     rows = []
@@ -272,18 +306,12 @@ def ppo_rows(study: Study) -> list[dict[str, Any]]:
         picked = (f"best of {len(rec.curve)} evaluations (at {f['cost_steps']:,} steps); cost = "
                   f"{rec.training_steps:,} training + {rec.evaluation_steps:,} evaluation steps")
         if method == "ppo_episode":
-            note = f"PPO, decision=episode as a one-step bandit; weights, E_ref = the held action; {picked}"
-        elif rec.warm_start:
-            note = (f"PPO, decision=step, warm-started from ppo_episode's best strategy at "
-                    f"{rec.warm_start['env_steps']:,} steps (counted); weights = steady-window mean; {picked}")
+            note = f"PPO on SlipRun-v0, decision=episode as a one-step bandit; weights, E_ref = the held action; {picked}"
         else:
-            note = f"PPO, decision=step from the neutral action; weights = steady-window mean; {picked}"
-        rows.append(cached_row(study.run_dir, method, lambda: compare.make_row(
-            method, weights=f["weights"], e_ref_j=f["e_ref_j"], stride_m=f["stride_m"], cadence_hz=f["cadence_hz"],
-            speed_mps=f["speed_mps"], amplitude_mm=f["amplitude_mm"], target=study.target,
-            strides_simulated=rec.strides_simulated, wall_s=rec.wall_s, status=f["status"], note=note,
-            weights_range=f["weights_range"], e_ref_range_j=f["e_ref_range_j"],
-            strides_to_target=rec.strides_to_target, v_ref_mps=p.v_ref_mps)))
+            note = f"PPO from scratch on SlipRun-v1, decision=step; weights, E_ref = steady-window means; {picked}"
+        rows.append(cached_row(study.run_dir, method, lambda: curve_row(
+            study, method, f, strides_simulated=rec.strides_simulated, wall_s=rec.wall_s, note=note,
+            strides_to_target=rec.strides_to_target)))
     return rows
 
 
@@ -346,6 +374,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = paper_rows(study)
     rows.append(cached_row(run_dir, "grid", lambda: grid_row(study)))
     rows.append(cached_row(run_dir, "cmaes", lambda: cmaes_row(study)))
+    rows.append(cached_row(run_dir, "online", lambda: online_row(study)))
     rows += ppo_rows(study)
     write_comparison(study, rows, t_start)
     return 0

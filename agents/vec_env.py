@@ -24,7 +24,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from slip_env.env import SlipRunVectorEnv
+from slip_env.env import SlipRunV1VectorEnv, SlipRunVectorEnv
 from slip_env.env.core import INFO, step_info
 
 PER_ROW_ATTRS = ("config", "participant")
@@ -36,6 +36,7 @@ class SlipRunSB3VecEnv(VecEnv):
 
     Args:
         num_envs: number of runners (ignored when ``venv`` is given).
+        env_id: ``"SlipRun-v0"`` or ``"SlipRun-v1"`` (ignored when ``venv`` is given).
         venv: an existing ``SlipRunVectorEnv`` with ``autoreset_mode=SAME_STEP``; by default
             one is built from ``num_envs`` and ``env_kwargs``.
         **env_kwargs: :class:`slip_env.env.SlipRunEnv` arguments (participant, decision, ...).
@@ -51,9 +52,13 @@ class SlipRunSB3VecEnv(VecEnv):
     as a whole (so ``indices`` must select all envs for ``set_attr``); no env is wrapped.
     """
 
-    def __init__(self, num_envs: int = 8, venv: SlipRunVectorEnv | None = None, **env_kwargs: Any):
+    def __init__(self, num_envs: int = 8, venv: SlipRunVectorEnv | None = None, env_id: str = "SlipRun-v0",
+                 **env_kwargs: Any):
         if venv is None:
-            venv = SlipRunVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
+            classes = {"SlipRun-v0": SlipRunVectorEnv, "SlipRun-v1": SlipRunV1VectorEnv}
+            if env_id not in classes:
+                raise ValueError(f"env_id must be one of {', '.join(classes)}; got {env_id!r}")
+            venv = classes[env_id](num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
         elif env_kwargs:
             raise ValueError("pass either venv or env keyword arguments, not both")
         if venv.autoreset_mode != AutoresetMode.SAME_STEP:

@@ -85,14 +85,20 @@ def test_cache_guard_recompiles_only_a_stale_module():
     assert K._dependency_stamp() == K.DEPENDENCY_STAMP == source_stamp(L)
 
 
-def test_env_docstring_states_the_settings_defaults():
-    """The Arguments table of SlipRunEnv's contract restates EnvSettings' and RewardSpec's defaults."""
-    rows = dict(re.findall(r"^\s*\| (\w[\w, ]*) \| ([^|]+) \|", SlipRunEnv.__doc__, re.M))
+@pytest.mark.parametrize("version", [0, 1])
+def test_env_docstring_states_the_settings_defaults(version):
+    """The Arguments table of each version's contract restates its settings' and reward's defaults."""
+    from slip_env.env import SlipRunV1Env
+    from slip_env.env.core import SETTINGS
+
+    doc = (SlipRunEnv, SlipRunV1Env)[version].__doc__
+    rows = dict(re.findall(r"^\s*\| (\w[\w, ]*) \| ([^|]+) \|", doc, re.M))
     table = {}
     for names, default in rows.items():
         for name in names.split(", "):
             table[name.strip()] = default.strip()
-    for f in dataclasses.fields(EnvSettings) + dataclasses.fields(RewardSpec):
+    settings_cls, reward_cls = SETTINGS[version]
+    for f in dataclasses.fields(settings_cls) + dataclasses.fields(reward_cls):
         if f.name == "options":
             continue
         want = f'"{f.default}"' if isinstance(f.default, str) else str(f.default)

@@ -25,9 +25,32 @@ def test_the_yaml_is_rl_zoo_format_and_holds_train_pys_phases():
         assert set(args) >= {"n_steps", "batch_size", "learning_rate", "gamma", "policy_kwargs"}
         assert "n_envs" not in args and "env_kwargs" not in args and "lr_power" not in args
         assert args["policy_kwargs"]["net_arch"] == [64, 64]
-    assert normalize_arguments(HYPERPARAMS["step"]) == {"norm_obs": True, "norm_reward": True}
+    assert normalize_arguments(HYPERPARAMS["step"]) == {"norm_obs": True, "norm_reward": False}
     assert normalize_arguments(HYPERPARAMS["episode"]) == {"norm_obs": False, "norm_reward": True}
-    assert HYPERPARAMS["step"]["env_kwargs"] == {"decision": "step", "term_clip": 1e6}
+    assert "env_kwargs" not in HYPERPARAMS["step"]  # SlipRun-v1 as registered: no env workaround
+    assert PHASE_ENTRIES["step"] == "SlipRun-v1"
+
+
+def test_the_sliprun_v1_entry_is_what_rl_zoo_can_read():
+    """RL Zoo passes every key that is not its own to PPO: the SlipRun-v1 entry holds only RL Zoo's
+    keys and PPO's arguments (no train.py-only key), and its schedule is RL Zoo's ``lin_``."""
+    import inspect
+
+    from stable_baselines3 import PPO
+
+    from agents.ppo.hyperparams import ZOO_KEYS, LinearSchedule, check_hyperparams
+
+    entry = load_hyperparams(YAML_PATH)["SlipRun-v1"]
+    ppo_params = set(inspect.signature(PPO.__init__).parameters)
+    assert set(entry) <= set(ZOO_KEYS) | ppo_params, set(entry) - set(ZOO_KEYS) - ppo_params
+    assert entry["learning_rate"] == "lin_3e-4" and entry["n_timesteps"] == 1e6
+    lr = ppo_arguments(entry)["learning_rate"]
+    assert isinstance(lr, LinearSchedule) and lr(1.0) == pytest.approx(3e-4) and lr(0.25) == pytest.approx(7.5e-5)
+    for bad, words in (("lin_fast", "lin_<number>"), ("exp_3e-4", "lin_<number>"), ("lin_2.0", "learning_rate")):
+        with pytest.raises(ValueError, match=words):
+            check_hyperparams({"step": {**entry, "learning_rate": bad}})
+    with pytest.raises(ValueError, match="n_timesteps must be an integer"):
+        check_hyperparams({"step": {**entry, "n_timesteps": 1.5}})
 
 
 def test_overrides_apply_per_phase_and_unknown_keys_are_refused():

@@ -13,8 +13,8 @@ import pytest
 from agents import train
 from agents import compare
 from agents.ppo import (HYPERPARAMS, EpisodeBandit, LRSchedule, NormalizedPolicy, TrainingMonitor, env_kwargs_for,
-                        evaluate_phase, train_ppo, warm_start_constant)
-from slip_env.env import SlipRunEnv
+                        evaluate_phase, train_ppo)
+from slip_env.env import SlipRunEnv, SlipRunV1Env
 from slip_env.simulate import simulate
 
 SMOKE = ["--participant", "P3", "--timesteps", "3000", "--eval-freq", "1000", "--coarse-w-step", "1.0",
@@ -30,14 +30,13 @@ def smoke(tmp_path_factory):
     out = tmp / "cmp.json"
     argv = SMOKE + ["--log-folder", str(tmp / "logs"), "--grid-dir", str(tmp / "grids"), "--json", str(out)]
     assert train.main(argv) == 0
-    run_dir = tmp / "logs" / "ppo" / "SlipRun-v0_P3_1"
+    run_dir = tmp / "logs" / "ppo" / "SlipRun-v1_P3_1"
     return {"tmp": tmp, "run_dir": run_dir, "json": out, "argv": argv}
 
 
 def test_smoke_run_writes_every_artifact(smoke):
     run_dir = smoke["run_dir"]
-    for name in ("config.json", "comparison.json", "comparison.txt", "comparison.png", "cmaes.json",
-                 "ppo_episode/snapshot.json"):
+    for name in ("config.json", "comparison.json", "comparison.txt", "comparison.png", "cmaes.json"):
         assert (run_dir / name).is_file(), name
     for phase in ("ppo_episode", "ppo_step"):
         for name in PHASE_FILES:
@@ -54,8 +53,9 @@ def test_smoke_run_writes_every_artifact(smoke):
 
     model = PPO.load(str(run_dir / "ppo_step" / "model.zip"), device="cpu")
     vn = VecNormalize.load(str(run_dir / "ppo_step" / "vecnormalize.pkl"),
-                           DummyVecEnv([lambda: SlipRunEnv("P3")]))
-    obs = SlipRunEnv("P3").reset(seed=0)[0]
+                           DummyVecEnv([lambda: SlipRunV1Env("P3")]))
+    obs = SlipRunV1Env("P3").reset(seed=0)[0]  # ppo_step trains on SlipRun-v1 (19 observations)
+    assert model.observation_space.shape == (19,)
     act, _ = NormalizedPolicy(model, vn).predict(obs[None])
     assert act.shape == (1, 4) and np.all(np.isfinite(act))
     curve = (run_dir / "ppo_episode" / "evaluations.csv").read_text().splitlines()
@@ -77,6 +77,9 @@ def test_smoke_comparison_json_is_schema_valid(smoke):
     assert rows["grid"]["grid_kind"] == "coarse" and "coarse grid" in rows["grid"]["note"]
     assert rows["grid"]["strides_simulated"] > 0 and rows["cmaes"]["strides_simulated"] > 0
     assert rows["base"]["strides_simulated"] == 0
+    # the online tuner's cost is the one run it took
+    assert 100 <= rows["online"]["strides_simulated"] <= 200 and rows["online"]["status"] == "ok"
+    assert "online integral tuner" in rows["online"]["note"]
     # PPO rows cost what was simulated, evaluation runs included, and stay within the budget
     for m in ("ppo_episode", "ppo_step"):
         assert 1000 <= rows[m]["strides_simulated"] <= 3000
@@ -97,9 +100,8 @@ def test_ppo_rows_are_the_best_evaluation_and_count_evaluation_steps(smoke):
         last = curve[-1]
         assert last["cost_steps"] == last["env_steps"] + last["eval_steps"] == rows[m]["strides_simulated"]
         assert last["eval_steps"] == sum(r["steps"] for r in curve)
-    snap = json.loads((run_dir / "ppo_episode" / "snapshot.json").read_text())
     step_curve = json.loads((run_dir / "ppo_step" / "evaluations.json").read_text())
-    assert step_curve[0]["env_steps"] > snap["env_steps"]  # the step phase's count starts at the copy
+    assert step_curve[0]["env_steps"] <= 1000 + 8  # from scratch: its count starts at 0, not at a copy
 
 
 def test_resume_recomputes_nothing(smoke):
@@ -112,20 +114,19 @@ def test_resume_recomputes_nothing(smoke):
     assert {ph: (run_dir / ph / "model.zip").stat().st_mtime_ns for ph in models} == models
     new = json.loads((run_dir / "comparison.json").read_text())
     assert new["rows"] == old["rows"]
-    assert not (run_dir.parent / "SlipRun-v0_P3_2").exists()
+    assert not (run_dir.parent / "SlipRun-v1_P3_2").exists()
 
 
 def test_next_run_gets_next_number(tmp_path):
     a = train.new_run_dir(str(tmp_path), "P1")
     b = train.new_run_dir(str(tmp_path), "P1")
-    assert (a.name, b.name) == ("SlipRun-v0_P1_1", "SlipRun-v0_P1_2")
+    assert (a.name, b.name) == ("SlipRun-v1_P1_1", "SlipRun-v1_P1_2")
 
 
 @pytest.mark.parametrize("extra, words", [
     (["--participant", "P9"], "unknown participant"),
     (["--timesteps", "0"], "--timesteps"),
     (["--n-envs", "0"], "--n-envs"),
-    (["--step-fraction", "1.5"], "--step-fraction"),
     (["--eval-freq", "-1"], "--eval-freq"),
     (["--coarse-w-step", "0"], "--coarse-w-step"),
     (["--coarse-e-step", "-1"], "--coarse-e-step"),
@@ -190,7 +191,7 @@ def test_evaluate_run_matches_a_direct_simulation_and_the_shared_evaluation():
     from agents.evaluate import evaluate_policy
 
     pi = TacticsPolicy((0.4, 1.0, 0.4), 804.0, participant="P3")
-    ev = evaluate_phase(pi, "P3", "step")
+    ev = evaluate_phase(pi, "P3", "episode")  # SlipRun-v0, decision="episode"
     s = simulate("P3", weights=(0.4, 1.0, 0.4), e_ref_j=804.0).summary
     assert ev["status"] == "ok" and ev["n_window"] == s.n_window
     assert ev["stride_m"] == pytest.approx(s.stride_m, rel=1e-12)
@@ -204,19 +205,19 @@ def test_evaluate_run_matches_a_direct_simulation_and_the_shared_evaluation():
     assert ev["stride_error_m"] == pytest.approx(s.stride_m - 0.817, rel=1e-12)
 
 
-def test_warm_start_makes_the_policy_constant():
+def test_step_phase_trains_sliprun_v1_from_the_yaml():
     from agents.ppo import make_train_env, new_model
+    from agents.ppo.hyperparams import LinearSchedule
 
     hp = HYPERPARAMS["step"]
     venv = make_train_env("P2", "step", 2, 0, hp)
     model = new_model(venv, hp, 0)
-    target = np.array([0.1, -0.2, 0.3, -0.7])
-    warm_start_constant(model, target)
-    rng = np.random.default_rng(0)
-    for _ in range(5):
-        obs = rng.normal(size=(1, 14)).astype(np.float32)
-        act, _ = model.predict(obs, deterministic=True)
-        assert np.allclose(act[0], target, atol=1e-6)
+    assert venv.observation_space.shape == (19,) and venv.action_space.shape == (4,)
+    assert venv.get_attr("config")[0].version == 1
+    assert venv.norm_obs and not venv.norm_reward  # the yaml's normalize
+    assert isinstance(model.learning_rate, LinearSchedule) and model.learning_rate(0.5) == pytest.approx(1.5e-4)
+    assert float(np.exp(model.policy.log_std.detach().numpy()).mean()) == pytest.approx(np.exp(-1.0), rel=1e-6)
+    venv.close()
 
 
 def test_learning_rate_decays_linearly_in_simulated_steps():

@@ -4,42 +4,37 @@
 # `python train.py --hyperparams key:value ...`; a run copies the values it used into its
 # config.json.
 #
-# train.py trains two PPO rows on SlipRun-v0:
-#   SlipRun-v0          the ppo_step row: decision="step", warm-started from the bandit's strategy
-#   SlipRun-v0-episode  the ppo_episode row: decision="episode" as a one-step bandit
+# train.py trains two PPO rows:
+#   SlipRun-v1          the ppo_step row: decision="step", from scratch
+#   SlipRun-v0-episode  the ppo_episode row: SlipRun-v0's decision="episode" as a one-step bandit
 # Keys that are train.py's own, not RL Zoo's (agents/ppo/hyperparams.py documents them):
 #   lr_power, lr_final_fraction  learning rate lr (1 - progress)^lr_power, floored at
 #                                lr_final_fraction lr, progress in simulated steps of the phase
 #   bandit_reward                "mean" or "log" (agents.ppo.bandit.EpisodeBandit)
-#   steady_window_reward         reward only in the steady window (agents.ppo.bandit.SteadyWindowReward)
 # Why these values: docs/TUNING.md and agents/ppo/__init__.py. Write floats with a dot (1.0e-4):
 # YAML 1.1 reads 1e-4 as text.
 
-SlipRun-v0:
-  # 8 envs x 256 steps = 2048 steps per update, 10 epochs, minibatches of 512; gamma 0.95 (a
-  # ~20-step horizon, several settling times of the tactics' loops); std exp(-4.5) = 0.011
-  # (1.7 J of E_ref per step); reward only in the steady window; lr 1e-4 decayed as
-  # (1 - progress)^2 to 0.
+SlipRun-v1:
+  # PPO from scratch on SlipRun-v1, decision="step" (train.py's ppo_step row, and
+  # `python -m rl_zoo3.train --algo ppo --env SlipRun-v1 --gym-packages slip_env --conf-file
+  # agents/hyperparams/ppo.yml`). Standard settings; what differs from SB3's defaults: a smaller
+  # initial exploration noise (std exp(-1) = 0.37: the tactics integrate per-step noise), shorter
+  # rollouts for more updates, a linearly decayed learning rate (millimetres need a quiet end).
   n_envs: 8
+  n_timesteps: !!float 1e6
   policy: MlpPolicy
-  n_steps: 256
-  batch_size: 512
+  n_steps: 512
+  batch_size: 256
   n_epochs: 10
-  learning_rate: 1.0e-4
-  gamma: 0.95
+  learning_rate: lin_3e-4
+  gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: "dict(log_std_init=-4.5, net_arch=[64, 64])"
-  normalize: "{'norm_obs': True, 'norm_reward': True}"
-  env_kwargs:
-    decision: step
-    term_clip: 1000000.0
-  lr_power: 2.0
-  lr_final_fraction: 0.0
-  steady_window_reward: true
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[64, 64])"
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
 
 SlipRun-v0-episode:
   # decision="episode" as a one-step bandit (EpisodeBandit): 8 envs x 8 pulls = 64 strategies
@@ -47,6 +42,7 @@ SlipRun-v0-episode:
   # (each pull is its own episode); lr 3e-3 decayed linearly to 0 over the budget; initial std
   # exp(-0.5) = 0.61 (the first batches span most of the action box); reward -log(penalty).
   n_envs: 8
+  n_timesteps: !!float 5e5
   policy: MlpPolicy
   n_steps: 8
   batch_size: 32

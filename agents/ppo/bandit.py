@@ -1,6 +1,5 @@
-"""What SB3 trains on besides the env itself: ``decision="episode"`` as the one-step bandit it is
-(:class:`EpisodeBandit`), and the per-step reward restricted to the steady window
-(:class:`SteadyWindowReward`). Both use the causal steady window of :mod:`slip_env.measure`."""
+"""``decision="episode"`` as the one-step bandit it is (:class:`EpisodeBandit`), rewarded over the
+causal steady window of :mod:`slip_env.measure`."""
 
 from __future__ import annotations
 
@@ -71,29 +70,3 @@ class EpisodeBandit(gym.Wrapper):
         if self.transform == "log":  # -log of the mean per-step penalty (>= 0), floored at 1e-3
             reward = -math.log(max(-reward, 0.0) + 1e-3)
         return self._obs0, reward, True, False, info
-
-
-class SteadyWindowReward:
-    """SB3 ``VecEnvWrapper`` factory: keep the env's reward only for steps in the steady window
-    (:func:`slip_env.measure.in_online_window`) and for falls; 0 before the window. Aligns what the
-    per-step policy is trained on with what the comparison measures (the window's means)."""
-
-    @staticmethod
-    def wrap(venv: Any, duration_s: float, window_s: float) -> Any:
-        from stable_baselines3.common.vec_env import VecEnvWrapper
-
-
-        class _SteadyWindowReward(VecEnvWrapper):
-            def reset(self) -> Any:
-                return self.venv.reset()
-
-            def step_wait(self) -> Any:
-                obs, rew, dones, infos = self.venv.step_wait()
-                rew = rew.copy()
-                for i, info in enumerate(infos):
-                    if "fall_reason" not in info and not in_online_window(info.get("apex_time_s", 0.0), duration_s,
-                                                                           window_s):
-                        rew[i] = 0.0
-                return obs, rew, dones, infos
-
-        return _SteadyWindowReward(venv)

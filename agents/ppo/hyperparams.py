@@ -20,19 +20,23 @@ import yaml
 YAML_PATH = Path(__file__).resolve().parents[1] / "hyperparams" / "ppo.yml"
 """The hyperparameter file (RL Zoo format)."""
 
-PHASE_ENTRIES = {"step": "SlipRun-v0", "episode": "SlipRun-v0-episode"}
-"""train.py's PPO phases on SlipRun-v0 -> their entry in :data:`YAML_PATH`."""
+PHASE_ENTRIES = {"step": "SlipRun-v1", "episode": "SlipRun-v0-episode"}
+"""train.py's PPO phases -> their entry in :data:`YAML_PATH`: ``step`` (the ppo_step row, from
+scratch on SlipRun-v1) and ``episode`` (the ppo_episode row, SlipRun-v0's ``decision="episode"``
+as a one-step bandit)."""
+
+PHASE_ENVS = {"step": "SlipRun-v1", "episode": "SlipRun-v0"}
+"""The env id each phase trains and is evaluated on."""
 
 ZOO_KEYS = ("n_envs", "n_timesteps", "policy", "policy_kwargs", "normalize", "env_kwargs", "env_wrapper",
             "callback", "frame_stack", "vec_env_wrapper")
 """RL Zoo's keys that are not arguments of SB3's PPO."""
 
-TRAIN_KEYS = ("lr_power", "lr_final_fraction", "bandit_reward", "steady_window_reward")
+TRAIN_KEYS = ("lr_power", "lr_final_fraction", "bandit_reward")
 """train.py's own keys: ``lr_power`` and ``lr_final_fraction`` (the learning rate is
 ``lr (1 - progress)^lr_power``, floored at ``lr_final_fraction lr``, progress = simulated steps of
-the phase / its budget), ``bandit_reward`` (``"mean"`` or ``"log"``,
-:class:`agents.ppo.bandit.EpisodeBandit`) and ``steady_window_reward``
-(:class:`agents.ppo.bandit.SteadyWindowReward`)."""
+the phase / its budget; a ``lin_`` rate is ``lr_power`` 1) and ``bandit_reward`` (``"mean"`` or
+``"log"``, :class:`agents.ppo.bandit.EpisodeBandit`)."""
 
 
 def load_hyperparams(path: str | Path = YAML_PATH) -> dict[str, dict[str, Any]]:
@@ -124,10 +128,17 @@ def check_hyperparams(hps: Mapping[str, Mapping[str, Any]]) -> None:
     for phase, hp in hps.items():
         for key, lo in INT_KEYS.items():
             if key in hp:
-                check_int(f"hyperparameter {phase}.{key}", hp[key], lo)
+                value = hp[key]
+                if key == "n_timesteps" and isinstance(value, float) and value.is_integer():
+                    value = int(value)  # RL Zoo writes it as a float (!!float 1e6)
+                check_int(f"hyperparameter {phase}.{key}", value, lo)
         for key, (lo, hi, lo_inc) in FLOAT_KEYS.items():
             if key in hp:
-                check_range(f"hyperparameter {phase}.{key}", hp[key], lo, hi, lo_inc, True)
+                value = hp[key]
+                if key in ("learning_rate", "clip_range"):
+                    schedule(value, f"hyperparameter {phase}.{key}")
+                    value = initial_rate(value)
+                check_range(f"hyperparameter {phase}.{key}", value, lo, hi, lo_inc, True)
         parse_mapping(hp.get("policy_kwargs"), f"hyperparameter {phase}.policy_kwargs")
         normalize_arguments(hp)
         if hp.get("bandit_reward", "mean") not in ("mean", "log"):
@@ -167,12 +178,47 @@ def parse_mapping(value: Any, name: str) -> dict[str, Any]:
     raise ValueError(f"{name} must be a mapping or a dict(...) string, got {value!r}")
 
 
+def schedule(value: Any, name: str) -> Any:
+    """RL Zoo's schedule syntax: ``"lin_3e-4"`` is a rate decayed linearly from 3e-4 to 0 over the
+    run (SB3's progress_remaining goes 1 -> 0); a number stays a constant."""
+    if isinstance(value, str):
+        if not value.startswith("lin_"):
+            raise ValueError(f"{name} must be a number or lin_<number>, got {value!r}")
+        try:
+            start = float(value[4:])
+        except ValueError:
+            raise ValueError(f"{name} must be a number or lin_<number>, got {value!r}") from None
+        return LinearSchedule(start)
+    return value
+
+
+class LinearSchedule:
+    """``progress_remaining * start`` (picklable, so that a saved model loads)."""
+
+    def __init__(self, start: float):
+        self.start = float(start)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return progress_remaining * self.start
+
+    def __repr__(self) -> str:
+        return f"lin_{self.start:g}"
+
+
 def ppo_arguments(hp: Mapping[str, Any]) -> dict[str, Any]:
-    """SB3 ``PPO`` keyword arguments of an entry (policy_kwargs parsed; RL Zoo's and train.py's
-    own keys left out)."""
+    """SB3 ``PPO`` keyword arguments of an entry (policy_kwargs parsed, ``lin_`` schedules made;
+    RL Zoo's and train.py's own keys left out)."""
     args = {k: v for k, v in hp.items() if k not in ZOO_KEYS and k not in TRAIN_KEYS}
     args["policy_kwargs"] = parse_mapping(hp.get("policy_kwargs"), "policy_kwargs")
+    for key in ("learning_rate", "clip_range"):
+        if key in args:
+            args[key] = schedule(args[key], key)
     return args
+
+
+def initial_rate(value: Any) -> float:
+    """The starting value of a rate or a ``lin_`` schedule."""
+    return float(value[4:]) if isinstance(value, str) and value.startswith("lin_") else float(value)
 
 
 def normalize_arguments(hp: Mapping[str, Any]) -> dict[str, bool]:

@@ -3,23 +3,20 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
 from slip_env.env import SlipRunEnv
-from slip_env.files import atomic_write_json
 from slip_env.model.participants import Participant, get_participant
 from slip_env.records import Record
-from slip_env.strategy import strategy_to_action
 
 from ..evaluate import evaluate_policy
-from .bandit import EpisodeBandit, SteadyWindowReward
-from .hyperparams import HYPERPARAMS, normalize_arguments, ppo_arguments
+from .bandit import EpisodeBandit
+from .hyperparams import HYPERPARAMS, PHASE_ENVS, initial_rate, normalize_arguments, ppo_arguments
 from .monitor import LRSchedule, TrainingMonitor, first_met, load_progress, save_checkpoint, save_model
 
 DECISIONS = ("step", "episode")
@@ -40,9 +37,9 @@ def make_train_env(participant: str | Participant, decision: str, n_envs: int, s
                    hp: Mapping[str, Any], *, env_extra: Mapping[str, Any] | None = None) -> Any:
     """The training VecEnv wrapped in ``VecNormalize``.
 
-    ``decision="episode"``: ``n_envs`` :class:`EpisodeBandit` envs in a ``DummyVecEnv``;
-    ``decision="step"``: the batched :class:`agents.vec_env.SlipRunSB3VecEnv` (one compiled call
-    per step for all envs). Env i is seeded with ``seed + i``."""
+    ``decision="episode"``: ``n_envs`` :class:`EpisodeBandit` envs over SlipRun-v0 in a
+    ``DummyVecEnv``; ``decision="step"``: SlipRun-v1 batched in :class:`agents.vec_env.SlipRunSB3VecEnv`
+    (one compiled call per step for all envs). Env i is seeded with ``seed + i``."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     kw = env_kwargs_for(participant, decision, env_extra, hp)
@@ -52,10 +49,7 @@ def make_train_env(participant: str | Participant, decision: str, n_envs: int, s
     elif decision == "step":
         from ..vec_env import SlipRunSB3VecEnv
 
-        venv = SlipRunSB3VecEnv(num_envs=n_envs, **kw)
-        if hp.get("steady_window_reward", False):
-            cfg = venv.get_attr("config")[0]
-            venv = SteadyWindowReward.wrap(venv, cfg.duration_s, cfg.options.window_s)
+        venv = SlipRunSB3VecEnv(num_envs=n_envs, env_id=PHASE_ENVS["step"], **kw)
     else:
         raise ValueError(f"decision must be 'step' or 'episode', got {decision!r}")
     venv.seed(seed)
@@ -70,16 +64,6 @@ def new_model(venv: Any, hp: Mapping[str, Any], seed: int, device: str = "cpu",
 
     return PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device=device, verbose=0,
                tensorboard_log=tensorboard_log, **ppo_arguments(hp))
-
-
-def warm_start_constant(model: Any, action: np.ndarray) -> None:
-    """Make ``model``'s policy output the constant mean ``action`` (action-net weights 0, bias
-    ``action``); its feature layers, value net and log-std keep their initialisation."""
-    import torch as th
-
-    with th.no_grad():
-        model.policy.action_net.weight.zero_()
-        model.policy.action_net.bias.copy_(th.as_tensor(np.asarray(action, dtype=np.float32)))
 
 
 class NormalizedPolicy:
@@ -98,21 +82,18 @@ class NormalizedPolicy:
 
 
 def evaluate_phase(policy: Any, participant: str | Participant, decision: str,
-                   env_extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                   env_extra: Mapping[str, Any] | None = None, hp: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """One deterministic episode of the phase's env (:func:`agents.evaluate.evaluate_policy`) as an
     evaluation-curve row (:meth:`agents.evaluate.Evaluation.curve_row`)."""
-    return evaluate_policy(policy, **env_kwargs_for(participant, decision, env_extra)).curve_row()
+    return evaluate_policy(policy, env_id=PHASE_ENVS[decision],
+                           **env_kwargs_for(participant, decision, env_extra, hp)).curve_row()
 
 
 # --------------------------------------------------------------------------- one phase
 @dataclass(frozen=True)
 class Phase:
-    """One PPO phase: what it trains, where it lives and when it stops.
-
-    ``stop_points``: costs (simulated steps, evaluations included) at which training pauses for
-    ``on_stop(stop, model, monitor)``; the last is the budget. ``lr_span``: the costs between which
-    the learning rate decays. ``init_action``: warm start (:func:`warm_start_constant`), or None.
-    """
+    """One PPO phase: what it trains, where it lives and its budget (``budget_steps``: simulated
+    steps, its evaluation runs included; the learning rate decays over it)."""
 
     name: str
     participant: Participant
@@ -120,11 +101,8 @@ class Phase:
     out_dir: Path
     seed: int
     hp: Mapping[str, Any]
-    stop_points: tuple[int, ...]
-    lr_span: tuple[int, int]
+    budget_steps: int
     eval_freq: int
-    start_steps: int = 0
-    init_action: np.ndarray | None = None
     device: str = "cpu"
     tensorboard_log: str | None = None
     progress: bool = True
@@ -134,7 +112,7 @@ class Phase:
 class PhaseResult(Record):
     """A trained phase: the best evaluation (``final``, the one reported), the last one, the
     evaluation curve, the cost (training + evaluation steps), the first cost that met the target
-    and the wall time. ``warm_start`` / ``snapshot`` link the two phases of train.py."""
+    and the wall time."""
 
     final: dict[str, Any]
     last: dict[str, Any]
@@ -144,16 +122,11 @@ class PhaseResult(Record):
     evaluation_steps: int
     strides_to_target: int | None
     wall_s: float
-    start_steps: int
     dir: str
-    warm_start: dict[str, Any] | None = None
-    snapshot: dict[str, Any] | None = None
-
-    _omit_none = ("snapshot",)
 
 
-def run_phase(phase: Phase, on_stop: Callable[[int, Any, TrainingMonitor], None] | None = None) -> PhaseResult:
-    """Train (or resume) one phase in ``phase.out_dir`` up to each of its stop points in turn."""
+def run_phase(phase: Phase) -> PhaseResult:
+    """Train (or resume) one phase in ``phase.out_dir`` up to its budget."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -169,64 +142,64 @@ def run_phase(phase: Phase, on_stop: Callable[[int, Any, TrainingMonitor], None]
         steps, wall_before, done = int(prog["env_steps"]), float(prog["wall_s"]), bool(prog.get("done"))
     else:
         model = new_model(venv, hp, phase.seed, phase.device, phase.tensorboard_log)
-        if phase.init_action is not None:
-            warm_start_constant(model, phase.init_action)
-        curve, steps, wall_before, done = [], int(phase.start_steps), 0.0, False
+        curve, steps, wall_before, done = [], 0, 0.0, False
 
     def evaluate() -> dict[str, Any]:
-        return evaluate_phase(NormalizedPolicy(model, venv), phase.participant, phase.decision)
+        return evaluate_phase(NormalizedPolicy(model, venv), phase.participant, phase.decision, hp=hp)
 
-    state = {"phase": phase.name, "decision": phase.decision, "seed": phase.seed,
-             "start_steps": int(phase.start_steps), "done": False}
-    schedule = LRSchedule(lr0=float(hp["learning_rate"]), from_steps=int(phase.lr_span[0]), to_steps=int(phase.lr_span[1]),
+    state = {"phase": phase.name, "decision": phase.decision, "seed": phase.seed, "done": False}
+    schedule = LRSchedule(lr0=initial_rate(hp["learning_rate"]), from_steps=0, to_steps=int(phase.budget_steps),
                           power=float(hp.get("lr_power", 1.0)), final_fraction=float(hp.get("lr_final_fraction", 0.0)))
-    mon = TrainingMonitor(evaluate=evaluate, schedule=schedule, stop_at=phase.stop_points[-1],
+    mon = TrainingMonitor(evaluate=evaluate, schedule=schedule, stop_at=int(phase.budget_steps),
                           eval_freq=phase.eval_freq, start_steps=steps, progress=phase.progress,
                           desc=f"{phase.name} {phase.participant.name}", curve=curve, wall_before=wall_before)
     mon.checkpoint = lambda: save_checkpoint(out_dir, model, venv, mon, state)
     out_dir.mkdir(parents=True, exist_ok=True)
     mon.save_best = lambda: save_model(out_dir, model, venv, prefix="best_")
     if not done:
-        for stop in phase.stop_points:
-            mon.stop_at = stop
-            if not mon.must_stop():
-                model.learn(total_timesteps=10**12, callback=mon.callback(), reset_num_timesteps=False,
-                            tb_log_name=phase.name)
-            mon.record_eval()  # (skipped if this point is already evaluated)
-            if on_stop is not None:
-                on_stop(stop, model, mon)
+        if not mon.must_stop():
+            model.learn(total_timesteps=10**12, callback=mon.callback(), reset_num_timesteps=False,
+                        tb_log_name=phase.name)
+        mon.record_eval()  # (skipped if this point is already evaluated)
         state["done"] = True
         save_checkpoint(out_dir, model, venv, mon, state)
     venv.close()
     assert mon.best is not None
     return PhaseResult(final=mon.best, last=mon.curve[-1], curve=mon.curve, strides_simulated=int(mon.cost()),
                        training_steps=int(mon.steps_done), evaluation_steps=int(mon.eval_steps),
-                       strides_to_target=first_met(mon.curve), wall_s=round(mon.wall_s(), 3),
-                       start_steps=int(phase.start_steps), dir=str(out_dir))
+                       strides_to_target=first_met(mon.curve), wall_s=round(mon.wall_s(), 3), dir=str(out_dir))
 
 
 # --------------------------------------------------------------------------- train.py's two phases
-def train_ppo(participant: str | Participant, run_dir: str | Path, *, seed: int = 0, timesteps: int = 500_000,
-              step_fraction: float = 0.2, decision: str = "both", eval_freq: int = 25_000, device: str = "cpu",
-              tensorboard: bool = False, progress: bool = True,
-              hyperparams: Mapping[str, Mapping[str, Any]] | None = None, torch_threads: int | None = 1
-              ) -> dict[str, PhaseResult]:
-    """Train the PPO rows of the comparison; returns ``{"ppo_episode": ..., "ppo_step": ...}``
-    (only the trained ones). Each phase lives in ``run_dir/<row>/`` and resumes from its last
-    checkpoint if one is there.
+def budget_steps(hp: Mapping[str, Any], timesteps: int | None) -> int:
+    """A phase's budget: ``timesteps`` if given, else its entry's ``n_timesteps`` (RL Zoo's key)."""
+    if timesteps is not None:
+        return int(timesteps)
+    if "n_timesteps" not in hp:
+        raise ValueError("the hyperparameters need n_timesteps when no timesteps budget is given")
+    return int(float(hp["n_timesteps"]))
 
-    * ``decision="both"`` (default): the episode policy (bandit) trains until its cost reaches
-      ``timesteps`` simulated steps; at ``(1 - step_fraction) timesteps`` its best constant
-      strategy so far is copied, and the step policy starts from it (:func:`warm_start_constant`)
-      and trains for the rest. Each row costs at most ``timesteps`` steps, its evaluation runs
-      included (the step row's count includes the episode phase up to the copy).
-    * ``decision="episode"``: the bandit alone; ``decision="step"``: the step policy alone, from
-      the neutral constant action (weights 1, E_ref = E_min + 150 J), for ``timesteps`` steps.
+
+def train_ppo(participant: str | Participant, run_dir: str | Path, *, seed: int = 0, timesteps: int | None = None,
+              decision: str = "both", eval_freq: int = 25_000, device: str = "cpu", tensorboard: bool = False,
+              progress: bool = True, hyperparams: Mapping[str, Mapping[str, Any]] | None = None,
+              torch_threads: int | None = 1) -> dict[str, PhaseResult]:
+    """Train the PPO rows of the comparison; returns ``{"ppo_episode": ..., "ppo_step": ...}``
+    (``decision`` = ``both``, ``episode`` or ``step``: which rows). Each row trains from scratch,
+    for at most ``timesteps`` simulated steps (default: its entry's ``n_timesteps``), its
+    evaluation runs included, in ``run_dir/<row>/``, and resumes from its last checkpoint if one
+    is there:
+
+    * ``ppo_step``: PPO on SlipRun-v1, ``decision="step"`` (the ``SlipRun-v1`` hyperparameters);
+    * ``ppo_episode``: SlipRun-v0's ``decision="episode"`` as the one-step bandit it is
+      (:class:`agents.ppo.bandit.EpisodeBandit`; the ``SlipRun-v0-episode`` hyperparameters).
 
     ``hyperparams``: ``{"episode": entry, "step": entry}`` (default: :data:`HYPERPARAMS`).
     ``torch_threads`` (default 1): PyTorch intra-op threads. With the default (all cores) the
     64x64 MLP's updates ran 12x slower on the shared 2-core machine (thread contention).
     """
+    if decision not in ("both", "step", "episode"):
+        raise ValueError(f"decision must be one of both, step, episode; got {decision!r}")
     if torch_threads is not None:
         import torch
 
@@ -234,40 +207,12 @@ def train_ppo(participant: str | Participant, run_dir: str | Path, *, seed: int 
     p = get_participant(participant)
     run_dir = Path(run_dir)
     hps = HYPERPARAMS if hyperparams is None else hyperparams
-    tb = str(run_dir / "tensorboard") if tensorboard else None
+    common = {"participant": p, "seed": seed, "eval_freq": eval_freq, "device": device, "progress": progress,
+              "tensorboard_log": str(run_dir / "tensorboard") if tensorboard else None}
     out: dict[str, PhaseResult] = {}
-    T = int(timesteps)
-    warm_steps = int(round(T * (1.0 - step_fraction))) if decision == "both" else 0
-    snapshot_path = run_dir / "ppo_episode" / "snapshot.json"
-
-    def snapshot(stop: int, model: Any, mon: TrainingMonitor) -> None:
-        # the best constant strategy evaluated so far (its held action) seeds the step policy
-        if stop == warm_steps and not snapshot_path.is_file():
-            assert mon.best is not None
-            act = strategy_to_action(mon.best["weights"], mon.best["e_ref_j"], p.e_min_j)
-            atomic_write_json(snapshot_path, {"env_steps": mon.cost(), "wall_s": round(mon.wall_s(), 3),
-                                              "action": np.clip(act, -1.0, 1.0).tolist(), "evaluation": mon.best},
-                              indent=1)
-
-    common = {"participant": p, "seed": seed, "eval_freq": eval_freq, "device": device, "tensorboard_log": tb,
-              "progress": progress}
-    if decision in ("both", "episode"):
-        stops = (warm_steps, T) if decision == "both" else (T,)
-        out["ppo_episode"] = run_phase(Phase(name="ppo_episode", decision="episode", out_dir=run_dir / "ppo_episode",
-                                             hp=hps["episode"], stop_points=stops, lr_span=(0, T), **common), snapshot)
-    if decision in ("both", "step"):
-        if decision == "both":
-            snap = json.loads(snapshot_path.read_text())
-            init, start = np.asarray(snap["action"]), int(snap["env_steps"])
-            out["ppo_episode"] = dataclasses.replace(out["ppo_episode"], snapshot=snap)
-        else:
-            init, start = np.zeros(4), 0
-        rec = run_phase(Phase(name="ppo_step", decision="step", out_dir=run_dir / "ppo_step", hp=hps["step"],
-                              stop_points=(T,), lr_span=(start, T), start_steps=start, init_action=init, **common))
-        if decision == "both":  # the step row's cost includes the episode phase up to the copy
-            rec = dataclasses.replace(
-                rec, warm_start={"from": "ppo_episode", "env_steps": start, "wall_s": float(snap["wall_s"]),
-                                 "action": [float(x) for x in init]},
-                wall_s=round(rec.wall_s + float(snap["wall_s"]), 3))
-        out["ppo_step"] = rec
+    for row, phase in (("ppo_episode", "episode"), ("ppo_step", "step")):
+        if decision in ("both", phase):
+            budget = budget_steps(hps[phase], timesteps)
+            out[row] = run_phase(Phase(name=row, decision=phase, out_dir=run_dir / row, hp=hps[phase],
+                                       budget_steps=budget, **common))
     return out

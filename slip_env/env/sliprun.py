@@ -268,6 +268,12 @@ class SlipRunV1Env(SlipRunEnv):
     h = ``e_ref_half_span_j`` (40 J). The neutral action (weights 1, E*) already runs near the
     target: for P1-P4, E* is 3.0-4.5 J below the E_ref that meets it, 20-31 mm of stride short.
 
+    With ``decision="step"`` the controls in effect follow the action with a first-order lag,
+    u <- u + ``control_filter`` (u(action) - u), from (1, 1, 1, E*) at reset (0.25: a time
+    constant of about 4 steps). The tactics integrate their inputs step by step, so per-step
+    exploration noise without the lag makes most runs fall within a few steps
+    (:data:`slip_env.env.core.CONTROL_FILTER`); ``control_filter=1`` applies each action at once.
+
     ## Observation Space
 
     ``Box(low, high, (19,), float32)``: SlipRun-v0's 14 entries, then the controls in effect and
@@ -292,7 +298,8 @@ class SlipRunV1Env(SlipRunEnv):
     the first step). It is 1 on target and decreases with every error without flattening: 0.71 at
     2 mm of stride, 0.33 at 1 cm, 0.048 at 10 cm, 0.024 at 20 cm (halving again as the error
     doubles). A fall ends the episode with reward 0: every reward is positive, so falling only
-    loses the rewards of the steps left and never pays. The terms are in ``info``
+    loses the rewards of the steps left and never pays. The terms are in ``info``, each as its
+    share of the reward, w_j c(e_j) / (w_stride + w_cadence + w_speed), so that they sum to it
     (``reward_stride``, ``reward_cadence``, ``reward_speed``; ``reward_fall`` is 0).
 
     ## Starting State, Episode End, Rendering, Vectorized environment
@@ -312,6 +319,7 @@ class SlipRunV1Env(SlipRunEnv):
     | energy_action | True | 4th action component sets E_ref; else E_ref = e_ref_j |
     | e_ref_j | None | E_ref (J) without energy action; None = E* |
     | e_ref_half_span_j | 40.0 | half span h of the energy action around E* (J) |
+    | control_filter | 0.25 | share of the gap to the action's controls closed per step, (0, 1] |
     | duration_s | 60.0 | run length (s), (0, 3600] |
     | target_stride_m | None | stride target (m); None = Table 5 experimental mean |
     | target_cadence_hz | None | cadence target (steps/s); None = Table 5 experimental mean |
@@ -332,6 +340,8 @@ class SlipRunV1Env(SlipRunEnv):
         penalty of about 48,000);
       - the energy action centred on the physical estimate E* with +-40 J (v0: E_min .. E_min +
         300 J, whose neutral action runs about 0.5 m too long);
+      - the controls follow the action with a first-order lag (``control_filter``; v0 applies each
+        action at once, and with SB3's initial noise 100 % of runs fell within 13 steps);
       - the controls in effect and a coarse stride error in the observation (v0's stride error
         saturates at 10 cm).
       The model, the step, the weights' map, v0's 14 observation entries and the episode ends
