@@ -13,7 +13,7 @@ import pytest
 
 from slip_env import PARTICIPANTS, ModelOptions, simulate
 from slip_env.env import SlipRunEnv
-from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, OBS_SPEC_V1, EnvSettings, RewardSpec
+from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, OBS_SPEC_V1
 from slip_env.measure import amplitude_m, mean_sd, record_amplitude_m, window_mask
 from slip_env.model import kernel as K
 from slip_env.model import layout as L
