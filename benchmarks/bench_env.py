@@ -1,4 +1,4 @@
-"""Throughput of SlipRun-v0, side by side in one run: single env, vector env, PPO vs a null env.
+"""Throughput of SlipRun-v0 and -v1, side by side in one run: single env, vector env, PPO vs a null env.
 
     python benchmarks/bench_env.py                  # a few minutes
     python benchmarks/bench_env.py --json bench_env.json --repeats 5
@@ -13,8 +13,13 @@ Measured (each ``repeats`` times; the medians are printed and written):
   hyperparameters on 8 envs (``SlipRunSB3VecEnv``) and on a null VecEnv with identical spaces
   that does no work; ``ppo_ratio`` = SlipRun / null (target >= 0.85). Torch uses one thread;
   the two are run alternately to share the machine's load changes.
+* ``ppo_v1_*``: the same for SlipRun-v1 (``SlipRunSB3VecEnv(env_id="SlipRun-v1")`` against a null
+  env with v1's 19 observations), once with SB3's defaults and once with the hyperparameters of
+  agents/hyperparams/ppo.yml's SlipRun-v1 entry (what train.py runs: shorter rollouts, so the env
+  is a larger share of the time).
 
-Targets (issue 3): ppo_ratio >= 0.85; vector env >= 150 000 steps/s at N >= 256 on one core.
+Targets: issue 3, ppo_ratio >= 0.85 and vector env >= 150 000 steps/s at N >= 256 on one core;
+issue 9, PPO on SlipRun-v1 >= 0.9 of its speed on the null env.
 The machine is shared: numbers are noisy, the 1-minute load average is printed alongside.
 """
 
@@ -114,8 +119,8 @@ def bench_vector(n: int, cfg: Settings) -> tuple[float, float]:
     return env_rate, timed(kchunk, cfg.vector_seconds)
 
 
-def make_null_vec_env(n: int) -> Any:
-    """SB3 VecEnv with SlipRun's spaces that does no work (zeros, episodes of 164 steps)."""
+def make_null_vec_env(n: int, version: int = 0) -> Any:
+    """SB3 VecEnv with SlipRun-v<version>'s spaces that does no work (zeros, episodes of 164 steps)."""
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
     from slip_env.env import action_space_for, observation_space
@@ -123,12 +128,13 @@ def make_null_vec_env(n: int) -> Any:
     class NullVecEnv(VecEnv):
         def __init__(self) -> None:
             self.render_mode = None
-            super().__init__(n, observation_space(), action_space_for(True))
+            super().__init__(n, observation_space(version), action_space_for(True))
+            self.dim = observation_space(version).shape[0]
             self.t = 0
 
         def reset(self) -> np.ndarray:
             self.t = 0
-            return np.zeros((n, 14), dtype=np.float32)
+            return np.zeros((n, self.dim), dtype=np.float32)
 
         def step_async(self, actions: np.ndarray) -> None:
             pass
@@ -136,9 +142,9 @@ def make_null_vec_env(n: int) -> Any:
         def step_wait(self) -> Any:
             self.t += 1
             done = self.t % 164 == 0
-            infos = [{"TimeLimit.truncated": done, **({"terminal_observation": np.zeros(14, np.float32)} if done
+            infos = [{"TimeLimit.truncated": done, **({"terminal_observation": np.zeros(self.dim, np.float32)} if done
                                                     else {})} for _ in range(n)]
-            return (np.zeros((n, 14), dtype=np.float32), np.zeros(n, dtype=np.float32),
+            return (np.zeros((n, self.dim), dtype=np.float32), np.zeros(n, dtype=np.float32),
                     np.full(n, done), infos)
 
         def close(self) -> None:
@@ -159,11 +165,24 @@ def make_null_vec_env(n: int) -> Any:
     return NullVecEnv()
 
 
-def bench_ppo(venv: Any, cfg: Settings) -> float:
+def bench_ppo(venv: Any, cfg: Settings, yaml_entry: str | None = None) -> float:
+    """PPO steps/s on ``venv``: SB3's defaults (with ``ppo_n_steps``), or a yaml entry's hyperparameters."""
     from stable_baselines3 import PPO
 
-    model = PPO("MlpPolicy", venv, n_steps=cfg.ppo_n_steps, seed=0, device="cpu", verbose=0)
-    total = cfg.ppo_rollouts * cfg.ppo_n_steps * venv.num_envs
+    if yaml_entry is None:
+        model = PPO("MlpPolicy", venv, n_steps=cfg.ppo_n_steps, seed=0, device="cpu", verbose=0)
+        n_steps = cfg.ppo_n_steps
+    else:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        from agents.ppo.hyperparams import load_hyperparams, normalize_arguments, ppo_arguments
+
+        entry = load_hyperparams()[yaml_entry]
+        hp = ppo_arguments(entry)
+        venv = VecNormalize(venv, **normalize_arguments(entry))  # as train.py and RL Zoo wrap it
+        model = PPO(entry["policy"], venv, seed=0, device="cpu", verbose=0, **hp)
+        n_steps = hp["n_steps"] * 4  # as many samples per rollout as SB3's defaults' 2048
+    total = cfg.ppo_rollouts * n_steps * venv.num_envs
     t0 = time.perf_counter()
     model.learn(total_timesteps=total)
     return model.num_timesteps / (time.perf_counter() - t0)
@@ -194,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"settings: {asdict(cfg)}; load average at start {os.getloadavg()[0]:.2f}", flush=True)
     single, vec, kern = [], {n: [] for n in cfg.vector_sizes}, {n: [] for n in cfg.vector_sizes}
     ppo_slip, ppo_null = [], []
+    v1 = {k: [] for k in ("defaults_sliprun", "defaults_null", "yaml_sliprun", "yaml_null")}
     for r in range(cfg.repeats):
         single.append(bench_single(cfg))
         for n in cfg.vector_sizes:
@@ -202,9 +222,15 @@ def main(argv: list[str] | None = None) -> int:
             kern[n].append(k)
         ppo_slip.append(bench_ppo(SlipRunSB3VecEnv(cfg.ppo_envs, participant="P1"), cfg))
         ppo_null.append(bench_ppo(make_null_vec_env(cfg.ppo_envs), cfg))
+        for kind, entry in (("defaults", None), ("yaml", "SlipRun-v1")):
+            v1[f"{kind}_sliprun"].append(bench_ppo(SlipRunSB3VecEnv(cfg.ppo_envs, env_id="SlipRun-v1", participant="P1"),
+                                                   cfg, entry))
+            v1[f"{kind}_null"].append(bench_ppo(make_null_vec_env(cfg.ppo_envs, version=1), cfg, entry))
         print(f"repeat {r + 1}/{cfg.repeats}: single {single[-1]:,.0f}/s; vector "
               + ", ".join(f"N={n} {vec[n][-1]:,.0f}/s (kernel {kern[n][-1]:,.0f}/s)" for n in cfg.vector_sizes)
-              + f"; PPO SlipRun {ppo_slip[-1]:,.0f}/s, null {ppo_null[-1]:,.0f}/s; "
+              + f"; PPO SlipRun {ppo_slip[-1]:,.0f}/s, null {ppo_null[-1]:,.0f}/s; v1 defaults "
+              f"{v1['defaults_sliprun'][-1]:,.0f}/{v1['defaults_null'][-1]:,.0f}, v1 yaml "
+              f"{v1['yaml_sliprun'][-1]:,.0f}/{v1['yaml_null'][-1]:,.0f}; "
               f"load {os.getloadavg()[0]:.2f}", flush=True)
     out = {
         "single_env_steps_per_s": median(single),
@@ -212,6 +238,9 @@ def main(argv: list[str] | None = None) -> int:
         "ppo_steps_per_s_sliprun": median(ppo_slip),
         "ppo_steps_per_s_null": median(ppo_null),
         "ppo_ratio": median(ppo_slip) / median(ppo_null),
+        **{f"ppo_v1_{k}_steps_per_s": median(v) for k, v in v1.items()},
+        "ppo_v1_defaults_ratio": median(v1["defaults_sliprun"]) / median(v1["defaults_null"]),
+        "ppo_v1_yaml_ratio": median(v1["yaml_sliprun"]) / median(v1["yaml_null"]),
     }
     print("\nmedians over", cfg.repeats, "repeats (steps/s):")
     print(f"  single env                 {out['single_env_steps_per_s']:>12,.0f}")
@@ -224,6 +253,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  PPO null env (8 envs)      {out['ppo_steps_per_s_null']:>12,.0f}")
     met = "met" if out["ppo_ratio"] >= 0.85 else "NOT met"
     print(f"  PPO ratio SlipRun/null     {out['ppo_ratio']:>12.3f}   (target >= 0.85: {met})")
+    for kind, label in (("defaults", "SB3 defaults"), ("yaml", "ppo.yml SlipRun-v1")):
+        ratio = out[f"ppo_v1_{kind}_ratio"]
+        print(f"  PPO SlipRun-v1, {label:18s} {out[f'ppo_v1_{kind}_sliprun_steps_per_s']:>10,.0f}   null "
+              f"{out[f'ppo_v1_{kind}_null_steps_per_s']:>10,.0f}   ratio {ratio:.3f}   "
+              f"(target >= 0.9: {'met' if ratio >= 0.9 else 'NOT met'})")
     print(f"load average at end {os.getloadavg()[0]:.2f} (2 shared cores: numbers are noisy)")
     if cfg.json:
         with open(cfg.json, "w") as f:

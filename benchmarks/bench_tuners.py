@@ -1,13 +1,14 @@
-"""Accuracy and cost of the tuners: PPO (train.py's pipeline) and CMA-ES against the full paper grid.
+"""Accuracy and cost of the tuners: PPO (train.py's pipeline), CMA-ES and the online tuner against the full paper grid.
 
-    python benchmarks/bench_tuners.py                       # P1-P4 x seeds 0, 1, 2: ~10 minutes
+    python benchmarks/bench_tuners.py                       # P1-P4 x seeds 0, 1, 2: ~1.5 hours
     python benchmarks/bench_tuners.py --participants P3 --seeds 0 --json p3.json
     python benchmarks/bench_tuners.py --report-only         # print what is on disk, run nothing
 
 For every (participant, seed) it runs exactly what ``python train.py --participant P --seed s``
-runs for its ``cmaes``, ``ppo_episode`` and ``ppo_step`` rows (``agents.cmaes.run_cmaes`` with
-train.py's budget; ``agents.ppo.train_ppo`` with its defaults: 500 000 simulated steps per PPO
-row) and records each method's steady-window stride/cadence/amplitude errors against Table 5's
+runs for its ``cmaes``, ``online``, ``ppo_episode`` and ``ppo_step`` rows (``agents.cmaes.run_cmaes``
+with train.py's budget; ``agents.baseline.IntegralTuner`` in one 60 s run, the same for every seed;
+``agents.ppo.train_ppo`` with its defaults: the yaml's n_timesteps, 500,000 simulated steps for
+ppo_episode and 1,000,000 for ppo_step on SlipRun-v1) and records each method's steady-window stride/cadence/amplitude errors against Table 5's
 experimental means, whether it met issue 4's target (|stride error| <= 2 mm and |cadence error|
 <= 0.01 steps/s), its cost in simulated running steps (total and at the first evaluation that met
 the target) and its wall time.
@@ -43,8 +44,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 PARTICIPANTS = ("P1", "P2", "P3", "P4")
-METHODS = ("cmaes", "ppo_episode", "ppo_step")
-PPO_BUDGET = 500_000  # issue 4: "within 500 000 env steps"
+METHODS = ("cmaes", "online", "ppo_episode", "ppo_step")
+PPO_BUDGET = None  # each PPO row's n_timesteps in agents/hyperparams/ppo.yml
 GRID_SHARE_TARGET = 0.05  # issue 4: "simulating <= 5 % of the steps the full grid simulates"
 
 
@@ -66,10 +67,16 @@ def method_record(stride_error_m: float, cadence_error_hz: float, amplitude_erro
             **extra}
 
 
-def run_pair(participant: str, seed: int, out: Path, timesteps: int, cmaes_evals: int, progress: bool) -> dict:
-    """CMA-ES and train.py's PPO pipeline for one (participant, seed)."""
+def run_pair(participant: str, seed: int, out: Path, timesteps: int | None, cmaes_evals: int, progress: bool) -> dict:
+    """CMA-ES, the online tuner and train.py's PPO pipeline for one (participant, seed)."""
+    from agents.baseline import IntegralTuner
     from agents.cmaes import CMAESConfig, run_cmaes
+    from agents.evaluate import evaluate_policy
     from agents.ppo import train_ppo
+
+    import torch
+
+    torch.set_num_threads(1)  # (two threads on the shared 2-core machine: 12x slower updates)
 
     rec: dict[str, Any] = {"participant": participant, "seed": seed, "load_1min": os.getloadavg()[0],
                            "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
@@ -77,6 +84,12 @@ def run_pair(participant: str, seed: int, out: Path, timesteps: int, cmaes_evals
     rec["cmaes"] = method_record(c.stride_error_m, c.cadence_error_hz, c.amplitude_error_mm, c.speed_mps, c.status,
                                  c.strides_simulated, c.strides_to_target, c.wall_s, weights=list(c.weights),
                                  e_ref_j=c.e_ref_j, evals=c.evals, evals_to_target=c.evals_to_target)
+    t0 = time.perf_counter()
+    f = evaluate_policy(IntegralTuner(participant), participant=participant).curve_row()
+    rec["online"] = method_record(f["stride_error_m"], f["cadence_error_hz"], f["amplitude_error_mm"], f["speed_mps"],
+                                  f["status"], f["steps"], f["steps_to_target"], time.perf_counter() - t0,
+                                  weights=f["weights"], e_ref_j=f["e_ref_j"], e_ref_range_j=f["e_ref_range_j"],
+                                  time_to_target_s=f["time_to_target_s"])
     ppo = train_ppo(participant, out / "runs" / f"{participant}_seed{seed}", seed=seed, timesteps=timesteps,
                     progress=progress)
     for m in ("ppo_episode", "ppo_step"):
@@ -201,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     ap.add_argument("--out", default="logs/bench_tuners", help="results directory (one JSON per participant/seed)")
     ap.add_argument("--grid-dir", default="grid_out")
-    ap.add_argument("--timesteps", type=int, default=PPO_BUDGET)
+    ap.add_argument("--timesteps", type=int, default=PPO_BUDGET, help="PPO budget per row (default: the yaml's)")
     ap.add_argument("--cmaes-evals", type=int, default=1200)
     ap.add_argument("--sample", type=int, default=20_000, help="grid runs simulated to estimate a missing grid's cost")
     ap.add_argument("--report-only", action="store_true", help="summarise the stored results, run nothing")
@@ -214,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
         names = [get_participant(p).name for p in args.participants]
     except ValueError as e:
         ap.exit(2, f"bench_tuners.py: error: {e}\n")
-    if any(s < 0 for s in args.seeds) or args.timesteps < 1:
+    if any(s < 0 for s in args.seeds) or (args.timesteps is not None and args.timesteps < 1):
         ap.exit(2, "bench_tuners.py: error: seeds must be >= 0 and --timesteps >= 1\n")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
