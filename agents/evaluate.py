@@ -176,11 +176,10 @@ def _exact_mean(x: np.ndarray) -> float:
     return float(x[0]) if np.all(x == x[0]) else float(x.mean())
 
 
-def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None = None,
-                  target_cadence_hz: float | None = None) -> EpisodeStats:
+def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None = None) -> EpisodeStats:
     """The steady window of one episode's info rows (layout ``INFO``; the last row may be a fall),
-    and, given the targets, its time to target (:func:`slip_env.measure.time_to_target`; None
-    after a fall)."""
+    and, given the target stride, its time to target (:func:`slip_env.measure.time_to_target`;
+    None after a fall)."""
     c = INFO.columns(ep)
     n_ok = int((c["status"] == 0.0).sum())  # the steps before a fall (a fall ends the episode)
     win = np.zeros(len(ep), dtype=bool)
@@ -198,9 +197,8 @@ def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None
         src = {k: v[last:last + 1] for k, v in c.items()}
     controls = [src[k] for k in ("w_k", "w_theta", "w_f", "e_ref_j")]
     reached = None
-    if target_stride_m is not None and target_cadence_hz is not None and status == "ok":
-        reached = time_to_target(c["apex_time_s"][:n_ok], c["stride_m"][:n_ok], c["cadence_hz"][:n_ok],
-                                 target_stride_m, target_cadence_hz, window_s)
+    if target_stride_m is not None and status == "ok":
+        reached = time_to_target(c["apex_time_s"][:n_ok], c["stride_m"][:n_ok], target_stride_m)
     return EpisodeStats(
         status=status, steps=len(ep), total_reward=float(c["reward"].sum()),
         window_reward=float(w["reward"].mean()) if status == "ok" and n_win else FALL_SCORE + len(ep),
@@ -239,7 +237,7 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
     venv = _vector_env(env_id)(n_episodes, participant=participant, init_noise=init_noise, options=options,
                                **env_kwargs)
     cfg = venv.configs[0]
-    episodes = [episode_stats(ep, options.window_s, cfg.target_stride_m, cfg.target_cadence_hz)
+    episodes = [episode_stats(ep, options.window_s, cfg.target_stride_m)
                 for ep in _run_episodes(model, venv, seed, deterministic)]
     returns = [e.total_reward for e in episodes]
     falls = [e.status for e in episodes if e.status != "ok"]

@@ -284,8 +284,8 @@ def online_row(study: Study) -> Mapping[str, Any]:
     t0 = time.perf_counter()
     tuner = IntegralTuner(study.participant)
     f = evaluate_policy(tuner, participant=study.participant).curve_row()
-    reached = ("not met and held" if f["time_to_target_s"] is None
-               else f"target met and held from {f['time_to_target_s']:.1f} s (step {f['steps_to_target']})")
+    reached = ("per-step stride never stays within 2 mm" if f["time_to_target_s"] is None
+               else f"per-step stride within 2 mm from {f['time_to_target_s']:.1f} s (step {f['steps_to_target']}) on")
     note = (f"online integral tuner: weights 1, E_ref <- E_ref - {tuner.gain_j_per_m:g} J/m x stride error per step "
             f"from E_min + {tuner.start_offset_j:g} J, one 60 s run; {reached}; weights, E_ref = steady-window means")
     return curve_row(study, "online", f, strides_simulated=int(f["steps"]), wall_s=time.perf_counter() - t0,

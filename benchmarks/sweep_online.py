@@ -6,7 +6,7 @@
 For each (g, E_ref start = E_min + s) it runs one deterministic 60 s SlipRun-v0 episode per runner
 and prints how many met the accuracy target (|stride error| <= 2 mm, |cadence error| <= 0.01
 steps/s over the steady window), the falls, the worst |stride error| and the time to target
-(slip_env.measure.time_to_target: when the trailing 20 s window meets the target and stays met):
+(slip_env.measure.time_to_target: the apex time from which every step's stride stays within 2 mm):
 
 * P1-P4 (the choice is made on these);
 * 12 held-out perturbed runners (m +-10 %, k +-15 %, c +-30 %, L0 +-3 % around P1-P4, E_min by

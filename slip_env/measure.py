@@ -18,11 +18,11 @@ Accuracy target (issue 4)
     ``|stride error| <= 2 mm`` and ``|cadence error| <= 0.01 steps/s`` against the experimental
     means of Table 5 (the paper's own accuracy, Table 5: up to 4 mm and 0.01 steps/s).
 
-Time to target (an online tuner's cost)
-    The first apex time ``t >= window_s`` from which on the trailing window (the steps ``i >= 1``
-    whose apex time lies in ``[t - window_s, t]``) meets the accuracy target at every later step
-    of the run (:func:`time_to_target`): when an observer who measures the last ``window_s``
-    seconds would see the target met, and stay met.
+Time to target (an online tuner's speed)
+    The apex time of the first step from which on every step's stride is within the stride
+    tolerance (2 mm) of the target until the end of the run (:func:`time_to_target`); None if
+    the last step's is not. Per-step strides, not window means: the time after which a runner
+    is, step by step, running the target stride.
 
 Speed objective (the grid's best match, section 3.2.3)
     ``|speed - v_ref| <= 0.002 m/s`` over the window, on top of no fall and ``settled``.
@@ -120,27 +120,20 @@ def within_tolerance(stride_error_m: Any, cadence_error_hz: Any, stride_tol_m: f
     return (np.abs(np.asarray(stride_error_m)) <= stride_tol_m) & (np.abs(np.asarray(cadence_error_hz)) <= cadence_tol_hz)
 
 
-def time_to_target(apex_time_s: Any, stride_m: Any, cadence_hz: Any, target_stride_m: float,
-                   target_cadence_hz: float, window_s: float) -> tuple[float, int] | None:
+def time_to_target(apex_time_s: Any, stride_m: Any, target_stride_m: float,
+                   stride_tol_m: float = STRIDE_TOL_M) -> tuple[float, int] | None:
     """``(t, steps)``: the time to target of a run (module docstring) and the number of steps
-    simulated up to it, or None if the target is not met and held to the end. Arguments are the
-    run's complete steps in order (apex times in s, strides in m, cadences in steps/s)."""
+    simulated up to and including that step, or None if the last step is off target. Arguments
+    are the run's complete steps in order (apex times in s, strides in m); the first step, which
+    has no stride, never counts as on target."""
     t = np.asarray(apex_time_s, dtype=np.float64)
-    s = np.asarray(stride_m, dtype=np.float64)
-    c = np.asarray(cadence_hz, dtype=np.float64)
-    n = t.shape[0]
-    met = np.zeros(n, dtype=bool)
-    for j in range(1, n):
-        if t[j] < window_s:
-            continue
-        lo = int(np.searchsorted(t, t[j] - window_s, side="left"))
-        lo = max(lo, 1)
-        met[j] = meets_target(float(s[lo:j + 1].mean()) - target_stride_m, float(c[lo:j + 1].mean()) - target_cadence_hz)
-    if n == 0 or not met[-1]:
+    ok = np.abs(np.asarray(stride_m, dtype=np.float64) - target_stride_m) <= stride_tol_m
+    if ok.shape[0] > 0:
+        ok[0] = False
+    if ok.shape[0] == 0 or not ok[-1]:
         return None
-    first = n - 1
-    while first > 0 and met[first - 1]:
-        first -= 1
+    off = np.flatnonzero(~ok)
+    first = int(off[-1]) + 1  # (ok[0] is False, so there is an off-target step)
     return float(t[first]), first + 1
 
 

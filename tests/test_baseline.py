@@ -85,3 +85,54 @@ def test_evaluation_counts_falls_and_runs_sb3_models():
     assert ev.n_episodes == 2 and np.isfinite(ev.mean_return) and ev.participant == "P4"
     with pytest.raises(ValueError, match="n_episodes"):
         evaluate_policy(falling, n_episodes=0)
+
+
+# --------------------------------------------------------------------------- the online integral tuner
+def test_integral_tuner_applies_its_rule_once_per_step():
+    """E_ref(i+1) = E_ref(i) - g (stride(i) - target), from E_min + start, weights held, recomputed
+    here from the env's own info."""
+    from agents.baseline import IntegralTuner
+
+    p = PARTICIPANTS["P2"]
+    tuner = IntegralTuner("P2", gain_j_per_m=12.0, start_offset_j=60.0, weights=(0.8, 1.0, 1.2))
+    env = SlipRunEnv("P2")
+    obs, _ = env.reset(seed=0)
+    act, state = tuner.predict(obs, episode_start=np.array([True]))
+    e_expected = p.e_min_j + 60.0
+    for _ in range(40):
+        obs, _, term, trunc, info = env.step(act)
+        assert info["e_ref_j"] == pytest.approx(e_expected, abs=1e-9)
+        assert (info["w_k"], info["w_theta"], info["w_f"]) == pytest.approx((0.8, 1.0, 1.2), abs=1e-12)
+        if info["stride_m"] > 0:
+            e_expected -= 12.0 * (float(np.float32(info["stride_m"])) - p.targets().stride_m)
+        act, state = tuner.predict(obs, state=state)
+        assert not (term or trunc)
+
+
+def test_integral_tuner_rows_are_independent_and_reset_on_episode_start():
+    from agents.baseline import IntegralTuner
+
+    tuner = IntegralTuner("P3")
+    obs = np.zeros((3, 14), dtype=np.float32)
+    obs[:, 0] = [0.9, 0.8, 0.0]  # strides: too long, too short, none yet
+    start = tuner.start_e_ref_j()
+    _, state = tuner.predict(obs, state=np.full(3, start), episode_start=np.array([False, False, True]))
+    t = PARTICIPANTS["P3"].targets().stride_m
+    assert state == pytest.approx([start - 10 * (0.9 - t), start - 10 * (float(np.float32(0.8)) - t), start],
+                                  rel=1e-6)
+    with pytest.raises(ValueError, match=r"gain_j_per_m must be finite and in \(0, 10000\]"):
+        IntegralTuner("P3", gain_j_per_m=0.0)
+    with pytest.raises(ValueError, match=r"start_offset_j must be finite and in \[0, 300\]"):
+        IntegralTuner("P3", start_offset_j=400.0)
+
+
+@pytest.mark.parametrize("name", list(PARTICIPANTS))
+def test_integral_tuner_meets_the_target_in_one_run(name):
+    """The documented default gain and start tune P1-P4 in a single 60 s run (docs/TUNING.md)."""
+    from agents.baseline import IntegralTuner
+
+    ev = evaluate_policy(IntegralTuner(name), participant=name)
+    assert ev.n_falls == 0 and ev.meets_target, (ev.stride_error_m, ev.cadence_error_hz)
+    ep = ev.episodes[0]
+    assert ep.time_to_target_s is not None and 10.0 < ep.time_to_target_s < 60.5
+    assert ep.weights == (1.0, 1.0, 1.0)

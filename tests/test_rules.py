@@ -103,3 +103,15 @@ def test_env_docstring_states_the_settings_defaults(version):
             continue
         want = f'"{f.default}"' if isinstance(f.default, str) else str(f.default)
         assert table[f.name] == want, f.name
+
+
+def test_time_to_target_is_when_the_per_step_stride_stays_within_tolerance():
+    from slip_env.measure import time_to_target
+
+    t = np.arange(10.0)
+    target = 0.8
+    stride = np.array([0.0, 0.9, 0.801, 0.79, 0.8015, 0.7985, 0.8, 0.8019, 0.8, 0.799])
+    assert time_to_target(t, stride, target) == (4.0, 5)  # from step 4 on within 2 mm, to the end
+    assert time_to_target(t, np.append(stride[:-1], 0.81), target) is None  # off at the last step
+    assert time_to_target(t, np.full(10, 0.8), target) == (1.0, 2)  # the first step has no stride
+    assert time_to_target(np.array([]), np.array([]), target) is None
