@@ -13,6 +13,7 @@ Example::
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Iterable, Sequence
@@ -32,6 +33,12 @@ DURATION_RANGE = (0.0, 3600.0)
 """Allowed simulated duration (s): (0, 3600]."""
 DEFAULT_DURATION_S = 60.0
 """Length of a run (s): the paper's 60 s runs (section 3.2.3)."""
+RUN_CHUNK_S = 60.0
+"""Simulated time :func:`simulate` advances per compiled call (s): between calls Python sees
+Ctrl-C, and a chunk's work is bounded (docs/MODEL.md, "Falls and failures"). Runs of up to 60 s
+are one call; the result does not depend on the chunking."""
+STOP_POLL_S = 0.05
+"""How often :func:`simulate_batch` wakes up to let Python see Ctrl-C while the batch runs (s)."""
 
 
 # --------------------------------------------------------------------------- arrays
@@ -211,7 +218,7 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
     recs = np.zeros((K.max_steps_for(duration_s), K.NR))
     t0 = time.perf_counter()
     if integrator == "fast":
-        status, n = K.run_one(par, state, recs)
+        status, n = _run_chunked(par, state, recs)
     else:
         from .model.reference import run_one_reference
 
@@ -227,6 +234,54 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
                      recs[:n].copy(), Summary.from_array(u), wall, par)
 
 
+_NEVER_STOP = np.zeros(1, dtype=np.uint8)
+
+
+def _run_chunked(par: np.ndarray, state: np.ndarray, recs: np.ndarray) -> tuple[int, int]:
+    """``kernel.run_one`` in calls of RUN_CHUNK_S simulated seconds each (same result)."""
+    n = 0
+    t_stop = RUN_CHUNK_S
+    while True:
+        status, n = K.run_until(par, state, recs, n, t_stop, _NEVER_STOP)
+        if status != K.ST_OK or n >= recs.shape[0] or state[K.S_T] >= par[K.P_DUR]:
+            return status, n
+        t_stop += RUN_CHUNK_S
+
+
+def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: int, summaries: np.ndarray,
+                             recs: np.ndarray, store: bool, threads: int | None) -> np.ndarray:
+    """``kernel.run_batch`` on a helper thread (it releases the GIL) while this thread waits, so
+    that Ctrl-C (KeyboardInterrupt, or any exception raised here) stops the batch within one
+    running step: the kernel sees ``stop`` set, returns, and the exception goes on. Rows not
+    summarized keep their preset status -1."""
+    import numba
+
+    stop = np.zeros(1, dtype=np.uint8)
+    result: dict[str, Any] = {}
+    # numba's thread count is a per-thread setting: the caller's (or ``threads``), set where the kernel runs
+    n_threads = numba.get_num_threads() if threads is None else max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
+
+    def work() -> None:
+        try:
+            numba.set_num_threads(n_threads)
+            result["nsteps"] = K.run_batch(params, states, max_steps, summaries, recs, store, stop)
+        except BaseException as e:  # re-raised in the calling thread
+            result["error"] = e
+
+    worker = threading.Thread(target=work, name="slip-batch", daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            worker.join(STOP_POLL_S)
+    except BaseException:
+        stop[0] = 1
+        worker.join()
+        raise
+    if "error" in result:
+        raise result["error"]
+    return result["nsteps"]
+
+
 def simulate_batch(participants: Participant | str | Sequence[Participant | str], weights: np.ndarray,
                    e_ref_j: np.ndarray, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
                    threads: int | None = None, records: bool = False) -> dict[str, np.ndarray]:
@@ -240,7 +295,10 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         records: also return per-step records ``"records"`` (N, max_steps, NR) and ``"n_steps"``.
 
     Returns a dict of (N,) arrays keyed by ``kernel.SUMMARY_FIELDS`` (SI units; amplitude in m)
-    plus ``"status_name"``.
+    plus ``"status_name"``. Every row is what :func:`simulate` gives for it. Ctrl-C stops the
+    batch within one running step (KeyboardInterrupt, nothing returned); a row the kernel did not
+    finish (it cannot raise for validated inputs, but an exception inside a numba thread is lost,
+    numba issue #2811) raises RuntimeError instead of coming back as an "ok" row.
     """
     w = np.ascontiguousarray(weights, dtype=np.float64).reshape(-1, 3)
     e = np.ascontiguousarray(e_ref_j, dtype=np.float64).reshape(-1)
@@ -275,16 +333,13 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     params[:, K.P_EREF] = e
     max_steps = K.max_steps_for(duration_s)
     summaries = np.zeros((n, K.NU))
+    summaries[:, K.U_STATUS] = -1.0  # written by the kernel when a row's run is complete
     recs = np.zeros((n, max_steps, K.NR)) if records else np.zeros((1, 1, K.NR))
-    import numba
-
-    old = numba.get_num_threads()
-    if threads is not None:
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-    try:
-        nsteps = K.run_batch(params, states, max_steps, summaries, recs, records)
-    finally:
-        numba.set_num_threads(old)
+    nsteps = _run_batch_interruptibly(params, states, max_steps, summaries, recs, records, threads)
+    unfinished = np.flatnonzero(summaries[:, K.U_STATUS] < 0.0)
+    if unfinished.size:
+        raise RuntimeError(f"simulate_batch: the kernel did not finish {unfinished.size} of {n} rows "
+                           f"(first: row {int(unfinished[0])}); no result is returned")
     out = {name: summaries[:, i].copy() for i, name in enumerate(SUMMARY.fields)}
     out["status_name"] = np.array([STATUS_NAMES[int(s)] for s in out["status"]])
     if records:

@@ -77,8 +77,8 @@ def test_run_arguments(kw, msg):
 
 
 @pytest.mark.parametrize("kw,msg", [
-    (dict(dt_s=math.nan), r"dt_s must be finite and in \[1e-05, 0.05\]"),
-    (dict(dt_s=0.5), r"dt_s must be finite and in \[1e-05, 0.05\]"),
+    (dict(dt_s=math.nan), r"dt_s must be finite and in \[0.0001, 0.05\]"),
+    (dict(dt_s=0.5), r"dt_s must be finite and in \[0.0001, 0.05\]"),
     (dict(window_s=0.0), r"window_s must be finite and in \(0, 3600\]"),
     (dict(theta_sign="up"), r"theta_sign must be one of reversed, printed"),
     (dict(speed_measure="foot"), r"speed_measure must be one of apex, touchdown"),
@@ -184,8 +184,8 @@ def _cli_error(capsys, argv):
     (["simulate", "--e-ref", "-5"], "e_ref_j must be finite and in (0, 100000]"),
     (["simulate", "--e-ref", "abc"], "e_ref_j must be a number in (0, 100000]"),
     (["simulate", "--duration", "inf"], "duration_s must be finite and in (0, 3600]"),
-    (["simulate", "--dt", "1"], "dt_s must be finite and in [1e-05, 0.05]"),
-    (["simulate", "--dt", "fast"], "dt_s must be a number in [1e-05, 0.05]"),
+    (["simulate", "--dt", "1"], "dt_s must be finite and in [0.0001, 0.05]"),
+    (["simulate", "--dt", "fast"], "dt_s must be a number in [0.0001, 0.05]"),
     (["simulate", "--theta-sign", "up"], "theta_sign must be one of reversed, printed"),
     (["simulate", "--integrator", "rk4"], "invalid choice: 'rk4'"),
     (["simulate", "--bogus"], "unrecognized arguments: --bogus"),

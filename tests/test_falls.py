@@ -35,16 +35,37 @@ CRAFTED = [
     # vertical leg, almost no forward speed, heavy damper: the mass settles on the leg and the
     # stance exceeds max_stance_s = 1 s
     ("no_liftoff", dict(theta0=0, vx0=1e-3, c=5000), ("fast", "reference")),
-    # "nonfinite" cannot be reached through validated inputs (the fast step shrinks with the leg's
-    # stiffness, kernel.STIFF_STEP): it is crafted at kernel level below.
+    # a 1e-4 mg runner on P1's damper: leg rate c/m = 2e9 rad/s > kernel.MAX_LEG_RATE_RAD_S (this
+    # used to run for minutes, the step shrinking as 1/m)
+    ("too_stiff", dict(m=1e-7), ("fast", "reference")),
+    # a leg of 5e-324 m (the open lower end of L0's range): its length underflows to 0 inside the
+    # first stance (this used to raise ZeroDivisionError); the reference integrator is not run here
+    ("nonfinite", dict(L0=5e-324), ("fast",)),
+]
+
+# (status, simulate kwargs, integrators): cases that need their own weights, E_ref or duration
+CRAFTED_RUNS = [
+    # the issue's TOML (P1 with f_in0 = 1e5 N, c = 1e5 N s/m, K_theta = 10, ...): after two steps the
+    # runner reaches its touchdown height at the apex and leaves the ground at once; the zero-time
+    # step used to raise ZeroDivisionError (simulate, env.step) or, in a batch, to corrupt every
+    # later row. The reference integrator does not see an event at the stance's first instant and
+    # goes on (apex_below_touchdown two steps later): only the fast one is checked.
+    ("zero_time_step", dict(weights=(0.0, 1.9, 0.0), e_ref_j=900.0, duration_s=60.0, f_in0=1e5, c=1e5, K_theta=10,
+                            vx0=2.235, theta0=4.648, y0=1.194), ("fast",)),
+    # a 10 kg runner on a 3 cm leg hops at ~22 steps/s, more than max_run_steps allows: it used to stop
+    # at the record capacity and report "ok" with a run of 6 s out of 10
+    ("step_limit", dict(weights=(1.1, 1.5, 0.6), e_ref_j=28.0, duration_s=10.0, L0=0.03, y0=0.035, k=8e5, c=300, m=10,
+                        theta0=14, vx0=2.3, v_ref=2.24), ("fast", "reference")),
 ]
 
 
 def test_extreme_stiffness_stays_finite():
     """A 1 g runner on a 1e6 N/m spring (omega = 3e4 rad/s) used to blow up a fixed 20 ms step;
-    the stiffness-scaled step integrates it, and nothing is NaN."""
+    nothing is NaN. Its leg is faster than kernel.MAX_LEG_RATE_RAD_S, so the run now ends at its
+    first stance as too_stiff (the stiffness-scaled step would be 19 us)."""
     run = simulate("P1", duration_s=2.0, m=0.001, k=1e6, c=0)
     assert run.status != "nonfinite"
+    assert run.status == "too_stiff" and len(run.records) == 1
     _assert_no_nan(run)
 
 
@@ -58,6 +79,42 @@ def test_crafted_fall(status, overrides, integrators):
         assert len(run.strides()) == run.n_complete
         assert not run.summary.settled
         _assert_no_nan(run)
+
+
+@pytest.mark.parametrize("status,kwargs,integrators", CRAFTED_RUNS, ids=[c[0] for c in CRAFTED_RUNS])
+def test_crafted_failure(status, kwargs, integrators):
+    for integrator in integrators:
+        run = simulate("P1", integrator=integrator, **kwargs)
+        assert run.status == status, (integrator, run.status)
+        assert run.n_complete == len(run.records) - 1
+        assert len(run.strides()) == run.n_complete
+        assert not run.summary.settled
+        assert run.summary.t_end_s < kwargs["duration_s"]
+        _assert_no_nan(run)
+    if status == "step_limit":  # the step after max_run_steps complete ones
+        assert len(run.records) == K.max_run_steps(kwargs["duration_s"]) + 1 == K.max_steps_for(kwargs["duration_s"])
+
+
+def test_zero_time_step_in_the_env_is_a_fall():
+    """The env's step path (kernel.simulate_step) ends the same run at the same step, as a fall
+    named zero_time_step (env.step used to raise ZeroDivisionError)."""
+    from slip_env.env import SlipRunEnv
+    from slip_env.strategy import strategy_to_action
+
+    kw = dict(CRAFTED_RUNS[0][1])
+    weights, e_ref, duration = kw.pop("weights"), kw.pop("e_ref_j"), kw.pop("duration_s")
+    p = PARTICIPANTS["P1"].replace(**kw)
+    env = SlipRunEnv(p, duration_s=duration, decision="episode")
+    action = strategy_to_action(weights, e_ref, p.e_min_j)
+    w_env, e_env = env.action_to_controls(action)
+    run = simulate(p, w_env, e_env, duration_s=duration)
+    assert run.status == "zero_time_step"
+    env.reset(seed=0)
+    for n in range(1, 1000):
+        _, _, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
+    assert term and not trunc and info["fall_reason"] == "zero_time_step" and n == len(run.records)
 
 
 def test_no_liftoff_from_max_stance_option():

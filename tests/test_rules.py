@@ -17,6 +17,7 @@ from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, OBS_S
 from slip_env.measure import amplitude_m, mean_sd, record_amplitude_m, window_mask
 from slip_env.model import kernel as K
 from slip_env.model import layout as L
+from slip_env.model import options as O
 from slip_env.model.jit import refresh_stale_cache, source_stamp
 from slip_env.model.options import AMPLITUDES
 from slip_env.strategy import actions_to_strategies, strategy_to_action
@@ -82,7 +83,8 @@ def test_layout_constants_are_generated_from_the_names():
 def test_cache_guard_recompiles_only_a_stale_module():
     assert refresh_stale_cache(lambda: 7, {"__name__": "m"}, 7) is False
     assert refresh_stale_cache(lambda: 7, {"__name__": "m"}, 8) is True
-    assert K._dependency_stamp() == K.DEPENDENCY_STAMP == source_stamp(L)
+    # the kernel's machine code freezes the layout's constants and options.MIN_STEP_S
+    assert K._dependency_stamp() == K.DEPENDENCY_STAMP == source_stamp(L, O)
 
 
 @pytest.mark.parametrize("version", [0, 1])

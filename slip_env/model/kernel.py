@@ -18,6 +18,14 @@ Model (Kitagawa et al. 2025, Eq. 4-10; see docs/MODEL.md):
 Array layouts (``P_*`` parameters, ``S_*`` runner state, ``R_*`` per-step record, ``U_*`` run
 summary, ``TD_*`` touchdown, ``TO_*`` take-off, ``ST_*`` status codes) are declared in
 :mod:`slip_env.model.layout`.
+
+Failures (docs/MODEL.md, "Falls and failures"): no input in the documented ranges makes the kernel
+raise, return a non-finite value or run without bound. Every quotient whose denominator can be 0
+is guarded by a status before it is computed (a step that takes no time: ``zero_time_step``); the
+integrator's functions (``INTEGRATOR_JIT``) are compiled with numba's ``error_model="numpy"``, so
+an arithmetic failure inside a stage (e.g. a zero leg length for a leg of L0 ~ 1e-300 m) gives
+inf/NaN, which the finiteness check after every step reports as ``nonfinite``; the work of a run
+is bounded by ``MAX_LEG_RATE_RAD_S`` (``too_stiff``) and :func:`max_run_steps` (``step_limit``).
 """
 
 from __future__ import annotations
@@ -28,9 +36,10 @@ import numpy as np
 from numba import njit, prange
 from scipy.integrate import DOP853
 
-from . import layout
+from . import layout, options
 from .jit import refresh_stale_cache, source_stamp
 from .layout import *  # noqa: F401,F403  (the P_, S_, R_, U_, TD_, TO_ and ST_ constants)
+from .options import MIN_STEP_S
 
 # --------------------------------------------------------------------------- tableau
 N_STAGES = DOP853.n_stages
@@ -38,6 +47,33 @@ N_STAGES = DOP853.n_stages
 RK_A = np.ascontiguousarray(DOP853.A, dtype=np.float64)
 RK_B = np.ascontiguousarray(DOP853.B, dtype=np.float64)
 RK_C = np.ascontiguousarray(DOP853.C, dtype=np.float64)
+
+INTEGRATOR_JIT = dict(cache=True, error_model="numpy")
+"""numba options of the stance integrator's functions: ``error_model="numpy"`` makes a division by
+zero give inf/NaN (caught by the finiteness check after each step, status ``nonfinite``) instead
+of raising ZeroDivisionError, which a parallel batch cannot report (numba issue #2811). The
+arithmetic is the same IEEE operations either way."""
+
+# --------------------------------------------------------------------------- bounds of the work
+STIFF_STEP = 0.6
+"""The fast integrator's step is min(dt_s, STIFF_STEP / (sqrt(|k|/m) + c/m)): for the paper's
+participants (omega = sqrt(k/m) + c/m = 22-27 rad/s) that is dt_s = 20 ms; much stiffer or more
+damped legs get proportionally shorter steps, so the accuracy does not depend on k and c."""
+
+MAX_LEG_RATE_RAD_S = STIFF_STEP / MIN_STEP_S
+"""Largest leg rate sqrt(|k|/m) + c/m the model simulates (6000 rad/s, so that the stiffness-scaled
+step is never below ``options.MIN_STEP_S`` = 0.1 ms, which bounds the work per simulated second);
+a stance with a faster leg ends the run as ``too_stiff``. The paper's legs have 22-27 rad/s; a
+runner of 20 kg or more stays below it for every k <= 1e6 N/m and c <= 1e5 N s/m of the documented
+ranges (at most 5224 rad/s). What exceeds it is a very light runner (m = 1e-7 kg: 2e9 rad/s with
+P1's damper) or a stiffness the tactics drove above ~1e9 N/m."""
+
+MAX_CADENCE_HZ = 12.0
+"""Running steps per simulated second a run may take on average (humans run at 2.5-5 steps/s),
+plus STEP_ALLOWANCE: see :func:`max_run_steps`."""
+
+STEP_ALLOWANCE = 16
+"""Running steps a run may take beyond MAX_CADENCE_HZ * duration."""
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -51,7 +87,7 @@ def stance_accel(x, y, vx, vy, k, c, l0, m, g, push):
     return s * x, s * y - g, l, ld, f
 
 
-@njit(cache=True)
+@njit(**INTEGRATOR_JIT)
 def rk_step(s, h, kst, out, k, c, l0, m, g, push):
     """One DOP853 step of size h from s (x, y, vx, vy) into out; kst is (12, 4) work space."""
     for i in range(N_STAGES):
@@ -82,7 +118,7 @@ def rk_step(s, h, kst, out, k, c, l0, m, g, push):
 EV_MAXCOMP, EV_TAKEOFF_LEN, EV_TAKEOFF_FORCE, EV_VY = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@njit(**INTEGRATOR_JIT)
 def event_value(kind, s, k, c, l0, m, g, push):
     """(g, dg/dt) of an event function at state s; the event fires when g crosses 0 upwards."""
     x, y, vx, vy = s[0], s[1], s[2], s[3]
@@ -102,7 +138,7 @@ def event_value(kind, s, k, c, l0, m, g, push):
     return g_len, ld
 
 
-@njit(cache=True)
+@njit(**INTEGRATOR_JIT)
 def _hermite_root(h, g0, d0, g1, d1):
     """Root in [0, h] of the cubic Hermite interpolant of g (values g0, g1; slopes d0, d1)."""
     tau = h * g0 / (g0 - g1) if g0 != g1 else h
@@ -127,7 +163,7 @@ def _hermite_root(h, g0, d0, g1, d1):
     return tau
 
 
-@njit(cache=True)
+@njit(**INTEGRATOR_JIT)
 def rk4_nudge(s, d, k, c, l0, m, g, push):
     """Advance s in place by a tiny time d (|d| << dt) with one classical RK4 step."""
     x, y, vx, vy = s[0], s[1], s[2], s[3]
@@ -148,7 +184,7 @@ def rk4_nudge(s, d, k, c, l0, m, g, push):
     s[3] = vy + d / 6.0 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y)
 
 
-@njit(cache=True)
+@njit(**INTEGRATOR_JIT)
 def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push):
     """Length tau in [0, h] of the step from s at which the event function is 0; ``out`` holds
     the state there.
@@ -189,7 +225,7 @@ def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push):
     return tau
 
 
-@njit(cache=True)
+@njit(**INTEGRATOR_JIT)
 def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work):
     """Integrate one stance from touchdown (foot at the origin) to take-off.
 
@@ -226,7 +262,7 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
             h = locate_event(kind, s, h, g0, d0, g1, d1, kst, sn, k, c, l0, m, g, push)
         # lowest COG point: vy crosses zero upwards inside this step. The Hermite root of vy is
         # accurate to ~1e-9 s and y is stationary there, so one RK step to it gives y_min.
-        if s[3] < 0.0 and sn[3] >= 0.0:
+        if s[3] < 0.0 and sn[3] >= 0.0 and h > 0.0:
             ay1 = stance_accel(sn[0], sn[1], sn[2], sn[3], k, c, l0, m, g, push)[1]
             tv = _hermite_root(h, s[3], ay0, sn[3], ay1)
             rk_step(s, tv, kst, tmp, k, c, l0, m, g, push)
@@ -301,9 +337,26 @@ def update_controls(state, par):
 
 
 @njit(cache=True)
+def max_run_steps(duration_s):
+    """Running steps a run of ``duration_s`` may take: MAX_CADENCE_HZ * duration + STEP_ALLOWANCE;
+    the step after them ends the run as ``step_limit`` (a runner whose steps take almost no time)."""
+    return int(duration_s * MAX_CADENCE_HZ) + STEP_ALLOWANCE
+
+
+@njit(cache=True, inline="always")
+def leg_rate(par, k):
+    """The leg's rate sqrt(|k|/m) + c/m (rad/s) with stiffness k (see STIFF_STEP)."""
+    m = par[P_M]
+    return math.sqrt(abs(k) / m) + par[P_C] / m
+
+
+@njit(cache=True)
 def pre_stance(state, par, rec, td):
     """Flight from the current apex to touchdown. Fills ``td`` (see TD_*) and the step's
-    control entries of ``rec``. Returns a status (ST_OK to go on with the stance)."""
+    control entries of ``rec``. Returns a status (ST_OK to go on with the stance): besides the
+    falls, ``step_limit`` once the run has taken :func:`max_run_steps` steps and ``too_stiff``
+    if the leg's rate exceeds MAX_LEG_RATE_RAD_S (checked last, so that every other status is
+    decided before it)."""
     k = state[S_K]
     th = state[S_TH]
     f_in = state[S_F]
@@ -315,6 +368,9 @@ def pre_stance(state, par, rec, td):
     rec[R_TH] = th
     rec[R_F] = f_in
     rec[R_START_Y] = state[S_Y]
+    if state[S_N] >= max_run_steps(par[P_DUR]):
+        state[S_STATUS] = ST_STEP_LIMIT
+        return ST_STEP_LIMIT
     if not (math.isfinite(k) and math.isfinite(th) and math.isfinite(f_in)):
         state[S_STATUS] = ST_NONFINITE
         return ST_NONFINITE
@@ -334,13 +390,18 @@ def pre_stance(state, par, rec, td):
     td[TD_VY] = vy - g * tf
     rec[R_TD_T] = td[TD_T]
     rec[R_TD_X] = td[TD_X]
+    if not (leg_rate(par, k) <= MAX_LEG_RATE_RAD_S):
+        state[S_STATUS] = ST_TOO_STIFF
+        return ST_TOO_STIFF
     return ST_OK
 
 
 @njit(cache=True)
 def post_stance(state, par, rec, td, res):
     """From the take-off state ``res`` (see :func:`stance`) to the next apex: measurements
-    (speed v_ave, energy E, stride, period, amplitude), the record, and the new state."""
+    (speed v_ave, energy E, stride, period, amplitude), the record, and the new state. Returns a
+    status: ``backwards``, ``zero_time_step`` (the step, or the time since the last touchdown,
+    took no time), ``nonfinite`` or ST_OK."""
     m = par[P_M]
     g = par[P_G]
     t0 = state[S_T]
@@ -368,6 +429,11 @@ def post_stance(state, par, rec, td, res):
     t_ap = t_lo + ta
     x_ap = x_lo + vx_lo * ta
     energy = 0.5 * m * (vx_lo * vx_lo + vy_lo * vy_lo) + m * g * y_lo
+    # a step that takes no time (touchdown at the apex, take-off at once, no flight up) has no
+    # speed, and a period of 0 no cadence: both denominators are checked before they are used
+    if t_ap - t0 <= 0.0 or (n >= 1.0 and t_td - state[S_TDT] <= 0.0):
+        state[S_STATUS] = ST_ZERO_TIME
+        return ST_ZERO_TIME
     if par[P_SPEED] == 0.0 or n < 1.0:  # apex to apex (touchdown mode: first step likewise)
         speed = (x_ap - x0) / (t_ap - t0)
     else:  # touchdown to touchdown
@@ -414,17 +480,11 @@ def post_stance(state, par, rec, td, res):
     return ST_OK
 
 
-STIFF_STEP = 0.6
-"""The fast integrator's step is min(dt_s, STIFF_STEP / (sqrt(|k|/m) + c/m)): for the paper's
-participants (omega = sqrt(k/m) + c/m = 22-27 rad/s) that is dt_s = 20 ms; much stiffer or more
-damped legs get proportionally shorter steps, so the accuracy does not depend on k and c."""
-
-
 @njit(cache=True)
 def stance_dt(par, k):
-    """Step of the fast integrator for a stance with stiffness k (see STIFF_STEP)."""
-    m = par[P_M]
-    rate = math.sqrt(abs(k) / m) + par[P_C] / m
+    """Step of the fast integrator for a stance with stiffness k (see STIFF_STEP); at least
+    MIN_STEP_S, since :func:`pre_stance` ends a run whose leg rate exceeds MAX_LEG_RATE_RAD_S."""
+    rate = leg_rate(par, k)
     h = STIFF_STEP / rate if rate > 0.0 else par[P_DT]
     return h if h < par[P_DT] else par[P_DT]
 
@@ -450,20 +510,31 @@ def simulate_step(state, par, rec):
 
 
 # --------------------------------------------------------------------------- runs
-@njit(cache=True)
-def run_one(par, state, recs):
-    """Run from ``state`` until the apex time reaches par[P_DUR], a fall, or len(recs) steps.
-    Returns (status, number of steps recorded)."""
-    n = 0
+@njit(cache=True, nogil=True)
+def run_until(par, state, recs, n, t_stop_s, stop):
+    """Continue a run whose first ``n`` steps are in ``recs`` until the apex time reaches
+    par[P_DUR] or ``t_stop_s``, a fall, len(recs) steps, or ``stop[0] != 0`` (set by another
+    thread to interrupt). Returns (status, number of steps recorded).
+
+    Calls with increasing ``t_stop_s`` run exactly the steps of one call to the end, so a long
+    run can return to Python between chunks (Ctrl-C) with a bit-for-bit identical result."""
     max_steps = recs.shape[0]
     status = ST_OK
-    while n < max_steps and state[S_T] < par[P_DUR]:
+    while n < max_steps and state[S_T] < par[P_DUR] and state[S_T] < t_stop_s and stop[0] == 0:
         update_controls(state, par)
         status = simulate_step(state, par, recs[n])
         n += 1
         if status != ST_OK:
             break
     return status, n
+
+
+@njit(cache=True)
+def run_one(par, state, recs):
+    """Run from ``state`` until the apex time reaches par[P_DUR], a fall, or len(recs) steps
+    (:func:`max_steps_for` holds every step a run can take). Returns (status, number of steps
+    recorded)."""
+    return run_until(par, state, recs, 0, par[P_DUR], np.zeros(1, dtype=np.uint8))
 
 
 @njit(cache=True)
@@ -537,16 +608,20 @@ def summarize(recs, n, status, par, state, out):
 
 
 def max_steps_for(duration_s: float) -> int:
-    """Record capacity for a run of ``duration_s`` (cadence up to 12 steps/s)."""
-    return int(duration_s * 12.0) + 16
+    """Record capacity for a run of ``duration_s``: its :func:`max_run_steps` complete steps and
+    the step that fails (``step_limit`` at the latest)."""
+    return int(max_run_steps(duration_s)) + 1
 
 
-@njit(cache=True, parallel=True)
-def run_batch(params, states, max_steps, summaries, records, store):
+@njit(cache=True, parallel=True, nogil=True)
+def run_batch(params, states, max_steps, summaries, records, store, stop):
     """Run every row of ``params`` from ``states`` (modified in place) to its duration.
 
-    summaries: (N, NU) output. records: (N, max_steps, NR) output when ``store`` else any
-    (1, 1, NR) array. Rows run in parallel over numba's threads (``numba.set_num_threads``).
+    summaries: (N, NU) output; a row's summary is written only when its run is complete, so a
+    row whose U_STATUS the caller preset to -1 and still finds there did not run (interrupted by
+    ``stop[0] != 0``, or lost to an exception inside a thread). records: (N, max_steps, NR)
+    output when ``store`` else any (1, 1, NR) array. Rows run in parallel over numba's threads
+    (``numba.set_num_threads``); the GIL is released, so another thread can set ``stop``.
     """
     n_runs = params.shape[0]
     nsteps = np.zeros(n_runs, dtype=np.int64)
@@ -555,9 +630,10 @@ def run_batch(params, states, max_steps, summaries, records, store):
             recs = records[i]
         else:
             recs = np.empty((max_steps, NR))
-        status, n = run_one(params[i], states[i], recs)
+        status, n = run_until(params[i], states[i], recs, 0, params[i, P_DUR], stop)
         nsteps[i] = n
-        summarize(recs, n, status, params[i], states[i], summaries[i])
+        if stop[0] == 0:
+            summarize(recs, n, status, params[i], states[i], summaries[i])
     return nsteps
 
 
@@ -587,7 +663,7 @@ def step_batch_serial(params, states, records, active):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout)
+DEPENDENCY_STAMP = source_stamp(layout, options)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 

@@ -128,8 +128,11 @@ maximum compression after touchdown and the lowest COG height."""
 STATUS = Layout("ST", (
     ("OK", "ok"), ("APEX_LOW", "apex_below_touchdown"), ("FLOOR", "below_floor"), ("BACK", "backwards"),
     ("NOLIFT", "no_liftoff"), ("NONFINITE", "nonfinite"),
+    # appended later (existing codes, stored grids and golden outputs keep their numbers)
+    ("ZERO_TIME", "zero_time_step"), ("STEP_LIMIT", "step_limit"), ("TOO_STIFF", "too_stiff"),
 ))
-"""Status codes of a step or run (index = code; docs/MODEL.md, "Falls and failures")."""
+"""Status codes of a step or run (index = code; docs/MODEL.md, "Falls and failures"). New codes
+are only ever appended."""
 
 LAYOUTS = (PARAMS, STATE, RECORD, SUMMARY, TOUCHDOWN, TAKEOFF, STATUS)
 

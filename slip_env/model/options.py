@@ -20,6 +20,22 @@ TAKEOFFS = ("length", "force")
 AMPLITUDES = ("half_peak_to_peak", "peak_to_peak", "apex_above_touchdown")
 ANGLE_UNITS = ("rad", "deg")
 
+MIN_STEP_S = 1e-4
+"""Smallest step of the fast integrator (s): the lower end of ``dt_s`` and, through
+``kernel.MAX_LEG_RATE_RAD_S``, of the stiffness-scaled step. It bounds the work of a run: a run of
+60 s takes at most about (60 s + max_stance_s) / MIN_STEP_S ~ 1.2e6 integration steps (~0.5 s of
+CPU; the former lower end, 1e-5 s, took 1.4 s for an ordinary 60 s run of P1); docs/MODEL.md,
+"Falls and failures"."""
+
+RANGES: dict[str, tuple[float, float, bool, bool]] = {
+    "floor_frac": (0.0, 1.0, False, False),
+    "max_stance_s": (0.0, 60.0, False, True),
+    "dt_s": (MIN_STEP_S, 0.05, True, True),
+    "rtol": (1e-14, 1e-3, True, True),
+    "window_s": (0.0, 3600.0, False, True),
+    "settle_tol": (0.0, 1.0, False, True),
+}
+"""(low, high, low_inclusive, high_inclusive) of the numeric options (checked on construction)."""
 
 
 @dataclass(frozen=True)
@@ -42,10 +58,11 @@ class ModelOptions:
             ``"apex_above_touchdown"`` (apex height minus touchdown height L0 cos theta).
         angle_units: units in which K_theta acts on theta: ``"rad"`` or ``"deg"``.
         floor_frac: a fall is declared when the COG drops below ``floor_frac * L0``.
-        max_stance_s: a stance longer than this is "no_liftoff".
+        max_stance_s: a stance longer than this is "no_liftoff"; (0, 60] s.
         dt_s: largest step of the fast integrator (8th-order Dormand-Prince, fixed step with exact
-            event location); stiff or heavily damped legs use ``kernel.STIFF_STEP / (sqrt(k/m) +
-            c/m)`` when that is shorter (never for P1-P4).
+            event location), in [MIN_STEP_S, 0.05] = [0.1 ms, 50 ms]; stiff or heavily damped legs
+            use ``kernel.STIFF_STEP / (sqrt(k/m) + c/m)`` when that is shorter (never for P1-P4),
+            and a leg that would need less than MIN_STEP_S ends the run as ``too_stiff``.
         rtol: relative tolerance of the reference integrator (scipy solve_ivp, DOP853);
             atol is ``rtol * 1e-2`` in SI units.
         window_s: steady-state window for summaries: the last ``window_s`` seconds of the run.
@@ -78,12 +95,8 @@ class ModelOptions:
             v = getattr(self, name)
             if v not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {v!r}")
-        check_range("floor_frac", self.floor_frac, 0.0, 1.0, False, False)
-        check_range("max_stance_s", self.max_stance_s, 0.0, 60.0, False, True)
-        check_range("dt_s", self.dt_s, 1e-5, 0.05, True, True)
-        check_range("rtol", self.rtol, 1e-14, 1e-3, True, True)
-        check_range("window_s", self.window_s, 0.0, 3600.0, False, True)
-        check_range("settle_tol", self.settle_tol, 0.0, 1.0, False, True)
+        for name, (lo, hi, lo_inc, hi_inc) in RANGES.items():
+            check_range(name, getattr(self, name), lo, hi, lo_inc, hi_inc)
 
     def replace(self, **kw: Any) -> "ModelOptions":
         return dataclasses.replace(self, **kw)
