@@ -12,6 +12,19 @@ import numbers
 from typing import Any, Sequence
 
 
+SHOWN_MAX_CHARS = 120
+"""Longest value an error message quotes (longer ones are cut, with "...")."""
+
+
+def shown(value: Any) -> str:
+    """``repr(value)`` for an error message: on one line (an array's repr spans several) and at
+    most :data:`SHOWN_MAX_CHARS` characters."""
+    r = repr(value)
+    if "\n" in r:
+        r = " ".join(r.split())
+    return r if len(r) <= SHOWN_MAX_CHARS else r[: SHOWN_MAX_CHARS - 3] + "..."
+
+
 def range_text(lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -> str:
     """``[lo, hi]``, ``(lo, hi]``, ... as printed in error messages."""
     return f"{'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
@@ -21,14 +34,15 @@ def check_range(name: str, value: Any, lo: float, hi: float, lo_inc: bool = True
     """``float(value)``, or ValueError naming ``name`` and the allowed range unless it is finite and
     in the range. Booleans are not numbers here (a TOML ``true`` is an error, not 1.0)."""
     if isinstance(value, bool):
-        raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}")
+        raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, got {shown(value)}")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}") from None
+        raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, "
+                         f"got {shown(value)}") from None
     ok = math.isfinite(v) and (v >= lo if lo_inc else v > lo) and (v <= hi if hi_inc else v < hi)
     if not ok:
-        raise ValueError(f"{name} must be finite and in {range_text(lo, hi, lo_inc, hi_inc)}, got {value!r}")
+        raise ValueError(f"{name} must be finite and in {range_text(lo, hi, lo_inc, hi_inc)}, got {shown(value)}")
     return v
 
 
@@ -39,13 +53,13 @@ def check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
         if v >= lo and (hi is None or v <= hi):
             return v
     bound = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
-    raise ValueError(f"{name} must be {bound}, got {value!r}")
+    raise ValueError(f"{name} must be {bound}, got {shown(value)}")
 
 
 def check_choice(name: str, value: Any, allowed: Sequence[str]) -> str:
     """``value`` if it is one of ``allowed``, else ValueError listing them."""
     if value not in allowed:
-        raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+        raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {shown(value)}")
     return value
 
 
@@ -53,4 +67,4 @@ def check_bool(name: str, value: Any) -> bool:
     """``value`` if it is True or False (numpy's bool too), else ValueError."""
     if isinstance(value, bool) or type(value).__name__ == "bool_":
         return bool(value)
-    raise ValueError(f"{name} must be True or False, got {value!r}")
+    raise ValueError(f"{name} must be True or False, got {shown(value)}")
