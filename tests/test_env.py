@@ -4,6 +4,7 @@ action contract, episode ends, reward, reset options, rendering and a property-b
 from __future__ import annotations
 
 import importlib
+import re
 import subprocess
 import sys
 import warnings
@@ -194,6 +195,115 @@ def test_bad_constructor_arguments_raise(kwargs, name):
 def test_step_before_reset_raises():
     with pytest.raises(RuntimeError, match="reset"):
         SlipRunEnv("P1").step(np.zeros(4))
+
+
+@pytest.mark.parametrize("shape", [(2, 2), (1, 4), (4, 1), (), (8,), (1, 1, 4)])
+def test_action_must_have_exactly_the_space_shape(shape):
+    """The issue's (2, 2) and (1, 4), and every other shape with or without 4 entries: a ValueError
+    naming both shapes, before anything changes (the env steps on as if nothing was tried)."""
+    env, twin = SlipRunEnv("P1", init_noise=0.5), SlipRunEnv("P1", init_noise=0.5)
+    env.reset(seed=4)
+    twin.reset(seed=4)
+    a = np.array([0.1, -0.2, 0.3, -0.6])
+    env.step(a)
+    twin.step(a)
+    state = env.kernel_state
+    with pytest.raises(ValueError, match=rf"action must have shape \(4,\).*got shape {re.escape(str(shape))}"):
+        env.step(np.zeros(shape))
+    assert np.array_equal(env.kernel_state, state)
+    assert np.array_equal(env.step(a)[0], twin.step(a)[0])
+
+
+def test_action_shape_follows_the_action_space():
+    env = SlipRunEnv("P1", energy_action=False)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(3,\).*got shape \(4,\)"):
+        env.step(np.zeros(4))
+    with pytest.raises(ValueError, match=r"shape \(3,\).*got shape \(1, 3\)"):
+        env.action_to_controls(np.zeros((1, 3)))
+    assert env.action_space.contains(np.zeros(3, np.float32))
+    env.step(np.zeros(3))  # the exact shape steps
+
+
+def test_action_lists_ints_and_float32_are_the_same_action():
+    """Box.contains semantics: a list or tuple of numbers is an array of its shape; ints and float32
+    are numbers (float64 is used at full precision)."""
+    outs = []
+    for a in ([0, 0, 0, -1], (0.0, 0.0, 0.0, -1.0), np.array([0, 0, 0, -1]), np.array([0, 0, 0, -1], np.float32)):
+        env = SlipRunEnv("P1", duration_s=2.0)
+        outs.append(run_episode(env, a, seed=0)["obs"])
+    assert all(np.array_equal(np.array(o), np.array(outs[0])) for o in outs[1:])
+
+
+@pytest.mark.parametrize("bad,match", [
+    (["1", "2", "3", "4"], "dtype <U1"), (np.zeros(4, dtype=complex), "dtype complex128"),
+    (np.array([0, 0, 0, None]), "dtype object"), ([[0, 0], [0]], "array of numbers"),
+    (None, "shape"),
+])
+def test_non_numeric_actions_raise(bad, match):
+    env = SlipRunEnv("P1")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=f"action.*{match}"):
+        env.step(bad)
+
+
+@pytest.mark.parametrize("seed", [1.5, -1, True, "3", [3], np.float64(2.0)])
+def test_bad_seed_raises_before_anything_changes(seed):
+    env, twin = SlipRunEnv("P1", init_noise=1.0), SlipRunEnv("P1", init_noise=1.0)
+    for e in (env, twin):
+        e.reset(seed=2)
+        e.step(np.zeros(4))
+    with pytest.raises(ValueError, match=r"^seed must be None or an integer >= 0, got "):
+        env.reset(seed=seed)
+    assert np.array_equal(env.step(np.zeros(4))[0], twin.step(np.zeros(4))[0])  # mid-episode, untouched
+    assert np.array_equal(env.reset()[0], twin.reset()[0])  # the generator too
+
+
+def test_numpy_integer_seed_is_the_python_int_seed():
+    a, b = SlipRunEnv("P1", init_noise=1.0), SlipRunEnv("P1", init_noise=1.0)
+    assert np.array_equal(a.reset(seed=np.int64(7))[0], b.reset(seed=7)[0])
+
+
+@pytest.mark.parametrize("options,match", [
+    ([("participant", "P2")], r"options must be None or a dict"),
+    ({"speed": 3}, r"unknown reset option\(s\) \['speed'\]; allowed: participant, init_noise"),
+    ({"reset_mask": np.ones(1, bool)}, r"unknown reset option"),
+    ({"participant": "P9"}, r"options\['participant'\]: unknown participant 'P9'"),
+    ({"participant": ["P2"]}, r"options\['participant'\]: unknown participant"),
+    ({"init_noise": -0.1}, r"init_noise must be finite and in \[0, 1\]"),
+    ({"init_noise": "half"}, r"init_noise must be a number in \[0, 1\]"),
+    ({"participant": "P4", "init_noise": 2.0}, r"init_noise"),  # a good participant is not applied either
+    ({"participant": "P4", "init_noise": 0.5, "x": 1}, r"unknown reset option"),
+])
+def test_bad_reset_options_raise_before_anything_changes(options, match):
+    env, twin = SlipRunEnv("P1", init_noise=0.2), SlipRunEnv("P1", init_noise=0.2)
+    for e in (env, twin):
+        e.reset(seed=5)
+        e.step(np.zeros(4))
+    config, noise = env.config, env._batch.init_noise.copy()
+    with pytest.raises(ValueError, match=match):
+        env.reset(seed=9, options=options)
+    assert env.config is config and np.array_equal(env._batch.init_noise, noise)
+    assert np.array_equal(env.step(np.zeros(4))[0], twin.step(np.zeros(4))[0])
+    assert np.array_equal(env.reset()[0], twin.reset()[0])
+
+
+def test_failed_first_reset_still_needs_a_reset():
+    env = SlipRunEnv("P1")
+    with pytest.raises(ValueError, match="participant"):
+        env.reset(seed=0, options={"participant": "P9"})
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(4))
+
+
+def test_step_after_truncation_raises_until_reset(table4_action):
+    env = SlipRunEnv("P2", duration_s=1.0)
+    ep = run_episode(env, table4_action(PARTICIPANTS["P2"]), seed=0)
+    assert ep["end"] == (False, True)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(table4_action(PARTICIPANTS["P2"]))
+    env.reset()
+    assert env.step(table4_action(PARTICIPANTS["P2"]))[2:4] == (False, False)
 
 
 # --------------------------------------------------------------------------- episode ends

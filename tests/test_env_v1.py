@@ -280,3 +280,51 @@ def test_sb3_defaults_build_and_learn_through_make_vec_env():
     model.learn(256)
     act, _ = model.predict(venv.reset(), deterministic=True)
     assert act.shape == (2, 4) and np.all(np.isfinite(act))
+
+
+# --------------------------------------------------------------------------- input contract (as v0's)
+@pytest.mark.parametrize("energy_action,shape", [(True, (1, 4)), (True, (2, 2)), (True, (3,)), (False, (4,)),
+                                                  (False, (1, 3))])
+def test_single_action_must_have_exactly_the_space_shape(energy_action, shape):
+    env = SlipRunV1Env("P3", energy_action=energy_action)
+    env.reset(seed=0)
+    dim = 4 if energy_action else 3
+    with pytest.raises(ValueError, match=rf"action must have shape \({dim},\)"):
+        env.step(np.zeros(shape))
+    assert env.step(np.zeros(dim))[2:4] == (False, False)
+
+
+@pytest.mark.parametrize("shape", [(16,), (4, 4, 1), (4, 3), (1, 4)])
+def test_vector_action_must_have_exactly_num_envs_by_dim(shape):
+    vec = SlipRunV1VectorEnv(4)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions must have shape \(4, 4\)"):
+        vec.step(np.zeros(shape))
+    vec.step(np.zeros((4, 4)))
+
+
+def test_failed_resets_change_nothing():
+    """v1's E* follows the participant: a half-applied reset would mix it with the old rows."""
+    vec, twin = SlipRunV1VectorEnv(4, init_noise=0.5), SlipRunV1VectorEnv(4, init_noise=0.5)
+    single, single_twin = SlipRunV1Env("P1", init_noise=0.5), SlipRunV1Env("P1", init_noise=0.5)
+    a = np.zeros((4, 4))
+    for v in (vec, twin):
+        v.reset(seed=1)
+        v.step(a)
+    for e in (single, single_twin):
+        e.reset(seed=1)
+        e.step(a[0])
+    cfgs = vec._batch.cfgs.copy()
+    with pytest.raises(ValueError, match=r"options\['participant'\]\[3\]: unknown participant"):
+        vec.reset(seed=2, options={"participant": ["P4", "P4", "P4", "P0"]})
+    with pytest.raises(ValueError, match=r"^seed must be"):
+        vec.reset(seed=2.0, options={"participant": "P4"})
+    with pytest.raises(ValueError, match=r"init_noise"):
+        single.reset(seed=2, options={"participant": "P4", "init_noise": 1.1})
+    assert np.array_equal(vec._batch.cfgs, cfgs) and single.participant.name == "P1"
+    for _ in range(4):
+        assert np.array_equal(vec.step(a)[0], twin.step(a)[0])
+        out, ref = single.step(a[0]), single_twin.step(a[0])
+        assert np.array_equal(out[0], ref[0]) and out[1:4] == ref[1:4]
+        if out[2] or out[3]:  # the episode ended: the next resets draw from the same generator
+            assert np.array_equal(single.reset()[0], single_twin.reset()[0])

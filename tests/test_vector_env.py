@@ -4,6 +4,7 @@ Stable-Baselines3 VecEnv (PPO, terminal observations, SubprocVecEnv workers)."""
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import gymnasium as gym
@@ -120,6 +121,130 @@ def test_vector_bad_input():
         vec.step(np.array([[0, 0, 0, 0], [0, np.nan, 0, 0]], np.float32))
     with pytest.raises(ValueError, match="shape"):
         vec.step(np.zeros((3, 4)))
+
+
+def stepped_twins(n=8, seed=3, **kw):
+    """Two equal vector envs, reset with ``seed`` and stepped twice (init_noise 1: autoresets and
+    resets draw from the rows' generators, so a changed generator shows)."""
+    kw = {"init_noise": 1.0, "duration_s": 1.0, **kw}
+    a, b = SlipRunVectorEnv(n, **kw), SlipRunVectorEnv(n, **kw)
+    acts = np.tile(np.array([-0.4, 0.2, -0.4, -0.76], np.float32), (n, 1))
+    for v in (a, b):
+        v.reset(seed=seed)
+        v.step(acts)
+        v.step(acts)
+    return a, b, acts
+
+
+def assert_twins_stay_equal(a, b, acts, steps=6):
+    """Both envs give identical observations and rewards from here on, through autoresets and a reset."""
+    assert [c.participant.name for c in a.configs] == [c.participant.name for c in b.configs]
+    assert np.array_equal(a._batch.init_noise, b._batch.init_noise)
+    assert np.array_equal(a.kernel_states, b.kernel_states)
+    for _ in range(steps):
+        oa, ra, *_ = a.step(acts)
+        ob, rb, *_ = b.step(acts)
+        assert np.array_equal(oa, ob) and np.array_equal(ra, rb)
+    assert np.array_equal(a.reset()[0], b.reset()[0])
+
+
+@pytest.mark.parametrize("shape", [(4, 64), (256,), (2, 64, 2), (4,), (1, 4), (65, 4), (64, 3), (64, 4, 1)])
+def test_vector_actions_must_have_exactly_num_envs_by_action_dim(shape):
+    """The issue's (4, 64), (256,) and (2, 64, 2) for N=64, and their kin: a ValueError naming both
+    shapes; nothing is stepped (the env goes on exactly as its twin)."""
+    a, b, acts = stepped_twins(64)
+    with pytest.raises(ValueError, match=rf"actions must have shape \(64, 4\).*got shape {re.escape(str(shape))}"):
+        a.step(np.zeros(shape, np.float32))
+    with pytest.raises(ValueError, match=r"actions must have shape \(64, 4\)"):
+        a.step_arrays(np.zeros(shape))
+    with pytest.raises(ValueError, match=r"actions must have shape \(64, 4\)"):
+        a.action_to_controls(np.zeros(shape))
+    assert_twins_stay_equal(a, b, acts)
+
+
+def test_vector_action_shape_of_one_row_and_without_energy_action():
+    one = SlipRunVectorEnv(1)
+    one.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(1, 4\).*got shape \(4,\)"):
+        one.step(np.zeros(4))
+    one.step(np.zeros((1, 4)))
+    three = SlipRunVectorEnv(2, energy_action=False)
+    three.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2, 3\).*got shape \(2, 4\)"):
+        three.step(np.zeros((2, 4)))
+    obs_list = three.step([[0, 0, 0], [0.1, 0, 0]])[0]  # nested lists of numbers are an array of their shape
+    assert obs_list.shape == (2, 14)
+    with pytest.raises(ValueError, match="dtype <U1"):
+        three.step([["0", "0", "0"], ["0", "0", "0"]])
+
+
+@pytest.mark.parametrize("options,match", [
+    ({"participant": ["P2", "P2", "P2", "P2", "P9", "P2", "P2", "P2"]},
+     r"^options\['participant'\]\[4\]: unknown participant 'P9'"),  # the issue's case
+    ({"participant": "P9"}, r"^options\['participant'\]: unknown participant 'P9'"),
+    ({"participant": ["P2"] * 3}, r"options\['participant'\] must be one value or a list of num_envs=8 values, got 3"),
+    ({"participant": ["P2"] * 9}, r"got 9 values"),
+    ({"participant": "P4", "init_noise": [0.1] * 7 + [1.5]}, r"^options\['init_noise'\]\[7\]: init_noise must be"),
+    ({"init_noise": [0.1] * 7}, r"options\['init_noise'\] must be one value or a list of num_envs=8"),
+    ({"init_noise": -1.0}, r"^options\['init_noise'\]: init_noise must be"),
+    ({"participant": "P4", "speed": 3}, r"unknown reset option\(s\) \['speed'\]; allowed: participant, init_noise, "
+                                        r"reset_mask"),
+    ([("participant", "P4")], r"options must be None or a dict"),
+    ({"participant": "P4", "reset_mask": np.ones(3, bool)}, r"reset_mask.*shape \(8,\)"),
+    ({"participant": "P4", "reset_mask": np.zeros(8, bool)}, r"reset_mask.*at least one row"),
+    # a per-row list is checked in every entry, also those of rows the mask does not reset
+    ({"participant": ["P4"] * 7 + ["P9"], "reset_mask": np.eye(8, dtype=bool)[0]}, r"\['participant'\]\[7\]"),
+])
+def test_failed_vector_reset_changes_nothing(options, match):
+    """Validate everything, then apply: a failing reset leaves configs, noise, states and the rows'
+    generators as they were (the issue: rows 0-3 were already changed)."""
+    a, b, acts = stepped_twins(8)
+    with pytest.raises(ValueError, match=match):
+        a.reset(seed=11, options=options)
+    assert_twins_stay_equal(a, b, acts)
+
+
+@pytest.mark.parametrize("seed", [1.5, -1, True, "ab", [0, 1], [0, 1, 2, 3], [0, 1.5, 2], [0, -1, 2], {0: 1},
+                                  np.zeros((3, 1), int)])
+def test_vector_bad_seed_is_a_one_line_value_error(seed):
+    a, b, acts = stepped_twins(3)
+    with pytest.raises(ValueError, match=r"^seed must be None or an integer >= 0, or a list of num_envs=3 "
+                                         r"entries each None or an integer >= 0; got [^\n]*$"):
+        a.reset(seed=seed)
+    assert_twins_stay_equal(a, b, acts)
+
+
+def test_vector_seeds_gymnasium_allows():
+    """None, an int s (rows s + i), numpy's integers, and one entry per row (int or None, a list, a
+    tuple or an integer array) as SyncVectorEnv reads them."""
+    ref = SlipRunVectorEnv(3, init_noise=1.0).reset(seed=5)[0]
+    for seed in (np.int64(5), [5, 6, 7], (5, 6, 7), np.array([5, 6, 7])):
+        assert np.array_equal(SlipRunVectorEnv(3, init_noise=1.0).reset(seed=seed)[0], ref)
+    mixed = SlipRunVectorEnv(3, init_noise=1.0).reset(seed=[5, None, 7])[0]
+    assert np.array_equal(mixed[[0, 2]], ref[[0, 2]])
+    single = SlipRunEnv("P1", init_noise=1.0).reset(seed=6)[0]
+    assert np.array_equal(ref[1], single)
+
+
+def test_vector_per_row_options_as_arrays_and_lists():
+    vec = SlipRunVectorEnv(3)
+    vec.reset(seed=0, options={"init_noise": np.array([0.0, 0.5, 1.0]), "participant": ("P1", "P2", "P3")})
+    assert vec._batch.init_noise.tolist() == [0.0, 0.5, 1.0]
+    assert [c.participant.name for c in vec.configs] == ["P1", "P2", "P3"]
+    vec.reset(options={"participant": ["P4", "P4", "P4"], "reset_mask": np.array([False, True, False])})
+    assert [c.participant.name for c in vec.configs] == ["P1", "P4", "P3"]  # only the masked row takes its entry
+
+
+def test_vector_render_mode_and_step_before_reset():
+    with pytest.raises(ValueError, match=r"render_mode must be None or one of 'rgb_array', got 'human'"):
+        SlipRunVectorEnv(2, render_mode="human")
+    vec = SlipRunVectorEnv(2)
+    with pytest.raises(RuntimeError, match=r"reset\(\) before step\(\)"):
+        vec.step(np.zeros((2, 4)))
+    with pytest.raises(ValueError, match="participant"):
+        vec.reset(seed=0, options={"participant": "P9"})
+    with pytest.raises(RuntimeError, match="reset"):  # a failed first reset is no reset
+        vec.step(np.zeros((2, 4)))
 
 
 def test_vector_render_frames():

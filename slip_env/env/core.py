@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
@@ -25,7 +26,7 @@ from gymnasium import spaces
 from numba import njit
 
 from .. import strategy
-from ..checks import check_bool, check_choice, check_range
+from ..checks import check_bool, check_choice, check_range, shown
 from ..model import kernel as K
 from ..model import layout
 from ..model.jit import refresh_stale_cache, source_stamp
@@ -492,7 +493,8 @@ def check_init_noise(value: Any) -> float:
 
 def check_render_mode(render_mode: Any, allowed: Sequence[str]) -> None:
     if render_mode is not None and render_mode not in allowed:
-        raise ValueError(f"render_mode must be None or one of {', '.join(map(repr, allowed))}, got {render_mode!r}")
+        raise ValueError(f"render_mode must be None or one of {', '.join(map(repr, allowed))}, "
+                         f"got {shown(render_mode)}")
 
 
 def action_space_for(energy_action: bool) -> spaces.Box:
@@ -507,21 +509,87 @@ def observation_space(version: int = 0) -> spaces.Box:
     return spaces.Box(_OBS_LOW64[:n].astype(np.float32), _OBS_HIGH64[:n].astype(np.float32), dtype=np.float32)
 
 
-def check_actions(actions: Any, n: int, dim: int) -> np.ndarray:
-    """Actions as a float64 (n, dim) array; ValueError on a wrong shape or a NaN/inf entry."""
-    try:
-        a = np.asarray(actions, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be numbers of shape ({dim},), got {actions!r}") from None
-    if a.size != n * dim:
-        want = f"({dim},)" if n == 1 else f"({n}, {dim})"
-        raise ValueError(f"action must have shape {want} (Box(-1, 1)), got shape {a.shape}")
-    a = a.reshape(n, dim)
+_F64 = np.dtype(np.float64)
+
+
+def check_actions(actions: Any, shape: tuple[int, ...], name: str = "action") -> np.ndarray:
+    """``actions`` as a float64 array of exactly ``shape``: ``(action_dim,)`` for a single env
+    (Gymnasium's ``Box.contains`` semantics for the shape: lists and tuples are arrays), ``(num_envs,
+    action_dim)`` for a vector env. A ValueError naming ``name``, the shape wanted and the one given,
+    on any other shape (nothing is reshaped or broadcast), on a non-numeric dtype (strings, complex,
+    objects) and on a NaN or inf entry. Finite values are returned as they are (the step clips them
+    to [-1, 1]). Costs one shape comparison on a well-formed array."""
+    if type(actions) is np.ndarray:
+        a = actions
+    else:
+        try:
+            a = np.asarray(actions)
+        except (TypeError, ValueError):  # ragged nesting
+            raise ValueError(f"{name} must be an array of numbers of shape {shape}, got {shown(actions)}") from None
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape} (the action space's Box(-1, 1, {shape})), "
+                         f"got shape {a.shape}")
+    if a.dtype is not _F64:
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"{name} must be numbers (bool, int or float) of shape {shape}, got dtype {a.dtype}")
+        a = a.astype(_F64)
     if not np.isfinite(a).all():
         bad = np.argwhere(~np.isfinite(a))[0]
-        raise ValueError(f"action must be finite (NaN/inf are rejected; finite values are clipped to "
+        raise ValueError(f"{name} must be finite (NaN/inf are rejected; finite values are clipped to "
                          f"[-1, 1]); got {a[tuple(bad)]} at index {tuple(int(x) for x in bad)}")
     return a
+
+
+SEED_RULE = "None or an integer >= 0"
+"""What a single env's ``reset(seed=...)`` accepts (Gymnasium's rule; numpy integers too)."""
+
+
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """``seed`` as a Python int (or None); ValueError naming ``name`` and :data:`SEED_RULE` unless it
+    is None or an integer >= 0 (numpy's too; not a bool)."""
+    if seed is None:
+        return None
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool) and seed >= 0:
+        return int(seed)
+    raise ValueError(f"{name} must be {SEED_RULE}, got {shown(seed)}")
+
+
+def check_row_seeds(seed: Any, n: int) -> list[int | None]:
+    """A vector env's ``reset(seed=...)`` as one seed per row, as Gymnasium's ``SyncVectorEnv`` reads
+    it: None (every row keeps drawing from its generator, or gets a fresh one), an integer s >= 0
+    (row i gets s + i) or a list, tuple or 1-D integer array of ``n`` entries, each None or an
+    integer >= 0. Anything else is a ValueError naming ``seed`` and what is allowed."""
+    rule = f"{SEED_RULE}, or a list of num_envs={n} entries each {SEED_RULE}"
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+        if seed >= 0:
+            return [int(seed) + i for i in range(n)]
+    elif isinstance(seed, (list, tuple)) or (isinstance(seed, np.ndarray) and seed.ndim == 1):
+        if len(seed) != n:
+            raise ValueError(f"seed must be {rule}; got {len(seed)} entries")
+        out = []
+        for i, s in enumerate(seed):
+            try:
+                out.append(check_seed(s))
+            except ValueError:
+                raise ValueError(f"seed must be {rule}; got seed[{i}] = {shown(s)}") from None
+        return out
+    raise ValueError(f"seed must be {rule}; got {shown(seed)}")
+
+
+def check_reset_options(options: Any, allowed: Sequence[str]) -> dict[str, Any]:
+    """``reset(options=...)`` as a new dict (None: empty); ValueError unless it is None or a dict
+    whose keys are all in ``allowed`` (the message lists them)."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ValueError(f"options must be None or a dict with keys among {', '.join(allowed)}; "
+                         f"got {type(options).__name__}")
+    unknown = sorted(map(str, set(options) - set(allowed)))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; allowed: {', '.join(allowed)}")
+    return dict(options)
 
 
 def step_info(row: np.ndarray) -> tuple[float, bool, bool, dict[str, Any]]:
@@ -538,6 +606,19 @@ def step_info(row: np.ndarray) -> tuple[float, bool, bool, dict[str, Any]]:
 
 
 # --------------------------------------------------------------------------- batch of runners
+@dataclass(frozen=True)
+class RowUpdate:
+    """What a reset writes into some rows of a :class:`RunnerBatch` (:meth:`RunnerBatch.prepare`):
+    their new configs with their parameter and config rows, and/or their new init_noise; None keeps
+    the rows' own."""
+
+    rows: np.ndarray
+    configs: list[RunnerConfig] | None
+    params: np.ndarray | None
+    cfgs: np.ndarray | None
+    init_noise: np.ndarray | None
+
+
 class RunnerBatch:
     """N runners' kernel arrays and the compiled step shared by the single and vector envs.
 
@@ -572,6 +653,35 @@ class RunnerBatch:
         self.configs[i] = cfg
         self.params[i] = cfg.params()
         self.cfgs[i] = cfg.cfg()
+
+    def prepare(self, rows: np.ndarray, configs: Sequence[RunnerConfig] | None = None,
+                init_noise: Sequence[float] | None = None) -> "RowUpdate":
+        """New configs and/or init_noise for ``rows`` (one per row, in order; None keeps the rows'),
+        checked (one env version, noise in [0, 1]) and turned into the rows' arrays. Changes
+        nothing: :meth:`apply` writes it, and cannot fail, so a reset is all or nothing."""
+        rows = np.asarray(rows, dtype=np.int64)
+        params = cfgs = noise = None
+        if configs is not None:
+            configs = list(configs)
+            for cfg in configs:
+                if cfg.version != self.version:
+                    raise ValueError(f"a batch runs one env version ({self.version}), got a v{cfg.version} runner")
+            params = np.array([c.params() for c in configs]).reshape(len(rows), K.NP)
+            cfgs = np.array([c.cfg() for c in configs]).reshape(len(rows), NC)
+        if init_noise is not None:
+            noise = np.array([check_init_noise(x) for x in init_noise], dtype=np.float64).reshape(len(rows))
+        return RowUpdate(rows, configs, params, cfgs, noise)
+
+    def apply(self, update: "RowUpdate") -> None:
+        """Write an update made by :meth:`prepare` into its rows."""
+        rows = update.rows
+        if update.configs is not None:
+            for i, cfg in zip(rows, update.configs):
+                self.configs[i] = cfg
+            self.params[rows] = update.params
+            self.cfgs[rows] = update.cfgs
+        if update.init_noise is not None:
+            self.init_noise[rows] = update.init_noise
 
     def reset_rows(self, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """Put ``rows`` at their initial apex (Table 2, perturbed by init_noise with the rows'

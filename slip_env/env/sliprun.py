@@ -16,8 +16,11 @@ import gymnasium as gym
 import numpy as np
 
 from ..model.participants import Participant
-from .core import (NI, RunnerBatch, RunnerConfig, action_space_for, check_actions, check_init_noise,
-                   check_render_mode, observation_space, settings_from_kwargs, step_info)
+from .core import (NI, RowUpdate, RunnerBatch, RunnerConfig, action_space_for, check_actions, check_render_mode,
+                   check_reset_options, check_seed, observation_space, settings_from_kwargs, step_info)
+
+RESET_OPTIONS = ("participant", "init_noise")
+"""The keys ``reset(options=...)`` accepts."""
 
 RENDER_HISTORY_STEPS = 8
 """Recorded steps drawn as the COG trace by ``render()``."""
@@ -56,8 +59,10 @@ class SlipRunEnv(gym.Env):
 
     E_min is the participant's Table 3 value; [0, 2] is the weight range and E_min..E_min + 300 J
     the E_ref sweep of section 3.2.3. Without the energy component E_ref is the constructor's
-    ``e_ref_j`` (default: Table 4). Contract: finite out-of-range entries are clipped to [-1, 1];
-    NaN or inf raise ``ValueError``; float64 actions are used at full precision.
+    ``e_ref_j`` (default: Table 4). Contract: an action has exactly the space's shape (4,) (or (3,);
+    a list or tuple of numbers too, as in ``Box.contains``; (1, 4), (2, 2) or a scalar raise
+    ``ValueError`` naming the shapes); finite out-of-range entries are clipped to [-1, 1]; NaN, inf
+    or non-numbers raise ``ValueError``; float64 actions are used at full precision.
     ``decision="step"`` applies every action; ``decision="episode"`` holds the first action
     of the episode for the whole run (later actions are checked but ignored), a constant
     strategy as in the paper's grid search.
@@ -116,7 +121,8 @@ class SlipRunEnv(gym.Env):
       ``info["fall_reason"]`` names it.
     * Truncation: the apex time reaches ``duration_s`` (60 s by default, the paper's run length).
 
-    ``step`` after the episode ended (or before the first ``reset``) raises ``RuntimeError``.
+    ``step`` after the episode ended (or before the first ``reset``) raises ``RuntimeError``: as
+    Gymnasium's contract says, an ended episode needs a ``reset``.
 
     ## Arguments
 
@@ -142,9 +148,12 @@ class SlipRunEnv(gym.Env):
     | options | DEFAULT_OPTIONS | the simulator's open modelling choices (``ModelOptions``) |
     | render_mode | None | None or "rgb_array" |
 
-    ``reset(seed=..., options={"participant": ..., "init_noise": ...})``: Gymnasium seeding; the
-    options change the env's participant (targets and E_ref defaults follow it unless given to
-    the constructor) and noise from this reset on, and persist across later resets.
+    ``reset(seed=..., options={"participant": ..., "init_noise": ...})``: Gymnasium seeding (seed
+    None or an integer >= 0); the options change the env's participant (targets and E_ref defaults
+    follow it unless given to the constructor) and noise from this reset on, and persist across
+    later resets. A bad seed, a non-dict ``options``, an unknown key or a bad value raises
+    ``ValueError`` naming it before anything changes: the env is as it was (mid-episode, it can go
+    on stepping).
 
     ``render_mode="rgb_array"`` returns a (400, 600, 3) uint8 picture: ground, the leg at the next
     landing angle, the mass and the COG trace of the last steps.
@@ -171,6 +180,7 @@ class SlipRunEnv(gym.Env):
         cfg = RunnerConfig.build(participant, settings, reward, self.version)
         self.render_mode = render_mode
         self.action_space = action_space_for(cfg.energy_action)
+        self._action_shape: tuple[int, ...] = self.action_space.shape
         self.observation_space = observation_space(self.version)
         self._batch = RunnerBatch([cfg], [init_noise])
         self._active = np.ones(1, dtype=np.bool_)
@@ -199,15 +209,17 @@ class SlipRunEnv(gym.Env):
 
     def action_to_controls(self, action: Any) -> tuple[tuple[float, float, float], float]:
         """The (w_k, w_theta, w_f) and E_ref (J) an action maps to (clipped; NaN/inf rejected)."""
-        ctl = self._batch.controls(check_actions(action, 1, self.action_space.shape[0]))[0]
+        ctl = self._batch.controls(check_actions(action, self._action_shape)[None])[0]
         return (float(ctl[0]), float(ctl[1]), float(ctl[2])), float(ctl[3])
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = check_seed(seed)
+        update = self._prepare_reset_options(options)  # checked before anything changes
         super().reset(seed=seed)
-        if options:
-            self._apply_reset_options(options)
+        if update is not None:
+            self._batch.apply(update)
         self._batch.reset_rows(np.zeros(1, dtype=np.int64), [self.np_random])
         self._history.clear()
         self._needs_reset = False
@@ -216,7 +228,7 @@ class SlipRunEnv(gym.Env):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ended)")
-        acts = check_actions(action, 1, self.action_space.shape[0])
+        acts = check_actions(action, self._action_shape)[None]
         info_row = np.empty((1, NI))
         self._batch.step(acts, self._active, info_row)
         reward, terminated, truncated, info = step_info(info_row[0])
@@ -234,14 +246,20 @@ class SlipRunEnv(gym.Env):
         return render_runner(list(self._history), self._batch.states[0], self._batch.params[0])
 
     # ------------------------------------------------------------------ helpers
-    def _apply_reset_options(self, options: dict[str, Any]) -> None:
-        unknown = set(options) - {"participant", "init_noise"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: participant, init_noise")
-        if "participant" in options:
-            self._batch.set_config(0, self.config.with_participant(options["participant"]))
-        if "init_noise" in options:
-            self._batch.init_noise[0] = check_init_noise(options["init_noise"])
+    def _prepare_reset_options(self, options: Any) -> RowUpdate | None:
+        """``reset``'s options checked (ValueError naming the option and what it allows) and turned
+        into the update ``reset`` applies; None without options. Changes nothing."""
+        opts = check_reset_options(options, RESET_OPTIONS)
+        if not opts:
+            return None
+        configs = None
+        if "participant" in opts:
+            try:
+                configs = [self.config.with_participant(opts["participant"])]
+            except ValueError as e:
+                raise ValueError(f"options['participant']: {e}") from None
+        noise = [opts["init_noise"]] if "init_noise" in opts else None
+        return self._batch.prepare(np.zeros(1, dtype=np.int64), configs, noise)
 
 
 class SlipRunV1Env(SlipRunEnv):

@@ -9,8 +9,10 @@ layout Gymnasium's ``SyncVectorEnv`` builds from the single envs' infos.
 
 from __future__ import annotations
 
+import numbers
 from collections import deque
-from typing import Any, Sequence
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -19,19 +21,39 @@ from gymnasium.vector.utils import batch_space
 
 from ..model.options import STATUS_NAMES
 from ..model.participants import Participant
-from .core import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, NI, RunnerBatch, RunnerConfig,
-                   action_space_for, check_actions, check_init_noise, check_render_mode, observation_space,
-                   settings_from_kwargs)
-from .sliprun import RENDER_HISTORY_STEPS
+from .core import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, NI, RowUpdate, RunnerBatch,
+                   RunnerConfig, action_space_for, check_actions, check_init_noise, check_render_mode,
+                   check_reset_options, check_row_seeds, observation_space, settings_from_kwargs)
+from .sliprun import RENDER_HISTORY_STEPS, RESET_OPTIONS
+
+VECTOR_RESET_OPTIONS = RESET_OPTIONS + ("reset_mask",)
+"""The keys a vector env's ``reset(options=...)`` accepts."""
+
+
+def _is_per_row(value: Any) -> bool:
+    """A list, tuple or 1-D array holds one value per row; anything else is one value for all."""
+    return isinstance(value, (list, tuple)) or (isinstance(value, np.ndarray) and value.ndim == 1)
 
 
 def _per_row(value: Any, n: int, name: str) -> list[Any]:
-    """One value for all rows, or a list/tuple with one value per row."""
-    if isinstance(value, (list, tuple)):
+    """One value for all rows, or a list/tuple/1-D array with one value per row (ValueError naming
+    ``name`` on another length)."""
+    if _is_per_row(value):
         if len(value) != n:
-            raise ValueError(f"{name} has {len(value)} entries for num_envs={n}")
+            raise ValueError(f"{name} must be one value or a list of num_envs={n} values, got {len(value)} values")
         return list(value)
     return [value] * n
+
+
+@dataclass(frozen=True)
+class _ResetPlan:
+    """A checked ``reset``: the rows it resets, their seeds (None: keep the row's generator) and the
+    new settings it writes into them."""
+
+    rows: np.ndarray
+    seeds: list[int | None]
+    env_seed: int | None
+    update: RowUpdate | None
 
 
 class SlipRunVectorEnv(VectorEnv):
@@ -59,10 +81,18 @@ class SlipRunVectorEnv(VectorEnv):
     * ``DISABLED``: ended rows must be reset with ``reset(options={"reset_mask": mask})``
       before the next step (else RuntimeError).
 
-    Seeding: ``reset(seed=s)`` seeds row i's generator with s + i (a list gives one seed per
-    row), as ``SyncVectorEnv`` seeds its sub-envs; autoresets draw from the row's generator.
-    ``reset(options=...)`` accepts ``participant`` (one or a list of N), ``init_noise`` and
-    ``reset_mask`` (bool array (N,): reset only those rows); participant and noise persist.
+    Actions: exactly (N, action_dim) (the batched ``action_space``'s shape), numbers, finite; any
+    other shape ((N * action_dim,), (action_dim, N), (2, N, 2), a single row) is a ValueError naming
+    both shapes, as in the single env nothing is reshaped. ``step`` before the first ``reset`` is a
+    RuntimeError; after an episode end a row autoresets (above).
+
+    Seeding: ``reset(seed=s)`` seeds row i's generator with s + i (a list of N seeds, each None or
+    an integer >= 0, gives one per row), as ``SyncVectorEnv`` seeds its sub-envs; autoresets draw
+    from the row's generator. ``reset(options=...)`` accepts ``participant`` (one or a list of N),
+    ``init_noise`` (one or a list of N) and ``reset_mask`` (bool array (N,): reset only those rows);
+    participant and noise persist. ``reset`` checks everything (seed, option keys, every entry of a
+    per-row list, also those of rows the mask leaves alone) before it changes anything: a bad value
+    is a ValueError naming it, and the env is left exactly as it was.
 
     Each ``step`` makes one ``kernel.step_batch_serial`` call for all rows (one numba thread)
     between two small compiled calls (action map, then reward/observation).
@@ -94,7 +124,7 @@ class SlipRunVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self.single_observation_space = observation_space(self.version)
         self.observation_space = batch_space(self.single_observation_space, n)
-        self._act_dim = self.single_action_space.shape[0]
+        self._actions_shape: tuple[int, int] = (n, self.single_action_space.shape[0])
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._ended = np.zeros(n, dtype=np.bool_)  # row finished its episode in the last step
         self._has_reset = False
@@ -119,18 +149,21 @@ class SlipRunVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
-        opts = dict(options or {})
-        mask = self._reset_mask(opts.pop("reset_mask", None))
-        rows = np.flatnonzero(mask)
-        seeds = self._row_seeds(seed)
-        for i in rows:
-            if seeds[i] is not None or self._rngs[i] is None:
-                self._rngs[i] = seeding.np_random(seeds[i])[0]
-        self._apply_reset_options(opts, rows)
-        self._reset(rows)
+        plan = self._plan_reset(seed, options)  # everything checked before anything changes
+        super().reset(seed=plan.env_seed)
+        for i in plan.rows:
+            if plan.seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i] = seeding.np_random(plan.seeds[i])[0]
+        if plan.update is not None:
+            self._batch.apply(plan.update)
+        self._reset(plan.rows)
         self._has_reset = True
         return self._batch.obs.copy(), {}
+
+    def check_reset(self, *, seed: Any = None, options: Any = None) -> None:
+        """Raise the ValueError ``reset(seed=seed, options=options)`` would raise, if any; changes
+        nothing (the SB3 adapter checks its stored seeds and options with it)."""
+        self._plan_reset(seed, options)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         obs, info_rows, stepped, final_obs = self.step_arrays(actions)
@@ -153,7 +186,7 @@ class SlipRunVectorEnv(VectorEnv):
         final observations of the rows that ended (SAME_STEP mode; else None))."""
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
-        acts = check_actions(actions, self.num_envs, self._act_dim)
+        acts = check_actions(actions, self._actions_shape, "actions")
         stepped = ~self._ended
         if self._ended.any():
             if self.autoreset_mode == AutoresetMode.DISABLED:
@@ -185,7 +218,7 @@ class SlipRunVectorEnv(VectorEnv):
 
     def action_to_controls(self, actions: Any) -> np.ndarray:
         """(N, 4) array of the (w_k, w_theta, w_f, E_ref) each row's action maps to."""
-        return self._batch.controls(check_actions(actions, self.num_envs, self._act_dim))
+        return self._batch.controls(check_actions(actions, self._actions_shape, "actions"))
 
     # ------------------------------------------------------------------ helpers
     def _reset(self, rows: np.ndarray) -> None:
@@ -203,29 +236,36 @@ class SlipRunVectorEnv(VectorEnv):
             raise ValueError("options['reset_mask'] must select at least one row")
         return mask
 
-    def _row_seeds(self, seed: Any) -> list[int | None]:
-        if seed is None:
-            return [None] * self.num_envs
-        if isinstance(seed, (int, np.integer)):
-            return [int(seed) + i for i in range(self.num_envs)]
-        seeds = list(seed)
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"seed list has {len(seeds)} entries for num_envs={self.num_envs}")
-        return seeds
-
-    def _apply_reset_options(self, opts: dict[str, Any], rows: np.ndarray) -> None:
-        unknown = set(opts) - {"participant", "init_noise"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: participant, init_noise, "
-                             "reset_mask")
+    def _plan_reset(self, seed: Any, options: Any) -> _ResetPlan:
+        """``reset``'s arguments checked (ValueError naming the argument and what it allows) and
+        turned into what it applies; changes nothing. A per-row list is checked in every entry,
+        also those of rows the mask leaves alone (they are not applied)."""
+        seeds = check_row_seeds(seed, self.num_envs)
+        opts = check_reset_options(options, VECTOR_RESET_OPTIONS)
+        rows = np.flatnonzero(self._reset_mask(opts.pop("reset_mask", None)))
+        configs = noise = None
         if "participant" in opts:
-            people = _per_row(opts["participant"], self.num_envs, "options['participant']")
-            for i in rows:
-                self._batch.set_config(i, self._batch.configs[i].with_participant(people[i]))
+            configs = self._per_row_option(opts["participant"], "participant", rows,
+                                           lambda i, p: self._batch.configs[i].with_participant(p))
         if "init_noise" in opts:
-            noise = _per_row(opts["init_noise"], self.num_envs, "options['init_noise']")
-            for i in rows:
-                self._batch.init_noise[i] = check_init_noise(noise[i])
+            noise = self._per_row_option(opts["init_noise"], "init_noise", rows, lambda i, x: check_init_noise(x))
+        update = None if configs is None and noise is None else self._batch.prepare(rows, configs, noise)
+        env_seed = seeds[0] if isinstance(seed, numbers.Integral) else None
+        return _ResetPlan(rows, seeds, env_seed, update)
+
+    def _per_row_option(self, value: Any, key: str, rows: np.ndarray, check: Callable[[int, Any], Any]) -> list[Any]:
+        """``check(i, entry)`` (which raises ValueError on a bad entry) of reset option ``key``'s
+        entry for each row: every row of a per-row list, the reset rows for one value; its results
+        for ``rows``. The error names the option and, in a list, the entry."""
+        per_row = _is_per_row(value)
+        entries = _per_row(value, self.num_envs, f"options['{key}']")
+        results = {}
+        for i in range(self.num_envs) if per_row else rows:
+            try:
+                results[i] = check(int(i), entries[i])
+            except ValueError as e:
+                raise ValueError(f"options['{key}']{f'[{i}]' if per_row else ''}: {e}") from None
+        return [results[i] for i in rows]
 
     def _info_dict(self, info_rows: np.ndarray, mask: np.ndarray, fell: np.ndarray) -> dict[str, Any]:
         """Gymnasium vector info: each key's (N,) array (0 where masked out, as ``SyncVectorEnv``
