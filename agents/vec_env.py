@@ -17,6 +17,7 @@ Usage::
 
 from __future__ import annotations
 
+from copy import deepcopy
 from typing import Any, Sequence
 
 import gymnasium as gym
@@ -24,11 +25,16 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
+from slip_env.checks import shown
 from slip_env.env import SlipRunV1VectorEnv, SlipRunVectorEnv
-from slip_env.env.core import INFO, step_info
+from slip_env.env.core import INFO, check_actions, check_render_mode, check_seed, step_info
+from slip_env.env.sliprun import RESET_OPTIONS
 
 PER_ROW_ATTRS = ("config", "participant")
 """Attributes that ``get_attr`` returns row by row (from ``SlipRunVectorEnv.configs``)."""
+SETTABLE_ATTRS = ("render_mode",)
+"""Attributes ``set_attr`` may change (checked as the constructor checks them); the env's other
+settings are constructor arguments, and participant and init_noise reset options (``set_options``)."""
 
 
 class SlipRunSB3VecEnv(VecEnv):
@@ -47,9 +53,15 @@ class SlipRunSB3VecEnv(VecEnv):
     float32, as in ``DummyVecEnv``.
 
     ``seed(s)`` (SB3: env i gets s + i at the next reset) and ``set_options`` are honoured by the
-    next ``reset()``. ``get_attr`` returns the batched env's attribute for every index (per row
-    for ``config`` and ``participant``); ``set_attr`` and ``env_method`` act on the batched env
-    as a whole (so ``indices`` must select all envs for ``set_attr``); no env is wrapped.
+    next ``reset()``; both check their argument at once (seed None or an integer >= 0; options
+    None, one dict or a list of ``num_envs`` dicts with keys participant and init_noise, each value
+    as ``reset`` checks it) and raise ValueError, keeping what was set before, on a bad one.
+    ``step_async`` takes exactly (num_envs, action_dim) finite numbers (SB3's batch of actions;
+    ValueError otherwise, before anything is stored). ``get_attr`` returns the batched env's
+    attribute for every index (per row for ``config`` and ``participant``; AttributeError for an
+    unknown name, as SB3 expects). ``set_attr`` (only :data:`SETTABLE_ATTRS`) and ``env_method``
+    (a public method of the batched env) act on the batched env as a whole, so their ``indices``
+    must select every env; anything else is a ValueError. No env is wrapped.
     """
 
     def __init__(self, num_envs: int = 8, venv: SlipRunVectorEnv | None = None, env_id: str = "SlipRun-v0",
@@ -66,27 +78,34 @@ class SlipRunSB3VecEnv(VecEnv):
         self.venv = venv
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
+        self._actions_shape: tuple[int, ...] = tuple(venv.action_space.shape)
 
     # ------------------------------------------------------------------ SB3 API
     def reset(self) -> np.ndarray:
         seeds: list[int | None] | None = list(self._seeds) if any(s is not None for s in self._seeds) else None
-        options = self._options
-        if all(o == options[0] for o in options):
-            obs, _ = self.venv.reset(seed=seeds, options=dict(options[0]) or None)
-        else:  # per-env options: one masked reset per env
+        resets = self._option_resets(self._options)
+        if resets[0][0] is None:  # the same options for every env
+            obs, _ = self.venv.reset(seed=seeds, options=dict(resets[0][1]) or None)
+        else:  # per-env options: one masked reset per env, each checked before the first
+            self._check_option_resets(resets)
             obs, _ = self.venv.reset(seed=seeds)
-            for i, opt in enumerate(options):
-                if opt:
-                    mask = np.zeros(self.num_envs, dtype=np.bool_)
-                    mask[i] = True
-                    obs, _ = self.venv.reset(options={**opt, "reset_mask": mask})
+            for mask, opt in resets:
+                obs, _ = self.venv.reset(options={**opt, "reset_mask": mask})
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
+        self._actions = check_actions(actions, self._actions_shape, "actions")
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        return super().seed(check_seed(seed))
+
+    def set_options(self, options: list[dict] | dict | None = None) -> None:
+        per_env = self._per_env_options(options)
+        self._check_option_resets(self._option_resets(per_env))
+        self._options = per_env
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
@@ -113,13 +132,22 @@ class SlipRunSB3VecEnv(VecEnv):
         return [value for _ in idx]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        if sorted(self._get_indices(indices)) != list(range(self.num_envs)):
-            raise ValueError("set_attr acts on the batched env as a whole: indices must select every env")
-        setattr(self.venv, attr_name, value)
+        self._check_all_indices("set_attr", indices)
+        if attr_name not in SETTABLE_ATTRS:
+            raise ValueError(f"set_attr: attr_name must be one of {', '.join(SETTABLE_ATTRS)}, got {attr_name!r} "
+                             "(settings are constructor arguments; participant and init_noise: set_options)")
+        check_render_mode(value, self.venv.metadata["render_modes"])
+        self.venv.render_mode = value
+        self.render_mode = value  # SB3's VecEnv.render reads its own copy
 
     def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
                    **method_kwargs: Any) -> list[Any]:
-        idx = list(self._get_indices(indices))
+        idx = self._check_all_indices("env_method", indices)
+        method = None if not isinstance(method_name, str) or method_name.startswith("_") \
+            else getattr(type(self.venv), method_name, None)
+        if not callable(method):
+            raise ValueError(f"env_method: method_name must name a public method of {type(self.venv).__name__}, "
+                             f"got {method_name!r}")
         result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
         return [result for _ in idx]
 
@@ -131,6 +159,55 @@ class SlipRunSB3VecEnv(VecEnv):
         return [None] * self.num_envs if frames is None else list(frames)
 
     # ------------------------------------------------------------------ helpers
+    def _check_all_indices(self, what: str, indices: VecEnvIndices) -> list[int]:
+        idx = list(self._get_indices(indices))
+        if sorted(idx) != list(range(self.num_envs)):
+            raise ValueError(f"{what} acts on the batched env as a whole: indices must select every env "
+                             f"(None or all of 0..{self.num_envs - 1}), got {shown(indices)}")
+        return idx
+
+    def _per_env_options(self, options: Any) -> list[dict[str, Any]]:
+        """SB3's ``set_options`` argument as one dict per env (None: {}; one dict: the same for
+        all); ValueError on anything else or on a key ``reset`` would not accept here."""
+        if options is None:
+            options = {}
+        if isinstance(options, dict):
+            options = [options] * self.num_envs
+        if not isinstance(options, (list, tuple)) or len(options) != self.num_envs \
+                or not all(isinstance(o, dict) for o in options):
+            raise ValueError(f"options must be None, a dict or a list of num_envs={self.num_envs} dicts; "
+                             f"got {shown(options)}")
+        for opt in options:
+            unknown = sorted(map(str, set(opt) - set(RESET_OPTIONS)))
+            if unknown:
+                raise ValueError(f"unknown reset option(s) {unknown}; allowed: {', '.join(RESET_OPTIONS)}")
+        return deepcopy(list(options))
+
+    def _option_resets(self, options: list[dict[str, Any]]) -> list[tuple[np.ndarray | None, dict[str, Any]]]:
+        """The resets that apply per-env ``options``: [(None, options)] when every env has the same
+        ones, else one (mask of env i, env i's options) per env that has any."""
+        if all(o == options[0] for o in options):
+            return [(None, options[0])]
+        out = []
+        for i, opt in enumerate(options):
+            if opt:
+                mask = np.zeros(self.num_envs, dtype=np.bool_)
+                mask[i] = True
+                out.append((mask, opt))
+        return out
+
+    def _check_option_resets(self, resets: list[tuple[np.ndarray | None, dict[str, Any]]]) -> None:
+        """ValueError (naming the env for per-env options) if the batched env would reject one of
+        ``resets`` (:meth:`_option_resets`); changes nothing."""
+        for mask, opt in resets:
+            if mask is None:
+                self.venv.check_reset(options=opt)
+                continue
+            try:
+                self.venv.check_reset(options={**opt, "reset_mask": mask})
+            except ValueError as e:
+                raise ValueError(f"options[{int(np.flatnonzero(mask)[0])}]: {e}") from None
+
     @staticmethod
     def _info(row: np.ndarray) -> dict[str, Any]:
         _, terminated, truncated, info = step_info(row)

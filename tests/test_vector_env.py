@@ -305,6 +305,80 @@ def test_sb3_adapter_seed_and_options_reproducible():
     assert [p.name for p in venv.get_attr("participant")] == ["P4", "P1"]
 
 
+@pytest.mark.parametrize("shape", [(12,), (4, 3), (3, 4, 1), (4,), (3, 3)])
+def test_sb3_adapter_step_async_takes_exactly_n_envs_by_action_dim(shape):
+    """SB3 passes (n_envs, action_dim); anything else is refused at step_async, before it is stored."""
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv, twin = SlipRunSB3VecEnv(num_envs=3), SlipRunSB3VecEnv(num_envs=3)
+    a = np.zeros((3, 4), np.float32)
+    for v in (venv, twin):
+        v.seed(1)
+        v.reset()
+        v.step(a)
+    with pytest.raises(ValueError, match=rf"actions must have shape \(3, 4\).*got shape {re.escape(str(shape))}"):
+        venv.step_async(np.zeros(shape, np.float32))
+    with pytest.raises(RuntimeError, match="step_async"):
+        venv.step_wait()  # nothing was stored
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(np.full((3, 4), np.nan, np.float32))
+    assert np.array_equal(venv.step(a)[0], twin.step(a)[0])
+
+
+def test_sb3_adapter_seed_and_options_are_checked_when_set():
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv, twin = SlipRunSB3VecEnv(num_envs=2, init_noise=1.0), SlipRunSB3VecEnv(num_envs=2, init_noise=1.0)
+    for v in (venv, twin):
+        v.seed(4)
+        v.set_options([{"participant": "P3"}, {}])
+    for bad in (1.5, -2, True, "4"):
+        with pytest.raises(ValueError, match=r"^seed must be None or an integer >= 0, got "):
+            venv.seed(bad)
+    for bad, match in [
+        ([{"participant": "P3"}, {"participant": "P9"}],
+         r"^options\[1\]: options\['participant'\]: unknown participant"),
+        ({"participant": "P9"}, r"^options\['participant'\]: unknown participant 'P9'"),
+        ({"init_noise": 3.0}, r"init_noise must be finite and in \[0, 1\]"),
+        ([{}], r"options must be None, a dict or a list of num_envs=2 dicts"),
+        ([{}, "P2"], r"options must be None, a dict or a list of num_envs=2 dicts"),
+        ({"reset_mask": np.ones(2, bool)},
+         r"unknown reset option\(s\) \['reset_mask'\]; allowed: participant, init_noise"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            venv.set_options(bad)
+    obs, ref = venv.reset(), twin.reset()  # what was set before the failed calls is used
+    assert np.array_equal(obs, ref)
+    assert [p.name for p in venv.get_attr("participant")] == ["P3", "P1"]
+
+
+def test_sb3_adapter_set_attr_and_env_method_contract():
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv = SlipRunSB3VecEnv(num_envs=2)
+    venv.reset()
+    for name in ("num_envs", "autoreset_mode", "participant", "no_such_attribute"):
+        with pytest.raises(ValueError, match=rf"^set_attr: attr_name must be one of render_mode, got '{name}'"):
+            venv.set_attr(name, 3)
+    with pytest.raises(ValueError, match=r"render_mode must be None or one of 'rgb_array', got 'human'"):
+        venv.set_attr("render_mode", "human")
+    with pytest.raises(ValueError, match=r"indices must select every env \(None or all of 0..1\), got \[1\]"):
+        venv.set_attr("render_mode", "rgb_array", indices=[1])
+    assert venv.venv.num_envs == 2 and venv.render_mode is None and venv.venv.render_mode is None
+    venv.set_attr("render_mode", "rgb_array")
+    assert venv.get_attr("render_mode") == ["rgb_array"] * 2 and venv.render_mode == "rgb_array"
+    venv.step(np.zeros((2, 4)))
+    assert venv.render().shape == (800, 600, 3)  # SB3 tiles the two frames, one above the other
+    for name in ("no_such_method", "_reset", "num_envs", "_batch"):
+        with pytest.raises(ValueError, match=rf"^env_method: method_name must name a public method of "
+                                             rf"SlipRunVectorEnv, got '{name}'"):
+            venv.env_method(name)
+    with pytest.raises(ValueError, match="indices must select every env"):
+        venv.env_method("action_to_controls", np.zeros((2, 4)), indices=[0])
+    out = venv.env_method("action_to_controls", np.zeros((2, 4)), indices=[1, 0])
+    assert len(out) == 2 and out[0].shape == (2, 4)
+
+
 def test_ppo_learns_on_adapter():
     from stable_baselines3 import PPO
 
