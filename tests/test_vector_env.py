@@ -4,6 +4,7 @@ Stable-Baselines3 VecEnv (PPO, terminal observations, SubprocVecEnv workers)."""
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import gymnasium as gym
@@ -122,6 +123,130 @@ def test_vector_bad_input():
         vec.step(np.zeros((3, 4)))
 
 
+def stepped_twins(n=8, seed=3, **kw):
+    """Two equal vector envs, reset with ``seed`` and stepped twice (init_noise 1: autoresets and
+    resets draw from the rows' generators, so a changed generator shows)."""
+    kw = {"init_noise": 1.0, "duration_s": 1.0, **kw}
+    a, b = SlipRunVectorEnv(n, **kw), SlipRunVectorEnv(n, **kw)
+    acts = np.tile(np.array([-0.4, 0.2, -0.4, -0.76], np.float32), (n, 1))
+    for v in (a, b):
+        v.reset(seed=seed)
+        v.step(acts)
+        v.step(acts)
+    return a, b, acts
+
+
+def assert_twins_stay_equal(a, b, acts, steps=6):
+    """Both envs give identical observations and rewards from here on, through autoresets and a reset."""
+    assert [c.participant.name for c in a.configs] == [c.participant.name for c in b.configs]
+    assert np.array_equal(a._batch.init_noise, b._batch.init_noise)
+    assert np.array_equal(a.kernel_states, b.kernel_states)
+    for _ in range(steps):
+        oa, ra, *_ = a.step(acts)
+        ob, rb, *_ = b.step(acts)
+        assert np.array_equal(oa, ob) and np.array_equal(ra, rb)
+    assert np.array_equal(a.reset()[0], b.reset()[0])
+
+
+@pytest.mark.parametrize("shape", [(4, 64), (256,), (2, 64, 2), (4,), (1, 4), (65, 4), (64, 3), (64, 4, 1)])
+def test_vector_actions_must_have_exactly_num_envs_by_action_dim(shape):
+    """The issue's (4, 64), (256,) and (2, 64, 2) for N=64, and their kin: a ValueError naming both
+    shapes; nothing is stepped (the env goes on exactly as its twin)."""
+    a, b, acts = stepped_twins(64)
+    with pytest.raises(ValueError, match=rf"actions must have shape \(64, 4\).*got shape {re.escape(str(shape))}"):
+        a.step(np.zeros(shape, np.float32))
+    with pytest.raises(ValueError, match=r"actions must have shape \(64, 4\)"):
+        a.step_arrays(np.zeros(shape))
+    with pytest.raises(ValueError, match=r"actions must have shape \(64, 4\)"):
+        a.action_to_controls(np.zeros(shape))
+    assert_twins_stay_equal(a, b, acts)
+
+
+def test_vector_action_shape_of_one_row_and_without_energy_action():
+    one = SlipRunVectorEnv(1)
+    one.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(1, 4\).*got shape \(4,\)"):
+        one.step(np.zeros(4))
+    one.step(np.zeros((1, 4)))
+    three = SlipRunVectorEnv(2, energy_action=False)
+    three.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2, 3\).*got shape \(2, 4\)"):
+        three.step(np.zeros((2, 4)))
+    obs_list = three.step([[0, 0, 0], [0.1, 0, 0]])[0]  # nested lists of numbers are an array of their shape
+    assert obs_list.shape == (2, 14)
+    with pytest.raises(ValueError, match="dtype <U1"):
+        three.step([["0", "0", "0"], ["0", "0", "0"]])
+
+
+@pytest.mark.parametrize("options,match", [
+    ({"participant": ["P2", "P2", "P2", "P2", "P9", "P2", "P2", "P2"]},
+     r"^options\['participant'\]\[4\]: unknown participant 'P9'"),  # the issue's case
+    ({"participant": "P9"}, r"^options\['participant'\]: unknown participant 'P9'"),
+    ({"participant": ["P2"] * 3}, r"options\['participant'\] must be one value or a list of num_envs=8 values, got 3"),
+    ({"participant": ["P2"] * 9}, r"got 9 values"),
+    ({"participant": "P4", "init_noise": [0.1] * 7 + [1.5]}, r"^options\['init_noise'\]\[7\]: init_noise must be"),
+    ({"init_noise": [0.1] * 7}, r"options\['init_noise'\] must be one value or a list of num_envs=8"),
+    ({"init_noise": -1.0}, r"^options\['init_noise'\]: init_noise must be"),
+    ({"participant": "P4", "speed": 3}, r"unknown reset option\(s\) \['speed'\]; allowed: participant, init_noise, "
+                                        r"reset_mask"),
+    ([("participant", "P4")], r"options must be None or a dict"),
+    ({"participant": "P4", "reset_mask": np.ones(3, bool)}, r"reset_mask.*shape \(8,\)"),
+    ({"participant": "P4", "reset_mask": np.zeros(8, bool)}, r"reset_mask.*at least one row"),
+    # a per-row list is checked in every entry, also those of rows the mask does not reset
+    ({"participant": ["P4"] * 7 + ["P9"], "reset_mask": np.eye(8, dtype=bool)[0]}, r"\['participant'\]\[7\]"),
+])
+def test_failed_vector_reset_changes_nothing(options, match):
+    """Validate everything, then apply: a failing reset leaves configs, noise, states and the rows'
+    generators as they were (the issue: rows 0-3 were already changed)."""
+    a, b, acts = stepped_twins(8)
+    with pytest.raises(ValueError, match=match):
+        a.reset(seed=11, options=options)
+    assert_twins_stay_equal(a, b, acts)
+
+
+@pytest.mark.parametrize("seed", [1.5, -1, True, "ab", [0, 1], [0, 1, 2, 3], [0, 1.5, 2], [0, -1, 2], {0: 1},
+                                  np.zeros((3, 1), int)])
+def test_vector_bad_seed_is_a_one_line_value_error(seed):
+    a, b, acts = stepped_twins(3)
+    with pytest.raises(ValueError, match=r"^seed must be None or an integer >= 0, or a list of num_envs=3 "
+                                         r"entries each None or an integer >= 0; got [^\n]*$"):
+        a.reset(seed=seed)
+    assert_twins_stay_equal(a, b, acts)
+
+
+def test_vector_seeds_gymnasium_allows():
+    """None, an int s (rows s + i), numpy's integers, and one entry per row (int or None, a list, a
+    tuple or an integer array) as SyncVectorEnv reads them."""
+    ref = SlipRunVectorEnv(3, init_noise=1.0).reset(seed=5)[0]
+    for seed in (np.int64(5), [5, 6, 7], (5, 6, 7), np.array([5, 6, 7])):
+        assert np.array_equal(SlipRunVectorEnv(3, init_noise=1.0).reset(seed=seed)[0], ref)
+    mixed = SlipRunVectorEnv(3, init_noise=1.0).reset(seed=[5, None, 7])[0]
+    assert np.array_equal(mixed[[0, 2]], ref[[0, 2]])
+    single = SlipRunEnv("P1", init_noise=1.0).reset(seed=6)[0]
+    assert np.array_equal(ref[1], single)
+
+
+def test_vector_per_row_options_as_arrays_and_lists():
+    vec = SlipRunVectorEnv(3)
+    vec.reset(seed=0, options={"init_noise": np.array([0.0, 0.5, 1.0]), "participant": ("P1", "P2", "P3")})
+    assert vec._batch.init_noise.tolist() == [0.0, 0.5, 1.0]
+    assert [c.participant.name for c in vec.configs] == ["P1", "P2", "P3"]
+    vec.reset(options={"participant": ["P4", "P4", "P4"], "reset_mask": np.array([False, True, False])})
+    assert [c.participant.name for c in vec.configs] == ["P1", "P4", "P3"]  # only the masked row takes its entry
+
+
+def test_vector_render_mode_and_step_before_reset():
+    with pytest.raises(ValueError, match=r"render_mode must be None or one of 'rgb_array', got 'human'"):
+        SlipRunVectorEnv(2, render_mode="human")
+    vec = SlipRunVectorEnv(2)
+    with pytest.raises(RuntimeError, match=r"reset\(\) before step\(\)"):
+        vec.step(np.zeros((2, 4)))
+    with pytest.raises(ValueError, match="participant"):
+        vec.reset(seed=0, options={"participant": "P9"})
+    with pytest.raises(RuntimeError, match="reset"):  # a failed first reset is no reset
+        vec.step(np.zeros((2, 4)))
+
+
 def test_vector_render_frames():
     vec = SlipRunVectorEnv(2, render_mode="rgb_array")
     vec.reset(seed=0)
@@ -178,6 +303,80 @@ def test_sb3_adapter_seed_and_options_reproducible():
     venv.set_options([{"participant": "P4"}, {}])
     venv.reset()
     assert [p.name for p in venv.get_attr("participant")] == ["P4", "P1"]
+
+
+@pytest.mark.parametrize("shape", [(12,), (4, 3), (3, 4, 1), (4,), (3, 3)])
+def test_sb3_adapter_step_async_takes_exactly_n_envs_by_action_dim(shape):
+    """SB3 passes (n_envs, action_dim); anything else is refused at step_async, before it is stored."""
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv, twin = SlipRunSB3VecEnv(num_envs=3), SlipRunSB3VecEnv(num_envs=3)
+    a = np.zeros((3, 4), np.float32)
+    for v in (venv, twin):
+        v.seed(1)
+        v.reset()
+        v.step(a)
+    with pytest.raises(ValueError, match=rf"actions must have shape \(3, 4\).*got shape {re.escape(str(shape))}"):
+        venv.step_async(np.zeros(shape, np.float32))
+    with pytest.raises(RuntimeError, match="step_async"):
+        venv.step_wait()  # nothing was stored
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(np.full((3, 4), np.nan, np.float32))
+    assert np.array_equal(venv.step(a)[0], twin.step(a)[0])
+
+
+def test_sb3_adapter_seed_and_options_are_checked_when_set():
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv, twin = SlipRunSB3VecEnv(num_envs=2, init_noise=1.0), SlipRunSB3VecEnv(num_envs=2, init_noise=1.0)
+    for v in (venv, twin):
+        v.seed(4)
+        v.set_options([{"participant": "P3"}, {}])
+    for bad in (1.5, -2, True, "4"):
+        with pytest.raises(ValueError, match=r"^seed must be None or an integer >= 0, got "):
+            venv.seed(bad)
+    for bad, match in [
+        ([{"participant": "P3"}, {"participant": "P9"}],
+         r"^options\[1\]: options\['participant'\]: unknown participant"),
+        ({"participant": "P9"}, r"^options\['participant'\]: unknown participant 'P9'"),
+        ({"init_noise": 3.0}, r"init_noise must be finite and in \[0, 1\]"),
+        ([{}], r"options must be None, a dict or a list of num_envs=2 dicts"),
+        ([{}, "P2"], r"options must be None, a dict or a list of num_envs=2 dicts"),
+        ({"reset_mask": np.ones(2, bool)},
+         r"unknown reset option\(s\) \['reset_mask'\]; allowed: participant, init_noise"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            venv.set_options(bad)
+    obs, ref = venv.reset(), twin.reset()  # what was set before the failed calls is used
+    assert np.array_equal(obs, ref)
+    assert [p.name for p in venv.get_attr("participant")] == ["P3", "P1"]
+
+
+def test_sb3_adapter_set_attr_and_env_method_contract():
+    from agents.vec_env import SlipRunSB3VecEnv
+
+    venv = SlipRunSB3VecEnv(num_envs=2)
+    venv.reset()
+    for name in ("num_envs", "autoreset_mode", "participant", "no_such_attribute"):
+        with pytest.raises(ValueError, match=rf"^set_attr: attr_name must be one of render_mode, got '{name}'"):
+            venv.set_attr(name, 3)
+    with pytest.raises(ValueError, match=r"render_mode must be None or one of 'rgb_array', got 'human'"):
+        venv.set_attr("render_mode", "human")
+    with pytest.raises(ValueError, match=r"indices must select every env \(None or all of 0..1\), got \[1\]"):
+        venv.set_attr("render_mode", "rgb_array", indices=[1])
+    assert venv.venv.num_envs == 2 and venv.render_mode is None and venv.venv.render_mode is None
+    venv.set_attr("render_mode", "rgb_array")
+    assert venv.get_attr("render_mode") == ["rgb_array"] * 2 and venv.render_mode == "rgb_array"
+    venv.step(np.zeros((2, 4)))
+    assert venv.render().shape == (800, 600, 3)  # SB3 tiles the two frames, one above the other
+    for name in ("no_such_method", "_reset", "num_envs", "_batch"):
+        with pytest.raises(ValueError, match=rf"^env_method: method_name must name a public method of "
+                                             rf"SlipRunVectorEnv, got '{name}'"):
+            venv.env_method(name)
+    with pytest.raises(ValueError, match="indices must select every env"):
+        venv.env_method("action_to_controls", np.zeros((2, 4)), indices=[0])
+    out = venv.env_method("action_to_controls", np.zeros((2, 4)), indices=[1, 0])
+    assert len(out) == 2 and out[0].shape == (2, 4)
 
 
 def test_ppo_learns_on_adapter():
