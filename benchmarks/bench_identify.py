@@ -23,8 +23,6 @@ push-off term, ``threshold`` = filter-matched model with contact = the 50 N stan
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import os
 import sys
 import time
@@ -187,8 +185,9 @@ def main(argv: list[str] | None = None) -> int:
                                                     "cadence_hz": TOL_CAD_HZ, "amplitude_mm": TOL_AMP_MM},
                "rows": rows, "worst": worst, "all_pass": all_pass, "variants": variant_rows,
                "loadavg": [load0, load1], "python": sys.version}
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1, default=lambda o: None if isinstance(o, float) and math.isnan(o) else str(o))
+        from slip_env.files import atomic_write_json
+
+        atomic_write_json(args.json, out, indent=1, default=str)  # valid JSON: NaN/inf as null
         print(f"wrote {args.json}")
     return 0 if all_pass else 1
 

@@ -25,7 +25,6 @@ says so when the load was high enough to spoil the 2-core number.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -190,8 +189,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"note: load average {load_before[0]:.2f} before / {load_after[0]:.2f} after on "
               f"{os.cpu_count()} cores: other processes shared the CPUs; the 2-core ratio is a lower bound")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(result, fh, indent=2)
+        from slip_env.files import atomic_write_json
+
+        atomic_write_json(args.json, result, indent=2)  # valid JSON: NaN/inf as null
     return 0
 
 

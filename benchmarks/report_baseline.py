@@ -17,7 +17,6 @@ and a cross-check that the env's steady state equals ``simulate()``'s summary.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from agents.baseline import TacticsPolicy
@@ -61,8 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     print("return: default reward (scales 5 mm, 0.02 steps/s, 0.02 m/s; term clip 100), one 60 s episode; "
           "steady values over the last 20 s; targets = Table 5 experimental means")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=2)
+        from slip_env.files import atomic_write_json
+
+        atomic_write_json(args.json, rows, indent=2)  # valid JSON: NaN/inf as null
         print("wrote", args.json)
     return 0
 

@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
@@ -69,8 +68,9 @@ def main(argv: list[str] | None = None) -> int:
                   for a in res["agreement"].values()))
     print("all targets met:", "yes" if ok else "NO")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+        from slip_env.files import atomic_write_json
+
+        atomic_write_json(args.json, res, indent=1)  # valid JSON: NaN/inf as null
     return 0
 
 

@@ -6,11 +6,17 @@ the directory. A reader (or a resumed run) therefore sees either the old file or
 one, never a part, even after ``kill -9`` or a power cut; a writer that fails or is interrupted
 leaves no temporary file behind (a killed one may: :func:`is_temp` names them, and the stores that
 resume remove them on start).
+
+:func:`write_together` writes all of a command's outputs as one (none of them is left behind when
+one fails); :func:`writable_error` is the check a command runs on each output path before any
+work. JSON (:func:`json_text`, :func:`atomic_write_json`) is always valid JSON: a non-finite number
+(NaN, +-inf), which JSON cannot express, is written as ``null``.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any, Callable
@@ -19,11 +25,19 @@ TMP_PREFIX = ".tmp-"
 """File names starting with this are temporary files of an unfinished write: never read."""
 
 
+NAME_MAX_BYTES = 255
+"""Longest file name (bytes) of the usual file systems (ext4, xfs, btrfs, APFS, NTFS)."""
+
+
 def temp_path(path: str | Path) -> Path:
     """The temporary name :func:`atomic_write` uses for ``path`` (same directory, same suffix, so
-    writers that pick the format from the suffix, such as matplotlib and SB3, keep working)."""
+    writers that pick the format from the suffix, such as matplotlib and SB3, keep working). The
+    stem is shortened when needed, so that a target whose name is valid has a valid temporary name."""
     path = Path(path)
-    return path.with_name(f"{TMP_PREFIX}{path.stem}.{os.getpid()}{path.suffix}")
+    head, tail = f"{TMP_PREFIX}", f".{os.getpid()}{path.suffix}"
+    room = NAME_MAX_BYTES - len((head + tail).encode())
+    stem = path.stem.encode()[:max(room, 1)].decode(errors="ignore")
+    return path.with_name(f"{head}{stem}{tail}")
 
 
 def is_temp(path: str | Path) -> bool:
@@ -70,34 +84,109 @@ def atomic_write(path: str | Path, data: Content) -> Path:
     return write_together([(path, data)])[0]
 
 
-def write_together(files: list[tuple[str | Path, Content]]) -> list[Path]:
+def _remove(path: Path) -> None:
+    """Delete a temporary file if it is there; never raises (cleanup must not hide the real error)."""
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _make_parents(paths: list[Path]) -> list[Path]:
+    """Create the missing parent directories of ``paths``; the ones created, deepest first."""
+    made: list[Path] = []
+    for path in paths:
+        missing = [d for d in [path.parent, *path.parent.parents] if not d.exists()]
+        for d in reversed(missing):
+            d.mkdir()
+            made.insert(0, d)
+    return made
+
+
+def write_together(files: list[tuple[str | Path, Content]], *, make_parents: bool = False) -> list[Path]:
     """Write several files as one: every file goes to its temporary name first, and only when all
     are written are they renamed onto their targets. A failed write leaves none of them behind
-    (no partial output of a command); ValueError names the file that could not be written."""
+    (no partial output of a command), and with ``make_parents`` (create missing directories) none of
+    the directories it created; ValueError names the file that could not be written (never the
+    temporary name)."""
     done: list[tuple[Path, Path]] = []
+    made: list[Path] = []
     path = Path(".")
+    ok = False
     try:
+        if make_parents:
+            for target, _ in files:
+                path = Path(target)
+                made += _make_parents([path])
         for target, data in files:
             path = Path(target)
-            done.append((_write_temp(path, data), path))
+            done.append((temp_path(path), path))
+            _write_temp(path, data)
         for tmp, path in done:
             os.replace(tmp, path)
         for parent in {p.parent for _, p in done}:
             fsync_dir(parent)
+        ok = True
     except OSError as e:
         raise ValueError(f"cannot write {str(path)!r}: {e.strerror or e}") from None
     finally:
         for tmp, _ in done:
-            if tmp.exists():
-                tmp.unlink()
-        leftover = temp_path(path)
-        if leftover.exists():
-            leftover.unlink()
+            _remove(tmp)
+        if not ok:
+            for d in made:  # deepest first; only the empty ones this call made
+                try:
+                    d.rmdir()
+                except OSError:
+                    pass
     return [p for _, p in done]
 
 
+def writable_error(path: str | Path) -> str | None:
+    """Why a file could not be written at ``path`` (None: it can). Checks what a write would meet:
+    the name's length, the directory (``path.parent``, or its nearest existing ancestor if it is to
+    be created) and, by creating and removing a temporary file there, that it accepts a new file
+    (``os.access`` is not enough: root passes it on /proc or a read-only mount)."""
+    path = Path(path)
+    if len(path.name.encode()) > NAME_MAX_BYTES:
+        return f"the file name is longer than {NAME_MAX_BYTES} bytes"
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"{str(parent)!r} is not a directory"
+    probe = temp_path(parent / f"probe-{path.name}")
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    except OSError as e:
+        return f"directory {str(parent)!r} does not accept new files ({e.strerror or e})"
+    _remove(probe)
+    return None
+
+
+def finite_json(obj: Any, default: Callable[[Any], Any] | None = None) -> Any:
+    """``obj`` with every non-finite float (NaN, +-inf) replaced by None (JSON ``null``), through
+    dicts, lists and tuples; objects JSON does not know go through ``default`` first (as
+    ``json.dumps`` would), when given. Everything else is returned unchanged."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_json(v, default) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v, default) for v in obj]
+    if obj is None or isinstance(obj, (str, int)) or default is None:
+        return obj
+    return finite_json(default(obj), default)
+
+
+def json_text(obj: Any, *, indent: int | None = 2, sort_keys: bool = False,
+              default: Callable[[Any], Any] | None = None) -> str:
+    """``obj`` as JSON text plus a final newline: valid JSON always (non-finite numbers are written
+    as ``null``, :func:`finite_json`)."""
+    return json.dumps(finite_json(obj, default), indent=indent, sort_keys=sort_keys, allow_nan=False,
+                      default=default) + "\n"
+
+
 def atomic_write_json(path: str | Path, obj: Any, *, indent: int | None = 2, sort_keys: bool = False,
-                      allow_nan: bool = True, default: Callable[[Any], Any] | None = None) -> Path:
-    """:func:`atomic_write` of ``json.dumps(obj, ...)`` plus a final newline."""
-    text = json.dumps(obj, indent=indent, sort_keys=sort_keys, allow_nan=allow_nan, default=default)
-    return atomic_write(path, text + "\n")
+                      default: Callable[[Any], Any] | None = None) -> Path:
+    """:func:`atomic_write` of :func:`json_text` (valid JSON: NaN and +-inf are written as ``null``)."""
+    return atomic_write(path, json_text(obj, indent=indent, sort_keys=sort_keys, default=default))

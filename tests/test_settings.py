@@ -12,7 +12,8 @@ from agents.ppo.hyperparams import (HYPERPARAMS, PHASE_ENTRIES, YAML_PATH, apply
                                     normalize_arguments, parse_mapping, parse_overrides, ppo_arguments)
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
 from slip_env.cli.common import Parser
-from slip_env.files import atomic_write, is_temp, write_together
+from slip_env.files import (NAME_MAX_BYTES, atomic_write, atomic_write_json, is_temp, json_text, temp_path,
+                            writable_error, write_together)
 
 
 def test_the_yaml_is_rl_zoo_format_and_holds_train_pys_phases():
@@ -146,3 +147,66 @@ def test_atomic_write_names_the_target_and_leaves_no_temporary_file(tmp_path):
         write_together([(tmp_path / "c.txt", "c"), (tmp_path / "d.png", broken)])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]  # neither c.txt nor d.png nor a temp
     assert not any(is_temp(p) for p in tmp_path.iterdir())
+
+
+def test_write_together_makes_directories_and_removes_them_when_a_write_fails(tmp_path):
+    def broken(path):
+        path.write_text("half")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(ValueError, match=r"cannot write '.*b\.png': No space left"):
+        write_together([(tmp_path / "figs" / "deep" / "a.png", "a"), (tmp_path / "figs" / "deep" / "b.png", broken)],
+                       make_parents=True)
+    assert list(tmp_path.iterdir()) == []  # neither the files nor the directories made for them
+    (tmp_path / "kept").mkdir()
+    with pytest.raises(ValueError):
+        write_together([(tmp_path / "kept" / "new" / "a.txt", broken)], make_parents=True)
+    assert [p.name for p in tmp_path.iterdir()] == ["kept"] and list((tmp_path / "kept").iterdir()) == []
+    out = write_together([(tmp_path / "figs" / "a.txt", "a"), (tmp_path / "b.txt", "b")], make_parents=True)
+    assert [p.read_text() for p in out] == ["a", "b"]
+
+
+def test_a_valid_long_name_writes_and_a_too_long_one_names_the_target(tmp_path):
+    """The temporary name of a target is never longer than the target allows: a 250-byte name
+    writes; a 256-byte name fails naming the user's path, not the temporary one."""
+    ok = tmp_path / ("a" * 245 + ".json")
+    atomic_write(ok, "{}\n")
+    assert ok.read_text() == "{}\n" and len(temp_path(ok).name.encode()) <= NAME_MAX_BYTES
+    bad = tmp_path / ("b" * 251 + ".json")
+    with pytest.raises(ValueError) as e:
+        atomic_write(bad, "{}\n")
+    assert str(e.value).startswith(f"cannot write '{bad}'") and ".tmp-" not in str(e.value)
+    assert writable_error(bad) == f"the file name is longer than {NAME_MAX_BYTES} bytes"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [ok.name]
+
+
+def test_writable_error_tries_the_directory(tmp_path):
+    assert writable_error(tmp_path / "x.json") is None
+    assert writable_error(tmp_path / "new" / "deeper" / "x.json") is None  # to be created: its ancestor is tried
+    (tmp_path / "f").write_text("")
+    assert "is not a directory" in writable_error(tmp_path / "f" / "x.json")
+    assert list(p.name for p in tmp_path.iterdir()) == ["f"]  # the probe is gone
+    from pathlib import Path
+
+    if Path("/proc/self").is_dir():  # Linux: root passes os.access on /proc, a write does not
+        assert "does not accept new files" in writable_error("/proc/x.json")
+
+
+def test_json_is_always_valid_json_with_null_for_non_finite_numbers(tmp_path):
+    import math
+
+    import numpy as np
+
+    data = {"a": math.inf, "b": [1.5, -math.inf, (math.nan, 2)], "c": {"d": np.float64("nan"), "e": 3},
+            "f": np.float32(np.inf), "g": "NaN", "h": True}
+    text = json_text(data, default=float)
+
+    def refuse(token):
+        raise ValueError(f"not JSON: {token}")
+
+    assert json.loads(text, parse_constant=refuse) == {"a": None, "b": [1.5, None, [None, 2]],
+                                                        "c": {"d": None, "e": 3}, "f": None, "g": "NaN", "h": True}
+    finite = {"x": [0.1, 2.0, 1e-300], "y": {"z": -0.0}}
+    assert json_text(finite) == json.dumps(finite, indent=2) + "\n"  # finite data: byte for byte as before
+    atomic_write_json(tmp_path / "a.json", {"score": math.inf}, indent=1)
+    assert json.loads((tmp_path / "a.json").read_text(), parse_constant=refuse) == {"score": None}
