@@ -157,3 +157,58 @@ def test_toml_new_participant_and_base(tmp_path):
     out = tmp_path / "saved.toml"
     P.save_participant(s, out, comment="test")
     assert P.load_participant(out) == s
+
+
+# --------------------------------------------------------------------------- inherited values
+def test_a_changed_runner_inherits_only_what_stays_true(tmp_path):
+    """``base = "P1"`` with a changed parameter: the parameters, Table 4's strategy and the
+    experimental targets are inherited, Table 5's simulation of the paper's runner is not."""
+    p1 = P.PARTICIPANTS["P1"]
+    stiff = tmp_path / "stiff.toml"
+    stiff.write_text('base = "P1"\nname = "P1-stiff"\nk = 30000\n')
+    s = P.load_participant(stiff)
+    assert s.k_n_per_m == 30000.0 and s.mass_kg == p1.mass_kg and s.c_ns_per_m == p1.c_ns_per_m
+    assert s.table4_weights == p1.table4_weights and s.table4_e_ref_j == p1.table4_e_ref_j
+    assert s.experiment == p1.experiment
+    assert s.paper_sim is None
+    # the same rule for --set / keyword overrides, whatever the changed field
+    for kw in ({"k": 30000}, {"c": 0}, {"v_ref": 2.5}, {"table4_e_ref_j": 950}, {"f_in0": 10.0},
+               {"table4_weights": (1, 1, 1)}):
+        assert P.get_participant("P1", **kw).paper_sim is None, kw
+    # what does not enter the simulation keeps it; so does a value set to what it was
+    for kw in ({"height_m": 1.9}, {"base_gains_source": "x"}, {"k": p1.k_n_per_m},
+               {"experiment": {"stride_m": 0.8, "stride_sd_m": 0.02, "cadence_hz": 2.7, "cadence_sd_hz": 0.02,
+                               "amplitude_mm": 45.0, "amplitude_sd_mm": 1.0}}):
+        assert p1.replace(**kw).paper_sim == p1.paper_sim, kw
+    renamed = tmp_path / "renamed.toml"
+    renamed.write_text('base = "P1"\nname = "P1-tall"\nheight_m = 1.9\n')
+    assert P.load_participant(renamed).paper_sim == p1.paper_sim
+    # a file that gives its own [paper_sim] keeps it; its own [experiment] replaces the base's
+    own = tmp_path / "own.toml"
+    own.write_text('base = "P1"\nk = 30000\n'
+                   "[paper_sim]\nstride_m = 0.81\nstride_sd_m = 0.001\ncadence_hz = 2.7\ncadence_sd_hz = 0.001\n"
+                   "amplitude_mm = 50.0\namplitude_sd_mm = 0.1\n"
+                   "[experiment]\nstride_m = 0.8\nstride_sd_m = 0.02\ncadence_hz = 2.6\ncadence_sd_hz = 0.02\n"
+                   "amplitude_mm = 45.0\namplitude_sd_mm = 1.0\n")
+    o = P.load_participant(own)
+    assert o.paper_sim == GaitStats(0.81, 0.001, 2.7, 0.001, 50.0, 0.1)
+    assert o.experiment == GaitStats(0.8, 0.02, 2.6, 0.02, 45.0, 1.0)
+    assert P.PARTICIPANTS["P1"].paper_sim is not None  # the built-in is untouched
+
+
+def test_a_changed_runner_shows_no_paper_results(tmp_path, capsys):
+    """simulate's 'paper sim' column and the Table 5 comparison's paper columns belong to the
+    paper's runner: a changed copy that keeps the name P1 shows neither."""
+    from slip_env import simulate
+    from slip_env.analysis.metrics import table5_comparison
+    from slip_env.cli import main
+
+    toml = tmp_path / "p1k.toml"
+    toml.write_text('base = "P1"\nk = 30000\n')  # keeps the name P1
+    comp = table5_comparison(simulate(str(toml), duration_s=30.0))
+    assert "paper_sim_mean" not in comp.columns and "paper_ci_lo" not in comp.columns
+    assert "exp_mean" in comp.columns  # the targets stay
+    assert {"paper_sim_mean", "paper_ci_lo"} <= set(table5_comparison(simulate("P1", duration_s=30.0)).columns)
+    assert main(["simulate", "--participant", str(toml), "--duration", "30"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines() if line.startswith("stride (m)")]
+    assert rows[0][4:] == ["-", "0.7970"]  # paper sim: -, experiment: Table 5's

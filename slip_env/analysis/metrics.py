@@ -209,7 +209,8 @@ def table5_comparison(run: "RunResult", n_exp: int | None = None, level: float =
     ``n_exp`` or :func:`experimental_n`), ``diff, ci_lo, ci_hi, dof, contains_zero`` (Welch,
     sim - exp), ``paper_sim_mean``, ``rel_diff_paper_sim`` (ours / paper's simulation - 1),
     ``paper_ci_lo, paper_ci_hi`` (the interval Table 5 prints; these paper columns are
-    omitted for participants the paper does not have).
+    omitted for participants the paper does not have, and for a copy of one whose model
+    changed: it has no ``paper_sim``, :data:`~slip_env.model.participants.RESULT_FIELDS`).
 
     Raises ValueError if the participant has no experimental targets or the window holds
     fewer than 2 steps (a run that fell early).
@@ -221,7 +222,7 @@ def table5_comparison(run: "RunResult", n_exp: int | None = None, level: float =
     ns = len(samples["stride_m"])
     if ns < 2:
         raise ValueError(f"run of {p.name} ({run.status}) has {ns} steps in its steady window; need >= 2")
-    printed = TABLE5_CI_95.get(p.name)
+    printed = TABLE5_CI_95.get(p.name) if p.paper_sim is not None else None  # the paper's runner only
     rows = []
     for metric in TABLE5_METRICS:
         x = samples[metric]

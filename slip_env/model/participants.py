@@ -102,11 +102,19 @@ class Participant:
 
     def replace(self, **overrides: Any) -> "Participant":
         """A copy with parameters overridden; accepts field names or the short aliases
-        of :data:`ALIASES` (``m, k, c, L0, theta0, vx0, y0, K_k, K_theta, K_f, E_min, v_ref``)."""
+        of :data:`ALIASES` (``m, k, c, L0, theta0, vx0, y0, K_k, K_theta, K_f, E_min, v_ref``).
+
+        What the copy inherits is what stays true of it (:data:`RESULT_FIELDS`): when a value that
+        enters the simulation changes (any field but :data:`DESCRIPTIVE_FIELDS`), ``paper_sim``
+        (Table 5's simulation of the paper's exact runner) is dropped, unless the overrides set it.
+        """
         resolved: dict[str, Any] = {}
         for key, value in overrides.items():
             name = resolve_field(key)
             resolved[name] = _coerce(name, value)
+        changed = {n for n, v in resolved.items() if v != getattr(self, n)}
+        if changed - set(DESCRIPTIVE_FIELDS):
+            resolved.update({n: None for n in RESULT_FIELDS if n not in resolved})
         return dataclasses.replace(self, **resolved)
 
     def targets(self) -> GaitStats:
@@ -172,6 +180,21 @@ RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "f_in0_n": (-1e5, 1e5, True, True),
 }
 
+GAIT_RANGE = (0.0, 1e4)
+"""Allowed value of every :class:`GaitStats` entry (m, steps/s, mm and their SDs), inclusive."""
+
+DESCRIPTIVE_FIELDS = ("name", "height_m", "base_gains_source", "experiment", "paper_sim")
+"""Fields that do not enter the simulation: the name, the body height (stored only), the base gains'
+provenance note, the experimental targets (a measurement of the person, what tuners match) and
+the paper's simulated result. Changing them keeps :data:`RESULT_FIELDS`."""
+
+RESULT_FIELDS = ("paper_sim",)
+"""Results for the exact runner of the paper (Table 5's simulation: its parameters, Table 4's
+strategy, the paper's model). A copy that changes any other field no longer has them
+(:meth:`Participant.replace`, TOML ``base``, ``--set``). Everything else is inherited: the model
+parameters, gains and Table 4's weights and E_ref are settings (the runner's default strategy,
+no longer the paper's grid optimum for a changed runner), and ``experiment`` stays the target."""
+
 WEIGHT_RANGE = (0.0, 2.0)
 """Allowed tactic weights w_j (section 3.2.3: 0.0 <= w <= 2.0)."""
 
@@ -199,7 +222,7 @@ def validate_participant(p: Participant) -> None:
         stats = getattr(p, label)
         if stats is not None:
             for f in dataclasses.fields(GaitStats):
-                check_range(f"{label}.{f.name}", getattr(stats, f.name), 0.0, 1e4)
+                check_range(f"{label}.{f.name}", getattr(stats, f.name), *GAIT_RANGE)
 
 
 def resolve_field(key: str) -> str:
@@ -215,17 +238,28 @@ def _coerce(name: str, value: Any) -> Any:
         if value is None or isinstance(value, GaitStats):
             return value
         if isinstance(value, Mapping):
-            try:
-                return GaitStats(**{k: float(v) for k, v in value.items()})
-            except TypeError as e:
-                raise ValueError(f"{name}: {e}; keys: {[f.name for f in dataclasses.fields(GaitStats)]}") from None
-        raise ValueError(f"{name} must be a table of {[f.name for f in dataclasses.fields(GaitStats)]}")
+            return _gait_stats(name, value)
+        raise ValueError(f"{name} must be a table of {', '.join(f.name for f in dataclasses.fields(GaitStats))}")
     if name == "table4_weights":
         return check_weights(value, name)
     if name == "base_gains_source":
         return str(value)
     lo, hi, li, hi_inc = RANGES.get(name, (-math.inf, math.inf, True, True))
     return check_range(name, value, lo, hi, li, hi_inc)
+
+
+def _gait_stats(name: str, table: Mapping[str, Any]) -> GaitStats:
+    """A ``[experiment]`` / ``[paper_sim]`` table as :class:`GaitStats`: all six keys, each a number
+    in :data:`GAIT_RANGE` (ValueError names the table and the key). A table replaces the base
+    participant's whole: a mean is never paired with another source's SD."""
+    keys = [f.name for f in dataclasses.fields(GaitStats)]
+    unknown = [str(k) for k in table if k not in keys]
+    if unknown:
+        raise ValueError(f"{name}: unknown key(s) {', '.join(unknown)}; keys: {', '.join(keys)}")
+    missing = [k for k in keys if k not in table]
+    if missing:
+        raise ValueError(f"{name} lacks {', '.join(missing)} (a table needs all of {', '.join(keys)})")
+    return GaitStats(**{k: check_range(f"{name}.{k}", table[k], *GAIT_RANGE) for k in keys})
 
 
 def field_sources(cls: type = Participant) -> dict[str, str]:
@@ -265,14 +299,21 @@ TABLE5_CI_95: dict[str, dict[str, tuple[float, float]]] = {
 }
 
 
-def load_participant(path: str | Path, base: Participant | None = None) -> Participant:
+def load_participant(path: str | Path, base: Participant | None = None, *,
+                     _chain: tuple[Path, ...] = ()) -> Participant:
     """Read a participant TOML file.
 
-    Keys are :class:`Participant` field names or :data:`ALIASES`; ``base = "P1"`` starts from
-    a built-in participant and overrides what the file sets. ``[experiment]`` and
-    ``[paper_sim]`` are tables of :class:`GaitStats` fields. Errors are ``ValueError``.
+    Keys are :class:`Participant` field names or :data:`ALIASES`; ``base = "P1"`` (or another
+    TOML file's path) starts from that participant and overrides what the file sets, inheriting
+    what stays true (:data:`RESULT_FIELDS`). ``[experiment]`` and ``[paper_sim]`` are tables of
+    all :class:`GaitStats` fields. A chain of ``base`` files that returns to a file already in it
+    is an error. Errors are ``ValueError``.
     """
     path = Path(path)
+    key = path.resolve()
+    if key in _chain:
+        loop = " -> ".join(str(p) for p in (*_chain[_chain.index(key):], key))
+        raise ValueError(f"participant file {str(path)!r}: its base chain is a cycle ({loop})")
     try:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
@@ -283,14 +324,18 @@ def load_participant(path: str | Path, base: Participant | None = None) -> Parti
         raise ValueError(f"participant file {str(path)!r} cannot be read: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"participant file {str(path)!r} is not valid TOML: {e}") from None
-    return participant_from_dict(data, base=base, origin=str(path))
+    return participant_from_dict(data, base=base, origin=str(path), _chain=(*_chain, key))
 
 
-def participant_from_dict(data: Mapping[str, Any], base: Participant | None = None, origin: str = "dict") -> Participant:
+def participant_from_dict(data: Mapping[str, Any], base: Participant | None = None, origin: str = "dict", *,
+                          _chain: tuple[Path, ...] = ()) -> Participant:
+    """A participant from a mapping (a TOML file's content, :func:`load_participant`); ``_chain``:
+    the files already being read through ``base`` (to refuse a cycle)."""
     data = dict(data)
     base_name = data.pop("base", None)
     if base_name is not None:
-        base = get_participant(str(base_name))
+        base_name = str(base_name)
+        base = load_participant(base_name, _chain=_chain) if is_participant_path(base_name) else get_participant(base_name)
     name = data.pop("name", None)
     if base is not None:
         p = base.replace(**data)
@@ -316,12 +361,17 @@ def save_participant(p: Participant, path: str | Path, comment: str = "") -> Non
     Path(path).write_text(header + text)
 
 
+def is_participant_path(name: str) -> bool:
+    """True if a participant name is a TOML path (ends with .toml or has a /), not a built-in name."""
+    return name.endswith(".toml") or "/" in name
+
+
 def get_participant(name: str | Participant, **overrides: Any) -> Participant:
     """A built-in participant by name (``"P1"``..``"P4"``, case-insensitive) or a TOML path,
     with optional overrides."""
     if isinstance(name, Participant):
         p = name
-    elif isinstance(name, str) and (name.endswith(".toml") or "/" in name):
+    elif isinstance(name, str) and is_participant_path(name):
         p = load_participant(name)
     else:
         key = str(name).upper()
