@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Any, Iterable, Sequence
+from typing import Any, ClassVar, Iterable, Sequence
 
 import numpy as np
 
@@ -87,7 +87,13 @@ def set_gains(par: np.ndarray, p: Participant, weights: Sequence[float]) -> None
 # --------------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class Summary:
-    """Steady-state summary of one run (window: the last ``window_s`` seconds)."""
+    """Steady-state summary of one run (window: the last ``window_s`` seconds).
+
+    The :data:`WINDOW_FIELDS` are statistics of the steady window's steps. A run with no step in
+    its window (``n_window == 0``: a fall in the first steps, or a run shorter than one step) has
+    none: the compiled kernel leaves them at 0.0 in the attributes, and :meth:`as_dict` (the JSON
+    of ``simulate --json``, ``reproduce --json``) gives ``None`` (``null``) for them.
+    """
 
     status: str
     stride_m: float
@@ -122,8 +128,17 @@ class Summary:
             theta_end_deg=math.degrees(float(u[K.U_TH_END])), f_in_end_n=float(u[K.U_F_END]),
         )
 
+    WINDOW_FIELDS: ClassVar[tuple[str, ...]] = (
+        "stride_m", "stride_sd_m", "cadence_hz", "cadence_sd_hz", "speed_mps", "speed_sd_mps", "amplitude_mm",
+        "amplitude_sd_mm", "settling_time_s", "energy_mean_j")
+    """The statistics of the steady window's steps (undefined when ``n_window == 0``)."""
+
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Every field; the :data:`WINDOW_FIELDS` are None when the window holds no step."""
+        d = asdict(self)
+        if self.n_window == 0:
+            d.update(dict.fromkeys(self.WINDOW_FIELDS))
+        return d
 
 
 STRIDE_JSON_FIELDS = {name: RECORD.index(name) for name in (

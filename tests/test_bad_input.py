@@ -123,6 +123,47 @@ def test_malformed_toml(tmp_path, text, msg):
         get_participant(str(path))
 
 
+EXPERIMENT = "stride_m = 0.8\nstride_sd_m = 0.02\ncadence_hz = 2.7\ncadence_sd_hz = 0.02\namplitude_mm = 45.0\n"
+
+
+@pytest.mark.parametrize("table,msg", [
+    (EXPERIMENT.replace("0.8", '"x"') + "amplitude_sd_mm = 1.0\n",
+     r"experiment\.stride_m must be a number in \[0, 10000\], got 'x'"),
+    (EXPERIMENT + "amplitude_sd_mm = -1.0\n", r"experiment\.amplitude_sd_mm must be finite and in \[0, 10000\]"),
+    (EXPERIMENT, r"experiment lacks amplitude_sd_mm"),
+    ('stride_m = "x"\n', r"experiment lacks stride_sd_m, cadence_hz"),
+    (EXPERIMENT + "amplitude_sd_mm = 1.0\nspeed = 2\n", r"experiment: unknown key\(s\) speed; keys: stride_m"),
+])
+def test_malformed_experiment_table_names_the_key(tmp_path, table, msg):
+    path = tmp_path / "bad.toml"
+    path.write_text('base = "P1"\n[experiment]\n' + table)
+    with pytest.raises(ValueError, match=msg):
+        load_participant(path)
+
+
+def test_toml_base_cycles_are_one_line_errors(tmp_path, capsys, monkeypatch):
+    """``base`` naming the file itself, or a chain of files returning to one: a ValueError naming
+    the chain, not a RecursionError; on the command line one line, exit 2."""
+    monkeypatch.chdir(tmp_path)  # a relative base is relative to the working directory
+    (tmp_path / "self.toml").write_text('base = "self.toml"\n')
+    (tmp_path / "a.toml").write_text('base = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('base = "a.toml"\nk = 30000\n')
+    (tmp_path / "c.toml").write_text(f'base = "{tmp_path / "a.toml"}"\n')
+    with pytest.raises(ValueError, match=r"participant file 'self.toml': its base chain is a cycle \(.*self.toml -> "
+                                         r".*self.toml\)"):
+        load_participant("self.toml")
+    with pytest.raises(ValueError, match=r"its base chain is a cycle \(.*a.toml -> .*b.toml -> .*a.toml\)"):
+        get_participant("a.toml")
+    with pytest.raises(ValueError, match=r"its base chain is a cycle"):
+        get_participant("c.toml")
+    for name in ("self.toml", "b.toml"):
+        assert "its base chain is a cycle" in _cli_error(capsys, ["simulate", "--participant", name])
+    (tmp_path / "d.toml").write_text('base = "e.toml"\nname = "D"\n')  # a chain without a cycle is fine
+    (tmp_path / "e.toml").write_text('base = "P2"\nk = 26000\n')
+    d = get_participant("d.toml")
+    assert (d.name, d.k_n_per_m, d.mass_kg) == ("D", 26000.0, 71.6)
+
+
 def test_missing_toml_file(tmp_path):
     with pytest.raises(ValueError, match=r"does not exist"):
         get_participant(str(tmp_path / "none.toml"))
@@ -181,6 +222,9 @@ def _cli_error(capsys, argv):
     (["simulate", "--weights", "0.6,2.2,0.6"], "weights.w_theta must be finite and in [0, 2]"),
     (["simulate", "--weights", "0.6,1.2"], "--weights must be three comma-separated numbers"),
     (["simulate", "--weights", "nan,1,1"], "weights.w_k must be finite and in [0, 2]"),
+    (["simulate", "--weights", "-0.1,1,1"], "weights.w_k must be finite and in [0, 2], got -0.1"),
+    (["simulate", "--weights", "1,-.5,1"], "weights.w_theta must be finite and in [0, 2], got -0.5"),
+    (["simulate", "--weights", "-1"], "--weights must be three comma-separated numbers"),
     (["simulate", "--e-ref", "-5"], "e_ref_j must be finite and in (0, 100000]"),
     (["simulate", "--e-ref", "abc"], "e_ref_j must be a number in (0, 100000]"),
     (["simulate", "--duration", "inf"], "duration_s must be finite and in (0, 3600]"),

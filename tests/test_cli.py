@@ -130,3 +130,90 @@ def test_dispatch_help(command, capsys):
     rc = main([command, "--help"])
     out = capsys.readouterr().out
     assert rc == 0 and command in out
+
+
+# --------------------------------------------------------------------------- outputs: checked first, all or nothing
+HAS_PROC = __import__("pathlib").Path("/proc/self").is_dir()
+"""Linux: /proc accepts no new file, even for root (whom os.access lets through)."""
+
+
+def _one_line_error(capsys, argv):
+    rc = main(argv)
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1, cap.err
+    assert cap.out == "", "the error must come before any work (nothing printed)"
+    return lines[0]
+
+
+@pytest.mark.skipif(not HAS_PROC, reason="needs /proc")
+def test_simulate_unwritable_output_fails_before_work_and_leaves_nothing(tmp_path, capsys):
+    ok = tmp_path / "ok.json"
+    line = _one_line_error(capsys, ["simulate", "--duration", "2", "--json", str(ok), "--csv", "/proc/x.csv"])
+    assert "--csv '/proc/x.csv'" in line and "does not accept new files" in line
+    assert not ok.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not HAS_PROC, reason="needs /proc")
+def test_reproduce_unwritable_output_leaves_no_plots(tmp_path, capsys):
+    plots = tmp_path / "plots"
+    line = _one_line_error(capsys, ["reproduce", "--duration", "1", "--plots", str(plots), "--json", "/proc/r.json"])
+    assert "--json '/proc/r.json'" in line
+    assert not plots.exists()
+    line = _one_line_error(capsys, ["reproduce", "--duration", "1", "--plots", "/proc/plots"])
+    assert "--plots '/proc/plots'" in line
+
+
+def test_reproduce_plots_path_that_is_a_file(tmp_path, capsys):
+    f = tmp_path / "plots"
+    f.write_text("")
+    assert "--plots" in _one_line_error(capsys, ["reproduce", "--duration", "1", "--plots", str(f)])
+    assert f.read_text() == ""
+
+
+def test_simulate_without_steady_window_reports_null(tmp_path, capsys):
+    """A run shorter than one step has no step in its steady window: its means are null (JSON) and
+    '-' (printed), not 0.0."""
+    js = tmp_path / "tiny.json"
+    assert main(["simulate", "--duration", "1e-9", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    summary = json.loads(js.read_text())["summary"]
+    assert summary["n_window"] == 0
+    for key in ("stride_m", "stride_sd_m", "cadence_hz", "speed_mps", "amplitude_mm", "settling_time_s"):
+        assert summary[key] is None, key
+    row = next(line for line in out.splitlines() if line.startswith("stride (m)"))
+    assert row.split()[2:4] == ["-", "-"]  # ours, sd; the paper's and the experiment's stay
+    short = simulate("P1", duration_s=0.2).summary  # same rule in the API
+    assert short.n_window == 0 and short.as_dict()["stride_m"] is None and short.stride_m == 0.0
+    assert simulate("P1", duration_s=5.0).summary.as_dict()["stride_m"] > 0.5
+
+
+def test_calibrate_json_is_valid_json(tmp_path, capsys):
+    """Unstable combinations score inf: written as null, never as an Infinity token."""
+    js = tmp_path / "cal.json"
+    assert main(["calibrate", "--duration", "3", "--json", str(js)]) == 0
+    capsys.readouterr()
+    text = js.read_text()
+
+    def refuse(token):
+        raise AssertionError(f"{token} is not JSON")
+
+    data = json.loads(text, parse_constant=refuse)
+    scores = [r["score"] for r in data["rows"]]
+    assert None in scores and all(s is None or s >= 0 for s in scores)
+    assert all(r["stable_runs"] == 8 for r in data["rows"] if r["score"] is not None)
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "-1", "x"])
+def test_calibrate_bad_duration_names_the_range(value, capsys):
+    line = _one_line_error(capsys, ["calibrate", "--duration", value])
+    assert "duration_s must be" in line and "(0, 3600]" in line
+
+
+@pytest.mark.parametrize("module", ["calibrate", "identify"])
+def test_command_module_run_directly_prints_one_line(module):
+    """``python -m slip_env.cli.<command>``: exactly the error line on stderr (no runpy warning)."""
+    r = subprocess.run([sys.executable, "-m", f"slip_env.cli.{module}", "--bogus"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.splitlines()) == 1 and "error:" in r.stderr, r.stderr

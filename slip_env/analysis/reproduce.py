@@ -47,18 +47,19 @@ def format_reproduce_table(runs: dict[str, dict[str, Any]]) -> str:
     for name, pair in runs.items():
         p = pair["table4"].participant
         b, t = pair["base"].summary, pair["table4"].summary
+        bv, tv = b.as_dict(), t.as_dict()  # None where a steady window holds no step
         comp = table5_comparison(pair["table4"]) if t.n_window >= 2 else None
         for i, (attr, _sd, label, gs, spec) in enumerate(SUMMARY_ROWS):
             ps = getattr(p.paper_sim, gs) if gs else None
             ex = getattr(p.experiment, gs) if gs else (p.v_ref_mps if attr == "speed_mps" else None)
-            rel = f"{100 * (getattr(t, attr) / ps - 1):+.2f} %" if ps else ""
+            rel = f"{100 * (tv[attr] / ps - 1):+.2f} %" if ps and tv[attr] is not None else ""
             ci = paper_ci = ""
             if comp is not None and gs in comp.index:
                 r = comp.loc[gs]
                 ci = f"{r['diff']:+.3g} [{r['ci_lo']:+.3g}, {r['ci_hi']:+.3g}]"
                 paper_ci = f"[{r['paper_ci_lo']:+.3g}, {r['paper_ci_hi']:+.3g}]"
-            lines.append(f"{name if i == 0 else '':3s}{label:19s}{fmt(spec, getattr(b, attr)):>10s}"
-                         f"{fmt(spec, getattr(t, attr)):>10s}{fmt(spec, ps):>11s}{rel:>11s}{fmt(spec, ex):>12s}"
+            lines.append(f"{name if i == 0 else '':3s}{label:19s}{fmt(spec, bv[attr]):>10s}"
+                         f"{fmt(spec, tv[attr]):>10s}{fmt(spec, ps):>11s}{rel:>11s}{fmt(spec, ex):>12s}"
                          f"   {ci:32s}{paper_ci}")
         lines.append(f"{'':3s}{'status':19s}{b.status:>10s}{t.status:>10s}")
     return "\n".join(lines)

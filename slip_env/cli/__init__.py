@@ -22,20 +22,23 @@ stderr and exit status 2 (:mod:`.common`), before any work is done.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+from types import ModuleType
 from typing import Sequence
 
-from . import calibrate, identify, reproduce, simulate
 from .common import EXIT_USAGE, CLIError, Parser, add_option_flags, exit_status, option_flag, options_from_args, run
 
-COMMANDS = {
-    "simulate": (simulate, simulate.run, ""),
-    "reproduce": (reproduce, reproduce.run, ""),
-    "identify": (identify, lambda ns: identify.run_identify(identify.from_flags(identify.IdentifyArgs, ns)),
-                 identify.LABEL),
-    "calibrate": (calibrate, calibrate.run_calibrate, ""),
-}
-"""command -> (its module, the function that runs it on the parsed arguments, its error label)."""
+COMMANDS = {"simulate": "run", "reproduce": "run", "identify": "run_args", "calibrate": "run_calibrate"}
+"""command -> the function of its module ``slip_env.cli.<command>`` that runs it on the parsed
+arguments (the module's ``LABEL``, if it has one, prefixes its error line). The modules are imported
+when a command runs, not with this package, so that ``python -m slip_env.cli.<command>`` runs its
+module once (no runpy warning on stderr)."""
+
+
+def command_module(name: str) -> ModuleType:
+    """The module of a command (``slip_env.cli.<name>``)."""
+    return importlib.import_module(f"{__name__}.{name}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,20 +46,21 @@ def build_parser() -> argparse.ArgumentParser:
                 description="SlipRun: the SLIP + motion-tactics running model of Kitagawa et al. "
                             "(Appl. Sci. 2025, 15(6), 3221).")
     sub = ap.add_subparsers(dest="command", metavar="{" + ",".join(COMMANDS) + "}")
-    for name, (module, _, _) in COMMANDS.items():
+    for name in COMMANDS:
+        module = command_module(name)
         module.add_arguments(sub.add_parser(name, help=module.HELP, description=module.DESCRIPTION))
     return ap
 
 
 def _main(argv: list[str]) -> int:
     command = argv[0] if argv and argv[0] in COMMANDS else None
-    label = COMMANDS[command][2] if command else ""
+    label = getattr(command_module(command), "LABEL", "") if command else ""
 
     def go() -> int:
         args = build_parser().parse_args(argv)
         if args.command is None:
             raise CLIError("a command is required: " + ", ".join(COMMANDS) + " (python -m slip_env --help)")
-        return COMMANDS[args.command][1](args)
+        return getattr(command_module(args.command), COMMANDS[args.command])(args)
 
     return run(label, go)
 

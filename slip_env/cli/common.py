@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import os
+import re
 import sys
 from pathlib import Path
 from typing import Any, Callable, NoReturn, Sequence
 
-from ..files import atomic_write
+from ..files import atomic_write, writable_error
+from ..files import json_text as _json_text
 from ..model import options as _options_mod
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..model.participants import Participant, check_weights, get_participant, parse_set
@@ -30,8 +30,19 @@ class CLIError(ValueError):
     """A usage error: reported as one line on stderr, exit status 2."""
 
 
+NEGATIVE_VALUE = re.compile(r"^-\.?\d")
+"""An argument that starts like a negative number (``-0.1,1,1``, ``-5``, ``-.5``) is a value, not an
+option (argparse's own rule accepts only plain numbers such as ``-5``; no flag of SlipRun starts
+with a digit)."""
+
+
 class Parser(argparse.ArgumentParser):
-    """ArgumentParser whose errors raise :class:`CLIError` (one line) instead of printing usage."""
+    """ArgumentParser whose errors raise :class:`CLIError` (one line) instead of printing usage, and
+    that takes values starting like a negative number (:data:`NEGATIVE_VALUE`) as values."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_VALUE
 
     def error(self, message: str) -> NoReturn:
         raise CLIError(message)
@@ -144,25 +155,43 @@ def resolve_participant(name: str, sets: Sequence[str] | None) -> Participant:
 
 # --------------------------------------------------------------------------- outputs
 def check_output(label: str, path: str | Path | None) -> Path | None:
-    """``path`` if a file can be written there (its directory exists and is writable, and it is
-    not a directory), else ValueError naming ``label`` and the path; None passes. Called before any
-    work, so that a bad output path fails at once."""
+    """``path`` if a file can be written there (its directory exists and accepts a new file,
+    :func:`slip_env.files.writable_error`, and it is not a directory), else ValueError naming
+    ``label`` and the path; None passes. Called before any work, so that a bad output path fails at
+    once."""
     if path is None:
         return None
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
-    if p.is_dir():
-        raise ValueError(f"cannot write {label} {str(p)!r}: it is a directory")
-    if not parent.is_dir():
-        raise ValueError(f"cannot write {label} {str(p)!r}: directory {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"cannot write {label} {str(p)!r}: directory {str(parent)!r} is not writable")
+    reason = writable_error(p)  # first: a name too long for the file system fails every other check too
+    if reason is None and p.is_dir():
+        reason = "it is a directory"
+    if reason is None and not parent.is_dir():
+        reason = f"directory {str(parent)!r} does not exist"
+    if reason is not None:
+        raise ValueError(f"cannot write {label} {str(p)!r}: {reason}")
+    return p
+
+
+def check_output_dir(label: str, path: str | Path | None) -> Path | None:
+    """``path`` if it is an output directory that exists or can be created (it is not a file, and
+    it or its nearest existing ancestor accepts new files), else ValueError naming ``label``; None
+    passes. Called before any work; the directory itself is created only when written to."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"cannot write {label} {str(p)!r}: it is a file, not a directory")
+    reason = writable_error(p / "probe")
+    if reason is not None:
+        raise ValueError(f"cannot write {label} {str(p)!r}: {reason}")
     return p
 
 
 def json_text(data: Any) -> str:
-    """``data`` as the commands' JSON (indented; strict: NaN/inf are an error)."""
-    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+    """``data`` as the commands' JSON (indented; valid JSON: NaN/inf are written as null,
+    :func:`slip_env.files.json_text`)."""
+    return _json_text(data, indent=2)
 
 
 def write_json(path: str | Path, data: Any) -> None:

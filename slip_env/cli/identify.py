@@ -57,6 +57,11 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def run_args(ns: argparse.Namespace) -> int:
+    """Run the command on parsed flags (``python -m slip_env identify``)."""
+    return run_identify(from_flags(IdentifyArgs, ns))
+
+
 def run_identify(args: IdentifyArgs) -> int:
     """Identify and write; raises ValueError (IdentificationError) on bad input, before writing."""
     out = Path(args.out)

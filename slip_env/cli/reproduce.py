@@ -11,7 +11,7 @@ from ..analysis.reproduce import format_reproduce_table, reproduce_json, reprodu
 from ..checks import check_range
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, INTEGRATORS
 from ..files import write_together
-from .common import add_option_flags, changed_options, check_output, json_text, options_from_args
+from .common import add_option_flags, changed_options, check_output, check_output_dir, json_text, options_from_args
 
 HELP = "Table 5 and Fig. 3a/3b for P1-P4"
 DESCRIPTION = ("Table 5 for P1-P4 under base gains (weights 1, Table 4 E_ref) and Table 4 weights, beside the "
@@ -31,11 +31,7 @@ def run(args: argparse.Namespace) -> int:
     duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
     opts = options_from_args(args)
     check_output("--json", args.json)
-    if args.plots:
-        try:
-            Path(args.plots).mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise ValueError(f"cannot create plot directory {args.plots!r}: {e.strerror or e}") from None
+    check_output_dir("--plots", args.plots)  # created only when the plots are written
     runs = reproduce_runs(duration, opts, args.integrator)
     print(f"Table 5 reproduction: {duration:g} s runs, {args.integrator} integrator, options "
           f"{changed_options(opts) or 'default'}; steady window = last {opts.window_s:g} s")
@@ -56,5 +52,5 @@ def run(args: argparse.Namespace) -> int:
                 fig = figure3(result, **kw)
                 outputs.append((Path(args.plots) / f"{fig_name}_{name}.png",
                                 lambda tmp, fig=fig: fig.savefig(tmp, dpi=PLOT_DPI)))
-    write_together(outputs)
+    write_together(outputs, make_parents=True)  # all or nothing, the plot directory included
     return 0

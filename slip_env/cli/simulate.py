@@ -70,18 +70,19 @@ def run(args: argparse.Namespace) -> int:
 def print_summary(result: Any, comparison: Any, window_s: float, duration: float) -> None:
     """The run's summary beside the paper's simulation and the experiment (Table 5)."""
     p, s = result.participant, result.summary
+    values = s.as_dict()  # None where the steady window holds no step
     print(f"{p.name}: weights {tuple(result.weights)}, E_ref {result.e_ref_j:g} J, {duration:g} s, "
           f"{result.integrator} integrator, options {changed_options(result.options) or 'default'}")
     print(f"status {s.status}: {s.n_steps} steps to t = {s.t_end_s:.2f} s, steady window {s.n_window} steps "
           f"(last {window_s:g} s), {'settled' if s.settled else 'NOT settled'}, wall {result.wall_s:.4f} s")
     print(f"{'':20s}{'ours':>10s}{'sd':>10s}{'paper sim':>11s}{'experiment':>12s}")
     for attr, sd_attr, label, gs, spec in SUMMARY_ROWS:
-        sd = getattr(s, sd_attr) if sd_attr else None
+        sd = values[sd_attr] if sd_attr else None
         ps = getattr(p.paper_sim, gs) if (gs and p.paper_sim is not None) else None
         ex = getattr(p.experiment, gs) if (gs and p.experiment is not None) else None
         if attr == "speed_mps":
             ex = p.v_ref_mps  # the treadmill speed
-        print(f"{label:20s}{fmt(spec, getattr(s, attr)):>10s}{fmt('{:.3g}', sd):>10s}{fmt(spec, ps):>11s}"
+        print(f"{label:20s}{fmt(spec, values[attr]):>10s}{fmt('{:.3g}', sd):>10s}{fmt(spec, ps):>11s}"
               f"{fmt(spec, ex):>12s}")
     if comparison is not None:
         n_exp = int(comparison["exp_n"].iloc[0])
