@@ -354,3 +354,75 @@ def test_write_synthetic_trial_file(tmp_path):
     assert data["time_s"][0] == 0.0 and data["time_s"][-1] == pytest.approx(2.0, abs=1e-3)
     assert truth["participant"] == "P4" and truth["belt_speed_mps"] == 2.22
     assert path.read_text().splitlines()[0] == ",".join(CSV_COLUMNS)
+
+
+# --------------------------------------------------------------------------- frame, units, output names
+def _mirrored(cols):
+    """The same trial with its x axis running backwards."""
+    return {c: (-v if c in ("grf_x_n", "cop_x_m", "cog_x_m") else v) for c, v in cols.items()}
+
+
+def test_bad_mirrored_x_axis(tmp_path, capsys, short_cols):
+    """A treadmill trial whose x axis runs backwards: refused (fitted, a 30 s P1 trial gave k +16.8 %, c +73 %)."""
+    msg = _bad(tmp_path, capsys, _mirrored(short_cols))
+    assert "runs towards -x" in msg and "negate grf_x_n, cop_x_m and cog_x_m" in msg
+
+
+def test_bad_mirrored_over_ground_trial(tmp_path, capsys):
+    cols, _ = synthetic_trial("P1", duration_s=8.0, warmup_s=30.0, belt_speed_mps=0.0)
+    assert "runs towards -x" in _bad(tmp_path, capsys, _mirrored(cols), extra=["--belt-speed", "0"])
+    assert cli_identify(["--csv", str(_write(tmp_path, cols)), "--out", str(tmp_path / "ok.toml"),
+                         "--belt-speed", "0"]) == 0  # the same trial the right way round is fine
+
+
+def _write(tmp_path, cols):
+    path = tmp_path / "trial.csv"
+    write_trial_csv(cols, path)
+    return path
+
+
+def test_direction_check_accepts_noisy_trials(trials):
+    from slip_env.identify.stances import check_running_direction, filter_trial, find_stances
+    from slip_env.identify.trial import validate_trial
+
+    cols, _ = trials("P3", NOISY)
+    sig = filter_trial(cols, validate_trial(cols), 2.22, IdentifyConfig())
+    complete = find_stances(sig, IdentifyConfig())
+    check_running_direction(sig, complete)  # raises if wrong
+    m = _mirrored(cols)
+    with pytest.raises(IdentificationError, match=rf"in {len(complete)} of {len(complete)} stances"):
+        check_running_direction(filter_trial(m, validate_trial(m), 2.22, IdentifyConfig()), complete)
+
+
+def test_bad_overflowing_positions_one_line_and_no_lapack_noise(tmp_path, capfd, short_cols):
+    """Positions x 1e300: a range error naming the column, and nothing else on stderr (LAPACK
+    writes its noise to the file descriptor, hence capfd)."""
+    cols = {c: (v * 1e300 if c.endswith("_m") else v) for c, v in short_cols.items()}
+    rc = cli_identify(["--csv", str(_write(tmp_path, cols)), "--out", str(tmp_path / "o.toml")])
+    err = capfd.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert "column cop_x_m must be in [-10000, 10000] m" in err and not (tmp_path / "o.toml").exists()
+
+
+@pytest.mark.parametrize("column, scale, words", [("cog_y_m", 1e3, "column cog_y_m must be in (0, 5] m, got 973"),
+                                                  ("grf_y_n", 1e6, "column grf_y_n must be in [-100000, 100000] N")])
+def test_bad_units(tmp_path, capsys, short_cols, column, scale, words):
+    cols = dict(short_cols)
+    cols[column] = cols[column] * scale
+    assert words in _bad(tmp_path, capsys, cols)
+
+
+def test_output_names_long_and_too_long(tmp_path, capsys, short_cols):
+    """A 250-byte --out name is written; a 256-byte one fails before any work, naming the user's
+    path (not a temporary name)."""
+    csv = _write(tmp_path, short_cols)
+    ok = tmp_path / ("r" * 245 + ".toml")
+    assert cli_identify(["--csv", str(csv), "--out", str(ok)]) == 0
+    assert load_participant(ok).name == "r" * 245
+    capsys.readouterr()
+    bad = tmp_path / ("s" * 251 + ".toml")
+    assert cli_identify(["--csv", str(csv), "--out", str(bad)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
+    assert f"--out '{bad}'" in cap.err and "longer than 255 bytes" in cap.err and ".tmp-" not in cap.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([csv.name, ok.name])

@@ -4,14 +4,18 @@ Input: a CSV with one row per sample, uniformly sampled at >= 200 Hz, columns (e
 ``time_s, grf_x_n, grf_y_n, cop_x_m, cog_x_m, cog_y_m`` (s, N, N, m, m, m): the ground reaction
 force on the runner (x forward, y up), the centre of pressure along the belt and the centre of
 gravity, in the treadmill (laboratory) frame, y = 0 on the belt (:mod:`.trial` reads and checks
-it; :mod:`.synthetic` documents the frame and writes such trials from the simulator).
+it, each column within its physical range ``trial.COLUMN_RANGES``; :mod:`.synthetic` documents
+the frame and writes such trials from the simulator).
 
 Pipeline (:func:`identify`; the stages are :mod:`.stances`, :mod:`.fit`, :mod:`.gait`):
 
 1. 4th-order zero-lag Butterworth low-pass at 20 Hz (``scipy.signal.butter`` + ``sosfiltfilt``) of
    the forces and the COG (section 4.1, ref. [27]).
 2. Stance where the filtered resultant GRF >= 50 N (section 4.1). A *complete step* is a stance
-   that starts and ends inside the record; fewer than 10 is an error.
+   that starts and ends inside the record; fewer than 10 is an error. The runner must run towards
+   +x (:func:`.stances.check_running_direction`: the horizontal GRF brakes, then propels): a trial
+   whose x axis runs backwards is refused (fitted, a 30 s synthetic P1 trial mirrored in x gives
+   k +16.8 % and c +73 % with R^2 0.986).
 3. Belt frame: ``x_belt = x + v_b t`` (v_b = belt speed, default v_ref), where the foot is still
    during stance, as in the simulator. The COP is only trusted inside the stance (it is undefined
    in flight, and the 50 N stance of the filtered force starts a few ms before the real contact):

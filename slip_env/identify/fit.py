@@ -92,6 +92,9 @@ def fit_leg_force(sig: Signals, stances: list[Stance], config: IdentifyConfig) -
         ld_rows.append(s.ld[loc])
     A = np.concatenate(cols)
     f = np.concatenate(f_rows)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(f))):  # LAPACK would print noise and fail
+        raise IdentificationError("the leg-force regression has non-finite values (leg length, speed or force); "
+                                  "check the trial's units (m, N, s)")
     coef, *_ = np.linalg.lstsq(A, f, rcond=None)
     return LegFit(coef=coef, f_leg_n=f, f_fit_n=A @ coef, seg=np.concatenate(seg), l_m=np.concatenate(l_rows),
                   l_dot_mps=np.concatenate(ld_rows))

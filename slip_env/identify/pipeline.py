@@ -15,7 +15,7 @@ from ..model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant
 from .config import DEFAULT_CONFIG, IdentificationError, IdentifyConfig
 from .fit import LegFit, check_physical, fit_with_contact
 from .gait import Flight, estimate_mass, flights_between, gait_targets, touchdown_geometry
-from .stances import Signals, Stance, filter_trial, find_stances, leg_stances
+from .stances import Signals, Stance, check_running_direction, filter_trial, find_stances, leg_stances
 from .trial import validate_trial
 
 
@@ -92,6 +92,7 @@ def identify(data: dict[str, np.ndarray], mass_kg: float | None = None, v_ref_mp
     rate = validate_trial(data, config)
     sig = filter_trial(data, rate, v_b, config)
     complete = find_stances(sig, config)
+    check_running_direction(sig, complete)
     stances = leg_stances(sig, complete, config)
     fit, n_iter = fit_with_contact(sig, stances, config)
     r2, rms = fit.r2_rms()

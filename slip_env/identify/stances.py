@@ -123,6 +123,23 @@ def find_stances(sig: Signals, config: IdentifyConfig) -> list[tuple[int, int]]:
     return complete
 
 
+def check_running_direction(sig: Signals, complete: list[tuple[int, int]]) -> None:
+    """Step 2 (check): the runner runs towards +x. Running, the horizontal GRF brakes in the first
+    half of a stance and propels in the second (foot ahead of the COG, then behind it), whatever
+    the frame or the belt speed; a trial whose x axis runs backwards shows the reverse. Raises
+    :class:`IdentificationError` if most stances show it (such a trial would otherwise be fitted
+    in a frame where the foot slides: a wrong k and c with a good-looking R^2)."""
+    reversed_ = 0
+    for a, b in complete:
+        mid = (a + b) // 2
+        reversed_ += bool(sig.fx[a:mid].sum() > 0.0 > sig.fx[mid:b].sum())
+    if 2 * reversed_ > len(complete):
+        raise IdentificationError(
+            f"the trial runs towards -x: in {reversed_} of {len(complete)} stances the horizontal GRF propels "
+            "first and brakes last (towards +x it brakes first); x must point in the running direction: negate "
+            "grf_x_n, cop_x_m and cog_x_m")
+
+
 def edge_trim_samples(sig: Signals, config: IdentifyConfig) -> int:
     return int(round(config.edge_trim_s * sig.rate_hz))
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import range_text
 from .config import DEFAULT_CONFIG, IdentificationError, IdentifyConfig
 
 REQUIRED_COLUMNS = ("time_s", "grf_x_n", "grf_y_n", "cop_x_m", "cog_x_m", "cog_y_m")
@@ -21,6 +22,18 @@ REQUIRED_COLUMNS = ("time_s", "grf_x_n", "grf_y_n", "cop_x_m", "cog_x_m", "cog_y
 
 MIN_RATE_HZ = 200.0
 """Lowest accepted sampling rate (Hz; issue 5: motion capture at 200 Hz, section 4.1)."""
+
+COLUMN_RANGES: dict[str, tuple[float, float, bool, str]] = {
+    "time_s": (-1e6, 1e6, True, "s"),
+    "grf_x_n": (-1e5, 1e5, True, "N"),
+    "grf_y_n": (-1e5, 1e5, True, "N"),
+    "cop_x_m": (-1e4, 1e4, True, "m"),
+    "cog_x_m": (-1e4, 1e4, True, "m"),
+    "cog_y_m": (0.0, 5.0, False, "m"),
+}
+"""Physically possible values of each column: (low, high, low inclusive, unit); high is inclusive.
+Generous (a force of 100 kN, 10 km along the belt, a COG up to 5 m above it) but they catch a
+wrong unit (positions in mm) and values whose products overflow (the fit would be noise)."""
 
 
 def read_trial(path: str | Path) -> dict[str, np.ndarray]:
@@ -69,6 +82,12 @@ def validate_trial(data: dict[str, np.ndarray], config: IdentifyConfig = DEFAULT
         if bad.size:
             raise IdentificationError(f"column {c} has {bad.size} NaN/non-numeric/infinite sample(s), "
                                       f"first at data row {bad[0] + 1}")
+        lo, hi, lo_inc, unit = COLUMN_RANGES[c]
+        out = np.flatnonzero(~(((v >= lo) if lo_inc else (v > lo)) & (v <= hi)))
+        if out.size:
+            i = int(out[0])
+            raise IdentificationError(f"column {c} must be in {range_text(lo, hi, lo_inc)} {unit}, got {v[i]:.6g} at "
+                                      f"data row {i + 1} ({out.size} sample(s) outside; SI units: m, N, s)")
     dt = np.diff(np.asarray(data["time_s"], dtype=np.float64))
     if np.any(dt <= 0.0):
         i = int(np.flatnonzero(dt <= 0.0)[0])
