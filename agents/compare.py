@@ -81,8 +81,15 @@ def target_dict(p: Participant, target: GaitStats | None = None) -> dict[str, An
 
 
 def _f(x: Any) -> float | None:
-    x = float(x)
+    """A row's number: None (JSON null) for a value that is not a finite number."""
+    x = _nan(x)
     return x if math.isfinite(x) else None
+
+
+def _nan(x: Any) -> float:
+    """``float(x)``; None is NaN (a non-finite number read back from JSON, where it is null:
+    :func:`slip_env.files.finite_json`)."""
+    return math.nan if x is None else float(x)
 
 
 @dataclass(frozen=True)
@@ -124,9 +131,9 @@ def make_row(method: str, *, weights: Sequence[float], e_ref_j: float, stride_m:
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     w = [float(v) for v in weights]
-    es = float(stride_m) - target.stride_m
-    ec = float(cadence_hz) - target.cadence_hz
-    ea = float(amplitude_mm) - target.amplitude_mm
+    es = _nan(stride_m) - target.stride_m
+    ec = _nan(cadence_hz) - target.cadence_hz
+    ea = _nan(amplitude_mm) - target.amplitude_mm
     ok = status == "ok" and math.isfinite(es) and math.isfinite(ec)
     return ComparisonRow(
         method=method, weights=w,
@@ -138,7 +145,7 @@ def make_row(method: str, *, weights: Sequence[float], e_ref_j: float, stride_m:
         stride_m=_f(stride_m), cadence_hz=_f(cadence_hz), speed_mps=_f(speed_mps), amplitude_mm=_f(amplitude_mm),
         stride_error_m=_f(es), cadence_error_hz=_f(ec), amplitude_error_mm=_f(ea),
         meets_target=bool(ok and meets_target(es, ec)),
-        speed_ok=bool(ok and math.isfinite(float(speed_mps)) and speed_ok(float(speed_mps), v_ref_mps)),
+        speed_ok=bool(ok and math.isfinite(_nan(speed_mps)) and speed_ok(_nan(speed_mps), v_ref_mps)),
         status=str(status), strides_simulated=int(strides_simulated),
         strides_to_target=None if strides_to_target is None else int(strides_to_target),
         wall_s=float(wall_s), note=str(note), grid_kind=grid_kind, grid_path=grid_path,

@@ -43,8 +43,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from agents.grid.spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, W_MAX
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
-from slip_env.cli.common import Parser, check_output, run
+from slip_env.cli.common import Parser, check_output, check_output_dir, run
 from slip_env.files import atomic_write, atomic_write_json
 from slip_env.model.participants import GaitStats, Participant, get_participant
 
@@ -76,9 +77,12 @@ class Args:
     device: str = setting("cpu", "PyTorch device")
     json: str | None = setting(None, "also write the comparison JSON here", metavar="FILE")
     grid_dir: str = setting("grid_out", "agents.grid's store; a finished full grid of the participant there is used")
-    coarse_w_step: float = setting(0.5, "weight step of the coarse grid run when no full grid is stored",
-                                   low=0.0, high=2.0, low_inclusive=False)
-    coarse_e_step: float = setting(1.0, "E_ref step (J) of that coarse grid", low=0.0, low_inclusive=False)
+    coarse_w_step: float = setting(0.5, f"weight step of the coarse grid run when no full grid is stored, "
+                                        f"[{DEFAULT_W_STEP:g}, {W_MAX:g}] (no finer than the paper's grid)",
+                                   low=DEFAULT_W_STEP, high=W_MAX)
+    coarse_e_step: float = setting(1.0, f"E_ref step (J) of that coarse grid, [{DEFAULT_E_STEP_J:g}, "
+                                        f"{DEFAULT_E_SPAN_J:g}] (the paper's step to its whole E_ref span)",
+                                   low=DEFAULT_E_STEP_J, high=DEFAULT_E_SPAN_J)
     grid_workers: int | None = setting(None, "worker processes of the coarse grid (none: all cores)", low=1)
     cmaes_evals: int = setting(1200, "CMA-ES budget in 60 s runs (at least one generation, 8)", low=8)
     progress: bool = setting(True, "progress bars", negate="--no-progress")
@@ -102,9 +106,10 @@ def _parse(argv: Sequence[str] | None) -> Args:
     add_flags(ap, Args)
     ns = ap.parse_args(argv)
     if ns.resume is not None:
-        return resumed_args(ns.resume, json=ns.json, progress=ns.progress)
-    args = from_flags(Args, ns)
-    args.hyperparams = resolve_hyperparams(args)
+        args = resumed_args(ns.resume, json=ns.json, progress=ns.progress)
+    else:
+        args = from_flags(Args, ns)
+        args.hyperparams = resolve_hyperparams(args)
     validate(args)
     return args
 
@@ -122,26 +127,92 @@ def resolve_hyperparams(args: Args) -> dict[str, dict[str, Any]]:
     return hps
 
 
+COMMAND_LINE_ONLY = ("resume", "json", "progress")
+"""Settings a resumed run takes from its command line; every other one comes from config.json."""
+
+
 def resumed_args(run_dir: str, json: str | None, progress: bool) -> Args:
-    """The saved settings of a run directory (its config.json), to continue it."""
+    """The saved settings of a run directory (its config.json), to continue it. Every setting but
+    :data:`COMMAND_LINE_ONLY` must be saved there, with its type and range, and the finished rows
+    must be readable (:func:`read_row`): else ValueError naming the file and the first bad entry,
+    before any work (a resumed run must compute what the uninterrupted one would have)."""
     cfg = Path(run_dir) / "config.json"
     if not cfg.is_file():
         raise ValueError(f"--resume: {run_dir!r} is not a run directory (no config.json)")
-    saved = _json_load(cfg)["args"]
-    known = {f.name for f in dataclasses.fields(Args)}
-    args = Args(**{k: (tuple(v) if k == "hyperparam_overrides" else v) for k, v in saved.items() if k in known})
+    saved = _json_load(cfg, "--resume").get("args")
+    if not isinstance(saved, dict):
+        raise ValueError(f"--resume: {str(cfg)!r} has no 'args' object: not a train.py config")
+    names = [f.name for f in dataclasses.fields(Args) if f.name not in COMMAND_LINE_ONLY]
+    missing = [n for n in names if n not in saved]
+    if missing:
+        raise ValueError(f"--resume: {str(cfg)!r} lacks args.{', args.'.join(missing)}")
+    values = {n: saved[n] for n in names}
+    if isinstance(values["hyperparam_overrides"], list):
+        values["hyperparam_overrides"] = tuple(values["hyperparam_overrides"])
+    try:
+        args = Args(**values)
+        check_saved_hyperparams(args.hyperparams)
+    except ValueError as e:
+        raise ValueError(f"--resume: {str(cfg)!r}: {e}") from None
     args.resume, args.json, args.progress = run_dir, json, progress
+    from agents.compare import METHODS
+
+    for method in METHODS:  # a finished row is reused as it is: it must be one
+        path = Path(run_dir) / "rows" / f"{method}.json"
+        if path.is_file():
+            read_row(path, method)
     return args
 
 
-def _json_load(path: Path) -> Any:
-    return json.loads(path.read_text())
+def check_saved_hyperparams(hps: Any) -> None:
+    """A resumed run's hyperparameters: every phase of the yaml with every one of its keys, and
+    each value valid (:func:`agents.ppo.hyperparams.check_hyperparams`); ValueError names the first
+    missing or bad one."""
+    from agents.ppo.hyperparams import HYPERPARAMS, check_hyperparams
+
+    if not isinstance(hps, dict):
+        raise ValueError(f"args.hyperparams must be an object of phases, got {hps!r}")
+    for phase, keys in HYPERPARAMS.items():
+        if not isinstance(hps.get(phase), dict):
+            raise ValueError(f"args.hyperparams lacks the phase {phase!r}")
+        missing = [k for k in keys if k not in hps[phase]]
+        if missing:
+            raise ValueError(f"args.hyperparams.{phase} lacks {', '.join(missing)}")
+    check_hyperparams(hps)
+
+
+def _json_load(path: Path, label: str) -> dict[str, Any]:
+    """A JSON object read from ``path``; ValueError naming ``label`` and the file otherwise."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise ValueError(f"{label}: cannot read {str(path)!r} as JSON: {getattr(e, 'strerror', None) or e}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{label}: {str(path)!r} must hold a JSON object, got {type(data).__name__}")
+    return data
+
+
+def read_row(path: Path, method: str) -> dict[str, Any]:
+    """A stored comparison row (``rows/<method>.json``): a JSON object of ``method`` with every key
+    of :data:`agents.compare.ROW_FIELDS`; ValueError naming the file otherwise (delete it to have
+    the row computed again)."""
+    from agents.compare import ROW_FIELDS
+
+    row = _json_load(path, "--resume")
+    missing = [k for k in ROW_FIELDS if k not in row]
+    if row.get("method") != method or missing:
+        what = f"is the row of {row.get('method')!r}" if row.get("method") != method else f"lacks {', '.join(missing)}"
+        raise ValueError(f"--resume: {str(path)!r} is not a {method!r} row ({what}); delete it to compute the row again")
+    return row
 
 
 def validate(args: Args) -> None:
-    """The checks beyond the fields' ranges: the participant, the device, tensorboard and the
-    output paths (ValueError naming the first bad setting, before any work)."""
-    get_participant(args.participant)
+    """The checks beyond the fields' ranges: the participant and its targets, the device,
+    tensorboard and the output paths (ValueError naming the first bad setting, before any work)."""
+    try:
+        get_participant(args.participant).targets()
+    except ValueError as e:
+        raise ValueError(f"--participant: {e}") from None
     import torch
 
     try:
@@ -154,6 +225,11 @@ def validate(args: Args) -> None:
         except ImportError:
             raise ValueError("--tensorboard needs the tensorboard package (pip install tensorboard)") from None
     check_output("--json", args.json)
+    check_output_dir("--grid-dir", args.grid_dir)
+    if args.resume is None:
+        check_output_dir("--log-folder", args.log_folder)
+    else:
+        check_output_dir("--resume", args.resume)
 
 
 def new_run_dir(log_folder: str, participant: str) -> Path:
@@ -174,7 +250,7 @@ def cached_row(run_dir: Path, method: str, compute: Callable[[], Mapping[str, An
     """The row stored in ``run_dir/rows/<method>.json``, else ``compute()`` and store it."""
     path = run_dir / "rows" / f"{method}.json"
     if path.is_file():
-        return _json_load(path)
+        return read_row(path, method)
     row = dict(compute())
     path.parent.mkdir(exist_ok=True)
     atomic_write_json(path, row, indent=1)

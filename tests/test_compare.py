@@ -38,6 +38,11 @@ def test_make_row_computes_errors_target_and_speed_flags():
     fell = compare.make_row("cmaes", weights=(1, 1, 1), e_ref_j=900.0, stride_m=nan, cadence_hz=nan, speed_mps=nan,
                             amplitude_mm=nan, target=T, strides_simulated=5, wall_s=0.1, status="backwards")
     assert fell["stride_m"] is None and not fell["meets_target"]
+    # the same fall read back from JSON, where NaN is written as null (slip_env.files.finite_json)
+    back = compare.make_row("cmaes", weights=(1, 1, 1), e_ref_j=900.0, stride_m=None, cadence_hz=None,
+                            speed_mps=None, amplitude_mm=None, target=T, strides_simulated=5, wall_s=0.1,
+                            status="backwards")
+    assert back == fell
     with pytest.raises(ValueError, match="method"):
         compare.make_row("random", weights=(1, 1, 1), e_ref_j=900.0, stride_m=0.8, cadence_hz=2.7, speed_mps=2.22,
                          amplitude_mm=50.0, target=T, strides_simulated=0, wall_s=0.0)

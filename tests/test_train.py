@@ -3,9 +3,11 @@ resume recomputes nothing, bad arguments exit 2 with one line, the PPO helpers d
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -134,6 +136,11 @@ def test_next_run_gets_next_number(tmp_path):
     (["--resume", "/nonexistent/run"], "--resume"),
     (["--seed", "-3"], "--seed"),
     (["--timesteps", "many"], "--timesteps"),
+    (["--coarse-e-step", "inf"], "--coarse-e-step must be finite and in [1, 300], got inf"),
+    (["--coarse-e-step", "1e6"], "--coarse-e-step must be finite and in [1, 300]"),
+    (["--coarse-e-step", "1e-9"], "--coarse-e-step must be finite and in [1, 300]"),
+    (["--coarse-w-step", "0.01"], "--coarse-w-step must be finite and in [0.1, 2]"),
+    (["--json", "/nonexistent/dir/x.json"], "--json"),
 ])
 def test_bad_arguments_exit_2_with_one_line(extra, words, capsys):
     with pytest.raises(SystemExit) as e:
@@ -141,6 +148,97 @@ def test_bad_arguments_exit_2_with_one_line(extra, words, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err and err.startswith("train.py: error:")
+
+
+def _train_error(capsys, argv):
+    with pytest.raises(SystemExit) as e:
+        train.parse_args(argv)
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and len(err.splitlines()) == 1 and err.startswith("train.py: error:"), err
+    return err
+
+
+def test_participant_without_targets_fails_before_any_work(tmp_path, capsys):
+    toml = tmp_path / "r1.toml"
+    toml.write_text('name = "R1"\nheight_m = 1.8\nmass_kg = 70.0\nk_n_per_m = 25000.0\nc_ns_per_m = 100.0\n'
+                    "l0_m = 1.0\ntheta0_deg = 11.0\nvx0_mps = 2.25\ny0_m = 1.05\nk_k_base = -1000.0\n"
+                    "k_theta_base = 0.15\nk_f_base = 10.0\ne_min_j = 850.0\ntable4_weights = [1.0, 1.0, 1.0]\n"
+                    "table4_e_ref_j = 880.0\n")
+    logs = tmp_path / "logs"
+    err = _train_error(capsys, ["--participant", str(toml), "--log-folder", str(logs)])
+    assert "--participant" in err and "no experimental targets" in err
+    assert not logs.exists()
+
+
+def test_unwritable_output_folders_fail_before_any_work(tmp_path, capsys):
+    a_file = tmp_path / "file"
+    a_file.write_text("")
+    for flag in ("--log-folder", "--grid-dir"):
+        err = _train_error(capsys, [flag, str(a_file)])
+        assert f"cannot write {flag} '{a_file}': it is a file, not a directory" in err
+        err = _train_error(capsys, [flag, str(a_file / "sub")])
+        assert flag in err and "is not a directory" in err
+    if Path("/proc/self").is_dir():  # accepts no new file, even for root
+        for flag in ("--log-folder", "--grid-dir", "--json"):
+            assert f"cannot write {flag} '/proc/x'" in _train_error(capsys, [flag, "/proc/x"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+@pytest.fixture()
+def saved_run(tmp_path):
+    """A run directory as train.py starts it: config.json with every setting (no work done)."""
+    args = train.parse_args(["--participant", "P2", "--seed", "4", "--log-folder", str(tmp_path / "logs"),
+                             "--grid-dir", str(tmp_path / "grids"), "--no-progress"])
+    run_dir = tmp_path / "run"
+    (run_dir / "rows").mkdir(parents=True)
+    config = {"env_id": train.ENV_ID, "args": dataclasses.asdict(args)}
+    (run_dir / "config.json").write_text(json.dumps(config, indent=2))
+    return run_dir, args, config
+
+
+def test_resume_takes_every_saved_setting(saved_run):
+    run_dir, args, _ = saved_run
+    resumed = train.parse_args(["--resume", str(run_dir), "--no-progress"])
+    assert resumed == dataclasses.replace(args, resume=str(run_dir))
+    row = {k: None for k in compare.ROW_FIELDS} | {"method": "base"}
+    (run_dir / "rows" / "base.json").write_text(json.dumps(row))
+    assert train.parse_args(["--resume", str(run_dir), "--no-progress"]) == resumed  # a well-formed row passes
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda c: "{bad", "cannot read '{cfg}' as JSON"),
+    (lambda c: "[1, 2]", "'{cfg}' must hold a JSON object, got list"),
+    (lambda c: {"env_id": "SlipRun-v1"}, "'{cfg}' has no 'args' object"),
+    (lambda c: {**c, "args": {k: v for k, v in c["args"].items() if k != "seed"}}, "'{cfg}' lacks args.seed"),
+    (lambda c: {**c, "args": {**c["args"], "seed": "x"}}, "--seed must be an integer >= 0, got 'x'"),
+    (lambda c: {**c, "args": {**c["args"], "participant": 3}}, "--participant must be text, got 3"),
+    (lambda c: {**c, "args": {**c["args"], "coarse_e_step": 1e-9}}, "--coarse-e-step must be finite and in [1, 300]"),
+    (lambda c: {**c, "args": {**c["args"], "hyperparams": {}}}, "args.hyperparams lacks the phase"),
+    (lambda c: {**c, "args": {**c["args"], "hyperparams": {**c["args"]["hyperparams"], "step": {
+        k: v for k, v in c["args"]["hyperparams"]["step"].items() if k != "n_steps"}}}},
+     "args.hyperparams.step lacks n_steps"),
+    (lambda c: {**c, "args": {**c["args"], "hyperparams": {**c["args"]["hyperparams"], "step": {
+        **c["args"]["hyperparams"]["step"], "gamma": 3}}}}, "hyperparameter step.gamma must be finite and in [0, 1]"),
+])
+def test_resume_with_a_bad_config_is_one_line(saved_run, capsys, edit, words):
+    run_dir, _, config = saved_run
+    cfg = run_dir / "config.json"
+    new = edit(config)
+    cfg.write_text(new if isinstance(new, str) else json.dumps(new))
+    err = _train_error(capsys, ["--resume", str(run_dir)])
+    assert "--resume" in err and words.format(cfg=cfg) in err
+
+
+@pytest.mark.parametrize("text, words", [("{", "cannot read '{path}' as JSON"),
+                                         ('{"method": "grid"}', "is not a 'cmaes' row (is the row of 'grid')"),
+                                         ('{"method": "cmaes"}', "is not a 'cmaes' row (lacks weights")])
+def test_resume_with_a_malformed_row_is_one_line(saved_run, capsys, text, words):
+    run_dir, _, _ = saved_run
+    path = run_dir / "rows" / "cmaes.json"
+    path.write_text(text)
+    err = _train_error(capsys, ["--resume", str(run_dir)])
+    assert words.format(path=path) in err
+    assert path.read_text() == text  # left for the user to look at
 
 
 def test_bad_argument_from_the_shell(repo):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import numbers
 from dataclasses import MISSING, Field
 from typing import Any, Callable, Sequence, TypeVar
 
@@ -130,16 +131,33 @@ def from_flags(cls: type[T], ns: argparse.Namespace, *, dest_prefix: str = "", *
     return cls(**values)
 
 
+_KIND_TEXT = {bool: "true or false", float: "a number", str: "text"}
+
+
+def _check_kind(name: str, value: Any, kind: type | None, many: bool) -> None:
+    """ValueError unless ``value`` has the field's type (a tuple of them when ``many``); integers
+    are left to :func:`check_int`, which names their range."""
+    if many and not isinstance(value, tuple):
+        raise ValueError(f"{name} must be a list, got {value!r}")
+    for x in value if many else (value,):
+        ok = {bool: isinstance(x, bool), float: isinstance(x, numbers.Real) and not isinstance(x, bool),
+              str: isinstance(x, str)}.get(kind, True)  # type: ignore[arg-type]
+        if not ok:
+            raise ValueError(f"{name} must be {_KIND_TEXT[kind]}, got {x!r}")  # type: ignore[index]
+
+
 def check_settings(obj: Any, *, label: Callable[[Field], str] | None = None) -> None:
-    """Validate every field of a settings dataclass against its metadata (range, integer,
+    """Validate every field of a settings dataclass against its metadata (type, range, integer,
     choices); ValueError names the field (``label`` picks the name: e.g. :func:`flag_of`).
-    ``None`` passes (the "not given" default)."""
+    ``None`` passes (the "not given" default). The type check matters for settings that were not
+    parsed from flags (a resumed run's saved config)."""
     for f in dataclasses.fields(obj):
         meta = f.metadata
         v = getattr(obj, f.name)
         if v is None or "help" not in meta:
             continue
         name = label(f) if label else f.name
+        _check_kind(name, v, _kind(f, _default(f)), meta.get("nargs") is not None)
         if meta.get("choices"):
             check_choice(name, v, meta["choices"])
         lo, hi = meta.get("low"), meta.get("high")
