@@ -102,7 +102,9 @@ def _parse(argv: Sequence[str] | None) -> Args:
     add_flags(ap, Args)
     ns = ap.parse_args(argv)
     if ns.resume is not None:
-        return resumed_args(ns.resume, json=ns.json, progress=ns.progress)
+        resumed = resumed_args(ns.resume, json=ns.json, progress=ns.progress)
+        check_ppo_checkpoints(resumed)
+        return resumed
     args = from_flags(Args, ns)
     args.hyperparams = resolve_hyperparams(args)
     validate(args)
@@ -132,6 +134,17 @@ def resumed_args(run_dir: str, json: str | None, progress: bool) -> Args:
     args = Args(**{k: (tuple(v) if k == "hyperparam_overrides" else v) for k, v in saved.items() if k in known})
     args.resume, args.json, args.progress = run_dir, json, progress
     return args
+
+
+def check_ppo_checkpoints(args: Args) -> None:
+    """``--resume``: every PPO checkpoint of the run is whole, reads back without pickle and fits
+    its phase (:func:`agents.ppo.check_resume`); ValueError naming the damaged file, before any work."""
+    from agents.ppo import check_resume
+
+    assert args.resume is not None
+    check_resume(args.participant, args.resume, seed=args.seed, timesteps=args.timesteps, decision=args.decision,
+                 eval_freq=args.eval_freq, device=args.device, tensorboard=args.tensorboard, progress=args.progress,
+                 hyperparams=args.hyperparams)
 
 
 def _json_load(path: Path) -> Any:

@@ -27,6 +27,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from slip_env.env import SlipRunV1VectorEnv, SlipRunVectorEnv
 from slip_env.env.core import INFO, step_info
 
+from .env_state import State, batch_arrays, check_arrays, generator_from_state, generator_state, set_batch_arrays
+
 PER_ROW_ATTRS = ("config", "participant")
 """Attributes that ``get_attr`` returns row by row (from ``SlipRunVectorEnv.configs``)."""
 
@@ -47,7 +49,9 @@ class SlipRunSB3VecEnv(VecEnv):
     float32, as in ``DummyVecEnv``.
 
     ``seed(s)`` (SB3: env i gets s + i at the next reset) and ``set_options`` are honoured by the
-    next ``reset()``. ``get_attr`` returns the batched env's attribute for every index (per row
+    next ``reset()``. :meth:`get_state` / :meth:`set_state` save and restore the full state of the
+    runners (kernel arrays, per-env generators), so that stepping on from a restored state gives
+    what stepping on from the saved one gave (checkpoints, :mod:`agents.ppo.checkpoint`). ``get_attr`` returns the batched env's attribute for every index (per row
     for ``config`` and ``participant``); ``set_attr`` and ``env_method`` act on the batched env
     as a whole (so ``indices`` must select all envs for ``set_attr``); no env is wrapped.
     """
@@ -129,6 +133,32 @@ class SlipRunSB3VecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         frames = self.venv.render()
         return [None] * self.num_envs if frames is None else list(frames)
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> State:
+        """``(meta, arrays)`` (:mod:`agents.env_state`): every runner's kernel arrays, which rows
+        ended, each row's generator state and pending SB3 seeds. JSON and numpy arrays only."""
+        v = self.venv
+        meta = {"rngs": [generator_state(g) for g in v._rngs], "np_random": generator_state(v._np_random),
+                "np_random_seed": v._np_random_seed, "has_reset": bool(v._has_reset),
+                "seeds": list(self._seeds), "options": [dict(o) for o in self._options]}
+        return meta, {**batch_arrays(v._batch), "ended": v._ended.copy()}
+
+    def set_state(self, state: State, source: str) -> None:
+        """Restore :meth:`get_state`'s output (an env built with the same arguments); ValueError
+        naming ``source`` if it does not fit this env (checked before anything changes)."""
+        meta, arrays = state
+        v = self.venv
+        if len(meta["rngs"]) != self.num_envs:
+            raise ValueError(f"{source}: the state has {len(meta['rngs'])} envs, this env {self.num_envs}")
+        rngs = [generator_from_state(g, source) for g in meta["rngs"]]
+        np_random = generator_from_state(meta["np_random"], source)
+        check_arrays({"ended": v._ended}, {"ended": arrays.get("ended", np.zeros(0))}, source, "env")
+        set_batch_arrays(v._batch, {k: a for k, a in arrays.items() if k != "ended"}, source)
+        v._ended[...] = arrays["ended"]
+        v._rngs, v._np_random, v._np_random_seed = rngs, np_random, meta["np_random_seed"]
+        v._has_reset = bool(meta["has_reset"])
+        self._seeds, self._options = list(meta["seeds"]), [dict(o) for o in meta["options"]]
 
     # ------------------------------------------------------------------ helpers
     @staticmethod

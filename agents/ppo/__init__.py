@@ -22,15 +22,22 @@ What it takes to reach millimetre accuracy:
   (Adam moves the parameters by ~lr per step whatever the gradient, so a constant rate leaves the
   held strategy drifting by joules of E_ref).
 * Observations are normalised with ``VecNormalize`` (running mean/variance, saved next to the
-  model as ``vecnormalize.pkl``) where the hyperparameters say so.
+  model as ``vecnormalize.pkl`` and, without pickle, ``vecnormalize.npz``) where the
+  hyperparameters say so.
+
+:mod:`.checkpoint`: a phase checkpoints at the first rollout boundary after each evaluation and a
+resumed phase gives exactly what the uninterrupted one gives; a resume reads no pickle (SB3's
+``model.zip`` and ``vecnormalize.pkl`` are written for users, not read back).
 """
 
 from .bandit import EpisodeBandit
 from .hyperparams import HYPERPARAMS, PHASE_ENVS, YAML_PATH, apply_overrides, load_hyperparams, parse_overrides
-from .learn import (NormalizedPolicy, Phase, PhaseResult, env_kwargs_for, evaluate_phase, make_train_env, new_model,
-                    run_phase, train_ppo)
+from .checkpoint import load_vecnormalize
+from .learn import (NormalizedPolicy, Phase, PhaseResult, check_resume, env_kwargs_for, evaluate_phase, make_train_env,
+                    new_model, ppo_phases, run_phase, train_ppo)
 from .monitor import LRSchedule, TrainingMonitor
 
 __all__ = ["EpisodeBandit", "HYPERPARAMS", "PHASE_ENVS", "YAML_PATH", "apply_overrides", "load_hyperparams",
-           "parse_overrides", "NormalizedPolicy", "Phase", "PhaseResult", "env_kwargs_for", "evaluate_phase",
-           "make_train_env", "new_model", "run_phase", "train_ppo", "LRSchedule", "TrainingMonitor"]
+           "parse_overrides", "load_vecnormalize", "NormalizedPolicy", "Phase", "PhaseResult", "check_resume",
+           "env_kwargs_for", "evaluate_phase", "make_train_env", "new_model", "ppo_phases", "run_phase", "train_ppo",
+           "LRSchedule", "TrainingMonitor"]

@@ -12,6 +12,8 @@ import numpy as np
 from slip_env.env import SlipRunEnv
 from slip_env.measure import in_online_window
 
+from ..env_state import State, check_arrays, set_single_env_state, single_env_state
+
 
 class EpisodeBandit(gym.Wrapper):
     """``decision="episode"`` as a one-step (contextual) bandit.
@@ -28,6 +30,7 @@ class EpisodeBandit(gym.Wrapper):
     worst term) is always worse than finishing. ``info`` has the last step's env info plus
     ``env_steps`` (running steps simulated by this pull: the cost) and ``fell``. The observation
     is the env's reset observation (the context; constant without ``init_noise``).
+    :meth:`get_state` / :meth:`set_state` save and restore the whole state (checkpoints).
     """
 
     def __init__(self, env: gym.Env, window_s: float | None = None, transform: str = "mean"):
@@ -70,3 +73,22 @@ class EpisodeBandit(gym.Wrapper):
         if self.transform == "log":  # -log of the mean per-step penalty (>= 0), floored at 1e-3
             reward = -math.log(max(-reward, 0.0) + 1e-3)
         return self._obs0, reward, True, False, info
+
+    def get_state(self) -> State:
+        """``(meta, arrays)`` (:mod:`agents.env_state`): the wrapped env's full state and the
+        context observation."""
+        meta, arrays = single_env_state(self.env.unwrapped)
+        if self._obs0 is not None:
+            arrays["obs0"] = self._obs0.copy()
+        return meta, arrays
+
+    def set_state(self, state: State, source: str) -> None:
+        """Restore :meth:`get_state`'s output (a bandit built with the same arguments); ValueError
+        naming ``source`` if it does not fit (checked before anything changes)."""
+        meta, arrays = state
+        obs0 = arrays.get("obs0")
+        if obs0 is not None:
+            check_arrays({"obs0": np.zeros(self.observation_space.shape, self.observation_space.dtype)},
+                         {"obs0": obs0}, source, "bandit")
+        set_single_env_state(self.env.unwrapped, (meta, {k: a for k, a in arrays.items() if k != "obs0"}), source)
+        self._obs0 = None if obs0 is None else obs0.copy()

@@ -16,10 +16,16 @@ from slip_env.records import Record
 
 from ..evaluate import evaluate_policy
 from .bandit import EpisodeBandit
+from .checkpoint import (Checkpoint, check_user_files, damaged, preserved_rng, read_checkpoint, remove_stale, restore,
+                         save_checkpoint, save_model)
 from .hyperparams import HYPERPARAMS, PHASE_ENVS, initial_rate, normalize_arguments, ppo_arguments
-from .monitor import LRSchedule, TrainingMonitor, first_met, load_progress, save_checkpoint, save_model
+from .monitor import LRSchedule, TrainingMonitor, first_met
 
 DECISIONS = ("step", "episode")
+
+LEARN_TIMESTEPS = 10**12
+"""SB3's ``total_timesteps`` of a phase: never reached (the monitor stops training at the budget);
+a resumed phase passes what is left of it, so that SB3's progress equals the uninterrupted run's."""
 
 
 # --------------------------------------------------------------------------- environments and model
@@ -93,7 +99,8 @@ def evaluate_phase(policy: Any, participant: str | Participant, decision: str,
 @dataclass(frozen=True)
 class Phase:
     """One PPO phase: what it trains, where it lives and its budget (``budget_steps``: simulated
-    steps, its evaluation runs included; the learning rate decays over it)."""
+    steps, its evaluation runs included; the learning rate decays over it). ``torch_threads``:
+    PyTorch's intra-op threads while it trains (None: leave them as they are)."""
 
     name: str
     participant: Participant
@@ -106,6 +113,7 @@ class Phase:
     device: str = "cpu"
     tensorboard_log: str | None = None
     progress: bool = True
+    torch_threads: int | None = 1
 
 
 @dataclass(frozen=True)
@@ -125,45 +133,96 @@ class PhaseResult(Record):
     dir: str
 
 
-def run_phase(phase: Phase) -> PhaseResult:
-    """Train (or resume) one phase in ``phase.out_dir`` up to its budget."""
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecNormalize
+def set_torch_threads(n: int | None) -> None:
+    """``torch.set_num_threads(n)`` (None: unchanged). With all cores the 64x64 MLP's updates ran
+    12x slower on the shared 2-core machine (thread contention)."""
+    if n is not None:
+        import torch
 
-    hp, out_dir = phase.hp, phase.out_dir
+        torch.set_num_threads(int(n))
+
+
+def phase_checkpoint(phase: Phase, *, tensors: bool = True) -> Checkpoint | None:
+    """The phase's verified checkpoint (None: none yet); ValueError naming ``progress.json`` if
+    it belongs to another phase, decision or seed, or the file that is damaged."""
+    ckpt = read_checkpoint(phase.out_dir, tensors=tensors, device=phase.device)
+    if ckpt is not None:
+        saved = {k: ckpt.progress.get(k) for k in ("phase", "decision", "seed")}
+        want = {"phase": phase.name, "decision": phase.decision, "seed": phase.seed}
+        if saved != want:
+            raise damaged(phase.out_dir / "progress.json", f"it is the checkpoint of {saved}, not of {want}")
+        saved_hp = ckpt.meta.get("hyperparams")
+        if saved_hp is not None and saved_hp != json.loads(json.dumps(phase.hp, default=str)):
+            raise damaged(ckpt.paths[".json"], "it was made with other hyperparameters than the run's config.json")
+    return ckpt
+
+
+def build_phase(phase: Phase, ckpt: Checkpoint | None) -> tuple[Any, Any]:
+    """``(model, venv)`` of a phase: fresh from its hyperparameters (:func:`make_train_env`,
+    :func:`new_model`), then loaded from ``ckpt`` if given (:func:`agents.ppo.checkpoint.restore`:
+    no pickle is read)."""
+    hp = phase.hp
     venv = make_train_env(phase.participant, phase.decision, hp["n_envs"], phase.seed, hp)
-    prog = load_progress(out_dir)
-    if prog is not None and (out_dir / "model.zip").is_file():
-        venv = VecNormalize.load(str(out_dir / "vecnormalize.pkl"), venv.venv)
-        venv.training = True
-        model = PPO.load(str(out_dir / "model.zip"), env=venv, device=phase.device,
-                         tensorboard_log=phase.tensorboard_log)
-        curve = json.loads((out_dir / "evaluations.json").read_text())
-        steps, wall_before, done = int(prog["env_steps"]), float(prog["wall_s"]), bool(prog.get("done"))
-    else:
-        model = new_model(venv, hp, phase.seed, phase.device, phase.tensorboard_log)
-        curve, steps, wall_before, done = [], 0, 0.0, False
+    model = new_model(venv, hp, phase.seed, phase.device, phase.tensorboard_log)
+    if ckpt is not None:
+        try:
+            restore(ckpt, model, venv)
+        except Exception:
+            venv.close()
+            raise
+    return model, venv
 
-    def evaluate() -> dict[str, Any]:
-        return evaluate_phase(NormalizedPolicy(model, venv), phase.participant, phase.decision, hp=hp)
 
-    state = {"phase": phase.name, "decision": phase.decision, "seed": phase.seed, "done": False}
+def check_phase(phase: Phase) -> None:
+    """What ``run_phase`` will read, checked before any work: the checkpoint (verified, parsed and
+    loaded into a model built for the phase, the global generators left as they were) and the
+    files users load. ValueError naming the first damaged file."""
+    ckpt = phase_checkpoint(phase)
+    if ckpt is None:
+        return
+    check_user_files(phase.out_dir, legacy="checkpoint" not in ckpt.progress)
+    if not ckpt.done:
+        with preserved_rng():
+            set_torch_threads(phase.torch_threads)
+            _, venv = build_phase(phase, ckpt)
+            venv.close()
+
+
+def run_phase(phase: Phase) -> PhaseResult:
+    """Train (or resume) one phase in ``phase.out_dir`` up to its budget. A resumed phase gives
+    what the uninterrupted one gives: the same curve, best row and weights (its checkpoints hold
+    every random-number and env state; :mod:`agents.ppo.checkpoint`)."""
+    hp, out_dir = phase.hp, phase.out_dir
+    set_torch_threads(phase.torch_threads)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ckpt = phase_checkpoint(phase, tensors=True)
+    remove_stale(out_dir, ckpt.progress if ckpt is not None else {})
     schedule = LRSchedule(lr0=initial_rate(hp["learning_rate"]), from_steps=0, to_steps=int(phase.budget_steps),
                           power=float(hp.get("lr_power", 1.0)), final_fraction=float(hp.get("lr_final_fraction", 0.0)))
+    holder: dict[str, Any] = {}
+
+    def evaluate() -> dict[str, Any]:
+        return evaluate_phase(NormalizedPolicy(holder["model"], holder["venv"]), phase.participant, phase.decision,
+                              hp=hp)
+
     mon = TrainingMonitor(evaluate=evaluate, schedule=schedule, stop_at=int(phase.budget_steps),
-                          eval_freq=phase.eval_freq, start_steps=steps, progress=phase.progress,
-                          desc=f"{phase.name} {phase.participant.name}", curve=curve, wall_before=wall_before)
-    mon.checkpoint = lambda: save_checkpoint(out_dir, model, venv, mon, state)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    mon.save_best = lambda: save_model(out_dir, model, venv, prefix="best_")
-    if not done:
+                          eval_freq=phase.eval_freq, progress=phase.progress,
+                          desc=f"{phase.name} {phase.participant.name}")
+    if ckpt is not None:
+        mon.restore(ckpt.monitor)
+    if ckpt is None or not ckpt.done:
+        model, venv = build_phase(phase, ckpt)
+        holder.update(model=model, venv=venv)
+        state = {"phase": phase.name, "decision": phase.decision, "seed": phase.seed, "done": False}
+        mon.checkpoint = lambda: save_checkpoint(out_dir, model, venv, mon, state, hp)
+        mon.save_best = lambda: save_model(out_dir, model, venv, prefix="best_")
         if not mon.must_stop():
-            model.learn(total_timesteps=10**12, callback=mon.callback(), reset_num_timesteps=False,
-                        tb_log_name=phase.name)
+            model.learn(total_timesteps=LEARN_TIMESTEPS - model.num_timesteps, callback=mon.callback(),
+                        reset_num_timesteps=False, tb_log_name=phase.name)
         mon.record_eval()  # (skipped if this point is already evaluated)
         state["done"] = True
-        save_checkpoint(out_dir, model, venv, mon, state)
-    venv.close()
+        save_checkpoint(out_dir, model, venv, mon, state, hp)
+        venv.close()
     assert mon.best is not None
     return PhaseResult(final=mon.best, last=mon.curve[-1], curve=mon.curve, strides_simulated=int(mon.cost()),
                        training_steps=int(mon.steps_done), evaluation_steps=int(mon.eval_steps),
@@ -178,6 +237,34 @@ def budget_steps(hp: Mapping[str, Any], timesteps: int | None) -> int:
     if "n_timesteps" not in hp:
         raise ValueError("the hyperparameters need n_timesteps when no timesteps budget is given")
     return int(float(hp["n_timesteps"]))
+
+
+def ppo_phases(participant: str | Participant, run_dir: str | Path, *, seed: int = 0, timesteps: int | None = None,
+               decision: str = "both", eval_freq: int = 25_000, device: str = "cpu", tensorboard: bool = False,
+               progress: bool = True, hyperparams: Mapping[str, Mapping[str, Any]] | None = None,
+               torch_threads: int | None = 1) -> dict[str, Phase]:
+    """The phases :func:`train_ppo` runs (``{"ppo_episode": ..., "ppo_step": ...}``, those
+    ``decision`` selects), with its arguments."""
+    if decision not in ("both", "step", "episode"):
+        raise ValueError(f"decision must be one of both, step, episode; got {decision!r}")
+    p = get_participant(participant)
+    run_dir = Path(run_dir)
+    hps = HYPERPARAMS if hyperparams is None else hyperparams
+    common = {"participant": p, "seed": seed, "eval_freq": eval_freq, "device": device, "progress": progress,
+              "tensorboard_log": str(run_dir / "tensorboard") if tensorboard else None, "torch_threads": torch_threads}
+    out: dict[str, Phase] = {}
+    for row, phase in (("ppo_episode", "episode"), ("ppo_step", "step")):
+        if decision in ("both", phase):
+            out[row] = Phase(name=row, decision=phase, out_dir=run_dir / row, hp=hps[phase],
+                             budget_steps=budget_steps(hps[phase], timesteps), **common)
+    return out
+
+
+def check_resume(participant: str | Participant, run_dir: str | Path, **kwargs: Any) -> None:
+    """Check every PPO checkpoint a resumed :func:`train_ppo` (same arguments) will read, before
+    any work (:func:`check_phase`); ValueError naming the first damaged file."""
+    for phase in ppo_phases(participant, run_dir, **kwargs).values():
+        check_phase(phase)
 
 
 def train_ppo(participant: str | Participant, run_dir: str | Path, *, seed: int = 0, timesteps: int | None = None,
@@ -198,21 +285,8 @@ def train_ppo(participant: str | Participant, run_dir: str | Path, *, seed: int 
     ``torch_threads`` (default 1): PyTorch intra-op threads. With the default (all cores) the
     64x64 MLP's updates ran 12x slower on the shared 2-core machine (thread contention).
     """
-    if decision not in ("both", "step", "episode"):
-        raise ValueError(f"decision must be one of both, step, episode; got {decision!r}")
-    if torch_threads is not None:
-        import torch
+    phases = ppo_phases(participant, run_dir, seed=seed, timesteps=timesteps, decision=decision, eval_freq=eval_freq,
+                        device=device, tensorboard=tensorboard, progress=progress, hyperparams=hyperparams,
+                        torch_threads=torch_threads)
+    return {row: run_phase(phase) for row, phase in phases.items()}
 
-        torch.set_num_threads(int(torch_threads))
-    p = get_participant(participant)
-    run_dir = Path(run_dir)
-    hps = HYPERPARAMS if hyperparams is None else hyperparams
-    common = {"participant": p, "seed": seed, "eval_freq": eval_freq, "device": device, "progress": progress,
-              "tensorboard_log": str(run_dir / "tensorboard") if tensorboard else None}
-    out: dict[str, PhaseResult] = {}
-    for row, phase in (("ppo_episode", "episode"), ("ppo_step", "step")):
-        if decision in ("both", phase):
-            budget = budget_steps(hps[phase], timesteps)
-            out[row] = run_phase(Phase(name=row, decision=phase, out_dir=run_dir / row, hp=hps[phase],
-                                       budget_steps=budget, **common))
-    return out

@@ -1,5 +1,6 @@
 """Bookkeeping of a PPO phase: its cost in simulated steps and budget, the learning-rate
-schedule, the evaluation curve, the best model, checkpoints (an SB3 callback)."""
+schedule, the evaluation curve, the best model, when to checkpoint (an SB3 callback). The
+checkpoint files themselves are :mod:`agents.ppo.checkpoint`'s."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from slip_env.files import atomic_write, atomic_write_json
+from slip_env.files import write_together
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,10 @@ class TrainingMonitor:
     Evaluates every ``eval_freq`` steps of cost (``curve``: one dict per evaluation with
     ``env_steps``, ``eval_steps``, ``cost_steps``, ``wall_s`` and :func:`evaluate_phase`'s result),
     keeps the best evaluation (``best``, by ``window_reward``; ``save_best()`` is called on each new
-    best), calls ``checkpoint()`` after each evaluation and shows a tqdm progress bar. Stops SB3's
+    best), calls ``checkpoint()`` at the first rollout boundary after each evaluation (before the
+    next rollout starts: there SB3's whole state can be saved and resumed exactly; evaluations stay
+    where the cost says, inside a rollout) and shows a tqdm progress bar. :meth:`state` and
+    :meth:`restore` save and restore all of it (a resumed phase continues exactly). Stops SB3's
     ``learn`` before the cost could pass ``stop_at``: when cost + the largest vec-step seen + the
     longest evaluation seen would exceed it, so the phase, its final evaluation included, stays
     within budget. The learning rate follows ``schedule`` (:class:`LRSchedule`) in the phase's cost.
@@ -64,6 +68,36 @@ class TrainingMonitor:
         self.save_best: Callable[[], None] | None = None
         self.best = max(self.curve, key=lambda r: r["window_reward"]) if self.curve else None
         self._next_eval = self._after(self.cost())
+        self.checkpoint_due = False
+
+    # ------------------------------------------------------------------ state
+    def state(self) -> dict[str, Any]:
+        """Everything that decides what the phase does next, JSON-ready: the counters, the
+        largest vec-step and evaluation seen, the next evaluation point, the wall time so far,
+        the curve and the index of the best row in it."""
+        best = next((i for i, r in enumerate(self.curve) if r is self.best), None)
+        return {"steps_done": self.steps_done, "eval_steps": self.eval_steps, "max_vec_steps": self.max_vec_steps,
+                "eval_reserve": self.eval_reserve, "next_eval": self._next_eval, "wall_s": round(self.wall_s(), 3),
+                "curve": self.curve, "best_index": best}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state`'s output (the wall clock goes on from its ``wall_s``)."""
+        self.curve = list(state["curve"])
+        self.steps_done, self.eval_steps = int(state["steps_done"]), int(state["eval_steps"])
+        self.max_vec_steps, self.eval_reserve = int(state["max_vec_steps"]), int(state["eval_reserve"])
+        self._next_eval = None if state["next_eval"] is None else int(state["next_eval"])
+        best = state["best_index"]
+        self.best = None if best is None else self.curve[int(best)]
+        self.wall_before, self.t0 = float(state["wall_s"]), time.perf_counter()
+        self.checkpoint_due = False
+
+    @staticmethod
+    def legacy_state(curve: list[dict[str, Any]], steps_done: int, wall_s: float) -> dict[str, Any]:
+        """:meth:`state` of a finished phase known only by its curve (older checkpoints)."""
+        best = max(range(len(curve)), key=lambda i: curve[i]["window_reward"]) if curve else None
+        return {"steps_done": steps_done, "eval_steps": int(curve[-1]["eval_steps"]) if curve else 0,
+                "max_vec_steps": 0, "eval_reserve": max([int(r["steps"]) for r in curve], default=200),
+                "next_eval": None, "wall_s": wall_s, "curve": curve, "best_index": best}
 
     def _after(self, steps: int) -> int | None:
         return (steps // self.eval_freq + 1) * self.eval_freq if self.eval_freq > 0 else None
@@ -83,7 +117,8 @@ class TrainingMonitor:
         return self.steps_done + self.eval_steps
 
     def record_eval(self) -> dict[str, Any]:
-        """Evaluate; keep the model if it scores best so far (``window_reward``); checkpoint."""
+        """Evaluate; keep the model if it scores best so far (``window_reward``); a checkpoint is
+        then due (:meth:`checkpoint_if_due`)."""
         if self.curve and self.curve[-1]["env_steps"] == self.steps_done:
             return self.curve[-1]  # already evaluated at this point
         res = self.evaluate()
@@ -96,9 +131,15 @@ class TrainingMonitor:
             self.best = row
             if self.save_best is not None:
                 self.save_best()
-        if self.checkpoint is not None:
-            self.checkpoint()
+        self.checkpoint_due = True
         return row
+
+    def checkpoint_if_due(self) -> None:
+        """``checkpoint()`` if an evaluation happened since the last one (called at rollout
+        boundaries)."""
+        if self.checkpoint_due and self.checkpoint is not None:
+            self.checkpoint()
+        self.checkpoint_due = False
 
     def callback(self) -> Any:
         from stable_baselines3.common.callbacks import BaseCallback
@@ -134,6 +175,9 @@ class TrainingMonitor:
                     self.bar.update(max(0, min(mon.cost(), mon.stop_at) - self.bar.n))
                 return not mon.must_stop()
 
+            def _on_rollout_start(self) -> None:
+                mon.checkpoint_if_due()
+
             def _on_rollout_end(self) -> None:
                 self._set_lr()
 
@@ -148,30 +192,20 @@ CURVE_COLUMNS = ("env_steps", "wall_s", "status", "stride_m", "cadence_hz", "spe
                  "stride_error_m", "cadence_error_hz", "amplitude_error_mm", "meets_target", "return", "e_ref_j")
 
 
-def write_curve(out_dir: Path, curve: list[dict[str, Any]]) -> None:
-    """The evaluation curve as ``evaluations.json`` (every field) and ``evaluations.csv``."""
-    atomic_write_json(out_dir / "evaluations.json", curve, indent=1)
+def curve_files(out_dir: Path, curve: list[dict[str, Any]]) -> list[tuple[Path, str]]:
+    """The evaluation curve as ``evaluations.json`` (every field) and ``evaluations.csv``, as
+    :func:`slip_env.files.write_together` items."""
     lines = [",".join(CURVE_COLUMNS + ("w_k", "w_theta", "w_f"))]
     for row in curve:
         vals = [row.get(c) for c in CURVE_COLUMNS] + list(row.get("weights", [None] * 3))
         lines.append(",".join("" if v is None else (f"{v:.9g}" if isinstance(v, float) else str(v)) for v in vals))
-    atomic_write(out_dir / "evaluations.csv", "\n".join(lines) + "\n")
+    return [(out_dir / "evaluations.json", json.dumps(curve, indent=1) + "\n"),
+            (out_dir / "evaluations.csv", "\n".join(lines) + "\n")]
 
 
-def save_checkpoint(out_dir: Path, model: Any, venv: Any, mon: TrainingMonitor, extra: dict[str, Any]) -> None:
-    """``model.zip``, ``vecnormalize.pkl``, the curve, then ``progress.json`` (last: it is what a
-    resume trusts, and it is written only after the files it describes)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    save_model(out_dir, model, venv)
-    write_curve(out_dir, mon.curve)
-    atomic_write_json(out_dir / "progress.json", {**extra, "env_steps": mon.steps_done, "wall_s": round(mon.wall_s(), 3)},
-                      indent=1)
-
-
-def save_model(out_dir: Path, model: Any, venv: Any, prefix: str = "") -> None:
-    """``<prefix>model.zip`` and ``<prefix>vecnormalize.pkl`` (each written atomically)."""
-    atomic_write(out_dir / f"{prefix}model.zip", lambda tmp: model.save(str(tmp)))
-    atomic_write(out_dir / f"{prefix}vecnormalize.pkl", lambda tmp: venv.save(str(tmp)))
+def write_curve(out_dir: Path, curve: list[dict[str, Any]]) -> None:
+    """Write :func:`curve_files` (together)."""
+    write_together(curve_files(out_dir, curve))
 
 
 def first_met(curve: list[dict[str, Any]]) -> int | None:
@@ -181,8 +215,3 @@ def first_met(curve: list[dict[str, Any]]) -> int | None:
         if row.get("meets_target"):
             return int(row["cost_steps"])
     return None
-
-
-def load_progress(out_dir: Path) -> dict[str, Any] | None:
-    path = out_dir / "progress.json"
-    return json.loads(path.read_text()) if path.is_file() else None
