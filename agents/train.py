@@ -24,13 +24,16 @@ hyperparameters are ``agents/hyperparams/ppo.yml`` (RL Zoo's format), overridden
 ``<log-folder>/ppo/SlipRun-v1_<participant>_<n>/`` (RL Zoo's layout, n = 1, 2, ...):
 
     config.json                     resolved settings (arguments, hyperparameters)
-    ppo_episode/, ppo_step/         model.zip, vecnormalize.pkl, evaluations.csv/.json (the
-                                    evaluation curve), progress.json (checkpoint state)
+    ppo_episode/, ppo_step/         progress.json and checkpoint/ (the checkpoint: JSON, NPZ and
+                                    tensors, no pickle), model.zip, vecnormalize.pkl/.npz, best_*
+                                    (the reported model), evaluations.csv/.json (the curve)
     rows/<method>.json              each finished comparison row (a resumed run skips them)
     comparison.json, comparison.txt, comparison.png
 
 Every phase checkpoints as it goes: ``--resume DIR`` continues where it stopped, with the settings
-saved in DIR/config.json, and recomputes nothing that finished.
+saved in DIR/config.json, recomputes nothing that finished and gives what the uninterrupted run
+gives, bit for bit. It reads no pickle (:mod:`agents.ppo.checkpoint`); SB3's ``model.zip`` and
+``*.pkl`` files are pickles: load them only from your own runs (docs/TUNING.md, trust boundary).
 """
 
 from __future__ import annotations

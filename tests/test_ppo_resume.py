@@ -430,3 +430,31 @@ def test_bandit_state_restores_exactly_with_random_resets():
     got = _run(b, actions[2:])
     for (o1, r1, _), (o2, r2, _) in zip(ref, got):
         assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+
+
+# --------------------------------------------------------------------------- loading without pickle
+@pytest.mark.parametrize("decision", ["episode", "step"])
+def test_load_policy_reads_no_pickle_and_reproduces_the_best_evaluation(decision, reference, tmp_path):
+    """agents.ppo.load_policy on a copy whose pickles are replaced by payloads: the loaded best
+    policy evaluates exactly to the curve's best row, and acts as SB3's own loaders (on the
+    intact files) do."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from agents.ppo import NormalizedPolicy, evaluate_phase, load_policy
+    from slip_env.env import SlipRunEnv, SlipRunV1Env
+
+    ref_dir, ref = reference[decision]
+    d = tmp_path / "copy"
+    shutil.copytree(ref_dir, d)
+    marker = tmp_path / "pwned"
+    (d / "best_vecnormalize.pkl").write_bytes(pickle.dumps(Payload(marker)))
+    pol = load_policy(d, "P3")
+    ev = evaluate_phase(pol, "P3", decision, hp=HPS[decision])
+    assert ev == {k: ref.final[k] for k in ev} and ev["steps"] > 0
+    assert not marker.exists()
+    env = SlipRunV1Env("P3") if decision == "step" else SlipRunEnv("P3", **HPS["episode"]["env_kwargs"])
+    sb3 = NormalizedPolicy(PPO.load(ref_dir / "best_model.zip", device="cpu"),
+                           VecNormalize.load(str(ref_dir / "best_vecnormalize.pkl"), DummyVecEnv([lambda: env])))
+    obs = np.stack([env.reset(seed=s)[0] for s in range(4)])
+    assert np.array_equal(pol.predict(obs)[0], sb3.predict(obs)[0])

@@ -33,11 +33,11 @@ resumed phase gives exactly what the uninterrupted one gives; a resume reads no 
 from .bandit import EpisodeBandit
 from .hyperparams import HYPERPARAMS, PHASE_ENVS, YAML_PATH, apply_overrides, load_hyperparams, parse_overrides
 from .checkpoint import load_vecnormalize
-from .learn import (NormalizedPolicy, Phase, PhaseResult, check_resume, env_kwargs_for, evaluate_phase, make_train_env,
-                    new_model, ppo_phases, run_phase, train_ppo)
+from .learn import (NormalizedPolicy, Phase, PhaseResult, check_resume, env_kwargs_for, evaluate_phase, load_policy,
+                    make_train_env, new_model, ppo_phases, run_phase, train_ppo)
 from .monitor import LRSchedule, TrainingMonitor
 
 __all__ = ["EpisodeBandit", "HYPERPARAMS", "PHASE_ENVS", "YAML_PATH", "apply_overrides", "load_hyperparams",
            "parse_overrides", "load_vecnormalize", "NormalizedPolicy", "Phase", "PhaseResult", "check_resume",
-           "env_kwargs_for", "evaluate_phase", "make_train_env", "new_model", "ppo_phases", "run_phase", "train_ppo",
-           "LRSchedule", "TrainingMonitor"]
+           "env_kwargs_for", "evaluate_phase", "load_policy", "make_train_env", "new_model", "ppo_phases", "run_phase",
+           "train_ppo", "LRSchedule", "TrainingMonitor"]

@@ -198,6 +198,24 @@ def load_vecnormalize(path: str | Path, venv: Any) -> Any:
     return vn
 
 
+def model_weights(path: str | Path, device: str = "cpu") -> dict[str, Any]:
+    """The policy weights in an SB3 ``model.zip`` (its ``policy.pth`` member, a PyTorch file of
+    tensors), read with ``weights_only=True``: the archive's pickled ``data`` member is not read."""
+    import torch
+
+    path = Path(path)
+    _check_zip(path)
+    with zipfile.ZipFile(path) as z:
+        data = z.read("policy.pth")
+    try:
+        out = torch.load(io.BytesIO(data), map_location=device, weights_only=True)
+    except Exception as e:  # refusals of pickled code, damage: the file cannot be used
+        raise damaged(path, f"policy.pth is not a PyTorch file of weights ({type(e).__name__}: {one_line(e)})") from None
+    if not isinstance(out, dict):
+        raise damaged(path, "policy.pth is not a state dict")
+    return out
+
+
 # --------------------------------------------------------------------------- the envs
 def vec_env_state(venv: Any) -> State:
     """The full state of a phase's training VecEnv (inside VecNormalize): a

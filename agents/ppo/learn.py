@@ -16,8 +16,8 @@ from slip_env.records import Record
 
 from ..evaluate import evaluate_policy
 from .bandit import EpisodeBandit
-from .checkpoint import (Checkpoint, check_user_files, damaged, preserved_rng, read_checkpoint, remove_stale, restore,
-                         save_checkpoint, save_model)
+from .checkpoint import (Checkpoint, check_user_files, damaged, load_vecnormalize, model_weights, preserved_rng,
+                         read_checkpoint, remove_stale, restore, save_checkpoint, save_model)
 from .hyperparams import HYPERPARAMS, PHASE_ENVS, initial_rate, normalize_arguments, ppo_arguments
 from .monitor import LRSchedule, TrainingMonitor, first_met
 
@@ -85,6 +85,33 @@ class NormalizedPolicy:
         if self.vecnorm is not None and self.vecnorm.norm_obs:
             o = self.vecnorm.normalize_obs(o)
         return self.model.predict(o, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def load_policy(phase_dir: str | Path, participant: str | Participant, *, best: bool = True,
+                device: str = "cpu") -> NormalizedPolicy:
+    """A trained phase's policy with its observation statistics, read without pickle (so also for
+    a run directory you did not make): the weights of ``best_model.zip`` (``best=False``:
+    ``model.zip``) read as tensors from the archive, the statistics from ``best_vecnormalize.npz``
+    (``vecnormalize.npz``), the network built from the hyperparameters the checkpoint records.
+    ValueError naming a missing or damaged file. The global generators are left as they were."""
+    phase_dir = Path(phase_dir)
+    ckpt = read_checkpoint(phase_dir, tensors=False)
+    if ckpt is None or "hyperparams" not in ckpt.meta:
+        raise ValueError(f"{str(phase_dir)!r} has no checkpoint of this version (progress.json and checkpoint/)")
+    hp, decision = ckpt.meta["hyperparams"], str(ckpt.progress["decision"])
+    prefix = "best_" if best else ""
+    with preserved_rng():  # (PPO() seeds them)
+        venv = make_train_env(participant, decision, int(hp["n_envs"]), int(ckpt.progress["seed"]), hp)
+        model = new_model(venv, hp, int(ckpt.progress["seed"]), device)
+    zpath = phase_dir / f"{prefix}model.zip"
+    try:
+        model.policy.load_state_dict(model_weights(zpath, device))
+    except RuntimeError as e:
+        raise damaged(zpath, f"the weights do not fit the recorded hyperparameters ({' '.join(str(e).split())[:200]})"
+                      ) from None
+    stats = load_vecnormalize(phase_dir / f"{prefix}vecnormalize.npz", venv.venv)
+    stats.training = False
+    return NormalizedPolicy(model, stats)
 
 
 def evaluate_phase(policy: Any, participant: str | Participant, decision: str,
@@ -199,20 +226,18 @@ def run_phase(phase: Phase) -> PhaseResult:
     remove_stale(out_dir, ckpt.progress if ckpt is not None else {})
     schedule = LRSchedule(lr0=initial_rate(hp["learning_rate"]), from_steps=0, to_steps=int(phase.budget_steps),
                           power=float(hp.get("lr_power", 1.0)), final_fraction=float(hp.get("lr_final_fraction", 0.0)))
-    holder: dict[str, Any] = {}
+    training = ckpt is None or not ckpt.done
+    model, venv = build_phase(phase, ckpt) if training else (None, None)
 
     def evaluate() -> dict[str, Any]:
-        return evaluate_phase(NormalizedPolicy(holder["model"], holder["venv"]), phase.participant, phase.decision,
-                              hp=hp)
+        return evaluate_phase(NormalizedPolicy(model, venv), phase.participant, phase.decision, hp=hp)
 
     mon = TrainingMonitor(evaluate=evaluate, schedule=schedule, stop_at=int(phase.budget_steps),
                           eval_freq=phase.eval_freq, progress=phase.progress,
-                          desc=f"{phase.name} {phase.participant.name}")
+                          desc=f"{phase.name} {phase.participant.name}")  # (its wall clock starts here)
     if ckpt is not None:
         mon.restore(ckpt.monitor)
-    if ckpt is None or not ckpt.done:
-        model, venv = build_phase(phase, ckpt)
-        holder.update(model=model, venv=venv)
+    if training:
         state = {"phase": phase.name, "decision": phase.decision, "seed": phase.seed, "done": False}
         mon.checkpoint = lambda: save_checkpoint(out_dir, model, venv, mon, state, hp)
         mon.save_best = lambda: save_model(out_dir, model, venv, prefix="best_")
