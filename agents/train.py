@@ -24,13 +24,16 @@ hyperparameters are ``agents/hyperparams/ppo.yml`` (RL Zoo's format), overridden
 ``<log-folder>/ppo/SlipRun-v1_<participant>_<n>/`` (RL Zoo's layout, n = 1, 2, ...):
 
     config.json                     resolved settings (arguments, hyperparameters)
-    ppo_episode/, ppo_step/         model.zip, vecnormalize.pkl, evaluations.csv/.json (the
-                                    evaluation curve), progress.json (checkpoint state)
+    ppo_episode/, ppo_step/         progress.json and checkpoint/ (the checkpoint: JSON, NPZ and
+                                    tensors, no pickle), model.zip, vecnormalize.pkl/.npz, best_*
+                                    (the reported model), evaluations.csv/.json (the curve)
     rows/<method>.json              each finished comparison row (a resumed run skips them)
     comparison.json, comparison.txt, comparison.png
 
 Every phase checkpoints as it goes: ``--resume DIR`` continues where it stopped, with the settings
-saved in DIR/config.json, and recomputes nothing that finished.
+saved in DIR/config.json, recomputes nothing that finished and gives what the uninterrupted run
+gives, bit for bit. It reads no pickle (:mod:`agents.ppo.checkpoint`); SB3's ``model.zip`` and
+``*.pkl`` files are pickles: load them only from your own runs (docs/TUNING.md, trust boundary).
 """
 
 from __future__ import annotations
@@ -111,6 +114,8 @@ def _parse(argv: Sequence[str] | None) -> Args:
         args = from_flags(Args, ns)
         args.hyperparams = resolve_hyperparams(args)
     validate(args)
+    if args.resume is not None:
+        check_ppo_checkpoints(args)
     return args
 
 
@@ -204,6 +209,17 @@ def read_row(path: Path, method: str) -> dict[str, Any]:
         what = f"is the row of {row.get('method')!r}" if row.get("method") != method else f"lacks {', '.join(missing)}"
         raise ValueError(f"--resume: {str(path)!r} is not a {method!r} row ({what}); delete it to compute the row again")
     return row
+
+
+def check_ppo_checkpoints(args: Args) -> None:
+    """``--resume``: every PPO checkpoint of the run is whole, reads back without pickle and fits
+    its phase (:func:`agents.ppo.check_resume`); ValueError naming the damaged file, before any work."""
+    from agents.ppo import check_resume
+
+    assert args.resume is not None
+    check_resume(args.participant, args.resume, seed=args.seed, timesteps=args.timesteps, decision=args.decision,
+                 eval_freq=args.eval_freq, device=args.device, tensorboard=args.tensorboard, progress=args.progress,
+                 hyperparams=args.hyperparams)
 
 
 def validate(args: Args) -> None:

@@ -30,6 +30,8 @@ from slip_env.env import SlipRunV1VectorEnv, SlipRunVectorEnv
 from slip_env.env.core import INFO, check_actions, check_render_mode, check_seed, step_info
 from slip_env.env.sliprun import RESET_OPTIONS
 
+from .env_state import State, batch_arrays, check_arrays, generator_from_state, generator_state, set_batch_arrays
+
 PER_ROW_ATTRS = ("config", "participant")
 """Attributes that ``get_attr`` returns row by row (from ``SlipRunVectorEnv.configs``)."""
 SETTABLE_ATTRS = ("render_mode",)
@@ -62,6 +64,9 @@ class SlipRunSB3VecEnv(VecEnv):
     unknown name, as SB3 expects). ``set_attr`` (only :data:`SETTABLE_ATTRS`) and ``env_method``
     (a public method of the batched env) act on the batched env as a whole, so their ``indices``
     must select every env; anything else is a ValueError. No env is wrapped.
+    :meth:`get_state` / :meth:`set_state` save and restore the full state of the runners (kernel
+    arrays, per-env generators), so that stepping on from a restored state gives what stepping on
+    from the saved one gave (checkpoints, :mod:`agents.ppo.checkpoint`).
     """
 
     def __init__(self, num_envs: int = 8, venv: SlipRunVectorEnv | None = None, env_id: str = "SlipRun-v0",
@@ -157,6 +162,32 @@ class SlipRunSB3VecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         frames = self.venv.render()
         return [None] * self.num_envs if frames is None else list(frames)
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> State:
+        """``(meta, arrays)`` (:mod:`agents.env_state`): every runner's kernel arrays, which rows
+        ended, each row's generator state and pending SB3 seeds. JSON and numpy arrays only."""
+        v = self.venv
+        meta = {"rngs": [generator_state(g) for g in v._rngs], "np_random": generator_state(v._np_random),
+                "np_random_seed": v._np_random_seed, "has_reset": bool(v._has_reset),
+                "seeds": list(self._seeds), "options": [dict(o) for o in self._options]}
+        return meta, {**batch_arrays(v._batch), "ended": v._ended.copy()}
+
+    def set_state(self, state: State, source: str) -> None:
+        """Restore :meth:`get_state`'s output (an env built with the same arguments); ValueError
+        naming ``source`` if it does not fit this env (checked before anything changes)."""
+        meta, arrays = state
+        v = self.venv
+        if len(meta["rngs"]) != self.num_envs:
+            raise ValueError(f"{source}: the state has {len(meta['rngs'])} envs, this env {self.num_envs}")
+        rngs = [generator_from_state(g, source) for g in meta["rngs"]]
+        np_random = generator_from_state(meta["np_random"], source)
+        check_arrays({"ended": v._ended}, {"ended": arrays.get("ended", np.zeros(0))}, source, "env")
+        set_batch_arrays(v._batch, {k: a for k, a in arrays.items() if k != "ended"}, source)
+        v._ended[...] = arrays["ended"]
+        v._rngs, v._np_random, v._np_random_seed = rngs, np_random, meta["np_random_seed"]
+        v._has_reset = bool(meta["has_reset"])
+        self._seeds, self._options = list(meta["seeds"]), [dict(o) for o in meta["options"]]
 
     # ------------------------------------------------------------------ helpers
     def _check_all_indices(self, what: str, indices: VecEnvIndices) -> list[int]:
