@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from typing import Any, Sequence
 
 
@@ -54,3 +55,18 @@ def check_bool(name: str, value: Any) -> bool:
     if isinstance(value, bool) or type(value).__name__ == "bool_":
         return bool(value)
     raise ValueError(f"{name} must be True or False, got {value!r}")
+
+
+NAME_RULE = "1 to 64 characters from letters, digits and _-.+, not starting with '.'"
+"""What a name that becomes a file or directory name may be (:func:`check_name`)."""
+
+_NAME_RE = re.compile(r"[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,63}")
+
+
+def check_name(name: str, value: Any) -> str:
+    """``value`` if it is a safe name (:data:`NAME_RULE`: ASCII letters, digits, ``_-.+``, not
+    starting with ``.``, at most 64 characters), else ValueError naming ``name`` and the rule. Such
+    a name is one path component: never absolute, never ``..``, no separator, never hidden."""
+    if isinstance(value, str) and _NAME_RE.fullmatch(value):
+        return value
+    raise ValueError(f"{name} must be {NAME_RULE}; got {value!r}")

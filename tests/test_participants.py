@@ -157,3 +157,21 @@ def test_toml_new_participant_and_base(tmp_path):
     out = tmp_path / "saved.toml"
     P.save_participant(s, out, comment="test")
     assert P.load_participant(out) == s
+
+
+@pytest.mark.parametrize("name", ["/abs/path", "../../x", "..", "a/b", "x y", ".hidden", "x" * 65])
+def test_toml_name_rejected(tmp_path, name):
+    """A TOML ``name`` must be a safe path component (it names the grid's directory): letters,
+    digits, _-.+, not starting with '.', at most 64 characters. With and without ``base``."""
+    import tomli_w
+
+    path = tmp_path / "p.toml"
+    path.write_text(tomli_w.dumps({"base": "P1", "name": name}))
+    with pytest.raises(ValueError, match=r"participant name must be 1 to 64 characters from letters, digits and _-\.\+"):
+        P.load_participant(path)
+    full = P.PARTICIPANTS["P1"].to_toml_dict()  # every field, no base
+    path.write_text(tomli_w.dumps({**full, "name": name}))
+    with pytest.raises(ValueError, match=r"participant name must be 1 to 64 characters"):
+        P.load_participant(path)
+    path.write_text(tomli_w.dumps({**full, "name": "R1-ok"}))  # the same file with a safe name loads
+    assert P.load_participant(path).name == "R1-ok"

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 import slip_env
-from slip_env.checks import check_int, check_range
+from slip_env.checks import check_int, check_name, check_range
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.model.participants import WEIGHT_RANGE, Participant, get_participant
 from slip_env.simulate import DEFAULT_DURATION_S, DURATION_RANGE
@@ -162,7 +162,9 @@ class GridSpec:
         return f"w{self.w_step:g}_e{self.e_step:g}_s{self.e_span:g}_d{self.duration_s:g}_{self.digest()}"
 
     def root(self, out_dir: str | Path) -> Path:
-        return Path(out_dir) / self.participant.name / self.dirname()
+        """``<out_dir>/<participant name>/<dirname>``: always inside ``out_dir``
+        (:func:`participant_dir`)."""
+        return participant_dir(out_dir, self.participant) / self.dirname()
 
     def manifest(self) -> dict[str, Any]:
         return {
@@ -176,6 +178,13 @@ class GridSpec:
             "order": "C order over (w_k, w_theta, w_f, e_ref_j); run = ((i_k*n_w + i_theta)*n_w + i_f)*n_e + i_e",
             "columns": list(GRID_COLUMNS),
         }
+
+
+def participant_dir(out_dir: str | Path, participant: Participant) -> Path:
+    """``<out_dir>/<participant.name>``: where that participant's grids are stored. The name is
+    checked again here (:func:`slip_env.checks.check_name`, as when the participant was made),
+    so the directory is one component below ``out_dir``, never outside it."""
+    return Path(out_dir) / check_name("participant name", participant.name)
 
 
 def combos(w_values: np.ndarray, e_values: np.ndarray, start: int, stop: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

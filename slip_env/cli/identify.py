@@ -12,6 +12,7 @@ from dataclasses import MISSING, dataclass
 from pathlib import Path
 from typing import Sequence
 
+from ..checks import check_name
 from ..files import write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
 from ..model.participants import V_REF_MPS, save_participant
@@ -37,7 +38,8 @@ class IdentifyArgs:
                            low_inclusive=False, metavar="MPS")
     belt_speed: float | None = setting(None, "treadmill belt speed (m/s); none: --v-ref; 0 for a trial recorded over "
                                              "ground", low=0.0, high=15.0, metavar="MPS")
-    name: str | None = setting(None, "participant name (none: the --out file's stem)")
+    name: str | None = setting(None, "participant name: letters, digits, _-.+, not starting with '.', <= 64 "
+                                     "characters (none: the --out file's stem)")
     height: float | None = setting(None, "body height (m), stored only (none: the nearest participant's)",
                                    low=0.0, high=3.0, low_inclusive=False, metavar="M")
     plot: str | None = setting(None, "plot measured vs fitted leg force and the stance detection",
@@ -66,9 +68,10 @@ def run_identify(args: IdentifyArgs) -> int:
         if p is not None and not p.parent.resolve().is_dir():
             raise IdentificationError(f"{label}: directory {str(p.parent)!r} does not exist")
         check_output(label, p)
+    name = check_name("--name" if args.name else "--name (default: the --out file's stem)", args.name or out.stem)
     data = read_trial(args.csv)
     ident = identify(data, mass_kg=args.mass, v_ref_mps=args.v_ref, belt_speed_mps=args.belt_speed)
-    p = to_participant(ident, name=args.name or out.stem, height_m=args.height)
+    p = to_participant(ident, name=name, height_m=args.height)
     outputs: list = [(out, lambda tmp: save_participant(p, tmp, toml_comment(ident, str(args.csv))))]
     if args.plot:
         from ..identify.plot import figure_identification

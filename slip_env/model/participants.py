@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..checks import check_range
+from ..checks import check_name, check_range
 
 G_MPS2 = 9.81
 """Gravitational acceleration used throughout (m/s^2); the paper gives no value, 9.81 is
@@ -190,8 +190,7 @@ def check_weights(weights: Any, name: str = "weights") -> tuple[float, float, fl
 
 
 def validate_participant(p: Participant) -> None:
-    if not isinstance(p.name, str) or not p.name:
-        raise ValueError(f"participant name must be a non-empty string, got {p.name!r}")
+    check_name("participant name", p.name)  # it names the grid's directory (agents.grid.spec)
     for fname, (lo, hi, li, hi_inc) in RANGES.items():
         check_range(fname, getattr(p, fname), lo, hi, li, hi_inc)
     check_weights(p.table4_weights, "table4_weights")
