@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
@@ -94,6 +95,21 @@ def write_together(files: list[tuple[str | Path, Content]]) -> list[Path]:
         if leftover.exists():
             leftover.unlink()
     return [p for _, p in done]
+
+
+def cannot_create_in(directory: str | Path) -> str | None:
+    """Why no file can be created in ``directory`` (an existing directory), or None if one can.
+
+    Tries it: creates an empty file under a temporary name (:func:`is_temp`) and removes it again.
+    Permission bits alone do not tell (root ignores them; read-only mounts and ``/proc`` refuse
+    anyway), so this is what the commands check before any work."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=TMP_PREFIX + "probe.", dir=directory)
+    except OSError as e:
+        return e.strerror or str(e)
+    os.close(fd)
+    os.unlink(probe)
+    return None
 
 
 def atomic_write_json(path: str | Path, obj: Any, *, indent: int | None = 2, sort_keys: bool = False,

@@ -130,3 +130,26 @@ def test_dispatch_help(command, capsys):
     rc = main([command, "--help"])
     out = capsys.readouterr().out
     assert rc == 0 and command in out
+
+
+def test_output_checks_try_the_directory(tmp_path):
+    """check_output / check_output_dir create (and remove) a probe file instead of trusting
+    permission bits, which root ignores: /proc refuses files even to root."""
+    from pathlib import Path
+
+    from slip_env.cli.common import check_output, check_output_dir
+
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert check_output("--json", tmp_path / "s.json") == tmp_path / "s.json"
+    assert check_output_dir("--out", tmp_path / "new" / "deeper") == tmp_path / "new" / "deeper"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # the probes are gone, nothing made
+    with pytest.raises(ValueError, match=r"cannot write --out .*'.*afile' is not a directory"):
+        check_output_dir("--out", afile / "sub")
+    with pytest.raises(ValueError, match=r"cannot write --out .*: it is not a directory"):
+        check_output_dir("--out", afile)
+    if Path("/proc/self").is_dir():
+        with pytest.raises(ValueError, match=r"cannot write --json '/proc/x.json': directory '/proc' is not writable"):
+            check_output("--json", "/proc/x.json")
+        with pytest.raises(ValueError, match=r"cannot write --out '/proc/a/b': directory '/proc' is not writable"):
+            check_output_dir("--out", "/proc/a/b")

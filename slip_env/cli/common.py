@@ -13,12 +13,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any, Callable, NoReturn, Sequence
 
-from ..files import atomic_write
+from ..files import atomic_write, cannot_create_in
 from ..model import options as _options_mod
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..model.participants import Participant, check_weights, get_participant, parse_set
@@ -155,8 +154,27 @@ def check_output(label: str, path: str | Path | None) -> Path | None:
         raise ValueError(f"cannot write {label} {str(p)!r}: it is a directory")
     if not parent.is_dir():
         raise ValueError(f"cannot write {label} {str(p)!r}: directory {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"cannot write {label} {str(p)!r}: directory {str(parent)!r} is not writable")
+    reason = cannot_create_in(parent)
+    if reason is not None:
+        raise ValueError(f"cannot write {label} {str(p)!r}: directory {str(parent)!r} is not writable ({reason})")
+    return p
+
+
+def check_output_dir(label: str, path: str | Path) -> Path:
+    """``path`` if it is, or can be made, a directory in which files can be written, else
+    ValueError naming ``label`` and the path: the nearest existing ancestor must be a directory
+    in which a file can be created (tried, see :func:`slip_env.files.cannot_create_in`). Nothing
+    is created; called before any work, like :func:`check_output`."""
+    p = Path(path)
+    existing = p
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        what = "it is" if existing == p else f"{str(existing)!r} is"
+        raise ValueError(f"cannot write {label} {str(p)!r}: {what} not a directory")
+    reason = cannot_create_in(existing)
+    if reason is not None:
+        raise ValueError(f"cannot write {label} {str(p)!r}: directory {str(existing)!r} is not writable ({reason})")
     return p
 
 
