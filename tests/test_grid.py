@@ -3,6 +3,7 @@ backend equals local, best-match criterion, argument errors."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import signal
@@ -13,10 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
 from agents import grid as G
-from agents.grid.store import ShardStore, StoreLockedError
+from agents.grid.store import CHECKSUM_KEY, ShardStore, ShardWarning, StoreLockedError, shard_digest
 from slip_env import DEFAULT_OPTIONS, PARTICIPANTS, simulate
 
 # tiny grid: weights {0, 1, 2}, E_ref in {E_min, E_min + 20, E_min + 40} -> 81 runs
@@ -189,6 +192,200 @@ def test_damaged_shard_is_recomputed(tiny_ref, tmp_path):
     assert _log_shards(root)[-1] == [2]
 
 
+def _tiny(out):
+    """The tiny grid in ``out`` (computed or resumed there) and its directory."""
+    df = G.run_grid("P1", out, **TINY, workers=1, progress=False, shard_runs=10)
+    return df, G.grid_dir(out, "P1", **TINY, shard_runs=10)
+
+
+def _manifest(root: Path) -> dict:
+    return json.loads((root / "manifest.json").read_text())
+
+
+def test_manifest_lists_each_shards_sha256(tiny_ref, tmp_path):
+    """Each shard's checksum (SHA-256 of the file's bytes) is in the manifest; the shard bytes are
+    what pyarrow writes for that table (the file format is unchanged)."""
+    _, root = _tiny(tmp_path)
+    sums = _manifest(root)[CHECKSUM_KEY]
+    assert sorted(sums) == [f"shard-{i:06d}.parquet" for i in range(9)]
+    for name, digest in sums.items():
+        data = (root / name).read_bytes()
+        assert digest == hashlib.sha256(data).hexdigest() == shard_digest(data)
+    table = pq.read_table(root / "shard-000004.parquet")
+    pq.write_table(table, tmp_path / "again.parquet", compression="zstd")
+    assert (tmp_path / "again.parquet").read_bytes() == (root / "shard-000004.parquet").read_bytes()
+
+
+def _flip_byte(path: Path, at: float = 0.5) -> None:
+    b = bytearray(path.read_bytes())
+    b[int(len(b) * at)] ^= 0xFF
+    path.write_bytes(bytes(b))
+
+
+def _alter_values(path: Path) -> None:
+    """Replace a shard by valid Parquet with one value changed (a plausible stride)."""
+    df = pd.read_parquet(path)
+    df.loc[3, "stride_m"] = 0.797
+    df.to_parquet(path, index=False)
+    assert len(pd.read_parquet(path)) == len(df)  # still a readable table
+
+
+@pytest.mark.parametrize("damage", ["byte_flip", "altered_values", "deleted"])
+def test_damaged_altered_or_missing_shard_is_reported_and_recomputed(tiny_ref, tmp_path, damage):
+    """Issue case 6: a byte-flipped shard (which made resume fail with a decompression
+    traceback), a shard replaced by valid Parquet with altered values (which was trusted and
+    changed the best match) and a deleted one: each is reported in one warning, makes the
+    finished grid incomplete, and resume recomputes exactly that shard."""
+    _, ref = tiny_ref
+    _, root = _tiny(tmp_path)
+    victim = root / "shard-000005.parquet"
+    {"byte_flip": _flip_byte, "altered_values": _alter_values, "deleted": Path.unlink}[damage](victim)
+    needle = "is missing" if damage == "deleted" else "does not match its checksum"
+    with pytest.warns(ShardWarning, match=f"shard-000005.parquet {needle}") as rec:
+        assert G.load_grid(tmp_path, "P1", **TINY, shard_runs=10) is None
+    assert len(rec) == 1 and "\n" not in str(rec[0].message)
+    with pytest.warns(ShardWarning, match="shard-000005"):
+        assert G.find_complete_grids(tmp_path, "P1") == []  # no longer complete
+    if damage != "deleted":
+        with pytest.raises(ValueError, match="shard-000005.parquet does not match its checksum"):
+            G.read_complete(root)
+    with pytest.warns(ShardWarning, match=f"shard-000005.parquet {needle}"):
+        df, _ = _tiny(tmp_path)
+    pd.testing.assert_frame_equal(df, ref)
+    assert _log_shards(root)[-1] == [5]
+    pd.testing.assert_frame_equal(G.load_grid(tmp_path, "P1", **TINY, shard_runs=10), ref)  # no warning now
+    assert len(G.find_complete_grids(tmp_path, "P1")) == 1
+
+
+def test_altered_shard_changes_no_best_match(tiny_ref, tmp_path):
+    """An altered shard that would win the best match is not trusted."""
+    _, ref = tiny_ref
+    df, root = _tiny(tmp_path)
+    best = G.best_match(df, "P1", require_settled=False, speed_tol_mps=1.0)
+    # forge a perfect run in a shard that is not the best's
+    i = next(i for i in range(9) if not (i * 10 <= best.run < i * 10 + 10))
+    forged = pd.read_parquet(root / f"shard-{i:06d}.parquet").copy()
+    p = PARTICIPANTS["P1"]
+    forged.loc[0, ["status", "stride_m", "cadence_hz", "speed_mps", "settled"]] = \
+        ["ok", p.experiment.stride_m, p.experiment.cadence_hz, p.v_ref_mps, True]
+    forged.to_parquet(root / f"shard-{i:06d}.parquet", index=False)
+    trusted = pd.concat([df[df["run"] // 10 != i], forged]).sort_values("run", ignore_index=True)
+    assert G.best_match(trusted, "P1", require_settled=False, speed_tol_mps=1.0).run == i * 10  # had it been trusted
+    with pytest.warns(ShardWarning, match=f"shard-{i:06d}"):
+        again, _ = _tiny(tmp_path)
+    assert G.best_match(again, "P1", require_settled=False, speed_tol_mps=1.0).run == best.run
+    pd.testing.assert_frame_equal(again, ref)
+
+
+def test_shard_without_checksum_is_recomputed(tiny_ref, tmp_path):
+    """A shard file the manifest does not list (e.g. a run killed between the two renames of
+    one write) is not trusted."""
+    _, ref = tiny_ref
+    _, root = _tiny(tmp_path)
+    m = _manifest(root)
+    del m[CHECKSUM_KEY]["shard-000007.parquet"]
+    (root / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
+    with pytest.warns(ShardWarning, match="shard-000007.parquet has no checksum"):
+        df, _ = _tiny(tmp_path)
+    pd.testing.assert_frame_equal(df, ref)
+    assert _log_shards(root)[-1] == [7]
+
+
+def test_interrupted_recompute_leaves_the_grid_incomplete(tiny_ref, tmp_path, monkeypatch):
+    """complete.json goes before a damaged shard is recomputed, so a run stopped meanwhile
+    does not leave a directory that claims to be finished; the next run completes it."""
+    _, ref = tiny_ref
+    _, root = _tiny(tmp_path)
+    assert (root / "complete.json").exists()
+    _flip_byte(root / "shard-000001.parquet")
+
+    def stop(self, i, table):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ShardStore, "write", stop)
+    with pytest.warns(ShardWarning), pytest.raises(KeyboardInterrupt):
+        _tiny(tmp_path)
+    monkeypatch.undo()
+    assert not (root / "complete.json").exists()
+    with pytest.warns(ShardWarning):
+        assert G.load_grid(tmp_path, "P1", **TINY, shard_runs=10) is None
+    with pytest.warns(ShardWarning):
+        df, _ = _tiny(tmp_path)
+    pd.testing.assert_frame_equal(df, ref)
+    assert json.loads((root / "complete.json").read_text())["last_session"]["shards_computed"] == 1
+
+
+def _make_legacy(root: Path) -> dict:
+    """Turn a store into what the code before checksums wrote: the manifest without them."""
+    m = _manifest(root)
+    sums = m.pop(CHECKSUM_KEY)
+    (root / "manifest.json").write_text(json.dumps(m, indent=2) + "\n")
+    return sums
+
+
+def test_legacy_manifest_is_verified_and_upgraded(tiny_ref, tmp_path):
+    """A grid stored before checksums were kept stays loadable: its shards are verified by
+    reading them (pages, rows, columns, run indices), their SHA-256 is recorded and the
+    manifest written back; nothing is recomputed."""
+    _, ref = tiny_ref
+    _, root = _tiny(tmp_path)
+    sums = _make_legacy(root)
+    stats = _shard_stats(root)
+    with pytest.warns(ShardWarning, match="had no shard checksums .* 9 shards verified by reading them"):
+        pd.testing.assert_frame_equal(G.load_grid(tmp_path, "P1", **TINY, shard_runs=10), ref)
+    m = _manifest(root)
+    assert m[CHECKSUM_KEY] == sums and {k: v for k, v in m.items() if k != CHECKSUM_KEY} == \
+        json.loads(json.dumps(G.GridSpec.build("P1", **TINY, shard_runs=10).manifest()))
+    assert _shard_stats(root) == stats
+    df, _ = _tiny(tmp_path)  # resume: nothing to do
+    pd.testing.assert_frame_equal(df, ref)
+    assert len(_log_shards(root)) == 1
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("byte_flip", "is not what this Parquet writer makes of its own rows"),
+    ("truncated", "is unreadable"),
+    ("wrong_runs", "does not hold runs 20..29 in order"),
+    ("wrong_rows", "has 5 rows, expected 10"),
+])
+def test_legacy_store_with_a_bad_shard(tiny_ref, tmp_path, damage, needle):
+    """Upgrading a manifest without checksums: a shard that fails the checks its own bytes
+    allow is reported, left unlisted and recomputed by the resume (no traceback). (A shard
+    rewritten with altered values by this same Parquet writer passes them: without a checksum
+    nothing can tell it from a genuine one; docs/GRID.md says so.)"""
+    _, ref = tiny_ref
+    _, root = _tiny(tmp_path)
+    _make_legacy(root)
+    victim = root / "shard-000002.parquet"
+    if damage == "byte_flip":  # where the decoder does not notice it (pages decode; values change)
+        _flip_byte(victim, 0.3)
+    elif damage == "truncated":
+        victim.write_bytes(victim.read_bytes()[:-100])
+    else:
+        df = pq.read_table(victim).to_pandas()
+        df = df.assign(run=df["run"] + 10) if damage == "wrong_runs" else df.iloc[:5]
+        pq.write_table(pa.Table.from_pandas(df, preserve_index=False), victim, compression="zstd")
+    with pytest.warns(ShardWarning, match=f"shard-000002.parquet {needle}"):
+        df, _ = _tiny(tmp_path)
+    pd.testing.assert_frame_equal(df, ref)
+    assert _log_shards(root)[-1] == [2]
+    assert sorted(_manifest(root)[CHECKSUM_KEY]) == [f"shard-{i:06d}.parquet" for i in range(9)]
+
+
+def test_cli_reports_a_damaged_shard_in_one_line(tiny_ref, tmp_path, repo):
+    args = ("--participant", "P1", "--w-step", "1", "--e-step", "20", "--e-span", "40", "--workers", "1",
+            "--shard-runs", "10", "--out", str(tmp_path), "--no-progress")
+    assert subprocess.run(_cli(*args), cwd=repo, capture_output=True, timeout=300).returncode == 0
+    root = G.grid_dir(tmp_path, "P1", **TINY, shard_runs=10)
+    _flip_byte(root / "shard-000003.parquet")
+    res = subprocess.run(_cli(*args), cwd=repo, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.splitlines() == [f"python -m agents.grid: warning: shard {root / 'shard-000003.parquet'} does "
+                                       "not match its checksum in the manifest (damaged or altered); it will be "
+                                       "recomputed"]
+    assert _log_shards(root)[-1] == [3] and "81 runs" in res.stdout
+
+
 def test_writer_lock(tmp_path):
     store = ShardStore(tmp_path / "s", 1, lambda i: 1)
     store.acquire()
@@ -343,6 +540,62 @@ def test_cli_bad_arguments_exit_2(argv, needle, capsys, tmp_path):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and needle in err and err.startswith("python -m agents.grid: error:")
     assert not any(tmp_path.iterdir())
+
+
+def _unwritable_dir(tmp_path: Path) -> Path:
+    """A directory in which no file can be created, or skip (root ignores permission bits)."""
+    d = tmp_path / "ro"
+    d.mkdir()
+    d.chmod(0o555)
+    try:
+        (d / "probe").touch()
+    except OSError:
+        return d
+    (d / "probe").unlink()
+    pytest.skip("permission bits do not stop this user (root)")
+
+
+@pytest.mark.parametrize("case", ["out_is_file", "out_under_file", "out_in_proc", "out_read_only",
+                                  "json_in_proc", "json_read_only", "json_is_dir", "json_dir_missing"])
+def test_cli_unwritable_out_or_json_exit_2_before_work(case, tmp_path, capsys):
+    """An --out or --json that cannot be written: one line, exit status 2, no grid computed
+    (before, --json under /proc failed only after the whole grid had run)."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    out, js, needle = tmp_path / "out", None, "--out"
+    if case == "out_is_file":
+        out = afile
+    elif case == "out_under_file":
+        out = afile / "sub"
+    elif case == "out_in_proc":
+        if not Path("/proc/self").is_dir():
+            pytest.skip("no /proc")
+        out = Path("/proc/sliprun-test-out")
+    elif case == "out_read_only":
+        out = _unwritable_dir(tmp_path) / "out"
+    else:
+        needle = "--json"
+        if case == "json_in_proc":
+            if not Path("/proc/self").is_dir():
+                pytest.skip("no /proc")
+            js = "/proc/sliprun-test.json"
+        elif case == "json_read_only":
+            js = str(_unwritable_dir(tmp_path) / "s.json")
+        elif case == "json_is_dir":
+            js = str(tmp_path)
+        else:
+            js = str(tmp_path / "missing" / "s.json")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    argv = ["--participant", "P1", "--w-step", "1", "--e-step", "20", "--e-span", "40", "--workers", "1",
+            "--no-progress", "--out", str(out)] + (["--json", js] if js else [])
+    with pytest.raises(SystemExit) as exc:
+        G.main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert err.count("\n") == 1 and err.startswith(f"python -m agents.grid: error: cannot write {needle} "), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing created, nothing computed
+    if case == "json_read_only" or case == "out_read_only":
+        assert not any((tmp_path / "ro").iterdir())
 
 
 def test_cli_subprocess_exit_code_and_summary(tmp_path, repo):

@@ -24,12 +24,15 @@ Ray), :mod:`.store` (the crash-safe Parquet store), :mod:`.select` (best match, 
 summary), :mod:`.cli` (the command line).
 
 Storage (see docs/GRID.md): ``<out>/<participant>/<signature>/shard-NNNNNN.parquet``, one table
-per shard of ``shard_runs`` consecutive runs, plus ``manifest.json`` (all arguments),
-``log.jsonl`` (which session computed which shard) and ``complete.json``. The signature is a
-hash of everything that changes a result (participant parameters, axes, duration, model
-options, shard size, package version), so different settings never mix. Shards are written
-atomically (:mod:`agents.grid.store`), so an interrupted run (Ctrl-C, SIGTERM, ``kill -9``)
-restarted with the same arguments loses and recomputes nothing.
+per shard of ``shard_runs`` consecutive runs, plus ``manifest.json`` (all arguments and each
+shard's SHA-256), ``log.jsonl`` (which session computed which shard) and ``complete.json``. The
+participant's name is a safe path component (:func:`slip_env.checks.check_name`), so nothing is
+written outside ``<out>``. The signature is a hash of everything that changes a result
+(participant parameters, axes, duration, model options, shard size, package version), so
+different settings never mix. Shards are written atomically together with their checksum
+(:mod:`agents.grid.store`), so an interrupted run (Ctrl-C, SIGTERM, ``kill -9``) restarted with
+the same arguments loses and recomputes nothing, and a shard damaged or altered later is
+reported and recomputed instead of trusted.
 
 Runs are flattened in C order over (w_k, w_theta, w_f, e_ref_j): run index
 ``r = ((i_k * n_w + i_theta) * n_w + i_f) * n_e + i_e``.
@@ -47,12 +50,12 @@ from .select import (BestMatch, GridSummary, MatchTarget, Table4Comparison, best
                      speed_objective, status_counts, summarize_grid, within_target)
 from .spec import (CODE_FILES, DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GRID_COLUMNS,
                    GridSpec, as_spec, code_fingerprint, combos, grid_axes)
-from .store import (ShardStore, StoreLockedError, find_complete_grids, grid_dir, grid_store, load_grid, read_complete,
-                    stored_wall_s)
+from .store import (ShardStore, ShardWarning, StoreLockedError, find_complete_grids, grid_dir, grid_store, load_grid,
+                    read_complete, stored_wall_s)
 
 __all__ = ["SPEED_TOL_MPS", "main", "BACKENDS", "ShardTask", "check_backend", "default_workers", "run_grid", "run_shard", "BestMatch",
            "GridSummary", "MatchTarget", "Table4Comparison", "best_match", "match_target", "nearest_table4",
            "speed_objective", "status_counts", "summarize_grid", "within_target", "CODE_FILES", "DEFAULT_E_SPAN_J",
            "DEFAULT_E_STEP_J", "DEFAULT_SHARD_RUNS", "DEFAULT_W_STEP", "GRID_COLUMNS", "GridSpec", "as_spec",
-           "code_fingerprint", "combos", "grid_axes", "ShardStore", "StoreLockedError", "find_complete_grids",
+           "code_fingerprint", "combos", "grid_axes", "ShardStore", "ShardWarning", "StoreLockedError", "find_complete_grids",
            "grid_dir", "grid_store", "load_grid", "read_complete", "stored_wall_s"]

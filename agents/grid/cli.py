@@ -1,18 +1,23 @@
 """``python -m agents.grid``: run (or resume) a grid, print and store its summary.
 
-Errors are one line ``python -m agents.grid: error: ...``, exit status 2, before any work.
+Errors are one line ``python -m agents.grid: error: ...``, exit status 2, before any work
+(unwritable ``--out`` or ``--json`` included). A shard found damaged, altered or missing is
+reported as one line ``python -m agents.grid: warning: ...`` and recomputed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
+import warnings
 from dataclasses import MISSING, dataclass
-from typing import Sequence
+from typing import Any, Iterator, Sequence
 
 from slip_env.checks import check_range
 from slip_env.cli.args import add_flags, from_flags, setting
-from slip_env.cli.common import Parser, add_option_flags, check_output, options_from_args, run
+from slip_env.cli.common import (Parser, add_option_flags, check_output, check_output_dir, one_line, options_from_args,
+                                 run)
 from slip_env.files import atomic_write_json
 from slip_env.measure import SPEED_TOL_MPS
 from slip_env.simulate import DEFAULT_DURATION_S
@@ -20,7 +25,7 @@ from slip_env.simulate import DEFAULT_DURATION_S
 from .run import BACKENDS, check_backend, run_grid
 from .select import GridSummary, summarize_grid
 from .spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GridSpec
-from .store import StoreLockedError, grid_store
+from .store import ShardWarning, StoreLockedError, grid_store
 
 PROG = "python -m agents.grid"
 
@@ -83,6 +88,24 @@ def print_summary(s: GridSummary, wall_s: float, root: object) -> None:
               f"cadence {r['cadence_hz']:.4f} steps/s, speed {r['speed_mps']:.4f} m/s")
 
 
+@contextlib.contextmanager
+def _store_reports_one_line() -> Iterator[None]:
+    """Show the store's reports (:class:`agents.grid.store.ShardWarning`) as one line each,
+    ``python -m agents.grid: warning: ...``; other warnings as usual."""
+    with warnings.catch_warnings():
+        default = warnings.showwarning
+
+        def show(message: Any, category: type, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+            if issubclass(category, ShardWarning):
+                print(f"{PROG}: warning: {one_line(message)}", file=sys.stderr)
+            else:
+                default(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        warnings.simplefilter("always", ShardWarning)
+        yield
+
+
 def run_command(argv: Sequence[str] | None) -> int:
     ns = build_parser().parse_args(argv)
     args = from_flags(GridArgs, ns)
@@ -92,10 +115,12 @@ def run_command(argv: Sequence[str] | None) -> int:
     check_range("speed_tol", args.speed_tol, 0.0, 10.0, True, True)
     check_output("--json", args.json)
     root = spec.root(args.out)
+    check_output_dir("--out", root)
     t0 = time.perf_counter()
     try:
-        df = run_grid(spec, args.out, workers=args.workers, backend=args.backend, address=args.address,
-                      progress=args.progress)
+        with _store_reports_one_line():
+            df = run_grid(spec, args.out, workers=args.workers, backend=args.backend, address=args.address,
+                          progress=args.progress)
     except KeyboardInterrupt:
         n = len(grid_store(spec, args.out).finished(verify=False))
         print(f"interrupted: {n} of {spec.n_shards} shards are stored in {root}; run the same command to resume",

@@ -226,15 +226,16 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
     root = spec.root(out_dir)
     store = grid_store(spec, out_dir)
     with _sigterm_as_interrupt(), store:
-        manifest = spec.manifest()
-        if store.manifest_path.exists():
-            old = json.loads(store.manifest_path.read_text())
+        old = store.read_manifest()
+        if old is not None:
             if {k: old.get(k) for k in spec.signature()} != json.loads(json.dumps(spec.signature(), default=str)):
                 raise ValueError(f"{root} holds a different grid (manifest mismatch); remove it or change --out")
         else:
-            atomic_write_json(store.manifest_path, manifest)
-        done = store.finished()
+            store.create(spec.manifest())
+        done = store.finished()  # checksums verified; a damaged or altered shard is reported
         todo = [i for i in range(spec.n_shards) if i not in done]
+        if todo:
+            store.mark_incomplete()  # until its last shard is stored (again)
         session = {"session": uuid.uuid4().hex[:12], "pid": os.getpid(),
                    "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "backend": backend}
         tasks = [ShardTask.of(spec, i) for i in todo]

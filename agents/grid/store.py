@@ -1,20 +1,35 @@
-"""Crash-safe store of Parquet shards for long sweeps (one table per shard, pandas-readable).
+"""Crash-safe, checksummed store of Parquet shards for long sweeps (one table per shard,
+pandas-readable).
 
 A sweep of ``n_shards`` shards lives in one directory::
 
-    <root>/manifest.json          what the sweep is (written once, atomically)
-    <root>/shard-000000.parquet   one table per finished shard (final name = finished)
+    <root>/manifest.json          what the sweep is, and the SHA-256 of every finished shard
+    <root>/shard-000000.parquet   one table per finished shard
     <root>/.lock                  held (flock) by the process that writes the sweep
     <root>/complete.json          written after the last shard (totals; informational)
 
-Durability contract (what makes resume safe):
+Durability and integrity contract (what makes resume safe):
 
-* A shard is written with :func:`slip_env.files.atomic_write`: a hidden temporary name, flushed
-  and ``fsync``-ed, renamed onto its final name with :func:`os.replace` (atomic on POSIX), the
-  directory ``fsync``-ed. A file under a final name is therefore always a whole shard; a run
-  killed mid-write leaves only a temporary file, which is never read and is removed on restart.
-* :meth:`ShardStore.finished` also checks each final file's Parquet footer (row count), so
-  a damaged file (e.g. disk trouble) is reported and recomputed instead of being trusted.
+* A shard and the manifest that lists its checksum (``"shard_sha256"``: file name -> SHA-256 of
+  the file's bytes) are written as one with :func:`slip_env.files.write_together`: both go to
+  hidden temporary names, are flushed and ``fsync``-ed, then renamed onto their final names with
+  :func:`os.replace` (atomic on POSIX; the shard first, then the manifest) and the directory is
+  ``fsync``-ed. A run killed mid-write leaves only temporary files, which are never read and are
+  removed on restart.
+* A shard is *finished* iff its file's SHA-256 equals the manifest's entry for it. Anything else
+  (unreadable, truncated, byte-flipped, replaced by another valid table, listed but missing,
+  present but not listed) is reported in one line (:class:`ShardWarning`) and is not finished:
+  a resumed run recomputes it, and :meth:`ShardStore.read` (so ``load_grid`` and
+  ``read_complete``) never returns rows that do not match their checksum.
+* A manifest written before checksums were kept (no ``"shard_sha256"``) is upgraded on its first
+  verification: each shard is checked as far as its own bytes allow (every page decoded, row
+  count, the table check given to the store: for a grid, its column names and run indices; and,
+  if the file was written by this same pyarrow version, whose writer is deterministic, that
+  re-encoding its rows gives its bytes back exactly), its SHA-256 is recorded and the manifest is
+  written back atomically (if the store can be locked; otherwise the checksums are kept for this
+  store object only). A shard rewritten with altered values by a Parquet writer before that
+  upgrade, or a byte flip in a shard written by another pyarrow version that still decodes,
+  cannot be told from a genuine one; every change after the upgrade can.
 * Only one process writes a store at a time (an ``flock`` on ``.lock``, released by the
   kernel when the holder dies, even on ``kill -9``).
 """
@@ -22,48 +37,96 @@ Durability contract (what makes resume safe):
 from __future__ import annotations
 
 import fcntl
+import functools
+import hashlib
 import json
 import os
 import re
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from slip_env.files import atomic_write, is_temp
+from slip_env.cli.common import one_line
+from slip_env.files import atomic_write_json, fsync_dir, is_temp, write_together
 from slip_env.model.participants import get_participant
 
 from . import spec as _spec
-from .spec import GridSpec, as_spec
+from .spec import GRID_COLUMNS, GridSpec, as_spec, participant_dir
 
 SHARD_RE = re.compile(r"^shard-(\d{6})\.parquet$")
+CHECKSUM_KEY = "shard_sha256"
+"""Manifest entry: ``{shard file name: SHA-256 (hex) of the file's bytes}``."""
+
+TableCheck = Callable[[int, pa.Table], "str | None"]
+"""``check(i, table)``: what is wrong with shard ``i``'s table (one phrase), or None."""
 
 
 class StoreLockedError(RuntimeError):
     """Another live process is writing the same store."""
 
 
+class ShardWarning(UserWarning):
+    """A shard that is damaged, altered, missing or not listed in the manifest (it is not
+    finished and will be recomputed), or a manifest upgraded to checksums. One line."""
+
+
+def shard_digest(data: bytes) -> str:
+    """SHA-256 (hex) of a shard file's bytes: the checksum the manifest keeps."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def encode_shard(table: pa.Table) -> bytes:
+    """A shard file's bytes: ``table`` as Parquet (zstd), the one format of every shard."""
+    buf = pa.BufferOutputStream()
+    pq.write_table(table, buf, compression="zstd")
+    return buf.getvalue().to_pybytes()
+
+
+def _created_by(data: bytes) -> str | None:
+    try:
+        return pq.read_metadata(pa.BufferReader(data)).created_by
+    except Exception:  # noqa: BLE001 (an unreadable footer)
+        return None
+
+
+@functools.lru_cache(maxsize=1)
+def _writer_id() -> str | None:
+    """``created_by`` of the Parquet files this process writes (the pyarrow version)."""
+    return _created_by(encode_shard(pa.table({"x": [0]})))
+
+
 class ShardStore:
-    """Directory of numbered Parquet shards with atomic writes.
+    """Directory of numbered Parquet shards with atomic, checksummed writes.
 
     Args:
-        root: the store's directory (created if missing).
+        root: the store's directory (created by :meth:`acquire` if missing).
         n_shards: number of shards of the complete sweep.
         rows_of: ``rows_of(i)`` = number of rows shard ``i`` must hold.
+        check_table: extra check of a shard's table, used when a manifest without checksums is
+            upgraded (:data:`TableCheck`; a grid's checks its columns and run indices).
     """
 
-    def __init__(self, root: str | Path, n_shards: int, rows_of: Callable[[int], int]):
+    def __init__(self, root: str | Path, n_shards: int, rows_of: Callable[[int], int],
+                 check_table: TableCheck | None = None):
         self.root = Path(root)
         self.n_shards = int(n_shards)
         self.rows_of = rows_of
+        self.check_table = check_table
         self._lock_fh: Any = None
+        self._upgraded: dict[int, str] | None = None  # checksums of an upgrade not written back
 
     # ------------------------------------------------------------------ names
+    @staticmethod
+    def name(i: int) -> str:
+        return f"shard-{i:06d}.parquet"
+
     def path(self, i: int) -> Path:
-        return self.root / f"shard-{i:06d}.parquet"
+        return self.root / self.name(i)
 
     @property
     def manifest_path(self) -> Path:
@@ -77,10 +140,14 @@ class ShardStore:
     def acquire(self) -> None:
         """Create the directory, take the writer lock and remove stale temporary files.
 
-        Raises :class:`StoreLockedError` if another process holds the lock.
+        Raises :class:`StoreLockedError` if another process holds the lock, ValueError if the
+        directory cannot be written.
         """
-        self.root.mkdir(parents=True, exist_ok=True)
-        fh = open(self.root / ".lock", "a+")
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+            fh = open(self.root / ".lock", "a+")
+        except OSError as e:
+            raise ValueError(f"cannot write the store {str(self.root)!r}: {e.strerror or e}") from None
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -103,6 +170,11 @@ class ShardStore:
             self._lock_fh.close()
             self._lock_fh = None
 
+    @property
+    def locked(self) -> bool:
+        """True while this object holds the writer lock."""
+        return self._lock_fh is not None
+
     def __enter__(self) -> "ShardStore":
         self.acquire()
         return self
@@ -110,55 +182,212 @@ class ShardStore:
     def __exit__(self, *exc: Any) -> None:
         self.release()
 
+    # ------------------------------------------------------------------ manifest
+    def read_manifest(self) -> dict[str, Any] | None:
+        """The manifest, or None if there is none (ValueError if it is not a JSON object)."""
+        try:
+            text = self.manifest_path.read_text()
+        except FileNotFoundError:
+            return None
+        try:
+            m = json.loads(text)
+        except ValueError as e:
+            raise ValueError(f"{self.manifest_path} is not valid JSON ({e}); remove the directory to start over") from None
+        if not isinstance(m, dict):
+            raise ValueError(f"{self.manifest_path} is not a JSON object; remove the directory to start over")
+        return m
+
+    def create(self, manifest: Mapping[str, Any]) -> None:
+        """Write a new sweep's manifest (``manifest`` plus an empty checksum table), atomically."""
+        atomic_write_json(self.manifest_path, {**manifest, CHECKSUM_KEY: {}})
+
+    def _write_manifest_with(self, manifest: dict[str, Any], sums: Mapping[int, str],
+                             shard: tuple[int, bytes] | None = None) -> None:
+        m = {**manifest, CHECKSUM_KEY: {self.name(i): sums[i] for i in sorted(sums)}}
+        files: list[tuple[Path, bytes | str]] = [] if shard is None else [(self.path(shard[0]), shard[1])]
+        files.append((self.manifest_path, json.dumps(m, indent=2) + "\n"))
+        write_together(files)
+
+    def checksums(self) -> dict[int, str] | None:
+        """``{shard index: SHA-256}`` as the manifest lists them (an upgrade's if not written back;
+        empty without a manifest); None for a manifest without checksums not yet upgraded."""
+        m = self.read_manifest()
+        if m is None:
+            return {}
+        listed = m.get(CHECKSUM_KEY)
+        if listed is None:
+            return self._upgraded
+        out: dict[int, str] = {}
+        for name, digest in listed.items():
+            mm = SHARD_RE.match(name)
+            if mm and int(mm.group(1)) < self.n_shards:
+                out[int(mm.group(1))] = str(digest)
+        return out
+
     # ------------------------------------------------------------------ shards
+    def _present(self) -> dict[int, Path]:
+        found: dict[int, Path] = {}
+        if self.root.is_dir():
+            for p in self.root.iterdir():
+                m = SHARD_RE.match(p.name)
+                if m and int(m.group(1)) < self.n_shards:
+                    found[int(m.group(1))] = p
+        return found
+
+    def _report(self, i: int, problem: str) -> None:
+        warnings.warn(ShardWarning(f"shard {self.path(i)} {problem}; it will be recomputed"), stacklevel=3)
+
     def finished(self, verify: bool = True) -> set[int]:
-        """Indices of the shards stored under their final name (and, with ``verify``, whose
-        Parquet footer reads and holds the expected number of rows)."""
+        """Indices of the finished shards: stored under their final name and (``verify``, the
+        default) whose bytes match the manifest's SHA-256. Every other shard file, and every
+        listed shard that is missing, is reported (:class:`ShardWarning`, one line each).
+        ``verify=False`` only lists the final names (a quick count)."""
+        present = self._present()
+        if not verify:
+            return set(present)
+        listed = self.checksums()
+        if listed is None:
+            return self._upgrade(present)
         done: set[int] = set()
-        if not self.root.is_dir():
-            return done
-        for p in self.root.iterdir():
-            m = SHARD_RE.match(p.name)
-            if not m:
-                continue
-            i = int(m.group(1))
-            if i >= self.n_shards:
-                continue
-            if verify:
+        for i in sorted(set(present) | set(listed)):
+            if i not in present:
+                self._report(i, "is missing (the manifest lists its checksum)")
+            elif i not in listed:
+                self._report(i, "has no checksum in the manifest")
+            else:
                 try:
-                    rows = pq.read_metadata(p).num_rows
-                except Exception as e:  # unreadable footer: recompute it
-                    warnings.warn(f"shard {p} is unreadable ({e}); it will be recomputed", stacklevel=2)
+                    digest = shard_digest(present[i].read_bytes())
+                except OSError as e:
+                    self._report(i, f"is unreadable ({e.strerror or e})")
                     continue
-                if rows != self.rows_of(i):
-                    warnings.warn(f"shard {p} has {rows} rows, expected {self.rows_of(i)}; it will be recomputed",
-                                  stacklevel=2)
-                    continue
-            done.add(i)
+                if digest != listed[i]:
+                    self._report(i, "does not match its checksum in the manifest (damaged or altered)")
+                else:
+                    done.add(i)
         return done
 
+    def _legacy_problem(self, i: int, data: bytes) -> str | None:
+        """What is wrong with shard ``i`` as far as its own bytes tell (no checksum to compare)."""
+        try:
+            table = pq.read_table(pa.BufferReader(data))  # decodes every page
+        except Exception as e:  # noqa: BLE001 (pyarrow raises OSError, ArrowInvalid, ...)
+            return f"is unreadable ({one_line(e)})"
+        if table.num_rows != self.rows_of(i):
+            return f"has {table.num_rows} rows, expected {self.rows_of(i)}"
+        problem = self.check_table(i, table) if self.check_table is not None else None
+        if problem is None and _created_by(data) == _writer_id() and encode_shard(table) != data:
+            # this writer is deterministic: bytes it did not make from these rows are damaged
+            problem = "is not what this Parquet writer makes of its own rows (damaged)"
+        return problem
+
+    def _upgrade(self, present: Mapping[int, Path]) -> set[int]:
+        """Verify the shards of a manifest without checksums as far as they allow, record their
+        SHA-256 and write the manifest back (when the lock is ours or free); returns the good ones."""
+        sums: dict[int, str] = {}
+        for i in sorted(present):
+            try:
+                data = present[i].read_bytes()
+            except OSError as e:
+                self._report(i, f"is unreadable ({e.strerror or e})")
+                continue
+            problem = self._legacy_problem(i, data)
+            if problem is not None:
+                self._report(i, problem)
+            else:
+                sums[i] = shard_digest(data)
+        self._upgraded = sums
+        held = self.locked
+        try:
+            if not held:
+                self.acquire()
+            manifest = self.read_manifest()
+            if manifest is not None and CHECKSUM_KEY not in manifest:
+                self._write_manifest_with(manifest, sums)
+                self._upgraded = None
+                warnings.warn(ShardWarning(f"{self.manifest_path} had no shard checksums (written before they were "
+                                           f"kept): {len(sums)} shards verified by reading them, their SHA-256 "
+                                           "recorded"), stacklevel=3)
+        except (StoreLockedError, ValueError):
+            pass  # another writer, or a read-only store: the checksums stay with this object
+        finally:
+            if not held:
+                self.release()
+        return set(sums)
+
     def write(self, i: int, table: pa.Table | pd.DataFrame) -> Path:
-        """Store shard ``i`` atomically (temp name, fsync, ``os.replace``, fsync dir)."""
+        """Store shard ``i`` and its checksum in the manifest, as one atomic write
+        (:func:`slip_env.files.write_together`). Needs the manifest (:meth:`create`)."""
         if isinstance(table, pd.DataFrame):
             table = pa.Table.from_pandas(table, preserve_index=False)
         if table.num_rows != self.rows_of(i):
             raise ValueError(f"shard {i} has {table.num_rows} rows, expected {self.rows_of(i)}")
-        return atomic_write(self.path(i), lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+        data = encode_shard(table)
+        manifest = self.read_manifest()
+        if manifest is None:
+            raise ValueError(f"{self.root} has no manifest.json; create the store first")
+        listed = self.checksums()
+        if listed is None:  # a manifest without checksums: upgrade it first, or its shards would be unlisted
+            self.finished()
+            manifest, listed = self.read_manifest() or {}, self.checksums() or {}
+        self._write_manifest_with(manifest, {**listed, i: shard_digest(data)}, shard=(i, data))
+        return self.path(i)
+
+    def mark_incomplete(self) -> None:
+        """Remove ``complete.json`` (a shard is about to be (re)computed): the directory no longer
+        claims to hold a finished sweep until the last shard is stored again."""
+        if self.complete_path.exists():
+            self.complete_path.unlink()
+            fsync_dir(self.root)
 
     def read(self, indices: Iterable[int] | None = None, columns: Sequence[str] | None = None) -> pd.DataFrame:
         """The shards (all by default), concatenated in index order, as one DataFrame (only
-        ``columns`` if given)."""
+        ``columns`` if given). Each shard's bytes are checked against its checksum as they are
+        read: ValueError names the first shard that is missing, damaged or altered."""
         idx = range(self.n_shards) if indices is None else sorted(indices)
-        tables = [pq.read_table(self.path(i), columns=None if columns is None else list(columns)) for i in idx]
+        listed = self.checksums()
+        if listed is None:
+            self.finished()
+            listed = self.checksums() or {}
+        tables = []
+        for i in idx:
+            try:
+                data = self.path(i).read_bytes()
+            except OSError as e:
+                raise ValueError(f"cannot read shard {str(self.path(i))!r}: {e.strerror or e}") from None
+            if listed.get(i) != shard_digest(data):
+                raise ValueError(f"shard {self.path(i)} does not match its checksum (damaged or altered); "
+                                 "run the grid again to recompute it")
+            tables.append(pq.read_table(pa.BufferReader(data), columns=None if columns is None else list(columns)))
         if not tables:
             raise ValueError(f"no shards to read in {self.root}")
         return pa.concat_tables(tables, promote_options="permissive").to_pandas()
 
 
 # --------------------------------------------------------------------------- a grid's store
+def grid_table_check(shard_runs: int) -> TableCheck:
+    """The check of a grid shard's table when no checksum vouches for it: the columns are
+    :data:`GRID_COLUMNS` and shard ``i`` holds runs ``i * shard_runs, ...`` in order."""
+    def check(i: int, table: pa.Table) -> str | None:
+        if table.column_names != list(GRID_COLUMNS):
+            return f"has columns {table.column_names}, expected {list(GRID_COLUMNS)}"
+        start = i * shard_runs
+        if not np.array_equal(table.column("run").to_numpy(), np.arange(start, start + table.num_rows)):
+            return f"does not hold runs {start}..{start + table.num_rows - 1} in order"
+        return None
+
+    return check
+
+
 def grid_store(spec: GridSpec, out_dir: str | Path) -> ShardStore:
     """The :class:`ShardStore` of a grid."""
-    return ShardStore(spec.root(out_dir), spec.n_shards, spec.rows_of)
+    return ShardStore(spec.root(out_dir), spec.n_shards, spec.rows_of, grid_table_check(spec.shard_runs))
+
+
+def _manifest_store(root: str | Path, m: Mapping[str, Any]) -> ShardStore:
+    """The :class:`ShardStore` of the grid a manifest describes."""
+    runs, shard_runs = int(m["n_runs"]), int(m["shard_runs"])
+    return ShardStore(root, int(m["n_shards"]), lambda i: min(shard_runs, runs - i * shard_runs),
+                      grid_table_check(shard_runs))
 
 
 def grid_dir(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, **spec_kwargs: Any) -> Path:
@@ -170,7 +399,8 @@ def grid_dir(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, **s
 def load_grid(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, columns: Sequence[str] | None = None,
               **spec_kwargs: Any) -> pd.DataFrame | None:
     """The stored grid as a DataFrame (only ``columns`` if given), or ``None`` unless every shard
-    of it is finished."""
+    of it is finished (checksums verified; a damaged or altered shard is reported and makes the
+    grid incomplete until ``run_grid`` recomputes it)."""
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
     store = grid_store(spec, out_dir)
     if not store.manifest_path.exists() or len(store.finished()) != spec.n_shards:
@@ -179,31 +409,36 @@ def load_grid(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, co
 
 
 def read_complete(root: str | Path, columns: Sequence[str] | None = None) -> pd.DataFrame:
-    """Every shard of the finished grid stored in ``root`` (as its manifest describes it)."""
-    m = json.loads((Path(root) / "manifest.json").read_text())
-    runs, shard_runs = int(m["n_runs"]), int(m["shard_runs"])
-    return ShardStore(root, int(m["n_shards"]), lambda i: min(shard_runs, runs - i * shard_runs)).read(columns=columns)
+    """Every shard of the finished grid stored in ``root`` (as its manifest describes it);
+    ValueError if a shard is missing, damaged or altered."""
+    store = ShardStore(root, 0, lambda i: 0)
+    m = store.read_manifest()
+    if m is None:
+        raise ValueError(f"{root} holds no grid (no manifest.json)")
+    return _manifest_store(root, m).read(columns=columns)
 
 
 def find_complete_grids(out_dir: str | Path, participant: Any) -> list[dict[str, Any]]:
-    """Manifests of the complete grids stored for a participant, plus ``"path"`` and
-    ``"current_code"`` (made by the simulator sources as they are now, see
-    :func:`agents.grid.spec.code_fingerprint`); current ones first, then the largest first. Read
-    one with :func:`read_complete` or, if current, :func:`load_grid` with its settings."""
+    """Manifests (without their checksum table) of the complete grids stored for a participant,
+    plus ``"path"`` and ``"current_code"`` (made by the simulator sources as they are now, see
+    :func:`agents.grid.spec.code_fingerprint`); current ones first, then the largest first. A
+    grid with a shard that is missing, damaged or altered is not complete. Read one with
+    :func:`read_complete` or, if current, :func:`load_grid` with its settings."""
     p = get_participant(participant)
-    base = Path(out_dir) / p.name
+    base = participant_dir(out_dir, p)
     found = []
     if base.is_dir():
         for d in sorted(base.iterdir()):
-            mpath = d / "manifest.json"
-            if not mpath.is_file():
+            if not (d / "manifest.json").is_file():
                 continue
-            m = json.loads(mpath.read_text())
-            n = int(m.get("n_shards", -1))
-            runs, shard_runs = int(m.get("n_runs", 0)), int(m.get("shard_runs", 1))
-            store = ShardStore(d, n, lambda i: min(shard_runs, runs - i * shard_runs))
-            if n > 0 and len(store.finished()) == n:
-                found.append({**m, "path": str(d), "current_code": m.get("code") == _spec.code_fingerprint()})
+            try:
+                m = ShardStore(d, 0, lambda i: 0).read_manifest() or {}
+                store = _manifest_store(d, m)
+            except (KeyError, ValueError, TypeError):  # not a grid's manifest
+                continue
+            if store.n_shards > 0 and len(store.finished()) == store.n_shards:
+                info = {k: v for k, v in m.items() if k != CHECKSUM_KEY}
+                found.append({**info, "path": str(d), "current_code": m.get("code") == _spec.code_fingerprint()})
     return sorted(found, key=lambda m: (not m["current_code"], -m["n_runs"]))
 
 
