@@ -222,6 +222,32 @@ def _flip_byte(path: Path, at: float = 0.5) -> None:
     path.write_bytes(bytes(b))
 
 
+def _flip_undecoded_byte(path: Path) -> None:
+    """Flip the first data-page byte (before the footer) after which the file still decodes, with
+    its schema and run indices, to other values, but is not what the writer makes of those values: the damage only re-encoding
+    can see. (Which byte that is depends on the shard's content; a fixed offset may land in a
+    plain-encoded float, whose flip re-encodes to the same bytes and is undetectable without a
+    checksum, or in the footer, whose flips can crash the reader.)"""
+    from agents.grid.store import encode_shard
+
+    data = path.read_bytes()
+    original = pq.read_table(pa.BufferReader(data))
+    footer_start = len(data) - 8 - int.from_bytes(data[-8:-4], "little")
+    for at in range(4, footer_start):
+        b = bytearray(data)
+        b[at] ^= 0xFF
+        try:
+            table = pq.read_table(pa.BufferReader(bytes(b)))
+            if (table.equals(original) or table.schema != original.schema
+                    or not table.column("run").equals(original.column("run")) or encode_shard(table) == bytes(b)):
+                continue
+        except Exception:  # noqa: BLE001 (the decoder noticed: not this case)
+            continue
+        path.write_bytes(bytes(b))
+        return
+    raise AssertionError(f"no such byte in {path}")
+
+
 def _alter_values(path: Path) -> None:
     """Replace a shard by valid Parquet with one value changed (a plausible stride)."""
     df = pd.read_parquet(path)
@@ -358,7 +384,7 @@ def test_legacy_store_with_a_bad_shard(tiny_ref, tmp_path, damage, needle):
     _make_legacy(root)
     victim = root / "shard-000002.parquet"
     if damage == "byte_flip":  # where the decoder does not notice it (pages decode; values change)
-        _flip_byte(victim, 0.3)
+        _flip_undecoded_byte(victim)
     elif damage == "truncated":
         victim.write_bytes(victim.read_bytes()[:-100])
     else:
