@@ -417,11 +417,12 @@ def test_output_names_long_and_too_long(tmp_path, capsys, short_cols):
     path (not a temporary name)."""
     csv = _write(tmp_path, short_cols)
     ok = tmp_path / ("r" * 245 + ".toml")
-    assert cli_identify(["--csv", str(csv), "--out", str(ok)]) == 0
-    assert load_participant(ok).name == "r" * 245
+    # (--name: the default, the file's stem, would be longer than a runner's name may be, 64)
+    assert cli_identify(["--csv", str(csv), "--out", str(ok), "--name", "long"]) == 0
+    assert load_participant(ok).name == "long"
     capsys.readouterr()
     bad = tmp_path / ("s" * 251 + ".toml")
-    assert cli_identify(["--csv", str(csv), "--out", str(bad)]) == 2
+    assert cli_identify(["--csv", str(csv), "--out", str(bad), "--name", "long"]) == 2
     cap = capsys.readouterr()
     assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
     assert f"--out '{bad}'" in cap.err and "longer than 255 bytes" in cap.err and ".tmp-" not in cap.err
