@@ -32,7 +32,7 @@ from ..model import layout
 from ..model.jit import refresh_stale_cache, source_stamp
 from ..model.layout import Layout
 from ..model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
-from ..model.participants import G_MPS2, Participant, get_participant
+from ..model.participants import G_MPS2, INIT_NOISE_HALF_WIDTHS, Participant, get_participant
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, make_params
 from ..strategy import E_REF_SPAN_J, controls_from_action
 
@@ -104,7 +104,7 @@ CFG = Layout("C", (
     ("FALL", "fall_penalty"), ("KKB", "k_k_base"), ("KTHB", "k_theta_base"), ("KFB", "k_f_base"),
     ("ELOW", "e_ref_low_j"), ("ESPAN", "e_ref_span_j"), ("EREF", "e_ref_j"), ("EACT", "energy_action"),
     ("EPISODE", "episode_decision"), ("K0", "k0_n_per_m"), ("MG", "weight_n"), ("VERSION", "version"),
-    ("FILTER", "control_filter"),
+    ("FILTER", "control_filter"), ("INCR", "action_increment"),
 ))
 """Constants of one runner read by the compiled step (:meth:`RunnerConfig.cfg` fills them)."""
 
@@ -114,9 +114,9 @@ NO, NO_V1, NI, NC = len(OBS_SPEC), OBS.size, INFO.size, CFG.size
 VERSIONS = (0, 1)
 """The env versions (``SlipRun-v0``, ``SlipRun-v1``)."""
 
-INIT_NOISE_HALF_WIDTHS = {"theta0_deg": 2.0, "vx0_mps": 0.1, "y0_m": 0.02}
-"""Half-widths of the uniform initial-apex perturbation at ``init_noise = 1`` (scaled
-linearly by ``init_noise`` in [0, 1]): theta0 +- 2 deg, vx0 +- 0.1 m/s, y0 +- 0.02 m."""
+POPULATION = "population"
+"""The ``participant`` value that draws a new runner of :mod:`slip_env.population`'s training split
+at every reset (:meth:`RunnerConfig.draw`)."""
 
 
 # --------------------------------------------------------------------------- compiled core
@@ -138,14 +138,21 @@ def _put(o, j, x):
 def _pre_step(params, states, cfgs, acts, ctls, goal, active):
     """For each active row: map the action to its controls (every step, or only at the first step
     of an episode when decision="episode"), let the controls in effect follow them (SlipRun-v1,
-    decision="step": ``u += control_filter (goal - u)``; else at once) and write K_j = w_j K_j_base
+    decision="step": ``u += control_filter (goal - u)``, or with ``action_increment`` s > 0
+    ``u += s a`` in action units, kept in the box; else at once) and write K_j = w_j K_j_base
     and E_ref into the row's parameters. ``goal`` (N, 4) is scratch space."""
     for i in range(params.shape[0]):
         if not active[i]:
             continue
         c = cfgs[i]
         u = ctls[i]
-        if c[C_EPISODE] == 0.0 or states[i, K.S_N] == 0.0:
+        if c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0:  # the action is the step's change of the controls
+            for j in range(3):
+                u[j] = min(max(u[j] + c[C_INCR] * min(max(acts[i, j], -1.0), 1.0), 0.0), 2.0)
+            if c[C_EACT] == 1.0:
+                step_j = c[C_INCR] * 0.5 * c[C_ESPAN] * min(max(acts[i, 3], -1.0), 1.0)
+                u[3] = min(max(u[3] + step_j, c[C_ELOW]), c[C_ELOW] + c[C_ESPAN])
+        elif c[C_EPISODE] == 0.0 or states[i, K.S_N] == 0.0:
             if c[C_FILTER] == 1.0 or c[C_EPISODE] == 1.0:
                 controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)
             else:
@@ -360,6 +367,7 @@ class EnvSettingsV1(EnvSettings):
 
     e_ref_half_span_j: float = E_REF_HALF_SPAN_J
     control_filter: float = CONTROL_FILTER
+    action_increment: float | None = None
 
 
 SETTINGS = {0: (EnvSettings, RewardSpec), 1: (EnvSettingsV1, RewardSpecV1)}
@@ -410,6 +418,8 @@ class RunnerConfig:
     e_ref_low_j: float = math.nan
     e_ref_span_j: float = E_REF_SPAN_J
     control_filter: float = 1.0
+    action_increment: float = 0.0
+    population: bool = False
 
     @classmethod
     def build(cls, participant: str | Participant = "P1", settings: EnvSettings = EnvSettings(),
@@ -418,7 +428,20 @@ class RunnerConfig:
 
         The action's E_ref range: v0, E_min (Table 3) .. E_min + 300 J (section 3.2.3); v1,
         E* +- ``e_ref_half_span_j``, E* = :func:`slip_env.strategy.feasible_energy_j` at the
-        target stride (also v1's default ``e_ref_j``)."""
+        target stride (also v1's default ``e_ref_j``).
+
+        ``participant="population"`` (:data:`POPULATION`): a config that draws its runner at every
+        reset (:meth:`draw`); until the first reset it holds training runner 0. Each drawn runner
+        has its own feasible target, so ``target_stride_m`` and ``target_cadence_hz`` must be None."""
+        if isinstance(participant, str) and participant == POPULATION:
+            for name in ("target_stride_m", "target_cadence_hz", "e_ref_j"):
+                if getattr(settings, name) is not None:
+                    raise ValueError(f"{name} must be None with participant='population' (each drawn runner "
+                                     f"has its own target and E*), got {shown(getattr(settings, name))}")
+            from ..population import draw_runner
+
+            cfg = cls.build(draw_runner("train", 0).participant, settings, reward, version)
+            return dataclasses.replace(cfg, population=True)
         p = get_participant(participant)
         st = settings
         check_choice("decision", st.decision, DECISIONS)
@@ -431,10 +454,12 @@ class RunnerConfig:
         if version == 1:
             half = check_range("e_ref_half_span_j", st.e_ref_half_span_j, 0.0, 1e4, False, True)  # type: ignore
             lag = check_range("control_filter", st.control_filter, 0.0, 1.0, False, True)  # type: ignore
+            incr = st.action_increment  # type: ignore[attr-defined]
+            incr = 0.0 if incr is None else check_range("action_increment", incr, 0.0, 1.0, False, True)
             centre = strategy.feasible_energy_j(p, stride)
             low, span, default_e_ref = centre - half, 2.0 * half, centre
         else:
-            low, span, default_e_ref, lag = p.e_min_j, E_REF_SPAN_J, p.table4_e_ref_j, 1.0
+            low, span, default_e_ref, lag, incr = p.e_min_j, E_REF_SPAN_J, p.table4_e_ref_j, 1.0, 0.0
         e_ref = default_e_ref if st.e_ref_j is None else st.e_ref_j
         return cls(
             participant=p, target_stride_m=stride,
@@ -443,8 +468,17 @@ class RunnerConfig:
             energy_action=bool(st.energy_action), decision=st.decision,
             duration_s=check_range("duration_s", st.duration_s, *DURATION_RANGE, False, True),
             options=st.options, reward=reward, settings=st, version=version, e_ref_low_j=low, e_ref_span_j=span,
-            control_filter=lag,
+            control_filter=lag, action_increment=incr,
         )
+
+    def draw(self, rng: np.random.Generator) -> "RunnerConfig":
+        """A population config's next runner: training runner ``rng.integers(TRAIN_SIZE)`` of
+        :func:`slip_env.population.draw_runner` with this config's settings (still a population
+        config)."""
+        from ..population import TRAIN_SIZE, draw_runner
+
+        runner = draw_runner("train", int(rng.integers(TRAIN_SIZE))).participant
+        return dataclasses.replace(RunnerConfig.build(runner, self.settings, self.reward, self.version), population=True)
 
     def with_participant(self, participant: str | Participant) -> "RunnerConfig":
         """The same settings for another participant; the defaults the settings leave to the
@@ -480,6 +514,7 @@ class RunnerConfig:
         c[C_MG] = p.mass_kg * G_MPS2
         c[C_VERSION] = float(self.version)
         c[C_FILTER] = self.control_filter
+        c[C_INCR] = self.action_increment
         return c
 
     @property
@@ -685,10 +720,13 @@ class RunnerBatch:
 
     def reset_rows(self, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """Put ``rows`` at their initial apex (Table 2, perturbed by init_noise with the rows'
-        generators ``rngs``, one per row in order) with nominal controls; fills their obs."""
+        generators ``rngs``, one per row in order) with nominal controls; fills their obs. A
+        population row (``participant="population"``) first draws its new runner from its generator."""
         rows = np.asarray(rows, dtype=np.int64)
         hw = INIT_NOISE_HALF_WIDTHS
         for i, rng in zip(rows, rngs):
+            if self.configs[i].population:  # a new runner first, from the row's generator
+                self.set_config(i, self.configs[i].draw(rng))
             p = self.configs[i].participant
             theta0, vx0, y0 = p.theta0_rad, p.vx0_mps, p.y0_m
             s = self.init_noise[i]

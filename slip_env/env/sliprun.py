@@ -165,6 +165,12 @@ class SlipRunEnv(gym.Env):
     compiled kernel call per step and gives exactly what N of these envs give (seeds seed + i).
     For Stable-Baselines3 use ``agents.vec_env.SlipRunSB3VecEnv``.
 
+    ``participant="population"``: a new runner of :mod:`slip_env.population`'s training split at
+    every reset, drawn with the env's generator (the vector env: one per row, from the row's), each
+    with its own feasible target (so ``target_stride_m``, ``target_cadence_hz`` and ``e_ref_j`` must
+    be None); ``reset(options={"participant": ...})`` picks one runner instead (and
+    ``"population"`` draws again). ``env.unwrapped.participant`` is the runner in use.
+
     ## Version History
 
     * v0: initial version.
@@ -292,6 +298,12 @@ class SlipRunV1Env(SlipRunEnv):
     exploration noise without the lag makes most runs fall within a few steps
     (:data:`slip_env.env.core.CONTROL_FILTER`); ``control_filter=1`` applies each action at once.
 
+    With ``action_increment=s`` (off by default; the generalist's setting is 0.025) the action is
+    instead the step's change of the controls in action units: u <- u + s a (weights by up to s,
+    E_ref by up to s h joules per step), kept in the box, from (1, 1, 1, E*) at reset;
+    ``control_filter`` is then not used. The env integrates, so a policy that tunes any runner only
+    has to map its errors to corrections (docs/TUNING.md, "The generalist").
+
     ## Observation Space
 
     ``Box(low, high, (19,), float32)``: SlipRun-v0's 14 entries, then the controls in effect and
@@ -332,12 +344,13 @@ class SlipRunV1Env(SlipRunEnv):
 
     | argument | default | meaning |
     |---|---|---|
-    | participant | "P1" | "P1".."P4", a TOML path or a ``Participant`` |
+    | participant | "P1" | "P1".."P4", a TOML path, a ``Participant`` or "population" |
     | decision | "step" | "step" or "episode" (hold the first action) |
     | energy_action | True | 4th action component sets E_ref; else E_ref = e_ref_j |
     | e_ref_j | None | E_ref (J) without energy action; None = E* |
     | e_ref_half_span_j | 40.0 | half span h of the energy action around E* (J) |
     | control_filter | 0.25 | share of the gap to the action's controls closed per step, (0, 1] |
+    | action_increment | None | None, or s in (0, 1]: the action is the step's change, s a |
     | duration_s | 60.0 | run length (s), (0, 3600] |
     | target_stride_m | None | stride target (m); None = Table 5 experimental mean |
     | target_cadence_hz | None | cadence target (steps/s); None = Table 5 experimental mean |
@@ -363,7 +376,8 @@ class SlipRunV1Env(SlipRunEnv):
       - the controls in effect and a coarse stride error in the observation (v0's stride error
         saturates at 10 cm).
       The model, the step, the weights' map, v0's 14 observation entries and the episode ends
-      are unchanged.
+      are unchanged. Added later without a new version (off by default, every output unchanged):
+      ``participant="population"`` and ``action_increment``.
     * v0: initial version (kept unchanged, for reproducibility).
     """
 

@@ -195,6 +195,10 @@ strategy, the paper's model). A copy that changes any other field no longer has 
 parameters, gains and Table 4's weights and E_ref are settings (the runner's default strategy,
 no longer the paper's grid optimum for a changed runner), and ``experiment`` stays the target."""
 
+INIT_NOISE_HALF_WIDTHS = {"theta0_deg": 2.0, "vx0_mps": 0.1, "y0_m": 0.02}
+"""Half-widths of the uniform initial-apex perturbation of an episode at ``init_noise = 1`` (the
+envs scale them linearly by ``init_noise`` in [0, 1]): theta0 +- 2 deg, vx0 +- 0.1 m/s, y0 +- 0.02 m."""
+
 WEIGHT_RANGE = (0.0, 2.0)
 """Allowed tactic weights w_j (section 3.2.3: 0.0 <= w <= 2.0)."""
 

@@ -1,0 +1,184 @@
+"""A runner population: a documented, seeded distribution of runners for training and testing
+policies that tune runners they have never seen.
+
+Each runner is one of the paper's participants (P1-P4, drawn uniformly) with its parameters
+scaled within the spread that the four participants themselves span, a feasible target drawn for
+it, and a name that says where it came from (``pop-<split>-<index>``). Drawing is deterministic:
+runner ``index`` of a split is a function of (:data:`POPULATION_SEED`, the split, ``index``)
+alone, so the splits are fixed, disjoint and reproducible on any machine.
+
+The distribution (:data:`PARAMETER_RANGES`, uniform in each range, independent)
+    ========================  ===============  =================================================
+    parameter                 range            source / reason
+    ========================  ===============  =================================================
+    base participant          P1, P2, P3, P4   Tables 1-3 (the paper's runners)
+    mass m                    x 0.90 .. 1.10   Table 1: 55.0-72.4 kg (+-14 % around the mean)
+    leg length L0             x 0.97 .. 1.03   Table 1: 0.97-1.03 m (+-3 %)
+    stiffness k               x 0.85 .. 1.15   Table 1: 20.0-31.8 kN/m (+-23 %)
+    damping c                 x 0.70 .. 1.30   Table 1: 67-264 N s/m (+-60 %)
+    base gains K_k, K_theta,  x 0.90 .. 1.10   Table 3 (the base gains settle their own runner
+    K_f                                        fastest; kept near them so the tactics stabilise)
+    initial apex theta0       + -1 .. +1 deg   Table 2: 10.6-11.8 deg
+    initial apex vx0          + -0.03 .. +0.03 Table 2: 2.25-2.29 m/s
+    initial apex y0           + -0.02 .. +0.02 Table 2: 1.01-1.10 m
+    ========================  ===============  =================================================
+
+    E_min follows from the drawn parameters by the formula of section 3.2.3. The ranges stay
+    inside the spread of P1-P4 (most of them well inside it) because the paper's base gains are
+    tuned to their own runner: the tactics are only known to stabilise runners near it.
+    Published adult running data spans more (body mass roughly 50-90 kg); this population does
+    not claim to cover them.
+
+Feasible targets
+    A runner's target stride and cadence are those of a run that the model can do: weights 1 and
+    E_ref = E* + delta, delta uniform in :data:`TARGET_OFFSET_J` (E* is
+    :func:`slip_env.strategy.feasible_energy_j` at the base participant's Table 5 stride: about
+    -6 .. +12 cm of stride around it). The draw is accepted only if that run, from the runner's
+    initial apex, finishes its 60 s without a fall, settles, and holds v_ref within the speed
+    objective; otherwise the runner is drawn again (from the same seeded stream). So every target
+    is reachable by a constant strategy; its SDs are 0, its amplitude that of that run.
+
+    An episode's initial state can still be perturbed (``init_noise``). At ``init_noise = 1`` some
+    initial states cannot be run at all: from theta0 - 2 deg P1-P4 fall within 3 steps with every
+    constant strategy tried (64 weight combinations x 4 E_ref; docs/TUNING.md, "The generalist"),
+    before any tactic acts. A fall there is the model's, not the policy's.
+
+Splits
+    ``train``: any index in [0, 2^31); an env with ``participant="population"`` draws a new index
+    at every reset. ``test``: the held-out runners, indices [0, :data:`TEST_SIZE`). The two splits
+    come from different seed streams, so no test runner is ever trained on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from dataclasses import dataclass
+from typing import Iterator
+
+import numpy as np
+
+from .checks import check_choice, check_int
+from .measure import SPEED_TOL_MPS
+from .model.participants import INIT_NOISE_HALF_WIDTHS, PARTICIPANTS, GaitStats, Participant
+from .strategy import feasible_energy_j
+
+POPULATION_SEED = 20250313
+"""Seed of the population (the paper's publication date, Appl. Sci. 2025, 15(6), 3221: 13 March 2025)."""
+
+SPLITS = {"train": 0, "test": 1}
+"""The splits and their seed streams."""
+
+TRAIN_SIZE = 2**31
+"""Train indices are in [0, TRAIN_SIZE)."""
+
+TEST_SIZE = 10_000
+"""Test indices are in [0, TEST_SIZE) (benchmarks use the first 200)."""
+
+BASES = ("P1", "P2", "P3", "P4")
+
+PARAMETER_RANGES: dict[str, tuple[str, float, float]] = {
+    # field: (kind, low, high); "scale": value x U(low, high), "shift": value + U(low, high)
+    "mass_kg": ("scale", 0.90, 1.10),
+    "l0_m": ("scale", 0.97, 1.03),
+    "k_n_per_m": ("scale", 0.85, 1.15),
+    "c_ns_per_m": ("scale", 0.70, 1.30),
+    "k_k_base": ("scale", 0.90, 1.10),
+    "k_theta_base": ("scale", 0.90, 1.10),
+    "k_f_base": ("scale", 0.90, 1.10),
+    "theta0_deg": ("shift", -1.0, 1.0),
+    "vx0_mps": ("shift", -0.03, 0.03),
+    "y0_m": ("shift", -0.02, 0.02),
+}
+"""How each parameter of the base participant is drawn (the module docstring's table)."""
+
+TARGET_OFFSET_J = (-10.0, 20.0)
+"""E_ref of the target run, relative to E* (J)."""
+
+MAX_ATTEMPTS = 1000
+"""Draws per runner before giving up (an error: the distribution would be broken)."""
+
+
+@dataclass(frozen=True)
+class DrawnRunner:
+    """One runner of the population and how it was drawn."""
+
+    participant: Participant
+    split: str
+    index: int
+    base: str
+    target_e_ref_j: float
+    attempts: int
+
+
+def _stream(split: str, index: int) -> np.random.Generator:
+    return np.random.default_rng([POPULATION_SEED, SPLITS[split], index])
+
+
+def _candidate(rng: np.random.Generator) -> tuple[str, Participant, float]:
+    base_name = BASES[int(rng.integers(len(BASES)))]
+    base = PARTICIPANTS[base_name]
+    values = {}
+    for name, (kind, lo, hi) in PARAMETER_RANGES.items():
+        u = float(rng.uniform(lo, hi))
+        values[name] = getattr(base, name) * u if kind == "scale" else getattr(base, name) + u
+    q = dataclasses.replace(base, **values)
+    q = dataclasses.replace(q, e_min_j=q.e_min_formula_j(), paper_sim=None, experiment=None,
+                            table4_weights=(1.0, 1.0, 1.0), base_gains_source=f"Table 3 ({base_name}, scaled)")
+    e_target = feasible_energy_j(q, base.targets().stride_m) + float(rng.uniform(*TARGET_OFFSET_J))
+    return base_name, q, e_target
+
+
+def initial_corners(q: Participant) -> Iterator[Participant]:
+    """``q`` started from each corner of the initial-state box at ``init_noise = 1``
+    (:data:`slip_env.model.participants.INIT_NOISE_HALF_WIDTHS`)."""
+    hw = INIT_NOISE_HALF_WIDTHS
+    for s_th, s_vx, s_y in itertools.product((-1.0, 1.0), repeat=3):
+        yield dataclasses.replace(q, theta0_deg=q.theta0_deg + s_th * hw["theta0_deg"],
+                                  vx0_mps=q.vx0_mps + s_vx * hw["vx0_mps"], y0_m=q.y0_m + s_y * hw["y0_m"])
+
+
+def _runs_well(q: Participant, e_ref_j: float) -> object:
+    """The run's summary if weights 1 at ``e_ref_j`` run 60 s, settle and hold v_ref; else None."""
+    from .simulate import simulate
+
+    s = simulate(q, weights=(1.0, 1.0, 1.0), e_ref_j=e_ref_j).summary
+    ok = s.status == "ok" and s.settled and abs(s.speed_mps - q.v_ref_mps) <= SPEED_TOL_MPS
+    return s if ok else None
+
+
+def draw_runner(split: str = "train", index: int = 0) -> DrawnRunner:
+    """Runner ``index`` of ``split`` (deterministic; see the module docstring)."""
+    check_choice("split", split, tuple(SPLITS))
+    size = TRAIN_SIZE if split == "train" else TEST_SIZE
+    index = check_int("index", index, 0, size - 1)
+    rng = _stream(split, index)
+    for attempt in range(1, MAX_ATTEMPTS + 1):
+        base_name, q, e_target = _candidate(rng)
+        s = _runs_well(q, e_target)
+        if s is None:
+            continue
+        target = GaitStats(stride_m=s.stride_m, stride_sd_m=0.0, cadence_hz=s.cadence_hz,  # type: ignore[attr-defined]
+                           cadence_sd_hz=0.0, amplitude_mm=s.amplitude_mm, amplitude_sd_mm=0.0)  # type: ignore
+        p = dataclasses.replace(q, name=f"pop-{split}-{index}", experiment=target, table4_e_ref_j=e_target)
+        return DrawnRunner(participant=p, split=split, index=index, base=base_name, target_e_ref_j=e_target,
+                           attempts=attempt)
+    raise RuntimeError(f"population: no feasible runner in {MAX_ATTEMPTS} draws for {split} index {index}")
+
+
+def test_runners(n: int = 200, start: int = 0) -> list[Participant]:
+    """The held-out runners ``start .. start + n - 1`` of the test split."""
+    n = check_int("n", n, 1, TEST_SIZE)
+    start = check_int("start", start, 0, TEST_SIZE - n)
+    return [draw_runner("test", i).participant for i in range(start, start + n)]
+
+
+def train_runners(n: int, start: int = 0) -> list[Participant]:
+    """Training runners ``start .. start + n - 1`` (e.g. to choose a baseline's gain on them)."""
+    n = check_int("n", n, 1, 1_000_000)
+    start = check_int("start", start, 0, TRAIN_SIZE - n)
+    return [draw_runner("train", i).participant for i in range(start, start + n)]
+
+
+__all__ = ["POPULATION_SEED", "SPLITS", "TRAIN_SIZE", "TEST_SIZE", "PARAMETER_RANGES", "TARGET_OFFSET_J",
+           "DrawnRunner", "draw_runner", "initial_corners", "test_runners", "train_runners"]

@@ -1,0 +1,109 @@
+"""The runner population (slip_env.population) and participant="population" in the envs."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from slip_env import simulate
+from slip_env.model.participants import PARTICIPANTS
+from slip_env.population import (PARAMETER_RANGES, TARGET_OFFSET_J, TEST_SIZE, draw_runner, test_runners,
+                                 train_runners)
+from slip_env.strategy import feasible_energy_j
+
+
+def test_draw_is_deterministic_and_splits_differ():
+    a, b = draw_runner("train", 7), draw_runner("train", 7)
+    assert a == b
+    t = draw_runner("test", 7)
+    assert t.participant.name == "pop-test-7" and a.participant.name == "pop-train-7"
+    assert t.participant.mass_kg != a.participant.mass_kg  # another seed stream
+    assert [p.name for p in test_runners(3, start=5)] == ["pop-test-5", "pop-test-6", "pop-test-7"]
+    assert train_runners(2)[1] == draw_runner("train", 1).participant
+
+
+@pytest.mark.parametrize("index", range(6))
+def test_drawn_runner_within_ranges_and_target_feasible(index):
+    d = draw_runner("test", index)
+    p, base = d.participant, PARTICIPANTS[d.base]
+    for name, (kind, lo, hi) in PARAMETER_RANGES.items():
+        v, b = getattr(p, name), getattr(base, name)
+        if kind == "scale":
+            a, c = sorted((b * lo, b * hi))  # (base gains may be negative)
+            assert a - 1e-9 <= v <= c + 1e-9, name
+        else:
+            assert b + lo - 1e-12 <= v <= b + hi + 1e-12, name
+    assert p.e_min_j == p.e_min_formula_j()
+    e_star = feasible_energy_j(p, base.targets().stride_m)
+    lo, hi = TARGET_OFFSET_J
+    assert lo - 1e-9 <= d.target_e_ref_j - e_star <= hi + 1e-9
+    # the target is a run the model does: weights 1 at the target's E_ref give exactly it
+    s = simulate(p, weights=(1.0, 1.0, 1.0), e_ref_j=d.target_e_ref_j).summary
+    assert s.status == "ok" and s.settled
+    assert s.stride_m == p.experiment.stride_m and s.cadence_hz == p.experiment.cadence_hz
+    assert abs(s.speed_mps - p.v_ref_mps) <= 0.02
+
+
+@pytest.mark.parametrize("split, index, needle", [("valid", 0, "split"), ("test", TEST_SIZE, "index"),
+                                                  ("train", -1, "index"), ("test", 1.5, "index")])
+def test_bad_draw_arguments(split, index, needle):
+    with pytest.raises(ValueError, match=needle):
+        draw_runner(split, index)
+
+
+def test_env_draws_a_runner_at_every_reset():
+    env = gym.make("SlipRun-v1", participant="population", init_noise=1.0)
+    names = []
+    for seed in (0, 1, 2):
+        env.reset(seed=seed)
+        names.append(env.unwrapped.participant.name)
+    assert len(set(names)) == 3 and all(n.startswith("pop-train-") for n in names)
+    env.reset(seed=0)
+    assert env.unwrapped.participant.name == names[0]  # the same seed, the same runner
+    cfg = env.unwrapped.config
+    assert cfg.target_stride_m == env.unwrapped.participant.experiment.stride_m
+    env.reset()
+    assert env.unwrapped.participant.name not in names[:1]  # unseeded: the stream goes on
+    env.reset(options={"participant": "P2"})  # one runner, picked
+    assert env.unwrapped.participant.name == "P2"
+    env.reset()
+    assert env.unwrapped.participant.name == "P2"
+    env.reset(seed=1, options={"participant": "population"})
+    assert env.unwrapped.participant.name == names[1]
+
+
+def test_population_episode_runs_and_is_reproducible():
+    def run(seed):
+        env = gym.make("SlipRun-v1", participant="population", init_noise=1.0)
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for _ in range(20):
+            obs, r, term, trunc, info = env.step(np.zeros(4, dtype=np.float32))
+            out.append(obs)
+            assert 0.0 <= r <= 1.0
+            if term or trunc:
+                break
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(3), run(3))
+
+
+def test_vector_env_draws_one_runner_per_row_like_single_envs():
+    n = 3
+    venv = gym.make_vec("SlipRun-v1", num_envs=n, vectorization_mode="vector_entry_point", participant="population",
+                        init_noise=1.0)
+    obs, _ = venv.reset(seed=10)
+    names = [c.participant.name for c in venv.unwrapped.configs]
+    assert len(set(names)) == n
+    for i in range(n):
+        env = gym.make("SlipRun-v1", participant="population", init_noise=1.0)
+        o, _ = env.reset(seed=10 + i)
+        assert env.unwrapped.participant.name == names[i]
+        np.testing.assert_array_equal(o, obs[i])
+
+
+def test_population_rejects_a_fixed_target():
+    for kw in ({"target_stride_m": 0.8}, {"target_cadence_hz": 2.7}, {"e_ref_j": 950.0}):
+        with pytest.raises(ValueError, match=f"{next(iter(kw))} must be None with participant='population'"):
+            gym.make("SlipRun-v1", participant="population", **kw)
