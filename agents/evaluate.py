@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -239,6 +239,28 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
     cfg = venv.configs[0]
     episodes = [episode_stats(ep, options.window_s, cfg.target_stride_m)
                 for ep in _run_episodes(model, venv, seed, deterministic)]
+    return _evaluation(cfg, episodes)
+
+
+def evaluate_runners(model: Any, participants: Sequence[str | Participant], *, seed: int = 0,
+                     init_noise: float = 0.0, deterministic: bool = True, options: ModelOptions = DEFAULT_OPTIONS,
+                     env_id: str = "SlipRun-v1", **env_kwargs: Any) -> list[Evaluation]:
+    """One deterministic episode of ``env_id`` for each runner of ``participants`` (one row each of
+    one vector env; row i seeded with seed + i, so its initial state is the one
+    ``evaluate_policy(model, participants[i], seed=seed + i, init_noise=init_noise)`` starts
+    from), with ``model.predict`` over all rows at once; one :class:`Evaluation` per runner, in order."""
+    if len(participants) == 0:
+        raise ValueError("participants must name at least one runner")
+    venv = _vector_env(env_id)(len(participants), participant=list(participants), init_noise=init_noise,
+                               options=options, **env_kwargs)
+    eps = _run_episodes(model, venv, seed, deterministic)
+    return [_evaluation(cfg, [episode_stats(ep, options.window_s, cfg.target_stride_m)])
+            for cfg, ep in zip(venv.configs, eps)]
+
+
+def _evaluation(cfg: Any, episodes: list[EpisodeStats]) -> Evaluation:
+    """The :class:`Evaluation` of one runner's episodes (``cfg``: its env config)."""
+    n_episodes = len(episodes)
     returns = [e.total_reward for e in episodes]
     falls = [e.status for e in episodes if e.status != "ok"]
 
@@ -259,4 +281,4 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
     )
 
 
-__all__ = ["Evaluation", "EpisodeStats", "evaluate_policy", "episode_stats", "FALL_SCORE"]
+__all__ = ["Evaluation", "EpisodeStats", "evaluate_policy", "evaluate_runners", "episode_stats", "FALL_SCORE"]

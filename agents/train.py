@@ -5,6 +5,7 @@
     python train.py --participant P1 --seed 2 --json p1.json
     python train.py --participant P3 --hyperparams step.n_epochs:5 episode.learning_rate:1e-3
     python train.py --resume logs/ppo/SlipRun-v1_P3_1  # continue an interrupted run
+    python train.py --population                       # the generalist (agents/train_population.py)
 
 Kitagawa et al. (Appl. Sci. 2025, 15(6), 3221) tune the motion-tactics weights of each runner by
 an exhaustive grid (section 3.2.3) and name automatic tuning as future work. This script trains
@@ -107,6 +108,8 @@ def parse_args(argv: Sequence[str] | None = None) -> Args:
 def _parse(argv: Sequence[str] | None) -> Args:
     ap = Parser(prog="train.py", description=__doc__.split("\n\n")[0] if __doc__ else None)
     add_flags(ap, Args)
+    ap.add_argument("--population", action="store_true",
+                    help="train the generalist on the runner population instead (train.py --population --help)")
     ns = ap.parse_args(argv)
     if ns.resume is not None:
         args = resumed_args(ns.resume, json=ns.json, progress=ns.progress)
@@ -457,6 +460,11 @@ def write_comparison(study: Study, rows: list[dict[str, Any]], t_start: float) -
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--population" in argv:  # the generalist: agents/train_population.py
+        from .train_population import entry as population_entry
+
+        return population_entry([a for a in argv if a != "--population"])
     args = parse_args(argv)
     participant = get_participant(args.participant)
     run_dir = start_run(args, participant)

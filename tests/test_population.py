@@ -107,3 +107,18 @@ def test_population_rejects_a_fixed_target():
     for kw in ({"target_stride_m": 0.8}, {"target_cadence_hz": 2.7}, {"e_ref_j": 950.0}):
         with pytest.raises(ValueError, match=f"{next(iter(kw))} must be None with participant='population'"):
             gym.make("SlipRun-v1", participant="population", **kw)
+
+
+def test_initial_apex_is_the_apex_a_seeded_row_starts_from():
+    from slip_env.env import SlipRunV1Env
+    from slip_env.env.core import initial_apex
+    from slip_env.model import kernel as K
+
+    p = draw_runner("test", 4).participant
+    env = SlipRunV1Env(p, init_noise=0.7)
+    env.reset(seed=5)
+    s = env.kernel_state
+    theta0, vx0, y0 = initial_apex(p, 0.7, np.random.default_rng(5))
+    assert (s[K.S_TH], s[K.S_VX], s[K.S_Y]) == (theta0, vx0, y0)
+    assert initial_apex(p, 0.0, np.random.default_rng(5)) == (p.theta0_rad, p.vx0_mps, p.y0_m)
+    assert theta0 != p.theta0_rad

@@ -62,3 +62,33 @@ SlipRun-v0-episode:
   lr_power: 1.0
   lr_final_fraction: 0.0
   bandit_reward: log
+
+SlipRun-v1-population:
+  # The generalist (python train.py --population; agents/generalist.py): PPO from scratch on
+  # SlipRun-v1 with a new training runner of slip_env.population at every reset (one per sub-env)
+  # and init_noise 1. SlipRun-v1's settings with more envs (16, for runner diversity in every
+  # rollout) and a larger budget: one policy for every runner. The first action of an episode
+  # sets the starting strategy; each later one is the step's change of the controls
+  # (action_increment 0.025: weights by up to 0.025, E_ref by up to 1 J per step), an integrator
+  # in the env, so that the policy only has to map errors to corrections (docs/TUNING.md, "The
+  # generalist": with the absolute action, 5 of 32 validation runners met the target at best in
+  # 772k steps; with increments only, 22 of 32, the 10 others falling within a few steps).
+  n_envs: 16
+  n_timesteps: !!float 3e6
+  policy: MlpPolicy
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: lin_3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[64, 64])"
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  env_kwargs:
+    participant: population
+    init_noise: 1.0
+    action_increment: 0.025

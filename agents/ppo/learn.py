@@ -117,7 +117,13 @@ def load_policy(phase_dir: str | Path, participant: str | Participant, *, best: 
 def evaluate_phase(policy: Any, participant: str | Participant, decision: str,
                    env_extra: Mapping[str, Any] | None = None, hp: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """One deterministic episode of the phase's env (:func:`agents.evaluate.evaluate_policy`) as an
-    evaluation-curve row (:meth:`agents.evaluate.Evaluation.curve_row`)."""
+    evaluation-curve row (:meth:`agents.evaluate.Evaluation.curve_row`); for
+    ``participant="population"`` (the generalist), its validation set
+    (:func:`agents.generalist.validation_row`)."""
+    if isinstance(participant, str) and participant == "population":
+        from ..generalist import validation_row
+
+        return validation_row(policy, hp)
     return evaluate_policy(policy, env_id=PHASE_ENVS[decision],
                            **env_kwargs_for(participant, decision, env_extra, hp)).curve_row()
 
@@ -130,7 +136,7 @@ class Phase:
     PyTorch's intra-op threads while it trains (None: leave them as they are)."""
 
     name: str
-    participant: Participant
+    participant: Participant | str  # (a Participant, or "population": the generalist)
     decision: str
     out_dir: Path
     seed: int
@@ -234,7 +240,7 @@ def run_phase(phase: Phase) -> PhaseResult:
 
     mon = TrainingMonitor(evaluate=evaluate, schedule=schedule, stop_at=int(phase.budget_steps),
                           eval_freq=phase.eval_freq, progress=phase.progress,
-                          desc=f"{phase.name} {phase.participant.name}")  # (its wall clock starts here)
+                          desc=f"{phase.name} {getattr(phase.participant, 'name', phase.participant)}")  # (its wall clock starts here)
     if ckpt is not None:
         mon.restore(ckpt.monitor)
     if training:

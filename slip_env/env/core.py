@@ -138,15 +138,18 @@ def _put(o, j, x):
 def _pre_step(params, states, cfgs, acts, ctls, goal, active):
     """For each active row: map the action to its controls (every step, or only at the first step
     of an episode when decision="episode"), let the controls in effect follow them (SlipRun-v1,
-    decision="step": ``u += control_filter (goal - u)``, or with ``action_increment`` s > 0
-    ``u += s a`` in action units, kept in the box; else at once) and write K_j = w_j K_j_base
+    decision="step": ``u += control_filter (goal - u)``, or with ``action_increment`` s > 0 the
+    episode's first action at once and each later one as ``u += s a`` in action units, kept in the
+    box; else at once) and write K_j = w_j K_j_base
     and E_ref into the row's parameters. ``goal`` (N, 4) is scratch space."""
     for i in range(params.shape[0]):
         if not active[i]:
             continue
         c = cfgs[i]
         u = ctls[i]
-        if c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0:  # the action is the step's change of the controls
+        if c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0 and states[i, K.S_N] == 0.0:
+            controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)  # first: set
+        elif c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0:  # later: the action is the step's change
             for j in range(3):
                 u[j] = min(max(u[j] + c[C_INCR] * min(max(acts[i, j], -1.0), 1.0), 0.0), 2.0)
             if c[C_EACT] == 1.0:
@@ -654,6 +657,21 @@ class RowUpdate:
     init_noise: np.ndarray | None
 
 
+def initial_apex(p: Participant, init_noise: float, rng: np.random.Generator) -> tuple[float, float, float]:
+    """An episode's initial apex ``(theta0 (rad), vx0 (m/s), y0 (m))``: the participant's (Table 2),
+    perturbed for ``init_noise`` > 0 by U(-1, 1) draws of ``rng`` (three, in that order) times
+    ``init_noise`` times :data:`INIT_NOISE_HALF_WIDTHS`. With ``rng = numpy.random.default_rng(s)``
+    it is the apex an env row seeded with ``s`` starts from (for a given, not drawn, runner)."""
+    theta0, vx0, y0 = p.theta0_rad, p.vx0_mps, p.y0_m
+    if init_noise > 0.0:
+        hw = INIT_NOISE_HALF_WIDTHS
+        u = rng.uniform(-1.0, 1.0, size=3)
+        theta0 = theta0 + math.radians(hw["theta0_deg"]) * init_noise * u[0]
+        vx0 = vx0 + hw["vx0_mps"] * init_noise * u[1]
+        y0 = y0 + hw["y0_m"] * init_noise * u[2]
+    return theta0, vx0, y0
+
+
 class RunnerBatch:
     """N runners' kernel arrays and the compiled step shared by the single and vector envs.
 
@@ -723,18 +741,11 @@ class RunnerBatch:
         generators ``rngs``, one per row in order) with nominal controls; fills their obs. A
         population row (``participant="population"``) first draws its new runner from its generator."""
         rows = np.asarray(rows, dtype=np.int64)
-        hw = INIT_NOISE_HALF_WIDTHS
         for i, rng in zip(rows, rngs):
             if self.configs[i].population:  # a new runner first, from the row's generator
                 self.set_config(i, self.configs[i].draw(rng))
             p = self.configs[i].participant
-            theta0, vx0, y0 = p.theta0_rad, p.vx0_mps, p.y0_m
-            s = self.init_noise[i]
-            if s > 0.0:
-                u = rng.uniform(-1.0, 1.0, size=3)
-                theta0 = theta0 + math.radians(hw["theta0_deg"]) * s * u[0]
-                vx0 = vx0 + hw["vx0_mps"] * s * u[1]
-                y0 = y0 + hw["y0_m"] * s * u[2]
+            theta0, vx0, y0 = initial_apex(p, float(self.init_noise[i]), rng)
             K.init_state(self.params[i], p.k_n_per_m, theta0, p.f_in0_n, 0.0, y0, vx0, self.states[i])
         self.records[rows] = 0.0
         _reset_obs(self.params, self.states, self.cfgs, self.ctls, rows, self.obs)

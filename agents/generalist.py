@@ -1,0 +1,243 @@
+"""The generalist: one PPO policy, trained on the runner population, that tunes a runner it has
+never seen in a single run of SlipRun-v1.
+
+Training (:func:`train_generalist`, ``python train.py --population``): PPO (Stable-Baselines3)
+from scratch, step mode, on ``SlipRun-v1`` with ``participant="population"`` (a new training
+runner of :mod:`slip_env.population` at every reset, one per sub-env) and ``init_noise=1``, with
+the ``SlipRun-v1-population`` entry of ``agents/hyperparams/ppo.yml``. It is one phase of
+:mod:`agents.ppo` (:func:`agents.ppo.run_phase`): the same checkpoints, resume and monitor. Its
+evaluation, the score its best model is kept by, is the validation set :data:`VALIDATION`
+(training-split runners, never a test runner): :func:`validation_row`.
+
+The shipped policy (:data:`SHIPPED_DIR`, ``agents/models/generalist/``) is the trained policy
+exported by :func:`export_policy`: ``policy.npz`` (the actor's weights and the observation
+statistics, plain arrays) and ``policy.json`` (the command, the config, the hyperparameters and
+the training's validation result). :class:`GeneralistPolicy` runs it with numpy alone (no pickle,
+no torch): the deterministic action of SB3's ``MlpPolicy`` (tanh MLP, the Gaussian's mean, clipped
+to the action box) on the normalised observation.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from slip_env.files import write_together
+
+ENTRY = "SlipRun-v1-population"
+"""The hyperparameter entry of the generalist in ``agents/hyperparams/ppo.yml``."""
+
+ENV_ID = "SlipRun-v1"
+
+VALIDATION = {"split": "train", "start": 0, "n": 32, "seed": 0, "init_noise": 1.0}
+"""Training-split runners 0..31 at init_noise 1 (row i seeded with seed + i): the set training
+keeps its best model by. The test split is never seen in training."""
+
+SHIPPED_DIR = Path(__file__).resolve().parent / "models" / "generalist"
+"""Where the shipped generalist lives (``policy.npz``, ``policy.json``)."""
+
+ACTOR_LAYERS = ("mlp_extractor.policy_net.0", "mlp_extractor.policy_net.2", "action_net")
+"""SB3 ``MlpPolicy`` (net_arch [64, 64], tanh) layers of the deterministic action."""
+
+
+# --------------------------------------------------------------------------- evaluation on a set of runners
+@dataclass(frozen=True)
+class SetResult:
+    """A policy on a set of runners: how many met the target (one run each), fell, and the time
+    to target of those that met it (median, 90th percentile, max; None if none did)."""
+
+    n: int
+    met: int
+    falls: int
+    time_median_s: float | None
+    time_p90_s: float | None
+    time_max_s: float | None
+    steps: int
+
+    @property
+    def success_rate(self) -> float:
+        return self.met / self.n
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"n": self.n, "met": self.met, "falls": self.falls, "success_rate": self.success_rate,
+                "time_median_s": self.time_median_s, "time_p90_s": self.time_p90_s,
+                "time_max_s": self.time_max_s, "steps": self.steps}
+
+
+def met_in_run(ev: Any) -> bool:
+    """One run of a runner met its target: no fall, the steady window within the target
+    (:func:`slip_env.measure.meets_target`) and a time to target (every stride from then on within
+    the stride tolerance)."""
+    ep = ev.episodes[0]
+    return bool(ev.meets_target and ep.time_to_target_s is not None)
+
+
+def summarize(evals: Sequence[Any]) -> SetResult:
+    """:class:`SetResult` of one-episode evaluations (:func:`agents.evaluate.evaluate_runners`)."""
+    met = [e for e in evals if met_in_run(e)]
+    times = np.array([e.episodes[0].time_to_target_s for e in met], dtype=np.float64)
+
+    def q(p: float) -> float | None:
+        return None if len(times) == 0 else float(np.percentile(times, p))
+
+    return SetResult(n=len(evals), met=len(met), falls=sum(e.n_falls for e in evals), time_median_s=q(50),
+                     time_p90_s=q(90), time_max_s=None if len(times) == 0 else float(times.max()),
+                     steps=int(sum(e.episodes[0].steps for e in evals)))
+
+
+def validation_runners() -> list[Any]:
+    from slip_env.population import draw_runner
+
+    v = VALIDATION
+    return [draw_runner(v["split"], i).participant for i in range(v["start"], v["start"] + v["n"])]
+
+
+def validation_row(policy: Any, hp: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The training monitor's evaluation of the generalist: :data:`VALIDATION`'s runners, one
+    deterministic run each, as an evaluation-curve row. ``window_reward`` (the score the best
+    model is kept by) is the share that met the target minus 0.001 x their median time to target
+    in seconds (fewer seconds break ties); ``meets_target``: all of them met it."""
+    from .evaluate import evaluate_runners
+
+    env_kw = {k: v for k, v in dict((hp or {}).get("env_kwargs") or {}).items() if k not in ("participant", "init_noise")}
+    evals = evaluate_runners(policy, validation_runners(), seed=VALIDATION["seed"],
+                             init_noise=VALIDATION["init_noise"], env_id=ENV_ID, **env_kw)
+    r = summarize(evals)
+    score = r.success_rate - 0.001 * (r.time_median_s if r.time_median_s is not None else 60.0)
+    errs = [e.stride_error_m for e in evals if e.n_falls == 0]
+    return {"status": "ok", "steps": r.steps, "return": float(np.mean([e.mean_return for e in evals])),
+            "window_reward": score, "n_window": 0, "success_rate": r.success_rate, "met": r.met,
+            "falls": r.falls, "time_median_s": r.time_median_s, "time_p90_s": r.time_p90_s,
+            "stride_error_m": float(np.median(np.abs(errs))) if errs else math.nan,
+            "meets_target": r.met == r.n}
+
+
+# --------------------------------------------------------------------------- training
+def generalist_hyperparams(path: str | Path | None = None) -> dict[str, Any]:
+    """The ``SlipRun-v1-population`` entry (a copy)."""
+    from .ppo.hyperparams import YAML_PATH, load_hyperparams
+
+    entries = load_hyperparams(YAML_PATH if path is None else path)
+    if ENTRY not in entries:
+        raise ValueError(f"{path or YAML_PATH} has no {ENTRY} entry")
+    return dict(entries[ENTRY])
+
+
+def generalist_phase(run_dir: str | Path, *, seed: int = 0, timesteps: int | None = None, eval_freq: int = 100_000,
+                     hp: Mapping[str, Any] | None = None, progress: bool = True, torch_threads: int | None = 1) -> Any:
+    """The :class:`agents.ppo.Phase` of the generalist in ``run_dir/generalist``."""
+    from .ppo.learn import Phase, budget_steps
+
+    hp = generalist_hyperparams() if hp is None else dict(hp)
+    return Phase(name="generalist", participant="population", decision="step", out_dir=Path(run_dir) / "generalist",
+                 seed=seed, hp=hp, budget_steps=budget_steps(hp, timesteps), eval_freq=eval_freq, progress=progress,
+                 torch_threads=torch_threads)
+
+
+def train_generalist(run_dir: str | Path, **kwargs: Any) -> Any:
+    """Train (or resume) the generalist in ``run_dir/generalist`` (:func:`generalist_phase`'s
+    arguments); returns the :class:`agents.ppo.PhaseResult`."""
+    from .ppo.learn import run_phase
+
+    return run_phase(generalist_phase(run_dir, **kwargs))
+
+
+# --------------------------------------------------------------------------- the exported policy
+def export_policy(phase_dir: str | Path, out_dir: str | Path, record: Mapping[str, Any]) -> list[Path]:
+    """Write the phase's best policy as ``out_dir/policy.npz`` (actor weights ``<layer>.weight`` /
+    ``.bias`` of :data:`ACTOR_LAYERS`, ``obs_mean``, ``obs_var``, ``clip_obs``, ``epsilon``) and
+    ``out_dir/policy.json`` (``record``: command, config, result), together. Read without pickle."""
+    from .ppo.checkpoint import model_weights, npz_bytes, read_npz
+
+    phase_dir = Path(phase_dir)
+    weights = model_weights(phase_dir / "best_model.zip")
+    stats = read_npz((phase_dir / "best_vecnormalize.npz").read_bytes(), phase_dir / "best_vecnormalize.npz")
+    arrays: dict[str, np.ndarray] = {}
+    for layer in ACTOR_LAYERS:
+        for part in ("weight", "bias"):
+            arrays[f"{layer}.{part}"] = weights[f"{layer}.{part}"].detach().cpu().numpy().astype(np.float32)
+    arrays["obs_mean"] = stats["obs_rms.mean"].astype(np.float64)
+    arrays["obs_var"] = stats["obs_rms.var"].astype(np.float64)
+    arrays["clip_obs"] = np.asarray(float(stats["clip_obs"]))
+    arrays["epsilon"] = np.asarray(float(stats["epsilon"]))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    from slip_env.files import json_text
+
+    return write_together([(out / "policy.npz", npz_bytes(arrays)), (out / "policy.json", json_text(dict(record)))])
+
+
+class GeneralistPolicy:
+    """The exported generalist (:func:`export_policy`) with SB3's ``predict``: observations (19,)
+    or (n, 19) of SlipRun-v1 -> deterministic actions (4,) or (n, 4), numpy only.
+
+    ``path``: a directory with ``policy.npz`` and ``policy.json`` (default: the shipped one,
+    :data:`SHIPPED_DIR`). ValueError naming the file if it is missing or not such a policy.
+    ``env_kwargs``: the SlipRun-v1 settings it was trained with (``policy.json``), which every run
+    of it must use (:func:`run_generalist`)."""
+
+    def __init__(self, path: str | Path | None = None):
+        d = SHIPPED_DIR if path is None else Path(path)
+        npz, js = d / "policy.npz", d / "policy.json"
+        for f in (npz, js):
+            if not f.is_file():
+                raise ValueError(f"--policy: {str(f)!r} does not exist (a generalist directory holds policy.npz "
+                                 f"and policy.json)")
+        try:
+            with np.load(npz, allow_pickle=False) as z:
+                a = {k: z[k] for k in z.files}
+            self.record = json.loads(js.read_text())
+        except Exception as e:  # noqa: BLE001 (zip, format and JSON errors alike: the file cannot be used)
+            raise ValueError(f"--policy: {str(d)!r} is not a generalist policy ({type(e).__name__}: {e})") from None
+        need = [f"{layer}.{p}" for layer in ACTOR_LAYERS for p in ("weight", "bias")]
+        need += ["obs_mean", "obs_var", "clip_obs", "epsilon"]
+        missing = [k for k in need if k not in a]
+        if missing:
+            raise ValueError(f"--policy: {str(npz)!r} lacks {', '.join(missing)}")
+        self.layers = [(a[f"{layer}.weight"].astype(np.float64), a[f"{layer}.bias"].astype(np.float64))
+                       for layer in ACTOR_LAYERS]
+        self.obs_mean, self.obs_var = a["obs_mean"], a["obs_var"]
+        self.clip_obs, self.epsilon = float(a["clip_obs"]), float(a["epsilon"])
+        self.path = d
+        kw = self.record.get("env_kwargs") if isinstance(self.record, dict) else None
+        self.env_kwargs: dict[str, Any] = {k: v for k, v in dict(kw or {}).items()
+                                           if k not in ("participant", "init_noise")}
+        """The env settings it was trained with (e.g. ``action_increment``), to run it with."""
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """VecNormalize's observation transform with the saved statistics."""
+        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon), -self.clip_obs, self.clip_obs)
+
+    def actions(self, obs: Any) -> np.ndarray:
+        x = self.normalize(np.asarray(obs, dtype=np.float64))
+        *hidden, (w_out, b_out) = self.layers
+        for w, b in hidden:
+            x = np.tanh(x @ w.T + b)
+        return np.clip(x @ w_out.T + b_out, -1.0, 1.0).astype(np.float32)
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        obs = np.asarray(observation)
+        return (self.actions(obs[None])[0] if obs.ndim == 1 else self.actions(obs)), None
+
+    def __repr__(self) -> str:
+        return f"GeneralistPolicy({str(self.path)!r})"
+
+
+def run_generalist(policy: "GeneralistPolicy", participants: Sequence[Any], *, seed: int = 0,
+                   init_noise: float = 0.0) -> list[Any]:
+    """One deterministic run of SlipRun-v1 per runner with the generalist, in the env settings it
+    was trained with (:attr:`GeneralistPolicy.env_kwargs`); row i seeded with seed + i."""
+    from .evaluate import evaluate_runners
+
+    return evaluate_runners(policy, list(participants), seed=seed, init_noise=init_noise, env_id=ENV_ID,
+                            **policy.env_kwargs)
+
+
+__all__ = ["ENTRY", "run_generalist", "VALIDATION", "SHIPPED_DIR", "SetResult", "GeneralistPolicy", "met_in_run", "summarize",
+           "validation_row", "generalist_phase", "train_generalist", "export_policy"]

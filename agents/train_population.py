@@ -1,0 +1,156 @@
+"""Train the generalist (the logic of ``python train.py --population``).
+
+    python train.py --population                       # defaults: 3M steps, ~15 minutes on 2 cores
+    python train.py --population --seed 1 --timesteps 1000000
+    python train.py --population --resume logs/ppo/SlipRun-v1-population_1
+
+One PPO policy (Stable-Baselines3), trained from scratch, step mode, on ``SlipRun-v1`` with
+``participant="population"`` (a new training runner of :mod:`slip_env.population` at every reset,
+one per sub-env, ``init_noise=1``); hyperparameters: the ``SlipRun-v1-population`` entry of
+``agents/hyperparams/ppo.yml``, overridden with ``--hyperparams key:value``. Its best model is
+kept by the validation set (:data:`agents.generalist.VALIDATION`, training-split runners). Every
+setting is a field of :class:`Args` (the command line, its defaults and the logged config).
+Everything lands in ``<log-folder>/ppo/SlipRun-v1-population_<n>/`` (RL Zoo's layout):
+
+    config.json        resolved settings (arguments, hyperparameters, the command)
+    generalist/        the PPO phase (progress.json, checkpoint/, model.zip, best_*, evaluations.*)
+    policy/            the exported best policy: policy.npz, policy.json (agents.generalist.export_policy;
+                       what ``python -m agents.tune --policy <run>/policy`` reads)
+
+``--resume DIR`` continues an interrupted run with DIR's settings and gives what the uninterrupted
+run gives (the checkpoints of :mod:`agents.ppo`). The shipped policy (``agents/models/generalist``)
+is ``policy/`` of ``python train.py --population`` with the defaults (its policy.json says so).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
+from slip_env.cli.common import Parser, check_output_dir, run
+from slip_env.files import atomic_write_json
+
+RUN_PREFIX = "SlipRun-v1-population"
+"""Run directories are ``<log-folder>/ppo/SlipRun-v1-population_<n>``."""
+LABEL = "train.py --population: "
+
+
+@dataclass
+class Args:
+    """The generalist's settings: the command line (one flag each), its defaults, the logged config."""
+
+    seed: int = setting(0, "seed of PPO and its envs", low=0)
+    timesteps: int | None = setting(None, "PPO budget in simulated running steps, evaluations included (none: "
+                                          "the entry's n_timesteps, 3,000,000)", low=1)
+    eval_freq: int = setting(100_000, "validation (and checkpoint) every this many simulated steps; 0 = only at "
+                                      "the end", low=0)
+    log_folder: str = setting("logs", "runs go to <log-folder>/ppo/SlipRun-v1-population_<n>/")
+    resume: str | None = setting(None, "continue the run in this directory with its saved settings", metavar="PATH")
+    progress: bool = setting(True, "progress bar", negate="--no-progress")
+    hyperparam_overrides: tuple[str, ...] = setting((), "override hyperparameters of the SlipRun-v1-population "
+                                                        "entry: key:value ...", flag="--hyperparams", nargs="+",
+                                                    metavar="KEY:VALUE")
+    hyperparams: dict[str, Any] = setting(default_factory=dict, cli=False, help="resolved hyperparameters")
+
+    def __post_init__(self) -> None:
+        check_settings(self, label=flag_of)
+
+
+def resolve_hyperparams(args: Args) -> dict[str, Any]:
+    from .generalist import generalist_hyperparams
+    from .ppo.hyperparams import apply_overrides, check_hyperparams, parse_overrides
+
+    hp = {"population": generalist_hyperparams()}
+    hp = apply_overrides(hp, parse_overrides(list(args.hyperparam_overrides), ("population",)))
+    check_hyperparams(hp)
+    return hp["population"]
+
+
+def parse_args(argv: Sequence[str] | None) -> Args:
+    ap = Parser(prog="train.py --population", description=__doc__.split("\n\n")[0] if __doc__ else None)
+    add_flags(ap, Args)
+    ns = ap.parse_args(argv)
+    if ns.resume is not None:
+        cfg = Path(ns.resume) / "config.json"
+        try:
+            saved = json.loads(cfg.read_text())["args"]
+            args = Args(**{k: (tuple(v) if k == "hyperparam_overrides" else v) for k, v in saved.items()})
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise ValueError(f"--resume: cannot read the settings in {str(cfg)!r} ({e})") from None
+        args.resume, args.progress = ns.resume, ns.progress
+        if args.hyperparams != resolve_hyperparams(args):
+            raise ValueError(f"--resume: {str(cfg)!r} holds other hyperparameters than its overrides give")
+        return args
+    args = from_flags(Args, ns)
+    args.hyperparams = resolve_hyperparams(args)
+    check_output_dir("--log-folder", args.log_folder)
+    return args
+
+
+def new_run_dir(log_folder: str) -> Path:
+    """``<log_folder>/ppo/SlipRun-v1-population_<n>`` with the next free n (RL Zoo's rule)."""
+    base = Path(log_folder) / "ppo"
+    base.mkdir(parents=True, exist_ok=True)
+    n = 1
+    while True:
+        d = base / f"{RUN_PREFIX}_{n}"
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            n += 1
+
+
+def command_line(args: Args) -> str:
+    """The command that makes this run (what policy.json records)."""
+    parts = ["python", "train.py", "--population", "--seed", str(args.seed)]
+    if args.timesteps is not None:
+        parts += ["--timesteps", str(args.timesteps)]
+    if args.eval_freq != 100_000:
+        parts += ["--eval-freq", str(args.eval_freq)]
+    if args.hyperparam_overrides:
+        parts += ["--hyperparams", *args.hyperparam_overrides]
+    return " ".join(parts)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from dataclasses import asdict
+
+    args = run(LABEL, lambda: parse_args(argv))  # type: ignore[arg-type,return-value]
+    if args.resume is not None:
+        run_dir = Path(args.resume)
+    else:
+        run_dir = new_run_dir(args.log_folder)
+        atomic_write_json(run_dir / "config.json", {"args": asdict(args), "command": command_line(args)})
+    print(f"run directory: {run_dir}", flush=True)
+    from .generalist import VALIDATION, export_policy, train_generalist
+
+    t0 = time.perf_counter()
+    res = train_generalist(run_dir, seed=args.seed, timesteps=args.timesteps, eval_freq=args.eval_freq,
+                           hp=args.hyperparams, progress=args.progress)
+    record = {"command": command_line(args), "config": asdict(args), "env_id": "SlipRun-v1",
+              "env_kwargs": dict(args.hyperparams.get("env_kwargs") or {}),
+              "validation": res.final, "training_steps": res.training_steps, "strides_simulated": res.strides_simulated,
+              "wall_s": res.wall_s}
+    export_policy(run_dir / "generalist", run_dir / "policy", record)
+    f = res.final
+    t = "-" if f.get("time_median_s") is None else f"{f['time_median_s']:.1f} s"
+    print(f"validation ({f['met']} of {VALIDATION['n']} runners met "
+          f"the target, {f['falls']} fell, median time to target {t}) at {f['env_steps']:,} steps; "
+          f"{res.strides_simulated:,} strides simulated in {time.perf_counter() - t0:.0f} s", flush=True)
+    print(f"policy: {run_dir / 'policy'} (python -m agents.tune --participant P3 --policy {run_dir / 'policy'})")
+    return 0
+
+
+def entry(argv: Sequence[str]) -> int:
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        print("interrupted: PPO checkpoints are kept; continue with train.py --population --resume <run directory>",
+              file=sys.stderr)
+        return 130

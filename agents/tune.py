@@ -1,0 +1,126 @@
+"""Tune one runner with the generalist in a single run.
+
+    python -m agents.tune --participant runner.toml [--policy DIR] [--json FILE]
+
+One run of SlipRun-v1 (60 s) with the generalist policy (default: the shipped one,
+``agents/models/generalist/``; :mod:`agents.generalist`) on the runner, whose ``[experiment]``
+table gives the targets. Prints the steady strategy (weights and E_ref, the means over the steady
+window), stride, cadence and amplitude against the targets, the time to target (the apex time from
+which every stride stays within 2 mm of the target; ``-`` if never) and the cost (strides
+simulated). ``--json`` writes the same as a JSON object: ``status`` (``met``: no fall and the
+steady window within the target, ``not_met``, or the fall's reason), ``participant``, ``weights``,
+``e_ref_j``, ``stride_m``, ``cadence_hz``, ``amplitude_mm``, the targets and errors,
+``time_to_target_s`` (null if never reached), ``strides_simulated``, ``wall_s`` and ``policy``.
+Exit status 0 whatever the outcome; 2 with one line on stderr for bad input (checked first).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+from slip_env.checks import check_int, check_range
+from slip_env.cli.common import Parser, check_output, run
+from slip_env.model.participants import get_participant
+
+LABEL = "tune: "
+
+
+@dataclass
+class Args:
+    participant: str
+    policy: str | None = None
+    json: str | None = None
+    init_noise: float = 0.0
+    seed: int = 0
+
+
+def parse_args(argv: Sequence[str] | None) -> Args:
+    ap = Parser(prog="python -m agents.tune", description=__doc__.split("\n\n")[0] if __doc__ else None)
+    ap.add_argument("--participant", required=True, help="P1-P4 or a runner's .toml (with [experiment] targets)")
+    ap.add_argument("--policy", default=None, help="a generalist directory (policy.npz, policy.json); default the shipped one")
+    ap.add_argument("--json", default=None, help="write the result as JSON here")
+    ap.add_argument("--init-noise", type=float, default=0.0, help="initial-state perturbation in [0, 1] (default 0)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the initial-state perturbation (>= 0)")
+    ns = ap.parse_args(argv)
+    return Args(participant=ns.participant, policy=ns.policy, json=ns.json, init_noise=ns.init_noise, seed=ns.seed)
+
+
+def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed: int = 0) -> dict[str, Any]:
+    """The generalist's run on ``participant`` as the JSON-ready result (see the module docstring)."""
+    from .generalist import GeneralistPolicy, met_in_run, run_generalist
+
+    pol = policy if policy is not None else GeneralistPolicy()
+    p = get_participant(participant)
+    target = p.targets()
+    t0 = time.perf_counter()
+    ev = run_generalist(pol, [p], seed=seed, init_noise=init_noise)[0]
+    wall = time.perf_counter() - t0
+    ep = ev.episodes[0]
+
+    def num(x: float) -> float | None:
+        return float(x) if math.isfinite(x) else None
+
+    status = ev.status if ev.n_falls else ("met" if met_in_run(ev) else "not_met")
+    return {
+        "status": status, "participant": p.name, "weights": [num(w) for w in ev.weights], "e_ref_j": num(ev.e_ref_j),
+        "stride_m": num(ev.stride_m), "cadence_hz": num(ev.cadence_hz), "amplitude_mm": num(ev.amplitude_mm),
+        "target_stride_m": target.stride_m, "target_cadence_hz": target.cadence_hz,
+        "target_amplitude_mm": target.amplitude_mm, "stride_error_m": num(ev.stride_error_m),
+        "cadence_error_hz": num(ev.cadence_error_hz), "amplitude_error_mm": num(ev.amplitude_error_mm),
+        "time_to_target_s": ep.time_to_target_s, "steps_to_target": ep.steps_to_target,
+        "strides_simulated": int(ep.steps), "wall_s": round(wall, 4), "init_noise": init_noise, "seed": seed,
+        "policy": str(getattr(pol, "path", pol)),
+    }
+
+
+def report(r: dict[str, Any]) -> str:
+    def f(x: float | None, fmt: str) -> str:
+        return "-" if x is None else format(x, fmt)
+
+    w = r["weights"]
+    err_s = None if r["stride_error_m"] is None else r["stride_error_m"] * 1e3
+    tt = "-" if r["time_to_target_s"] is None else f"{r['time_to_target_s']:.1f} s (step {r['steps_to_target']})"
+    return "\n".join([
+        f"runner {r['participant']}: one run of SlipRun-v1 with {r['policy']}",
+        f"steady strategy: w_k {f(w[0], '.3f')}, w_theta {f(w[1], '.3f')}, w_f {f(w[2], '.3f')}, "
+        f"E_ref {f(r['e_ref_j'], '.1f')} J",
+        f"{'':16}{'run':>9}{'target':>9}{'error':>10}",
+        f"{'stride (m)':16}{f(r['stride_m'], '9.4f')}{r['target_stride_m']:9.4f}{f(err_s, '+8.2f'):>8} mm",
+        f"{'cadence (1/s)':16}{f(r['cadence_hz'], '9.4f')}{r['target_cadence_hz']:9.4f}"
+        f"{f(r['cadence_error_hz'], '+10.4f'):>10}",
+        f"{'amplitude (mm)':16}{f(r['amplitude_mm'], '9.1f')}{r['target_amplitude_mm']:9.1f}"
+        f"{f(r['amplitude_error_mm'], '+10.1f'):>10}",
+        f"time to target: {tt}",
+        f"cost: {r['strides_simulated']} strides simulated, {r['wall_s']:.3f} s",
+        f"status: {r['status']}",
+    ])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    def command() -> int:
+        a = parse_args(argv)
+        check_range("--init-noise", a.init_noise, 0.0, 1.0)
+        check_int("--seed", a.seed, 0, 2**32 - 1)
+        check_output("--json", a.json)
+        p = get_participant(a.participant)
+        p.targets()  # (the runner needs [experiment] targets)
+        from .generalist import GeneralistPolicy
+
+        pol = GeneralistPolicy(a.policy)
+        r = tune(p, pol, init_noise=a.init_noise, seed=a.seed)
+        print(report(r))
+        if a.json is not None:
+            from slip_env.files import atomic_write_json
+
+            atomic_write_json(a.json, r)
+        return 0
+
+    return run(LABEL, command)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,270 @@
+"""The generalist on held-out runners, against the simplest tuners that could do the job.
+
+    python benchmarks/bench_generalist.py [--policy DIR] [--out DIR] [--n-test 200] [--n-cmaes 20]
+
+Runners (the same for every method, with the same initial states):
+  * ``test``: test-population runners 0..n-1 (:func:`slip_env.population.test_runners`, never
+    trained on) at ``init_noise=1``, runner i's initial state drawn with seed i;
+  * ``paper``: P1-P4 and the identified P2 of issue 5 (a synthetic NOISY trial, identified), from
+    their nominal initial apex (init_noise 0).
+
+Methods, each one run of 60 s per runner unless said otherwise:
+  * ``generalist``: the shipped generalist (or ``--policy``), SlipRun-v1;
+  * ``integral``: the online integral tuner on E_ref (:class:`agents.baseline.IntegralTuner`,
+    SlipRun-v0 step mode), its gain chosen on training-population runners (the best share met,
+    then the shortest median time to target, over :data:`GAINS_J_PER_M`);
+  * ``tactics``: the analytic tactics alone, weights 1 at the physical energy estimate E*
+    (SlipRun-v1's neutral action), no tuning;
+  * ``cmaes``: CMA-ES per runner over the constant strategy (1,200 runs of 60 s at most, stopped
+    at the target), its result then run once from the runner's initial state; on the first
+    ``--n-cmaes`` test runners; its cost is its runs' steps plus that run.
+
+Per method: runners that met the target in their run (no fall, steady window within +-2 mm and
++-0.01 steps/s, and a time to target), falls, time to target (median, 90th percentile, max, over
+those that met it), simulated steps and wall time per runner. Prints one table, writes
+``generalist.json`` and ``generalist.png`` (the share of runners at target against time) in --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+GAINS_J_PER_M = (5.0, 10.0, 15.0, 20.0)
+"""The integral tuner's gains tried on the training population."""
+GAIN_RUNNERS = (100_000, 100_050)
+"""Training-population indices the gain is chosen on (not the generalist's validation set)."""
+
+
+def one_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def row_of(name: str, evals: list[Any], wall_s: float, extra_steps: int = 0) -> dict[str, Any]:
+    from agents.generalist import summarize
+
+    r = summarize(evals).as_dict()
+    n = len(evals)
+    return {"method": name, **r, "steps_per_runner": (r["steps"] + extra_steps) / n, "wall_per_runner_s": wall_s / n}
+
+
+def integral_evals(runners: list[Any], gain: float, seeds: list[int], init_noise: float) -> list[Any]:
+    from agents.baseline import IntegralTuner
+    from agents.evaluate import evaluate_policy
+
+    return [evaluate_policy(IntegralTuner(p, gain_j_per_m=gain), p, seed=s, init_noise=init_noise,
+                            env_id="SlipRun-v0", decision="step") for p, s in zip(runners, seeds)]
+
+
+class Neutral:
+    """SlipRun-v1's neutral action: weights 1 at E* (the analytic tactics, untuned)."""
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        obs = np.asarray(obs)
+        return np.zeros((*obs.shape[:-1], 4), dtype=np.float32), None
+
+
+def choose_gain() -> tuple[float, list[dict[str, Any]]]:
+    from agents.generalist import summarize
+    from slip_env.population import train_runners
+
+    lo, hi = GAIN_RUNNERS
+    runners = train_runners(hi - lo, start=lo)
+    seeds = list(range(len(runners)))
+    rows = []
+    for g in GAINS_J_PER_M:
+        r = summarize(integral_evals(runners, g, seeds, 1.0))
+        rows.append({"gain_j_per_m": g, **r.as_dict()})
+    best = max(rows, key=lambda r: (r["met"], -(r["time_median_s"] or 1e9)))
+    return float(best["gain_j_per_m"]), rows
+
+
+def started_as(p: Any, seed: int, init_noise: float) -> Any:
+    """``p`` with the initial apex an env row seeded with ``seed`` gives it at ``init_noise``."""
+    import math
+
+    from slip_env.env.core import initial_apex
+
+    theta0, vx0, y0 = initial_apex(p, init_noise, np.random.default_rng(seed))
+    return p.replace(theta0_deg=math.degrees(theta0), vx0_mps=vx0, y0_m=y0)
+
+
+def cmaes_evals(runners: list[Any], seeds: list[int], init_noise: float) -> tuple[list[Any], int]:
+    """CMA-ES per runner, tuned from the initial apex the runner's episode starts from (a constant
+    strategy's steady stride depends on it), then that strategy's run from there."""
+    from agents.baseline import TacticsPolicy
+    from agents.cmaes import CMAESConfig, run_cmaes
+    from agents.evaluate import evaluate_policy
+
+    evals, cost = [], 0
+    for p, s in zip(runners, seeds):
+        q = started_as(p, s, init_noise)
+        res = run_cmaes(q, CMAESConfig(seed=0, stop_at_target=True, threads=1))
+        cost += res.strides_simulated
+        evals.append(evaluate_policy(TacticsPolicy(res.weights, res.e_ref_j, participant=q), q,
+                                     env_id="SlipRun-v0", decision="step"))
+    return evals, cost
+
+
+class PerRow:
+    """A fixed action per row (SB3-style predict)."""
+
+    def __init__(self, actions: np.ndarray):
+        self.actions = actions.astype(np.float32)
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        return self.actions.copy(), None
+
+
+def survivable(runners: list[Any], noise: float) -> np.ndarray:
+    """Per runner (row i seeded with i): whether any of 81 constant strategies (each weight in
+    {0, 1, 2}, E_ref in {E* - 40, E*, E* + 40} J) runs its 60 s from that initial state without a
+    fall (SlipRun-v0, the strategy applied from the first step). A runner none survives falls
+    before any tactic can act: a fall there is the model's."""
+    import itertools
+
+    from agents.evaluate import evaluate_runners
+    from slip_env.env.core import RunnerConfig, EnvSettingsV1, RewardSpecV1
+
+    e_star = np.array([RunnerConfig.build(p, EnvSettingsV1(), RewardSpecV1(), 1).e_ref_j for p in runners])
+    e_min = np.array([p.e_min_j for p in runners])
+    ok = np.zeros(len(runners), dtype=bool)
+    for w in itertools.product((-1.0, 0.0, 1.0), repeat=3):
+        for de in (-40.0, 0.0, 40.0):
+            a3 = np.clip(2.0 * (e_star + de - e_min) / 300.0 - 1.0, -1.0, 1.0)
+            acts = np.column_stack([np.tile(w, (len(runners), 1)), a3])
+            evals = evaluate_runners(PerRow(acts), runners, seed=0, init_noise=noise, env_id="SlipRun-v0")
+            ok |= np.array([e.n_falls == 0 for e in evals])
+    return ok
+
+
+def plot(path: Path, curves: dict[str, list[Any]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from agents.generalist import met_in_run
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    t = np.linspace(0, 60, 241)
+    for name, evals in curves.items():
+        times = np.array([e.episodes[0].time_to_target_s for e in evals if met_in_run(e)])
+        ax.plot(t, [(times <= x).sum() / len(evals) for x in t], label=f"{name} (n={len(evals)})")
+    ax.set_xlabel("time to target (s)")
+    ax.set_ylabel("share of held-out runners at target")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    def f(x: Any, fmt: str) -> str:
+        return "-" if x is None else format(x, fmt)
+
+    lines = [f"{'runners':8} {'method':11} {'met':>9} {'falls':>6} {'median':>8} {'p90':>7} {'max':>7} "
+             f"{'steps/runner':>13} {'wall/runner':>12}"]
+    for r in rows:
+        lines.append(f"{r['runners']:8} {r['method']:11} {r['met']:>4}/{r['n']:<4} {r['falls']:>6} "
+                     f"{f(r['time_median_s'], '7.1f'):>7}s {f(r['time_p90_s'], '6.1f'):>6}s "
+                     f"{f(r['time_max_s'], '6.1f'):>6}s {r['steps_per_runner']:13,.0f} {r['wall_per_runner_s'] * 1e3:10.1f}ms")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--policy", default=None, help="generalist directory (default: the shipped one)")
+    ap.add_argument("--out", default="bench_generalist", help="output directory")
+    ap.add_argument("--n-test", type=int, default=200, help="test-population runners (1..10000)")
+    ap.add_argument("--n-cmaes", type=int, default=20, help="of them, tuned by CMA-ES too (0..n-test)")
+    a = ap.parse_args(argv)
+    if not 1 <= a.n_test <= 10_000 or not 0 <= a.n_cmaes <= a.n_test:
+        ap.error("--n-test must be in [1, 10000] and --n-cmaes in [0, n-test]")
+    one_thread()
+    from agents.evaluate import evaluate_runners
+    from agents.generalist import GeneralistPolicy, run_generalist
+    from slip_env.files import atomic_write_json
+    from slip_env.model.participants import get_participant
+    from slip_env.population import test_runners
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_v1 import identified_p2
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    gen = GeneralistPolicy(a.policy)
+    t = time.perf_counter()
+    gain, gain_rows = choose_gain()
+    print(f"integral tuner's gain chosen on training runners {GAIN_RUNNERS[0]}..{GAIN_RUNNERS[1] - 1}: "
+          f"{gain:g} J/m ({time.perf_counter() - t:.0f} s)", flush=True)
+    for r in gain_rows:
+        print(f"  g = {r['gain_j_per_m']:4.0f} J/m: {r['met']}/{r['n']} met, {r['falls']} falls, "
+              f"median {r['time_median_s'] if r['time_median_s'] is None else round(r['time_median_s'], 1)} s")
+    sets = {"test": (test_runners(a.n_test), list(range(a.n_test)), 1.0),
+            "paper": ([get_participant(x) for x in ("P1", "P2", "P3", "P4")] + [get_participant(identified_p2(out))],
+                      [0] * 5, 0.0)}
+    rows, curves, per_runner, rows_extra = [], {}, {}, []
+    for set_name, (runners, seeds, noise) in sets.items():
+        methods: dict[str, Any] = {}
+        t = time.perf_counter()
+        methods["generalist"] = (run_generalist(gen, runners, seed=0, init_noise=noise) if noise > 0 else
+                                 [run_generalist(gen, [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
+                                 time.perf_counter() - t, 0)
+        t = time.perf_counter()
+        methods["integral"] = (integral_evals(runners, gain, seeds, noise), time.perf_counter() - t, 0)
+        t = time.perf_counter()
+        methods["tactics"] = (evaluate_runners(Neutral(), runners, seed=0, init_noise=noise) if noise > 0 else
+                              [evaluate_runners(Neutral(), [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
+                              time.perf_counter() - t, 0)
+        k = a.n_cmaes if set_name == "test" else len(runners)
+        if k:
+            t = time.perf_counter()
+            ev, cost = cmaes_evals(runners[:k], seeds[:k], noise)
+            methods["cmaes"] = (ev, time.perf_counter() - t, cost)
+            sub = {m: (v[0][:k], v[1] * k / len(runners), 0) for m, v in methods.items() if m != "cmaes"}
+        for m, (ev, wall, extra) in methods.items():
+            rows.append({"runners": set_name, **row_of(m, ev, wall, extra)})
+        if set_name == "test" and k:
+            for m, (ev, wall, extra) in sub.items():
+                rows.append({"runners": f"test[:{k}]", **row_of(m, ev, wall, extra)})
+        if set_name == "test":
+            curves = {m: v[0] for m, v in methods.items() if m != "cmaes"}
+        per_runner[set_name] = {m: [{"runner": e.participant, "status": e.status, "met": bool(e.meets_target),
+                                     "stride_error_m": e.stride_error_m, "cadence_error_hz": e.cadence_error_hz,
+                                     "time_to_target_s": e.episodes[0].time_to_target_s}
+                                    for e in v[0]] for m, v in methods.items()}
+        print(f"{set_name}: done", flush=True)
+    t = time.perf_counter()
+    surv = survivable(sets["test"][0], 1.0)
+    print(f"test runners some constant strategy runs without a fall: {int(surv.sum())}/{len(surv)} "
+          f"({time.perf_counter() - t:.0f} s)", flush=True)
+    for m in ("generalist", "integral", "tactics"):
+        recs = per_runner["test"][m]
+        fell_surv = sum(1 for r, sv in zip(recs, surv) if sv and r["status"] != "ok")
+        met_surv = sum(1 for r, sv in zip(recs, surv) if sv and r["met"] and r["time_to_target_s"] is not None)
+        rows_extra.append({"method": m, "survivable": int(surv.sum()), "met": met_surv, "falls": fell_surv})
+    text = table(rows) + "\n\non the test runners that some constant strategy runs without a fall:\n" + "\n".join(
+        f"  {r['method']:11} met {r['met']}/{r['survivable']}, falls {r['falls']}" for r in rows_extra)
+    print(text)
+    plot(out / "generalist.png", curves)
+    atomic_write_json(out / "generalist.json", {"gain_j_per_m": gain, "gain_sweep": gain_rows, "rows": rows,
+                                                "runners": per_runner, "policy": str(gen.path), "table": text,
+                                                "survivable": surv.tolist(), "on_survivable": rows_extra})
+    print(f"wrote {out / 'generalist.json'} and {out / 'generalist.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
