@@ -11,7 +11,7 @@ Measured (each ``repeats`` times; the medians are printed and written):
   For reference the bare kernel (``kernel.step_batch_serial`` on the same rows) is printed too.
 * ``ppo_steps_per_s_sliprun`` / ``ppo_steps_per_s_null``: SB3 PPO("MlpPolicy") with SB3's default
   hyperparameters on 8 envs (``SlipRunSB3VecEnv``) and on a null VecEnv with identical spaces
-  that does no work; ``ppo_ratio`` = SlipRun / null (target >= 0.85). Torch uses one thread;
+  that does no work; ``ppo_ratio`` = SlipRun / null, the median over repeats of each repeat's back-to-back ratio (target >= 0.85). Torch uses one thread;
   the two are run alternately to share the machine's load changes.
 * ``ppo_v1_*``: the same for SlipRun-v1 (``SlipRunSB3VecEnv(env_id="SlipRun-v1")`` against a null
   env with v1's 19 observations), once with SB3's defaults and once with the hyperparameters of
@@ -237,10 +237,12 @@ def main(argv: list[str] | None = None) -> int:
         "vector_env_steps_per_s": {str(n): median(v) for n, v in vec.items()},
         "ppo_steps_per_s_sliprun": median(ppo_slip),
         "ppo_steps_per_s_null": median(ppo_null),
-        "ppo_ratio": median(ppo_slip) / median(ppo_null),
+        # each repeat measures SlipRun and the null env back to back: the median of those paired
+        # ratios (the machine's load changes between repeats, so medians of each side would mix them)
+        "ppo_ratio": median([a / b for a, b in zip(ppo_slip, ppo_null)]),
         **{f"ppo_v1_{k}_steps_per_s": median(v) for k, v in v1.items()},
-        "ppo_v1_defaults_ratio": median(v1["defaults_sliprun"]) / median(v1["defaults_null"]),
-        "ppo_v1_yaml_ratio": median(v1["yaml_sliprun"]) / median(v1["yaml_null"]),
+        "ppo_v1_defaults_ratio": median([a / b for a, b in zip(v1["defaults_sliprun"], v1["defaults_null"])]),
+        "ppo_v1_yaml_ratio": median([a / b for a, b in zip(v1["yaml_sliprun"], v1["yaml_null"])]),
     }
     print("\nmedians over", cfg.repeats, "repeats (steps/s):")
     print(f"  single env                 {out['single_env_steps_per_s']:>12,.0f}")
