@@ -69,10 +69,10 @@ SlipRun-v1-population:
   # and init_noise 1. SlipRun-v1's settings with more envs (16, for runner diversity in every
   # rollout) and a larger budget: one policy for every runner. The first action of an episode
   # sets the starting strategy; each later one is the step's change of the controls
-  # (action_increment 0.025: weights by up to 0.025, E_ref by up to 1 J per step), an integrator
-  # in the env, so that the policy only has to map errors to corrections (docs/TUNING.md, "The
-  # generalist": with the absolute action, 5 of 32 validation runners met the target at best in
-  # 772k steps; with increments only, 22 of 32, the 10 others falling within a few steps).
+  # (action_increment 0.1: weights by up to 0.1, E_ref by up to 4 J per step), an integrator in
+  # the env, so that the policy only has to map errors to corrections. 0.1 was chosen among 0.025,
+  # 0.05 and 0.1 on the validation score (docs/TUNING.md, "The generalist": with the absolute
+  # action, 5 of 32 validation runners met the target at best in 772k steps).
   n_envs: 16
   n_timesteps: !!float 3e6
   policy: MlpPolicy
@@ -91,4 +91,4 @@ SlipRun-v1-population:
   env_kwargs:
     participant: population
     init_noise: 1.0
-    action_increment: 0.025
+    action_increment: 0.1

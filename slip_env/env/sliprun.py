@@ -298,7 +298,7 @@ class SlipRunV1Env(SlipRunEnv):
     exploration noise without the lag makes most runs fall within a few steps
     (:data:`slip_env.env.core.CONTROL_FILTER`); ``control_filter=1`` applies each action at once.
 
-    With ``action_increment=s`` (off by default; the generalist's setting is 0.025) the first
+    With ``action_increment=s`` (off by default; the generalist's setting is 0.1) the first
     action of an episode sets the controls at once (as with ``control_filter=1``: the starting
     strategy, chosen from the initial apex) and each later action is the step's change of the
     controls in action units: u <- u + s a (weights by up to s, E_ref by up to s h joules per
