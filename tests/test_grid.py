@@ -3,6 +3,7 @@ backend equals local, best-match criterion, argument errors."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -465,6 +466,53 @@ def test_ray_backend_equals_local(tiny_ref, tmp_path):
     import ray
 
     assert not ray.is_initialized()  # the local Ray it started is shut down again
+
+
+def _closed_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])  # nothing listens there once the socket is closed
+
+
+@pytest.mark.parametrize("address, needle", [
+    ("nohost", "address must be host:port"),
+    ("10.0.0.1:0", "address must be host:port"),
+    ("ray://10.0.0.1:port", "address must be host:port"),
+    ("closed", "no Ray cluster answers there"),
+])
+def test_ray_address_checked_before_work(address, needle, capsys, tmp_path):
+    """--backend ray --address: a malformed address, or one where nothing listens, is one line
+    and exit status 2 within seconds, before any work (ray.init would wait minutes)."""
+    pytest.importorskip("ray")
+    if address == "closed":
+        address = f"127.0.0.1:{_closed_port()}"
+    t0 = time.perf_counter()
+    with pytest.raises(SystemExit) as exc:
+        G.main(["--participant", "P1", "--backend", "ray", "--address", address, "--out", str(tmp_path)])
+    assert time.perf_counter() - t0 < 10.0
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and err.startswith("python -m agents.grid: error: address")
+    assert not any(tmp_path.iterdir())
+    with pytest.raises(ValueError, match=needle):
+        G.run_grid("P1", tmp_path, **TINY, backend="ray", address=address, progress=False)
+    assert not any(tmp_path.iterdir())
+
+
+def test_shard_refuses_other_simulator_code():
+    """A worker whose simulator sources differ from the driver's (a cluster node with another
+    version installed) refuses the shard instead of storing results of other code."""
+    from agents.grid.run import CodeMismatchError, ShardTask, run_shard
+
+    spec = G.GridSpec.build("P1", **TINY, shard_runs=10)
+    task = ShardTask.of(spec, 0)
+    assert task.code == G.code_fingerprint()
+    assert run_shard(task)[1].num_rows == 10
+    other = dataclasses.replace(task, code="0" * 16)
+    with pytest.raises(CodeMismatchError, match=r"differs from the driver's \(0{16}\); install the same sliprun"):
+        run_shard(other)
 
 
 # --------------------------------------------------------------------------- best match

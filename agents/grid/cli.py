@@ -22,7 +22,7 @@ from slip_env.files import atomic_write_json
 from slip_env.measure import SPEED_TOL_MPS
 from slip_env.simulate import DEFAULT_DURATION_S
 
-from .run import BACKENDS, check_backend, run_grid
+from .run import BACKENDS, ClusterLostError, check_backend, run_grid
 from .select import GridSummary, summarize_grid
 from .spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GridSpec
 from .store import ShardWarning, StoreLockedError, grid_store
@@ -126,8 +126,11 @@ def run_command(argv: Sequence[str] | None) -> int:
         print(f"interrupted: {n} of {spec.n_shards} shards are stored in {root}; run the same command to resume",
               file=sys.stderr)
         return 130
-    except StoreLockedError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
+    except (StoreLockedError, ClusterLostError) as e:
+        n = len(grid_store(spec, args.out).finished(verify=False))
+        extra = "" if isinstance(e, StoreLockedError) else (f"; {n} of {spec.n_shards} shards are stored in {root}; "
+                                                            "run the same command to resume")
+        print(f"{PROG}: error: {one_line(e)}{extra}", file=sys.stderr)
         return 1
     wall = time.perf_counter() - t0
     s = summarize_grid(df, spec.participant, args.speed_tol)

@@ -4,13 +4,16 @@ driver alone into the crash-safe store (:mod:`.store`), resumable after any inte
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import json
 import multiprocessing as mp
 import os
 import signal
+import socket
 import threading
 import time
 import uuid
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
@@ -19,15 +22,17 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+import slip_env
 from slip_env.checks import check_choice, check_int
+from slip_env.cli.common import one_line
 from slip_env.files import atomic_write_json
 from slip_env.model.options import STATUS_NAMES, ModelOptions
 from slip_env.model.participants import Participant
 from slip_env.simulate import simulate_batch
 
 from .select import status_counts
-from .spec import GRID_COLUMNS, GridSpec, as_spec, combos
-from .store import grid_store
+from .spec import GRID_COLUMNS, GridSpec, as_spec, code_fingerprint, combos
+from .store import ShardWarning, grid_store
 
 BACKENDS = ("local", "ray")
 """Where the shards run: local worker processes, or Ray tasks."""
@@ -51,16 +56,30 @@ class ShardTask:
     stop: int
     duration_s: float
     options: ModelOptions
+    code: str = ""
+    """The driver's :func:`agents.grid.spec.code_fingerprint` ("": not checked)."""
 
     @classmethod
     def of(cls, spec: GridSpec, i: int) -> "ShardTask":
         a, b = spec.shard_range(i)
-        return cls(i, spec.participant, spec.w_values, spec.e_values, a, b, spec.duration_s, spec.options)
+        return cls(i, spec.participant, spec.w_values, spec.e_values, a, b, spec.duration_s, spec.options,
+                   code_fingerprint())
+
+
+class CodeMismatchError(ValueError):
+    """A worker's simulator sources differ from the driver's (their results would not belong
+    to the grid's signature)."""
 
 
 def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
     """Simulate one shard on one core (``simulate_batch(..., threads=1)``); returns
-    ``(shard index, table, wall seconds)``."""
+    ``(shard index, table, wall seconds)``. Raises :class:`CodeMismatchError` if this process's
+    simulator sources are not the driver's (``task.code``), e.g. a cluster node with another
+    version installed."""
+    if task.code and task.code != code_fingerprint():
+        raise CodeMismatchError(f"this worker's simulator code ({code_fingerprint()}, slip_env in "
+                                f"{Path(slip_env.__file__).parent}) differs from the driver's ({task.code}); "
+                                "install the same sliprun on every node")
     t0 = time.perf_counter()
     run, weights, e_ref = combos(np.asarray(task.w_values), np.asarray(task.e_values), task.start, task.stop)
     out = simulate_batch(task.participant, weights, e_ref, duration_s=task.duration_s, options=task.options, threads=1)
@@ -114,14 +133,19 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 
 # --------------------------------------------------------------------------- backends
-def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[tuple[int, pa.Table, float]]:
+ShardResult = tuple[int, pa.Table, float, "str | None"]
+"""``(shard index, table, wall seconds, node IP or None)`` as a backend yields it."""
+
+
+def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
     if workers == 1 or len(tasks) <= 1:
         for t in tasks:
-            yield run_shard(t)
+            yield (*run_shard(t), None)
         return
     ctx = mp.get_context("spawn")  # numba's threading layer is not fork-safe
     with ctx.Pool(min(workers, len(tasks)), initializer=_worker_init) as pool:
-        yield from pool.imap_unordered(run_shard, tasks, chunksize=1)
+        for result in pool.imap_unordered(run_shard, tasks, chunksize=1):
+            yield (*result, None)
     # leaving the with-block (normally or by an exception) terminates the workers
 
 
@@ -141,7 +165,67 @@ def _import_ray(local: bool) -> Any:
     return ray
 
 
-def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) -> Iterator[tuple[int, pa.Table, float]]:
+RAY_TASK_RETRIES = 3
+"""Ray's own retries of a shard task whose worker or node died (``max_retries``; also what
+lineage reconstruction of a result lost with its node may use)."""
+
+RAY_RESUBMITS = 3
+"""Further submissions of a shard by the driver after Ray gave up on it (its retries spent)."""
+
+RAY_NO_CPU_TIMEOUT_S = 120.0
+"""How long the driver waits with shards pending and no CPU left in the cluster before it gives
+up (:class:`ClusterLostError`); the shards finished until then are stored."""
+
+RAY_WAIT_S = 10.0
+"""How long the driver waits for a shard result before it checks that the cluster still has
+a CPU."""
+
+RAY_ADDRESS_TIMEOUT_S = 5.0
+"""How long :func:`check_ray_address` tries to reach the cluster's GCS port."""
+
+
+class ClusterLostError(RuntimeError):
+    """The Ray cluster can no longer run the grid (no CPU left, or a shard failed too often);
+    every shard finished before is stored, and the same command resumes."""
+
+
+def check_ray_address(address: str) -> str:
+    """``address`` if it is ``auto`` or ``[ray://]host:port`` and, for the latter, a TCP
+    connection to it opens within :data:`RAY_ADDRESS_TIMEOUT_S` (else ValueError, one line):
+    ``ray.init`` would otherwise wait minutes for a cluster that is not there."""
+    if address == "auto":
+        return address
+    hostport = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"address must be host:port (the head's GCS port, e.g. 10.0.0.1:6379), ray://host:port "
+                         f"or auto; got {address!r}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=RAY_ADDRESS_TIMEOUT_S).close()
+    except OSError as e:
+        raise ValueError(f"address {address!r}: no Ray cluster answers there ({e.strerror or e}); start it with "
+                         "ray start --head (docs/GRID.md)") from None
+    return address
+
+
+def _ray_shard(task: ShardTask) -> tuple[int, pa.Table, float, str]:
+    """:func:`run_shard` as a Ray task: also returns the node's IP (for the log)."""
+    import ray
+
+    i, table, wall = run_shard(task)
+    return i, table, wall, ray.util.get_node_ip_address()
+
+
+def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) -> Iterator[ShardResult]:
+    """Run the shards as Ray tasks; yield each shard's result once, in completion order.
+
+    Faults: a task whose worker or node dies is retried by Ray (:data:`RAY_TASK_RETRIES`), a
+    result lost with its node is reconstructed by Ray, and a shard Ray gives up on is submitted
+    again by the driver (:data:`RAY_RESUBMITS`). The driver is the only writer and yields a shard
+    at most once (a second result for a stored shard is dropped), so every shard is stored
+    exactly once. Up to 2 x (workers or the cluster's CPUs now) tasks are in flight, so nodes that
+    join mid-grid get work and a lost node's share moves to the others.
+    """
     ray = _import_ray(address is None)
     started = False
     if not ray.is_initialized():
@@ -154,25 +238,59 @@ def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) 
         started = True
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, _raise_interrupt)  # ray.init installs its own
-    pending: dict[Any, int] = {}
+    retryable = (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError, ray.exceptions.ObjectLostError,
+                 ray.exceptions.OutOfMemoryError)
+    remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES, retry_exceptions=False)(_ray_shard)
+    pending: dict[Any, ShardTask] = {}
+    submissions: dict[int, int] = {}
+    yielded: set[int] = set()
+    queue = list(reversed(tasks))  # pop() takes them in order; failed shards go back on top
+
+    def cluster_cpus() -> int:
+        return int(ray.cluster_resources().get("CPU", 0))
+
+    def fill() -> None:
+        cap = 2 * (workers or max(cluster_cpus(), 1))
+        while queue and len(pending) < cap:
+            t = queue.pop()
+            submissions[t.index] = submissions.get(t.index, 0) + 1
+            pending[remote.remote(t)] = t
+
     try:
-        remote = ray.remote(num_cpus=1, max_retries=3)(run_shard)
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        cap = 2 * (workers or cpus)
-        queue = iter(tasks)
-        for t in queue:
-            pending[remote.remote(t)] = t.index
-            if len(pending) >= cap:
-                break
+        fill()
+        no_cpu_since: float | None = None
         while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=RAY_WAIT_S)
+            if not ready:  # nothing finished for a while: is there still a CPU to run on?
+                if cluster_cpus() > 0:
+                    no_cpu_since = None
+                elif no_cpu_since is None:
+                    no_cpu_since = time.monotonic()
+                elif time.monotonic() - no_cpu_since > RAY_NO_CPU_TIMEOUT_S:
+                    raise ClusterLostError(f"no Ray node with a CPU for {RAY_NO_CPU_TIMEOUT_S:.0f} s, "
+                                           f"{len(pending) + len(queue)} shards left")
+                continue
             ref = ready[0]
-            pending.pop(ref)
-            result = ray.get(ref)
-            nxt = next(queue, None)
-            if nxt is not None:
-                pending[remote.remote(nxt)] = nxt.index
-            yield result
+            task = pending.pop(ref)
+            try:
+                i, table, wall, node = ray.get(ref)
+            except ray.exceptions.RayTaskError as e:  # the shard function itself raised: not a fault
+                cause = e.cause if getattr(e, "cause", None) is not None else e
+                raise ValueError(f"shard {task.index} failed on a Ray worker: {one_line(cause)}") from None
+            except retryable as e:
+                if submissions[task.index] > RAY_RESUBMITS:
+                    raise ClusterLostError(f"shard {task.index} failed {submissions[task.index]} times; last: "
+                                           f"{type(e).__name__}: {one_line(e)[:300]}") from None
+                warnings.warn(ShardWarning(f"shard {task.index}: its Ray task failed ({type(e).__name__}: "
+                                           f"{one_line(e)[:200]}); it will be recomputed (submission "
+                                           f"{submissions[task.index] + 1} of {RAY_RESUBMITS + 1})"), stacklevel=2)
+                queue.append(task)  # Ray gave up on it: submit it again
+                fill()
+                continue
+            if i not in yielded:  # exactly once
+                yielded.add(i)
+                yield i, table, wall, node
+            fill()
     finally:
         for ref in pending:
             with contextlib.suppress(Exception):
@@ -183,12 +301,19 @@ def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) 
 
 # --------------------------------------------------------------------------- run / load
 def check_backend(backend: str, workers: int | None, address: str | None) -> int | None:
-    """Validate the execution settings; returns ``workers`` as an int (or None)."""
+    """Validate the execution settings; returns ``workers`` as an int (or None). With
+    ``backend="ray"``: Ray must be installed, and an ``address`` must answer
+    (:func:`check_ray_address`)."""
     check_choice("backend", backend, BACKENDS)
     if workers is not None:
         workers = check_int("workers", workers, 1)
     if address is not None and backend != "ray":
         raise ValueError("address is only used with backend='ray'")
+    if backend == "ray":
+        if importlib.util.find_spec("ray") is None:
+            raise ValueError("--backend ray needs Ray: pip install '.[ray]'")
+        if address is not None:
+            check_ray_address(address)
     return workers
 
 
@@ -218,8 +343,10 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
 
     Interrupting (Ctrl-C, SIGTERM) raises ``KeyboardInterrupt`` after the workers are
     stopped; every shard finished before that is on disk and is not recomputed on restart.
-    Raises ``ValueError`` on bad arguments and :class:`agents.shards.StoreLockedError` if
-    another process is writing the same grid.
+    With Ray, a lost worker or node costs only its shards' recomputation (:func:`_iter_ray`);
+    :class:`ClusterLostError` if the cluster cannot go on (finished shards stay stored).
+    Raises ``ValueError`` on bad arguments (an unwritable ``out_dir`` included) and
+    :class:`agents.grid.store.StoreLockedError` if another process is writing the same grid.
     """
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
     workers = check_backend(backend, workers, address)
@@ -247,12 +374,13 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
             if tasks:
                 it = _iter_local(tasks, n_workers) if backend == "local" else _iter_ray(tasks, n_workers, address)
                 with contextlib.closing(it), open(root / "log.jsonl", "a") as log:
-                    for i, table, wall in it:
+                    for i, table, wall, node in it:
                         store.write(i, table)
                         n_new += 1
+                        where = {} if node is None else {"node": node}
                         log.write(json.dumps({**session, "shard": i, "rows": table.num_rows,
                                               "steps": int(np.sum(table.column("n_steps").to_numpy())),
-                                              "wall_s": round(wall, 4)}) + "\n")
+                                              "wall_s": round(wall, 4), **where}) + "\n")
                         log.flush()
                         if bar is not None:
                             bar.update(table.num_rows)
