@@ -1,0 +1,227 @@
+"""A Ray cluster of several nodes emulated on one machine, for fault-injection runs of the grid
+(benchmarks/bench_ray.py, tests/test_ray_cluster.py).
+
+Each node is a real ``ray start --block`` process (its own session, so its own process group)
+with its own ``--temp-dir``, ``--num-cpus``, worker-port range and loopback node IP: the head
+is 127.0.0.2, the next nodes 127.0.0.3, 127.0.0.4, ... (all of 127.0.0.0/8 is loopback on Linux;
+Ray replaces 127.0.0.1 itself by the machine's routable address when clusters are enabled, so the
+nodes use the other loopback addresses). Every node runs with ``PYTHONPATH`` set to this
+repository, so its workers import the same simulator code as the driver.
+
+Faults: :meth:`Node.kill_raylet` sends SIGKILL to that node's raylet only (the process found by
+its ``--temp-dir``; its workers die with it), what a crashed machine looks like to the rest of
+the cluster. ``ray stop`` would stop every node on the machine (and other users' Ray), so it is
+never used here. :meth:`Node.stop` ends a node's own process group, by its id.
+
+Only processes started here are signalled, and only by their ids.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+HEAD_IP = "127.0.0.2"
+OBJECT_STORE_BYTES = 200 * 1024**2
+"""Object store per emulated node (a 1,024-run shard's table is about 150 kB)."""
+
+
+def ray_executable() -> str:
+    """The ``ray`` command of this interpreter's environment."""
+    exe = Path(sys.executable).with_name("ray")
+    if exe.exists():
+        return str(exe)
+    found = shutil.which("ray")
+    if found is None:
+        raise RuntimeError("the ray command is not installed (pip install '.[ray]')")
+    return found
+
+
+def free_port(host: str) -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def _cmdline(pid: int) -> list[str]:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    except OSError:
+        return []
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return "X"
+
+
+class Node:
+    """One emulated node: a ``ray start --block`` process group."""
+
+    def __init__(self, name: str, ip: str, temp_dir: Path, args: list[str], env: dict[str, str]):
+        self.name, self.ip, self.temp_dir = name, ip, temp_dir
+        self.dead = False
+        self.log_path = temp_dir.parent / f"{name}.log"
+        self.cmd = [ray_executable(), "start", "--block", f"--node-ip-address={ip}", f"--temp-dir={temp_dir}",
+                    "--disable-usage-stats", *args]
+        with open(self.log_path, "w") as log:
+            self.proc = subprocess.Popen(self.cmd, cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                         start_new_session=True)
+
+    def started(self) -> bool:
+        """``ray start`` has started this node's processes (its log says it now blocks)."""
+        try:
+            return "will now block" in self.log_path.read_text(errors="replace")
+        except OSError:
+            return False
+
+    @property
+    def pgid(self) -> int:
+        return self.proc.pid  # start_new_session: the group of the ray start process
+
+    def raylet_pid(self, timeout_s: float = 60.0) -> int:
+        """The pid of this node's raylet (found by its --temp-dir)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for entry in Path("/proc").iterdir():
+                if not entry.name.isdigit():
+                    continue
+                cmd = _cmdline(int(entry.name))
+                if cmd and cmd[0].endswith("/raylet") and any(str(self.temp_dir) in a for a in cmd) \
+                        and _state(int(entry.name)) not in ("Z", "X"):
+                    return int(entry.name)
+            time.sleep(0.2)
+        raise RuntimeError(f"no raylet of node {self.name} found (log: {self.log_path})")
+
+    def kill_raylet(self) -> int:
+        """SIGKILL this node's raylet (a crashed node); returns its pid."""
+        pid = self.raylet_pid()
+        os.kill(pid, signal.SIGKILL)
+        self.dead = True
+        return pid
+
+    def stop(self, grace_s: float = 5.0) -> None:
+        """End this node: SIGTERM to its process group, SIGKILL after ``grace_s``."""
+        self.dead = True
+        for sig, wait_s in ((signal.SIGTERM, grace_s), (signal.SIGKILL, 10.0)):
+            try:
+                os.killpg(self.pgid, sig)
+            except ProcessLookupError:
+                return
+            try:
+                self.proc.wait(timeout=wait_s)
+            except subprocess.TimeoutExpired:
+                continue
+            if sig == signal.SIGKILL:
+                return
+        # the group's other members (raylet, workers, agents) may outlive the ray start process
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.pgid, signal.SIGKILL)
+
+
+class EmulatedCluster:
+    """A head node plus worker nodes on loopback addresses, each with ``cpus`` CPUs (the head
+    with ``head_cpus``, default ``cpus``; 0 makes a head that only coordinates, as on many real
+    clusters).
+
+    Use as a context manager; :attr:`address` is what ``--address`` takes.
+    """
+
+    def __init__(self, root: str | Path | None = None, cpus: int = 1, head_cpus: int | None = None):
+        self._own_root = root is None
+        self.root = Path(tempfile.mkdtemp(prefix="sliprun_ray_")) if root is None else Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.cpus = int(cpus)
+        self.head_cpus = self.cpus if head_cpus is None else int(head_cpus)
+        self.nodes: list[Node] = []
+        self.port = free_port(HEAD_IP)
+        self.env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0",
+                    "PYTHONPATH": os.pathsep.join([str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])])}
+        self.env.pop("RAY_ADDRESS", None)
+
+    @property
+    def address(self) -> str:
+        return f"{HEAD_IP}:{self.port}"
+
+    @staticmethod
+    def _ports(k: int) -> list[str]:
+        """Node k's share of Ray's default worker-port range 10002-19999 (the nodes share the host)."""
+        lo = 10000 + 2000 * k
+        return [f"--min-worker-port={lo + 2}", f"--max-worker-port={lo + 1999}"]
+
+    def start_head(self) -> Node:
+        args = ["--head", f"--port={self.port}", f"--num-cpus={self.head_cpus}", "--include-dashboard=false",
+                f"--object-store-memory={OBJECT_STORE_BYTES}",
+                *self._ports(0)]
+        node = Node("head", HEAD_IP, self.root / "head", args, self.env)
+        self.nodes.append(node)
+        self.wait_for_nodes()
+        return node
+
+    def add_node(self) -> Node:
+        k = len(self.nodes)
+        ip = f"127.0.0.{2 + k}"
+        args = [f"--address={self.address}", f"--num-cpus={self.cpus}", f"--object-store-memory={OBJECT_STORE_BYTES}",
+                *self._ports(k)]
+        node = Node(f"node{k}", ip, self.root / f"node{k}", args, self.env)
+        self.nodes.append(node)
+        self.wait_for_nodes()
+        return node
+
+    def alive_ips(self) -> set[str]:
+        """IPs of the nodes the cluster counts as alive (asked by a short-lived driver)."""
+        code = ("import ray, sys; ray.init(address=sys.argv[1], log_to_driver=False, logging_level='ERROR'); "
+                "print(' '.join(n['NodeManagerAddress'] for n in ray.nodes() if n['Alive']))")
+        out = subprocess.run([sys.executable, "-c", code, self.address], cwd=REPO, env=self.env, capture_output=True,
+                             text=True, timeout=60)
+        lines = out.stdout.strip().splitlines()
+        return set(lines[-1].split()) if lines else set()
+
+    def wait_for_nodes(self, timeout_s: float = 240.0) -> None:
+        """Until every node started here and not stopped is up and counted alive by the cluster
+        (a node that exits meanwhile is an error)."""
+        deadline = time.monotonic() + timeout_s
+        live = [node for node in self.nodes if not node.dead]
+        while time.monotonic() < deadline:
+            for node in live:
+                if node.proc.poll() is not None:
+                    raise RuntimeError(f"node {node.name} exited ({node.proc.returncode}); log: {node.log_path}")
+            if all(node.started() for node in live):
+                try:
+                    if {node.ip for node in live} <= self.alive_ips():
+                        return
+                except subprocess.TimeoutExpired:
+                    pass
+            time.sleep(1.0)
+        raise RuntimeError(f"the Ray nodes {[n.name for n in live]} are not all alive after {timeout_s:.0f} s "
+                           f"(logs in {self.root})")
+
+    def stop(self) -> None:
+        for node in reversed(self.nodes):
+            node.stop()
+        self.nodes.clear()
+        if self._own_root:
+            shutil.rmtree(self.root, ignore_errors=True)
+
+    def __enter__(self) -> "EmulatedCluster":
+        try:
+            self.start_head()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
