@@ -515,6 +515,22 @@ def test_shard_refuses_other_simulator_code():
         run_shard(other)
 
 
+def test_cluster_recipe_is_a_valid_ray_cluster_config(repo):
+    """docs/ray-cluster.yaml passes Ray's own cluster-launcher checks (what ``ray up`` runs
+    first): the on-premise defaults filled in, then Ray's JSON schema (a misspelt key fails)."""
+    pytest.importorskip("ray")
+    import yaml
+    from ray.autoscaler._private.util import prepare_config, validate_config
+
+    cfg = yaml.safe_load((repo / "docs" / "ray-cluster.yaml").read_text())
+    prepared = prepare_config(cfg)
+    validate_config(prepared)
+    node_type = prepared["available_node_types"][prepared["head_node_type"]]
+    assert node_type["min_workers"] == node_type["max_workers"] == len(cfg["provider"]["worker_ips"])
+    head_port = next(a.split("=")[1] for c in cfg["head_start_ray_commands"] for a in c.split() if a.startswith("--port="))
+    assert any(f"--address=$RAY_HEAD_IP:{head_port}" in c for c in cfg["worker_start_ray_commands"])
+
+
 # --------------------------------------------------------------------------- best match
 def _frame(rows):
     cols = ["run", "w_k", "w_theta", "w_f", "e_ref_j", "status", "stride_m", "cadence_hz", "speed_mps",
