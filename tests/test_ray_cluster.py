@@ -115,7 +115,7 @@ def test_driver_resubmits_when_ray_retries_are_spent(cluster, reference, tmp_pat
     victim.stop()
 
 
-def test_cluster_without_cpu_gives_up_then_resumes(reference, tmp_path, tmp_path_factory, monkeypatch, capsys):
+def test_cluster_without_cpu_gives_up_then_resumes(reference, tmp_path, tmp_path_factory, monkeypatch, capfd):
     """A head that only coordinates (0 CPUs) and one worker node, which dies mid-grid: with no
     CPU left the command gives up after RAY_NO_CPU_TIMEOUT_S with one error line (exit 1) that
     says how many shards are stored; every one of them is intact and the grid is not marked
@@ -128,16 +128,15 @@ def test_cluster_without_cpu_gives_up_then_resumes(reference, tmp_path, tmp_path
         victim = c.add_node()
         argv = [*bench_ray.grid_args(SPEC, tmp_path), "--backend", "ray", "--address", c.address]
         killer, killed = _kill_when_busy(root, victim)
-        capsys.readouterr()
+        capfd.readouterr()
         assert G.main(argv) == 1
         killer.join(timeout=5)
-        err = capsys.readouterr().err.strip().splitlines()
+        err = capfd.readouterr().err
         stored = len(list(root.glob("shard-*.parquet")))
         assert killed and stored < SPEC.n_shards, "the node was not killed mid-grid"
-        assert [line for line in err if "agents.grid" in line] == [err[-1]]
-        assert err[-1] == (f"python -m agents.grid: error: no Ray node with a CPU for 3 s, {SPEC.n_shards - stored} "
-                           f"shards left; {stored} of {SPEC.n_shards} shards are stored in {root}; run the same "
-                           "command to resume")
+        assert err == (f"python -m agents.grid: error: no Ray node with a CPU for 3 s, {SPEC.n_shards - stored} "
+                       f"shards left; {stored} of {SPEC.n_shards} shards are stored in {root}; run the same "
+                       "command to resume\n")  # the whole of stderr, Ray's own lines included
         assert not (root / "complete.json").exists()
         first = bench_ray.checksums(SPEC, tmp_path)
         assert len(first) == stored and all(reference[1][name] == digest for name, digest in first.items())

@@ -180,6 +180,10 @@ RAY_WAIT_S = 10.0
 """How long the driver waits for a shard result before it checks that the cluster still has
 a CPU."""
 
+RAY_LOGGING_LEVEL = "WARNING"
+"""Ray's own log level in the driver: its INFO lines on stderr ("Connecting to existing Ray
+cluster ...") would break the one-line error contract."""
+
 RAY_ADDRESS_TIMEOUT_S = 5.0
 """How long :func:`check_ray_address` tries to reach the cluster's GCS port."""
 
@@ -232,9 +236,9 @@ def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) 
         if address is None:
             ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
                      object_store_memory=RAY_OBJECT_STORE_BYTES, _node_ip_address="127.0.0.1",
-                     log_to_driver=False)
+                     log_to_driver=False, logging_level=RAY_LOGGING_LEVEL)
         else:
-            ray.init(address=address, log_to_driver=False)
+            ray.init(address=address, log_to_driver=False, logging_level=RAY_LOGGING_LEVEL)
         started = True
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, _raise_interrupt)  # ray.init installs its own
