@@ -458,14 +458,22 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig, repo):
 
 
 # --------------------------------------------------------------------------- Ray
-def test_ray_backend_equals_local(tiny_ref, tmp_path):
+def test_ray_backend_equals_local(tiny_ref, tmp_path, monkeypatch):
     pytest.importorskip("ray")
+    from ray._private import ray_constants
+
+    from agents.grid.run import RAY_LOOPBACK_ENV
+
+    monkeypatch.delenv(RAY_LOOPBACK_ENV, raising=False)
     _, ref = tiny_ref
     df = G.run_grid("P1", tmp_path, **TINY, workers=2, backend="ray", progress=False, shard_runs=10)
     pd.testing.assert_frame_equal(df, ref)
     import ray
 
     assert not ray.is_initialized()  # the local Ray it started is shut down again
+    # its loopback-only setting ends with it: a cluster driven later from this process, or a
+    # `ray start --address` launched from it, would otherwise refuse to leave 127.0.0.1
+    assert RAY_LOOPBACK_ENV not in os.environ and ray_constants.ENABLE_RAY_CLUSTER
 
 
 def _closed_port() -> int:

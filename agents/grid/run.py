@@ -149,20 +149,40 @@ def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
     # leaving the with-block (normally or by an exception) terminates the workers
 
 
-def _import_ray(local: bool) -> Any:
-    if local:
-        # Keep a local Ray on loopback: with this set, Ray's node address is 127.0.0.1
-        # (instead of the first routable interface) and all its servers bind there.
-        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+def _import_ray() -> Any:
     try:
         import ray
     except ImportError:
         raise ValueError("--backend ray needs Ray: pip install '.[ray]'") from None
-    if local and os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER") == "0":
-        from ray._private import ray_constants
-
-        ray_constants.ENABLE_RAY_CLUSTER = False  # same effect if ray was imported earlier
     return ray
+
+
+RAY_LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+"""Ray's switch for clusters ("0": node address 127.0.0.1, every server bound there, as Ray
+does on Windows and macOS); read by Ray at import (``ray_constants.ENABLE_RAY_CLUSTER``) and
+by the processes a local Ray starts."""
+
+
+@contextlib.contextmanager
+def _ray_on_loopback() -> Iterator[None]:
+    """While a private local Ray starts and runs, keep it on loopback: Ray's node address is
+    127.0.0.1 (instead of the first routable interface) and all its servers bind there. Both
+    :data:`RAY_LOOPBACK_ENV` and Ray's flag are restored on exit, so that a cluster driven later
+    from this process (or a ``ray start`` it launches) is not confined to loopback; a value of
+    :data:`RAY_LOOPBACK_ENV` set by the user is left as it is."""
+    from ray._private import ray_constants
+
+    old_env, old_flag = os.environ.get(RAY_LOOPBACK_ENV), ray_constants.ENABLE_RAY_CLUSTER
+    if old_env is None:
+        os.environ[RAY_LOOPBACK_ENV] = "0"
+    if os.environ[RAY_LOOPBACK_ENV] == "0":
+        ray_constants.ENABLE_RAY_CLUSTER = False  # Ray read the variable at import
+    try:
+        yield
+    finally:
+        if old_env is None:
+            os.environ.pop(RAY_LOOPBACK_ENV, None)
+        ray_constants.ENABLE_RAY_CLUSTER = old_flag
 
 
 RAY_TASK_RETRIES = 3
@@ -230,18 +250,24 @@ def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) 
     exactly once. Up to 2 x (workers or the cluster's CPUs now) tasks are in flight, so nodes that
     join mid-grid get work and a lost node's share moves to the others.
     """
-    ray = _import_ray(address is None)
-    started = False
-    if not ray.is_initialized():
-        if address is None:
-            ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
-                     object_store_memory=RAY_OBJECT_STORE_BYTES, _node_ip_address="127.0.0.1",
-                     log_to_driver=False, logging_level=RAY_LOGGING_LEVEL)
-        else:
-            ray.init(address=address, log_to_driver=False, logging_level=RAY_LOGGING_LEVEL)
-        started = True
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGTERM, _raise_interrupt)  # ray.init installs its own
+    ray = _import_ray()
+    with contextlib.ExitStack() as session:
+        if not ray.is_initialized():
+            if address is None:
+                session.enter_context(_ray_on_loopback())
+                ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
+                         object_store_memory=RAY_OBJECT_STORE_BYTES, _node_ip_address="127.0.0.1",
+                         log_to_driver=False, logging_level=RAY_LOGGING_LEVEL)
+            else:
+                ray.init(address=address, log_to_driver=False, logging_level=RAY_LOGGING_LEVEL)
+            session.callback(ray.shutdown)  # before _ray_on_loopback's restore
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGTERM, _raise_interrupt)  # ray.init installs its own
+        yield from _ray_results(ray, tasks, workers)
+
+
+def _ray_results(ray: Any, tasks: list[ShardTask], workers: int | None) -> Iterator[ShardResult]:
+    """:func:`_iter_ray`'s scheduling on an initialised Ray: submit, collect, resubmit."""
     retryable = (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError, ray.exceptions.ObjectLostError,
                  ray.exceptions.OutOfMemoryError)
     remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES, retry_exceptions=False)(_ray_shard)
@@ -299,8 +325,6 @@ def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) 
         for ref in pending:
             with contextlib.suppress(Exception):
                 ray.cancel(ref, force=True)
-        if started:
-            ray.shutdown()
 
 
 # --------------------------------------------------------------------------- run / load
