@@ -149,7 +149,8 @@ class EmulatedCluster:
         self.port = free_port(HEAD_IP)
         self.env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0",
                     "PYTHONPATH": os.pathsep.join([str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])])}
-        self.env.pop("RAY_ADDRESS", None)
+        for name in ("RAY_ADDRESS", "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"):  # "0" would refuse a second node
+            self.env.pop(name, None)
 
     @property
     def address(self) -> str:
