@@ -3,7 +3,7 @@ grid's throughput on one node and on two, in the same session. The cluster is em
 machine (benchmarks/ray_cluster.py: real ``ray start`` nodes, 1 CPU each, loopback addresses).
 
     python benchmarks/bench_ray.py                       # P1, 110,079 runs of 60 s, 108 shards
-    python benchmarks/bench_ray.py --w-step 0.5 --json bench_ray.json
+    python benchmarks/bench_ray.py --w-step 0.2 --e-step 1           # 400,631 runs, 392 shards (~11 min)
 
 Phases, each a fresh grid store and a real driver (``python -m agents.grid ...``, the local
 backend with 2 workers for the reference, ``--backend ray --address ...`` for the others):
@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -41,6 +42,7 @@ from ray_cluster import REPO, EmulatedCluster, Node  # noqa: E402
 
 from agents.grid import GridSpec  # noqa: E402
 from agents.grid.store import CHECKSUM_KEY  # noqa: E402
+from slip_env.files import atomic_write_json  # noqa: E402
 
 
 @dataclass
@@ -206,6 +208,15 @@ def main(argv: list[str] | None = None) -> int:
     spec = GridSpec.build(args.participant, args.w_step, args.e_step, args.e_span, shard_runs=args.shard_runs)
     root = Path(args.keep or tempfile.mkdtemp(prefix="bench_ray_"))
     root.mkdir(parents=True, exist_ok=True)
+    try:
+        return run_phases(spec, root, args)
+    finally:
+        if args.keep is None:
+            shutil.rmtree(root, ignore_errors=True)  # 8 grid stores and the nodes' logs
+
+
+def run_phases(spec: GridSpec, root: Path, args: argparse.Namespace) -> int:
+    """Every phase, printed as it ends; 0 if every check passed."""
     print(f"grid {spec.participant.name}: {spec.n_runs:,} runs of {spec.duration_s:g} s in {spec.n_shards} shards of "
           f"{spec.shard_runs:,} (w step {spec.w_step:g}, E_ref step {spec.e_step:g} J, span {spec.e_span:g} J); "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}", flush=True)
@@ -242,9 +253,8 @@ def main(argv: list[str] | None = None) -> int:
     ok = all(p.ok for p in phases)
     print(f"all checks passed: {'yes' if ok else 'NO'}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"runs": spec.n_runs, "shards": spec.n_shards,
-                                               "one_node_median_s": one_s, "two_nodes_median_s": two_s,
-                                               "phases": [asdict(p) for p in phases]}, indent=2) + "\n")
+        atomic_write_json(args.json, {"runs": spec.n_runs, "shards": spec.n_shards, "one_node_median_s": one_s,
+                                      "two_nodes_median_s": two_s, "phases": [asdict(p) for p in phases]})
     return 0 if ok else 1
 
 
