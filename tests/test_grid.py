@@ -3,6 +3,7 @@ backend equals local, best-match criterion, argument errors."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -483,14 +484,85 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig, repo):
 
 
 # --------------------------------------------------------------------------- Ray
-def test_ray_backend_equals_local(tiny_ref, tmp_path):
+def test_ray_backend_equals_local(tiny_ref, tmp_path, monkeypatch):
     pytest.importorskip("ray")
+    from ray._private import ray_constants
+
+    from agents.grid.run import RAY_LOOPBACK_ENV
+
+    monkeypatch.delenv(RAY_LOOPBACK_ENV, raising=False)
     _, ref = tiny_ref
     df = G.run_grid("P1", tmp_path, **TINY, workers=2, backend="ray", progress=False, shard_runs=10)
     pd.testing.assert_frame_equal(df, ref)
     import ray
 
     assert not ray.is_initialized()  # the local Ray it started is shut down again
+    # its loopback-only setting ends with it: a cluster driven later from this process, or a
+    # `ray start --address` launched from it, would otherwise refuse to leave 127.0.0.1
+    assert RAY_LOOPBACK_ENV not in os.environ and ray_constants.ENABLE_RAY_CLUSTER
+
+
+def _closed_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])  # nothing listens there once the socket is closed
+
+
+@pytest.mark.parametrize("address, needle", [
+    ("nohost", "address must be host:port"),
+    ("10.0.0.1:0", "address must be host:port"),
+    ("ray://10.0.0.1:port", "address must be host:port"),
+    ("closed", "no Ray cluster answers there"),
+])
+def test_ray_address_checked_before_work(address, needle, capsys, tmp_path):
+    """--backend ray --address: a malformed address, or one where nothing listens, is one line
+    and exit status 2 within seconds, before any work (ray.init would wait minutes)."""
+    pytest.importorskip("ray")
+    if address == "closed":
+        address = f"127.0.0.1:{_closed_port()}"
+    t0 = time.perf_counter()
+    with pytest.raises(SystemExit) as exc:
+        G.main(["--participant", "P1", "--backend", "ray", "--address", address, "--out", str(tmp_path)])
+    assert time.perf_counter() - t0 < 10.0
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and err.startswith("python -m agents.grid: error: address")
+    assert not any(tmp_path.iterdir())
+    with pytest.raises(ValueError, match=needle):
+        G.run_grid("P1", tmp_path, **TINY, backend="ray", address=address, progress=False)
+    assert not any(tmp_path.iterdir())
+
+
+def test_shard_refuses_other_simulator_code():
+    """A worker whose simulator sources differ from the driver's (a cluster node with another
+    version installed) refuses the shard instead of storing results of other code."""
+    from agents.grid.run import CodeMismatchError, ShardTask, run_shard
+
+    spec = G.GridSpec.build("P1", **TINY, shard_runs=10)
+    task = ShardTask.of(spec, 0)
+    assert task.code == G.code_fingerprint()
+    assert run_shard(task)[1].num_rows == 10
+    other = dataclasses.replace(task, code="0" * 16)
+    with pytest.raises(CodeMismatchError, match=r"differs from the driver's \(0{16}\); install the same sliprun"):
+        run_shard(other)
+
+
+def test_cluster_recipe_is_a_valid_ray_cluster_config(repo):
+    """docs/ray-cluster.yaml passes Ray's own cluster-launcher checks (what ``ray up`` runs
+    first): the on-premise defaults filled in, then Ray's JSON schema (a misspelt key fails)."""
+    pytest.importorskip("ray")
+    import yaml
+    from ray.autoscaler._private.util import prepare_config, validate_config
+
+    cfg = yaml.safe_load((repo / "docs" / "ray-cluster.yaml").read_text())
+    prepared = prepare_config(cfg)
+    validate_config(prepared)
+    node_type = prepared["available_node_types"][prepared["head_node_type"]]
+    assert node_type["min_workers"] == node_type["max_workers"] == len(cfg["provider"]["worker_ips"])
+    head_port = next(a.split("=")[1] for c in cfg["head_start_ray_commands"] for a in c.split() if a.startswith("--port="))
+    assert any(f"--address=$RAY_HEAD_IP:{head_port}" in c for c in cfg["worker_start_ray_commands"])
 
 
 # --------------------------------------------------------------------------- best match
