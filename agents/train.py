@@ -253,11 +253,16 @@ def validate(args: Args) -> None:
 
 def new_run_dir(log_folder: str, participant: str) -> Path:
     """``<log_folder>/ppo/SlipRun-v1_<participant>_<n>`` with the next free n (RL Zoo's rule)."""
+    return next_run_dir(log_folder, f"{ENV_ID}_{participant}")
+
+
+def next_run_dir(log_folder: str, prefix: str) -> Path:
+    """``<log_folder>/ppo/<prefix>_<n>``, created, with the next free n = 1, 2, ... (RL Zoo's rule)."""
     base = Path(log_folder) / "ppo"
     base.mkdir(parents=True, exist_ok=True)
     n = 1
     while True:
-        d = base / f"{ENV_ID}_{participant}_{n}"
+        d = base / f"{prefix}_{n}"
         try:
             d.mkdir()
             return d

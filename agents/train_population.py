@@ -94,16 +94,9 @@ def parse_args(argv: Sequence[str] | None) -> Args:
 
 def new_run_dir(log_folder: str) -> Path:
     """``<log_folder>/ppo/SlipRun-v1-population_<n>`` with the next free n (RL Zoo's rule)."""
-    base = Path(log_folder) / "ppo"
-    base.mkdir(parents=True, exist_ok=True)
-    n = 1
-    while True:
-        d = base / f"{RUN_PREFIX}_{n}"
-        try:
-            d.mkdir()
-            return d
-        except FileExistsError:
-            n += 1
+    from .train import next_run_dir
+
+    return next_run_dir(log_folder, RUN_PREFIX)
 
 
 def command_line(args: Args) -> str:
