@@ -436,7 +436,7 @@ def start_run(args: Args, participant: Participant) -> Path:
     config = {"env_id": ENV_ID, "args": dataclasses.asdict(args), "participant": participant.to_toml_dict(),
               "target": participant.targets().as_dict(), "command": sys.argv,
               "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
-    atomic_write(run_dir / "config.json", json.dumps(config, indent=2, default=str) + "\n")
+    atomic_write_json(run_dir / "config.json", config, default=str)
     return run_dir
 
 

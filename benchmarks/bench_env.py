@@ -26,7 +26,6 @@ The machine is shared: numbers are noisy, the 1-minute load average is printed a
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
@@ -262,8 +261,9 @@ def main(argv: list[str] | None = None) -> int:
               f"(target >= 0.9: {'met' if ratio >= 0.9 else 'NOT met'})")
     print(f"load average at end {os.getloadavg()[0]:.2f} (2 shared cores: numbers are noisy)")
     if cfg.json:
-        with open(cfg.json, "w") as f:
-            json.dump(out, f, indent=2)
+        from slip_env.files import atomic_write_json
+
+        atomic_write_json(cfg.json, out)  # (valid JSON: a non-finite number is written as null)
         print("wrote", cfg.json)
     return 0
 

@@ -14,7 +14,6 @@ CPU used by *other* processes meanwhile (from /proc/stat minus our own CPU time)
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import resource
 import shutil
@@ -140,7 +139,9 @@ def main(argv: list[str] | None = None) -> int:
                                               if "machine_busy_cores_mean" in res else ""))
     print(f"  target <= 15 min: {'met' if wall <= 900 else 'MISSED'}")
     if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=2, default=str) + "\n")
+        from slip_env.files import atomic_write_json
+
+        atomic_write_json(args.json, res, default=str)
     if tmp is not None:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0
