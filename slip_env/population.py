@@ -173,6 +173,9 @@ def test_runners(n: int = 200, start: int = 0) -> list[Participant]:
     return [draw_runner("test", i).participant for i in range(start, start + n)]
 
 
+test_runners.__test__ = False  # type: ignore[attr-defined]  # (not a test when pytest sees it imported)
+
+
 def train_runners(n: int, start: int = 0) -> list[Participant]:
     """Training runners ``start .. start + n - 1`` (e.g. to choose a baseline's gain on them)."""
     n = check_int("n", n, 1, 1_000_000)
