@@ -34,7 +34,7 @@ ENTRY = "SlipRun-v1-population"
 
 ENV_ID = "SlipRun-v1"
 
-VALIDATION = {"split": "train", "start": 0, "n": 32, "seed": 0, "init_noise": 1.0}
+VALIDATION = {"start": 0, "n": 32, "seed": 0, "init_noise": 1.0}
 """Training-split runners 0..31 at init_noise 1 (row i seeded with seed + i): the set training
 keeps its best model by. The test split is never seen in training."""
 
@@ -91,10 +91,10 @@ def summarize(evals: Sequence[Any]) -> SetResult:
 
 
 def validation_runners() -> list[Any]:
-    from slip_env.population import draw_runner
+    """The runners of :data:`VALIDATION` (training split)."""
+    from slip_env.population import train_runners
 
-    v = VALIDATION
-    return [draw_runner(v["split"], i).participant for i in range(v["start"], v["start"] + v["n"])]
+    return train_runners(VALIDATION["n"], start=VALIDATION["start"])
 
 
 def validation_row(policy: Any, hp: Mapping[str, Any] | None = None) -> dict[str, Any]:
