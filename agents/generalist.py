@@ -41,8 +41,16 @@ keeps its best model by. The test split is never seen in training."""
 SHIPPED_DIR = Path(__file__).resolve().parent / "models" / "generalist"
 """Where the shipped generalist lives (``policy.npz``, ``policy.json``)."""
 
-ACTOR_LAYERS = ("mlp_extractor.policy_net.0", "mlp_extractor.policy_net.2", "action_net")
-"""SB3 ``MlpPolicy`` (net_arch [64, 64], tanh) layers of the deterministic action."""
+HIDDEN_PREFIX = "mlp_extractor.policy_net."
+"""SB3 ``MlpPolicy``'s actor layers (``<prefix><i>``, tanh after each); then ``action_net``."""
+
+
+def actor_layers(weights: Mapping[str, Any]) -> list[str]:
+    """The deterministic action's linear layers of an SB3 ``MlpPolicy`` state dict, in order: the
+    actor's hidden layers (whatever ``net_arch``), then ``action_net``."""
+    idx = sorted({int(k[len(HIDDEN_PREFIX):].split(".")[0]) for k in weights
+                  if k.startswith(HIDDEN_PREFIX) and k.endswith(".weight")})
+    return [f"{HIDDEN_PREFIX}{i}" for i in idx] + ["action_net"]
 
 
 # --------------------------------------------------------------------------- evaluation on a set of runners
@@ -150,15 +158,21 @@ def train_generalist(run_dir: str | Path, **kwargs: Any) -> Any:
 # --------------------------------------------------------------------------- the exported policy
 def export_policy(phase_dir: str | Path, out_dir: str | Path, record: Mapping[str, Any]) -> list[Path]:
     """Write the phase's best policy as ``out_dir/policy.npz`` (actor weights ``<layer>.weight`` /
-    ``.bias`` of :data:`ACTOR_LAYERS`, ``obs_mean``, ``obs_var``, ``clip_obs``, ``epsilon``) and
+    ``.bias`` of :func:`actor_layers`, their names ``layers``, ``obs_mean``, ``obs_var``, ``clip_obs``, ``epsilon``) and
     ``out_dir/policy.json`` (``record``: command, config, result), together. Read without pickle."""
     from .ppo.checkpoint import model_weights, npz_bytes, read_npz
 
     phase_dir = Path(phase_dir)
+    kwargs = str((record.get("config") or {}).get("hyperparams", {}).get("policy_kwargs", ""))
+    if "activation_fn" in kwargs:
+        raise ValueError("export_policy runs the actor with tanh (SB3's MlpPolicy default); "
+                         f"got policy_kwargs {kwargs!r}")
     weights = model_weights(phase_dir / "best_model.zip")
+    layers = actor_layers(weights)
     stats = read_npz((phase_dir / "best_vecnormalize.npz").read_bytes(), phase_dir / "best_vecnormalize.npz")
     arrays: dict[str, np.ndarray] = {}
-    for layer in ACTOR_LAYERS:
+    arrays["layers"] = np.array(layers)  # (a unicode array: read without pickle)
+    for layer in layers:
         for part in ("weight", "bias"):
             arrays[f"{layer}.{part}"] = weights[f"{layer}.{part}"].detach().cpu().numpy().astype(np.float32)
     arrays["obs_mean"] = stats["obs_rms.mean"].astype(np.float64)
@@ -194,13 +208,14 @@ class GeneralistPolicy:
             self.record = json.loads(js.read_text())
         except Exception as e:  # noqa: BLE001 (zip, format and JSON errors alike: the file cannot be used)
             raise ValueError(f"--policy: {str(d)!r} is not a generalist policy ({type(e).__name__}: {e})") from None
-        need = [f"{layer}.{p}" for layer in ACTOR_LAYERS for p in ("weight", "bias")]
+        layers = [str(x) for x in a["layers"]] if "layers" in a else []
+        need = ["layers"] + [f"{layer}.{p}" for layer in layers for p in ("weight", "bias")]
         need += ["obs_mean", "obs_var", "clip_obs", "epsilon"]
         missing = [k for k in need if k not in a]
         if missing:
             raise ValueError(f"--policy: {str(npz)!r} lacks {', '.join(missing)}")
         self.layers = [(a[f"{layer}.weight"].astype(np.float64), a[f"{layer}.bias"].astype(np.float64))
-                       for layer in ACTOR_LAYERS]
+                       for layer in layers]
         self.obs_mean, self.obs_var = a["obs_mean"], a["obs_var"]
         self.clip_obs, self.epsilon = float(a["clip_obs"]), float(a["epsilon"])
         self.path = d
