@@ -1,7 +1,7 @@
 """Tune a SlipRun runner with PPO and compare it with the paper's grid search and with CMA-ES
 (the logic of ``python train.py``).
 
-    python train.py --participant P3                   # defaults: ~10 minutes on 2 cores
+    python train.py --participant P3                   # defaults: ~5 minutes on 2 cores
     python train.py --participant P1 --seed 2 --json p1.json
     python train.py --participant P3 --hyperparams step.n_epochs:5 episode.learning_rate:1e-3
     python train.py --resume logs/ppo/SlipRun-v1_P3_1  # continue an interrupted run
