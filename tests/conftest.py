@@ -46,3 +46,33 @@ def trial_csv(tmp_path_factory) -> Callable[..., Path]:
         return made[key]
 
     return make
+
+
+def fuzz_steps(env, seed: int, scale: float, special: float | None, steps: int = 40):
+    """Reset ``env`` with ``seed`` and step it with uniform actions, every third one scaled by
+    ``scale`` and, if given, one entry of every fifth set to ``special``; yields each step's
+    ``(obs, reward, terminated, truncated, info)`` after the reset's observation ``(obs,)``."""
+    obs, _ = env.reset(seed=seed)
+    yield (obs,)
+    rng = np.random.default_rng(seed)
+    for t in range(steps):
+        a = rng.uniform(-1.0, 1.0, 4) * (scale if t % 3 == 0 else 1.0)
+        if special is not None and t % 5 == 4:
+            a[rng.integers(4)] = special
+        yield env.step(a)
+
+
+def perturbed_participants():
+    """Hypothesis strategy: one of P1-P4 with k x [0.7, 1.3], m x [0.8, 1.2] and c x [0, 2] (the
+    envs' fuzz tests)."""
+    from hypothesis import strategies as st
+
+    from slip_env.model.participants import PARTICIPANTS, get_participant
+
+    def scaled(name, k, m, c):
+        p = get_participant(name)
+        return p.replace(k=p.k_n_per_m * k, m=p.mass_kg * m, c=p.c_ns_per_m * c)
+
+    return st.sampled_from(list(PARTICIPANTS)).flatmap(
+        lambda name: st.builds(lambda k, m, c: scaled(name, k, m, c),
+                               st.floats(0.7, 1.3), st.floats(0.8, 1.2), st.floats(0.0, 2.0)))

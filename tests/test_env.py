@@ -12,6 +12,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import fuzz_steps, perturbed_participants
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -435,12 +436,7 @@ def test_render_rgb_array(table4_action):
 
 
 # --------------------------------------------------------------------------- fuzz
-participants = st.sampled_from(list(PARTICIPANTS)).flatmap(
-    lambda name: st.builds(
-        lambda k, m, c: get_participant(name).replace(k=get_participant(name).k_n_per_m * k,
-                                                      m=get_participant(name).mass_kg * m,
-                                                      c=get_participant(name).c_ns_per_m * c),
-        st.floats(0.7, 1.3), st.floats(0.8, 1.2), st.floats(0.0, 2.0)))
+participants = perturbed_participants()
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -449,14 +445,9 @@ participants = st.sampled_from(list(PARTICIPANTS)).flatmap(
        special=st.sampled_from([None, 1.0, -1.0, 1e30, -1e30, 1e-300]))
 def test_fuzz_observations_and_rewards_stay_finite(p, noise, seed, decision, scale, special):
     env = SlipRunEnv(p, init_noise=noise, decision=decision, duration_s=10.0)
-    obs, _ = env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    assert env.observation_space.contains(obs)
-    for t in range(40):
-        a = rng.uniform(-1.0, 1.0, 4) * (scale if t % 3 == 0 else 1.0)
-        if special is not None and t % 5 == 4:
-            a[rng.integers(4)] = special
-        obs, r, term, trunc, info = env.step(a)
+    steps = fuzz_steps(env, seed, scale, special)
+    assert env.observation_space.contains(next(steps)[0])
+    for obs, r, term, trunc, info in steps:
         assert env.observation_space.contains(obs) and np.all(np.isfinite(obs))
         assert np.isfinite(r)
         assert all(np.isfinite(v) for k, v in info.items() if k != "fall_reason")

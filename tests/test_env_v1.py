@@ -10,6 +10,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import fuzz_steps, perturbed_participants
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode
@@ -229,12 +230,7 @@ def test_vector_equals_sync_vector_of_single_envs(mode):
     assert n_term > 0 and n_trunc > 0
 
 
-participants = st.sampled_from(list(PARTICIPANTS)).flatmap(
-    lambda name: st.builds(
-        lambda k, m, c: get_participant(name).replace(k=get_participant(name).k_n_per_m * k,
-                                                      m=get_participant(name).mass_kg * m,
-                                                      c=get_participant(name).c_ns_per_m * c),
-        st.floats(0.7, 1.3), st.floats(0.8, 1.2), st.floats(0.0, 2.0)))
+participants = perturbed_participants()
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -243,14 +239,9 @@ participants = st.sampled_from(list(PARTICIPANTS)).flatmap(
        special=st.sampled_from([None, 1.0, -1.0, 1e30, -1e30, 1e-300]))
 def test_fuzz_observations_and_rewards_stay_finite_and_bounded(p, noise, seed, lag, scale, special):
     env = SlipRunV1Env(p, init_noise=noise, control_filter=lag, duration_s=10.0)
-    obs, _ = env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    assert env.observation_space.contains(obs)
-    for t in range(40):
-        a = rng.uniform(-1.0, 1.0, 4) * (scale if t % 3 == 0 else 1.0)
-        if special is not None and t % 5 == 4:
-            a[rng.integers(4)] = special
-        obs, r, term, trunc, info = env.step(a)
+    steps = fuzz_steps(env, seed, scale, special)
+    assert env.observation_space.contains(next(steps)[0])
+    for obs, r, term, trunc, info in steps:
         assert env.observation_space.contains(obs) and np.all(np.isfinite(obs))
         assert (0.0 < r <= 1.0) or (term and r == 0.0)
         assert all(np.isfinite(v) for k, v in info.items() if k != "fall_reason")

@@ -291,9 +291,9 @@ def _reset_obs(params, states, cfgs, ctls, rows, obs):
 
 # --------------------------------------------------------------------------- settings
 @dataclass(frozen=True)
-class RewardSpec:
-    """Reward weights, error scales (units of the error) and clips; see :class:`SlipRunEnv`.
-    These fields are the env's reward keyword arguments, and their defaults are the env's."""
+class RewardTerms:
+    """The reward terms' weights and error scales (units of the error), shared by both versions'
+    reward specs; checked on construction."""
 
     w_stride: float = 1.0
     w_cadence: float = 1.0
@@ -301,14 +301,25 @@ class RewardSpec:
     scale_stride_m: float = 0.005
     scale_cadence_hz: float = 0.02
     scale_speed_mps: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("w_stride", "w_cadence", "w_speed"):
+            check_range(name, getattr(self, name), 0.0, 1e6, True, True)
+        for name in ("scale_stride_m", "scale_cadence_hz", "scale_speed_mps"):
+            check_range(name, getattr(self, name), 0.0, 100.0, False, True)
+
+
+@dataclass(frozen=True)
+class RewardSpec(RewardTerms):
+    """Reward weights, error scales (units of the error) and clips; see :class:`SlipRunEnv`.
+    These fields are the env's reward keyword arguments, and their defaults are the env's."""
+
     term_clip: float = 100.0
     fall_penalty: float = 100.0
 
     def __post_init__(self) -> None:
-        for name in ("w_stride", "w_cadence", "w_speed", "fall_penalty"):
-            check_range(name, getattr(self, name), 0.0, 1e6, True, True)
-        for name in ("scale_stride_m", "scale_cadence_hz", "scale_speed_mps"):
-            check_range(name, getattr(self, name), 0.0, 100.0, False, True)
+        super().__post_init__()
+        check_range("fall_penalty", self.fall_penalty, 0.0, 1e6, True, True)
         check_range("term_clip", self.term_clip, 0.0, 1e6, False, True)
 
 
@@ -327,24 +338,14 @@ class EnvSettings:
 
 
 @dataclass(frozen=True)
-class RewardSpecV1:
+class RewardSpecV1(RewardTerms):
     """SlipRun-v1's reward: weights and error scales of its closeness terms (see
     :class:`~slip_env.env.sliprun.SlipRunV1Env`); the fields are its reward keyword arguments."""
 
-    w_stride: float = 1.0
-    w_cadence: float = 1.0
-    w_speed: float = 1.0
-    scale_stride_m: float = 0.005
-    scale_cadence_hz: float = 0.02
-    scale_speed_mps: float = 0.02
-
     def __post_init__(self) -> None:
-        for name in ("w_stride", "w_cadence", "w_speed"):
-            check_range(name, getattr(self, name), 0.0, 1e6, True, True)
+        super().__post_init__()
         if self.w_stride + self.w_cadence + self.w_speed <= 0.0:
             raise ValueError("w_stride + w_cadence + w_speed must be > 0 (the reward is their weighted mean)")
-        for name in ("scale_stride_m", "scale_cadence_hz", "scale_speed_mps"):
-            check_range(name, getattr(self, name), 0.0, 100.0, False, True)
 
     term_clip = math.inf  # (v0's clip and fall penalty: not used by v1, which has no penalties)
     fall_penalty = 0.0
