@@ -39,9 +39,10 @@ Feasible targets
     is reachable by a constant strategy; its SDs are 0, its amplitude that of that run.
 
     An episode's initial state can still be perturbed (``init_noise``). At ``init_noise = 1`` some
-    initial states cannot be run at all: from theta0 - 2 deg P1-P4 fall within 3 steps with every
-    constant strategy tried (64 weight combinations x 4 E_ref; docs/TUNING.md, "The generalist"),
-    before any tactic acts. A fall there is the model's, not the policy's.
+    initial states cannot be run at all: 2 of the 32 validation runners fall within 2 steps with
+    every one of 135 constant strategies tried, and 18 of the first 200 test runners with every one
+    of 81 (docs/MODEL.md, "The runner population"; benchmarks/bench_generalist.py), before any
+    tactic acts. A fall there is the model's, not the policy's.
 
 Splits
     ``train``: any index in [0, 2^31); an env with ``participant="population"`` draws a new index
