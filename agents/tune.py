@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from slip_env.checks import check_int, check_range
+from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
 from slip_env.cli.common import Parser, check_output, run
 from slip_env.model.participants import get_participant
 
@@ -31,22 +31,23 @@ LABEL = "tune: "
 
 @dataclass
 class Args:
-    participant: str
-    policy: str | None = None
-    json: str | None = None
-    init_noise: float = 0.0
-    seed: int = 0
+    """The command line (one flag per field, generated) and its defaults."""
+
+    participant: str = setting(help="P1-P4 or a runner's .toml (with [experiment] targets)")
+    policy: str | None = setting(None, "a generalist directory (policy.npz, policy.json); none = the shipped one",
+                                 metavar="DIR")
+    json: str | None = setting(None, "write the result as JSON here", metavar="FILE")
+    init_noise: float = setting(0.0, "initial-state perturbation", low=0.0, high=1.0)
+    seed: int = setting(0, "seed of the initial-state perturbation", low=0, high=2**32 - 1)
+
+    def __post_init__(self) -> None:
+        check_settings(self, label=flag_of)
 
 
 def parse_args(argv: Sequence[str] | None) -> Args:
     ap = Parser(prog="python -m agents.tune", description=__doc__.split("\n\n")[0] if __doc__ else None)
-    ap.add_argument("--participant", required=True, help="P1-P4 or a runner's .toml (with [experiment] targets)")
-    ap.add_argument("--policy", default=None, help="a generalist directory (policy.npz, policy.json); default the shipped one")
-    ap.add_argument("--json", default=None, help="write the result as JSON here")
-    ap.add_argument("--init-noise", type=float, default=0.0, help="initial-state perturbation in [0, 1] (default 0)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the initial-state perturbation (>= 0)")
-    ns = ap.parse_args(argv)
-    return Args(participant=ns.participant, policy=ns.policy, json=ns.json, init_noise=ns.init_noise, seed=ns.seed)
+    add_flags(ap, Args)
+    return from_flags(Args, ap.parse_args(argv))
 
 
 def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed: int = 0) -> dict[str, Any]:
@@ -103,8 +104,6 @@ def report(r: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     def command() -> int:
         a = parse_args(argv)
-        check_range("--init-noise", a.init_noise, 0.0, 1.0)
-        check_int("--seed", a.seed, 0, 2**32 - 1)
         check_output("--json", a.json)
         p = get_participant(a.participant)
         p.targets()  # (the runner needs [experiment] targets)
