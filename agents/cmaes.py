@@ -42,7 +42,7 @@ import numpy as np
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import GaitStats, Participant, get_participant
-from slip_env.measure import SPEED_TOL_MPS, match_error, meets_target, speed_ok
+from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS, check_match, match_error, meets_target, speed_ok
 from slip_env.simulate import DEFAULT_DURATION_S, simulate_batch
 from slip_env.strategy import actions_to_strategies
 
@@ -57,9 +57,12 @@ def errors(stride_m: Any, cadence_hz: Any, target: GaitStats) -> tuple[np.ndarra
 
 
 def batch_loss(batch: dict[str, np.ndarray], p: Participant, target: GaitStats, duration_s: float,
-               speed_tol_mps: float = SPEED_TOL_MPS) -> np.ndarray:
-    """Score (see module docstring; lower is better) of every row of a :func:`simulate_batch` result."""
-    err = np.nan_to_num(match_error(batch["stride_m"], batch["cadence_hz"], target.stride_m, target.cadence_hz),
+               speed_tol_mps: float = SPEED_TOL_MPS, match: tuple[str, ...] = DEFAULT_MATCH) -> np.ndarray:
+    """Score (see module docstring; lower is better) of every row of a :func:`simulate_batch` result.
+    With ``"amplitude"`` in ``match``, the match error has the relative amplitude error as a third
+    term (:func:`slip_env.measure.match_error`)."""
+    amp = (batch["amplitude_m"], target.amplitude_mm * 1e-3) if "amplitude" in match else (None, None)
+    err = np.nan_to_num(match_error(batch["stride_m"], batch["cadence_hz"], target.stride_m, target.cadence_hz, *amp),
                         nan=9.0, posinf=9.0)
     ok = batch["status"] == 0
     settled = batch["settled"] == 1.0
@@ -78,8 +81,9 @@ class CMAESConfig:
     Attributes:
         seed: seed of CMA-ES's sampler (int >= 0); same seed, same result.
         sigma0: initial step size in action units (the box is [-1, 1]; (0, 2]).
-        x0: initial mean in action units (4 entries in [-1, 1]); ``None`` = weights 1 and E_ref in
-            the middle of the range (E_min + 150 J): no knowledge of the paper's Table 4.
+        x0: initial mean in action units (4 entries in [-1, 1]; 5 with the fourth tactic, w_p
+            last); ``None`` = weights 1 and E_ref in the middle of the range (E_min + 150 J): no
+            knowledge of the paper's Table 4.
         popsize: candidates per generation (>= 2); ``None`` = cma's default 4 + 3 ln 4 = 8.
         max_evals: budget of 60 s runs (>= popsize).
         stop_at_target: stop at the first generation whose best run meets the accuracy target.
@@ -90,7 +94,7 @@ class CMAESConfig:
 
     seed: int = 0
     sigma0: float = 0.3
-    x0: tuple[float, float, float, float] | None = None
+    x0: tuple[float, ...] | None = None
     popsize: int | None = None
     max_evals: int = 1200
     stop_at_target: bool = False
@@ -103,8 +107,8 @@ class CMAESConfig:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
         check_range("sigma0", self.sigma0, 0.0, 2.0, False, True)
         if self.x0 is not None:
-            if len(self.x0) != 4:
-                raise ValueError(f"x0 must have 4 entries (action units), got {len(self.x0)}")
+            if len(self.x0) not in (4, 5):
+                raise ValueError(f"x0 must have 4 entries (action units; 5 with the fourth tactic), got {len(self.x0)}")
             for i, v in enumerate(self.x0):
                 check_range(f"x0[{i}]", v, -1.0, 1.0)
         if self.popsize is not None and (int(self.popsize) != self.popsize or self.popsize < 2):
@@ -125,7 +129,7 @@ class CMAESResult:
     (``None`` if never)."""
 
     participant: str
-    weights: tuple[float, float, float]
+    weights: tuple[float, ...]
     e_ref_j: float
     loss: float
     stride_m: float
@@ -151,14 +155,22 @@ class CMAESResult:
 
 # --------------------------------------------------------------------------- the run
 def run_cmaes(participant: str | Participant, config: CMAESConfig = CMAESConfig(),
-              options: ModelOptions = DEFAULT_OPTIONS, target: GaitStats | None = None) -> CMAESResult:
+              options: ModelOptions = DEFAULT_OPTIONS, target: GaitStats | None = None,
+              match: Any = DEFAULT_MATCH) -> CMAESResult:
     """Minimise the loss of the module docstring with CMA-ES (the ``cma`` package) over
-    constant (w_k, w_theta, w_f, E_ref); returns the best run seen (not the final mean)."""
+    constant (w_k, w_theta, w_f, E_ref), and w_p with ``options.potential_tactic`` on; returns
+    the best run seen (not the final mean). ``match`` (:func:`slip_env.measure.check_match`):
+    also the amplitude, in the loss and in the target."""
     import cma
 
+    match = check_match(match)
+    nt = options.n_tactics
     p = get_participant(participant)
     tgt = p.targets() if target is None else target
-    x0 = [0.0, 0.0, 0.0, 0.0] if config.x0 is None else [float(v) for v in config.x0]
+    if config.x0 is not None and len(config.x0) != nt + 1:
+        raise ValueError(f"x0 must have {nt + 1} entries with {nt} tactics, got {len(config.x0)}")
+    x0 = [0.0] * (nt + 1) if config.x0 is None else [float(v) for v in config.x0]
+    amp_target_m = tgt.amplitude_mm * 1e-3
     opts: dict[str, Any] = {
         "bounds": [-1.0, 1.0], "seed": int(config.seed) + 1,  # cma treats seed 0 as "use the clock"
         "verbose": -9, "verb_log": 0, "verb_disp": 0, "maxfevals": int(config.max_evals),
@@ -183,9 +195,10 @@ def run_cmaes(participant: str | Participant, config: CMAESConfig = CMAESConfig(
             break
         xs = es.ask()
         z = np.asarray(xs)
-        weights, e_ref = actions_to_strategies(z, p.e_min_j)
-        batch = simulate_batch(p, weights, e_ref, duration_s=config.duration_s, options=options, threads=config.threads)
-        loss = batch_loss(batch, p, tgt, config.duration_s, config.speed_tol_mps)
+        weights, e_ref = actions_to_strategies(z, p.e_min_j, n_weights=nt)
+        batch = simulate_batch(p, weights, e_ref, duration_s=config.duration_s, options=options, threads=config.threads,
+                               amplitude_ref_m=amp_target_m if nt == 4 else None)
+        loss = batch_loss(batch, p, tgt, config.duration_s, config.speed_tol_mps, match)
         es.tell(xs, loss.tolist())
         evals += len(xs)
         steps += int(batch["n_steps"].sum())
@@ -195,7 +208,8 @@ def run_cmaes(participant: str | Participant, config: CMAESConfig = CMAESConfig(
                     **{k: float(batch[k][i]) for k in ("stride_m", "cadence_hz", "speed_mps", "amplitude_m")},
                     "status": str(batch["status_name"][i]), "ok": bool(loss[i] < FEASIBLE_BELOW)}
         es_best, ec_best = errors(best["stride_m"], best["cadence_hz"], tgt)
-        met = best["ok"] and meets_target(float(es_best), float(ec_best))
+        ea_best = best["amplitude_m"] - amp_target_m if "amplitude" in match else None
+        met = best["ok"] and meets_target(float(es_best), float(ec_best), amplitude_error_m=ea_best)
         if met and evals_to_target is None:
             evals_to_target, strides_to_target = evals, steps
         history.append({"generation": len(history) + 1, "evals": evals, "strides_simulated": steps,

@@ -44,6 +44,27 @@ STRIDE_TOL_M = 0.002
 CADENCE_TOL_HZ = 0.01
 """Cadence tolerance of the accuracy target (0.01 steps/s, the paper's accuracy, Table 5)."""
 
+AMPLITUDE_TOL_M = 0.002
+"""Amplitude tolerance of the accuracy target when the amplitude is matched too
+(``--match stride,cadence,amplitude``): 2 mm (issue "a potential-energy tactic")."""
+
+MATCH_QUANTITIES = ("stride", "cadence", "amplitude")
+"""What a tuner can be asked to match (``train.py --match``); the default is stride and cadence,
+the paper's Table 5 criterion."""
+
+DEFAULT_MATCH = ("stride", "cadence")
+
+
+def check_match(match: Any) -> tuple[str, ...]:
+    """Validate a ``--match`` value (a comma-separated string or a sequence): stride and cadence
+    always, amplitude optionally."""
+    items = tuple(x.strip() for x in (match.split(",") if isinstance(match, str) else match))
+    if not items or any(x not in MATCH_QUANTITIES for x in items) or len(set(items)) != len(items) \
+            or not {"stride", "cadence"} <= set(items):
+        raise ValueError(f"match must be stride,cadence or stride,cadence,amplitude; got {match!r}")
+    return tuple(q for q in MATCH_QUANTITIES if q in items)
+
+
 SPEED_TOL_MPS = 0.002
 """Speed objective: ``|speed_mps - v_ref| <= 0.002 m/s`` (0.09 % of the 2.22 m/s treadmill speed,
 section 4.1), with ``speed_mps`` the mean over the window. The speed tactic integrates the speed
@@ -109,9 +130,14 @@ def record_amplitude_m(records: np.ndarray, definition: str) -> np.ndarray:
 
 # --------------------------------------------------------------------------- target
 def meets_target(stride_error_m: float, cadence_error_hz: float, stride_tol_m: float = STRIDE_TOL_M,
-                 cadence_tol_hz: float = CADENCE_TOL_HZ) -> bool:
-    """The accuracy target: |stride error| <= 2 mm and |cadence error| <= 0.01 steps/s."""
-    return bool(abs(stride_error_m) <= stride_tol_m and abs(cadence_error_hz) <= cadence_tol_hz)
+                 cadence_tol_hz: float = CADENCE_TOL_HZ, amplitude_error_m: float | None = None,
+                 amplitude_tol_m: float = AMPLITUDE_TOL_M) -> bool:
+    """The accuracy target: |stride error| <= 2 mm and |cadence error| <= 0.01 steps/s, and
+    |amplitude error| <= 2 mm when ``amplitude_error_m`` is given (the amplitude is matched)."""
+    ok = abs(stride_error_m) <= stride_tol_m and abs(cadence_error_hz) <= cadence_tol_hz
+    if amplitude_error_m is not None:
+        ok = ok and abs(amplitude_error_m) <= amplitude_tol_m
+    return bool(ok)
 
 
 def within_tolerance(stride_error_m: Any, cadence_error_hz: Any, stride_tol_m: float = STRIDE_TOL_M,
@@ -142,14 +168,20 @@ def speed_ok(speed_mps: Any, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_
     return np.abs(np.asarray(speed_mps) - v_ref_mps) <= speed_tol_mps
 
 
-def match_error(stride_m: Any, cadence_hz: Any, stride_target_m: float, cadence_target_hz: float) -> Any:
+def match_error(stride_m: Any, cadence_hz: Any, stride_target_m: float, cadence_target_hz: float,
+                amplitude_m: Any = None, amplitude_target_m: float | None = None) -> Any:
     """Combined stride/cadence error of the grid's best match (dimensionless):
     ``sqrt(((stride - stride*) / stride*)^2 + ((cadence - cadence*) / cadence*)^2)``. Relative
-    errors make the two terms commensurable without a tuning constant."""
-    return np.hypot((np.asarray(stride_m) - stride_target_m) / stride_target_m,
-                    (np.asarray(cadence_hz) - cadence_target_hz) / cadence_target_hz)
+    errors make the two terms commensurable without a tuning constant. With ``amplitude_m`` and
+    ``amplitude_target_m`` (the amplitude matched too) the relative amplitude error is a third
+    term of the root-sum-square."""
+    err = np.hypot((np.asarray(stride_m) - stride_target_m) / stride_target_m,
+                   (np.asarray(cadence_hz) - cadence_target_hz) / cadence_target_hz)
+    if amplitude_m is not None:
+        err = np.hypot(err, (np.asarray(amplitude_m) - amplitude_target_m) / amplitude_target_m)
+    return err
 
 
-__all__ = ["STRIDE_TOL_M", "CADENCE_TOL_HZ", "SPEED_TOL_MPS", "window_mask", "online_window_start_s",
+__all__ = ["STRIDE_TOL_M", "CADENCE_TOL_HZ", "AMPLITUDE_TOL_M", "MATCH_QUANTITIES", "DEFAULT_MATCH", "check_match", "SPEED_TOL_MPS", "window_mask", "online_window_start_s",
            "in_online_window", "time_to_target", "mean_sd", "amplitude_m", "record_amplitude_m", "meets_target", "within_tolerance",
            "speed_ok", "match_error"]

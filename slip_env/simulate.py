@@ -22,15 +22,17 @@ import numpy as np
 
 from .model import kernel as K
 from .model.layout import RECORD, SUMMARY
-from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from .model.options import DEFAULT_OPTIONS, POTENTIAL_TACTICS, STATUS_NAMES, ModelOptions
 from .checks import check_range
-from .model.participants import G_MPS2, Participant, check_weights, get_participant
+from .model.participants import G_MPS2, WEIGHT_LABELS, Participant, check_weights, get_participant
 
 INTEGRATORS = ("fast", "reference")
 E_REF_RANGE = (0.0, 1e5)
 """Allowed E_ref (J): (0, 100000]."""
 DURATION_RANGE = (0.0, 3600.0)
 """Allowed simulated duration (s): (0, 3600]."""
+AMPLITUDE_REF_RANGE = (0.0, 1.0)
+"""Allowed amplitude reference of the fourth tactic (m): (0, 1]."""
 DEFAULT_DURATION_S = 60.0
 """Length of a run (s): the paper's 60 s runs (section 3.2.3)."""
 RUN_CHUNK_S = 60.0
@@ -42,13 +44,27 @@ STOP_POLL_S = 0.05
 
 
 # --------------------------------------------------------------------------- arrays
+def amplitude_ref(p: Participant, amplitude_ref_m: float | None = None) -> float:
+    """The fourth tactic's amplitude reference A_ref (m): ``amplitude_ref_m``, or the participant's
+    experimental amplitude (Table 5, or its TOML's [experiment])."""
+    if amplitude_ref_m is not None:
+        return check_range("amplitude_ref_m", amplitude_ref_m, *AMPLITUDE_REF_RANGE, False, True)
+    if p.experiment is None:
+        raise ValueError(f"amplitude_ref_m is needed for participant {p.name!r}: it has no experimental amplitude "
+                         "([experiment] in its TOML)")
+    return p.experiment.amplitude_mm * 1e-3
+
+
 def make_params(p: Participant, weights: Sequence[float] = (1.0, 1.0, 1.0), e_ref_j: float | None = None,
-                options: ModelOptions = DEFAULT_OPTIONS, duration_s: float = DEFAULT_DURATION_S) -> np.ndarray:
+                options: ModelOptions = DEFAULT_OPTIONS, duration_s: float = DEFAULT_DURATION_S,
+                amplitude_ref_m: float | None = None) -> np.ndarray:
     """Kernel parameter vector (layout ``kernel.P_*``) for one run; validates its inputs.
 
-    ``e_ref_j=None`` takes the participant's Table 4 E_ref.
+    ``e_ref_j=None`` takes the participant's Table 4 E_ref. With ``options.potential_tactic`` on,
+    ``weights`` has four entries (w_p last) and ``amplitude_ref_m`` (None: the participant's
+    experimental amplitude) is T_p's reference.
     """
-    w = check_weights(weights)
+    w = check_weights(weights, n=options.n_tactics)
     e_ref = p.table4_e_ref_j if e_ref_j is None else check_range("e_ref_j", e_ref_j, *E_REF_RANGE, False, True)
     dur = check_range("duration_s", duration_s, *DURATION_RANGE, False, True)
     th_sign, speed, evinit, takeoff, amp, deg = options.codes
@@ -74,6 +90,10 @@ def make_params(p: Participant, weights: Sequence[float] = (1.0, 1.0, 1.0), e_re
     par[K.P_DUR] = dur
     par[K.P_WINDOW] = options.window_s
     par[K.P_SETTLE] = options.settle_tol
+    if options.n_tactics == 4:
+        par[K.P_PMODE] = POTENTIAL_TACTICS.index(options.potential_tactic)
+        par[K.P_KP] = w[3] * options.k_p_base_value
+        par[K.P_AREF] = amplitude_ref(p, amplitude_ref_m)
     return par
 
 
@@ -84,11 +104,14 @@ def make_state(p: Participant, par: np.ndarray) -> np.ndarray:
     return state
 
 
-def set_gains(par: np.ndarray, p: Participant, weights: Sequence[float]) -> None:
-    """Write K_j = w_j K_j_base (Eq. 8-10) into a parameter vector (weights not validated)."""
+def set_gains(par: np.ndarray, p: Participant, weights: Sequence[float], k_p_base: float = 0.0) -> None:
+    """Write K_j = w_j K_j_base (Eq. 8-10) into a parameter vector (weights not validated); with
+    the fourth tactic on (``par[P_PMODE]``), K_p = w_p ``k_p_base`` too."""
     par[K.P_KK] = weights[0] * p.k_k_base
     par[K.P_KTH] = weights[1] * p.k_theta_base
     par[K.P_KF] = weights[2] * p.k_f_base
+    if par[K.P_PMODE] != 0.0:
+        par[K.P_KP] = weights[3] * k_p_base
 
 
 # --------------------------------------------------------------------------- results
@@ -163,7 +186,7 @@ class RunResult:
     """
 
     participant: Participant
-    weights: tuple[float, float, float]
+    weights: tuple[float, ...]
     e_ref_j: float
     duration_s: float
     options: ModelOptions
@@ -201,7 +224,7 @@ class RunResult:
             "e_ref_j": self.e_ref_j,
             "duration_s": self.duration_s,
             "integrator": self.integrator,
-            "options": asdict(self.options),
+            "options": self.options.as_dict(),
             "status": self.status,
             "strides": self.strides(),
             "summary": self.summary.as_dict(),
@@ -212,23 +235,32 @@ class RunResult:
 # --------------------------------------------------------------------------- runs
 def simulate(participant: str | Participant = "P1", weights: Sequence[float] | None = None,
              e_ref_j: float | None = None, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
-             integrator: str = "fast", **overrides: Any) -> RunResult:
+             integrator: str = "fast", amplitude_ref_m: float | None = None, **overrides: Any) -> RunResult:
     """Simulate one run from the participant's initial apex (Table 2).
 
     Args:
         participant: ``"P1"``..``"P4"``, a TOML path or a :class:`Participant`.
-        weights: (w_k, w_theta, w_f) in [0, 2]; ``None`` = the Table 4 weights.
+        weights: (w_k, w_theta, w_f) in [0, 2]; ``None`` = the Table 4 weights. With
+            ``options.potential_tactic`` on, (w_k, w_theta, w_f, w_p); ``None`` = Table 4's and w_p 1.
         e_ref_j: reference energy (J); ``None`` = Table 4's E_ref.
         duration_s: simulated time (s), (0, 3600].
         options: open modelling choices (:class:`ModelOptions`).
         integrator: ``"fast"`` (compiled kernel) or ``"reference"`` (scipy solve_ivp).
+        amplitude_ref_m: the fourth tactic's amplitude reference (m); None = the participant's
+            experimental amplitude. Only with the tactic on.
         **overrides: participant parameters (``m``, ``k``, ``c``, ``L0``, ...).
     """
     p = get_participant(participant, **overrides)
-    w = p.table4_weights if weights is None else check_weights(weights)
+    nt = options.n_tactics
+    if amplitude_ref_m is not None and nt == 3:
+        raise ValueError("amplitude_ref_m is given only with the potential_tactic option on")
+    if weights is None:
+        w = p.table4_weights + (1.0,) * (nt - 3)
+    else:
+        w = check_weights(weights, n=nt)
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}; got {integrator!r}")
-    par = make_params(p, w, e_ref_j, options, duration_s)
+    par = make_params(p, w, e_ref_j, options, duration_s, amplitude_ref_m)
     state = make_state(p, par)
     recs = np.zeros((K.max_steps_for(duration_s), K.NR))
     t0 = time.perf_counter()
@@ -299,15 +331,19 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
 
 def simulate_batch(participants: Participant | str | Sequence[Participant | str], weights: np.ndarray,
                    e_ref_j: np.ndarray, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
-                   threads: int | None = None, records: bool = False) -> dict[str, np.ndarray]:
+                   threads: int | None = None, records: bool = False,
+                   amplitude_ref_m: float | None = None) -> dict[str, np.ndarray]:
     """Run a batch of (participant, weights, E_ref) combinations in one compiled call.
 
     Args:
         participants: one participant for all rows, or one per row.
-        weights: (N, 3) array of (w_k, w_theta, w_f) in [0, 2].
+        weights: (N, 3) array of (w_k, w_theta, w_f) in [0, 2]; (N, 4) with w_p when
+            ``options.potential_tactic`` is on.
         e_ref_j: (N,) reference energies (J).
         threads: numba threads to use (default: all).
         records: also return per-step records ``"records"`` (N, max_steps, NR) and ``"n_steps"``.
+        amplitude_ref_m: the fourth tactic's amplitude reference for every row (m); None = each
+            participant's experimental amplitude. Only with the tactic on.
 
     Returns a dict of (N,) arrays keyed by ``kernel.SUMMARY_FIELDS`` (SI units; amplitude in m)
     plus ``"status_name"``. Every row is what :func:`simulate` gives for it. Ctrl-C stops the
@@ -315,7 +351,15 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     finish (it cannot raise for validated inputs, but an exception inside a numba thread is lost,
     numba issue #2811) raises RuntimeError instead of coming back as an "ok" row.
     """
-    w = np.ascontiguousarray(weights, dtype=np.float64).reshape(-1, 3)
+    nt = options.n_tactics
+    if amplitude_ref_m is not None and nt == 3:
+        raise ValueError("amplitude_ref_m is given only with the potential_tactic option on")
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+    if w.ndim == 1 and w.size % nt == 0:
+        w = w.reshape(-1, nt)
+    if w.ndim != 2 or w.shape[1] != nt:
+        raise ValueError(f"weights must be an (N, {nt}) array ({', '.join(WEIGHT_LABELS[:nt])}); got shape "
+                             f"{tuple(np.shape(weights))}")
     e = np.ascontiguousarray(e_ref_j, dtype=np.float64).reshape(-1)
     n = w.shape[0]
     if e.shape[0] != n:
@@ -340,11 +384,11 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     for i, p in enumerate(plist):
         key = id(p)
         if key not in cache:
-            par = make_params(p, (1.0, 1.0, 1.0), p.table4_e_ref_j, options, duration_s)
+            par = make_params(p, (1.0,) * nt, p.table4_e_ref_j, options, duration_s, amplitude_ref_m)
             cache[key] = (par, make_state(p, par))
         params[i] = cache[key][0]
         states[i] = cache[key][1]
-        set_gains(params[i], p, w[i])
+        set_gains(params[i], p, w[i], options.k_p_base_value)
     params[:, K.P_EREF] = e
     max_steps = K.max_steps_for(duration_s)
     summaries = np.zeros((n, K.NU))

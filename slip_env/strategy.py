@@ -51,12 +51,22 @@ def _controls_batch(acts, e_low_j, e_span_j, out):
         controls_from_action(acts[i], e_low_j, e_span_j, 0.0, True, out[i])
 
 
-def actions_to_strategies(actions: Any, e_low_j: float, e_span_j: float = E_REF_SPAN_J) -> tuple[np.ndarray, np.ndarray]:
-    """Actions (N, 4) -> (weights (N, 3) in [0, 2], E_ref (N,) in J), by :func:`controls_from_action`."""
-    z = np.ascontiguousarray(actions, dtype=np.float64).reshape(-1, 4)
+def actions_to_strategies(actions: Any, e_low_j: float, e_span_j: float = E_REF_SPAN_J,
+                          n_weights: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Actions (N, 4) -> (weights (N, 3) in [0, 2], E_ref (N,) in J), by :func:`controls_from_action`.
+
+    With ``n_weights=4`` (the fourth tactic on) the actions are (N, 5): (w_k, w_theta, w_f, E_ref,
+    w_p), the fourth tactic's weight appended last (w_p = 1 + a_4, clipped like the others), so
+    that the first four entries mean what they always meant."""
+    if n_weights not in (3, 4):
+        raise ValueError(f"n_weights must be 3 or 4, got {n_weights!r}")
+    z = np.ascontiguousarray(actions, dtype=np.float64).reshape(-1, n_weights + 1)
     out = np.empty((z.shape[0], 4))
-    _controls_batch(z, float(e_low_j), float(e_span_j), out)
-    return out[:, :3].copy(), out[:, 3].copy()
+    _controls_batch(np.ascontiguousarray(z[:, :4]), float(e_low_j), float(e_span_j), out)
+    if n_weights == 3:
+        return out[:, :3].copy(), out[:, 3].copy()
+    w_p = 1.0 + np.clip(z[:, 4], -1.0, 1.0)
+    return np.column_stack([out[:, :3], w_p]), out[:, 3].copy()
 
 
 def strategy_to_action(weights: Sequence[float], e_ref_j: float | None, e_low_j: float,

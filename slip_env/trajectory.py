@@ -93,9 +93,10 @@ def dense_run(p: Participant, weights: Sequence[float], e_ref_j: float | None, d
         k_now = float(state[K.S_K])
         f_now = float(state[K.S_F])
         status, sols = stance_reference(td[K.TD_XREL], td[K.TD_Y], td[K.TD_VX], td[K.TD_VY], k_now,
-                                        float(par[K.P_C]), float(par[K.P_L0]), float(par[K.P_M]), float(par[K.P_G]),
-                                        f_now, int(par[K.P_TAKEOFF]), float(par[K.P_FLOOR]), float(par[K.P_MAXST]),
-                                        res, options.rtol, dense=True)
+                                        float(par[K.P_C]), float(K.rest_length(state, par)), float(par[K.P_M]),
+                                        float(par[K.P_G]), f_now, int(par[K.P_TAKEOFF]), float(par[K.P_FLOOR]),
+                                        float(par[K.P_MAXST]), res, options.rtol, dense=True,
+                                        push_angle=float(K.push_angle(state, par)))
         status = int(status)
         if status != K.ST_OK:
             state[K.S_STATUS] = status
@@ -201,7 +202,8 @@ def sample_trajectory(participant: str | Participant = "P1", weights: Sequence[f
     """
     rate = check_range("rate_hz", rate_hz, *RATE_RANGE_HZ)
     p = get_participant(participant, **overrides)
-    w = p.table4_weights if weights is None else check_weights(weights)
+    nt = options.n_tactics
+    w = p.table4_weights + (1.0,) * (nt - 3) if weights is None else check_weights(weights, n=nt)
     run, steps = dense_run(p, w, e_ref_j, duration_s, options)
     out: dict[str, Any] = sample_steps(steps, run.params, rate)
     out["run"] = run

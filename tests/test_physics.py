@@ -106,7 +106,7 @@ def test_energy_conserved_inside_stance_fast(name):
         s = np.array([td[K.TD_XREL], td[K.TD_Y], td[K.TD_VX], td[K.TD_VY]])
         worst = max(worst, abs(_stance_energy(p, s) / e0 - 1.0))
         for _ in range(200):  # stance ~0.2-0.3 s = 10-15 steps of 20 ms
-            K.rk_step(s, dt, kst, out, p.k_n_per_m, 0.0, p.l0_m, p.mass_kg, G_MPS2, 0.0)
+            K.rk_step(s, dt, kst, out, p.k_n_per_m, 0.0, p.l0_m, p.mass_kg, G_MPS2, 0.0, 0.0)
             if math.hypot(out[0], out[1]) >= p.l0_m:  # past take-off: the kernel would cut the step
                 break
             s = out.copy()

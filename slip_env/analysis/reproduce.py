@@ -39,10 +39,80 @@ def reproduce_runs(duration_s: float = DEFAULT_DURATION_S, options: ModelOptions
     return out
 
 
-def format_reproduce_table(runs: dict[str, dict[str, Any]]) -> str:
-    """Table 5, ours (base gains and Table 4 weights) beside the paper's simulation and the experiment."""
-    head = (f"{'P':3s}{'metric':19s}{'base':>10s}{'table4':>10s}{'paper sim':>11s}{'table4/sim':>11s}"
-            f"{'experiment':>12s}   {'table4 - exp, 95 % Welch CI':32s}{'paper CI':s}")
+def e_ref_for_stride(p: Any, weights: tuple, options: ModelOptions, stride_m: float, centre_j: float,
+                     duration_s: float = DEFAULT_DURATION_S, half_width_j: float = 60.0, step_j: float = 2.0,
+                     tol_j: float = 1e-4) -> tuple[float, Any] | None:
+    """The simplest tuner of E_ref alone: walk out from ``centre_j`` in ``step_j`` steps until two
+    runs that last ``duration_s`` bracket ``stride_m`` (the steady stride grows with E_ref), then
+    bisect to ``tol_j``. Returns (E_ref, RunResult), or None if no bracket of ok runs lies within
+    ``centre_j +- half_width_j``."""
+
+    def run(e: float) -> Any:
+        return simulate(p, weights, e, options=options, duration_s=duration_s)
+
+    r0 = run(centre_j)
+    if r0.status != "ok":
+        return None
+    direction = 1.0 if r0.summary.stride_m < stride_m else -1.0
+    e_prev, r_prev = centre_j, r0
+    e = centre_j
+    while abs(e - centre_j) < half_width_j:
+        e = e_prev + direction * step_j
+        r = run(e)
+        if r.status != "ok":
+            return None
+        if (r.summary.stride_m - stride_m) * direction >= 0.0:
+            (lo, r_lo), (hi, r_hi) = sorted(((e_prev, r_prev), (e, r)), key=lambda x: x[0])
+            best = r_lo
+            while hi - lo > tol_j:
+                mid = 0.5 * (lo + hi)
+                rm = run(mid)
+                if rm.status != "ok":
+                    return None
+                if rm.summary.stride_m < stride_m:
+                    lo, best = mid, rm
+                else:
+                    hi, best = mid, rm
+            return float(best.e_ref_j), best
+        e_prev, r_prev = e, r
+    return None
+
+
+FOUR_TACTICS_DEFAULT = "landing_angle"
+"""The fourth tactic's actuator ``reproduce --tactics 4`` uses unless ``--potential-tactic`` names
+one (docs/MODEL.md, "The fourth tactic": the only one whose static offset reaches the experimental
+amplitude at the experimental stride with a physical offset)."""
+
+
+def reproduce_four_tactic_runs(duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
+                               integrator: str = "fast") -> dict[str, dict[str, Any]]:
+    """``reproduce --tactics 4``: {participant: {"base": the three-tactic Table 4 run, "table4": the
+    four-tactic run}}, the latter with Table 4's weights, w_p = 1 and E_ref tuned onto the
+    experimental stride by :func:`e_ref_for_stride` (fast integrator; the found strategy is then
+    run with ``integrator``). A runner whose tuning finds no bracket gets its four-tactic run at
+    Table 4's E_ref (its status shows whether it lasted)."""
+    if options.potential_tactic == "off":
+        options = options.replace(potential_tactic=FOUR_TACTICS_DEFAULT)
+    out: dict[str, dict[str, Any]] = {}
+    for name, p in PARTICIPANTS.items():
+        w = p.table4_weights + (1.0,)
+        found = e_ref_for_stride(p, w, options, p.targets().stride_m, p.table4_e_ref_j, duration_s)
+        e = p.table4_e_ref_j if found is None else found[0]
+        out[name] = {
+            "base": simulate(p, duration_s=duration_s, options=options.replace(potential_tactic="off", k_p_base=None),
+                             integrator=integrator),
+            "table4": simulate(p, w, e, duration_s=duration_s, options=options, integrator=integrator),
+            "tuned": found is not None,
+        }
+    return out
+
+
+def format_reproduce_table(runs: dict[str, dict[str, Any]], labels: tuple[str, str] = ("base", "table4")) -> str:
+    """Table 5, ours (base gains and Table 4 weights; with ``--tactics 4``: three and four tactics)
+    beside the paper's simulation and the experiment."""
+    a, b = labels
+    head = (f"{'P':3s}{'metric':19s}{a:>10s}{b:>10s}{'paper sim':>11s}{b + '/sim':>11s}"
+            f"{'experiment':>12s}   {b + ' - exp, 95 % Welch CI':32s}{'paper CI':s}")
     lines = [head, "-" * len(head)]
     for name, pair in runs.items():
         p = pair["table4"].participant

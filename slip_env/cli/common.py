@@ -123,12 +123,13 @@ def options_from_args(args: argparse.Namespace) -> ModelOptions:
             kw[f.name] = raw
         else:
             try:
-                kw[f.name] = type(default)(raw)
+                kw[f.name] = float(raw) if default is None else type(default)(raw)
             except ValueError:
                 kw[f.name] = raw  # ModelOptions' validation names the field and its allowed range
     opts = DEFAULT_OPTIONS.replace(**kw)
     for name, value in kw.items():  # a field without validation must not keep a string
-        if type(getattr(opts, name)) is not type(getattr(DEFAULT_OPTIONS, name)):
+        want = getattr(DEFAULT_OPTIONS, name)
+        if type(getattr(opts, name)) is not (float if want is None else type(want)):
             raise ValueError(f"{option_flag(name)} must be a number, got {value!r}")
     return opts
 

@@ -7,7 +7,8 @@ import argparse
 from pathlib import Path
 
 from ..analysis.metrics import experimental_n
-from ..analysis.reproduce import format_reproduce_table, reproduce_json, reproduce_runs
+from ..analysis.reproduce import (FOUR_TACTICS_DEFAULT, format_reproduce_table, reproduce_four_tactic_runs,
+                                  reproduce_json, reproduce_runs)
 from ..checks import check_range
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, INTEGRATORS
 from ..files import write_together
@@ -24,18 +25,32 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--duration", default=f"{DEFAULT_DURATION_S:g}",
                     help=f"simulated time in s, (0, 3600] [{DEFAULT_DURATION_S:g}]")
     ap.add_argument("--integrator", default="fast", choices=INTEGRATORS, help="[fast]")
+    ap.add_argument("--tactics", default="3", choices=("3", "4"),
+                    help="3: the paper's runs; 4: with the fourth (potential-energy) tactic, --potential-tactic "
+                         f"[{FOUR_TACTICS_DEFAULT}], Table 4 weights, w_p 1, E_ref tuned onto each experimental stride [3]")
     add_option_flags(ap)
 
 
 def run(args: argparse.Namespace) -> int:
     duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
+    if args.tactics == "4" and getattr(args, "opt_potential_tactic", None) is None:
+        args.opt_potential_tactic = FOUR_TACTICS_DEFAULT
     opts = options_from_args(args)
     check_output("--json", args.json)
     check_output_dir("--plots", args.plots)  # created only when the plots are written
-    runs = reproduce_runs(duration, opts, args.integrator)
+    four = args.tactics == "4"
+    if four:
+        runs = reproduce_four_tactic_runs(duration, opts, args.integrator)
+        opts = next(iter(runs.values()))["table4"].options
+    else:
+        runs = reproduce_runs(duration, opts, args.integrator)
     print(f"Table 5 reproduction: {duration:g} s runs, {args.integrator} integrator, options "
           f"{changed_options(opts) or 'default'}; steady window = last {opts.window_s:g} s")
-    print(format_reproduce_table(runs))
+    if four:
+        print("four tactics: Table 4 weights, w_p = 1, E_ref tuned onto each experimental stride ("
+              + ", ".join(f"{n}: {pair['table4'].e_ref_j:.3f} J" + ("" if pair["tuned"] else " (no bracket: Table 4's)")
+                          for n, pair in runs.items()) + ")")
+    print(format_reproduce_table(runs, ("3 tactics", "4 tactics") if four else ("base", "table4")))
     print("Welch CI: simulation steps of the steady window vs Table 5's experimental mean/SD with assumed n_exp = "
           "2 min x cadence (" + ", ".join(f"{n}: {experimental_n(pair['table4'].participant)}"
                                           for n, pair in runs.items()) + ")")
@@ -46,9 +61,14 @@ def run(args: argparse.Namespace) -> int:
         from ..analysis.plots import PLOT_DPI, figure3
 
         for name, pair in runs.items():
-            for fig_name, result, kw in (
-                    ("fig3a", pair["base"], {"t_max_s": 20.0, "title": f"Fig. 3a ({name}): base gains, first 20 s"}),
-                    ("fig3b", pair["table4"], {"title": f"Fig. 3b ({name}): Table 4 weights {pair['table4'].weights}"})):
+            figs = (
+                (("fig3a", pair["base"], {"t_max_s": 20.0, "title": f"Fig. 3a ({name}): base gains, first 20 s"}),
+                 ("fig3b", pair["table4"], {"title": f"Fig. 3b ({name}): Table 4 weights {pair['table4'].weights}"}))
+                if not four else
+                (("fig3_4tactics", pair["table4"], {"title": f"Fig. 3 ({name}), four tactics ({opts.potential_tactic}): "
+                                                             f"weights {pair['table4'].weights}, "
+                                                             f"E_ref {pair['table4'].e_ref_j:.2f} J"}),))
+            for fig_name, result, kw in figs:
                 fig = figure3(result, **kw)
                 outputs.append((Path(args.plots) / f"{fig_name}_{name}.png",
                                 lambda tmp, fig=fig: fig.savefig(tmp, dpi=PLOT_DPI)))

@@ -78,17 +78,23 @@ STEP_ALLOWANCE = 16
 
 # --------------------------------------------------------------------------- dynamics
 @njit(cache=True, inline="always")
-def stance_accel(x, y, vx, vy, k, c, l0, m, g, push):
-    """Acceleration in stance (foot at the origin); returns (ax, ay, l, l_dot, leg_force)."""
+def stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp):
+    """Acceleration in stance (foot at the origin); returns (ax, ay, l, l_dot, leg_force).
+
+    ``pperp`` is a push-off force perpendicular to the leg, forward (the fourth tactic's
+    ``push_angle`` actuator; 0 otherwise, which adds exact zeros)."""
     l = math.sqrt(x * x + y * y)
     ld = (x * vx + y * vy) / l
     f = k * (l0 - l) - c * ld + push
     s = f / (l * m)
-    return s * x, s * y - g, l, ld, f
+    if pperp == 0.0:
+        return s * x, s * y - g, l, ld, f
+    q = pperp / (l * m)
+    return s * x + q * y, s * y - q * x - g, l, ld, f
 
 
 @njit(**INTEGRATOR_JIT)
-def rk_step(s, h, kst, out, k, c, l0, m, g, push):
+def rk_step(s, h, kst, out, k, c, l0, m, g, push, pperp):
     """One DOP853 step of size h from s (x, y, vx, vy) into out; kst is (12, 4) work space."""
     for i in range(N_STAGES):
         x = s[0]
@@ -102,7 +108,7 @@ def rk_step(s, h, kst, out, k, c, l0, m, g, push):
                 y += a * kst[j, 1]
                 vx += a * kst[j, 2]
                 vy += a * kst[j, 3]
-        ax, ay, _, _, _ = stance_accel(x, y, vx, vy, k, c, l0, m, g, push)
+        ax, ay, _, _, _ = stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp)
         kst[i, 0] = vx
         kst[i, 1] = vy
         kst[i, 2] = ax
@@ -119,10 +125,10 @@ EV_MAXCOMP, EV_TAKEOFF_LEN, EV_TAKEOFF_FORCE, EV_VY = 0, 1, 2, 3
 
 
 @njit(**INTEGRATOR_JIT)
-def event_value(kind, s, k, c, l0, m, g, push):
+def event_value(kind, s, k, c, l0, m, g, push, pperp):
     """(g, dg/dt) of an event function at state s; the event fires when g crosses 0 upwards."""
     x, y, vx, vy = s[0], s[1], s[2], s[3]
-    ax, ay, l, ld, f = stance_accel(x, y, vx, vy, k, c, l0, m, g, push)
+    ax, ay, l, ld, f = stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp)
     if kind == EV_VY:
         return vy, ay
     ldd = (vx * vx + vy * vy + x * ax + y * ay) / l - ld * ld / l
@@ -164,20 +170,20 @@ def _hermite_root(h, g0, d0, g1, d1):
 
 
 @njit(**INTEGRATOR_JIT)
-def rk4_nudge(s, d, k, c, l0, m, g, push):
+def rk4_nudge(s, d, k, c, l0, m, g, push, pperp):
     """Advance s in place by a tiny time d (|d| << dt) with one classical RK4 step."""
     x, y, vx, vy = s[0], s[1], s[2], s[3]
-    a1x, a1y, _, _, _ = stance_accel(x, y, vx, vy, k, c, l0, m, g, push)
+    a1x, a1y, _, _, _ = stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp)
     h2 = 0.5 * d
-    a2x, a2y, _, _, _ = stance_accel(x + h2 * vx, y + h2 * vy, vx + h2 * a1x, vy + h2 * a1y, k, c, l0, m, g, push)
+    a2x, a2y, _, _, _ = stance_accel(x + h2 * vx, y + h2 * vy, vx + h2 * a1x, vy + h2 * a1y, k, c, l0, m, g, push, pperp)
     v2x = vx + h2 * a1x
     v2y = vy + h2 * a1y
-    a3x, a3y, _, _, _ = stance_accel(x + h2 * v2x, y + h2 * v2y, vx + h2 * a2x, vy + h2 * a2y, k, c, l0, m, g, push)
+    a3x, a3y, _, _, _ = stance_accel(x + h2 * v2x, y + h2 * v2y, vx + h2 * a2x, vy + h2 * a2y, k, c, l0, m, g, push, pperp)
     v3x = vx + h2 * a2x
     v3y = vy + h2 * a2y
     v4x = vx + d * a3x
     v4y = vy + d * a3y
-    a4x, a4y, _, _, _ = stance_accel(x + d * v3x, y + d * v3y, v4x, v4y, k, c, l0, m, g, push)
+    a4x, a4y, _, _, _ = stance_accel(x + d * v3x, y + d * v3y, v4x, v4y, k, c, l0, m, g, push, pperp)
     s[0] = x + d / 6.0 * (vx + 2.0 * v2x + 2.0 * v3x + v4x)
     s[1] = y + d / 6.0 * (vy + 2.0 * v2y + 2.0 * v3y + v4y)
     s[2] = vx + d / 6.0 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x)
@@ -185,7 +191,7 @@ def rk4_nudge(s, d, k, c, l0, m, g, push):
 
 
 @njit(**INTEGRATOR_JIT)
-def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push):
+def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push, pperp):
     """Length tau in [0, h] of the step from s at which the event function is 0; ``out`` holds
     the state there.
 
@@ -195,9 +201,9 @@ def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push):
     full steps, safeguarded by bisection, if a correction leaves [0, h].
     """
     tau = _hermite_root(h, g0, d0, g1, d1)
-    rk_step(s, tau, kst, out, k, c, l0, m, g, push)
+    rk_step(s, tau, kst, out, k, c, l0, m, g, push, pperp)
     for _ in range(6):
-        gv, dg = event_value(kind, out, k, c, l0, m, g, push)
+        gv, dg = event_value(kind, out, k, c, l0, m, g, push, pperp)
         if dg == 0.0:
             break
         d = -gv / dg
@@ -205,13 +211,13 @@ def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push):
             return tau
         if tau + d < 0.0 or tau + d > h or abs(d) > 1e-3 * h:
             break
-        rk4_nudge(out, d, k, c, l0, m, g, push)
+        rk4_nudge(out, d, k, c, l0, m, g, push, pperp)
         tau += d
     lo = 0.0
     hi = h
     for _ in range(60):
-        rk_step(s, tau, kst, out, k, c, l0, m, g, push)
-        gv, dg = event_value(kind, out, k, c, l0, m, g, push)
+        rk_step(s, tau, kst, out, k, c, l0, m, g, push, pperp)
+        gv, dg = event_value(kind, out, k, c, l0, m, g, push, pperp)
         if gv < 0.0:
             lo = tau
         else:
@@ -226,11 +232,13 @@ def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push):
 
 
 @njit(**INTEGRATOR_JIT)
-def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work):
+def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work, push_angle=0.0):
     """Integrate one stance from touchdown (foot at the origin) to take-off.
 
     ``res`` receives the take-off (layout ``TO_*``); ``work`` is (N_STAGES + 3, 4) scratch.
-    Returns a status code.
+    ``push_angle`` (rad) turns the push-off forward from the leg's axis: f_in cos(angle) along the
+    leg, f_in sin(angle) perpendicular to it (the fourth tactic's ``push_angle`` actuator; 0: the
+    paper's push along the leg). Returns a status code.
     """
     kst = work[:N_STAGES]
     s = work[N_STAGES]
@@ -243,29 +251,36 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
     t = 0.0
     phase = 0
     push = 0.0
+    pperp = 0.0
+    f_along = f_in
+    f_perp = 0.0
+    if push_angle != 0.0:
+        f_along = f_in * math.cos(push_angle)
+        f_perp = f_in * math.sin(push_angle)
     ymin = y0
     t_mc = 0.0
     to_kind = EV_TAKEOFF_LEN if takeoff_rule == 0 else EV_TAKEOFF_FORCE
-    g0, d0 = event_value(EV_MAXCOMP, s, k, c, l0, m, g, push)
+    g0, d0 = event_value(EV_MAXCOMP, s, k, c, l0, m, g, push, pperp)
     if g0 >= 0.0:  # not compressing at touchdown: push from the start
         phase = 1
-        push = f_in
-        g0, d0 = event_value(to_kind, s, k, c, l0, m, g, push)
-    ay0 = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push)[1]
+        push = f_along
+        pperp = f_perp
+        g0, d0 = event_value(to_kind, s, k, c, l0, m, g, push, pperp)
+    ay0 = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)[1]
     while True:
         kind = EV_MAXCOMP if phase == 0 else to_kind
         h = dt
-        rk_step(s, h, kst, sn, k, c, l0, m, g, push)
-        g1, d1 = event_value(kind, sn, k, c, l0, m, g, push)
+        rk_step(s, h, kst, sn, k, c, l0, m, g, push, pperp)
+        g1, d1 = event_value(kind, sn, k, c, l0, m, g, push, pperp)
         fired = g1 >= 0.0
         if fired:
-            h = locate_event(kind, s, h, g0, d0, g1, d1, kst, sn, k, c, l0, m, g, push)
+            h = locate_event(kind, s, h, g0, d0, g1, d1, kst, sn, k, c, l0, m, g, push, pperp)
         # lowest COG point: vy crosses zero upwards inside this step. The Hermite root of vy is
         # accurate to ~1e-9 s and y is stationary there, so one RK step to it gives y_min.
         if s[3] < 0.0 and sn[3] >= 0.0 and h > 0.0:
-            ay1 = stance_accel(sn[0], sn[1], sn[2], sn[3], k, c, l0, m, g, push)[1]
+            ay1 = stance_accel(sn[0], sn[1], sn[2], sn[3], k, c, l0, m, g, push, pperp)[1]
             tv = _hermite_root(h, s[3], ay0, sn[3], ay1)
-            rk_step(s, tv, kst, tmp, k, c, l0, m, g, push)
+            rk_step(s, tv, kst, tmp, k, c, l0, m, g, push, pperp)
             if tmp[1] < ymin:
                 ymin = tmp[1]
         if sn[1] < ymin:
@@ -280,15 +295,16 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
         if fired:
             if phase == 0:
                 phase = 1
-                push = f_in
+                push = f_along
+                pperp = f_perp
                 t_mc = t
-                g0, d0 = event_value(to_kind, s, k, c, l0, m, g, push)
+                g0, d0 = event_value(to_kind, s, k, c, l0, m, g, push, pperp)
             else:
                 break
         else:
             g0 = g1
             d0 = d1
-        ay0 = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push)[1]
+        ay0 = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)[1]
         if t > max_st:
             return ST_NOLIFT
     res[TO_DUR] = t
@@ -302,6 +318,10 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
 
 
 # --------------------------------------------------------------------------- one step
+PM_OFF, PM_LANDING_ANGLE, PM_REST_LENGTH, PM_PUSH_ANGLE = 0.0, 1.0, 2.0, 3.0
+"""Codes of ``ModelOptions.potential_tactic`` (``par[P_PMODE]``): what T_p's control p offsets."""
+
+
 @njit(cache=True)
 def init_state(par, k0, theta0_rad, f_in0, x0, y0, vx0, state):
     """Fill ``state`` for a run starting at a flight apex (vy = 0)."""
@@ -319,7 +339,8 @@ def init_state(par, k0, theta0_rad, f_in0, x0, y0, vx0, state):
 @njit(cache=True)
 def update_controls(state, par):
     """Apply the three tactics (Eq. 5-7 with K_j = w_j K_j_base, Eq. 8-10) once, using the
-    measurements of the last simulated step. No-op before the first step."""
+    measurements of the last simulated step, and the fourth (potential-energy) tactic T_p when
+    ``par[P_PMODE]`` is not 0 (docs/MODEL.md, "The fourth tactic"). No-op before the first step."""
     n = state[S_N]
     if n < 1.0:
         return
@@ -334,6 +355,15 @@ def update_controls(state, par):
     state[S_TH] += dth
     state[S_F] += par[P_KF] * (par[P_EREF] - state[S_EL])
     state[S_EVP] = ev
+    pm = par[P_PMODE]
+    # T_p acts from the second update: the first step's amplitude is measured from the initial
+    # apex (Table 2's y0), not from a step's own apex, and would make its first correction an artifact
+    if pm != PM_OFF and n >= 2.0:  # T_p: p(i+1) = p(i) +- K_p e_P(i), e_P(i) = m g (A_ref - A(i)) (J)
+        e_p = par[P_M] * par[P_G] * (par[P_AREF] - state[S_AL])
+        if pm == PM_LANDING_ANGLE:  # a steeper landing (smaller theta) lowers the amplitude
+            state[S_P] += par[P_KP] * e_p
+        else:  # a longer rest length, or a push-off turned forward, lowers it
+            state[S_P] -= par[P_KP] * e_p
 
 
 @njit(cache=True)
@@ -350,6 +380,33 @@ def leg_rate(par, k):
     return math.sqrt(abs(k) / m) + par[P_C] / m
 
 
+@njit(cache=True, inline="always")
+def landing_angle(state, par):
+    """The landing angle of the next step (rad): theta, plus T_p's control p when T_p drives the
+    landing angle."""
+    if par[P_PMODE] == PM_LANDING_ANGLE:
+        return state[S_TH] + state[S_P]
+    return state[S_TH]
+
+
+@njit(cache=True, inline="always")
+def rest_length(state, par):
+    """The leg's rest length for the next step (m): L0, plus T_p's control p when T_p drives the
+    rest length."""
+    if par[P_PMODE] == PM_REST_LENGTH:
+        return par[P_L0] + state[S_P]
+    return par[P_L0]
+
+
+@njit(cache=True, inline="always")
+def push_angle(state, par):
+    """The push-off's forward angle from the leg's axis for the next step (rad): T_p's control p
+    when T_p drives the push-off's direction, else 0 (the paper's push along the leg)."""
+    if par[P_PMODE] == PM_PUSH_ANGLE:
+        return state[S_P]
+    return 0.0
+
+
 @njit(cache=True)
 def pre_stance(state, par, rec, td):
     """Flight from the current apex to touchdown. Fills ``td`` (see TD_*) and the step's
@@ -358,11 +415,11 @@ def pre_stance(state, par, rec, td):
     if the leg's rate exceeds MAX_LEG_RATE_RAD_S (checked last, so that every other status is
     decided before it)."""
     k = state[S_K]
-    th = state[S_TH]
+    th = landing_angle(state, par)
     f_in = state[S_F]
     vy = state[S_VY]
     g = par[P_G]
-    l0 = par[P_L0]
+    l0 = rest_length(state, par)
     rec[:] = 0.0
     rec[R_K] = k
     rec[R_TH] = th
@@ -477,6 +534,7 @@ def post_stance(state, par, rec, td, res):
     state[S_N] = n + 1.0
     state[S_TDT] = t_td
     state[S_TDX] = x_td
+    state[S_AL] = amp
     return ST_OK
 
 
@@ -500,9 +558,9 @@ def simulate_step(state, par, rec):
     st = pre_stance(state, par, rec, td)
     if st != ST_OK:
         return st
-    st = stance(td[TD_XREL], td[TD_Y], td[TD_VX], td[TD_VY], state[S_K], par[P_C], par[P_L0], par[P_M],
+    st = stance(td[TD_XREL], td[TD_Y], td[TD_VX], td[TD_VY], state[S_K], par[P_C], rest_length(state, par), par[P_M],
                 par[P_G], state[S_F], stance_dt(par, state[S_K]), int(par[P_TAKEOFF]), par[P_FLOOR],
-                par[P_MAXST], res, work)
+                par[P_MAXST], res, work, push_angle(state, par))
     if st != ST_OK:
         state[S_STATUS] = st
         return st
@@ -548,7 +606,7 @@ def summarize(recs, n, status, par, state, out):
     t_end = recs[n_ok - 1, R_APEX_T] if n_ok > 0 else 0.0
     out[U_T_END] = t_end
     out[U_K_END] = state[S_K]
-    out[U_TH_END] = state[S_TH]
+    out[U_TH_END] = landing_angle(state, par)
     out[U_F_END] = state[S_F]
     t_start = t_end - par[P_WINDOW]
     cnt = 0
@@ -596,8 +654,12 @@ def summarize(recs, n, status, par, state, out):
     tol = par[P_SETTLE]
     vref = par[P_VREF]
     last_bad = -1
+    amp_too = par[P_PMODE] != PM_OFF  # with T_p, the amplitude settles too (within tol of A_ref)
+    aref = par[P_AREF]
     for i in range(1, n_ok):
         if abs(recs[i, R_SPEED] - vref) > tol * vref or abs(recs[i, R_STRIDE] - m_str) > tol * m_str:
+            last_bad = i
+        elif amp_too and abs(recs[i, R_AMP] - aref) > tol * aref:
             last_bad = i
     if status != ST_OK or last_bad == n_ok - 1:
         out[U_SETTLE] = t_end

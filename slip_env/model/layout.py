@@ -81,6 +81,8 @@ PARAMS = Layout("P", (
     ("THSIGN", "theta_sign"), ("SPEED", "speed_measure"), ("EVINIT", "ev_init"), ("TAKEOFF", "takeoff"),
     ("AMP", "amplitude"), ("DEG", "angle_units"), ("DUR", "duration_s"), ("WINDOW", "window_s"),
     ("SETTLE", "settle_tol"),
+    # appended for the potential-energy tactic (docs/MODEL.md, "The fourth tactic"); 0 when it is off
+    ("PMODE", "potential_tactic"), ("KP", "k_p"), ("AREF", "amplitude_ref_m"),
 ))
 """Kernel parameters of one run (``simulate.make_params`` fills them)."""
 
@@ -89,6 +91,9 @@ STATE = Layout("S", (
     ("K", "k_n_per_m"), ("TH", "theta_rad"), ("F", "f_in_n"),
     ("EVL", "speed_error_mps"), ("EVP", "speed_error_prev_mps"), ("EL", "energy_j"), ("N", "n_steps"),
     ("TDT", "touchdown_time_s"), ("TDX", "touchdown_x_m"), ("STATUS", "status"),
+    # appended for the potential-energy tactic: its control (an offset of the actuated parameter)
+    # and the last step's amplitude
+    ("P", "p_control"), ("AL", "amplitude_last_m"),
 ))
 """A runner at its current apex: time, position, velocity, the controls for the next step
 (k, theta, f_in), the tactics' memory (last and previous speed error e_v, last energy E), the

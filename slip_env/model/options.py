@@ -19,6 +19,13 @@ EV_INITS = ("zero", "first", "initial")
 TAKEOFFS = ("length", "force")
 AMPLITUDES = ("half_peak_to_peak", "peak_to_peak", "apex_above_touchdown")
 ANGLE_UNITS = ("rad", "deg")
+POTENTIAL_TACTICS = ("off", "landing_angle", "rest_length", "push_angle")
+"""What the fourth, potential-energy tactic T_p drives (docs/MODEL.md, "The fourth tactic"):
+nothing (the paper's three-tactic model), the landing angle, or the leg's rest length."""
+
+K_P_BASE = {"landing_angle": 3e-4, "rest_length": 1e-3, "push_angle": 1e-3}
+"""T_p's base gain K_p_base per actuator (rad/J for the landing angle, m/J for the rest length),
+found by the paper's criterion, the fastest settling (docs/MODEL.md, "The fourth tactic")."""
 
 MIN_STEP_S = 1e-4
 """Smallest step of the fast integrator (s): the lower end of ``dt_s`` and, through
@@ -36,6 +43,9 @@ RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "settle_tol": (0.0, 1.0, False, True),
 }
 """(low, high, low_inclusive, high_inclusive) of the numeric options (checked on construction)."""
+
+K_P_BASE_RANGE = (0.0, 1.0, True, True)
+"""Allowed ``k_p_base``: [0, 1] (rad/J or m/J; the defaults are about 1e-4)."""
 
 
 @dataclass(frozen=True)
@@ -67,7 +77,14 @@ class ModelOptions:
             atol is ``rtol * 1e-2`` in SI units.
         window_s: steady-state window for summaries: the last ``window_s`` seconds of the run.
         settle_tol: relative band for the settling time (speed within ``settle_tol`` of v_ref
-            and stride within ``settle_tol`` of the window mean, for every later step).
+            and stride within ``settle_tol`` of the window mean, for every later step; with
+            the fourth tactic on, the amplitude within ``settle_tol`` of its mean too).
+        potential_tactic: the fourth, potential-energy tactic T_p (docs/MODEL.md, "The fourth
+            tactic"): ``"off"`` (default: the paper's three tactics, every output as before),
+            ``"landing_angle"`` or ``"rest_length"`` (what T_p's control offsets). With it on,
+            runs take four weights (w_k, w_theta, w_f, w_p) and an amplitude reference.
+        k_p_base: T_p's base gain K_p_base (rad/J or m/J); None (default) takes
+            :data:`K_P_BASE` of the actuator. Only with the tactic on.
     """
 
     theta_sign: str = "reversed"
@@ -82,6 +99,8 @@ class ModelOptions:
     rtol: float = 1e-11
     window_s: float = 20.0
     settle_tol: float = 0.01
+    potential_tactic: str = "off"
+    k_p_base: float | None = None
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -91,12 +110,38 @@ class ModelOptions:
             ("takeoff", TAKEOFFS),
             ("amplitude", AMPLITUDES),
             ("angle_units", ANGLE_UNITS),
+            ("potential_tactic", POTENTIAL_TACTICS),
         ):
             v = getattr(self, name)
             if v not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}; got {v!r}")
         for name, (lo, hi, lo_inc, hi_inc) in RANGES.items():
             check_range(name, getattr(self, name), lo, hi, lo_inc, hi_inc)
+        if self.k_p_base is not None:
+            if self.potential_tactic == "off":
+                raise ValueError("k_p_base is set only with potential_tactic on ("
+                                 + ", ".join(POTENTIAL_TACTICS[1:]) + ")")
+            check_range("k_p_base", self.k_p_base, *K_P_BASE_RANGE)
+
+    @property
+    def n_tactics(self) -> int:
+        """3 (the paper's tactics) or 4 (with the potential-energy tactic)."""
+        return 3 if self.potential_tactic == "off" else 4
+
+    @property
+    def k_p_base_value(self) -> float:
+        """K_p_base in use (0 with the tactic off)."""
+        if self.potential_tactic == "off":
+            return 0.0
+        return K_P_BASE[self.potential_tactic] if self.k_p_base is None else float(self.k_p_base)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every option, except the fourth tactic's while it is off (so that the JSON of every
+        three-tactic output is what it was before the option existed)."""
+        d = dataclasses.asdict(self)
+        if self.potential_tactic == "off":
+            del d["potential_tactic"], d["k_p_base"]
+        return d
 
     def replace(self, **kw: Any) -> "ModelOptions":
         return dataclasses.replace(self, **kw)

@@ -203,17 +203,24 @@ WEIGHT_RANGE = (0.0, 2.0)
 """Allowed tactic weights w_j (section 3.2.3: 0.0 <= w <= 2.0)."""
 
 
-def check_weights(weights: Any, name: str = "weights") -> tuple[float, float, float]:
-    """Validate a (w_k, w_theta, w_f) triple against [0, 2]."""
+WEIGHT_LABELS = ("w_k", "w_theta", "w_f", "w_p")
+"""The tactic weights in order; w_p (the fourth, potential-energy tactic) only with
+``ModelOptions.potential_tactic`` on."""
+
+
+def check_weights(weights: Any, name: str = "weights", n: int = 3) -> tuple[float, ...]:
+    """Validate ``n`` tactic weights (3: (w_k, w_theta, w_f); 4: with w_p) against [0, 2]."""
+    labels = WEIGHT_LABELS[:n]
     try:
         w = tuple(float(x) for x in weights)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be three numbers (w_k, w_theta, w_f) in [0, 2], got {weights!r}") from None
-    if len(w) != 3:
-        raise ValueError(f"{name} must have 3 entries (w_k, w_theta, w_f), got {len(w)}")
-    for label, x in zip(("w_k", "w_theta", "w_f"), w):
+        raise ValueError(f"{name} must be {n} numbers ({', '.join(labels)}) in [0, 2], got {weights!r}") from None
+    if len(w) != n:
+        extra = " (w_p is given only with the potential_tactic option on)" if len(w) == 4 and n == 3 else ""
+        raise ValueError(f"{name} must have {n} entries ({', '.join(labels)}), got {len(w)}{extra}")
+    for label, x in zip(labels, w):
         check_range(f"{name}.{label}", x, *WEIGHT_RANGE)
-    return w  # type: ignore[return-value]
+    return w
 
 
 def validate_participant(p: Participant) -> None:

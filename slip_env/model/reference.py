@@ -15,21 +15,25 @@ from scipy.integrate import solve_ivp
 from . import kernel as K
 
 
-def _rhs_factory(k: float, c: float, l0: float, m: float, g: float, push: float):
+def _rhs_factory(k: float, c: float, l0: float, m: float, g: float, push: float, pperp: float = 0.0):
     def rhs(_t: float, s: np.ndarray) -> list[float]:
         x, y, vx, vy = s
         l = math.sqrt(x * x + y * y)
         ld = (x * vx + y * vy) / l
         f = (k * (l0 - l) - c * ld + push) / (l * m)
-        return [vx, vy, f * x, f * y - g]
+        if pperp == 0.0:
+            return [vx, vy, f * x, f * y - g]
+        q = pperp / (l * m)  # push-off perpendicular to the leg, forward (fourth tactic, push_angle)
+        return [vx, vy, f * x + q * y, f * y - q * x - g]
 
     return rhs
 
 
 def stance_reference(x0: float, y0: float, vx0: float, vy0: float, k: float, c: float, l0: float, m: float,
                      g: float, f_in: float, takeoff_rule: int, floor_y: float, max_st: float, res: np.ndarray,
-                     rtol: float = 1e-11, dense: bool = False) -> tuple[int, list]:
-    """Reference twin of :func:`slip_env.model.kernel.stance` (same ``res`` layout).
+                     rtol: float = 1e-11, dense: bool = False, push_angle: float = 0.0) -> tuple[int, list]:
+    """Reference twin of :func:`slip_env.model.kernel.stance` (same ``res`` layout and
+    ``push_angle``).
 
     Returns (status, list of solve_ivp solutions, one per phase; dense output if ``dense``).
     """
@@ -40,8 +44,9 @@ def stance_reference(x0: float, y0: float, vx0: float, vy0: float, k: float, c: 
     t = 0.0
     t_mc = 0.0
     for phase in (0, 1):
-        push = 0.0 if phase == 0 else f_in
-        rhs = _rhs_factory(k, c, l0, m, g, push)
+        push = 0.0 if phase == 0 else (f_in * math.cos(push_angle) if push_angle != 0.0 else f_in)
+        pperp = 0.0 if phase == 0 or push_angle == 0.0 else f_in * math.sin(push_angle)
+        rhs = _rhs_factory(k, c, l0, m, g, push, pperp)
 
         def ev_main(_t, s, phase=phase, push=push):
             x, y, vx, vy = s
@@ -103,8 +108,8 @@ def simulate_step_reference(state: np.ndarray, par: np.ndarray, rec: np.ndarray,
         return int(st)
     res = np.empty(K.NTO)
     st, _ = stance_reference(td[K.TD_XREL], td[K.TD_Y], td[K.TD_VX], td[K.TD_VY], state[K.S_K], par[K.P_C],
-                             par[K.P_L0], par[K.P_M], par[K.P_G], state[K.S_F], int(par[K.P_TAKEOFF]),
-                             par[K.P_FLOOR], par[K.P_MAXST], res, rtol)
+                             K.rest_length(state, par), par[K.P_M], par[K.P_G], state[K.S_F], int(par[K.P_TAKEOFF]),
+                             par[K.P_FLOOR], par[K.P_MAXST], res, rtol, push_angle=float(K.push_angle(state, par)))
     if st != K.ST_OK:
         state[K.S_STATUS] = st
         return int(st)
