@@ -43,7 +43,8 @@ from slip_env.files import atomic_write, atomic_write_json
 from slip_env.model.participants import V_REF_MPS, GaitStats, Participant
 from slip_env.records import Record
 
-from slip_env.measure import CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, meets_target, speed_ok
+from slip_env.measure import (AMPLITUDE_TOL_M, CADENCE_TOL_HZ, DEFAULT_MATCH, SPEED_TOL_MPS, STRIDE_TOL_M, meets_target,
+                             speed_ok)
 
 METHODS = ("base", "paper_table4", "grid", "cmaes", "online", "ppo_step", "ppo_episode")
 """Row names, in table order."""
@@ -65,12 +66,14 @@ SCHEMA_VERSION = 1
 
 
 # --------------------------------------------------------------------------- rows
-def target_dict(p: Participant, target: GaitStats | None = None) -> dict[str, Any]:
+def target_dict(p: Participant, target: GaitStats | None = None, match: Sequence[str] = DEFAULT_MATCH) -> dict[str, Any]:
     """The comparison's target: experimental means and SDs (Table 5), the tolerances of issue 4's
-    target and the paper's own simulation error (Table 5, sim - exp) for reference."""
+    target and the paper's own simulation error (Table 5, sim - exp) for reference. When the
+    amplitude is matched too (``match``), also ``match`` and ``amplitude_tol_m``."""
     t = p.targets() if target is None else target
     sim = p.paper_sim
-    return {
+    extra = {"match": list(match), "amplitude_tol_m": AMPLITUDE_TOL_M} if "amplitude" in match else {}
+    return {**extra,
         **t.as_dict(),
         "stride_tol_m": STRIDE_TOL_M, "cadence_tol_hz": CADENCE_TOL_HZ, "speed_tol_mps": SPEED_TOL_MPS,
         "v_ref_mps": p.v_ref_mps, "source": "Table 5 (Exp), mean and SD" if target is None else "user target",
@@ -125,9 +128,10 @@ def make_row(method: str, *, weights: Sequence[float], e_ref_j: float, stride_m:
              speed_mps: float, amplitude_mm: float, target: GaitStats, strides_simulated: int, wall_s: float,
              status: str = "ok", note: str = "", weights_range: Sequence[Sequence[float]] | None = None,
              e_ref_range_j: Sequence[float] | None = None, strides_to_target: int | None = None,
-             v_ref_mps: float = V_REF_MPS, grid_kind: str | None = None, grid_path: str | None = None
-             ) -> ComparisonRow:
-    """One comparison row; the errors, ``meets_target`` and ``speed_ok`` are computed here."""
+             v_ref_mps: float = V_REF_MPS, grid_kind: str | None = None, grid_path: str | None = None,
+             match: Sequence[str] = DEFAULT_MATCH) -> ComparisonRow:
+    """One comparison row; the errors, ``meets_target`` (with the amplitude when ``match`` has
+    it) and ``speed_ok`` are computed here."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}; got {method!r}")
     w = [float(v) for v in weights]
@@ -144,7 +148,7 @@ def make_row(method: str, *, weights: Sequence[float], e_ref_j: float, stride_m:
         else [float(e_ref_j), float(e_ref_j)],
         stride_m=_f(stride_m), cadence_hz=_f(cadence_hz), speed_mps=_f(speed_mps), amplitude_mm=_f(amplitude_mm),
         stride_error_m=_f(es), cadence_error_hz=_f(ec), amplitude_error_mm=_f(ea),
-        meets_target=bool(ok and meets_target(es, ec)),
+        meets_target=bool(ok and meets_target(es, ec, amplitude_error_m=ea * 1e-3 if "amplitude" in match else None)),
         speed_ok=bool(ok and math.isfinite(_nan(speed_mps)) and speed_ok(_nan(speed_mps), v_ref_mps)),
         status=str(status), strides_simulated=int(strides_simulated),
         strides_to_target=None if strides_to_target is None else int(strides_to_target),
@@ -163,11 +167,11 @@ def row_from_summary(method: str, *, weights: Sequence[float], e_ref_j: float, s
 
 
 def comparison_document(p: Participant, rows: Iterable[Mapping[str, Any]], target: GaitStats | None = None,
-                        meta: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                        meta: Mapping[str, Any] | None = None, match: Sequence[str] = DEFAULT_MATCH) -> dict[str, Any]:
     """The JSON document of a comparison (rows sorted into :data:`METHODS` order)."""
     order = {m: i for i, m in enumerate(METHODS)}
     rows = sorted((dict(r) for r in rows), key=lambda r: order.get(r["method"], len(order)))
-    return {"schema_version": SCHEMA_VERSION, "participant": p.name, "target": target_dict(p, target),
+    return {"schema_version": SCHEMA_VERSION, "participant": p.name, "target": target_dict(p, target, match),
             "rows": rows, "meta": dict(meta or {})}
 
 
@@ -214,16 +218,19 @@ def validate_comparison(doc: Mapping[str, Any], methods: Sequence[str] = METHODS
                     raise ValueError(f"row {m!r}: {key} must be an integer >= 0, got {v!r}")
             elif not isinstance(v, typ):  # type: ignore[arg-type]
                 raise ValueError(f"row {m!r}: {key} has type {type(v).__name__}")
-        if len(r["weights"]) != 3 or not all(0.0 <= float(w) <= 2.0 for w in r["weights"]):
-            raise ValueError(f"row {m!r}: weights must be 3 numbers in [0, 2], got {r['weights']!r}")
-        if len(r["weights_range"]) != 3 or any(len(x) != 2 or x[0] > x[1] for x in r["weights_range"]):
-            raise ValueError(f"row {m!r}: weights_range must be 3 [min, max] pairs")
+        if len(r["weights"]) not in (3, 4) or not all(0.0 <= float(w) <= 2.0 for w in r["weights"]):
+            raise ValueError(f"row {m!r}: weights must be 3 (4 with the fourth tactic) numbers in [0, 2], "
+                             f"got {r['weights']!r}")
+        if len(r["weights_range"]) != len(r["weights"]) or any(len(x) != 2 or x[0] > x[1] for x in r["weights_range"]):
+            raise ValueError(f"row {m!r}: weights_range must be one [min, max] pair per weight")
         if r["status"] == "ok":
             for key, tkey in (("stride_error_m", "stride_m"), ("cadence_error_hz", "cadence_hz"),
                               ("amplitude_error_mm", "amplitude_mm")):
                 if abs(r[key] - (r[tkey] - tgt[tkey])) > 1e-9 * max(1.0, abs(r[tkey])):
                     raise ValueError(f"row {m!r}: {key} is not {tkey} - target.{tkey}")
-            want = meets_target(r["stride_error_m"], r["cadence_error_hz"], tgt["stride_tol_m"], tgt["cadence_tol_hz"])
+            amp = "amplitude" in tgt.get("match", DEFAULT_MATCH)
+            want = meets_target(r["stride_error_m"], r["cadence_error_hz"], tgt["stride_tol_m"], tgt["cadence_tol_hz"],
+                                r["amplitude_error_mm"] * 1e-3 if amp else None, tgt.get("amplitude_tol_m", 0.0))
             if r["meets_target"] != want:
                 raise ValueError(f"row {m!r}: meets_target disagrees with the errors")
         elif r["meets_target"]:
@@ -251,9 +258,13 @@ def format_table(doc: Mapping[str, Any]) -> str:
             f"{'strides':>11} {'wall s':>7}  note")
     lines = [f"participant {doc['participant']}: target stride {t['stride_m']} m, cadence {t['cadence_hz']} steps/s, "
              f"amplitude {t['amplitude_mm']} mm ({t['source']}); tolerance {t['stride_tol_m'] * 1e3:g} mm and "
-             f"{t['cadence_tol_hz']:g} steps/s", head, "-" * len(head)]
+             f"{t['cadence_tol_hz']:g} steps/s"
+             + (f" and {t['amplitude_tol_m'] * 1e3:g} mm of amplitude (--match {','.join(t['match'])})"
+                if "amplitude_tol_m" in t else ""), head, "-" * len(head)]
     for r in doc["rows"]:
         w = r["weights"]
+        if len(w) == 4:  # the fourth tactic's w_p goes into the note (the columns stay the paper's)
+            r = {**r, "note": f"w_p {w[3]:.2f}; {r['note']}"}
         lines.append(
             f"{r['method']:<12} {w[0]:>5.2f} {w[1]:>5.2f} {w[2]:>5.2f} {r['e_ref_j']:>8.2f} "
             f"{_num(r['stride_m']):>8} {_num(r['cadence_hz'], fmt='{:.3f}'):>7} {_num(r['speed_mps'], fmt='{:.3f}'):>6} "

@@ -53,7 +53,7 @@ class EpisodeStats:
     cadence_sd_hz: float
     speed_mps: float
     amplitude_mm: float
-    weights: tuple[float, float, float]
+    weights: tuple[float, ...]
     weights_range: tuple[tuple[float, float], ...]
     e_ref_j: float
     e_ref_range_j: tuple[float, float]
@@ -81,7 +81,7 @@ class Evaluation:
     stride_sd_m: float
     cadence_sd_hz: float
     n_window: int
-    weights: tuple[float, float, float]
+    weights: tuple[float, ...]
     e_ref_j: float
     target_stride_m: float
     target_cadence_hz: float
@@ -176,10 +176,11 @@ def _exact_mean(x: np.ndarray) -> float:
     return float(x[0]) if np.all(x == x[0]) else float(x.mean())
 
 
-def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None = None) -> EpisodeStats:
+def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None = None,
+                  n_weights: int = 3) -> EpisodeStats:
     """The steady window of one episode's info rows (layout ``INFO``; the last row may be a fall),
     and, given the target stride, its time to target (:func:`slip_env.measure.time_to_target`;
-    None after a fall)."""
+    None after a fall). ``n_weights`` 4: the fourth tactic's w_p is the last weight."""
     c = INFO.columns(ep)
     n_ok = int((c["status"] == 0.0).sum())  # the steps before a fall (a fall ends the episode)
     win = np.zeros(len(ep), dtype=bool)
@@ -196,6 +197,9 @@ def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None
         last = max(n_ok, 1) - 1
         src = {k: v[last:last + 1] for k, v in c.items()}
     controls = [src[k] for k in ("w_k", "w_theta", "w_f", "e_ref_j")]
+    if n_weights == 4:
+        controls.insert(3, src["w_p"])
+    nw = n_weights
     reached = None
     if target_stride_m is not None and status == "ok":
         reached = time_to_target(c["apex_time_s"][:n_ok], c["stride_m"][:n_ok], target_stride_m)
@@ -204,9 +208,9 @@ def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None
         window_reward=float(w["reward"].mean()) if status == "ok" and n_win else FALL_SCORE + len(ep),
         n_window=n_win, stride_m=stride, stride_sd_m=stride_sd, cadence_hz=cad, cadence_sd_hz=cad_sd,
         speed_mps=mean_sd(w["speed_mps"])[0], amplitude_mm=mean_sd(w["amplitude_m"])[0] * 1e3,
-        weights=tuple(_exact_mean(x) for x in controls[:3]),  # type: ignore[arg-type]
-        weights_range=tuple((float(x.min()), float(x.max())) for x in controls[:3]),
-        e_ref_j=_exact_mean(controls[3]), e_ref_range_j=(float(controls[3].min()), float(controls[3].max())),
+        weights=tuple(_exact_mean(x) for x in controls[:nw]),  # type: ignore[arg-type]
+        weights_range=tuple((float(x.min()), float(x.max())) for x in controls[:nw]),
+        e_ref_j=_exact_mean(controls[nw]), e_ref_range_j=(float(controls[nw].min()), float(controls[nw].max())),
         time_to_target_s=None if reached is None else reached[0],
         steps_to_target=None if reached is None else reached[1],
     )
@@ -237,7 +241,7 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
     venv = _vector_env(env_id)(n_episodes, participant=participant, init_noise=init_noise, options=options,
                                **env_kwargs)
     cfg = venv.configs[0]
-    episodes = [episode_stats(ep, options.window_s, cfg.target_stride_m)
+    episodes = [episode_stats(ep, options.window_s, cfg.target_stride_m, 4 if cfg.four_tactics else 3)
                 for ep in _run_episodes(model, venv, seed, deterministic)]
     return _evaluation(cfg, episodes)
 
@@ -254,7 +258,7 @@ def evaluate_runners(model: Any, participants: Sequence[str | Participant], *, s
     venv = _vector_env(env_id)(len(participants), participant=list(participants), init_noise=init_noise,
                                options=options, **env_kwargs)
     eps = _run_episodes(model, venv, seed, deterministic)
-    return [_evaluation(cfg, [episode_stats(ep, options.window_s, cfg.target_stride_m)])
+    return [_evaluation(cfg, [episode_stats(ep, options.window_s, cfg.target_stride_m, 4 if cfg.four_tactics else 3)])
             for cfg, ep in zip(venv.configs, eps)]
 
 
@@ -274,7 +278,8 @@ def _evaluation(cfg: Any, episodes: list[EpisodeStats]) -> Evaluation:
         n_falls=len(falls), fall_reasons=tuple(falls), stride_m=mean("stride_m"), cadence_hz=mean("cadence_hz"),
         speed_mps=mean("speed_mps"), amplitude_mm=mean("amplitude_mm"), stride_sd_m=mean("stride_sd_m"),
         cadence_sd_hz=mean("cadence_sd_hz"), n_window=int(min(e.n_window for e in episodes)),
-        weights=tuple(_exact_mean(np.array([e.weights[j] for e in episodes])) for j in range(3)),  # type: ignore
+        weights=tuple(_exact_mean(np.array([e.weights[j] for e in episodes]))  # type: ignore
+                      for j in range(len(episodes[0].weights))),
         e_ref_j=mean("e_ref_j"), target_stride_m=cfg.target_stride_m, target_cadence_hz=cfg.target_cadence_hz,
         v_ref_mps=p.v_ref_mps, episodes=tuple(episodes),
         target_amplitude_mm=None if p.experiment is None else p.experiment.amplitude_mm,

@@ -51,7 +51,12 @@ from agents.grid.spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP,
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
 from slip_env.cli.common import Parser, check_output, check_output_dir, run
 from slip_env.files import atomic_write, atomic_write_json
+from slip_env.measure import check_match
+from slip_env.model.options import POTENTIAL_TACTICS, ModelOptions
 from slip_env.model.participants import GaitStats, Participant, get_participant
+
+MATCH_CHOICES = ("stride,cadence", "stride,cadence,amplitude")
+"""``--match``: Table 5's stride and cadence, or the amplitude too (issue "a potential-energy tactic")."""
 
 ENV_ID = "SlipRun-v1"
 """The env of the main PPO row (``ppo_step``); run directories are named after it."""
@@ -89,6 +94,12 @@ class Args:
                                    low=DEFAULT_E_STEP_J, high=DEFAULT_E_SPAN_J)
     grid_workers: int | None = setting(None, "worker processes of the coarse grid (none: all cores)", low=1)
     cmaes_evals: int = setting(1200, "CMA-ES budget in 60 s runs (at least one generation, 8)", low=8)
+    match: str = setting("stride,cadence", "what the rows match and the target checks: stride,cadence (Table 5's "
+                                           "criterion) or stride,cadence,amplitude (the amplitude too, within 2 mm)",
+                         choices=MATCH_CHOICES)
+    potential_tactic: str = setting("off", "the fourth tactic (docs/MODEL.md, 'The fourth tactic'): off, or the "
+                                           "actuator of T_p; CMA-ES, the coarse grid and ppo_step then tune w_p too",
+                                    choices=POTENTIAL_TACTICS)
     progress: bool = setting(True, "progress bars", negate="--no-progress")
     hyperparam_overrides: tuple[str, ...] = setting((), "override PPO hyperparameters: [episode.|step.]key:value ...",
                                                     flag="--hyperparams", nargs="+", metavar="KEY:VALUE")
@@ -222,7 +233,7 @@ def check_ppo_checkpoints(args: Args) -> None:
     assert args.resume is not None
     check_resume(args.participant, args.resume, seed=args.seed, timesteps=args.timesteps, decision=args.decision,
                  eval_freq=args.eval_freq, device=args.device, tensorboard=args.tensorboard, progress=args.progress,
-                 hyperparams=args.hyperparams)
+                 hyperparams=args.hyperparams, step_env_extra=step_env_extra(args))
 
 
 def validate(args: Args) -> None:
@@ -291,6 +302,15 @@ class Study:
     args: Args
     run_dir: Path
 
+    @property
+    def match(self) -> tuple[str, ...]:
+        return check_match(self.args.match)
+
+    @property
+    def options(self) -> ModelOptions:
+        """The model of the tuned rows: the paper's, or with the fourth tactic (``--potential-tactic``)."""
+        return ModelOptions(potential_tactic=self.args.potential_tactic)
+
 
 def constant_row(study: Study, method: str, weights: Sequence[float], e_ref_j: float, note: str) -> Mapping[str, Any]:
     """A row for a constant strategy of the paper (no tuning cost)."""
@@ -300,7 +320,7 @@ def constant_row(study: Study, method: str, weights: Sequence[float], e_ref_j: f
     t0 = time.perf_counter()
     s = simulate(study.participant, weights=weights, e_ref_j=e_ref_j).summary
     return compare.row_from_summary(method, weights=weights, e_ref_j=e_ref_j, summary=s, target=study.target,
-                                    strides_simulated=0, wall_s=time.perf_counter() - t0, note=note)
+                                    strides_simulated=0, wall_s=time.perf_counter() - t0, note=note, match=study.match)
 
 
 def paper_rows(study: Study) -> list[dict[str, Any]]:
@@ -350,15 +370,17 @@ def cmaes_row(study: Study) -> Mapping[str, Any]:
     from agents.cmaes import CMAESConfig, run_cmaes
     from slip_env.simulate import simulate
 
-    p = study.participant
-    r = run_cmaes(p, CMAESConfig(seed=study.args.seed, max_evals=study.args.cmaes_evals))
-    s = simulate(p, weights=r.weights, e_ref_j=r.e_ref_j).summary
+    p, o = study.participant, study.options
+    r = run_cmaes(p, CMAESConfig(seed=study.args.seed, max_evals=study.args.cmaes_evals), options=o,
+                  match=study.match)
+    s = simulate(p, weights=r.weights, e_ref_j=r.e_ref_j, options=o).summary
     atomic_write_json(study.run_dir / "cmaes.json", r.as_dict(), indent=1)
+    four = f"; four tactics (T_p on the {o.potential_tactic.replace('_', ' ')})" if o.n_tactics == 4 else ""
     return compare.row_from_summary(
         "cmaes", weights=r.weights, e_ref_j=r.e_ref_j, summary=s, target=study.target,
         strides_simulated=r.strides_simulated, wall_s=r.wall_s,
-        note=f"cma {r.evals} runs of 60 s from weights 1, E_min + 150 J (sigma0 0.3, stop: {r.stop_reason})",
-        strides_to_target=r.strides_to_target)
+        note=f"cma {r.evals} runs of 60 s from weights 1, E_min + 150 J (sigma0 0.3, stop: {r.stop_reason}){four}",
+        strides_to_target=r.strides_to_target, match=study.match)
 
 
 def curve_row(study: Study, method: str, f: Mapping[str, Any], *, strides_simulated: int, wall_s: float,
@@ -372,7 +394,7 @@ def curve_row(study: Study, method: str, f: Mapping[str, Any], *, strides_simula
         speed_mps=f["speed_mps"], amplitude_mm=f["amplitude_mm"], target=study.target,
         strides_simulated=strides_simulated, wall_s=wall_s, status=f["status"], note=note,
         weights_range=f["weights_range"], e_ref_range_j=f["e_ref_range_j"], strides_to_target=strides_to_target,
-        v_ref_mps=study.participant.v_ref_mps)
+        v_ref_mps=study.participant.v_ref_mps, match=study.match)
 
 
 def online_row(study: Study) -> Mapping[str, Any]:
@@ -388,8 +410,21 @@ def online_row(study: Study) -> Mapping[str, Any]:
                else f"per-step stride within 2 mm from {f['time_to_target_s']:.1f} s (step {f['steps_to_target']}) on")
     note = (f"online integral tuner: weights 1, E_ref <- E_ref - {tuner.gain_j_per_m:g} J/m x stride error per step "
             f"from E_min + {tuner.start_offset_j:g} J, one 60 s run; {reached}; weights, E_ref = steady-window means")
+    if study.options.n_tactics == 4:
+        note += "; three tactics (it tunes E_ref alone on SlipRun-v0)"
     return curve_row(study, "online", f, strides_simulated=int(f["steps"]), wall_s=time.perf_counter() - t0,
                      note=note, strides_to_target=f["steps_to_target"])
+
+
+def step_env_extra(args: Args) -> dict[str, Any] | None:
+    """ppo_step's further SlipRun-v1 arguments: the fourth tactic's options and, with the amplitude
+    matched, its reward term (``w_amplitude`` 1, as the other terms); None for the defaults."""
+    extra: dict[str, Any] = {}
+    if args.potential_tactic != "off":
+        extra["options"] = ModelOptions(potential_tactic=args.potential_tactic)
+    if "amplitude" in check_match(args.match):
+        extra["w_amplitude"] = 1.0
+    return extra or None
 
 
 def ppo_rows(study: Study) -> list[dict[str, Any]]:
@@ -399,7 +434,8 @@ def ppo_rows(study: Study) -> list[dict[str, Any]]:
     args = study.args
     ppo = train_ppo(study.participant, study.run_dir, seed=args.seed, timesteps=args.timesteps,
                     decision=args.decision, eval_freq=args.eval_freq, device=args.device,
-                    tensorboard=args.tensorboard, progress=args.progress, hyperparams=args.hyperparams)
+                    tensorboard=args.tensorboard, progress=args.progress, hyperparams=args.hyperparams,
+                    step_env_extra=step_env_extra(args))
     rows = []
     for method, rec in ppo.items():
         f = rec.final
@@ -407,8 +443,13 @@ def ppo_rows(study: Study) -> list[dict[str, Any]]:
                   f"{rec.training_steps:,} training + {rec.evaluation_steps:,} evaluation steps")
         if method == "ppo_episode":
             note = f"PPO on SlipRun-v0, decision=episode as a one-step bandit; weights, E_ref = the held action; {picked}"
+            if study.options.n_tactics == 4 or "amplitude" in study.match:
+                note += "; three tactics, stride and cadence (SlipRun-v0's model and reward)"
         else:
             note = f"PPO from scratch on SlipRun-v1, decision=step; weights, E_ref = steady-window means; {picked}"
+            extra = step_env_extra(study.args)
+            if extra:
+                note += "; " + ", ".join(f"{k}={v.potential_tactic if k == 'options' else v}" for k, v in extra.items())
         rows.append(cached_row(study.run_dir, method, lambda: curve_row(
             study, method, f, strides_simulated=rec.strides_simulated, wall_s=rec.wall_s, note=note,
             strides_to_target=rec.strides_to_target)))
@@ -450,7 +491,7 @@ def write_comparison(study: Study, rows: list[dict[str, Any]], t_start: float) -
             "wall_s_total": round(time.perf_counter() - t_start, 2),
             "ppo_cost": "strides_simulated of a PPO row = its training steps + its deterministic evaluation "
                         "runs (they pick the reported model: the best by the env's steady-window reward)"}
-    doc = compare.comparison_document(p, rows, meta=meta)
+    doc = compare.comparison_document(p, rows, meta=meta, match=study.match)
     compare.write_json(doc, run_dir / "comparison.json")
     if args.json:
         compare.write_json(doc, args.json)

@@ -239,8 +239,7 @@ class SlipRunSB3VecEnv(VecEnv):
             except ValueError as e:
                 raise ValueError(f"options[{int(np.flatnonzero(mask)[0])}]: {e}") from None
 
-    @staticmethod
-    def _info(row: np.ndarray) -> dict[str, Any]:
-        _, terminated, truncated, info = step_info(row)
+    def _info(self, row: np.ndarray) -> dict[str, Any]:
+        _, terminated, truncated, info = step_info(row, self.venv._batch.amplitude)
         info["TimeLimit.truncated"] = truncated and not terminated
         return info

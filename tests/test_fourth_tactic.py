@@ -107,3 +107,136 @@ def test_a_participant_without_an_experiment_needs_an_amplitude_reference():
     run = simulate(p, None, None, options=ModelOptions(potential_tactic="landing_angle"), amplitude_ref_m=0.05,
                    duration_s=2)
     assert run.status == "ok" and run.params[K.P_AREF] == 0.05
+
+
+# --------------------------------------------------------------------------- SlipRun-v1 with T_p
+def _env(**kw):
+    import gymnasium as gym
+
+    import slip_env  # noqa: F401  (registers the envs)
+
+    return gym.make("SlipRun-v1", participant="P3", **kw).unwrapped
+
+
+@pytest.mark.parametrize("actuator", ACTUATORS)
+def test_a_constant_action_is_simulate_with_four_weights_bit_for_bit(actuator):
+    o = ModelOptions(potential_tactic=actuator)
+    env = _env(options=o, control_filter=1.0, w_amplitude=1.0)
+    assert env.action_space.shape == (5,) and env.observation_space.shape == (22,)
+    env.reset(seed=0)
+    act = np.array([-0.2, 0.1, -0.1, 0.1, 0.3])
+    weights, e_ref = env.action_to_controls(act)
+    assert weights == pytest.approx((0.8, 1.1, 0.9, 1.3))
+    recs, rewards = [], []
+    while True:
+        obs, r, term, trunc, info = env.step(act)
+        recs.append(env.last_record.copy())
+        rewards.append(r)
+        if term or trunc:
+            break
+    run = simulate("P3", weights, e_ref, options=o)
+    assert np.array_equal(np.array(recs), run.records)
+    assert {"w_p", "p_control", "reward_amplitude"} <= set(info) and info["w_p"] == pytest.approx(1.3)
+    assert obs.shape == (22,) and env.observation_space.contains(obs)
+    # the amplitude term's share: w_a c(e_a) / (w_s + w_c + w_v + w_a)
+    e_a = (run.records[-1, RECORD.index("amplitude_m")] - 0.0468) / 0.002
+    assert info["reward_amplitude"] == pytest.approx(1.0 / (1.0 + abs(e_a)) / 4.0, rel=1e-12)
+
+
+def test_the_tactic_off_leaves_v1_as_it_was():
+    a, b = _env(), _env(options=ModelOptions())
+    assert a.action_space.shape == b.action_space.shape == (4,) and a.observation_space.shape == (19,)
+    a.reset(seed=3)
+    b.reset(seed=3)
+    for _ in range(20):
+        oa, ra, *_, ia = a.step(np.array([0.1, -0.2, 0.3, 0.05]))
+        ob, rb, *_, ib = b.step(np.array([0.1, -0.2, 0.3, 0.05]))
+        assert np.array_equal(oa, ob) and ra == rb and ia == ib and "w_p" not in ia
+
+
+def test_the_vector_env_rows_are_single_envs_with_the_tactic_on():
+    import gymnasium as gym
+
+    o = ModelOptions(potential_tactic="landing_angle")
+    venv = gym.make_vec("SlipRun-v1", num_envs=3, vectorization_mode="vector_entry_point", participant="P3",
+                        options=o, w_amplitude=1.0)
+    single = [_env(options=o, w_amplitude=1.0) for _ in range(3)]
+    obs, _ = venv.reset(seed=5)
+    for i, e in enumerate(single):
+        assert np.array_equal(obs[i], e.reset(seed=5 + i)[0])
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        acts = rng.uniform(-0.3, 0.3, (3, 5))
+        vo, vr, vt, vtr, vinfo = venv.step(acts)
+        for i, e in enumerate(single):
+            so, sr, st, *_rest, sinfo = e.step(acts[i])
+            assert np.array_equal(vo[i], so) and vr[i] == sr
+            assert vinfo["p_control"][i] == sinfo["p_control"]
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"target_amplitude_m": 0.05}, "target_amplitude_m is used only with"),
+    ({"options": ModelOptions(potential_tactic="landing_angle"), "target_amplitude_m": 2.0}, "target_amplitude_m"),
+    ({"w_amplitude": -1.0}, "w_amplitude"),
+    ({"w_amplitude": 1.0, "scale_amplitude_m": 0.0}, "scale_amplitude_m"),
+])
+def test_bad_env_arguments_are_one_clear_error(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        _env(**kwargs)
+
+
+def test_v0_refuses_the_fourth_tactic():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="SlipRun-v1 option"):
+        gym.make("SlipRun-v0", options=ModelOptions(potential_tactic="push_angle"))
+
+
+# --------------------------------------------------------------------------- train.py --match / --potential-tactic
+def test_train_py_matches_the_amplitude_with_the_fourth_tactic(tmp_path):
+    import json
+
+    from agents import compare
+    from agents.train import main
+
+    argv = ["--participant", "P3", "--match", "stride,cadence,amplitude", "--potential-tactic", "landing_angle",
+            "--timesteps", "600", "--decision", "step", "--eval-freq", "0", "--cmaes-evals", "8",
+            "--coarse-w-step", "1.0", "--coarse-e-step", "50", "--log-folder", str(tmp_path / "logs"),
+            "--grid-dir", str(tmp_path / "grid"), "--no-progress", "--json", str(tmp_path / "c.json")]
+    assert main(argv) == 0
+    doc = json.loads((tmp_path / "c.json").read_text())
+    compare.validate_comparison(doc, methods=[m for m in compare.METHODS if m != "ppo_episode"])
+    assert doc["target"]["match"] == ["stride", "cadence", "amplitude"] and doc["target"]["amplitude_tol_m"] == 0.002
+    rows = {r["method"]: r for r in doc["rows"]}
+    assert len(rows["cmaes"]["weights"]) == 4 and len(rows["ppo_step"]["weights"]) == 4
+    assert len(rows["paper_table4"]["weights"]) == 3
+    for r in rows.values():  # the target includes the amplitude: a row can only meet it within 2 mm
+        if r["meets_target"]:
+            assert abs(r["amplitude_error_mm"]) <= 2.0
+    # Table 4's run is 7.6 mm off in amplitude (and 10.7 mm in stride): it cannot meet a target with amplitude
+    assert not rows["paper_table4"]["meets_target"] and abs(rows["paper_table4"]["amplitude_error_mm"]) > 2.0
+
+
+def test_the_comparison_checks_meets_target_with_the_amplitude():
+    from agents import compare
+    from slip_env.model.participants import get_participant
+
+    p = get_participant("P3")
+    t = p.targets()
+    kw = dict(weights=(1, 1, 1), e_ref_j=800.0, stride_m=t.stride_m, cadence_hz=t.cadence_hz, speed_mps=2.22,
+              amplitude_mm=t.amplitude_mm + 5.0, target=t, strides_simulated=0, wall_s=0.0)
+    assert compare.make_row("base", **kw).meets_target  # stride and cadence only (the default)
+    assert not compare.make_row("base", **kw, match=("stride", "cadence", "amplitude")).meets_target
+    row = compare.make_row("base", **kw).as_dict()
+    doc = compare.comparison_document(p, [row], match=("stride", "cadence", "amplitude"))
+    with pytest.raises(ValueError, match="meets_target disagrees"):
+        compare.validate_comparison(doc, methods=["base"])
+
+
+@pytest.mark.parametrize("value", ["stride", "amplitude,stride,cadence,x", "cadence,amplitude"])
+def test_train_py_refuses_a_bad_match(value, capsys):
+    from agents.train import parse_args
+
+    with pytest.raises(SystemExit) as e:
+        parse_args(["--match", value])
+    assert e.value.code == 2 and "--match" in capsys.readouterr().err

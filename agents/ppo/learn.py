@@ -88,7 +88,7 @@ class NormalizedPolicy:
 
 
 def load_policy(phase_dir: str | Path, participant: str | Participant, *, best: bool = True,
-                device: str = "cpu") -> NormalizedPolicy:
+                device: str = "cpu", env_extra: Mapping[str, Any] | None = None) -> NormalizedPolicy:
     """A trained phase's policy with its observation statistics, read without pickle (so also for
     a run directory you did not make): the weights of ``best_model.zip`` (``best=False``:
     ``model.zip``) read as tensors from the archive, the statistics from ``best_vecnormalize.npz``
@@ -101,7 +101,8 @@ def load_policy(phase_dir: str | Path, participant: str | Participant, *, best: 
     hp, decision = ckpt.meta["hyperparams"], str(ckpt.progress["decision"])
     prefix = "best_" if best else ""
     with preserved_rng():  # (PPO() seeds them)
-        venv = make_train_env(participant, decision, int(hp["n_envs"]), int(ckpt.progress["seed"]), hp)
+        venv = make_train_env(participant, decision, int(hp["n_envs"]), int(ckpt.progress["seed"]), hp,
+                              env_extra=env_extra)  # (a fourth-tactic phase: the env arguments it trained with)
         model = new_model(venv, hp, int(ckpt.progress["seed"]), device)
     zpath = phase_dir / f"{prefix}model.zip"
     try:
@@ -147,6 +148,9 @@ class Phase:
     tensorboard_log: str | None = None
     progress: bool = True
     torch_threads: int | None = 1
+    env_extra: Mapping[str, Any] | None = None
+    """Further env keyword arguments of the phase (train.py's ``--potential-tactic`` and ``--match``:
+    ``options`` and ``w_amplitude``), after the hyperparameters' ``env_kwargs``."""
 
 
 @dataclass(frozen=True)
@@ -195,7 +199,7 @@ def build_phase(phase: Phase, ckpt: Checkpoint | None) -> tuple[Any, Any]:
     :func:`new_model`), then loaded from ``ckpt`` if given (:func:`agents.ppo.checkpoint.restore`:
     no pickle is read)."""
     hp = phase.hp
-    venv = make_train_env(phase.participant, phase.decision, hp["n_envs"], phase.seed, hp)
+    venv = make_train_env(phase.participant, phase.decision, hp["n_envs"], phase.seed, hp, env_extra=phase.env_extra)
     model = new_model(venv, hp, phase.seed, phase.device, phase.tensorboard_log)
     if ckpt is not None:
         try:
@@ -236,7 +240,7 @@ def run_phase(phase: Phase) -> PhaseResult:
     model, venv = build_phase(phase, ckpt) if training else (None, None)
 
     def evaluate() -> dict[str, Any]:
-        return evaluate_phase(NormalizedPolicy(model, venv), phase.participant, phase.decision, hp=hp)
+        return evaluate_phase(NormalizedPolicy(model, venv), phase.participant, phase.decision, phase.env_extra, hp=hp)
 
     mon = TrainingMonitor(evaluate=evaluate, schedule=schedule, stop_at=int(phase.budget_steps),
                           eval_freq=phase.eval_freq, progress=phase.progress,
@@ -273,9 +277,10 @@ def budget_steps(hp: Mapping[str, Any], timesteps: int | None) -> int:
 def ppo_phases(participant: str | Participant, run_dir: str | Path, *, seed: int = 0, timesteps: int | None = None,
                decision: str = "both", eval_freq: int = 25_000, device: str = "cpu", tensorboard: bool = False,
                progress: bool = True, hyperparams: Mapping[str, Mapping[str, Any]] | None = None,
-               torch_threads: int | None = 1) -> dict[str, Phase]:
+               torch_threads: int | None = 1, step_env_extra: Mapping[str, Any] | None = None) -> dict[str, Phase]:
     """The phases :func:`train_ppo` runs (``{"ppo_episode": ..., "ppo_step": ...}``, those
-    ``decision`` selects), with its arguments."""
+    ``decision`` selects), with its arguments; ``step_env_extra``: further env arguments of the
+    step phase (SlipRun-v1)."""
     if decision not in ("both", "step", "episode"):
         raise ValueError(f"decision must be one of both, step, episode; got {decision!r}")
     p = get_participant(participant)
@@ -287,7 +292,8 @@ def ppo_phases(participant: str | Participant, run_dir: str | Path, *, seed: int
     for row, phase in (("ppo_episode", "episode"), ("ppo_step", "step")):
         if decision in ("both", phase):
             out[row] = Phase(name=row, decision=phase, out_dir=run_dir / row, hp=hps[phase],
-                             budget_steps=budget_steps(hps[phase], timesteps), **common)
+                             budget_steps=budget_steps(hps[phase], timesteps),
+                             env_extra=step_env_extra if phase == "step" else None, **common)
     return out
 
 
@@ -301,7 +307,7 @@ def check_resume(participant: str | Participant, run_dir: str | Path, **kwargs: 
 def train_ppo(participant: str | Participant, run_dir: str | Path, *, seed: int = 0, timesteps: int | None = None,
               decision: str = "both", eval_freq: int = 25_000, device: str = "cpu", tensorboard: bool = False,
               progress: bool = True, hyperparams: Mapping[str, Mapping[str, Any]] | None = None,
-              torch_threads: int | None = 1) -> dict[str, PhaseResult]:
+              torch_threads: int | None = 1, step_env_extra: Mapping[str, Any] | None = None) -> dict[str, PhaseResult]:
     """Train the PPO rows of the comparison; returns ``{"ppo_episode": ..., "ppo_step": ...}``
     (``decision`` = ``both``, ``episode`` or ``step``: which rows). Each row trains from scratch,
     for at most ``timesteps`` simulated steps (default: its entry's ``n_timesteps``), its
@@ -315,9 +321,11 @@ def train_ppo(participant: str | Participant, run_dir: str | Path, *, seed: int 
     ``hyperparams``: ``{"episode": entry, "step": entry}`` (default: :data:`HYPERPARAMS`).
     ``torch_threads`` (default 1): PyTorch intra-op threads. With the default (all cores) the
     64x64 MLP's updates ran 12x slower on the shared 2-core machine (thread contention).
+    ``step_env_extra``: further SlipRun-v1 arguments of ``ppo_step`` (the fourth tactic's
+    ``options``, the amplitude reward's ``w_amplitude``).
     """
     phases = ppo_phases(participant, run_dir, seed=seed, timesteps=timesteps, decision=decision, eval_freq=eval_freq,
                         device=device, tensorboard=tensorboard, progress=progress, hyperparams=hyperparams,
-                        torch_threads=torch_threads)
+                        torch_threads=torch_threads, step_env_extra=step_env_extra)
     return {row: run_phase(phase) for row, phase in phases.items()}
 

@@ -67,14 +67,22 @@ OBS_SPEC_V1 = OBS_SPEC + (
     ("EACT", "e_ref_in_effect", -1.0, 1.0, "(E_ref - E*) / half span: the energy action of the step just run"),
     ("ESTRIDE_M", "stride_error_coarse", -10.0, 10.0, "(stride - target_stride_m) / 0.1 m; 0 without a stride"),
 )
-OBS = Layout("O", ((k, n) for k, n, *_ in OBS_SPEC_V1))
-"""Observation layout; SlipRun-v0's observation is its first ``NO`` entries (:data:`OBS_SPEC`)."""
+OBS_SPEC_P = (
+    # SlipRun-v1 with the fourth tactic (options.potential_tactic on) adds what T_p sees and does
+    ("EAMP", "amplitude_error", -20.0, 20.0, "(amplitude - target_amplitude_m) / scale_amplitude_m; 0 at reset"),
+    ("PCTL", "p_control", -1.5, 1.5, "T_p's control p for the next step (rad, or m for the rest length)"),
+    ("WP", "w_p_in_effect", -1.0, 1.0, "w_p - 1 of the step just run"),
+)
+OBS = Layout("O", ((k, n) for k, n, *_ in OBS_SPEC_V1 + OBS_SPEC_P))
+"""Observation layout; SlipRun-v0's observation is its first ``NO`` entries (:data:`OBS_SPEC`),
+SlipRun-v1's its first ``NO_V1`` (:data:`OBS_SPEC_V1`), and v1's with the fourth tactic all ``NO_P``."""
 OBS_FIELDS = tuple((n, lo, hi, d) for _, n, lo, hi, d in OBS_SPEC)
 """(name, low, high, description) of each SlipRun-v0 observation entry."""
 OBS_NAMES = tuple(f[0] for f in OBS_FIELDS)
-OBS_NAMES_V1 = OBS.fields
-_OBS_LOW64 = np.array([f[2] for f in OBS_SPEC_V1], dtype=np.float64)
-_OBS_HIGH64 = np.array([f[3] for f in OBS_SPEC_V1], dtype=np.float64)
+OBS_NAMES_V1 = OBS.fields[: len(OBS_SPEC_V1)]
+OBS_NAMES_P = OBS.fields
+_OBS_LOW64 = np.array([f[2] for f in OBS_SPEC_V1 + OBS_SPEC_P], dtype=np.float64)
+_OBS_HIGH64 = np.array([f[3] for f in OBS_SPEC_V1 + OBS_SPEC_P], dtype=np.float64)
 OBS_LOW = _OBS_LOW64[: len(OBS_SPEC)].astype(np.float32)
 OBS_HIGH = _OBS_HIGH64[: len(OBS_SPEC)].astype(np.float32)
 ENERGY_OBS_SCALE_J = 100.0
@@ -89,10 +97,16 @@ INFO = Layout("I", (
     ("ENERGY", "energy_j"), ("APEX_Y", "apex_height_m"), ("APEX_T", "apex_time_s"), ("K", "k_n_per_m"),
     ("TH", "theta_rad"), ("F", "f_in_n"), ("WK", "w_k"), ("WTH", "w_theta"), ("WF", "w_f"), ("EREF", "e_ref_j"),
     ("RSTRIDE", "reward_stride"), ("RCAD", "reward_cadence"), ("RSPEED", "reward_speed"), ("RFALL", "reward_fall"),
+    # the fourth tactic's entries (in info only with options.potential_tactic on)
+    ("WP", "w_p"), ("PCTL", "p_control"), ("RAMP", "reward_amplitude"),
 ))
 """One step of one runner: reward, status (index into ``STATUS_NAMES``), terminated, truncated,
-then the per-step ``info`` entries (:data:`INFO_KEYS`)."""
-INFO_KEYS = INFO.fields[4:]
+then the per-step ``info`` entries (:data:`INFO_KEYS`, and :data:`INFO_KEYS_P` with the fourth
+tactic)."""
+INFO_KEYS_P = INFO.fields[4:]
+"""Per-step ``info`` entries with the fourth tactic on: :data:`INFO_KEYS` and ``w_p``,
+``p_control``, ``reward_amplitude``."""
+INFO_KEYS = INFO_KEYS_P[:-3]
 """Per-step ``info`` entries (floats), in addition to ``status`` (int, index into
 ``options.STATUS_NAMES``) and, on a fall only, ``fall_reason`` (its name)."""
 
@@ -105,12 +119,17 @@ CFG = Layout("C", (
     ("ELOW", "e_ref_low_j"), ("ESPAN", "e_ref_span_j"), ("EREF", "e_ref_j"), ("EACT", "energy_action"),
     ("EPISODE", "episode_decision"), ("K0", "k0_n_per_m"), ("MG", "weight_n"), ("VERSION", "version"),
     ("FILTER", "control_filter"), ("INCR", "action_increment"),
+    # the fourth tactic (0 when it is off)
+    ("NT", "n_tactics"), ("KPB", "k_p_base"), ("TAMP", "target_amplitude_m"), ("SAMP", "scale_amplitude_m"),
+    ("WAMP", "w_amplitude"),
 ))
 """Constants of one runner read by the compiled step (:meth:`RunnerConfig.cfg` fills them)."""
 
 for _lay in (OBS, INFO, CFG):
     globals().update(_lay.constants())
-NO, NO_V1, NI, NC = len(OBS_SPEC), OBS.size, INFO.size, CFG.size
+NO, NO_V1, NO_P, NI, NC = len(OBS_SPEC), len(OBS_SPEC_V1), OBS.size, INFO.size, CFG.size
+NCTL = 5
+"""Controls per runner: (w_k, w_theta, w_f, E_ref, w_p); w_p only with the fourth tactic."""
 VERSIONS = (0, 1)
 """The env versions (``SlipRun-v0``, ``SlipRun-v1``)."""
 
@@ -141,32 +160,46 @@ def _pre_step(params, states, cfgs, acts, ctls, goal, active):
     decision="step": ``u += control_filter (goal - u)``, or with ``action_increment`` s > 0 the
     episode's first action at once and each later one as ``u += s a`` in action units, kept in the
     box; else at once) and write K_j = w_j K_j_base
-    and E_ref into the row's parameters. ``goal`` (N, 4) is scratch space."""
+    and E_ref into the row's parameters; with the fourth tactic (``C_NT`` 4) the action's last
+    entry is w_p = 1 + a and K_p = w_p K_p_base (its control u[4] follows the same rule).
+    ``goal`` (N, 5) is scratch space."""
     for i in range(params.shape[0]):
         if not active[i]:
             continue
         c = cfgs[i]
         u = ctls[i]
+        four = c[C_NT] == 4.0
+        jp = 4 if c[C_EACT] == 1.0 else 3  # the action's w_p entry
         if c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0 and states[i, K.S_N] == 0.0:
             controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)  # first: set
+            if four:
+                u[4] = 1.0 + min(max(acts[i, jp], -1.0), 1.0)
         elif c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0:  # later: the action is the step's change
             for j in range(3):
                 u[j] = min(max(u[j] + c[C_INCR] * min(max(acts[i, j], -1.0), 1.0), 0.0), 2.0)
             if c[C_EACT] == 1.0:
                 step_j = c[C_INCR] * 0.5 * c[C_ESPAN] * min(max(acts[i, 3], -1.0), 1.0)
                 u[3] = min(max(u[3] + step_j, c[C_ELOW]), c[C_ELOW] + c[C_ESPAN])
+            if four:
+                u[4] = min(max(u[4] + c[C_INCR] * min(max(acts[i, jp], -1.0), 1.0), 0.0), 2.0)
         elif c[C_EPISODE] == 0.0 or states[i, K.S_N] == 0.0:
             if c[C_FILTER] == 1.0 or c[C_EPISODE] == 1.0:
                 controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)
+                if four:
+                    u[4] = 1.0 + min(max(acts[i, jp], -1.0), 1.0)
             else:
                 g = goal[i]
                 controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, g)
                 for j in range(4):
                     u[j] += c[C_FILTER] * (g[j] - u[j])
+                if four:
+                    u[4] += c[C_FILTER] * (1.0 + min(max(acts[i, jp], -1.0), 1.0) - u[4])
         params[i, K.P_KK] = u[0] * c[C_KKB]  # same products as simulate.set_gains
         params[i, K.P_KTH] = u[1] * c[C_KTHB]
         params[i, K.P_KF] = u[2] * c[C_KFB]
         params[i, K.P_EREF] = u[3]
+        if four:
+            params[i, K.P_KP] = u[4] * c[C_KPB]
 
 
 @njit(cache=True)
@@ -183,7 +216,7 @@ def _closeness(e):
 
 
 @njit(cache=True)
-def _observe(par, s, c, u, stride, cad, spd, es, ec, ev, o):
+def _observe(par, s, c, u, stride, cad, spd, es, ec, ev, ea, o):
     """Fill the float32 observation row o (layout O_*) from the state and the step metrics,
     each entry clipped into its bounds (OBS_SPEC)."""
     if s[K.S_N] > 0.0:
@@ -210,6 +243,10 @@ def _observe(par, s, c, u, stride, cad, spd, es, ec, ev, o):
         _put(o, O_WF, u[2] - 1.0)
         _put(o, O_EACT, (u[3] - c[C_ELOW]) / (0.5 * c[C_ESPAN]) - 1.0)
         _put(o, O_ESTRIDE_M, es * c[C_SSTRIDE] / STRIDE_OBS_COARSE_M)
+    if o.shape[0] > NO_V1:  # the fourth tactic: the amplitude error, its control and w_p
+        _put(o, O_EAMP, ea)
+        _put(o, O_PCTL, s[K.S_P])
+        _put(o, O_WP, u[4] - 1.0)
 
 
 @njit(cache=True)
@@ -227,8 +264,8 @@ def _post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
         f = info[i]
         f[:] = 0.0
         ok = status[i] == K.ST_OK
-        stride = cad = spd = es = ec = ev = 0.0
-        rs = rc = rv = rf = 0.0
+        stride = cad = spd = es = ec = ev = ea = 0.0
+        rs = rc = rv = rf = ra = 0.0
         if ok:
             spd = r[K.R_SPEED]
             ev = (spd - c[C_VREF]) / c[C_SSPEED]
@@ -243,6 +280,11 @@ def _post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
                 rv = -c[C_WSPEED] * _soft_sq(ev, c[C_CLIP])
             else:  # a weighted mean of closeness terms, in (0, 1]
                 wsum = c[C_WSTRIDE] + c[C_WCAD] + c[C_WSPEED]
+                if c[C_NT] == 4.0 or c[C_WAMP] > 0.0:
+                    ea = (r[K.R_AMP] - c[C_TAMP]) / c[C_SAMP]
+                    if c[C_WAMP] > 0.0:  # the amplitude matched too
+                        wsum += c[C_WAMP]
+                        ra = c[C_WAMP] * _closeness(ea) / wsum
                 rs = c[C_WSTRIDE] * _closeness(es) / wsum
                 rc = c[C_WCAD] * _closeness(ec) / wsum
                 rv = c[C_WSPEED] * _closeness(ev) / wsum
@@ -257,7 +299,7 @@ def _post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
                 n_left = max(par[K.P_DUR] - s[K.S_T], 0.0) * c[C_TCAD]
                 rf = -(c[C_FALL] + c[C_CLIP] * (c[C_WSTRIDE] + c[C_WCAD] + c[C_WSPEED]) * n_left)
             f[I_TERM] = 1.0
-        f[I_REWARD] = rs + rc + rv + rf
+        f[I_REWARD] = rs + rc + rv + rf if ra == 0.0 else rs + rc + rv + ra
         f[I_STATUS] = status[i]
         f[I_STRIDE] = stride
         f[I_CAD] = cad
@@ -273,7 +315,11 @@ def _post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
         f[I_RCAD] = rc
         f[I_RSPEED] = rv
         f[I_RFALL] = rf
-        _observe(par, s, c, u, stride, cad, spd, es, ec, ev, obs[i])
+        if c[C_NT] == 4.0 or c[C_WAMP] > 0.0:
+            f[I_WP] = u[4]
+            f[I_PCTL] = s[K.S_P]
+            f[I_RAMP] = ra
+        _observe(par, s, c, u, stride, cad, spd, es, ec, ev, ea, obs[i])
 
 
 @njit(cache=True)
@@ -286,7 +332,9 @@ def _reset_obs(params, states, cfgs, ctls, rows, obs):
         u[1] = 1.0
         u[2] = 1.0
         u[3] = cfgs[i, C_EREF]
-        _observe(params[i], states[i], cfgs[i], u, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, obs[i])
+        if cfgs[i, C_NT] == 4.0:
+            u[4] = 1.0
+        _observe(params[i], states[i], cfgs[i], u, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, obs[i])
 
 
 # --------------------------------------------------------------------------- settings
@@ -344,8 +392,16 @@ class RewardSpecV1(RewardTerms):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check_range("w_amplitude", self.w_amplitude, 0.0, 1e6, True, True)
+        check_range("scale_amplitude_m", self.scale_amplitude_m, 0.0, 100.0, False, True)
         if self.w_stride + self.w_cadence + self.w_speed <= 0.0:
             raise ValueError("w_stride + w_cadence + w_speed must be > 0 (the reward is their weighted mean)")
+
+    w_amplitude: float = 0.0
+    """Weight of the amplitude's closeness term (0: the amplitude is not rewarded, the reward is
+    v1's as before; ``train.py --match stride,cadence,amplitude`` sets 1)."""
+    scale_amplitude_m: float = 0.002
+    """Amplitude error scale (m): the 2 mm tolerance of the amplitude target."""
 
     term_clip = math.inf  # (v0's clip and fall penalty: not used by v1, which has no penalties)
     fall_penalty = 0.0
@@ -372,6 +428,7 @@ class EnvSettingsV1(EnvSettings):
     e_ref_half_span_j: float = E_REF_HALF_SPAN_J
     control_filter: float = CONTROL_FILTER
     action_increment: float | None = None
+    target_amplitude_m: float | None = None
 
 
 SETTINGS = {0: (EnvSettings, RewardSpec), 1: (EnvSettingsV1, RewardSpecV1)}
@@ -424,6 +481,9 @@ class RunnerConfig:
     control_filter: float = 1.0
     action_increment: float = 0.0
     population: bool = False
+    target_amplitude_m: float = math.nan
+    """The amplitude target (m): the fourth tactic's reference and the amplitude reward's target
+    (NaN when neither is on)."""
 
     @classmethod
     def build(cls, participant: str | Participant = "P1", settings: EnvSettings = EnvSettings(),
@@ -455,6 +515,20 @@ class RunnerConfig:
         stride = p.targets().stride_m if st.target_stride_m is None else st.target_stride_m
         cadence = p.targets().cadence_hz if st.target_cadence_hz is None else st.target_cadence_hz
         stride = check_range("target_stride_m", stride, 0.0, 5.0, False, True)
+        amp = math.nan
+        if version == 0 and st.options.n_tactics == 4:
+            raise ValueError("options.potential_tactic (the fourth tactic) is a SlipRun-v1 option; SlipRun-v0 runs "
+                             "the paper's three tactics")
+        if version == 1 and (st.options.n_tactics == 4 or reward.w_amplitude > 0.0):
+            given = st.target_amplitude_m  # type: ignore[attr-defined]
+            if given is None and p.experiment is None:
+                raise ValueError(f"target_amplitude_m is needed for participant {p.name!r}: it has no experimental "
+                                 "amplitude ([experiment] in its TOML)")
+            amp = p.experiment.amplitude_mm * 1e-3 if given is None else check_range("target_amplitude_m", given,
+                                                                                     0.0, 1.0, False, True)
+        elif version == 1 and st.target_amplitude_m is not None:  # type: ignore[attr-defined]
+            raise ValueError("target_amplitude_m is used only with the fourth tactic (options.potential_tactic) or "
+                             "w_amplitude > 0")
         if version == 1:
             half = check_range("e_ref_half_span_j", st.e_ref_half_span_j, 0.0, 1e4, False, True)  # type: ignore
             lag = check_range("control_filter", st.control_filter, 0.0, 1.0, False, True)  # type: ignore
@@ -472,7 +546,7 @@ class RunnerConfig:
             energy_action=bool(st.energy_action), decision=st.decision,
             duration_s=check_range("duration_s", st.duration_s, *DURATION_RANGE, False, True),
             options=st.options, reward=reward, settings=st, version=version, e_ref_low_j=low, e_ref_span_j=span,
-            control_filter=lag, action_increment=incr,
+            control_filter=lag, action_increment=incr, target_amplitude_m=amp,
         )
 
     def draw(self, rng: np.random.Generator) -> "RunnerConfig":
@@ -491,7 +565,9 @@ class RunnerConfig:
 
     def params(self) -> np.ndarray:
         """Kernel parameter row (gains and E_ref are overwritten by every step's action)."""
-        return make_params(self.participant, (1.0, 1.0, 1.0), self.e_ref_j, self.options, self.duration_s)
+        nt = self.options.n_tactics
+        return make_params(self.participant, (1.0,) * nt, self.e_ref_j, self.options, self.duration_s,
+                           self.target_amplitude_m if nt == 4 else None)
 
     def cfg(self) -> np.ndarray:
         """Config row (layout C_*) for the compiled functions."""
@@ -519,11 +595,31 @@ class RunnerConfig:
         c[C_VERSION] = float(self.version)
         c[C_FILTER] = self.control_filter
         c[C_INCR] = self.action_increment
+        c[C_NT] = float(self.options.n_tactics)
+        c[C_KPB] = self.options.k_p_base_value
+        if self.amplitude_on:
+            c[C_TAMP] = self.target_amplitude_m
+            c[C_SAMP] = rw.scale_amplitude_m
+            c[C_WAMP] = rw.w_amplitude
         return c
 
     @property
+    def amplitude_on(self) -> bool:
+        """The fourth tactic or the amplitude reward is on (SlipRun-v1): the amplitude's
+        observation and info entries exist."""
+        return not math.isnan(self.target_amplitude_m)
+
+    @property
+    def four_tactics(self) -> bool:
+        return self.options.n_tactics == 4
+
+    @property
     def action_dim(self) -> int:
-        return 4 if self.energy_action else 3
+        return (4 if self.energy_action else 3) + (1 if self.four_tactics else 0)
+
+    @property
+    def obs_dim(self) -> int:
+        return NO if self.version == 0 else (NO_P if self.amplitude_on else NO_V1)
 
 
 def check_init_noise(value: Any) -> float:
@@ -536,15 +632,17 @@ def check_render_mode(render_mode: Any, allowed: Sequence[str]) -> None:
                          f"got {shown(render_mode)}")
 
 
-def action_space_for(energy_action: bool) -> spaces.Box:
-    """``Box(-1, 1, (4,))``, or ``(3,)`` without the energy component."""
-    n = 4 if energy_action else 3
+def action_space_for(energy_action: bool, four_tactics: bool = False) -> spaces.Box:
+    """``Box(-1, 1, (4,))``, or ``(3,)`` without the energy component; one more entry (w_p, last)
+    with the fourth tactic."""
+    n = (4 if energy_action else 3) + (1 if four_tactics else 0)
     return spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
 
 
-def observation_space(version: int = 0) -> spaces.Box:
-    """``Box(OBS_LOW, OBS_HIGH, (14,), float32)`` (v0), or v1's 19 entries (:data:`OBS_SPEC_V1`)."""
-    n = NO if version == 0 else NO_V1
+def observation_space(version: int = 0, amplitude: bool = False) -> spaces.Box:
+    """``Box(OBS_LOW, OBS_HIGH, (14,), float32)`` (v0), or v1's 19 entries (:data:`OBS_SPEC_V1`),
+    22 with the fourth tactic or the amplitude reward (:data:`OBS_SPEC_P`)."""
+    n = NO if version == 0 else (NO_P if amplitude else NO_V1)
     return spaces.Box(_OBS_LOW64[:n].astype(np.float32), _OBS_HIGH64[:n].astype(np.float32), dtype=np.float32)
 
 
@@ -631,11 +729,12 @@ def check_reset_options(options: Any, allowed: Sequence[str]) -> dict[str, Any]:
     return dict(options)
 
 
-def step_info(row: np.ndarray) -> tuple[float, bool, bool, dict[str, Any]]:
+def step_info(row: np.ndarray, amplitude: bool = False) -> tuple[float, bool, bool, dict[str, Any]]:
     """(reward, terminated, truncated, info dict) of one info row (layout I_*): the info dict has
-    :data:`INFO_KEYS`, ``status`` and, on a fall, ``fall_reason``."""
+    :data:`INFO_KEYS` (:data:`INFO_KEYS_P` with ``amplitude``: the fourth tactic or the amplitude
+    reward on), ``status`` and, on a fall, ``fall_reason``."""
     values = row.tolist()
-    info: dict[str, Any] = dict(zip(INFO_KEYS, values[I_STRIDE:]))
+    info: dict[str, Any] = dict(zip(INFO_KEYS_P if amplitude else INFO_KEYS, values[I_STRIDE:]))
     status = int(values[I_STATUS])
     info["status"] = status
     terminated = values[I_TERM] == 1.0
@@ -690,20 +789,28 @@ class RunnerBatch:
         self.states = np.zeros((n, K.NS))
         self.records = np.zeros((n, K.NR))
         self.cfgs = np.zeros((n, NC))
-        self.ctls = np.zeros((n, 4))
+        self.ctls = np.zeros((n, NCTL))
         versions = {c.version for c in self.configs}
         if len(versions) != 1:
             raise ValueError(f"a batch runs one env version, got {sorted(versions)}")
         self.version = versions.pop()
-        self.obs = np.zeros((n, NO if self.version == 0 else NO_V1), dtype=np.float32)
-        self.acts = np.zeros((n, 4))
-        self.goal = np.zeros((n, 4))
+        layouts = {(c.action_dim, c.obs_dim) for c in self.configs}
+        if len(layouts) != 1:
+            raise ValueError("a batch's runners share one action and observation layout (the same options and "
+                             "amplitude settings)")
+        self.action_dim, self.obs_dim = layouts.pop()
+        self.amplitude = self.configs[0].amplitude_on
+        self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
+        self.acts = np.zeros((n, NCTL))
+        self.goal = np.zeros((n, NCTL))
         for i, cfg in enumerate(self.configs):
             self.set_config(i, cfg)
 
     def set_config(self, i: int, cfg: RunnerConfig) -> None:
         if hasattr(self, "version") and cfg.version != self.version:
             raise ValueError(f"a batch runs one env version ({self.version}), got a v{cfg.version} runner")
+        if hasattr(self, "obs_dim") and (cfg.action_dim, cfg.obs_dim) != (self.action_dim, self.obs_dim):
+            raise ValueError("a batch's runners share one action and observation layout")
         self.configs[i] = cfg
         self.params[i] = cfg.params()
         self.cfgs[i] = cfg.cfg()
@@ -720,6 +827,8 @@ class RunnerBatch:
             for cfg in configs:
                 if cfg.version != self.version:
                     raise ValueError(f"a batch runs one env version ({self.version}), got a v{cfg.version} runner")
+                if (cfg.action_dim, cfg.obs_dim) != (self.action_dim, self.obs_dim):
+                    raise ValueError("a batch's runners share one action and observation layout")
             params = np.array([c.params() for c in configs]).reshape(len(rows), K.NP)
             cfgs = np.array([c.cfg() for c in configs]).reshape(len(rows), NC)
         if init_noise is not None:
@@ -760,13 +869,17 @@ class RunnerBatch:
         _post_step(self.params, self.states, self.records, self.cfgs, self.ctls, status, active, self.obs, info)
 
     def controls(self, actions: np.ndarray) -> np.ndarray:
-        """(N, 4) array of the (w_k, w_theta, w_f, E_ref) each row's action (N, 3 or 4) maps to."""
-        acts = np.zeros((self.n, 4))
+        """(N, 4) array of the (w_k, w_theta, w_f, E_ref) each row's action (N, 3 or 4) maps to;
+        (N, 5) with w_p last with the fourth tactic."""
+        acts = np.zeros((self.n, NCTL))
         acts[:, : actions.shape[1]] = actions
-        out = np.zeros((self.n, 4))
+        four = self.configs[0].four_tactics
+        out = np.zeros((self.n, 5 if four else 4))
         for i in range(self.n):
             c = self.cfgs[i]
             controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, out[i])
+            if four:
+                out[i, 4] = 1.0 + min(max(acts[i, actions.shape[1] - 1], -1.0), 1.0)
         return out
 
 

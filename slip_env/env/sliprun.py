@@ -185,9 +185,9 @@ class SlipRunEnv(gym.Env):
         settings, reward = settings_from_kwargs(kwargs, self.version)
         cfg = RunnerConfig.build(participant, settings, reward, self.version)
         self.render_mode = render_mode
-        self.action_space = action_space_for(cfg.energy_action)
+        self.action_space = action_space_for(cfg.energy_action, cfg.four_tactics)
         self._action_shape: tuple[int, ...] = self.action_space.shape
-        self.observation_space = observation_space(self.version)
+        self.observation_space = observation_space(self.version, cfg.amplitude_on)
         self._batch = RunnerBatch([cfg], [init_noise])
         self._active = np.ones(1, dtype=np.bool_)
         self._history: deque[np.ndarray] = deque(maxlen=RENDER_HISTORY_STEPS)
@@ -213,10 +213,12 @@ class SlipRunEnv(gym.Env):
         """The runner's kernel state (layout ``kernel.S_*``), a copy."""
         return self._batch.states[0].copy()
 
-    def action_to_controls(self, action: Any) -> tuple[tuple[float, float, float], float]:
-        """The (w_k, w_theta, w_f) and E_ref (J) an action maps to (clipped; NaN/inf rejected)."""
+    def action_to_controls(self, action: Any) -> tuple[tuple[float, ...], float]:
+        """The (w_k, w_theta, w_f) and E_ref (J) an action maps to (clipped; NaN/inf rejected);
+        the weights are (w_k, w_theta, w_f, w_p) with the fourth tactic."""
         ctl = self._batch.controls(check_actions(action, self._action_shape)[None])[0]
-        return (float(ctl[0]), float(ctl[1]), float(ctl[2])), float(ctl[3])
+        weights = tuple(float(x) for x in ctl[:3]) + ((float(ctl[4]),) if ctl.shape[0] == 5 else ())
+        return weights, float(ctl[3])
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -237,7 +239,7 @@ class SlipRunEnv(gym.Env):
         acts = check_actions(action, self._action_shape)[None]
         info_row = np.empty((1, NI))
         self._batch.step(acts, self._active, info_row)
-        reward, terminated, truncated, info = step_info(info_row[0])
+        reward, terminated, truncated, info = step_info(info_row[0], self._batch.amplitude)
         self._needs_reset = terminated or truncated
         if self.render_mode is not None and not terminated:
             self._history.append(self._batch.records[0].copy())
@@ -305,6 +307,11 @@ class SlipRunV1Env(SlipRunEnv):
     step), kept in the box; ``control_filter`` is then not used. The env integrates, so a policy that tunes any runner only
     has to map its errors to corrections (docs/TUNING.md, "The generalist").
 
+    With the fourth tactic (``options=ModelOptions(potential_tactic=...)``, docs/MODEL.md, "The
+    fourth tactic") the action has one more entry, last: w_p = 1 + a (index 4, or 3 without the
+    energy component), the weight of T_p (K_p = w_p K_p_base); it follows the same lag or
+    increment rule as the other weights. The fourth tactic's reference is ``target_amplitude_m``.
+
     ## Observation Space
 
     ``Box(low, high, (19,), float32)``: SlipRun-v0's 14 entries, then the controls in effect and
@@ -317,6 +324,14 @@ class SlipRunV1Env(SlipRunEnv):
     | 14-16 | w_k_in_effect, w_theta_in_effect, w_f_in_effect | -1 | 1 | w_j - 1 of the step just run |
     | 17 | e_ref_in_effect | -1 | 1 | (E_ref - E*) / h of the step just run |
     | 18 | stride_error_coarse | -10 | 10 | (stride - stride*) / 0.1 m |
+
+    With the fourth tactic or ``w_amplitude > 0``, three more (22 entries):
+
+    | index | name | low | high | meaning |
+    |---|---|---|---|---|
+    | 19 | amplitude_error | -20 | 20 | (amplitude - target_amplitude_m) / scale_amplitude_m; 0 at reset |
+    | 20 | p_control | -1.5 | 1.5 | T_p's control for the next step (rad; m for the rest length) |
+    | 21 | w_p_in_effect | -1 | 1 | w_p - 1 of the step just run (0 without the fourth tactic) |
 
     ## Rewards
 
@@ -332,6 +347,12 @@ class SlipRunV1Env(SlipRunEnv):
     loses the rewards of the steps left and never pays. The terms are in ``info``, each as its
     share of the reward, w_j c(e_j) / (w_stride + w_cadence + w_speed), so that they sum to it
     (``reward_stride``, ``reward_cadence``, ``reward_speed``; ``reward_fall`` is 0).
+
+    With ``w_amplitude > 0`` (``train.py --match stride,cadence,amplitude``) the amplitude's
+    closeness term w_amplitude c(e_a), e_a = (amplitude - target_amplitude_m) / scale_amplitude_m,
+    joins the mean (its share in ``info["reward_amplitude"]``); with the fourth tactic or the
+    amplitude reward on, ``info`` also has ``w_p`` and ``p_control``. The default 0 leaves the
+    reward as it was.
 
     ## Starting State, Episode End, Rendering, Vectorized environment
 
@@ -359,8 +380,11 @@ class SlipRunV1Env(SlipRunEnv):
     | scale_stride_m | 0.005 | stride error scale (m) |
     | scale_cadence_hz | 0.02 | cadence error scale (steps/s) |
     | scale_speed_mps | 0.02 | speed error scale (m/s) |
+    | w_amplitude | 0.0 | weight of the amplitude's closeness term, >= 0 (0: not rewarded) |
+    | scale_amplitude_m | 0.002 | amplitude error scale (m) |
+    | target_amplitude_m | None | amplitude target and T_p's reference (m); None = Table 5 experimental mean |
     | init_noise | 0.0 | initial-state perturbation scale in [0, 1] |
-    | options | DEFAULT_OPTIONS | the simulator's open modelling choices (``ModelOptions``) |
+    | options | DEFAULT_OPTIONS | the simulator's open modelling choices (``ModelOptions``; its ``potential_tactic`` adds the fourth tactic) |
     | render_mode | None | None or "rgb_array" |
 
     ## Version History
@@ -378,7 +402,9 @@ class SlipRunV1Env(SlipRunEnv):
         saturates at 10 cm).
       The model, the step, the weights' map, v0's 14 observation entries and the episode ends
       are unchanged. Added later without a new version (off by default, every output unchanged):
-      ``participant="population"`` and ``action_increment``.
+      ``participant="population"``, ``action_increment``, and the fourth tactic
+      (``options.potential_tactic``, a fifth action entry w_p and three observation entries) with
+      the amplitude reward (``w_amplitude``, ``scale_amplitude_m``, ``target_amplitude_m``).
     * v0: initial version (kept unchanged, for reproducibility).
     """
 

@@ -21,7 +21,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..model.options import STATUS_NAMES
 from ..model.participants import Participant
-from .core import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, NI, RowUpdate, RunnerBatch,
+from .core import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, INFO_KEYS_P, NI, RowUpdate, RunnerBatch,
                    RunnerConfig, action_space_for, check_actions, check_init_noise, check_render_mode,
                    check_reset_options, check_row_seeds, observation_space, settings_from_kwargs)
 from .sliprun import RENDER_HISTORY_STEPS, RESET_OPTIONS
@@ -120,9 +120,9 @@ class SlipRunVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = dict(type(self).metadata, autoreset_mode=mode)
         self.render_mode = render_mode
-        self.single_action_space = action_space_for(configs[0].energy_action)
+        self.single_action_space = action_space_for(configs[0].energy_action, configs[0].four_tactics)
         self.action_space = batch_space(self.single_action_space, n)
-        self.single_observation_space = observation_space(self.version)
+        self.single_observation_space = observation_space(self.version, configs[0].amplitude_on)
         self.observation_space = batch_space(self.single_observation_space, n)
         self._actions_shape: tuple[int, int] = (n, self.single_action_space.shape[0])
         self._rngs: list[np.random.Generator | None] = [None] * n
@@ -273,9 +273,10 @@ class SlipRunVectorEnv(VectorEnv):
         cols = info_rows.T.copy()
         if not mask.all():
             cols[:, ~mask] = 0.0
-        masks = np.repeat(mask[None, :], len(INFO_KEYS) + 1, axis=0)
+        keys = INFO_KEYS_P if self._batch.amplitude else INFO_KEYS
+        masks = np.repeat(mask[None, :], len(keys) + 1, axis=0)
         infos: dict[str, Any] = {}
-        for j, key in enumerate(INFO_KEYS):
+        for j, key in enumerate(keys):
             infos[key] = cols[I_STRIDE + j]
             infos["_" + key] = masks[j]
         infos["status"] = cols[I_STATUS].astype(np.int64)
