@@ -7,10 +7,11 @@ For each candidate actuator of T_p (``ModelOptions.potential_tactic``: the landi
 rest length) and each runner, with the Table 4 weights and w_p = 1:
 
 1. **K_p_base by the paper's criterion, the fastest settling.** K_p_base is scanned over a log
-   grid at Table 4's E_ref; the settling time is the kernel's (speed, stride and, with T_p on,
-   amplitude within 1 % for every later step). A run that falls or does not settle counts as
-   60 s. The chosen K_p_base is the scanned value with the smallest median settling time over the
-   runners.
+   grid at Table 4's E_ref; the settling time is the kernel's (speed within 1 % of v_ref, stride
+   within 1 % of its mean and, with T_p on, amplitude within 1 % of A_ref, for every later step).
+   A run that falls or does not settle counts as 60 s. The chosen K_p_base is the scanned value
+   with the smallest median settling time over the runners; ties (no value settles them) go to
+   the value that settled the most runners, then the one with the fewest falls, then the larger.
 2. **Reach at the target stride.** With that K_p_base, E_ref is bisected onto the runner's
    experimental stride (Table 5) in 60 s runs and in 600 s runs, and the steady stride, cadence,
    speed and amplitude errors are printed, with T_p's control at the end (landing angle or push
@@ -111,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="write every measurement as JSON")
     a = ap.parse_args(argv)
     from slip_env import simulate
-    from slip_env.model.options import ModelOptions
+    from slip_env.model.options import K_P_BASE, ModelOptions
     from slip_env.model.participants import get_participant
 
     names = a.participants.split(",")
@@ -120,17 +121,24 @@ def main(argv: list[str] | None = None) -> int:
         out[act] = res = {"settling_s": {}, "reach": {}}
         print(f"== T_p on the {act.replace('_', ' ')}")
         print(f"{'K_p_base':>9} " + " ".join(f"{n:>7}" for n in names) + "   median settling s (60 = fell or unsettled)")
-        med = {}
+        rank = {}
         for kp in K_P_SCAN:
             o = ModelOptions(potential_tactic=act, k_p_base=kp)
-            ts = [settling_s(simulate(n, None, None, options=o).summary) for n in names]
+            sums = [simulate(n, None, None, options=o).summary for n in names]
+            ts = [settling_s(x) for x in sums]
             res["settling_s"][f"{kp:g}"] = dict(zip(names, ts))
-            med[kp] = statistics.median(ts)
-            print(f"{kp:9.0e} " + " ".join(f"{t:7.1f}" for t in ts) + f"   {med[kp]:.1f}", flush=True)
-        kp = min(K_P_SCAN, key=lambda k: (med[k], k))
+            n_settled = sum(t < UNSETTLED_S for t in ts)
+            n_ok = sum(x.status == "ok" for x in sums)
+            rank[kp] = (statistics.median(ts), -n_settled, -n_ok, -kp)
+            print(f"{kp:9.0e} " + " ".join(f"{t:7.1f}" for t in ts) + f"   {rank[kp][0]:.1f}   settled {n_settled}, "
+                  f"no fall {n_ok}", flush=True)
+        kp = min(K_P_SCAN, key=lambda k: rank[k])
         res["k_p_base"] = kp
-        print(f"fastest median settling: K_p_base = {kp:g}" + ("  (a tie: no value settles the runners)"
-                                                             if med[kp] == UNSETTLED_S else ""))
+        print(f"fastest median settling: K_p_base = {kp:g}" + ("  (a tie at 60 s: broken by the most runners settled, "
+                                                             "then the most without a fall, then the larger gain)"
+                                                             if rank[kp][0] == UNSETTLED_S else ""))
+        if kp != K_P_BASE[act]:
+            print(f"NOTE: options.K_P_BASE[{act!r}] is {K_P_BASE[act]:g}, not this scan's choice")
         for duration in DURATIONS_S:
             print(f"-- E_ref bisected onto the experimental stride, {duration:g} s runs, Table 4 weights, w_p = 1: "
                   "amplitude error mm / speed error m/s / settled (s) / T_p's control at the end")

@@ -13,8 +13,9 @@ model. The region is the set of their (stride, amplitude) points.
 
 Printed per runner and model: the reachable runs, the convex hull's extent, whether the experimental
 point (Table 5) lies inside the hull and its distance to the hull's boundary in mm (negative:
-inside), and the closest reachable run in units of the target's tolerances (2 mm each): <= 1 means a
-run within the targets exists. With ``--plots``, one figure per runner: the regions, the experimental
+inside), the closest reachable run in units of the target's tolerances (2 mm each): <= 1 means a
+run within the targets exists, and the smallest amplitude error among the reachable runs within 2 mm
+of the experimental stride. With ``--plots``, one figure per runner: the regions, the experimental
 point and its +-2 mm box.
 """
 
@@ -89,11 +90,13 @@ def region(name: str, model: str, n_runs: int, seed: int, threads: int | None) -
     closest = float(np.min(np.hypot(*((pts - target) / TOL_MM).T))) if len(pts) else float("inf")
     cad_ok = np.abs(b["cadence_hz"][ok] - t.cadence_hz) <= 0.01
     within = np.abs(pts - target) <= TOL_MM
+    at_stride = np.abs(pts[:, 0] - target[0]) <= TOL_MM
+    best_amp = float(np.min(np.abs(pts[at_stride, 1] - target[1]))) if at_stride.any() else None
     return dict(participant=name, model=model, runs=n_runs, reachable=int(ok.sum()),
                 stride_range_mm=[float(pts[:, 0].min()), float(pts[:, 0].max())] if len(pts) else None,
                 amplitude_range_mm=[float(pts[:, 1].min()), float(pts[:, 1].max())] if len(pts) else None,
                 inside_hull=inside, hull_distance_mm=dist, closest_in_tolerances=closest,
-                runs_meeting_all_three=int((within.all(axis=1) & cad_ok).sum()),
+                runs_meeting_all_three=int((within.all(axis=1) & cad_ok).sum()), best_amplitude_error_at_stride_mm=best_amp,
                 points_mm=pts.tolist())
 
 
@@ -112,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
 
     results = []
     print(f"{'runner':6} {'model':14} {'reachable':>9} {'stride range mm':>17} {'amp range mm':>13} {'inside':>6} "
-          f"{'to hull mm':>10} {'closest/tol':>11} {'meet all 3':>10}")
+          f"{'to hull mm':>10} {'closest/tol':>11} {'meet all 3':>10} {'|amp err| at stride':>19}")
     for name in a.participants.split(","):
         for model in MODELS:
             r = region(name, model, a.runs, a.seed, a.threads)
@@ -121,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
             ar = "-" if r["amplitude_range_mm"] is None else "{:.1f}..{:.1f}".format(*r["amplitude_range_mm"])
             label = "3 tactics" if model == "off" else model
             print(f"{name:6} {label:14} {r['reachable']:9d} {sr:>17} {ar:>13} {str(r['inside_hull']):>6} "
-                  f"{r['hull_distance_mm']:+10.2f} {r['closest_in_tolerances']:11.2f} {r['runs_meeting_all_three']:10d}",
+                  f"{r['hull_distance_mm']:+10.2f} {r['closest_in_tolerances']:11.2f} {r['runs_meeting_all_three']:10d} "
+                  f"{'-' if r['best_amplitude_error_at_stride_mm'] is None else format(r['best_amplitude_error_at_stride_mm'], '.2f'):>19}",
                   flush=True)
     if a.plots:
         import matplotlib
@@ -134,21 +138,28 @@ def main(argv: list[str] | None = None) -> int:
         colours = {"off": "0.6", "landing_angle": "tab:blue", "rest_length": "tab:green", "push_angle": "tab:orange"}
         for name in a.participants.split(","):
             t = get_participant(name).targets()
-            fig, ax = plt.subplots(figsize=(6, 4.5))
-            for r in (r for r in results if r["participant"] == name):
-                pts = np.asarray(r["points_mm"]).reshape(-1, 2)
-                label = ("three tactics" if r["model"] == "off" else f"four, T_p on the {r['model'].replace('_', ' ')}")
-                ax.scatter(pts[:, 0], pts[:, 1], s=3, alpha=0.4, color=colours[r["model"]],
-                           label=f"{label} ({len(pts)})")
             x, y = t.stride_m * 1e3, t.amplitude_mm
-            ax.add_patch(plt.Rectangle((x - TOL_MM, y - TOL_MM), 2 * TOL_MM, 2 * TOL_MM, fill=False, color="red"))
-            ax.plot([x], [y], "r*", ms=12, label="experiment (Table 5), +-2 mm")
-            ax.set_xlabel("steady stride (mm)")
-            ax.set_ylabel("steady amplitude (mm)")
-            ax.set_title(f"{name}: reachable (stride, amplitude), {a.runs} strategies per model")
-            ax.legend(fontsize=7, markerscale=3)
+            fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+            for ax, zoom in zip(axes, (False, True)):
+                for r in (r for r in results if r["participant"] == name):
+                    pts = np.asarray(r["points_mm"]).reshape(-1, 2)
+                    label = ("three tactics" if r["model"] == "off"
+                             else f"four, T_p on the {r['model'].replace('_', ' ')}")
+                    ax.scatter(pts[:, 0], pts[:, 1], s=6, alpha=0.5, color=colours[r["model"]],
+                               label=f"{label} ({len(pts)} runs)")
+                ax.add_patch(plt.Rectangle((x - TOL_MM, y - TOL_MM), 2 * TOL_MM, 2 * TOL_MM, fill=False, color="red"))
+                ax.plot([x], [y], "r*", ms=9, label="experiment (Table 5), +-2 mm box")
+                ax.set_xlabel("steady stride (mm)")
+                ax.set_ylabel("steady amplitude (mm)")
+                if zoom:
+                    ax.set_xlim(x - 80, x + 80)
+                    ax.set_ylim(y - 25, y + 25)
+                    ax.set_title("near the experiment")
+                else:
+                    ax.set_title(f"{name}: reachable (stride, amplitude), {a.runs} strategies per model")
+                    ax.legend(fontsize=7)
             fig.tight_layout()
-            fig.savefig(out / f"reachable_{name}.png", dpi=110)
+            fig.savefig(out / f"reachable_{name}.png", dpi=100)
             plt.close(fig)
     if a.json:
         Path(a.json).write_text(json.dumps(results))

@@ -240,3 +240,36 @@ def test_train_py_refuses_a_bad_match(value, capsys):
     with pytest.raises(SystemExit) as e:
         parse_args(["--match", value])
     assert e.value.code == 2 and "--match" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- reproduce --tactics 4
+def test_reproduce_four_tactics_runs_the_given_strategies(tmp_path, capsys):
+    import json
+
+    from slip_env.cli import main
+
+    rows = [{"participant": n, "model": "rest_length", "weights": [1.0, 1.0, 1.0, 0.5], "e_ref_j": e}
+            for n, e in (("P1", 936.0), ("P2", 926.0), ("P3", 804.0), ("P4", 710.0))]
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(rows))
+    out = tmp_path / "r.json"
+    assert main(["reproduce", "--tactics", "4", "--potential-tactic", "rest_length", "--strategies", str(f),
+                 "--duration", "20", "--json", str(out), "--window", "5"]) == 0
+    text = capsys.readouterr().out
+    assert "4 tactics - exp, 95 % Welch CI" in text and "rest_length" in text
+    doc = json.loads(out.read_text())
+    want = simulate("P3", (1.0, 1.0, 1.0, 0.5), 804.0, duration_s=20,
+                    options=ModelOptions(potential_tactic="rest_length", window_s=5)).summary
+    assert doc["P3"]["table4"]["stride_m"] == want.stride_m
+    assert doc["P3"]["table5_comparison"][2]["metric"] == "amplitude_mm"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["reproduce", "--strategies", "x.json"], "--strategies is used only with --tactics 4"),
+    (["reproduce", "--tactics", "4", "--strategies", "/nonexistent.json"], "--strategies /nonexistent.json"),
+])
+def test_reproduce_four_tactics_bad_input(argv, message, capsys):
+    from slip_env.cli import main
+
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err

@@ -84,20 +84,50 @@ one (docs/MODEL.md, "The fourth tactic": the only one whose static offset reache
 amplitude at the experimental stride with a physical offset)."""
 
 
+def read_strategies(path: str, potential_tactic: str) -> dict[str, tuple[tuple[float, ...], float]]:
+    """Tuned four-tactic strategies of P1-P4 from a JSON list of rows with ``participant``,
+    ``model`` (the actuator), ``weights`` (4) and ``e_ref_j`` (``benchmarks/bench_fourth_tactic.py
+    --json``): ``{participant: (weights, e_ref_j)}`` of the rows of ``potential_tactic``.
+    ValueError naming the file and the problem."""
+    import json
+    from pathlib import Path
+
+    try:
+        rows = json.loads(Path(path).read_text())
+        out = {str(r["participant"]): (tuple(float(w) for w in r["weights"]), float(r["e_ref_j"]))
+               for r in rows if r.get("model") == potential_tactic}
+    except (OSError, ValueError, TypeError, KeyError) as e:
+        raise ValueError(f"--strategies {path}: not a list of rows with participant, model, weights, e_ref_j ({e})") from None
+    missing = [n for n in PARTICIPANTS if n not in out]
+    if missing:
+        raise ValueError(f"--strategies {path}: no {potential_tactic} row for {', '.join(missing)}")
+    bad = [n for n in PARTICIPANTS if len(out[n][0]) != 4]
+    if bad:
+        raise ValueError(f"--strategies {path}: the {potential_tactic} rows of {', '.join(bad)} need 4 weights")
+    return out
+
+
 def reproduce_four_tactic_runs(duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
-                               integrator: str = "fast") -> dict[str, dict[str, Any]]:
+                               integrator: str = "fast",
+                               strategies: dict[str, tuple[tuple[float, ...], float]] | None = None
+                               ) -> dict[str, dict[str, Any]]:
     """``reproduce --tactics 4``: {participant: {"base": the three-tactic Table 4 run, "table4": the
     four-tactic run}}, the latter with Table 4's weights, w_p = 1 and E_ref tuned onto the
     experimental stride by :func:`e_ref_for_stride` (fast integrator; the found strategy is then
     run with ``integrator``). A runner whose tuning finds no bracket gets its four-tactic run at
-    Table 4's E_ref (its status shows whether it lasted)."""
+    Table 4's E_ref (its status shows whether it lasted). ``strategies`` (:func:`read_strategies`):
+    run these tuned strategies instead."""
     if options.potential_tactic == "off":
         options = options.replace(potential_tactic=FOUR_TACTICS_DEFAULT)
     out: dict[str, dict[str, Any]] = {}
     for name, p in PARTICIPANTS.items():
-        w = p.table4_weights + (1.0,)
-        found = e_ref_for_stride(p, w, options, p.targets().stride_m, p.table4_e_ref_j, duration_s)
-        e = p.table4_e_ref_j if found is None else found[0]
+        if strategies is not None:
+            w, e = strategies[name]
+            found: Any = (e, None)
+        else:
+            w = p.table4_weights + (1.0,)
+            found = e_ref_for_stride(p, w, options, p.targets().stride_m, p.table4_e_ref_j, duration_s)
+            e = p.table4_e_ref_j if found is None else found[0]
         out[name] = {
             "base": simulate(p, duration_s=duration_s, options=options.replace(potential_tactic="off", k_p_base=None),
                              integrator=integrator),

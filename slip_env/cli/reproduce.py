@@ -7,8 +7,8 @@ import argparse
 from pathlib import Path
 
 from ..analysis.metrics import experimental_n
-from ..analysis.reproduce import (FOUR_TACTICS_DEFAULT, format_reproduce_table, reproduce_four_tactic_runs,
-                                  reproduce_json, reproduce_runs)
+from ..analysis.reproduce import (FOUR_TACTICS_DEFAULT, format_reproduce_table, read_strategies,
+                                  reproduce_four_tactic_runs, reproduce_json, reproduce_runs)
 from ..checks import check_range
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, INTEGRATORS
 from ..files import write_together
@@ -28,6 +28,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--tactics", default="3", choices=("3", "4"),
                     help="3: the paper's runs; 4: with the fourth (potential-energy) tactic, --potential-tactic "
                          f"[{FOUR_TACTICS_DEFAULT}], Table 4 weights, w_p 1, E_ref tuned onto each experimental stride [3]")
+    ap.add_argument("--strategies", metavar="FILE",
+                    help="with --tactics 4: run these tuned strategies (JSON rows with participant, model, weights, "
+                         "e_ref_j, as benchmarks/bench_fourth_tactic.py --json writes) instead of tuning E_ref alone")
     add_option_flags(ap)
 
 
@@ -39,17 +42,25 @@ def run(args: argparse.Namespace) -> int:
     check_output("--json", args.json)
     check_output_dir("--plots", args.plots)  # created only when the plots are written
     four = args.tactics == "4"
+    if args.strategies is not None and not four:
+        raise ValueError("--strategies is used only with --tactics 4")
+    strategies = read_strategies(args.strategies, opts.potential_tactic) if args.strategies else None
     if four:
-        runs = reproduce_four_tactic_runs(duration, opts, args.integrator)
+        runs = reproduce_four_tactic_runs(duration, opts, args.integrator, strategies)
         opts = next(iter(runs.values()))["table4"].options
     else:
         runs = reproduce_runs(duration, opts, args.integrator)
     print(f"Table 5 reproduction: {duration:g} s runs, {args.integrator} integrator, options "
           f"{changed_options(opts) or 'default'}; steady window = last {opts.window_s:g} s")
     if four:
-        print("four tactics: Table 4 weights, w_p = 1, E_ref tuned onto each experimental stride ("
-              + ", ".join(f"{n}: {pair['table4'].e_ref_j:.3f} J" + ("" if pair["tuned"] else " (no bracket: Table 4's)")
-                          for n, pair in runs.items()) + ")")
+        if strategies is not None:
+            print(f"four tactics: the strategies of {args.strategies} ("
+                  + ", ".join(f"{n}: weights {pair['table4'].weights}, E_ref {pair['table4'].e_ref_j:.2f} J"
+                              for n, pair in runs.items()) + ")")
+        else:
+            print("four tactics: Table 4 weights, w_p = 1, E_ref tuned onto each experimental stride ("
+                  + ", ".join(f"{n}: {pair['table4'].e_ref_j:.3f} J" + ("" if pair["tuned"] else " (no bracket: Table 4's)")
+                              for n, pair in runs.items()) + ")")
     print(format_reproduce_table(runs, ("3 tactics", "4 tactics") if four else ("base", "table4")))
     print("Welch CI: simulation steps of the steady window vs Table 5's experimental mean/SD with assumed n_exp = "
           "2 min x cadence (" + ", ".join(f"{n}: {experimental_n(pair['table4'].participant)}"
