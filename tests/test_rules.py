@@ -13,7 +13,7 @@ import pytest
 
 from slip_env import PARTICIPANTS, ModelOptions, simulate
 from slip_env.env import SlipRunEnv
-from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, OBS_SPEC_V1
+from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, OBS_SPEC_P, OBS_SPEC_V1
 from slip_env.measure import amplitude_m, mean_sd, record_amplitude_m, window_mask
 from slip_env.model import kernel as K
 from slip_env.model import layout as L
@@ -76,7 +76,7 @@ def test_layout_constants_are_generated_from_the_names():
         L.RECORD.index("stride_mm")
     with pytest.raises(ValueError, match="unique"):
         L.Layout("X", (("A", "a"), ("A", "b")))
-    assert OBS.fields == tuple(f[1] for f in OBS_SPEC_V1) and OBS_SPEC_V1[: len(OBS_SPEC)] == OBS_SPEC
+    assert OBS.fields == tuple(f[1] for f in OBS_SPEC_V1 + OBS_SPEC_P) and OBS_SPEC_V1[: len(OBS_SPEC)] == OBS_SPEC
     assert OBS_LOW.tolist() == [f[2] for f in OBS_SPEC] and OBS_HIGH.tolist() == [f[3] for f in OBS_SPEC]
 
 
