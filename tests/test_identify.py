@@ -153,6 +153,13 @@ def test_toml_round_trip_and_simulate(tmp_path, trials):
     run = simulate(str(path), duration_s=60.0)
     assert run.status == "ok" and run.summary.settled
     assert run.summary.speed_mps == pytest.approx(p.v_ref_mps, rel=1e-3)
+    # the trial's amplitude is the fourth tactic's reference (issue "a potential-energy tactic")
+    from slip_env.model import kernel as K
+    from slip_env.model.options import ModelOptions
+
+    run4 = simulate(str(path), duration_s=2.0, options=ModelOptions(potential_tactic="landing_angle"))
+    assert run4.params[K.P_AREF] == ident.experiment.amplitude_mm * 1e-3
+    assert abs(ident.experiment.amplitude_mm - truth["amplitude_mm"]) < 1.0
 
 
 def test_nearest_participant_by_mass():
