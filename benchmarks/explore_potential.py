@@ -51,59 +51,15 @@ def settling_s(summary: Any) -> float:
     return summary.settling_time_s if summary.status == "ok" and summary.settled else UNSETTLED_S
 
 
-def bisect_stride(p: Any, weights: tuple, options: Any, stride_m: float, e_lo: float, e_hi: float,
-                  iters: int = 40, duration_s: float = 60.0) -> tuple[float, Any] | None:
-    """E_ref in [e_lo, e_hi] whose steady stride is ``stride_m`` (the stride grows with E_ref);
-    None if the ends do not bracket it or a run on the way falls."""
-    from slip_env import simulate
-
-    def run(e: float) -> Any:
-        return simulate(p, weights, e, options=options, duration_s=duration_s).summary
-
-    s_lo, s_hi = run(e_lo), run(e_hi)
-    if s_lo.status != "ok" or s_hi.status != "ok" or not (s_lo.stride_m <= stride_m <= s_hi.stride_m):
-        return None
-    s = s_lo
-    for _ in range(iters):
-        mid = 0.5 * (e_lo + e_hi)
-        s = run(mid)
-        if s.status != "ok":
-            return None
-        if s.stride_m < stride_m:
-            e_lo = mid
-        else:
-            e_hi = mid
-        if e_hi - e_lo < 1e-4:
-            break
-    return 0.5 * (e_lo + e_hi), s
-
-
 def bracket_and_bisect(p: Any, weights: tuple, options: Any, stride_m: float, centre_j: float,
-                       half_width_j: float = 60.0, step_j: float = 2.0,
                        duration_s: float = 60.0) -> tuple[float, Any] | None:
-    """Walk out from ``centre_j`` in ``step_j`` steps until the stride is bracketed by two ok runs,
-    then bisect."""
-    from slip_env import simulate
+    """E_ref whose steady stride is ``stride_m`` and the run's summary
+    (:func:`slip_env.analysis.reproduce.e_ref_for_stride`: 2 J steps out from ``centre_j`` up to
+    +-60 J, then bisection to 1e-4 J); None if no bracket of runs that last ``duration_s``."""
+    from slip_env.analysis.reproduce import e_ref_for_stride
 
-    def stride(e: float) -> float | None:
-        s = simulate(p, weights, e, options=options, duration_s=duration_s).summary
-        return s.stride_m if s.status == "ok" else None
-
-    s0 = stride(centre_j)
-    if s0 is None:
-        return None
-    direction = 1.0 if s0 < stride_m else -1.0
-    e_prev, e = centre_j, centre_j
-    while abs(e - centre_j) < half_width_j:
-        e = e_prev + direction * step_j
-        s = stride(e)
-        if s is None:
-            return None
-        if (s - stride_m) * direction >= 0.0:
-            lo, hi = sorted((e_prev, e))
-            return bisect_stride(p, weights, options, stride_m, lo, hi, duration_s=duration_s)
-        e_prev = e
-    return None
+    found = e_ref_for_stride(p, weights, options, stride_m, centre_j, duration_s)
+    return None if found is None else (found[0], found[1].summary)
 
 
 def main(argv: list[str] | None = None) -> int:
