@@ -141,12 +141,17 @@ def changed_options(opts: ModelOptions) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- participant, weights
-def parse_weights(text: str) -> tuple[float, float, float]:
-    """``"0.6,1.2,0.6"`` -> (w_k, w_theta, w_f), each in [0, 2]."""
+def parse_weights(text: str, n: int = 3) -> tuple[float, ...]:
+    """``"0.6,1.2,0.6"`` -> (w_k, w_theta, w_f), each in [0, 2]; ``n=4``: with w_p (the fourth
+    tactic, ``--potential-tactic``)."""
     parts = [s.strip() for s in str(text).split(",")]
-    if len(parts) != 3 or not all(parts):
-        raise ValueError(f"--weights must be three comma-separated numbers w_k,w_theta,w_f in [0, 2], got {text!r}")
-    return check_weights(parts, "weights")
+    if len(parts) != n or not all(parts):
+        if n == 4:
+            raise ValueError(f"--weights must be four comma-separated numbers w_k,w_theta,w_f,w_p in [0, 2] with "
+                             f"--potential-tactic, got {text!r}")
+        raise ValueError(f"--weights must be three comma-separated numbers w_k,w_theta,w_f in [0, 2], got {text!r}"
+                         + (" (w_p needs --potential-tactic)" if len(parts) == 4 else ""))
+    return check_weights(parts, "weights", n)
 
 
 def resolve_participant(name: str, sets: Sequence[str] | None) -> Participant:

@@ -38,10 +38,10 @@ def run(args: argparse.Namespace) -> int:
     from ..analysis.metrics import table5_comparison
 
     p = resolve_participant(args.participant, args.sets)
-    weights = parse_weights(args.weights) if args.weights is not None else None
+    opts = options_from_args(args)
+    weights = parse_weights(args.weights, opts.n_tactics) if args.weights is not None else None
     e_ref = check_range("e_ref_j", args.e_ref, *E_REF_RANGE, False, True) if args.e_ref is not None else None
     duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
-    opts = options_from_args(args)
     for label in ("json", "csv", "plot"):
         check_output(f"--{label}", getattr(args, label))
     result = simulate(p, weights=weights, e_ref_j=e_ref, duration_s=duration, options=opts, integrator=args.integrator)
