@@ -22,7 +22,7 @@ import numpy as np
 
 from .model import kernel as K
 from .model.layout import RECORD, SUMMARY
-from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
+from .model.options import DEFAULT_OPTIONS, STANCE_SCHEMES, STATUS_NAMES, ModelOptions
 from .checks import check_range
 from .model.participants import G_MPS2, Participant, check_weights, get_participant
 
@@ -74,6 +74,7 @@ def make_params(p: Participant, weights: Sequence[float] = (1.0, 1.0, 1.0), e_re
     par[K.P_DUR] = dur
     par[K.P_WINDOW] = options.window_s
     par[K.P_SETTLE] = options.settle_tol
+    par[K.P_SCHEME] = STANCE_SCHEMES.index(options.stance_scheme)
     return par
 
 

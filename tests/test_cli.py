@@ -77,7 +77,7 @@ def test_every_model_option_has_a_flag():
     # a value given for every field reaches ModelOptions
     values = {"theta_sign": "printed", "speed_measure": "touchdown", "ev_init": "first", "takeoff": "force",
               "amplitude": "apex_above_touchdown", "angle_units": "deg", "floor_frac": "0.4", "max_stance_s": "2",
-              "dt_s": "0.01", "rtol": "1e-9", "window_s": "10", "settle_tol": "0.02"}
+              "dt_s": "0.01", "rtol": "1e-9", "window_s": "10", "settle_tol": "0.02", "stance_scheme": "dense"}
     assert set(values) == {f.name for f in dataclasses.fields(ModelOptions)}, "update this test's values"
     argv = ["simulate"] + [x for k, v in values.items() for x in (option_flag(k), v)]
     opts = options_from_args(ap.parse_args(argv))

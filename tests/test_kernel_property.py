@@ -3,8 +3,9 @@ row that disagrees with simulate().
 
 Every participant range (``participants.RANGES``), the weights ([0, 2]), E_ref
 (``simulate.E_REF_RANGE``), the duration (``simulate.DURATION_RANGE``) and every option
-(``options.RANGES`` and the choice tuples) is drawn, edges included (the bounds themselves, or the
-nearest float inside an open bound, e.g. a 5e-324 m leg), for more than 10,000 runs. Each run goes
+(``options.RANGES``, the choice tuples and, in 30 % of the groups, the dense stance scheme) is
+drawn, edges included (the bounds themselves, or the nearest float inside an open bound, e.g. a
+5e-324 m leg), for more than 10,000 runs. Each run goes
 through ``simulate()`` (its CPU time bounded), ``simulate_batch`` on one and on two numba threads
 (every summary entry identical to simulate()'s) and, for a sample, the env's step path.
 """
@@ -145,10 +146,13 @@ def draw_groups(seed: int, n_runs: int) -> list[Group]:
     duration) so that the test stays within its time; a long duration is run at dt_s >= the
     default (the small-dt_s edge is covered at 60 s and by test_worst_case_work_is_bounded)."""
     rng = np.random.default_rng(seed)
+    scheme_rng = np.random.default_rng(seed + 1)  # its own stream: the other draws are as before it existed
     groups: list[Group] = []
     total = 0
     while total < n_runs:
         options = draw_options(rng)
+        if scheme_rng.random() < 0.3:
+            options = options.replace(stance_scheme="dense")
         duration = draw_duration(rng)
         if duration > DEFAULT_DURATION_S and options.dt_s < O.DEFAULT_OPTIONS.dt_s:
             options = options.replace(dt_s=O.DEFAULT_OPTIONS.dt_s)
@@ -209,6 +213,7 @@ def test_sampler_covers_every_range_and_its_edges():
         assert vals.max() == (hi if hi_inc else float(np.nextafter(hi, lo))), name
     for name, allowed in CHOICES.items():
         assert {getattr(g.options, name) for g in groups} == set(allowed), name
+    assert {g.options.stance_scheme for g in groups} == set(O.STANCE_SCHEMES)
     durations = {g.duration_s for g in groups}
     assert float(np.nextafter(0.0, 1.0)) in durations and DURATION_RANGE[1] in durations
 

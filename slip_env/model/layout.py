@@ -81,6 +81,8 @@ PARAMS = Layout("P", (
     ("THSIGN", "theta_sign"), ("SPEED", "speed_measure"), ("EVINIT", "ev_init"), ("TAKEOFF", "takeoff"),
     ("AMP", "amplitude"), ("DEG", "angle_units"), ("DUR", "duration_s"), ("WINDOW", "window_s"),
     ("SETTLE", "settle_tol"),
+    # appended later
+    ("SCHEME", "stance_scheme"),
 ))
 """Kernel parameters of one run (``simulate.make_params`` fills them)."""
 

@@ -19,6 +19,7 @@ EV_INITS = ("zero", "first", "initial")
 TAKEOFFS = ("length", "force")
 AMPLITUDES = ("half_peak_to_peak", "peak_to_peak", "apex_above_touchdown")
 ANGLE_UNITS = ("rad", "deg")
+STANCE_SCHEMES = ("exact", "dense")
 
 MIN_STEP_S = 1e-4
 """Smallest step of the fast integrator (s): the lower end of ``dt_s`` and, through
@@ -68,6 +69,14 @@ class ModelOptions:
         window_s: steady-state window for summaries: the last ``window_s`` seconds of the run.
         settle_tol: relative band for the settling time (speed within ``settle_tol`` of v_ref
             and stride within ``settle_tol`` of the window mean, for every later step).
+        stance_scheme: how the fast integrator solves a stance: ``"exact"`` (DOP853 steps of
+            ``dt_s``, every event located by Newton iteration on the length of the step, each
+            iterate one more integration; the calibrated default) or ``"dense"`` (DOP853 steps
+            ``kernel.DENSE_STEP_FACTOR`` = 1.25 times as long, the events and the lowest point found
+            on the step's 7th-order dense output, SciPy's DOP853 interpolant, with no further
+            integration: ~1.5 x faster). Measured against the reference integrator: <= 4e-8 m per
+            step over the first 50 steps of the Table 4 runs ("exact": <= 1.4e-9 m) and <= 5e-7 m
+            over random 60 s runs ("exact": <= 2e-8 m); docs/MODEL.md, "Integrators".
     """
 
     theta_sign: str = "reversed"
@@ -82,6 +91,7 @@ class ModelOptions:
     rtol: float = 1e-11
     window_s: float = 20.0
     settle_tol: float = 0.01
+    stance_scheme: str = "exact"
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -91,6 +101,7 @@ class ModelOptions:
             ("takeoff", TAKEOFFS),
             ("amplitude", AMPLITUDES),
             ("angle_units", ANGLE_UNITS),
+            ("stance_scheme", STANCE_SCHEMES),
         ):
             v = getattr(self, name)
             if v not in allowed:
