@@ -1,0 +1,198 @@
+"""Issue 13's faster kernel: with default options it gives the results of the kernel before it
+(benchmarks/kernel_v0.py, a frozen copy) bit for bit; the unrolled DOP853 step is the tableau's
+loop, operation for operation; the dense scheme (``ModelOptions(stance_scheme="dense")``, off by
+default) agrees with the reference integrator within 1e-6 m per step."""
+
+from __future__ import annotations
+
+import inspect
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import DOP853
+
+from slip_env import PARTICIPANTS, ModelOptions, simulate, simulate_batch
+from slip_env.model import kernel as K
+from slip_env.model.options import DEFAULT_OPTIONS
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import kernel_v0  # noqa: E402
+import scale_kernels  # noqa: E402
+
+DENSE = DEFAULT_OPTIONS.replace(stance_scheme="dense")
+NAMES = tuple(PARTICIPANTS)
+
+
+def _batch(kernel, params, states):
+    states = states.copy()
+    max_steps = K.max_steps_for(float(params[:, K.P_DUR].max()))
+    summaries = np.zeros((len(params), K.NU))
+    recs = np.zeros((len(params), max_steps, K.NR))
+    n = kernel.run_batch(params, states, max_steps, summaries, recs, True, np.zeros(1, dtype=np.uint8))
+    return n, summaries, recs, states
+
+
+OPTION_SETS = [
+    DEFAULT_OPTIONS,
+    DEFAULT_OPTIONS.replace(takeoff="force", speed_measure="touchdown", amplitude="peak_to_peak", ev_init="first"),
+    DEFAULT_OPTIONS.replace(dt_s=0.0073, angle_units="deg", theta_sign="printed"),
+    DEFAULT_OPTIONS.replace(dt_s=0.05, floor_frac=0.8, max_stance_s=0.25),
+]
+
+
+@pytest.mark.parametrize("opt_i", range(len(OPTION_SETS)))
+def test_default_scheme_is_bit_for_bit_the_old_kernel(opt_i):
+    """Random (participant, weights, E_ref) runs, falls included, with several option sets: every
+    record, summary and final state identical to kernel_v0's."""
+    who, w, e = scale_kernels.random_batch(160, seed=100 + opt_i)
+    params, states = scale_kernels.batch_arrays(who, w, e, OPTION_SETS[opt_i], duration_s=30.0)
+    old = _batch(kernel_v0, params, states)
+    new = _batch(K, params, states)
+    assert len(set(old[1][:, K.U_STATUS].astype(int))) >= 2  # some runs fall
+    for a, b in zip(old, new):
+        assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("overrides", [{"k": 1e6}, {"c": 1e5}, {"k": 2e5, "c": 5000.0}, {"m": 20.0, "k": 1e6},
+                                       {"theta0": 0.0, "vx0": 1e-3}])
+def test_stiff_damped_and_odd_legs_bit_for_bit(overrides):
+    """The stiffness-scaled step, a located event right at a step's start, odd geometry: v0's result."""
+    p = PARTICIPANTS["P1"]
+    from slip_env.model.participants import get_participant
+    from slip_env.simulate import make_params, make_state
+
+    q = get_participant(p, **overrides)
+    par = make_params(q, (1.0, 1.0, 1.0), None, DEFAULT_OPTIONS, 5.0)[None, :]
+    st = make_state(q, par[0])[None, :]
+    for a, b in zip(_batch(kernel_v0, par, st), _batch(K, par, st)):
+        assert np.array_equal(a, b)
+
+
+def test_unrolled_step_is_the_loop_operation_for_operation():
+    """``_dop853`` (unrolled) == ``rk_step`` (the tableau's loop) bit for bit, tiny, zero, negative
+    and NaN steps included."""
+    rng = np.random.default_rng(5)
+    kst = np.empty((K.N_STAGES, 4))
+    out = np.empty(4)
+    hs = [0.0, -0.0, 5e-324, 1e-301, 1e-300, 2e-300, 1e-12, 1e-4, 0.02, 0.05, -0.01, float("nan"), float("inf")]
+    for trial in range(400):
+        s = np.array([rng.uniform(-0.5, 0.5), rng.uniform(0.5, 1.1), rng.uniform(-1, 6), rng.uniform(-2, 2)])
+        h = hs[trial % len(hs)] if trial < 2 * len(hs) else float(rng.uniform(0.0, 0.05))
+        k, c, l0, m, push = rng.uniform(1e3, 1e6), rng.uniform(0, 1e4), rng.uniform(0.8, 1.2), rng.uniform(20, 120), \
+            rng.uniform(0, 500)
+        K.rk_step(s, h, kst, out, k, c, l0, m, 9.81, push)
+        ax, ay, _, _, _ = K.stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, 9.81, push)
+        got = np.array(K._dop853(s[0], s[1], s[2], s[3], ax, ay, h, k, c, l0, m, 9.81, push))
+        assert np.array_equal(got, out, equal_nan=True), (trial, h, got - out)
+
+
+def _unrolled_source(with_stages: bool) -> str:
+    """The DOP853 step as the kernel spells it out, generated from SciPy's tableau."""
+    A, B, n = DOP853.A, DOP853.B, DOP853.n_stages
+    accel = "stance_accel_dense({s}, al, bk, cc, g)" if with_stages else "stance_accel({s}, k, c, l0, m, g, push)"
+    out = []
+    names = ("vx", "vy", "ax", "ay")
+    if with_stages:
+        out += [f"kst[{d}] = {v}" for d, v in enumerate(names)]
+    for i in range(1, n):
+        js = [j for j in range(i) if A[i, j] != 0.0]
+        out += [f"a{j} = h * {float(A[i, j])!r}" for j in js]
+        for d, comp in enumerate(("x", "y", "vx", "vy")):
+            terms = [f"a{j} * {names[d] if j == 0 else names[d] + str(j)}" for j in js]
+            out.append(f"{comp}{i} = {comp} + " + " + ".join(terms))
+        args = f"x{i}, y{i}, vx{i}, vy{i}"
+        lhs = f"ax{i}, ay{i}" if with_stages else f"ax{i}, ay{i}, _, _, _"
+        out.append(f"{lhs} = " + accel.format(s=args))
+        if with_stages:
+            out += [f"kst[{4 * i + d}] = {v}{i}" for d, v in enumerate(names)]
+    for d, comp in enumerate(("x", "y", "vx", "vy")):
+        terms = [f"{float(B[i])!r} * {names[d] if i == 0 else names[d] + str(i)}" for i in range(n)]
+        out.append(f"{comp}n = {comp} + h * (0.0 + " + " + ".join(terms) + ")")
+    return "\n".join(out)
+
+
+def _normalized(src: str) -> str:
+    """Code lines without comments, continuation lines joined."""
+    lines, cur = [], ""
+    for raw in src.splitlines():
+        line = raw.split("#")[0].strip()
+        if not line:
+            continue
+        cur = f"{cur} {line}" if cur else line
+        if cur.count("(") == cur.count(")"):
+            lines.append(cur.replace("( ", "("))
+            cur = ""
+    return "\n".join(lines)
+
+
+@pytest.mark.parametrize("fn, with_stages", [(K._dop853, False), (K._dop853_stages, True)])
+def test_unrolled_steps_are_generated_from_the_tableau(fn, with_stages):
+    src = _normalized(inspect.getsource(fn.py_func))
+    assert _unrolled_source(with_stages) in src
+
+
+# --------------------------------------------------------------------------- the dense scheme
+def test_dense_scheme_is_an_option_off_by_default():
+    assert ModelOptions().stance_scheme == "exact"
+    with pytest.raises(ValueError, match="stance_scheme must be one of exact, dense"):
+        ModelOptions(stance_scheme="fast")
+    a = simulate("P2", duration_s=10.0)
+    b = simulate("P2", duration_s=10.0, options=DENSE)
+    assert a.n_complete == b.n_complete and not np.array_equal(a.records, b.records)
+
+
+@pytest.fixture(scope="module")
+def reference_runs():
+    return {n: simulate(n, integrator="reference") for n in NAMES}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_dense_scheme_agrees_with_the_reference(reference_runs, name):
+    """Issue 2's agreement target for the dense scheme: per-step touchdown x and apex height within
+    1e-6 m over the first 50 steps of each Table 4 run (measured: <= 4e-8 m), summaries within 1e-5."""
+    ref = reference_runs[name]
+    run = simulate(name, options=DENSE)
+    assert run.status == ref.status == "ok" and run.n_complete == ref.n_complete
+    for col in ("touchdown_x_m", "apex_height_m"):
+        d = np.abs(run.column(col)[:50] - ref.column(col)[:50])
+        assert d.max() <= 1e-6, (name, col, d.max())
+    for key in ("stride_m", "cadence_hz", "speed_mps", "amplitude_mm"):
+        a, b = getattr(run.summary, key), getattr(ref.summary, key)
+        assert abs(a - b) <= 1e-5 * abs(b), (name, key, a, b)
+
+
+def test_dense_scheme_random_runs_agree_with_the_reference():
+    """Random strategies (falls included): the same statuses and step counts as the reference, every
+    step within 1e-6 m."""
+    who, w, e = scale_kernels.random_batch(10, seed=7)
+    out = simulate_batch(who, w, e, duration_s=20.0, options=DENSE, records=True)
+    for i in range(len(who)):
+        ref = simulate(who[i], weights=w[i], e_ref_j=e[i], duration_s=20.0, integrator="reference")
+        assert out["status_name"][i] == ref.status and out["n_steps"][i] == ref.summary.n_steps
+        n = ref.n_complete
+        for col in (K.R_TD_X, K.R_APEX_Y, K.R_MIN_Y):
+            assert np.abs(out["records"][i, :n, col] - ref.records[:n, col]).max(initial=0.0) <= 1e-6
+
+
+@pytest.mark.parametrize("overrides", [{"k": 1e6}, {"c": 40000.0}, {"k": 2e5, "c": 5000.0}])
+def test_dense_scheme_stiff_and_damped_legs(overrides):
+    fast = simulate("P1", weights=(1.0, 1.0, 1.0), duration_s=3.0, options=DENSE, **overrides)
+    ref = simulate("P1", weights=(1.0, 1.0, 1.0), duration_s=3.0, integrator="reference", **overrides)
+    assert fast.status == ref.status
+    n = min(fast.n_complete, ref.n_complete)
+    assert np.abs(fast.records[:n, K.R_APEX_Y] - ref.records[:n, K.R_APEX_Y]).max(initial=0.0) <= 1e-6
+    assert np.abs(fast.records[:n, K.R_TD_X] - ref.records[:n, K.R_TD_X]).max(initial=0.0) <= 1e-6
+
+
+def test_naive_rk4_of_the_benchmark_is_what_it_claims():
+    """scale_kernels' naive RK4 (2 ms) is within ~1e-6 m of the reference on a Table 4 run."""
+    p = PARTICIPANTS["P1"]
+    par, st = scale_kernels.batch_arrays(["P1"], np.array([p.table4_weights]), np.array([p.table4_e_ref_j]),
+                                         duration_s=10.0)
+    _, _, summ, recs = scale_kernels._run("rk4", par, st, store=True)
+    ref = simulate("P1", duration_s=10.0, integrator="reference")
+    n = ref.n_complete
+    assert int(summ[0, K.U_NSTEPS]) == ref.summary.n_steps
+    assert 1e-8 < np.abs(recs[0, :n, K.R_TD_X] - ref.records[:n, K.R_TD_X]).max() < 2e-6
