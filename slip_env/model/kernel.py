@@ -85,7 +85,9 @@ DENSE_STEP_FACTOR = 1.25
 """The dense scheme (``ModelOptions.stance_scheme = "dense"``) takes steps DENSE_STEP_FACTOR times
 as long as the exact scheme's (:func:`stance_dt`): 25 ms for the paper's participants. Its error
 grows about as the 8th power of the step: measured on 30 random 20 s runs, 1.4e-8 m at 1.0,
-1.6e-7 m at 1.25, 7e-7 m at 1.5 and 7e-6 m at 2.0 (benchmarks/scale_kernels.py measures it)."""
+1.6e-7 m at 1.25, 7e-7 m at 1.5 and 7e-6 m at 2.0 (benchmarks/scale_kernels.py measures it). Tried
+and rejected: a step set by the leg's rate alone, S / (sqrt(k/m) + c/m) (S = 0.6: 25-30 ms for P1-P4,
+6.0e-7 m on those runs; S = 0.65: 8.8e-7 m)."""
 
 MAX_CADENCE_HZ = 12.0
 """Running steps per simulated second a run may take on average (humans run at 2.5-5 steps/s),
@@ -510,13 +512,14 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
 @njit(cache=True, inline="always")
 def stance_accel_dense(x, y, vx, vy, al, bk, cc, g):
     """:func:`stance_accel`'s (ax, ay) for the dense scheme, with al = (k L0 + f_push) / m, bk = k / m
-    and cc = c / m: f / (l m) = al / l - bk - cc l' / l, where 1 / l = l / r^2 and l' / l = r.v / r^2,
-    so that the square root and the one division run side by side (the same value to rounding, on a
-    shorter chain of dependent operations than stance_accel's two divisions after the root)."""
+    and cc = c / m: f / (l m) = al / l - bk - cc l' / l, where 1 / l = l / r^2 and l' / l = r.v / r^2.
+    The same value to rounding, on a shorter chain of dependent operations than stance_accel's: the
+    square root and the one division depend on the position only, and the velocity (the latest
+    stage's result) enters through one multiply-add, not two divisions."""
     r2 = x * x + y * y
     l = math.sqrt(r2)
     q = 1.0 / r2
-    s = al * (l * q) - bk - cc * (x * vx + y * vy) * q
+    s = l * (al * q) - (bk + (cc * q) * (x * vx + y * vy))
     return s * x, s * y - g
 
 
