@@ -89,6 +89,12 @@ grows about as the 8th power of the step: measured on 30 random 20 s runs, 1.4e-
 and rejected: a step set by the leg's rate alone, S / (sqrt(k/m) + c/m) (S = 0.6: 25-30 ms for P1-P4,
 6.0e-7 m on those runs; S = 0.65: 8.8e-7 m)."""
 
+DENSE_EVENT_TOL_S = 1e-11
+"""The dense scheme stops its Newton iteration for an event when the correction is below this (s):
+from the Hermite root's ~1e-6 s that is usually the second iterate (the exact scheme: 1e-13 s, the
+third). An event 1e-11 s off moves the take-off state along its trajectory and the push-off's start
+by that much: below 1e-10 m at the next apex."""
+
 MAX_CADENCE_HZ = 12.0
 """Running steps per simulated second a run may take on average (humans run at 2.5-5 steps/s),
 plus STEP_ALLOWANCE: see :func:`max_run_steps`."""
@@ -908,8 +914,8 @@ def _dense_state(x, y, vx, vy, dense, theta):
 def _dense_locate(kind, x, y, vx, vy, h, g0, d0, g1, d1, dense, k, c, l0, m, g, push, al, bk, cc):
     """The event of the step of size h (g0 < 0 <= g1) on its dense output: Newton iteration on
     g(interpolant(tau)), started from the cubic Hermite root, with the slope dg/dt of the ODE at the
-    interpolated state, until the correction is below 1e-13 s (bisection if an iterate leaves
-    [0, h]). Returns tau, the state there and the acceleration at that state."""
+    interpolated state, until the correction is below DENSE_EVENT_TOL_S (bisection if an iterate
+    leaves [0, h]). Returns tau, the state there and the acceleration at that state."""
     tau = _hermite_root(h, g0, d0, g1, d1)
     lo = 0.0
     hi = h
@@ -921,7 +927,7 @@ def _dense_locate(kind, x, y, vx, vy, h, g0, d0, g1, d1, dense, k, c, l0, m, g, 
         else:
             hi = tau
         new = tau - gv / dg if dg != 0.0 else 0.5 * (lo + hi)
-        if abs(new - tau) <= 1e-13:
+        if abs(new - tau) <= DENSE_EVENT_TOL_S:
             break
         if not (lo < new < hi):
             new = 0.5 * (lo + hi)
