@@ -911,14 +911,15 @@ def _dense_state(x, y, vx, vy, dense, theta):
 
 
 @njit(**INTEGRATOR_JIT)
-def _dense_locate(kind, x, y, vx, vy, h, g0, d0, g1, d1, dense, k, c, l0, m, g, push, al, bk, cc):
-    """The event of the step of size h (g0 < 0 <= g1) on its dense output: Newton iteration on
-    g(interpolant(tau)), started from the cubic Hermite root, with the slope dg/dt of the ODE at the
-    interpolated state, until the correction is below DENSE_EVENT_TOL_S (bisection if an iterate
-    leaves [0, h]). Returns tau, the state there and the acceleration at that state."""
-    tau = _hermite_root(h, g0, d0, g1, d1)
+def _dense_locate(kind, x, y, vx, vy, h, hb, g0, d0, g1, d1, dense, k, c, l0, m, g, push, al, bk, cc):
+    """The event in [0, hb] of the step of size h (g0 < 0 <= g1 = g(hb), slopes d0, d1) on its dense
+    output: Newton iteration on g(interpolant(tau)), started from the cubic Hermite root, with the
+    slope dg/dt of the ODE at the interpolated state, until the correction is below
+    DENSE_EVENT_TOL_S (bisection if an iterate leaves [0, hb]). Returns tau, the state there and the
+    acceleration at that state."""
+    tau = _hermite_root(hb, g0, d0, g1, d1)
     lo = 0.0
-    hi = h
+    hi = hb
     ox, oy, ovx, ovy = _dense_state(x, y, vx, vy, dense, tau / h)
     gv, dg, oax, oay = _event_dense(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, al, bk, cc)
     for _ in range(60):
@@ -938,11 +939,32 @@ def _dense_locate(kind, x, y, vx, vy, h, g0, d0, g1, d1, dense, k, c, l0, m, g, 
 
 
 @njit(**INTEGRATOR_JIT)
+def _dense_max(kind, x, y, vx, vy, h, dense, k, c, l0, m, g, push, al, bk, cc):
+    """(t, g(t)) at the maximum in (0, h) of an event function whose slope goes from > 0 to < 0
+    over the step (bisection on the sign of its slope on the dense output, to ~1e-12 h)."""
+    lo = 0.0
+    hi = h
+    gv = -1.0
+    t = 0.5 * h
+    for _ in range(40):
+        t = 0.5 * (lo + hi)
+        ox, oy, ovx, ovy = _dense_state(x, y, vx, vy, dense, t / h)
+        gv, dg, _, _ = _event_dense(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, al, bk, cc)
+        if dg > 0.0:
+            lo = t
+        else:
+            hi = t
+    return t, gv
+
+
+@njit(**INTEGRATOR_JIT)
 def stance_dense(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work):
     """:func:`stance` with the dense scheme (``ModelOptions.stance_scheme = "dense"``): DOP853 steps of
     ``dt`` (the caller passes DENSE_STEP_FACTOR times the exact scheme's step); a step in which an
     event fires, or vy crosses zero upwards (the lowest COG point), gets its 7th-order dense output
-    (three more stages), on which the event or the lowest point is found without further steps.
+    (three more stages), on which the event or the lowest point is found without further steps. A
+    take-off inside a step whose ends both have the leg shorter than L0 (the leg's length has a
+    maximum inside the step, :func:`_dense_max`) is found too; the exact scheme sees only the ends.
     Same arguments, ``res`` and statuses as :func:`stance`; ``work`` is (WORK_ROWS, 4) scratch."""
     flat = work.reshape(-1)
     kst = flat[:4 * N_DENSE]
@@ -973,10 +995,25 @@ def stance_dense(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor
         g1, d1, axn, ayn = _event_dense(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, al, bk, cc)
         fired = g1 >= 0.0
         low = vy < 0.0 and vyn >= 0.0
-        if fired or low:
+        hb = h
+        gb = g1
+        db = d1
+        have_dense = False
+        if not fired and kind != EV_MAXCOMP and d0 > 0.0 and d1 < 0.0:
+            # the take-off function has a maximum inside the step: a take-off that the step's ends do
+            # not see (the leg reaches L0 and is compressed again) is found on the dense output
+            _dense_coefficients(x, y, vx, vy, xn, yn, vxn, vyn, axn, ayn, h, al, bk, cc, g, kst, dense)
+            have_dense = True
+            tm, gm = _dense_max(kind, x, y, vx, vy, h, dense, k, c, l0, m, g, push, al, bk, cc)
+            if gm >= 0.0:
+                fired = True
+                hb = tm
+                gb = gm
+                db = 0.0
+        if (fired or low) and not have_dense:
             _dense_coefficients(x, y, vx, vy, xn, yn, vxn, vyn, axn, ayn, h, al, bk, cc, g, kst, dense)
         if fired:
-            tau, xe, ye, vxe, vye, axe, aye = _dense_locate(kind, x, y, vx, vy, h, g0, d0, g1, d1, dense,
+            tau, xe, ye, vxe, vye, axe, aye = _dense_locate(kind, x, y, vx, vy, h, hb, g0, d0, gb, db, dense,
                                                             k, c, l0, m, g, push, al, bk, cc)
             # lowest COG point before the event: vy crosses zero upwards in [0, tau]
             if vy < 0.0 and vye >= 0.0 and tau > 0.0:
