@@ -11,6 +11,9 @@ background load hits all alike, and reported as medians:
   Hermite root of the last step, reached by one more RK4 step: no iteration), with the kernel's flight,
   tactics and measurements.
 
+The ratios (v0/this, rk4/this) are medians over the repetitions of each repetition's ratio (its kernels
+ran back to back, under the same background load).
+
 Cost = wall time of one compiled ``run_batch`` call over a random batch of (participant, weights,
 E_ref) combinations, drawn as benchmarks/bench_sim.py draws its batch (participants P1-P4, weights
 uniform in [0, 2]^3, E_ref uniform in [E_min, E_min + 300 J], 60 s), / running steps simulated. The
@@ -282,16 +285,16 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
             accuracy[kind] = {"max_diff_m": worst, "status_mismatches": mism, "steps_compared": compared}
     finally:
         numba.set_num_threads(prev_threads)
-    ratios = {
-        "v0_over_exact": us["v0"] / us["exact"], "v0_over_dense": us["v0"] / us["dense"],
-        "rk4_over_v0": us["rk4"] / us["v0"], "rk4_over_exact": us["rk4"] / us["exact"],
-        "rk4_over_dense": us["rk4"] / us["dense"],
-    }
+    def ratio(a: str, b: str) -> float:  # median over the repetitions of each one's a / b (same load)
+        return float(statistics.median(x / y for x, y in zip(samples[a], samples[b])))
+
+    ratios = {f"{a}_over_{b}": ratio(a, b) for a, b in (("v0", "exact"), ("v0", "dense"), ("rk4", "v0"),
+                                                         ("rk4", "exact"), ("rk4", "dense"))}
     targets = {}
     for kind in ("exact", "dense"):
         targets[kind] = {
             f"le_{TARGET_US}_us": us[kind] <= TARGET_US,
-            f"ge_{TARGET_VS_RK4:g}x_rk4": us["rk4"] / us[kind] >= TARGET_VS_RK4,
+            f"ge_{TARGET_VS_RK4:g}x_rk4": ratios[f"rk4_over_{kind}"] >= TARGET_VS_RK4,
             "within_1e-6_m": accuracy[kind]["max_diff_m"] <= TARGET_M and accuracy[kind]["status_mismatches"] == 0,
         }
     return {
@@ -311,10 +314,11 @@ def format_table(r: dict) -> str:
              f"{'kernel':8s} {'us/step':>8s} {'steps':>8s} {'v0/this':>8s} {'rk4/this':>9s}  max |diff| vs reference "
              f"(first {s['n_ref']} runs)"]
     us = r["us_per_step"]
+    rat = dict(r["ratios"], v0_over_v0=1.0, rk4_over_rk4=1.0, v0_over_rk4=1.0 / r["ratios"]["rk4_over_v0"])
     for kind in KINDS:
         a = r["accuracy_vs_reference"][kind]
-        lines.append(f"{kind:8s} {us[kind]:8.3f} {r['steps'][kind]:8d} {us['v0'] / us[kind]:8.2f} "
-                     f"{us['rk4'] / us[kind]:9.2f}  {a['max_diff_m']:.2e} m over {a['steps_compared']} steps, "
+        lines.append(f"{kind:8s} {us[kind]:8.3f} {r['steps'][kind]:8d} {rat[f'v0_over_{kind}']:8.2f} "
+                     f"{rat[f'rk4_over_{kind}']:9.2f}  {a['max_diff_m']:.2e} m over {a['steps_compared']} steps, "
                      f"{a['status_mismatches']} status mismatches")
     lines.append("samples (us/step): " + "; ".join(
         f"{k} " + ", ".join(f"{x:.3f}" for x in v) for k, v in r["samples_us_per_step"].items()))
