@@ -22,7 +22,7 @@ import numpy as np
 
 from .model import kernel as K
 from .model.layout import RECORD, SUMMARY
-from .model.options import DEFAULT_OPTIONS, POTENTIAL_TACTICS, STATUS_NAMES, ModelOptions
+from .model.options import DEFAULT_OPTIONS, POTENTIAL_TACTICS, STANCE_SCHEMES, STATUS_NAMES, ModelOptions
 from .checks import check_range
 from .model.participants import G_MPS2, WEIGHT_LABELS, Participant, check_weights, get_participant
 
@@ -94,6 +94,7 @@ def make_params(p: Participant, weights: Sequence[float] = (1.0, 1.0, 1.0), e_re
         par[K.P_PMODE] = POTENTIAL_TACTICS.index(options.potential_tactic)
         par[K.P_KP] = w[3] * options.k_p_base_value
         par[K.P_AREF] = amplitude_ref(p, amplitude_ref_m)
+    par[K.P_SCHEME] = STANCE_SCHEMES.index(options.stance_scheme)
     return par
 
 

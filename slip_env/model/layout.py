@@ -83,6 +83,8 @@ PARAMS = Layout("P", (
     ("SETTLE", "settle_tol"),
     # appended for the potential-energy tactic (docs/MODEL.md, "The fourth tactic"); 0 when it is off
     ("PMODE", "potential_tactic"), ("KP", "k_p"), ("AREF", "amplitude_ref_m"),
+    # appended for the stance scheme (ModelOptions.stance_scheme)
+    ("SCHEME", "stance_scheme"),
 ))
 """Kernel parameters of one run (``simulate.make_params`` fills them)."""
 

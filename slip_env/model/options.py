@@ -21,11 +21,13 @@ AMPLITUDES = ("half_peak_to_peak", "peak_to_peak", "apex_above_touchdown")
 ANGLE_UNITS = ("rad", "deg")
 POTENTIAL_TACTICS = ("off", "landing_angle", "rest_length", "push_angle")
 """What the fourth, potential-energy tactic T_p drives (docs/MODEL.md, "The fourth tactic"):
-nothing (the paper's three-tactic model), the landing angle, or the leg's rest length."""
+nothing (the paper's three-tactic model), the landing angle, the leg's rest length or the
+push-off's direction."""
 
 K_P_BASE = {"landing_angle": 3e-4, "rest_length": 1e-3, "push_angle": 1e-3}
 """T_p's base gain K_p_base per actuator (rad/J for the landing angle, m/J for the rest length),
 found by the paper's criterion, the fastest settling (docs/MODEL.md, "The fourth tactic")."""
+STANCE_SCHEMES = ("exact", "dense")
 
 MIN_STEP_S = 1e-4
 """Smallest step of the fast integrator (s): the lower end of ``dt_s`` and, through
@@ -78,13 +80,21 @@ class ModelOptions:
         window_s: steady-state window for summaries: the last ``window_s`` seconds of the run.
         settle_tol: relative band for the settling time (speed within ``settle_tol`` of v_ref
             and stride within ``settle_tol`` of the window mean, for every later step; with
-            the fourth tactic on, the amplitude within ``settle_tol`` of its mean too).
+            the fourth tactic on, the amplitude within ``settle_tol`` of A_ref too).
         potential_tactic: the fourth, potential-energy tactic T_p (docs/MODEL.md, "The fourth
             tactic"): ``"off"`` (default: the paper's three tactics, every output as before),
-            ``"landing_angle"`` or ``"rest_length"`` (what T_p's control offsets). With it on,
+            ``"landing_angle"``, ``"rest_length"`` or ``"push_angle"`` (what T_p's control offsets). With it on,
             runs take four weights (w_k, w_theta, w_f, w_p) and an amplitude reference.
         k_p_base: T_p's base gain K_p_base (rad/J or m/J); None (default) takes
             :data:`K_P_BASE` of the actuator. Only with the tactic on.
+        stance_scheme: how the fast integrator solves a stance: ``"exact"`` (DOP853 steps of
+            ``dt_s``, every event located by Newton iteration on the length of the step, each
+            iterate one more integration; the calibrated default) or ``"dense"`` (DOP853 steps
+            ``kernel.DENSE_STEP_FACTOR`` = 1.25 times as long, the events and the lowest point found
+            on the step's 7th-order dense output, SciPy's DOP853 interpolant, with no further
+            integration: 1.5 x faster than "exact"). Measured against the reference integrator: <= 4e-8 m per
+            step over the first 50 steps of the Table 4 runs ("exact": <= 1.4e-9 m) and <= 5e-7 m
+            over random 60 s runs ("exact": <= 2e-8 m); docs/MODEL.md, "Integrators".
     """
 
     theta_sign: str = "reversed"
@@ -101,6 +111,7 @@ class ModelOptions:
     settle_tol: float = 0.01
     potential_tactic: str = "off"
     k_p_base: float | None = None
+    stance_scheme: str = "exact"
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -111,6 +122,7 @@ class ModelOptions:
             ("amplitude", AMPLITUDES),
             ("angle_units", ANGLE_UNITS),
             ("potential_tactic", POTENTIAL_TACTICS),
+            ("stance_scheme", STANCE_SCHEMES),
         ):
             v = getattr(self, name)
             if v not in allowed:
@@ -122,6 +134,9 @@ class ModelOptions:
                 raise ValueError("k_p_base is set only with potential_tactic on ("
                                  + ", ".join(POTENTIAL_TACTICS[1:]) + ")")
             check_range("k_p_base", self.k_p_base, *K_P_BASE_RANGE)
+        if self.potential_tactic == "push_angle" and self.stance_scheme != "exact":
+            raise ValueError("potential_tactic push_angle needs stance_scheme exact (the dense scheme has no "
+                             "perpendicular push-off)")
 
     @property
     def n_tactics(self) -> int:
@@ -136,11 +151,14 @@ class ModelOptions:
         return K_P_BASE[self.potential_tactic] if self.k_p_base is None else float(self.k_p_base)
 
     def as_dict(self) -> dict[str, Any]:
-        """Every option, except the fourth tactic's while it is off (so that the JSON of every
-        three-tactic output is what it was before the option existed)."""
+        """Every option, except the fourth tactic's while it is off and the stance scheme while it
+        is the default "exact" (so that the JSON of every output of the default model is what it
+        was before these options existed)."""
         d = dataclasses.asdict(self)
         if self.potential_tactic == "off":
             del d["potential_tactic"], d["k_p_base"]
+        if self.stance_scheme == "exact":
+            del d["stance_scheme"]
         return d
 
     def replace(self, **kw: Any) -> "ModelOptions":
