@@ -31,7 +31,11 @@ DEFAULT_SHARD_RUNS = 4096
 MAX_RUNS = 10**10
 SCHEMA_VERSION = 1
 
-GRID_COLUMNS = ("run", "w_k", "w_theta", "w_f", "e_ref_j", "status", "stride_m", "stride_sd_m",
+WEIGHT_COLUMNS = ("w_k", "w_theta", "w_f")
+"""The tactic weights, one grid axis each (all on the same ``w_values``), in run order. Code that
+handles a grid's weights takes them from here, not from a literal list of three."""
+
+GRID_COLUMNS = ("run", *WEIGHT_COLUMNS, "e_ref_j", "status", "stride_m", "stride_sd_m",
                 "cadence_hz", "cadence_sd_hz", "speed_mps", "speed_sd_mps", "amplitude_mm",
                 "amplitude_sd_mm", "settling_time_s", "settled", "n_steps")
 """Columns of a grid table. Units: weights dimensionless, J, m, steps/s (``cadence_hz``), m/s,
@@ -68,8 +72,9 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
     w_step, e_step, e_span = _check_steps(w_step, e_step, e_span)
     n_w = _count(W_MAX, w_step)
     n_e = _count(e_span, e_step)
-    if n_w**3 * n_e > MAX_RUNS:
-        raise ValueError(f"grid of {n_w}^3 x {n_e} = {n_w**3 * n_e:,} runs is too large (max {MAX_RUNS:,}); "
+    k = len(WEIGHT_COLUMNS)
+    if n_w**k * n_e > MAX_RUNS:
+        raise ValueError(f"grid of {n_w}^{k} x {n_e} = {n_w**k * n_e:,} runs is too large (max {MAX_RUNS:,}); "
                          "increase w_step or e_step")
     w = np.round(np.arange(n_w) * w_step, 10)
     e = np.round(p.e_min_j + np.arange(n_e) * e_step, 9)
@@ -122,9 +127,9 @@ class GridSpec:
         return cls(p, w_step, e_step, e_span, duration_s, options, int(shard_runs), w, e)
 
     @property
-    def shape(self) -> tuple[int, int, int, int]:
-        n_w = len(self.w_values)
-        return (n_w, n_w, n_w, len(self.e_values))
+    def shape(self) -> tuple[int, ...]:
+        """``(n_w, ..., n_w, n_e)``: one axis per :data:`WEIGHT_COLUMNS`, then E_ref."""
+        return (len(self.w_values),) * len(WEIGHT_COLUMNS) + (len(self.e_values),)
 
     @property
     def n_runs(self) -> int:
@@ -171,13 +176,23 @@ class GridSpec:
             **self.signature(),
             "participant_name": self.participant.name,
             "e_min_j": self.participant.e_min_j,
-            "shape": {"w_k": self.shape[0], "w_theta": self.shape[1], "w_f": self.shape[2], "e_ref_j": self.shape[3]},
+            "shape": dict(zip((*WEIGHT_COLUMNS, "e_ref_j"), self.shape)),
             "w_values": self.w_values.tolist(),
             "e_values_j": [float(self.e_values[0]), float(self.e_values[-1])],
             "n_runs": self.n_runs, "n_shards": self.n_shards,
-            "order": "C order over (w_k, w_theta, w_f, e_ref_j); run = ((i_k*n_w + i_theta)*n_w + i_f)*n_e + i_e",
+            "order": _order_text(),
             "columns": list(GRID_COLUMNS),
         }
+
+
+def _order_text() -> str:
+    """The manifest's description of the run order (for the three weights: "C order over (w_k,
+    w_theta, w_f, e_ref_j); run = ((i_k*n_w + i_theta)*n_w + i_f)*n_e + i_e")."""
+    idx = [f"i_{c[2:]}" for c in WEIGHT_COLUMNS]
+    expr = idx[0]
+    for i in idx[1:]:
+        expr = f"({expr}*n_w + {i})"
+    return f"C order over ({', '.join((*WEIGHT_COLUMNS, 'e_ref_j'))}); run = {expr}*n_e + i_e"
 
 
 def participant_dir(out_dir: str | Path, participant: Participant) -> Path:
@@ -188,11 +203,11 @@ def participant_dir(out_dir: str | Path, participant: Participant) -> Path:
 
 
 def combos(w_values: np.ndarray, e_values: np.ndarray, start: int, stop: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Runs ``start..stop-1`` of the grid: ``(run index, weights (n, 3), e_ref_j (n,))``."""
+    """Runs ``start..stop-1`` of the grid: ``(run index, weights (n, len(WEIGHT_COLUMNS)), e_ref_j (n,))``."""
     n_w, n_e = len(w_values), len(e_values)
     run = np.arange(start, stop, dtype=np.int64)
-    i_k, i_th, i_f, i_e = np.unravel_index(run, (n_w, n_w, n_w, n_e))
-    weights = np.stack([w_values[i_k], w_values[i_th], w_values[i_f]], axis=1)
+    *i_w, i_e = np.unravel_index(run, (n_w,) * len(WEIGHT_COLUMNS) + (n_e,))
+    weights = np.stack([w_values[i] for i in i_w], axis=1)
     return run, weights, e_values[i_e]
 
 
