@@ -326,11 +326,14 @@ def _draw_panel(ax: Any, doc: Mapping[str, Any], view: tuple[float, ...], v_ref_
 
 def figure_comparison(doc: Mapping[str, Any], *, grid_stride_m: np.ndarray | None = None,
                       grid_cadence_hz: np.ndarray | None = None, grid_e_ref_j: np.ndarray | None = None,
-                      v_ref_mps: float = V_REF_MPS, max_points: int = 200_000, grid_label: str = "grid runs") -> Any:
+                      v_ref_mps: float = V_REF_MPS, max_points: int = 200_000, grid_label: str = "grid runs",
+                      grid_n_runs: int | None = None) -> Any:
     """Fig. 4-style figure: stride vs cadence of the grid's runs coloured by E_ref, the curve
     cadence = v_ref / stride, the experiment as a red cross (mean +- SD, Table 5) and each
     method's result. Left: the whole grid; right: zoom on the experiment with the target box
-    (+-2 mm, +-0.01 steps/s). At most ``max_points`` grid runs are drawn (a fixed-seed sample)."""
+    (+-2 mm, +-0.01 steps/s). At most ``max_points`` grid runs are drawn (a fixed-seed sample).
+    ``grid_n_runs``: the number of runs the given ones were sampled from (for the label; default:
+    as many as given)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
@@ -345,6 +348,7 @@ def figure_comparison(doc: Mapping[str, Any], *, grid_stride_m: np.ndarray | Non
         grid = (gs, gc)
         for ax in axes:
             sc = ax.scatter(gs, gc, c=ge, s=2, cmap="viridis", alpha=0.5, linewidths=0, rasterized=True)
+        n_all = max(n_all, grid_n_runs or 0)
         if len(gs) < n_all:
             grid_label = f"{grid_label} ({len(gs):,} of {n_all:,} drawn)"
     for ax, view in zip(axes, _views(doc, grid)):

@@ -323,24 +323,26 @@ def grid_row(study: Study) -> Mapping[str, Any]:
     args, p = study.args, study.participant
     t0 = time.perf_counter()
     full = grid.GridSpec.build(p)
-    df = grid.load_grid(args.grid_dir, full)
-    if df is not None:
-        kind, root = "full", full.root(args.grid_dir)
+    stored = grid.summarize_stored(args.grid_dir, full)  # read shard by shard: never the whole grid in memory
+    if stored is not None:
+        kind, root, s = "full", full.root(args.grid_dir), stored.summary()
         wall = grid.stored_wall_s(root)
-        note = f"full paper grid ({len(df):,} runs) loaded from {root}; wall_s = its stored compute time"
+        note = f"full paper grid ({s.n_runs:,} runs) loaded from {root}; wall_s = its stored compute time"
     else:
         coarse = grid.GridSpec.build(p, w_step=args.coarse_w_step, e_step=args.coarse_e_step)
         kind, root = "coarse", coarse.root(args.grid_dir)
         print(f"no finished full grid for {p.name} in {args.grid_dir}: running a coarse grid "
               f"(w step {args.coarse_w_step:g}, E_ref step {args.coarse_e_step:g} J)", flush=True)
-        df = grid.run_grid(coarse, args.grid_dir, workers=args.grid_workers, progress=args.progress)
+        s = grid.run_grid(coarse, args.grid_dir, workers=args.grid_workers, progress=args.progress).summary
         wall = time.perf_counter() - t0
         note = (f"coarse grid (w step {args.coarse_w_step:g}, E_ref step {args.coarse_e_step:g} J, "
-                f"{len(df):,} runs) run here, stored in {root}")
-    best = grid.best_match(df, p)
-    s = simulate(p, weights=best.weights, e_ref_j=best.e_ref_j).summary
-    return compare.row_from_summary("grid", weights=best.weights, e_ref_j=best.e_ref_j, summary=s,
-                                    target=study.target, strides_simulated=int(df["n_steps"].sum()), wall_s=wall,
+                f"{s.n_runs:,} runs) run here, stored in {root}")
+    if s.best is None:
+        raise ValueError(s.best_error)
+    best = s.best
+    run = simulate(p, weights=best.weights, e_ref_j=best.e_ref_j).summary
+    return compare.row_from_summary("grid", weights=best.weights, e_ref_j=best.e_ref_j, summary=run,
+                                    target=study.target, strides_simulated=s.total_steps, wall_s=wall,
                                     note=note, grid_kind=kind, grid_path=str(root))
 
 
@@ -415,15 +417,21 @@ def ppo_rows(study: Study) -> list[dict[str, Any]]:
     return rows
 
 
-def grid_runs_for_plot(rows: list[dict[str, Any]]) -> tuple[tuple[Any, Any, Any], str]:
-    """The grid row's runs that did not fall (stride, cadence, E_ref), read back from its store."""
+GRID_PLOT_POINTS = 200_000
+"""Grid runs drawn in the comparison figure (a fixed-seed sample of the runs that did not fall)."""
+
+
+def grid_runs_for_plot(rows: list[dict[str, Any]]) -> tuple[tuple[Any, Any, Any], str, int]:
+    """A sample of the grid row's runs that did not fall (stride, cadence, E_ref; at most
+    :data:`GRID_PLOT_POINTS`, seed 0), read back from its store shard by shard, three columns
+    only; plus the figure's label and the number of such runs in the whole grid."""
     from agents import grid
 
     g = next(r for r in rows if r["method"] == "grid")
-    df = grid.read_complete(g["grid_path"], columns=["status", "stride_m", "cadence_hz", "e_ref_j"])
-    ok = df["status"].astype(str) == "ok"
-    return ((df["stride_m"].to_numpy()[ok], df["cadence_hz"].to_numpy()[ok], df["e_ref_j"].to_numpy()[ok]),
-            f"{g['grid_kind']} grid: runs that did not fall")
+    df = grid.read_complete(g["grid_path"], columns=["stride_m", "cadence_hz", "e_ref_j"], statuses=["ok"],
+                            sample=GRID_PLOT_POINTS, seed=0)
+    return ((df["stride_m"].to_numpy(), df["cadence_hz"].to_numpy(), df["e_ref_j"].to_numpy()),
+            f"{g['grid_kind']} grid: runs that did not fall", int(df.attrs["rows_matched"]))
 
 
 # --------------------------------------------------------------------------- the run
@@ -456,9 +464,9 @@ def write_comparison(study: Study, rows: list[dict[str, Any]], t_start: float) -
         compare.write_json(doc, args.json)
     table = compare.format_table(doc)
     atomic_write(run_dir / "comparison.txt", table + "\n")
-    (stride, cadence, e_ref), label = grid_runs_for_plot(rows)
+    (stride, cadence, e_ref), label, n_ok = grid_runs_for_plot(rows)
     compare.plot_comparison(doc, run_dir / "comparison.png", grid_stride_m=stride, grid_cadence_hz=cadence,
-                            grid_e_ref_j=e_ref, v_ref_mps=p.v_ref_mps, grid_label=label)
+                            grid_e_ref_j=e_ref, v_ref_mps=p.v_ref_mps, grid_label=label, grid_n_runs=n_ok)
     print(table)
     print(f"wrote {run_dir / 'comparison.json'}, {run_dir / 'comparison.png'}"
           + (f" and {args.json}" if args.json else "") + f" in {time.perf_counter() - t_start:.1f} s")

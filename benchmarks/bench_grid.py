@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from agents.grid import (DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, GridSpec, ShardStore, default_workers,
-                         run_grid, summarize_grid)
+                         run_grid)
 
 
 def _proc_stat() -> tuple[int, int] | None:
@@ -98,15 +98,15 @@ def main(argv: list[str] | None = None) -> int:
     st0, cpu0, t0 = _proc_stat(), _cpu_s(), time.perf_counter()
     sampler.start()
     try:
-        df = run_grid(spec.participant, out, args.w_step, args.e_step, args.e_span, workers=args.workers,
-                      backend=args.backend, progress=not args.no_progress)
+        result = run_grid(spec.participant, out, args.w_step, args.e_step, args.e_span, workers=args.workers,
+                          backend=args.backend, progress=not args.no_progress)
     finally:
         wall = time.perf_counter() - t0
         sampler.stop()
     cpu = _cpu_s() - cpu0
     st1 = _proc_stat()
     n_cores = os.cpu_count() or 1
-    s = summarize_grid(df, spec.participant)
+    s = result.summary
     res: dict = {
         "participant": spec.participant.name, "n_runs": spec.n_runs, "shape": list(spec.shape),
         "workers": workers, "backend": args.backend, "cores": n_cores,

@@ -118,9 +118,9 @@ def grid_cost(participant: str, grid_dir: str, sample: int) -> dict[str, Any]:
             complete = json.loads((root / "complete.json").read_text())
             out = {"source": f"stored full grid {root}", "exact": True, "n_runs": int(complete["n_runs"]),
                    "total_steps": int(complete["total_steps"]), "current_code": bool(m["current_code"])}
-            df = grid.load_grid(grid_dir, participant) if m["current_code"] else None
-            if df is not None:
-                b = grid.best_match(df, participant)
+            red = grid.summarize_stored(grid_dir, participant) if m["current_code"] else None
+            if red is not None:  # read shard by shard, not the whole grid at once
+                b = red.best()
                 out["best"] = method_record(b.stride_error_m, b.cadence_error_hz, b.amplitude_error_mm,
                                             b.speed_mps, b.status, out["total_steps"], None,
                                             0.0, weights=list(b.weights), e_ref_j=b.e_ref_j)

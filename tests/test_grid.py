@@ -43,7 +43,7 @@ def _log_shards(root: Path) -> list[list[int]]:
 @pytest.fixture(scope="module")
 def tiny_ref(tmp_path_factory):
     out = tmp_path_factory.mktemp("ref")
-    df = G.run_grid("P1", out, **TINY, workers=1, progress=False, shard_runs=10)
+    df = G.run_grid("P1", out, **TINY, workers=1, progress=False, shard_runs=10).load()
     return out, df
 
 
@@ -111,7 +111,7 @@ def test_simulator_edit_starts_a_new_grid(tiny_ref, monkeypatch):
 def test_tiny_grid_rows_equal_direct_simulations(tiny_ref, tmp_path):
     out, ref = tiny_ref
     # the same grid with 2 worker processes gives the identical table
-    df = G.run_grid("P1", tmp_path, **TINY, workers=2, progress=False, shard_runs=10)
+    df = G.run_grid("P1", tmp_path, **TINY, workers=2, progress=False, shard_runs=10).load()
     pd.testing.assert_frame_equal(df, ref)
     assert list(df.columns) == list(G.GRID_COLUMNS)
     assert len(df) == 81 and df["run"].tolist() == list(range(81))
@@ -171,7 +171,7 @@ def test_interrupt_mid_write_then_resume(tiny_ref, tmp_path, monkeypatch):
     before = _shard_stats(root)
     assert sorted(before) == [f"shard-{i:06d}.parquet" for i in range(4)]
     assert G.load_grid(tmp_path, "P1", **TINY, shard_runs=10) is None  # incomplete
-    df = G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False, shard_runs=10)
+    df = G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False, shard_runs=10).load()
     pd.testing.assert_frame_equal(df, ref)
     after = _shard_stats(root)
     assert all(after[name] == st for name, st in before.items())  # not rewritten
@@ -188,14 +188,14 @@ def test_damaged_shard_is_recomputed(tiny_ref, tmp_path):
     with pytest.warns(UserWarning, match="shard-000002"):
         assert G.load_grid(tmp_path, "P1", **TINY, shard_runs=10) is None
     with pytest.warns(UserWarning, match="shard-000002"):
-        df = G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False, shard_runs=10)
+        df = G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False, shard_runs=10).load()
     pd.testing.assert_frame_equal(df, ref)
     assert _log_shards(root)[-1] == [2]
 
 
 def _tiny(out):
     """The tiny grid in ``out`` (computed or resumed there) and its directory."""
-    df = G.run_grid("P1", out, **TINY, workers=1, progress=False, shard_runs=10)
+    df = G.run_grid("P1", out, **TINY, workers=1, progress=False, shard_runs=10).load()
     return df, G.grid_dir(out, "P1", **TINY, shard_runs=10)
 
 
@@ -492,7 +492,7 @@ def test_ray_backend_equals_local(tiny_ref, tmp_path, monkeypatch):
 
     monkeypatch.delenv(RAY_LOOPBACK_ENV, raising=False)
     _, ref = tiny_ref
-    df = G.run_grid("P1", tmp_path, **TINY, workers=2, backend="ray", progress=False, shard_runs=10)
+    df = G.run_grid("P1", tmp_path, **TINY, workers=2, backend="ray", progress=False, shard_runs=10).load()
     pd.testing.assert_frame_equal(df, ref)
     import ray
 

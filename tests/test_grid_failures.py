@@ -70,7 +70,7 @@ def test_exception_in_a_shard_stores_no_row(tmp_path, monkeypatch):
         G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False)
     assert calls and not list(G.grid_dir(tmp_path, "P1", **TINY).glob("shard-*"))
     monkeypatch.undo()
-    df = G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False)
+    df = G.run_grid("P1", tmp_path, **TINY, workers=1, progress=False).load()
     _same_as_simulate(df, "P1", range(len(df)))
 
 

@@ -36,7 +36,7 @@ SPEC = G.GridSpec.build("P1", w_step=0.25, e_step=10.0, e_span=300.0, shard_runs
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("local")
-    df = G.run_grid(SPEC, out, workers=2, progress=False)
+    df = G.run_grid(SPEC, out, workers=2, progress=False).load()
     return df, bench_ray.checksums(SPEC, out)
 
 
@@ -106,7 +106,7 @@ def test_driver_resubmits_when_ray_retries_are_spent(cluster, reference, tmp_pat
     victim = cluster.add_node()
     killer, killed = _kill_when_busy(SPEC.root(tmp_path), victim)
     with pytest.warns(ShardWarning, match=r"shard \d+: its Ray task failed \(\w+Error"):
-        df = G.run_grid(SPEC, tmp_path, backend="ray", address=cluster.address, progress=False)
+        df = G.run_grid(SPEC, tmp_path, backend="ray", address=cluster.address, progress=False).load()
     killer.join(timeout=5)
     assert killed and killed[0] < SPEC.n_shards, "the node was not killed mid-grid"
     pd.testing.assert_frame_equal(df, reference[0])

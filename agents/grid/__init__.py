@@ -16,8 +16,10 @@ Python API (used by the comparison in ``train.py``)::
 
     from agents.grid import GridSpec, run_grid, load_grid, best_match
     spec = GridSpec.build("P1", w_step=0.5)    # or the participant and the same settings directly
-    df = run_grid(spec, "grid_out")            # resumes if interrupted; DataFrame of all runs
-    best = best_match(df, "P1")                # BestMatch: weights, e_ref_j, stride_m, errors, ...
+    res = run_grid(spec, "grid_out")           # resumes if interrupted; GridRun: summary computed shard by shard
+    best = res.summary.best                    # BestMatch: weights, e_ref_j, stride_m, errors, ...
+    df = load_grid("grid_out", spec, columns=["stride_m", "cadence_hz"], sample=100_000)  # column-selective, sampled
+    best_match(df_of_all_runs, "P1")           # the whole-DataFrame criterion (what the streamed summary equals)
 
 Modules: :mod:`.spec` (axes, settings, signature), :mod:`.run` (shards on local workers or
 Ray), :mod:`.store` (the crash-safe Parquet store), :mod:`.select` (best match, Table 4,
@@ -45,16 +47,17 @@ imported only then). Either way the driver alone writes shards, so workers need 
 from slip_env.measure import SPEED_TOL_MPS
 
 from .cli import main
-from .run import BACKENDS, ShardTask, check_backend, default_workers, run_grid, run_shard
-from .select import (BestMatch, GridSummary, MatchTarget, Table4Comparison, best_match, match_target, nearest_table4,
-                     speed_objective, status_counts, summarize_grid, within_target)
+from .run import BACKENDS, GridRun, ShardTask, check_backend, default_workers, run_grid, run_shard
+from .select import (REDUCER_COLUMNS, BestMatch, GridReducer, GridSummary, MatchTarget, Table4Comparison, best_match,
+                     match_target, nearest_table4, speed_objective, status_counts, summarize_grid, summarize_stored,
+                     within_target)
 from .spec import (CODE_FILES, DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GRID_COLUMNS,
-                   GridSpec, as_spec, code_fingerprint, combos, grid_axes)
+                   WEIGHT_COLUMNS, GridSpec, as_spec, code_fingerprint, combos, grid_axes)
 from .store import (ShardStore, ShardWarning, StoreLockedError, find_complete_grids, grid_dir, grid_store, load_grid,
                     read_complete, stored_wall_s)
 
-__all__ = ["SPEED_TOL_MPS", "main", "BACKENDS", "ShardTask", "check_backend", "default_workers", "run_grid", "run_shard", "BestMatch",
-           "GridSummary", "MatchTarget", "Table4Comparison", "best_match", "match_target", "nearest_table4",
+__all__ = ["SPEED_TOL_MPS", "main", "BACKENDS", "GridRun", "ShardTask", "check_backend", "default_workers", "run_grid", "run_shard", "BestMatch",
+           "GridSummary", "GridReducer", "REDUCER_COLUMNS", "summarize_stored", "WEIGHT_COLUMNS", "MatchTarget", "Table4Comparison", "best_match", "match_target", "nearest_table4",
            "speed_objective", "status_counts", "summarize_grid", "within_target", "CODE_FILES", "DEFAULT_E_SPAN_J",
            "DEFAULT_E_STEP_J", "DEFAULT_SHARD_RUNS", "DEFAULT_W_STEP", "GRID_COLUMNS", "GridSpec", "as_spec",
            "code_fingerprint", "combos", "grid_axes", "ShardStore", "ShardWarning", "StoreLockedError", "find_complete_grids",

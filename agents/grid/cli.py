@@ -23,7 +23,7 @@ from slip_env.measure import SPEED_TOL_MPS
 from slip_env.simulate import DEFAULT_DURATION_S
 
 from .run import BACKENDS, ClusterLostError, check_backend, run_grid
-from .select import GridSummary, summarize_grid
+from .select import GridSummary
 from .spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GridSpec
 from .store import ShardWarning, StoreLockedError, grid_store
 
@@ -119,8 +119,8 @@ def run_command(argv: Sequence[str] | None) -> int:
     t0 = time.perf_counter()
     try:
         with _store_reports_one_line():
-            df = run_grid(spec, args.out, workers=args.workers, backend=args.backend, address=args.address,
-                          progress=args.progress)
+            result = run_grid(spec, args.out, workers=args.workers, backend=args.backend, address=args.address,
+                              progress=args.progress, speed_tol_mps=args.speed_tol)
     except KeyboardInterrupt:
         n = len(grid_store(spec, args.out).finished(verify=False))
         print(f"interrupted: {n} of {spec.n_shards} shards are stored in {root}; run the same command to resume",
@@ -133,7 +133,7 @@ def run_command(argv: Sequence[str] | None) -> int:
         print(f"{PROG}: error: {one_line(e)}{extra}", file=sys.stderr)
         return 1
     wall = time.perf_counter() - t0
-    s = summarize_grid(df, spec.participant, args.speed_tol)
+    s = result.summary  # computed shard by shard (the rows were never all in memory)
     print_summary(s, wall, root)
     if args.json:
         atomic_write_json(args.json, {**s.as_dict(), "wall_s": wall, "path": str(root)}, default=str)

@@ -8,6 +8,7 @@ import importlib.util
 import json
 import multiprocessing as mp
 import os
+import queue
 import signal
 import socket
 import threading
@@ -30,9 +31,11 @@ from slip_env.model.options import STATUS_NAMES, ModelOptions
 from slip_env.model.participants import Participant
 from slip_env.simulate import simulate_batch
 
-from .select import status_counts
-from .spec import GRID_COLUMNS, GridSpec, as_spec, code_fingerprint, combos
-from .store import ShardWarning, grid_store
+from slip_env.measure import SPEED_TOL_MPS
+
+from .select import REDUCER_COLUMNS, BestMatch, GridReducer, GridSummary
+from .spec import GRID_COLUMNS, WEIGHT_COLUMNS, GridSpec, as_spec, code_fingerprint, combos
+from .store import ShardWarning, grid_store, load_grid
 
 BACKENDS = ("local", "ray")
 """Where the shards run: local worker processes, or Ray tasks."""
@@ -86,7 +89,7 @@ def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
     status = pd.Categorical(out["status_name"], categories=list(STATUS_NAMES))
     cols = {
         "run": run,
-        "w_k": weights[:, 0], "w_theta": weights[:, 1], "w_f": weights[:, 2], "e_ref_j": e_ref,
+        **{c: weights[:, j] for j, c in enumerate(WEIGHT_COLUMNS)}, "e_ref_j": e_ref,
         "status": pa.DictionaryArray.from_arrays(pa.array(status.codes.astype(np.int8)),
                                                  pa.array(list(STATUS_NAMES))),
         "stride_m": out["stride_m"], "stride_sd_m": out["stride_sd_m"],
@@ -137,16 +140,49 @@ ShardResult = tuple[int, pa.Table, float, "str | None"]
 """``(shard index, table, wall seconds, node IP or None)`` as a backend yields it."""
 
 
+LOCAL_IN_FLIGHT_PER_WORKER = 2
+"""Shards submitted to the local pool per worker and not yet consumed by the driver: enough to
+keep every worker busy while the driver writes, and a bound on the results waiting in memory
+(``imap_unordered`` queued every shard and kept every result the driver had not taken yet)."""
+
+
 def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
     if workers == 1 or len(tasks) <= 1:
         for t in tasks:
             yield (*run_shard(t), None)
         return
     ctx = mp.get_context("spawn")  # numba's threading layer is not fork-safe
+    done: queue.SimpleQueue = queue.SimpleQueue()
+    todo = iter(tasks)
     with ctx.Pool(min(workers, len(tasks)), initializer=_worker_init) as pool:
-        for result in pool.imap_unordered(run_shard, tasks, chunksize=1):
+        pending = 0
+
+        def submit() -> None:
+            nonlocal pending
+            t = next(todo, None)
+            if t is not None:
+                pool.apply_async(run_shard, (t,), callback=done.put,
+                                 error_callback=lambda e: done.put(_ShardFailed(e)))
+                pending += 1
+
+        for _ in range(LOCAL_IN_FLIGHT_PER_WORKER * workers):
+            submit()
+        while pending:
+            try:
+                result = done.get(timeout=1.0)
+            except queue.Empty:
+                continue
+            pending -= 1
+            if isinstance(result, _ShardFailed):
+                raise result.error
+            submit()
             yield (*result, None)
     # leaving the with-block (normally or by an exception) terminates the workers
+
+
+@dataclass(frozen=True)
+class _ShardFailed:
+    error: BaseException
 
 
 def _import_ray() -> Any:
@@ -353,10 +389,59 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+@dataclass(frozen=True)
+class GridRun:
+    """What :func:`run_grid` returns: the grid's summary, computed shard by shard (the rows stay
+    on disk; :meth:`load` reads them back)."""
+
+    spec: GridSpec
+    out_dir: Path
+    summary: GridSummary
+    """:func:`agents.grid.summarize_grid` of every run (counts, best match, Table 4, ...)."""
+    reducer: GridReducer
+    shards_computed: int
+    """Shards computed by this call (the others were stored already)."""
+    wall_s: float
+
+    @property
+    def root(self) -> Path:
+        return self.spec.root(self.out_dir)
+
+    @property
+    def n_runs(self) -> int:
+        return self.summary.n_runs
+
+    @property
+    def status_counts(self) -> dict[str, int]:
+        return self.summary.status_counts
+
+    @property
+    def total_steps(self) -> int:
+        return self.summary.total_steps
+
+    def best(self) -> BestMatch:
+        """:func:`agents.grid.best_match` of the grid (ValueError if no run meets the speed objective)."""
+        return self.reducer.best()
+
+    def load(self, columns: Any = None, *, sample: int | float | None = None, seed: int = 0,
+             statuses: Any = None) -> pd.DataFrame:
+        """The stored runs (:func:`agents.grid.load_grid`: ``columns``, ``sample``, ``statuses``).
+        Without ``columns`` or ``sample`` this holds the whole grid in memory."""
+        df = load_grid(self.out_dir, self.spec, columns=columns, sample=sample, seed=seed, statuses=statuses)
+        if df is None:
+            raise ValueError(f"{self.root} is no longer complete")
+        return df
+
+
 def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | Path = "grid_out", *spec_args: Any,
              workers: int | None = None, backend: str = "local", address: str | None = None, progress: bool = True,
-             **spec_kwargs: Any) -> pd.DataFrame:
-    """Run (or resume) a grid and return every run as a DataFrame (columns :data:`GRID_COLUMNS`).
+             speed_tol_mps: float = SPEED_TOL_MPS, **spec_kwargs: Any) -> GridRun:
+    """Run (or resume) a grid; returns its :class:`GridRun` (summary and best match).
+
+    Memory is flat in the grid's size: the driver writes each shard as it arrives and keeps only
+    the running summary (:class:`agents.grid.select.GridReducer`, updated with that shard); the
+    shards stored before (a resume) are read back one at a time, only the columns the summary
+    needs. Read the rows with :meth:`GridRun.load` or :func:`agents.grid.load_grid`.
 
     Args:
         spec_or_participant: a :class:`GridSpec`, or the participant (``"P1"``..``"P4"``, a TOML
@@ -368,6 +453,7 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
         backend: ``"local"`` (multiprocessing) or ``"ray"``.
         address: Ray cluster address for ``backend="ray"`` (default: start a local Ray on loopback).
         progress: show a tqdm progress bar (runs, with ETA) on stderr.
+        speed_tol_mps: the speed objective of the summary's best match, [0, 10] m/s.
 
     Interrupting (Ctrl-C, SIGTERM) raises ``KeyboardInterrupt`` after the workers are
     stopped; every shard finished before that is on disk and is not recomputed on restart.
@@ -378,6 +464,7 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
     """
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
     workers = check_backend(backend, workers, address)
+    reducer = GridReducer(spec.participant, speed_tol_mps)
     root = spec.root(out_dir)
     store = grid_store(spec, out_dir)
     with _sigterm_as_interrupt(), store:
@@ -405,6 +492,7 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
                     for i, table, wall, node in it:
                         store.write(i, table)
                         n_new += 1
+                        reducer.update(table.select(list(REDUCER_COLUMNS)))
                         where = {} if node is None else {"node": node}
                         log.write(json.dumps({**session, "shard": i, "rows": table.num_rows,
                                               "steps": int(np.sum(table.column("n_steps").to_numpy())),
@@ -412,18 +500,23 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
                         log.flush()
                         if bar is not None:
                             bar.update(table.num_rows)
+                        del table  # the driver keeps no shard
         finally:
             if bar is not None:
                 bar.close()
-        df = store.read()
+        for _, table in store.iter_tables(sorted(done), columns=REDUCER_COLUMNS):  # stored before: one at a time
+            reducer.update(table)
+        if reducer.n_runs != spec.n_runs:  # pragma: no cover (every shard is either done or computed)
+            raise RuntimeError(f"{root}: {reducer.n_runs} runs summarized, expected {spec.n_runs}")
+        wall_s = time.perf_counter() - t0
         if not store.complete_path.exists() or n_new:
             atomic_write_json(store.complete_path, {
                 "n_runs": spec.n_runs, "n_shards": spec.n_shards,
-                "status_counts": status_counts(df), "total_steps": int(df["n_steps"].sum()),
-                "last_session": {**session, "shards_computed": n_new, "wall_s": round(time.perf_counter() - t0, 3),
+                "status_counts": dict(reducer.status_counts), "total_steps": reducer.total_steps,
+                "last_session": {**session, "shards_computed": n_new, "wall_s": round(wall_s, 3),
                                  "workers": n_workers},
             })
-    return df
+    return GridRun(spec, Path(out_dir), reducer.summary(), reducer, n_new, wall_s)
 
 
 def _progress_bar(spec: GridSpec, initial: int, enabled: bool) -> Any:

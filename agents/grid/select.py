@@ -17,6 +17,11 @@ from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant, get_participant
 from slip_env.records import Record
 
+from .spec import WEIGHT_COLUMNS
+
+RANGE_COLUMNS = (*WEIGHT_COLUMNS, "e_ref_j")
+"""The columns whose ranges over the runs within the target a summary gives."""
+
 
 @dataclass(frozen=True)
 class MatchTarget(Record):
@@ -164,21 +169,32 @@ def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: flo
     ok = (df["status"].astype(str) == "ok").to_numpy()
     feasible = speed_objective(df, tgt.v_ref_mps, tol, require_settled)
     if not feasible.any():
-        raise ValueError(f"no run meets the speed objective (status ok{', settled' if require_settled else ''} and "
-                         f"|speed - {tgt.v_ref_mps}| <= {tol} m/s) among {len(df)} runs ({int(ok.sum())} ok)")
+        raise ValueError(_no_feasible_message(tgt, tol, require_settled, len(df), int(ok.sum())))
     cand = df[feasible]
     err = match_error(cand["stride_m"].to_numpy(), cand["cadence_hz"].to_numpy(), tgt.stride_m, tgt.cadence_hz)
     order = np.lexsort((cand["run"].to_numpy() if "run" in cand else np.arange(len(cand)), err))
     row = cand.iloc[order[0]]
+    run = int(row["run"]) if "run" in row else int(cand.index[order[0]])
+    return _best_record(row, run, float(err[order[0]]), tgt, tol, require_settled, int(len(df)), int(ok.sum()),
+                        int(feasible.sum()))
+
+
+def _no_feasible_message(tgt: MatchTarget, tol: float, require_settled: bool, n_runs: int, n_ok: int) -> str:
+    return (f"no run meets the speed objective (status ok{', settled' if require_settled else ''} and "
+            f"|speed - {tgt.v_ref_mps}| <= {tol} m/s) among {n_runs} runs ({n_ok} ok)")
+
+
+def _best_record(row: pd.Series, run: int, err: float, tgt: MatchTarget, tol: float, require_settled: bool,
+                 n_runs: int, n_ok: int, n_speed_ok: int) -> BestMatch:
+    """The :class:`BestMatch` of the chosen ``row`` (a grid row) and the counts behind it."""
     return BestMatch(
-        run=int(row["run"]) if "run" in row else int(cand.index[order[0]]),
-        weights=(float(row["w_k"]), float(row["w_theta"]), float(row["w_f"])), e_ref_j=float(row["e_ref_j"]),
+        run=run, weights=tuple(float(row[c]) for c in WEIGHT_COLUMNS), e_ref_j=float(row["e_ref_j"]),
         status=str(row["status"]), stride_m=float(row["stride_m"]), cadence_hz=float(row["cadence_hz"]),
         speed_mps=float(row["speed_mps"]), amplitude_mm=float(row["amplitude_mm"]),
         settling_time_s=float(row["settling_time_s"]), settled=bool(row["settled"]),
         stride_error_m=float(row["stride_m"]) - tgt.stride_m, cadence_error_hz=float(row["cadence_hz"]) - tgt.cadence_hz,
         amplitude_error_mm=None if tgt.amplitude_mm is None else float(row["amplitude_mm"]) - tgt.amplitude_mm,
-        match_error=float(err[order[0]]), n_runs=int(len(df)), n_ok=int(ok.sum()), n_speed_ok=int(feasible.sum()),
+        match_error=err, n_runs=n_runs, n_ok=n_ok, n_speed_ok=n_speed_ok,
         speed_tol_mps=tol, require_settled=bool(require_settled), target=tgt,
     )
 
@@ -230,13 +246,136 @@ def summarize_grid(df: pd.DataFrame, participant: str | Participant,
     ranges = None
     if hit.any():
         sub = df[hit]
-        ranges = {c: [float(sub[c].min()), float(sub[c].max())] for c in ("w_k", "w_theta", "w_f", "e_ref_j")}
-    t4 = df[np.isclose(df["w_k"], p.table4_weights[0]) & np.isclose(df["w_theta"], p.table4_weights[1])
-            & np.isclose(df["w_f"], p.table4_weights[2]) & np.isclose(df["e_ref_j"], p.table4_e_ref_j)]
+        ranges = {c: [float(sub[c].min()), float(sub[c].max())] for c in RANGE_COLUMNS}
+    t4 = df[_table4_mask(df, p)]
     t4_run = None
     if len(t4):
-        r = t4.iloc[0]
-        t4_run = {k: (str(r[k]) if k == "status" else float(r[k]))
-                  for k in ("status", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm")}
+        t4_run = _table4_run(t4.iloc[0])
     return GridSummary(**base, best=best, table4=nearest_table4(best, p), n_within_target=int(hit.sum()),
                        within_target_ranges=ranges, table4_run=t4_run)
+
+
+def _table4_mask(df: pd.DataFrame, p: Participant) -> np.ndarray:
+    """The runs at the participant's own Table 4 setting (weights and E_ref)."""
+    m = np.isclose(df["e_ref_j"], p.table4_e_ref_j)
+    for c, w in zip(WEIGHT_COLUMNS, p.table4_weights, strict=True):
+        m &= np.isclose(df[c], w)
+    return np.asarray(m)
+
+
+def _table4_run(r: pd.Series) -> dict[str, Any]:
+    return {k: (str(r[k]) if k == "status" else float(r[k]))
+            for k in ("status", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm")}
+
+
+# --------------------------------------------------------------------------- incremental
+REDUCER_COLUMNS = ("run", *WEIGHT_COLUMNS, "e_ref_j", "status", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm",
+                   "settling_time_s", "settled", "n_steps")
+"""The columns :class:`GridReducer` reads (the SDs are not needed)."""
+
+
+class GridReducer:
+    """The grid's summary computed shard by shard: :meth:`update` with each shard's rows (any
+    order, each shard once), then :meth:`summary` / :meth:`best`. Memory: one shard plus a few
+    scalars and one row, whatever the grid's size.
+
+    The result is identical to the whole-DataFrame functions on the concatenated rows:
+    ``summary()`` == :func:`summarize_grid` ``(df, participant, speed_tol_mps)`` (with
+    ``targets=None`` and ``require_settled=True``), ``best()`` == :func:`best_match` ``(df, targets
+    or participant, speed_tol_mps, require_settled)`` (same row, same tie-break: the smallest
+    match error, then the lowest run index; a NaN error ranks last, as in ``np.lexsort``), and
+    ``status_counts`` == :func:`status_counts` ``(df)``. Each shard's masks and errors are
+    computed by the same functions on its rows, so every value is bit for bit the same.
+    """
+
+    def __init__(self, participant: str | Participant, speed_tol_mps: float = SPEED_TOL_MPS,
+                 require_settled: bool = True, targets: Any = None):
+        self.participant = get_participant(participant)
+        self.target = match_target(self.participant if targets is None else targets)
+        self.speed_tol_mps = check_range("speed_tol_mps", speed_tol_mps, 0.0, 10.0, True, True)
+        self.require_settled = bool(require_settled)
+        self.n_runs = 0
+        self.status_counts = {name: 0 for name in STATUS_NAMES}
+        self.total_steps = 0
+        self.n_ok = 0
+        self.n_speed_ok = 0
+        self.n_within_target = 0
+        self._ranges: dict[str, list[float]] = {}
+        self._best: tuple[tuple[bool, float, int], pd.Series, float] | None = None
+        self._t4: tuple[int, dict[str, Any]] | None = None
+
+    def update(self, rows: pd.DataFrame | Any) -> "GridReducer":
+        """Add one shard's rows (a DataFrame or a pyarrow Table with :data:`REDUCER_COLUMNS`)."""
+        df = rows if isinstance(rows, pd.DataFrame) else rows.to_pandas()
+        tgt, tol = self.target, self.speed_tol_mps
+        self.n_runs += len(df)
+        for name, n in status_counts(df).items():
+            self.status_counts[name] += n
+        self.total_steps += int(df["n_steps"].sum())
+        self.n_ok += int((df["status"].astype(str) == "ok").to_numpy().sum())
+        feasible = speed_objective(df, tgt.v_ref_mps, tol, self.require_settled)
+        self.n_speed_ok += int(feasible.sum())
+        if feasible.any():
+            cand = df[feasible]
+            err = match_error(cand["stride_m"].to_numpy(), cand["cadence_hz"].to_numpy(), tgt.stride_m,
+                              tgt.cadence_hz)
+            k = int(np.lexsort((cand["run"].to_numpy(), err))[0])
+            e = float(err[k])
+            key = (bool(np.isnan(e)), 0.0 if np.isnan(e) else e, int(cand["run"].iloc[k]))
+            if self._best is None or key < self._best[0]:
+                self._best = (key, cand.iloc[k].copy(), e)
+        hit = within_target(df, tgt, speed_tol_mps=tol)
+        if hit.any():
+            self.n_within_target += int(hit.sum())
+            sub = df[hit]
+            for c in RANGE_COLUMNS:
+                lo, hi = float(sub[c].min()), float(sub[c].max())
+                old = self._ranges.get(c)
+                self._ranges[c] = [lo, hi] if old is None else [float(np.fmin(old[0], lo)), float(np.fmax(old[1], hi))]
+        t4 = df[_table4_mask(df, self.participant)]
+        if len(t4):
+            run = int(t4["run"].iloc[0])
+            if self._t4 is None or run < self._t4[0]:
+                self._t4 = (run, _table4_run(t4.iloc[0]))
+        return self
+
+    def best(self) -> BestMatch:
+        """The best match so far (:func:`best_match`); ValueError if no run meets the speed objective."""
+        if self._best is None:
+            raise ValueError(_no_feasible_message(self.target, self.speed_tol_mps, self.require_settled,
+                                                  self.n_runs, self.n_ok))
+        (_, _, run), row, err = self._best
+        return _best_record(row, run, err, self.target, self.speed_tol_mps, self.require_settled, self.n_runs,
+                            self.n_ok, self.n_speed_ok)
+
+    def summary(self) -> GridSummary:
+        """The grid's summary so far (:func:`summarize_grid`)."""
+        p = self.participant
+        base = {"participant": p.name, "n_runs": self.n_runs, "status_counts": dict(self.status_counts),
+                "total_steps": self.total_steps}
+        try:
+            best = self.best()
+        except ValueError as e:
+            return GridSummary(**base, best=None, best_error=str(e))
+        ranges = {c: list(self._ranges[c]) for c in RANGE_COLUMNS} if self.n_within_target else None
+        return GridSummary(**base, best=best, table4=nearest_table4(best, p), n_within_target=self.n_within_target,
+                           within_target_ranges=ranges, table4_run=None if self._t4 is None else dict(self._t4[1]))
+
+
+def summarize_stored(out_dir: Any, spec_or_participant: Any, *spec_args: Any, speed_tol_mps: float = SPEED_TOL_MPS,
+                     require_settled: bool = True, targets: Any = None, **spec_kwargs: Any) -> GridReducer | None:
+    """The :class:`GridReducer` of a stored grid, read shard by shard (only
+    :data:`REDUCER_COLUMNS`), or None unless every shard is finished (checksums verified, as
+    :func:`agents.grid.load_grid`). ``.summary()`` and ``.best()`` then give what
+    :func:`summarize_grid` and :func:`best_match` give on the whole grid."""
+    from .spec import as_spec
+    from .store import grid_store
+
+    spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
+    red = GridReducer(spec.participant, speed_tol_mps, require_settled, targets)
+    store = grid_store(spec, out_dir)
+    if not store.manifest_path.exists() or len(store.finished()) != spec.n_shards:
+        return None
+    for _, table in store.iter_tables(columns=REDUCER_COLUMNS):
+        red.update(table)
+    return red

@@ -44,7 +44,7 @@ import os
 import re
 import warnings
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -339,16 +339,17 @@ class ShardStore:
             self.complete_path.unlink()
             fsync_dir(self.root)
 
-    def read(self, indices: Iterable[int] | None = None, columns: Sequence[str] | None = None) -> pd.DataFrame:
-        """The shards (all by default), concatenated in index order, as one DataFrame (only
-        ``columns`` if given). Each shard's bytes are checked against its checksum as they are
-        read: ValueError names the first shard that is missing, damaged or altered."""
+    def iter_tables(self, indices: Iterable[int] | None = None,
+                    columns: Sequence[str] | None = None) -> Iterator[tuple[int, pa.Table]]:
+        """``(i, table)`` for each shard (all by default) in index order, one at a time, only
+        ``columns`` if given (Parquet reads just those). Each shard's bytes are checked against
+        its checksum as it is read: ValueError names the first shard that is missing, damaged
+        or altered. At most one shard's bytes and table are held at a time."""
         idx = range(self.n_shards) if indices is None else sorted(indices)
         listed = self.checksums()
         if listed is None:
             self.finished()
             listed = self.checksums() or {}
-        tables = []
         for i in idx:
             try:
                 data = self.path(i).read_bytes()
@@ -357,10 +358,121 @@ class ShardStore:
             if listed.get(i) != shard_digest(data):
                 raise ValueError(f"shard {self.path(i)} does not match its checksum (damaged or altered); "
                                  "run the grid again to recompute it")
-            tables.append(pq.read_table(pa.BufferReader(data), columns=None if columns is None else list(columns)))
+            yield i, pq.read_table(pa.BufferReader(data), columns=None if columns is None else list(columns))
+
+    def read(self, indices: Iterable[int] | None = None, columns: Sequence[str] | None = None) -> pd.DataFrame:
+        """The shards (all by default), concatenated in index order, as one DataFrame (only
+        ``columns`` if given); checked as :meth:`iter_tables` does. This holds every row it
+        returns: for a large sweep read a few columns, or a sample (:func:`read_sample`)."""
+        tables = [t for _, t in self.iter_tables(indices, columns)]
         if not tables:
             raise ValueError(f"no shards to read in {self.root}")
         return pa.concat_tables(tables, promote_options="permissive").to_pandas()
+
+
+def _check_sample(sample: int | float | None) -> int | float | None:
+    if sample is None:
+        return None
+    if isinstance(sample, (bool, np.bool_)) or not isinstance(sample, (int, float, np.integer, np.floating)):
+        raise ValueError(f"sample must be a number of rows >= 1 or a fraction in (0, 1], got {sample!r}")
+    if isinstance(sample, (int, np.integer)):
+        if sample < 1:
+            raise ValueError(f"sample must be a number of rows >= 1 or a fraction in (0, 1], got {sample}")
+        return int(sample)
+    if not 0.0 < float(sample) <= 1.0:
+        raise ValueError(f"sample must be a number of rows >= 1 or a fraction in (0, 1], got {sample}")
+    return float(sample)
+
+
+def read_sample(store: ShardStore, first_row: Callable[[int], int], columns: Sequence[str] | None = None,
+                sample: int | float | None = None, seed: int = 0,
+                statuses: Sequence[str] | None = None) -> pd.DataFrame:
+    """Rows of a store read shard by shard, holding only what is returned plus one shard.
+
+    Args:
+        first_row: ``first_row(i)`` = global position of shard ``i``'s first row (for a grid,
+            its first run index); the rows come back in that order.
+        columns: only these columns (all by default); Parquet reads only these (and ``status``
+            if ``statuses`` is given).
+        sample: ``None`` (every row), a number of rows N >= 1, or a fraction f in (0, 1]
+            (N = round(f x the rows that match ``statuses``)): a uniform sample without
+            replacement of N rows (all of them if fewer match). Each row gets a random key from
+            ``numpy.random.default_rng([seed, shard index])`` and the N smallest keys are kept,
+            so the sample depends on ``seed`` and the rows, not on the reading order.
+        statuses: only rows whose ``status`` is one of these.
+
+    The DataFrame's ``attrs["rows_matched"]`` is the number of rows that matched ``statuses``
+    (all rows without it) before sampling.
+    """
+    sample = _check_sample(sample)
+    seed = int(seed)
+    want = None if columns is None else list(columns)
+    read_cols = want if want is None or statuses is None or "status" in want else [*want, "status"]
+    wanted = None if statuses is None else np.array(sorted(set(map(str, statuses))), dtype=object)
+    n_take: int | None
+    if isinstance(sample, float):  # a fraction of the matching rows: count them first (status only)
+        if wanted is None:
+            matched = sum(store.rows_of(i) for i in range(store.n_shards))
+        else:
+            matched = sum(int(_status_mask(t, wanted).sum()) for _, t in store.iter_tables(columns=["status"]))
+        n_take = int(round(sample * matched))
+    else:
+        n_take = sample
+    kept: list[pa.Table] = []
+    kept_pos: list[np.ndarray] = []
+    kept_keys: list[np.ndarray] = []
+    n_kept = 0
+    matched = 0
+    for i, t in store.iter_tables(columns=read_cols):
+        mask = None if wanted is None else _status_mask(t, wanted)
+        pos = first_row(i) + np.arange(t.num_rows, dtype=np.int64)
+        keys = np.random.default_rng([seed, i]).random(t.num_rows) if n_take is not None else None
+        if mask is not None:
+            t, pos = t.filter(pa.array(mask)), pos[mask]
+            keys = None if keys is None else keys[mask]
+        matched += t.num_rows
+        if want is not None and read_cols != want:
+            t = t.select(want)
+        kept.append(t)
+        kept_pos.append(pos)
+        if keys is not None:
+            kept_keys.append(keys)
+        n_kept += t.num_rows
+        if n_take is not None and n_kept > 2 * max(n_take, 4096):  # keep the n_take smallest keys
+            kept, kept_pos, kept_keys = _smallest(kept, kept_pos, kept_keys, n_take)
+            n_kept = kept[0].num_rows
+    if n_take is not None and n_kept > n_take:
+        kept, kept_pos, kept_keys = _smallest(kept, kept_pos, kept_keys, n_take)
+    if not kept:
+        raise ValueError(f"no shards to read in {store.root}")
+    table = pa.concat_tables(kept, promote_options="permissive")
+    pos = np.concatenate(kept_pos)
+    order = np.argsort(pos, kind="stable")
+    if not np.array_equal(order, np.arange(len(order))):
+        table = table.take(pa.array(order))
+    df = table.to_pandas()
+    df.attrs["rows_matched"] = matched
+    return df
+
+
+def _status_mask(t: pa.Table, wanted: np.ndarray) -> np.ndarray:
+    col = t.column("status").combine_chunks()
+    if pa.types.is_dictionary(col.type):
+        names = np.asarray(col.dictionary.to_pylist(), dtype=object)
+        codes = col.indices.to_numpy(zero_copy_only=False)
+        return np.isin(names, wanted)[codes] if len(names) else np.zeros(len(col), bool)
+    return np.isin(np.asarray(col.to_pylist(), dtype=object), wanted)
+
+
+def _smallest(tables: list[pa.Table], pos: list[np.ndarray], keys: list[np.ndarray],
+              n: int) -> tuple[list[pa.Table], list[np.ndarray], list[np.ndarray]]:
+    """The ``n`` rows of smallest key (ties: the lower position) of the given pieces, as one piece."""
+    t = pa.concat_tables(tables, promote_options="permissive")
+    p, k = np.concatenate(pos), np.concatenate(keys)
+    if len(k) > n:
+        pick = np.lexsort((p, k))[:n]
+        t, p, k = t.take(pa.array(pick)), p[pick], k[pick]
+    return [t], [p], [k]
 
 
 # --------------------------------------------------------------------------- a grid's store
@@ -397,25 +509,37 @@ def grid_dir(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, **s
 
 
 def load_grid(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, columns: Sequence[str] | None = None,
+              sample: int | float | None = None, seed: int = 0, statuses: Sequence[str] | None = None,
               **spec_kwargs: Any) -> pd.DataFrame | None:
-    """The stored grid as a DataFrame (only ``columns`` if given), or ``None`` unless every shard
-    of it is finished (checksums verified; a damaged or altered shard is reported and makes the
-    grid incomplete until ``run_grid`` recomputes it)."""
+    """The stored grid as a DataFrame in run order, or ``None`` unless every shard of it is
+    finished (checksums verified; a damaged or altered shard is reported and makes the grid
+    incomplete until ``run_grid`` recomputes it).
+
+    Read shard by shard (:func:`read_sample`): only ``columns`` if given, only the runs whose
+    ``status`` is in ``statuses`` if given, and only a uniform ``sample`` of them if given (a
+    number of runs, or a fraction in (0, 1]; reproducible with ``seed``), so the memory used is
+    that of the rows returned plus one shard, whatever the grid's size. ``attrs["rows_matched"]``
+    counts the runs that matched ``statuses`` before sampling."""
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
+    _check_sample(sample)
     store = grid_store(spec, out_dir)
     if not store.manifest_path.exists() or len(store.finished()) != spec.n_shards:
         return None
-    return store.read(columns=columns)
+    return read_sample(store, lambda i: i * spec.shard_runs, columns, sample, seed, statuses)
 
 
-def read_complete(root: str | Path, columns: Sequence[str] | None = None) -> pd.DataFrame:
-    """Every shard of the finished grid stored in ``root`` (as its manifest describes it);
-    ValueError if a shard is missing, damaged or altered."""
+def read_complete(root: str | Path, columns: Sequence[str] | None = None, sample: int | float | None = None,
+                  seed: int = 0, statuses: Sequence[str] | None = None) -> pd.DataFrame:
+    """Every shard of the finished grid stored in ``root`` (as its manifest describes it), read
+    as :func:`load_grid` reads (``columns``, ``sample``, ``seed``, ``statuses``); ValueError if a
+    shard is missing, damaged or altered."""
+    _check_sample(sample)
     store = ShardStore(root, 0, lambda i: 0)
     m = store.read_manifest()
     if m is None:
         raise ValueError(f"{root} holds no grid (no manifest.json)")
-    return _manifest_store(root, m).read(columns=columns)
+    shard_runs = int(m["shard_runs"])
+    return read_sample(_manifest_store(root, m), lambda i: i * shard_runs, columns, sample, seed, statuses)
 
 
 def find_complete_grids(out_dir: str | Path, participant: Any) -> list[dict[str, Any]]:
