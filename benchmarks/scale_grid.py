@@ -1,0 +1,297 @@
+"""How the grid scales: peak memory against the number of runs, the full paper grid's wall time,
+and the Ray speed-up from one node to two.
+
+    python benchmarks/scale_grid.py                          # memory at ~0.3 M, 2.8 M, 10 M runs
+    python benchmarks/scale_grid.py memory --sizes 300000 --baseline 1472fe8
+    python benchmarks/scale_grid.py time --participant P1    # the full paper grid (about 5 min)
+    python benchmarks/scale_grid.py time --fraction 0.1      # every 10th shard, extrapolated
+    python benchmarks/scale_grid.py ray --w-step 0.2 --e-step 1 --repeats 3
+
+**Memory** (:func:`grid_memory`). Each grid runs in a fresh process, the real command
+(``python -m agents.grid ... --workers 2``), from scratch. A row's memory does not depend on how
+long the run was simulated, so the memory grids use a short ``duration_s`` (the default 1 s;
+documented in the result) and reach their size by finer axes (w step 0.1 as the paper, the E_ref
+step chosen so that 21^3 x n_e is close to the size asked; the E_ref span stays 300 J). The
+sizes are those of grids, not of a simulated workload: a 10 M-run grid of 60 s runs would take
+about 35 minutes here. Reported per grid: rows, shards, wall time, the driver's peak RSS
+(``getrusage(RUSAGE_SELF)`` in the driver process at its end), the largest worker's
+(``getrusage(RUSAGE_CHILDREN)`` there: the workers are waited for when the pool ends, so this is
+the maximum over them), and their sum with both workers (driver + 2 x largest worker), an upper
+bound of what the three held at once. ``baseline=<commit>`` measures that commit's code (a
+``git archive`` of it in a temporary directory) the same way.
+
+**Time** (:func:`grid_time`). The full paper grid (21^3 x 301 runs of 60 s) on 2 worker
+processes, from scratch, in a fresh process; or, with ``fraction < 1``, every k-th shard of it
+run through the same shard function on the same 2 workers and the wall time scaled by
+n_shards / shards run (labelled *extrapolated*). Reported: wall, runs/s, simulated steps,
+us/step per core (the shards' compute time / their steps), the load average.
+
+**Ray** (:func:`ray_speedup`). The grid command against a Ray cluster emulated on this machine
+(benchmarks/ray_cluster.py): the head alone (1 CPU) and the head plus a second node (1 CPU each),
+alternated, ``repeats`` times each; medians. See docs/GRID.md for what limits it on this
+shared 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(REPO), str(REPO / "benchmarks")]
+
+from agents.grid import DEFAULT_SHARD_RUNS, WEIGHT_COLUMNS, GridSpec  # noqa: E402
+
+_CHILD = r"""
+import json, resource, runpy, sys, time
+sys.argv = ["agents.grid", *json.loads(sys.argv[1])]
+t0 = time.perf_counter()
+code = 0
+try:
+    runpy.run_module("agents.grid", run_name="__main__", alter_sys=True)
+except SystemExit as e:
+    code = e.code or 0
+wall = time.perf_counter() - t0
+s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+print("SCALE_GRID " + json.dumps({"exit": code, "wall_s": wall, "driver_maxrss_kb": s.ru_maxrss,
+                                  "workers_maxrss_kb": c.ru_maxrss}), flush=True)
+"""
+
+
+def memory_axes(size: int, w_step: float = 0.1, e_span: float = 300.0) -> tuple[float, float, float]:
+    """``(w_step, e_step, e_span)`` of a grid of about ``size`` runs: the paper's weight axis and
+    as many E_ref values over ``e_span`` as make n_w^k x n_e closest to ``size``."""
+    if size < 1:
+        raise ValueError(f"size must be >= 1, got {size}")
+    n_w = int(math.floor(2.0 / w_step + 1e-9)) + 1
+    n_e = max(2, round(size / n_w ** len(WEIGHT_COLUMNS)))
+    return w_step, e_span / (n_e - 1), e_span
+
+
+def _source_tree(baseline: str | None, tmp: Path) -> Path:
+    """This checkout, or ``baseline``'s tree unpacked in ``tmp`` (git archive: nothing else touched)."""
+    if baseline is None:
+        return REPO
+    dest = tmp / f"src-{baseline}"
+    dest.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", baseline], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
+    return dest
+
+
+def _run_child(argv: list[str], src: Path, env_extra: dict[str, str] | None = None) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": str(src), "PYTHONDONTWRITEBYTECODE": "1", **(env_extra or {})}
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, json.dumps(argv)], cwd=src, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = proc.communicate()
+    line = next((ln for ln in out.splitlines() if ln.startswith("SCALE_GRID ")), None)
+    if proc.returncode != 0 or line is None:
+        raise RuntimeError(f"grid process failed ({proc.returncode}): {err.strip()[-1500:]}")
+    res = json.loads(line[len("SCALE_GRID "):])
+    if res["exit"] != 0:
+        raise RuntimeError(f"grid command exited {res['exit']}: {err.strip()[-1500:]}")
+    res["stdout"] = out
+    return res
+
+
+def grid_memory(sizes: Sequence[int] = (300_000, 2_800_000, 10_000_000), duration_s: float = 1.0,
+                out_dir: str | Path | None = None, participant: str = "P1", workers: int = 2,
+                shard_runs: int = DEFAULT_SHARD_RUNS, baseline: str | None = None) -> list[dict[str, Any]]:
+    """Peak RSS of grids of about ``sizes`` runs, each run from scratch by the grid command in a
+    fresh process (see the module's docstring); one dict per grid. ``out_dir``: where the grids
+    are stored (default: a temporary directory, deleted afterwards; each grid is deleted once
+    measured). ``baseline``: a git commit whose code is measured instead of this checkout's."""
+    tmp = Path(tempfile.mkdtemp(prefix="scale_grid_"))
+    out_root = Path(out_dir) if out_dir is not None else tmp / "grids"
+    rows = []
+    try:
+        src = _source_tree(baseline, tmp)
+        numba_cache = {"NUMBA_CACHE_DIR": str(tmp / "numba")} if baseline is not None else {}
+        # a tiny grid first, so that numba's cache is warm and the wall times are the grids' own
+        _run_child(["--participant", participant, "--w-step", "1", "--e-step", "100", "--e-span", "0",
+                    "--duration", repr(duration_s), "--workers", str(workers), "--out", str(tmp / "warm"),
+                    "--no-progress"], src, numba_cache)
+        for size in sizes:
+            w_step, e_step, e_span = memory_axes(int(size))
+            spec = GridSpec.build(participant, w_step, e_step, e_span, duration_s, shard_runs=shard_runs)
+            out = out_root / f"mem-{spec.n_runs}"
+            argv = ["--participant", participant, "--w-step", repr(w_step), "--e-step", repr(e_step),
+                    "--e-span", repr(e_span), "--duration", repr(duration_s), "--shard-runs", str(shard_runs),
+                    "--workers", str(workers), "--out", str(out), "--no-progress"]
+            load0 = os.getloadavg()[0]
+            res = _run_child(argv, src, numba_cache)
+            driver, worker = res["driver_maxrss_kb"] / 1024, res["workers_maxrss_kb"] / 1024
+            rows.append({"code": baseline or "this checkout", "rows": spec.n_runs, "shards": spec.n_shards,
+                         "shape": "x".join(map(str, spec.shape)), "duration_s": duration_s, "workers": workers,
+                         "wall_s": round(res["wall_s"], 1), "driver_peak_rss_mb": round(driver, 1),
+                         "worker_peak_rss_mb": round(worker, 1),
+                         "driver_plus_workers_mb": round(driver + workers * worker, 1),
+                         "load_1min": [round(load0, 2), round(os.getloadavg()[0], 2)],
+                         "summary": [ln for ln in res["stdout"].splitlines() if ln.startswith(("status", "best"))]})
+            shutil.rmtree(out, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return rows
+
+
+def _slice_shard(task: Any) -> tuple[int, float, int]:
+    from agents.grid.run import run_shard
+
+    i, table, wall = run_shard(task)
+    return i, wall, int(table.column("n_steps").to_numpy().sum())
+
+
+def grid_time(participant: str = "P1", fraction: float = 1.0, workers: int = 2,
+              out_dir: str | Path | None = None) -> dict[str, Any]:
+    """Wall time of the full paper grid (21^3 x 301 runs of 60 s) on ``workers`` processes;
+    measured in full (``fraction=1``: the grid command from scratch in a fresh process) or from
+    every k-th shard (k = round(1 / fraction)), scaled to all shards and labelled extrapolated."""
+    spec = GridSpec.build(participant)
+    load0 = os.getloadavg()[0]
+    if fraction >= 1.0:
+        tmp = Path(tempfile.mkdtemp(prefix="grid_time_"))
+        try:
+            out = Path(out_dir) if out_dir is not None else tmp
+            res = _run_child(["--participant", participant, "--workers", str(workers), "--out", str(out),
+                              "--no-progress"], REPO)
+            log = [json.loads(ln) for ln in (spec.root(out) / "log.jsonl").read_text().splitlines()]
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        wall, steps, task_s, n = res["wall_s"], sum(r["steps"] for r in log), sum(r["wall_s"] for r in log), len(log)
+        kind = "measured"
+        runs = spec.n_runs
+    else:
+        from agents.grid.run import ShardTask, _worker_init
+
+        k = max(1, round(1.0 / fraction))
+        idx = list(range(k // 2, spec.n_shards, k))
+        tasks = [ShardTask.of(spec, i) for i in idx]
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(workers, initializer=_worker_init) as pool:
+            pool.map(_slice_shard, [ShardTask.of(GridSpec.build(participant, 1.0, 100.0, 0.0), 0)] * workers)  # import, load
+            t0 = time.perf_counter()
+            got = pool.map(_slice_shard, tasks, chunksize=1)
+            t_slice = time.perf_counter() - t0
+        steps, task_s, n = sum(g[2] for g in got), sum(g[1] for g in got), len(got)
+        runs_done = sum(spec.rows_of(i) for i in idx)
+        wall = t_slice * spec.n_runs / runs_done
+        runs = spec.n_runs
+        kind = f"extrapolated from {n} of {spec.n_shards} shards (every {k}th; {runs_done:,} runs in {t_slice:.1f} s)"
+        steps = round(steps * spec.n_runs / runs_done)
+    return {"participant": spec.participant.name, "runs": runs, "workers": workers, "kind": kind,
+            "wall_s": round(wall, 1), "runs_per_s": round(runs / wall), "steps": steps,
+            "us_per_step_core": round(task_s / (steps if kind == "measured" else sum(g[2] for g in got)) * 1e6, 3),
+            "target_s": 120.0, "met": wall <= 120.0, "shards": n,
+            "load_1min": [round(load0, 2), round(os.getloadavg()[0], 2)]}
+
+
+def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.0, e_span: float = 300.0,
+                shard_runs: int = 1024, repeats: int = 3, duration_s: float = 60.0) -> dict[str, Any]:
+    """The grid on 1 and on 2 emulated Ray nodes (1 CPU each), alternated 1, 2, 2, 1, ...,
+    ``repeats`` times each; medians of the wall times and their ratio. Every run must store the
+    local backend's shards byte for byte (else RuntimeError)."""
+    import bench_ray
+    from ray_cluster import EmulatedCluster
+
+    spec = GridSpec.build(participant, w_step, e_step, e_span, duration_s, shard_runs=shard_runs)
+    root = Path(tempfile.mkdtemp(prefix="ray_speedup_"))
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    phases = []
+    try:
+        ref_phase = bench_ray.run_phase(spec, root / "local", None, None, "local, 2 workers")
+        ref = bench_ray.checksums(spec, root / "local")
+        with EmulatedCluster(root / "cluster", cpus=1) as cluster:
+            for r in range(repeats):
+                for n_nodes in ((1, 2) if r % 2 == 0 else (2, 1)):
+                    extra = cluster.add_node() if n_nodes == 2 else None
+                    p = bench_ray.run_phase(spec, root / f"n{n_nodes}_{r}", cluster.address, ref,
+                                            f"{n_nodes} node(s), run {r + 1}")
+                    if extra is not None:
+                        extra.stop()
+                    if not p.ok:
+                        raise RuntimeError(f"{p.name}: not the local backend's shards: {p}")
+                    walls[n_nodes].append(p.wall_s)
+                    phases.append({"nodes": n_nodes, "wall_s": p.wall_s, "task_s": p.task_s,
+                                   "shards_per_node": p.shards_per_node, "load_1min": p.load_1min})
+                    shutil.rmtree(root / f"n{n_nodes}_{r}", ignore_errors=True)
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    one, two = statistics.median(walls[1]), statistics.median(walls[2])
+    return {"runs": spec.n_runs, "shards": spec.n_shards, "shard_runs": shard_runs, "repeats": repeats,
+            "local_2_workers_s": ref_phase.wall_s, "one_node_s": walls[1], "two_nodes_s": walls[2],
+            "one_node_median_s": one, "two_nodes_median_s": two, "speedup": round(one / two, 3),
+            "phases": phases}
+
+
+def _print_memory(rows: list[dict[str, Any]]) -> None:
+    print(f"{'code':>14} {'rows':>11} {'shards':>6} {'shape':>17} {'dur s':>5} {'wall s':>7} {'driver MB':>9} "
+          f"{'worker MB':>9} {'drv+2wrk MB':>11}  load 1 min")
+    for r in rows:
+        print(f"{r['code']:>14} {r['rows']:>11,} {r['shards']:>6,} {r['shape']:>17} {r['duration_s']:>5g} "
+              f"{r['wall_s']:>7.1f} {r['driver_peak_rss_mb']:>9.1f} {r['worker_peak_rss_mb']:>9.1f} "
+              f"{r['driver_plus_workers_mb']:>11.1f}  {r['load_1min'][0]} -> {r['load_1min'][1]}", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="what")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--json", default=None, help="also write the result to this JSON file")
+    m = sub.add_parser("memory", parents=[common])
+    m.add_argument("--sizes", type=int, nargs="+", default=[300_000, 2_800_000, 10_000_000])
+    m.add_argument("--duration", type=float, default=1.0)
+    m.add_argument("--baseline", default=None, help="also measure this git commit's code (first)")
+    m.add_argument("--baseline-sizes", type=int, nargs="+", default=[300_000, 2_800_000],
+                   help="the baseline's sizes (it holds the whole grid: 10 M runs would need ~4.5 GB)")
+    t = sub.add_parser("time", parents=[common])
+    t.add_argument("--participant", default="P1")
+    t.add_argument("--fraction", type=float, default=1.0)
+    r = sub.add_parser("ray", parents=[common])
+    r.add_argument("--w-step", type=float, default=0.2)
+    r.add_argument("--e-step", type=float, default=1.0)
+    r.add_argument("--shard-runs", type=int, default=1024)
+    r.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    what = args.what or "memory"
+    if what == "memory":
+        sizes = getattr(args, "sizes", [300_000, 2_800_000, 10_000_000])
+        duration = getattr(args, "duration", 1.0)
+        rows = []
+        if getattr(args, "baseline", None):
+            rows += grid_memory(args.baseline_sizes, duration, baseline=args.baseline)
+            _print_memory(rows)
+        rows += (new := grid_memory(sizes, duration))
+        _print_memory(new)
+        result: Any = rows
+    elif what == "time":
+        result = grid_time(args.participant, args.fraction)
+        print(f"paper grid {result['participant']}: {result['runs']:,} runs of 60 s, {result['workers']} workers: "
+              f"{result['wall_s']:.1f} s ({result['kind']}), {result['runs_per_s']:,} runs/s, {result['steps']:,} steps, "
+              f"{result['us_per_step_core']:.3f} us/step/core; target <= 120 s: {'met' if result['met'] else 'missed'}; "
+              f"load {result['load_1min'][0]} -> {result['load_1min'][1]}")
+    else:
+        result = ray_speedup(w_step=args.w_step, e_step=args.e_step, shard_runs=args.shard_runs, repeats=args.repeats)
+        print(f"ray: {result['runs']:,} runs in {result['shards']} shards of {result['shard_runs']}; local 2 workers "
+              f"{result['local_2_workers_s']:.1f} s; one node {result['one_node_s']} s, two nodes {result['two_nodes_s']} s; "
+              f"medians of {result['repeats']}: {result['one_node_median_s']:.1f} s vs {result['two_nodes_median_s']:.1f} s "
+              f"= {result['speedup']:.2f} x")
+        for p in result["phases"]:
+            print(f"    {p}")
+    if getattr(args, "json", None):
+        Path(args.json).write_text(json.dumps(result, indent=1, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
