@@ -58,6 +58,8 @@ class Phase:
     shards_per_node: dict[str, int] = field(default_factory=dict)
     task_s: float = 0.0
     """Sum of the shards' compute times inside their tasks (log.jsonl wall_s)."""
+    task_cpu_s: float = 0.0
+    """Sum of the CPU seconds the tasks got (log.jsonl cpu_s): below task_s when the cores were shared."""
     sessions: int = 1
     load_1min: float = 0.0
     notes: list[str] = field(default_factory=list)
@@ -118,16 +120,17 @@ def check(spec: GridSpec, out: Path, ref: dict[str, str], name: str, wall_s: flo
     sessions = log_sessions(spec, out)
     seen: dict[int, int] = {}
     per_node: dict[str, int] = {}
-    task_s = 0.0
+    task_s = cpu_s = 0.0
     for rec in (r for s in sessions for r in s):
         task_s += float(rec.get("wall_s", 0.0))
+        cpu_s += float(rec.get("cpu_s", 0.0))
         seen[rec["shard"]] = seen.get(rec["shard"], 0) + 1
         node = rec.get("node", "local")
         per_node[node] = per_node.get(node, 0) + 1
     return Phase(name=name, wall_s=round(wall_s, 2), runs_per_s=round(spec.n_runs / wall_s, 1),
                  identical=sums == ref, all_stored=len(sums) == spec.n_shards == stored(spec, out),
                  stored_twice=sorted(i for i, k in seen.items() if k > 1), shards_per_node=per_node,
-                 task_s=round(task_s, 1),
+                 task_s=round(task_s, 1), task_cpu_s=round(cpu_s, 1),
                  sessions=len(sessions), load_1min=round(os.getloadavg()[0], 2), notes=notes)
 
 
@@ -183,7 +186,7 @@ def print_phase(p: Phase) -> None:
     print(f"{p.name}: {p.wall_s:.1f} s, {p.runs_per_s:,.0f} runs/s; identical to the reference: "
           f"{'yes' if p.identical else 'NO'}; every shard stored: {'yes' if p.all_stored else 'NO'}; "
           f"stored twice: {p.stored_twice or 'none'}; shards per node {p.shards_per_node}; "
-          f"task time {p.task_s:.1f} s; sessions {p.sessions}; load {p.load_1min}")
+          f"task time {p.task_s:.1f} s (CPU {p.task_cpu_s:.1f} s); sessions {p.sessions}; load {p.load_1min}")
     for n in p.notes:
         print(f"    {n}")
 

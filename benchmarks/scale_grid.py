@@ -145,11 +145,11 @@ def grid_memory(sizes: Sequence[int] = (300_000, 2_800_000, 10_000_000), duratio
     return rows
 
 
-def _slice_shard(task: Any) -> tuple[int, float, int]:
-    from agents.grid.run import run_shard
+def _slice_shard(task: Any) -> tuple[int, float, int, float]:
+    from agents.grid.run import _timed_shard
 
-    i, table, wall = run_shard(task)
-    return i, wall, int(table.column("n_steps").to_numpy().sum())
+    i, table, wall, cpu = _timed_shard(task)
+    return i, wall, int(table.column("n_steps").to_numpy().sum()), cpu
 
 
 def grid_time(participant: str = "P1", fraction: float = 1.0, workers: int = 2,
@@ -169,6 +169,8 @@ def grid_time(participant: str = "P1", fraction: float = 1.0, workers: int = 2,
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         wall, steps, task_s, n = res["wall_s"], sum(r["steps"] for r in log), sum(r["wall_s"] for r in log), len(log)
+        cpu_s, steps_done = sum(r.get("cpu_s", 0.0) for r in log), steps
+        measured_s = wall
         kind = "measured"
         runs = spec.n_runs
     else:
@@ -184,6 +186,7 @@ def grid_time(participant: str = "P1", fraction: float = 1.0, workers: int = 2,
             got = pool.map(_slice_shard, tasks, chunksize=1)
             t_slice = time.perf_counter() - t0
         steps, task_s, n = sum(g[2] for g in got), sum(g[1] for g in got), len(got)
+        cpu_s, steps_done, measured_s = sum(g[3] for g in got), steps, t_slice
         runs_done = sum(spec.rows_of(i) for i in idx)
         wall = t_slice * spec.n_runs / runs_done
         runs = spec.n_runs
@@ -191,13 +194,16 @@ def grid_time(participant: str = "P1", fraction: float = 1.0, workers: int = 2,
         steps = round(steps * spec.n_runs / runs_done)
     return {"participant": spec.participant.name, "runs": runs, "workers": workers, "kind": kind,
             "wall_s": round(wall, 1), "runs_per_s": round(runs / wall), "steps": steps,
-            "us_per_step_core": round(task_s / (steps if kind == "measured" else sum(g[2] for g in got)) * 1e6, 3),
+            "us_per_step_core": round(task_s / steps_done * 1e6, 3),
+            "us_per_step_cpu": round(cpu_s / steps_done * 1e6, 3),
+            "cores_obtained": round(cpu_s / measured_s, 2),
+            "wall_if_cores_free_s": round(cpu_s / steps_done * steps / workers, 1),
             "target_s": 120.0, "met": wall <= 120.0, "shards": n,
             "load_1min": [round(load0, 2), round(os.getloadavg()[0], 2)]}
 
 
 def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.0, e_span: float = 300.0,
-                shard_runs: int = 1024, repeats: int = 3, duration_s: float = 60.0) -> dict[str, Any]:
+                shard_runs: int = DEFAULT_SHARD_RUNS, repeats: int = 3, duration_s: float = 60.0) -> dict[str, Any]:
     """The grid on 1 and on 2 emulated Ray nodes (1 CPU each), alternated 1, 2, 2, 1, ...,
     ``repeats`` times each; medians of the wall times and their ratio. Every run must store the
     local backend's shards byte for byte (else RuntimeError)."""
@@ -215,23 +221,45 @@ def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.
             for r in range(repeats):
                 for n_nodes in ((1, 2) if r % 2 == 0 else (2, 1)):
                     extra = cluster.add_node() if n_nodes == 2 else None
+                    st0 = _proc_stat()
                     p = bench_ray.run_phase(spec, root / f"n{n_nodes}_{r}", cluster.address, ref,
                                             f"{n_nodes} node(s), run {r + 1}")
+                    busy = _busy_cores(st0, _proc_stat())
                     if extra is not None:
                         extra.stop()
                     if not p.ok:
                         raise RuntimeError(f"{p.name}: not the local backend's shards: {p}")
                     walls[n_nodes].append(p.wall_s)
-                    phases.append({"nodes": n_nodes, "wall_s": p.wall_s, "task_s": p.task_s,
+                    phases.append({"nodes": n_nodes, "wall_s": p.wall_s, "task_s": p.task_s, "task_cpu_s": p.task_cpu_s,
+                                   "shard_cores": round(p.task_cpu_s / p.wall_s, 2), "machine_busy_cores": busy,
                                    "shards_per_node": p.shards_per_node, "load_1min": p.load_1min})
                     shutil.rmtree(root / f"n{n_nodes}_{r}", ignore_errors=True)
     finally:
         shutil.rmtree(root, ignore_errors=True)
     one, two = statistics.median(walls[1]), statistics.median(walls[2])
+    cores = {n: statistics.median([p["shard_cores"] for p in phases if p["nodes"] == n]) for n in (1, 2)}
     return {"runs": spec.n_runs, "shards": spec.n_shards, "shard_runs": shard_runs, "repeats": repeats,
             "local_2_workers_s": ref_phase.wall_s, "one_node_s": walls[1], "two_nodes_s": walls[2],
             "one_node_median_s": one, "two_nodes_median_s": two, "speedup": round(one / two, 3),
+            "shard_cores_median": cores, "cpu_ratio": round(cores[2] / cores[1], 3),
             "phases": phases}
+
+
+def _proc_stat() -> tuple[int, int] | None:
+    """(busy, total) jiffies over all CPUs (/proc/stat), or None."""
+    try:
+        fields = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)
+    return sum(fields) - idle, sum(fields)
+
+
+def _busy_cores(a: tuple[int, int] | None, b: tuple[int, int] | None) -> float | None:
+    """Mean number of busy cores of the machine (every process) between two :func:`_proc_stat`."""
+    if a is None or b is None or b[1] <= a[1]:
+        return None
+    return round((b[0] - a[0]) / (b[1] - a[1]) * (os.cpu_count() or 1), 2)
 
 
 def _print_memory(rows: list[dict[str, Any]]) -> None:
@@ -260,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("ray", parents=[common])
     r.add_argument("--w-step", type=float, default=0.2)
     r.add_argument("--e-step", type=float, default=1.0)
-    r.add_argument("--shard-runs", type=int, default=1024)
+    r.add_argument("--shard-runs", type=int, default=DEFAULT_SHARD_RUNS)
     r.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     what = args.what or "memory"
@@ -278,14 +306,17 @@ def main(argv: list[str] | None = None) -> int:
         result = grid_time(args.participant, args.fraction)
         print(f"paper grid {result['participant']}: {result['runs']:,} runs of 60 s, {result['workers']} workers: "
               f"{result['wall_s']:.1f} s ({result['kind']}), {result['runs_per_s']:,} runs/s, {result['steps']:,} steps, "
-              f"{result['us_per_step_core']:.3f} us/step/core; target <= 120 s: {'met' if result['met'] else 'missed'}; "
-              f"load {result['load_1min'][0]} -> {result['load_1min'][1]}")
+              f"{result['us_per_step_core']:.3f} us/step/core (wall in the shards), {result['us_per_step_cpu']:.3f} us/step "
+              f"of CPU, {result['cores_obtained']} cores obtained; target <= 120 s: {'met' if result['met'] else 'missed'}; load {result['load_1min'][0]} -> "
+              f"{result['load_1min'][1]}; the same CPU on {result['workers']} free cores: "
+              f"{result['wall_if_cores_free_s']:.1f} s (projection)")
     else:
         result = ray_speedup(w_step=args.w_step, e_step=args.e_step, shard_runs=args.shard_runs, repeats=args.repeats)
         print(f"ray: {result['runs']:,} runs in {result['shards']} shards of {result['shard_runs']}; local 2 workers "
               f"{result['local_2_workers_s']:.1f} s; one node {result['one_node_s']} s, two nodes {result['two_nodes_s']} s; "
               f"medians of {result['repeats']}: {result['one_node_median_s']:.1f} s vs {result['two_nodes_median_s']:.1f} s "
-              f"= {result['speedup']:.2f} x")
+              f"= {result['speedup']:.2f} x; CPU the shards got (cores, medians): one node {result['shard_cores_median'][1]}, "
+              f"two nodes {result['shard_cores_median'][2]} = {result['cpu_ratio']:.2f} x")
         for p in result["phases"]:
             print(f"    {p}")
     if getattr(args, "json", None):

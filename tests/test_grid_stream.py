@@ -90,6 +90,9 @@ def test_run_grid_summary_equals_the_whole_dataframe_functions(tiny):
     root = G.grid_dir(out, "P1", **TINY)
     complete = json.loads((root / "complete.json").read_text())
     assert complete["status_counts"] == G.status_counts(df) and complete["total_steps"] == int(df["n_steps"].sum())
+    log = [json.loads(line) for line in (root / "log.jsonl").read_text().splitlines()]
+    assert sorted(r["shard"] for r in log) == list(range(9))
+    assert all(0.0 <= r["cpu_s"] <= r["wall_s"] + 0.01 for r in log)  # CPU the shard got, next to its wall time
     red = G.summarize_stored(out, "P1", **TINY)
     assert _doc(red.summary()) == _doc(res.summary)
     assert G.summarize_stored(out, "P1", w_step=1.0, e_step=10.0, e_span=40.0) is None  # not stored

@@ -103,6 +103,14 @@ def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
     return task.index, table, time.perf_counter() - t0
 
 
+def _timed_shard(task: ShardTask) -> tuple[int, pa.Table, float, float]:
+    """:func:`run_shard` plus the CPU seconds this process spent on it (``time.process_time``;
+    with one numba thread, less than the wall time when the core was shared with other work)."""
+    c0 = time.process_time()
+    i, table, wall = run_shard(task)
+    return i, table, wall, time.process_time() - c0
+
+
 def _worker_init() -> None:
     # Ctrl-C goes to the whole process group: only the driver handles it (and stops workers).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -136,8 +144,8 @@ def _sigterm_as_interrupt() -> Iterator[None]:
 
 
 # --------------------------------------------------------------------------- backends
-ShardResult = tuple[int, pa.Table, float, "str | None"]
-"""``(shard index, table, wall seconds, node IP or None)`` as a backend yields it."""
+ShardResult = tuple[int, pa.Table, float, float, "str | None"]
+"""``(shard index, table, wall seconds, CPU seconds, node IP or None)`` as a backend yields it."""
 
 
 LOCAL_IN_FLIGHT_PER_WORKER = 2
@@ -149,7 +157,7 @@ keep every worker busy while the driver writes, and a bound on the results waiti
 def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
     if workers == 1 or len(tasks) <= 1:
         for t in tasks:
-            yield (*run_shard(t), None)
+            yield (*_timed_shard(t), None)
         return
     ctx = mp.get_context("spawn")  # numba's threading layer is not fork-safe
     done: queue.SimpleQueue = queue.SimpleQueue()
@@ -161,7 +169,7 @@ def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
             nonlocal pending
             t = next(todo, None)
             if t is not None:
-                pool.apply_async(run_shard, (t,), callback=done.put,
+                pool.apply_async(_timed_shard, (t,), callback=done.put,
                                  error_callback=lambda e: done.put(_ShardFailed(e)))
                 pending += 1
 
@@ -268,12 +276,11 @@ def check_ray_address(address: str) -> str:
     return address
 
 
-def _ray_shard(task: ShardTask) -> tuple[int, pa.Table, float, str]:
-    """:func:`run_shard` as a Ray task: also returns the node's IP (for the log)."""
+def _ray_shard(task: ShardTask) -> tuple[int, pa.Table, float, float, str]:
+    """:func:`_timed_shard` as a Ray task: also returns the node's IP (for the log)."""
     import ray
 
-    i, table, wall = run_shard(task)
-    return i, table, wall, ray.util.get_node_ip_address()
+    return (*_timed_shard(task), ray.util.get_node_ip_address())
 
 
 def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) -> Iterator[ShardResult]:
@@ -339,7 +346,7 @@ def _ray_results(ray: Any, tasks: list[ShardTask], workers: int | None) -> Itera
             ref = ready[0]
             task = pending.pop(ref)
             try:
-                i, table, wall, node = ray.get(ref)
+                i, table, wall, cpu, node = ray.get(ref)
             except ray.exceptions.RayTaskError as e:  # the shard function itself raised: not a fault
                 cause = e.cause if getattr(e, "cause", None) is not None else e
                 raise ValueError(f"shard {task.index} failed on a Ray worker: {one_line(cause)}") from None
@@ -355,7 +362,7 @@ def _ray_results(ray: Any, tasks: list[ShardTask], workers: int | None) -> Itera
                 continue
             if i not in yielded:  # exactly once
                 yielded.add(i)
-                yield i, table, wall, node
+                yield i, table, wall, cpu, node
             fill()
     finally:
         for ref in pending:
@@ -489,14 +496,14 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
             if tasks:
                 it = _iter_local(tasks, n_workers) if backend == "local" else _iter_ray(tasks, n_workers, address)
                 with contextlib.closing(it), open(root / "log.jsonl", "a") as log:
-                    for i, table, wall, node in it:
+                    for i, table, wall, cpu, node in it:
                         store.write(i, table)
                         n_new += 1
                         reducer.update(table.select(list(REDUCER_COLUMNS)))
                         where = {} if node is None else {"node": node}
                         log.write(json.dumps({**session, "shard": i, "rows": table.num_rows,
                                               "steps": int(np.sum(table.column("n_steps").to_numpy())),
-                                              "wall_s": round(wall, 4), **where}) + "\n")
+                                              "wall_s": round(wall, 4), "cpu_s": round(cpu, 4), **where}) + "\n")
                         log.flush()
                         if bar is not None:
                             bar.update(table.num_rows)
