@@ -154,3 +154,11 @@ def test_load_grid_rejects_a_bad_sample(tiny, bad):
     out, _, _ = tiny
     with pytest.raises(ValueError, match=r"^sample must be a number of rows >= 1 or a fraction in \(0, 1\], got"):
         G.load_grid(out, "P1", **TINY, sample=bad)
+
+
+@pytest.mark.parametrize("bad, needle", [(["falling"], "statuses must be among ok, "), ("ok", "statuses must be a list")])
+def test_load_grid_rejects_unknown_statuses(tiny, bad, needle):
+    out, _, _ = tiny
+    with pytest.raises(ValueError, match=needle) as e:
+        G.load_grid(out, "P1", **TINY, statuses=bad)
+    assert "\n" not in str(e.value)

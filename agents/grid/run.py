@@ -27,11 +27,10 @@ import slip_env
 from slip_env.checks import check_choice, check_int
 from slip_env.cli.common import one_line
 from slip_env.files import atomic_write_json
+from slip_env.measure import SPEED_TOL_MPS
 from slip_env.model.options import STATUS_NAMES, ModelOptions
 from slip_env.model.participants import Participant
 from slip_env.simulate import simulate_batch
-
-from slip_env.measure import SPEED_TOL_MPS
 
 from .select import REDUCER_COLUMNS, BestMatch, GridReducer, GridSummary
 from .spec import GRID_COLUMNS, WEIGHT_COLUMNS, GridSpec, as_spec, code_fingerprint, combos

@@ -53,6 +53,7 @@ import pyarrow.parquet as pq
 
 from slip_env.cli.common import one_line
 from slip_env.files import atomic_write_json, fsync_dir, is_temp, write_together
+from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import get_participant
 
 from . import spec as _spec
@@ -384,6 +385,16 @@ def _check_sample(sample: int | float | None) -> int | float | None:
     return float(sample)
 
 
+def _check_statuses(statuses: Sequence[str] | None) -> None:
+    if statuses is None:
+        return
+    if isinstance(statuses, str):
+        raise ValueError(f"statuses must be a list of status names (one of {', '.join(STATUS_NAMES)}), got {statuses!r}")
+    bad = sorted(set(map(str, statuses)) - set(STATUS_NAMES))
+    if bad:
+        raise ValueError(f"statuses must be among {', '.join(STATUS_NAMES)}; got {', '.join(bad)}")
+
+
 def read_sample(store: ShardStore, first_row: Callable[[int], int], columns: Sequence[str] | None = None,
                 sample: int | float | None = None, seed: int = 0,
                 statuses: Sequence[str] | None = None) -> pd.DataFrame:
@@ -405,6 +416,7 @@ def read_sample(store: ShardStore, first_row: Callable[[int], int], columns: Seq
     (all rows without it) before sampling.
     """
     sample = _check_sample(sample)
+    _check_statuses(statuses)
     seed = int(seed)
     want = None if columns is None else list(columns)
     read_cols = want if want is None or statuses is None or "status" in want else [*want, "status"]
@@ -522,6 +534,7 @@ def load_grid(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, co
     counts the runs that matched ``statuses`` before sampling."""
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
     _check_sample(sample)
+    _check_statuses(statuses)
     store = grid_store(spec, out_dir)
     if not store.manifest_path.exists() or len(store.finished()) != spec.n_shards:
         return None
@@ -534,6 +547,7 @@ def read_complete(root: str | Path, columns: Sequence[str] | None = None, sample
     as :func:`load_grid` reads (``columns``, ``sample``, ``seed``, ``statuses``); ValueError if a
     shard is missing, damaged or altered."""
     _check_sample(sample)
+    _check_statuses(statuses)
     store = ShardStore(root, 0, lambda i: 0)
     m = store.read_manifest()
     if m is None:
