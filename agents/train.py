@@ -342,25 +342,29 @@ def grid_row(study: Study) -> Mapping[str, Any]:
 
     args, p = study.args, study.participant
     t0 = time.perf_counter()
-    full = grid.GridSpec.build(p)
-    stored = grid.summarize_stored(args.grid_dir, full)  # read shard by shard: never the whole grid in memory
+    o = study.options
+    full = grid.GridSpec.build(p, options=o)
+    stored = grid.summarize_stored(args.grid_dir, full, match=study.match)  # shard by shard: never the whole grid
     if stored is not None:
         kind, root, s = "full", full.root(args.grid_dir), stored.summary()
         wall = grid.stored_wall_s(root)
         note = f"full paper grid ({s.n_runs:,} runs) loaded from {root}; wall_s = its stored compute time"
     else:
-        coarse = grid.GridSpec.build(p, w_step=args.coarse_w_step, e_step=args.coarse_e_step)
+        coarse = grid.GridSpec.build(p, w_step=args.coarse_w_step, e_step=args.coarse_e_step, options=o)
         kind, root = "coarse", coarse.root(args.grid_dir)
         print(f"no finished full grid for {p.name} in {args.grid_dir}: running a coarse grid "
               f"(w step {args.coarse_w_step:g}, E_ref step {args.coarse_e_step:g} J)", flush=True)
-        s = grid.run_grid(coarse, args.grid_dir, workers=args.grid_workers, progress=args.progress).summary
+        s = grid.run_grid(coarse, args.grid_dir, workers=args.grid_workers, progress=args.progress,
+                          match=study.match).summary
         wall = time.perf_counter() - t0
         note = (f"coarse grid (w step {args.coarse_w_step:g}, E_ref step {args.coarse_e_step:g} J, "
                 f"{s.n_runs:,} runs) run here, stored in {root}")
     if s.best is None:
         raise ValueError(s.best_error)
     best = s.best
-    run = simulate(p, weights=best.weights, e_ref_j=best.e_ref_j).summary
+    run = simulate(p, weights=best.weights, e_ref_j=best.e_ref_j, options=o).summary
+    if o.n_tactics == 4:
+        note += f"; four tactics (T_p on the {o.potential_tactic.replace('_', ' ')}: a w_p axis)"
     return compare.row_from_summary("grid", weights=best.weights, e_ref_j=best.e_ref_j, summary=run,
                                     target=study.target, strides_simulated=s.total_steps, wall_s=wall,
                                     note=note, grid_kind=kind, grid_path=str(root), match=study.match)

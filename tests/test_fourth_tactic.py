@@ -199,7 +199,7 @@ def test_train_py_matches_the_amplitude_with_the_fourth_tactic(tmp_path):
     from agents import compare
     from agents.train import main
 
-    argv = ["--participant", "P3", "--match", "stride,cadence,amplitude", "--potential-tactic", "landing_angle",
+    argv = ["--participant", "P3", "--match", "stride,cadence,amplitude", "--potential-tactic", "rest_length",
             "--timesteps", "600", "--decision", "step", "--eval-freq", "0", "--cmaes-evals", "8",
             "--coarse-w-step", "1.0", "--coarse-e-step", "50", "--log-folder", str(tmp_path / "logs"),
             "--grid-dir", str(tmp_path / "grid"), "--no-progress", "--json", str(tmp_path / "c.json")]
@@ -209,6 +209,7 @@ def test_train_py_matches_the_amplitude_with_the_fourth_tactic(tmp_path):
     assert doc["target"]["match"] == ["stride", "cadence", "amplitude"] and doc["target"]["amplitude_tol_m"] == 0.002
     rows = {r["method"]: r for r in doc["rows"]}
     assert len(rows["cmaes"]["weights"]) == 4 and len(rows["ppo_step"]["weights"]) == 4
+    assert len(rows["grid"]["weights"]) == 4 and "w_p axis" in rows["grid"]["note"]
     assert len(rows["paper_table4"]["weights"]) == 3
     for r in rows.values():  # the target includes the amplitude: a row can only meet it within 2 mm
         if r["meets_target"]:
@@ -273,3 +274,29 @@ def test_reproduce_four_tactics_bad_input(argv, message, capsys):
 
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- the four-tactic grid
+def test_the_four_tactic_grid_runs_through_the_same_store(tmp_path):
+    from agents import grid
+
+    o = ModelOptions(potential_tactic="rest_length")
+    spec = grid.GridSpec.build("P3", w_step=1.0, e_step=20, e_span=40, options=o, shard_runs=40)
+    assert spec.weight_columns == ("w_k", "w_theta", "w_f", "w_p") and spec.shape == (3, 3, 3, 3, 3)
+    r = grid.run_grid(spec, tmp_path, workers=2, progress=False, match="stride,cadence,amplitude")
+    df = r.load()
+    assert list(df.columns) == list(spec.columns) and len(df) == 243 and df["run"].tolist() == list(range(243))
+    for i in (0, 101, 242):  # a row is what simulate gives for it
+        row = df.iloc[i]
+        s = simulate("P3", (row.w_k, row.w_theta, row.w_f, row.w_p), row.e_ref_j, options=o).summary
+        assert (row.status, row.stride_m, row.amplitude_mm) == (s.status, s.stride_m, s.amplitude_mm)
+    # the shard-by-shard best match is the whole-DataFrame one, the amplitude matched too
+    whole = grid.best_match(df, "P3", match="stride,cadence,amplitude")
+    assert r.best() == whole and len(whole.weights) == 4
+    assert abs(whole.amplitude_error_mm) < 0.5  # T_p on the rest length holds A_ref in every settled run
+    # the three-tactic grid of the same axes is another store, with three weight columns
+    r3 = grid.run_grid("P3", tmp_path, 1.0, 20, 40, shard_runs=40, workers=2, progress=False)
+    assert r3.root != r.root and "w_p" not in r3.load().columns and r3.summary.n_runs == 81
+    # a stored four-tactic grid is summarized again, shard by shard, with the same result
+    again = grid.summarize_stored(tmp_path, spec, match="stride,cadence,amplitude")
+    assert again is not None and again.summary() == r.summary

@@ -48,16 +48,18 @@ from slip_env.measure import SPEED_TOL_MPS
 
 from .cli import main
 from .run import BACKENDS, GridRun, ShardTask, check_backend, default_workers, run_grid, run_shard
-from .select import (REDUCER_COLUMNS, BestMatch, GridReducer, GridSummary, MatchTarget, Table4Comparison, best_match,
+from .select import (REDUCER_COLUMNS, reducer_columns, BestMatch, GridReducer, GridSummary, MatchTarget, Table4Comparison, best_match,
                      match_target, nearest_table4, speed_objective, status_counts, summarize_grid, summarize_stored,
                      within_target)
 from .spec import (CODE_FILES, DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GRID_COLUMNS,
-                   WEIGHT_COLUMNS, GridSpec, as_spec, code_fingerprint, combos, grid_axes)
+                   WEIGHT_COLUMNS, WEIGHT_COLUMNS_P, GridSpec, as_spec, code_fingerprint, combos, grid_axes,
+                   grid_columns, weight_columns)
 from .store import (ShardStore, ShardWarning, StoreLockedError, find_complete_grids, grid_dir, grid_store, load_grid,
                     read_complete, stored_wall_s)
 
 __all__ = ["SPEED_TOL_MPS", "main", "BACKENDS", "GridRun", "ShardTask", "check_backend", "default_workers", "run_grid", "run_shard", "BestMatch",
-           "GridSummary", "GridReducer", "REDUCER_COLUMNS", "summarize_stored", "WEIGHT_COLUMNS", "MatchTarget", "Table4Comparison", "best_match", "match_target", "nearest_table4",
+           "GridSummary", "GridReducer", "REDUCER_COLUMNS", "reducer_columns", "summarize_stored", "WEIGHT_COLUMNS", "WEIGHT_COLUMNS_P",
+           "grid_columns", "weight_columns", "MatchTarget", "Table4Comparison", "best_match", "match_target", "nearest_table4",
            "speed_objective", "status_counts", "summarize_grid", "within_target", "CODE_FILES", "DEFAULT_E_SPAN_J",
            "DEFAULT_E_STEP_J", "DEFAULT_SHARD_RUNS", "DEFAULT_W_STEP", "GRID_COLUMNS", "GridSpec", "as_spec",
            "code_fingerprint", "combos", "grid_axes", "ShardStore", "ShardWarning", "StoreLockedError", "find_complete_grids",

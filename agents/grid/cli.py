@@ -49,6 +49,8 @@ class GridArgs:
     speed_tol: float = setting(SPEED_TOL_MPS, "speed objective in m/s")
     progress: bool = setting(True, "progress bar", negate="--no-progress")
     json: str | None = setting(None, "also write the summary (counts, best match) to this JSON file")
+    match: str = setting("stride,cadence", "what the best match matches: stride,cadence (the paper's criterion) or "
+                                           "stride,cadence,amplitude", choices=("stride,cadence", "stride,cadence,amplitude"))
 
 
 def build_parser() -> Parser:
@@ -67,7 +69,7 @@ def print_summary(s: GridSummary, wall_s: float, root: object) -> None:
     if b is None:
         print(f"best match: none ({s.best_error})")
         return
-    print(f"best match (run {b.run}): w = ({b.w_k:g}, {b.w_theta:g}, {b.w_f:g}), "
+    print(f"best match (run {b.run}): w = ({', '.join(f'{w:g}' for w in b.weights)}), "
           f"E_ref = {b.e_ref_j:g} J -> stride {b.stride_m:.4f} m, cadence {b.cadence_hz:.4f} steps/s, "
           f"speed {b.speed_mps:.4f} m/s, amplitude {b.amplitude_mm:.1f} mm, settling {b.settling_time_s:.1f} s")
     print(f"vs experiment (Table 5): stride error {b.stride_error_m * 1e3:+.2f} mm, cadence error "
@@ -120,7 +122,7 @@ def run_command(argv: Sequence[str] | None) -> int:
     try:
         with _store_reports_one_line():
             result = run_grid(spec, args.out, workers=args.workers, backend=args.backend, address=args.address,
-                              progress=args.progress, speed_tol_mps=args.speed_tol)
+                              progress=args.progress, speed_tol_mps=args.speed_tol, match=args.match)
     except KeyboardInterrupt:
         n = len(grid_store(spec, args.out).finished(verify=False))
         print(f"interrupted: {n} of {spec.n_shards} shards are stored in {root}; run the same command to resume",

@@ -27,13 +27,13 @@ import slip_env
 from slip_env.checks import check_choice, check_int
 from slip_env.cli.common import one_line
 from slip_env.files import atomic_write_json
-from slip_env.measure import SPEED_TOL_MPS
+from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS
 from slip_env.model.options import STATUS_NAMES, ModelOptions
 from slip_env.model.participants import Participant
 from slip_env.simulate import simulate_batch
 
-from .select import REDUCER_COLUMNS, BestMatch, GridReducer, GridSummary
-from .spec import GRID_COLUMNS, WEIGHT_COLUMNS, GridSpec, as_spec, code_fingerprint, combos
+from .select import BestMatch, GridReducer, GridSummary, reducer_columns
+from .spec import GridSpec, as_spec, code_fingerprint, combos, grid_columns, weight_columns
 from .store import ShardWarning, grid_store, load_grid
 
 BACKENDS = ("local", "ray")
@@ -83,12 +83,14 @@ def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
                                 f"{Path(slip_env.__file__).parent}) differs from the driver's ({task.code}); "
                                 "install the same sliprun on every node")
     t0 = time.perf_counter()
-    run, weights, e_ref = combos(np.asarray(task.w_values), np.asarray(task.e_values), task.start, task.stop)
+    wcols = weight_columns(task.options)
+    run, weights, e_ref = combos(np.asarray(task.w_values), np.asarray(task.e_values), task.start, task.stop,
+                                 len(wcols))
     out = simulate_batch(task.participant, weights, e_ref, duration_s=task.duration_s, options=task.options, threads=1)
     status = pd.Categorical(out["status_name"], categories=list(STATUS_NAMES))
     cols = {
         "run": run,
-        **{c: weights[:, j] for j, c in enumerate(WEIGHT_COLUMNS)}, "e_ref_j": e_ref,
+        **{c: weights[:, j] for j, c in enumerate(wcols)}, "e_ref_j": e_ref,
         "status": pa.DictionaryArray.from_arrays(pa.array(status.codes.astype(np.int8)),
                                                  pa.array(list(STATUS_NAMES))),
         "stride_m": out["stride_m"], "stride_sd_m": out["stride_sd_m"],
@@ -98,7 +100,7 @@ def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
         "settling_time_s": out["settling_time_s"], "settled": out["settled"] > 0.5,
         "n_steps": out["n_steps"].astype(np.int32),
     }
-    table = pa.table({name: cols[name] for name in GRID_COLUMNS})
+    table = pa.table({name: cols[name] for name in grid_columns(wcols)})
     return task.index, table, time.perf_counter() - t0
 
 
@@ -441,7 +443,7 @@ class GridRun:
 
 def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | Path = "grid_out", *spec_args: Any,
              workers: int | None = None, backend: str = "local", address: str | None = None, progress: bool = True,
-             speed_tol_mps: float = SPEED_TOL_MPS, **spec_kwargs: Any) -> GridRun:
+             speed_tol_mps: float = SPEED_TOL_MPS, match: Any = DEFAULT_MATCH, **spec_kwargs: Any) -> GridRun:
     """Run (or resume) a grid; returns its :class:`GridRun` (summary and best match).
 
     Memory is flat in the grid's size: the driver writes each shard as it arrives and keeps only
@@ -460,6 +462,11 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
         address: Ray cluster address for ``backend="ray"`` (default: start a local Ray on loopback).
         progress: show a tqdm progress bar (runs, with ETA) on stderr.
         speed_tol_mps: the speed objective of the summary's best match, [0, 10] m/s.
+        match: what the best match matches (:func:`slip_env.measure.check_match`): stride and
+            cadence, or the amplitude too.
+
+    A grid whose ``options`` turn the fourth tactic on (``potential_tactic``) has a fifth axis,
+    ``w_p``, on the same weight values (``spec.weight_columns``), through the same store and resume.
 
     Interrupting (Ctrl-C, SIGTERM) raises ``KeyboardInterrupt`` after the workers are
     stopped; every shard finished before that is on disk and is not recomputed on restart.
@@ -470,7 +477,8 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
     """
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
     workers = check_backend(backend, workers, address)
-    reducer = GridReducer(spec.participant, speed_tol_mps)
+    reducer = GridReducer(spec.participant, speed_tol_mps, match=match)
+    red_cols = reducer_columns(spec.weight_columns)
     root = spec.root(out_dir)
     store = grid_store(spec, out_dir)
     with _sigterm_as_interrupt(), store:
@@ -498,7 +506,7 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
                     for i, table, wall, cpu, node in it:
                         store.write(i, table)
                         n_new += 1
-                        reducer.update(table.select(list(REDUCER_COLUMNS)))
+                        reducer.update(table.select(list(red_cols)))
                         where = {} if node is None else {"node": node}
                         log.write(json.dumps({**session, "shard": i, "rows": table.num_rows,
                                               "steps": int(np.sum(table.column("n_steps").to_numpy())),
@@ -510,7 +518,7 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
         finally:
             if bar is not None:
                 bar.close()
-        for _, table in store.iter_tables(sorted(done), columns=REDUCER_COLUMNS):  # stored before: one at a time
+        for _, table in store.iter_tables(sorted(done), columns=red_cols):  # stored before: one at a time
             reducer.update(table)
         if reducer.n_runs != spec.n_runs:  # pragma: no cover (every shard is either done or computed)
             raise RuntimeError(f"{root}: {reducer.n_runs} runs summarized, expected {spec.n_runs}")

@@ -11,16 +11,40 @@ import numpy as np
 import pandas as pd
 
 from slip_env.checks import check_range
-from slip_env.measure import (CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M, match_error, speed_ok,
-                              within_tolerance)
+from slip_env.measure import (CADENCE_TOL_HZ, DEFAULT_MATCH, SPEED_TOL_MPS, STRIDE_TOL_M,
+                              check_match, match_error, speed_ok, within_tolerance)
 from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant, get_participant
 from slip_env.records import Record
 
-from .spec import WEIGHT_COLUMNS
+from .spec import WEIGHT_COLUMNS, WEIGHT_COLUMNS_P
 
 RANGE_COLUMNS = (*WEIGHT_COLUMNS, "e_ref_j")
-"""The columns whose ranges over the runs within the target a summary gives."""
+"""The columns whose ranges over the runs within the target a summary gives (and ``w_p`` in a
+four-tactic grid: :func:`range_columns`)."""
+
+
+def weight_columns_of(table: Any) -> tuple[str, ...]:
+    """The weight columns a grid table (DataFrame, row or pyarrow Table) has: w_k, w_theta, w_f,
+    and w_p if it is a four-tactic grid's."""
+    names = table.index if isinstance(table, pd.Series) else getattr(table, "column_names", None)
+    names = list(table.columns) if names is None else list(names)
+    return WEIGHT_COLUMNS_P if "w_p" in names else WEIGHT_COLUMNS
+
+
+def range_columns(table: Any) -> tuple[str, ...]:
+    return (*weight_columns_of(table), "e_ref_j")
+
+
+def _match_errors(cand: pd.DataFrame, tgt: "MatchTarget", match: tuple[str, ...]) -> np.ndarray:
+    """:func:`slip_env.measure.match_error` of the rows: stride and cadence, and the amplitude when
+    ``match`` has it."""
+    if "amplitude" in match:
+        if tgt.amplitude_mm is None:
+            raise ValueError("match has amplitude, but the target has no amplitude")
+        return match_error(cand["stride_m"].to_numpy(), cand["cadence_hz"].to_numpy(), tgt.stride_m, tgt.cadence_hz,
+                           cand["amplitude_mm"].to_numpy() * 1e-3, tgt.amplitude_mm * 1e-3)
+    return match_error(cand["stride_m"].to_numpy(), cand["cadence_hz"].to_numpy(), tgt.stride_m, tgt.cadence_hz)
 
 
 @dataclass(frozen=True)
@@ -38,7 +62,7 @@ class BestMatch(Record):
     """The best run of a grid (errors = simulation - experiment) and the counts behind it."""
 
     run: int
-    weights: tuple[float, float, float]
+    weights: tuple[float, ...]
     e_ref_j: float
     status: str
     stride_m: float
@@ -150,7 +174,7 @@ def speed_objective(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = S
 
 
 def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: float = SPEED_TOL_MPS,
-               require_settled: bool = True) -> BestMatch:
+               require_settled: bool = True, match: Any = DEFAULT_MATCH) -> BestMatch:
     """The grid's best match to the experiment (the paper's Table 4 choice, section 3.2.3).
 
     Criterion (docs/GRID.md):
@@ -159,7 +183,8 @@ def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: flo
        ``settled`` (steady state reached within the run, ``slip_env.model.kernel.summarize``) and
        ``|speed_mps - v_ref| <= speed_tol_mps`` (default 0.002 m/s; mean over the last 20 s);
     2. among those, the smallest :func:`slip_env.measure.match_error`, i.e. the root of the summed
-       squared *relative* errors of stride and cadence against the experimental means (Table 5);
+       squared *relative* errors of stride and cadence against the experimental means (Table 5),
+       and of the amplitude when ``match`` has it (``train.py --match stride,cadence,amplitude``);
        ties go to the lowest run index.
 
     Raises ``ValueError`` if no run meets the speed objective.
@@ -171,7 +196,7 @@ def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: flo
     if not feasible.any():
         raise ValueError(_no_feasible_message(tgt, tol, require_settled, len(df), int(ok.sum())))
     cand = df[feasible]
-    err = match_error(cand["stride_m"].to_numpy(), cand["cadence_hz"].to_numpy(), tgt.stride_m, tgt.cadence_hz)
+    err = _match_errors(cand, tgt, check_match(match))
     order = np.lexsort((cand["run"].to_numpy() if "run" in cand else np.arange(len(cand)), err))
     row = cand.iloc[order[0]]
     run = int(row["run"]) if "run" in row else int(cand.index[order[0]])
@@ -188,7 +213,7 @@ def _best_record(row: pd.Series, run: int, err: float, tgt: MatchTarget, tol: fl
                  n_runs: int, n_ok: int, n_speed_ok: int) -> BestMatch:
     """The :class:`BestMatch` of the chosen ``row`` (a grid row) and the counts behind it."""
     return BestMatch(
-        run=run, weights=tuple(float(row[c]) for c in WEIGHT_COLUMNS), e_ref_j=float(row["e_ref_j"]),
+        run=run, weights=tuple(float(row[c]) for c in weight_columns_of(row)), e_ref_j=float(row["e_ref_j"]),
         status=str(row["status"]), stride_m=float(row["stride_m"]), cadence_hz=float(row["cadence_hz"]),
         speed_mps=float(row["speed_mps"]), amplitude_mm=float(row["amplitude_mm"]),
         settling_time_s=float(row["settling_time_s"]), settled=bool(row["settled"]),
@@ -211,7 +236,7 @@ def nearest_table4(best: Mapping[str, Any], participant: str | Participant) -> T
     above = float(best["e_ref_j"]) - p.e_min_j
     rows = []
     for name, q in PARTICIPANTS.items():
-        dw = np.subtract(best["weights"], q.table4_weights)
+        dw = np.subtract(best["weights"][:3], q.table4_weights)  # (a four-tactic grid's w_p has no Table 4 value)
         rows.append(Table4Row(participant=name, table4_weights=q.table4_weights, table4_e_ref_j=q.table4_e_ref_j,
                               table4_e_above_min_j=q.table4_e_ref_j - q.e_min_j,
                               weight_diff=[round(float(x), 6) for x in dw],
@@ -246,7 +271,7 @@ def summarize_grid(df: pd.DataFrame, participant: str | Participant,
     ranges = None
     if hit.any():
         sub = df[hit]
-        ranges = {c: [float(sub[c].min()), float(sub[c].max())] for c in RANGE_COLUMNS}
+        ranges = {c: [float(sub[c].min()), float(sub[c].max())] for c in range_columns(df)}
     t4 = df[_table4_mask(df, p)]
     t4_run = None
     if len(t4):
@@ -256,10 +281,13 @@ def summarize_grid(df: pd.DataFrame, participant: str | Participant,
 
 
 def _table4_mask(df: pd.DataFrame, p: Participant) -> np.ndarray:
-    """The runs at the participant's own Table 4 setting (weights and E_ref)."""
+    """The runs at the participant's own Table 4 setting (weights and E_ref); in a four-tactic grid
+    with w_p = 0 (K_p = 0: T_p does nothing, the three tactics' run)."""
     m = np.isclose(df["e_ref_j"], p.table4_e_ref_j)
     for c, w in zip(WEIGHT_COLUMNS, p.table4_weights, strict=True):
         m &= np.isclose(df[c], w)
+    if "w_p" in df:
+        m &= df["w_p"].to_numpy() == 0.0
     return np.asarray(m)
 
 
@@ -269,9 +297,14 @@ def _table4_run(r: pd.Series) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- incremental
-REDUCER_COLUMNS = ("run", *WEIGHT_COLUMNS, "e_ref_j", "status", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm",
-                   "settling_time_s", "settled", "n_steps")
-"""The columns :class:`GridReducer` reads (the SDs are not needed)."""
+def reducer_columns(weights: tuple[str, ...] = WEIGHT_COLUMNS) -> tuple[str, ...]:
+    """The columns :class:`GridReducer` reads from a grid with these weight columns."""
+    return ("run", *weights, "e_ref_j", "status", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm",
+            "settling_time_s", "settled", "n_steps")
+
+
+REDUCER_COLUMNS = reducer_columns(WEIGHT_COLUMNS)
+"""The columns :class:`GridReducer` reads (the SDs are not needed) of a three-tactic grid."""
 
 
 class GridReducer:
@@ -289,8 +322,9 @@ class GridReducer:
     """
 
     def __init__(self, participant: str | Participant, speed_tol_mps: float = SPEED_TOL_MPS,
-                 require_settled: bool = True, targets: Any = None):
+                 require_settled: bool = True, targets: Any = None, match: Any = DEFAULT_MATCH):
         self.participant = get_participant(participant)
+        self.match = check_match(match)
         self.target = match_target(self.participant if targets is None else targets)
         self.speed_tol_mps = check_range("speed_tol_mps", speed_tol_mps, 0.0, 10.0, True, True)
         self.require_settled = bool(require_settled)
@@ -317,8 +351,7 @@ class GridReducer:
         self.n_speed_ok += int(feasible.sum())
         if feasible.any():
             cand = df[feasible]
-            err = match_error(cand["stride_m"].to_numpy(), cand["cadence_hz"].to_numpy(), tgt.stride_m,
-                              tgt.cadence_hz)
+            err = _match_errors(cand, tgt, self.match)
             k = int(np.lexsort((cand["run"].to_numpy(), err))[0])
             e = float(err[k])
             key = (bool(np.isnan(e)), 0.0 if np.isnan(e) else e, int(cand["run"].iloc[k]))
@@ -328,7 +361,7 @@ class GridReducer:
         if hit.any():
             self.n_within_target += int(hit.sum())
             sub = df[hit]
-            for c in RANGE_COLUMNS:
+            for c in range_columns(df):
                 lo, hi = float(sub[c].min()), float(sub[c].max())
                 old = self._ranges.get(c)
                 self._ranges[c] = [lo, hi] if old is None else [float(np.fmin(old[0], lo)), float(np.fmax(old[1], hi))]
@@ -357,13 +390,14 @@ class GridReducer:
             best = self.best()
         except ValueError as e:
             return GridSummary(**base, best=None, best_error=str(e))
-        ranges = {c: list(self._ranges[c]) for c in RANGE_COLUMNS} if self.n_within_target else None
+        ranges = {c: list(v) for c, v in self._ranges.items()} if self.n_within_target else None
         return GridSummary(**base, best=best, table4=nearest_table4(best, p), n_within_target=self.n_within_target,
                            within_target_ranges=ranges, table4_run=None if self._t4 is None else dict(self._t4[1]))
 
 
 def summarize_stored(out_dir: Any, spec_or_participant: Any, *spec_args: Any, speed_tol_mps: float = SPEED_TOL_MPS,
-                     require_settled: bool = True, targets: Any = None, **spec_kwargs: Any) -> GridReducer | None:
+                     require_settled: bool = True, targets: Any = None, match: Any = DEFAULT_MATCH,
+                     **spec_kwargs: Any) -> GridReducer | None:
     """The :class:`GridReducer` of a stored grid, read shard by shard (only
     :data:`REDUCER_COLUMNS`), or None unless every shard is finished (checksums verified, as
     :func:`agents.grid.load_grid`). ``.summary()`` and ``.best()`` then give what
@@ -372,10 +406,10 @@ def summarize_stored(out_dir: Any, spec_or_participant: Any, *spec_args: Any, sp
     from .store import grid_store
 
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
-    red = GridReducer(spec.participant, speed_tol_mps, require_settled, targets)
+    red = GridReducer(spec.participant, speed_tol_mps, require_settled, targets, match)
     store = grid_store(spec, out_dir)
     if not store.manifest_path.exists() or len(store.finished()) != spec.n_shards:
         return None
-    for _, table in store.iter_tables(columns=REDUCER_COLUMNS):
+    for _, table in store.iter_tables(columns=reducer_columns(spec.weight_columns)):
         red.update(table)
     return red

@@ -32,15 +32,31 @@ MAX_RUNS = 10**10
 SCHEMA_VERSION = 1
 
 WEIGHT_COLUMNS = ("w_k", "w_theta", "w_f")
-"""The tactic weights, one grid axis each (all on the same ``w_values``), in run order. Code that
-handles a grid's weights takes them from here, not from a literal list of three."""
+"""The tactic weights of the paper's grid, one grid axis each (all on the same ``w_values``), in run
+order. Code that handles a grid's weights takes them from :func:`weight_columns` (or a spec's
+``weight_columns``), not from a literal list of three."""
 
-GRID_COLUMNS = ("run", *WEIGHT_COLUMNS, "e_ref_j", "status", "stride_m", "stride_sd_m",
-                "cadence_hz", "cadence_sd_hz", "speed_mps", "speed_sd_mps", "amplitude_mm",
-                "amplitude_sd_mm", "settling_time_s", "settled", "n_steps")
-"""Columns of a grid table. Units: weights dimensionless, J, m, steps/s (``cadence_hz``), m/s,
-mm, s; ``status`` is one of ``slip_env.model.options.STATUS_NAMES``; ``n_steps`` counts the simulated
-steps of the run (its cost). Means/SDs are over the last ``window_s`` (20 s) of the run."""
+WEIGHT_COLUMNS_P = (*WEIGHT_COLUMNS, "w_p")
+"""The weights of a four-tactic grid (``options.potential_tactic`` on): the paper's three, then w_p."""
+
+
+def weight_columns(options: ModelOptions = DEFAULT_OPTIONS) -> tuple[str, ...]:
+    """The weight columns of a grid with these options: :data:`WEIGHT_COLUMNS`, or
+    :data:`WEIGHT_COLUMNS_P` with the fourth tactic."""
+    return WEIGHT_COLUMNS_P if options.n_tactics == 4 else WEIGHT_COLUMNS
+
+
+def grid_columns(weights: tuple[str, ...] = WEIGHT_COLUMNS) -> tuple[str, ...]:
+    """The columns of a grid table whose weight columns are ``weights``."""
+    return ("run", *weights, "e_ref_j", "status", "stride_m", "stride_sd_m", "cadence_hz", "cadence_sd_hz",
+            "speed_mps", "speed_sd_mps", "amplitude_mm", "amplitude_sd_mm", "settling_time_s", "settled", "n_steps")
+
+
+GRID_COLUMNS = grid_columns(WEIGHT_COLUMNS)
+"""Columns of a (three-tactic) grid table; a four-tactic grid has ``w_p`` after ``w_f``. Units:
+weights dimensionless, J, m, steps/s (``cadence_hz``), m/s, mm, s; ``status`` is one of
+``slip_env.model.options.STATUS_NAMES``; ``n_steps`` counts the simulated steps of the run (its
+cost). Means/SDs are over the last ``window_s`` (20 s) of the run."""
 
 
 # --------------------------------------------------------------------------- axes
@@ -56,7 +72,7 @@ def _count(span: float, step: float) -> int:
 
 
 def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_step: float = DEFAULT_E_STEP_J,
-              e_span: float = DEFAULT_E_SPAN_J) -> tuple[np.ndarray, np.ndarray]:
+              e_span: float = DEFAULT_E_SPAN_J, n_weights: int = len(WEIGHT_COLUMNS)) -> tuple[np.ndarray, np.ndarray]:
     """The grid's axes: ``(w_values, e_values)``.
 
     ``w_values`` = 0, w_step, ... up to 2.0 (section 3.2.3; the same axis for w_k, w_theta and
@@ -72,7 +88,7 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
     w_step, e_step, e_span = _check_steps(w_step, e_step, e_span)
     n_w = _count(W_MAX, w_step)
     n_e = _count(e_span, e_step)
-    k = len(WEIGHT_COLUMNS)
+    k = n_weights
     if n_w**k * n_e > MAX_RUNS:
         raise ValueError(f"grid of {n_w}^{k} x {n_e} = {n_w**k * n_e:,} runs is too large (max {MAX_RUNS:,}); "
                          "increase w_step or e_step")
@@ -123,13 +139,23 @@ class GridSpec:
         if not isinstance(options, ModelOptions):
             raise ValueError(f"options must be a slip_env.model.options.ModelOptions, got {type(options).__name__}")
         shard_runs = check_int("shard_runs", shard_runs, 1, 10**7)
-        w, e = grid_axes(p, w_step, e_step, e_span)
+        w, e = grid_axes(p, w_step, e_step, e_span, len(weight_columns(options)))
         return cls(p, w_step, e_step, e_span, duration_s, options, int(shard_runs), w, e)
 
     @property
+    def weight_columns(self) -> tuple[str, ...]:
+        """The grid's weight axes: w_k, w_theta, w_f (and w_p with the fourth tactic)."""
+        return weight_columns(self.options)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The columns of the grid's tables (:func:`grid_columns`)."""
+        return grid_columns(self.weight_columns)
+
+    @property
     def shape(self) -> tuple[int, ...]:
-        """``(n_w, ..., n_w, n_e)``: one axis per :data:`WEIGHT_COLUMNS`, then E_ref."""
-        return (len(self.w_values),) * len(WEIGHT_COLUMNS) + (len(self.e_values),)
+        """``(n_w, ..., n_w, n_e)``: one axis per weight column, then E_ref."""
+        return (len(self.w_values),) * len(self.weight_columns) + (len(self.e_values),)
 
     @property
     def n_runs(self) -> int:
@@ -176,23 +202,23 @@ class GridSpec:
             **self.signature(),
             "participant_name": self.participant.name,
             "e_min_j": self.participant.e_min_j,
-            "shape": dict(zip((*WEIGHT_COLUMNS, "e_ref_j"), self.shape)),
+            "shape": dict(zip((*self.weight_columns, "e_ref_j"), self.shape)),
             "w_values": self.w_values.tolist(),
             "e_values_j": [float(self.e_values[0]), float(self.e_values[-1])],
             "n_runs": self.n_runs, "n_shards": self.n_shards,
-            "order": _order_text(),
-            "columns": list(GRID_COLUMNS),
+            "order": _order_text(self.weight_columns),
+            "columns": list(self.columns),
         }
 
 
-def _order_text() -> str:
+def _order_text(weights: tuple[str, ...] = WEIGHT_COLUMNS) -> str:
     """The manifest's description of the run order (for the three weights: "C order over (w_k,
     w_theta, w_f, e_ref_j); run = ((i_k*n_w + i_theta)*n_w + i_f)*n_e + i_e")."""
-    idx = [f"i_{c[2:]}" for c in WEIGHT_COLUMNS]
+    idx = [f"i_{c[2:]}" for c in weights]
     expr = idx[0]
     for i in idx[1:]:
         expr = f"({expr}*n_w + {i})"
-    return f"C order over ({', '.join((*WEIGHT_COLUMNS, 'e_ref_j'))}); run = {expr}*n_e + i_e"
+    return f"C order over ({', '.join((*weights, 'e_ref_j'))}); run = {expr}*n_e + i_e"
 
 
 def participant_dir(out_dir: str | Path, participant: Participant) -> Path:
@@ -202,11 +228,12 @@ def participant_dir(out_dir: str | Path, participant: Participant) -> Path:
     return Path(out_dir) / check_name("participant name", participant.name)
 
 
-def combos(w_values: np.ndarray, e_values: np.ndarray, start: int, stop: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Runs ``start..stop-1`` of the grid: ``(run index, weights (n, len(WEIGHT_COLUMNS)), e_ref_j (n,))``."""
+def combos(w_values: np.ndarray, e_values: np.ndarray, start: int, stop: int,
+           n_weights: int = len(WEIGHT_COLUMNS)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Runs ``start..stop-1`` of the grid: ``(run index, weights (n, n_weights), e_ref_j (n,))``."""
     n_w, n_e = len(w_values), len(e_values)
     run = np.arange(start, stop, dtype=np.int64)
-    *i_w, i_e = np.unravel_index(run, (n_w,) * len(WEIGHT_COLUMNS) + (n_e,))
+    *i_w, i_e = np.unravel_index(run, (n_w,) * n_weights + (n_e,))
     weights = np.stack([w_values[i] for i in i_w], axis=1)
     return run, weights, e_values[i_e]
 

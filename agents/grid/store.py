@@ -488,12 +488,13 @@ def _smallest(tables: list[pa.Table], pos: list[np.ndarray], keys: list[np.ndarr
 
 
 # --------------------------------------------------------------------------- a grid's store
-def grid_table_check(shard_runs: int) -> TableCheck:
+def grid_table_check(shard_runs: int, columns: tuple[str, ...] = GRID_COLUMNS) -> TableCheck:
     """The check of a grid shard's table when no checksum vouches for it: the columns are
-    :data:`GRID_COLUMNS` and shard ``i`` holds runs ``i * shard_runs, ...`` in order."""
+    ``columns`` (:data:`GRID_COLUMNS`, or a four-tactic grid's) and shard ``i`` holds runs
+    ``i * shard_runs, ...`` in order."""
     def check(i: int, table: pa.Table) -> str | None:
-        if table.column_names != list(GRID_COLUMNS):
-            return f"has columns {table.column_names}, expected {list(GRID_COLUMNS)}"
+        if table.column_names != list(columns):
+            return f"has columns {table.column_names}, expected {list(columns)}"
         start = i * shard_runs
         if not np.array_equal(table.column("run").to_numpy(), np.arange(start, start + table.num_rows)):
             return f"does not hold runs {start}..{start + table.num_rows - 1} in order"
@@ -504,14 +505,14 @@ def grid_table_check(shard_runs: int) -> TableCheck:
 
 def grid_store(spec: GridSpec, out_dir: str | Path) -> ShardStore:
     """The :class:`ShardStore` of a grid."""
-    return ShardStore(spec.root(out_dir), spec.n_shards, spec.rows_of, grid_table_check(spec.shard_runs))
+    return ShardStore(spec.root(out_dir), spec.n_shards, spec.rows_of, grid_table_check(spec.shard_runs, spec.columns))
 
 
 def _manifest_store(root: str | Path, m: Mapping[str, Any]) -> ShardStore:
     """The :class:`ShardStore` of the grid a manifest describes."""
     runs, shard_runs = int(m["n_runs"]), int(m["shard_runs"])
     return ShardStore(root, int(m["n_shards"]), lambda i: min(shard_runs, runs - i * shard_runs),
-                      grid_table_check(shard_runs))
+                      grid_table_check(shard_runs, tuple(m.get("columns", GRID_COLUMNS))))
 
 
 def grid_dir(out_dir: str | Path, spec_or_participant: Any, *spec_args: Any, **spec_kwargs: Any) -> Path:
