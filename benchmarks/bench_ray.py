@@ -72,9 +72,10 @@ class Phase:
 
 
 def grid_args(spec: GridSpec, out: Path) -> list[str]:
+    four = ["--potential-tactic", spec.options.potential_tactic] if spec.options.n_tactics == 4 else []
     return ["--participant", spec.participant.name, "--w-step", f"{spec.w_step:g}", "--e-step", f"{spec.e_step:g}",
             "--e-span", f"{spec.e_span:g}", "--duration", f"{spec.duration_s:g}", "--shard-runs", str(spec.shard_runs),
-            "--out", str(out), "--no-progress"]
+            "--out", str(out), "--no-progress", *four]
 
 
 def driver(spec: GridSpec, out: Path, address: str | None, env: dict[str, str] | None = None) -> subprocess.Popen:

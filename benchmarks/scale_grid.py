@@ -203,20 +203,25 @@ def grid_time(participant: str = "P1", fraction: float = 1.0, workers: int = 2,
 
 
 def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.0, e_span: float = 300.0,
-                shard_runs: int = DEFAULT_SHARD_RUNS, repeats: int = 3, duration_s: float = 60.0) -> dict[str, Any]:
+                shard_runs: int = DEFAULT_SHARD_RUNS, repeats: int = 3, duration_s: float = 60.0,
+                options: Any = None, check_local: bool = True) -> dict[str, Any]:
     """The grid on 1 and on 2 emulated Ray nodes (1 CPU each), alternated 1, 2, 2, 1, ...,
     ``repeats`` times each; medians of the wall times and their ratio. Every run must store the
-    local backend's shards byte for byte (else RuntimeError)."""
+    local backend's shards byte for byte (else RuntimeError; ``check_local=False``: the first Ray
+    run's shards are the reference instead of a local run's). ``options``: the grid's model options
+    (e.g. the fourth tactic's)."""
     import bench_ray
     from ray_cluster import EmulatedCluster
+    from slip_env.model.options import DEFAULT_OPTIONS
 
-    spec = GridSpec.build(participant, w_step, e_step, e_span, duration_s, shard_runs=shard_runs)
+    spec = GridSpec.build(participant, w_step, e_step, e_span, duration_s, shard_runs=shard_runs,
+                          options=DEFAULT_OPTIONS if options is None else options)
     root = Path(tempfile.mkdtemp(prefix="ray_speedup_"))
     walls: dict[int, list[float]] = {1: [], 2: []}
     phases = []
     try:
-        ref_phase = bench_ray.run_phase(spec, root / "local", None, None, "local, 2 workers")
-        ref = bench_ray.checksums(spec, root / "local")
+        ref_phase = bench_ray.run_phase(spec, root / "local", None, None, "local, 2 workers") if check_local else None
+        ref = bench_ray.checksums(spec, root / "local") if check_local else None
         with EmulatedCluster(root / "cluster", cpus=1) as cluster:
             for r in range(repeats):
                 for n_nodes in ((1, 2) if r % 2 == 0 else (2, 1)):
@@ -224,6 +229,8 @@ def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.
                     st0 = _proc_stat()
                     p = bench_ray.run_phase(spec, root / f"n{n_nodes}_{r}", cluster.address, ref,
                                             f"{n_nodes} node(s), run {r + 1}")
+                    if ref is None:
+                        ref = bench_ray.checksums(spec, root / f"n{n_nodes}_{r}")
                     busy = _busy_cores(st0, _proc_stat())
                     if extra is not None:
                         extra.stop()
@@ -239,9 +246,10 @@ def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.
     one, two = statistics.median(walls[1]), statistics.median(walls[2])
     cores = {n: statistics.median([p["shard_cores"] for p in phases if p["nodes"] == n]) for n in (1, 2)}
     return {"runs": spec.n_runs, "shards": spec.n_shards, "shard_runs": shard_runs, "repeats": repeats,
-            "local_2_workers_s": ref_phase.wall_s, "one_node_s": walls[1], "two_nodes_s": walls[2],
+            "local_2_workers_s": None if ref_phase is None else ref_phase.wall_s, "one_node_s": walls[1],
+            "two_nodes_s": walls[2],
             "one_node_median_s": one, "two_nodes_median_s": two, "speedup": round(one / two, 3),
-            "shard_cores_median": cores, "cpu_ratio": round(cores[2] / cores[1], 3),
+            "shard_cores_median": cores, "cpu_ratio": round(cores[2] / cores[1], 3) if cores[1] > 0 else None,
             "phases": phases}
 
 
