@@ -44,14 +44,13 @@ def perturbed_runners(n: int = 12, seed: int = 2025) -> list:
     whose three-tactic Table 4 run falls is redrawn."""
     from slip_env import simulate
     from slip_env.model.participants import get_participant
+    from sweep_online import perturbed_body
 
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n:
         b = get_participant(BASES[len(out) % 4])
-        q = b.replace(mass_kg=b.mass_kg * rng.uniform(0.9, 1.1), k_n_per_m=b.k_n_per_m * rng.uniform(0.85, 1.15),
-                      c_ns_per_m=b.c_ns_per_m * rng.uniform(0.7, 1.3), l0_m=b.l0_m * rng.uniform(0.97, 1.03))
-        q = q.replace(e_min_j=q.e_min_formula_j())
+        q = perturbed_body(b, rng)
         if simulate(q).status != "ok":
             continue
         out.append(dataclasses.replace(q, name=f"{b.name}-perturbed{len(out)}", experiment=b.experiment))

@@ -21,6 +21,7 @@ import argparse
 import dataclasses
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,15 +37,21 @@ from slip_env.simulate import simulate  # noqa: E402
 BASES = ("P1", "P2", "P3", "P4")
 
 
+def perturbed_body(b: Any, rng: np.random.Generator) -> Any:
+    """``b`` with m +-10 %, k +-15 %, c +-30 % and L0 +-3 % (uniform draws of ``rng``, in that
+    order) and E_min from the formula (section 3.2.3)."""
+    q = b.replace(mass_kg=b.mass_kg * rng.uniform(0.9, 1.1), k_n_per_m=b.k_n_per_m * rng.uniform(0.85, 1.15),
+                  c_ns_per_m=b.c_ns_per_m * rng.uniform(0.7, 1.3), l0_m=b.l0_m * rng.uniform(0.97, 1.03))
+    return q.replace(e_min_j=q.e_min_formula_j())
+
+
 def held_out_runners(n: int, seed: int) -> list:
     """``n`` perturbed runners around P1-P4 (cycled), each with a feasible target."""
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n:
         b = get_participant(BASES[len(out) % 4])
-        q = b.replace(mass_kg=b.mass_kg * rng.uniform(0.9, 1.1), k_n_per_m=b.k_n_per_m * rng.uniform(0.85, 1.15),
-                      c_ns_per_m=b.c_ns_per_m * rng.uniform(0.7, 1.3), l0_m=b.l0_m * rng.uniform(0.97, 1.03))
-        q = q.replace(e_min_j=q.e_min_formula_j())
+        q = perturbed_body(b, rng)
         s = simulate(q, weights=(1.0, 1.0, 1.0), e_ref_j=q.e_min_j + rng.uniform(20.0, 80.0)).summary
         if s.status != "ok" or not np.isfinite(s.stride_m):
             continue
