@@ -52,6 +52,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "benchmarks")]
 
 from agents.grid import DEFAULT_SHARD_RUNS, WEIGHT_COLUMNS, GridSpec  # noqa: E402
+from bench_grid import _proc_stat  # noqa: E402  ((busy, total) jiffies of /proc/stat)
 
 _CHILD = r"""
 import json, resource, runpy, sys, time
@@ -251,16 +252,6 @@ def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.
             "one_node_median_s": one, "two_nodes_median_s": two, "speedup": round(one / two, 3),
             "shard_cores_median": cores, "cpu_ratio": round(cores[2] / cores[1], 3) if cores[1] > 0 else None,
             "phases": phases}
-
-
-def _proc_stat() -> tuple[int, int] | None:
-    """(busy, total) jiffies over all CPUs (/proc/stat), or None."""
-    try:
-        fields = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
-    except (OSError, ValueError):
-        return None
-    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)
-    return sum(fields) - idle, sum(fields)
 
 
 def _busy_cores(a: tuple[int, int] | None, b: tuple[int, int] | None) -> float | None:
