@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ratios", default="0.8,0.9,1.1,1.2")
     ap.add_argument("--duration", type=float, default=60.0)
     a = ap.parse_args(argv)
-    from slip_env import simulate
+    from slip_env.analysis.reproduce import e_ref_for_stride
     from slip_env.model.options import ModelOptions
     from slip_env.model.participants import get_participant
 
@@ -59,38 +59,13 @@ def main(argv: list[str] | None = None) -> int:
         p = get_participant(name)
         t = p.targets()
         for ratio in [float(x) for x in a.ratios.split(",")]:
-            with patched(ratio):
-                def run(e: float):
-                    return simulate(p, p.table4_weights, e, options=o, duration_s=a.duration,
-                                    integrator="reference").summary
-
-                # bracket by 4 J steps from Table 4's E_ref, then bisect to 0.05 J
-                e0 = p.table4_e_ref_j
-                s0 = run(e0)
-                found = None
-                if s0.status == "ok":
-                    d = 4.0 if s0.stride_m < t.stride_m else -4.0
-                    e_prev, e = e0, e0
-                    while abs(e - e0) < 80.0:
-                        e = e_prev + d
-                        s = run(e)
-                        if s.status != "ok":
-                            break
-                        if (s.stride_m - t.stride_m) * d >= 0:
-                            lo, hi = sorted((e_prev, e))
-                            while hi - lo > 0.05:
-                                mid = 0.5 * (lo + hi)
-                                sm = run(mid)
-                                if sm.status != "ok":
-                                    break
-                                lo, hi = (mid, hi) if sm.stride_m < t.stride_m else (lo, mid)
-                            found = (0.5 * (lo + hi), run(0.5 * (lo + hi)))
-                            break
-                        e_prev = e
-            if found is None or found[1].status != "ok":
+            with patched(ratio):  # 4 J steps out from Table 4's E_ref (up to 80 J), bisected to 0.05 J
+                found = e_ref_for_stride(p, p.table4_weights, o, t.stride_m, p.table4_e_ref_j, a.duration,
+                                         half_width_j=80.0, step_j=4.0, tol_j=0.05, integrator="reference")
+            if found is None:
                 print(f"{name:6} {ratio:5.2f}   (no run reaches the stride within Table 4's E_ref +- 80 J)", flush=True)
                 continue
-            e, s = found
+            e, s = found[0], found[1].summary
             print(f"{name:6} {ratio:5.2f} {e:8.2f} {(s.stride_m - t.stride_m) * 1e3:+13.2f} "
                   f"{s.speed_mps - p.v_ref_mps:+9.4f} {s.amplitude_mm - t.amplitude_mm:+10.2f}", flush=True)
     return 0

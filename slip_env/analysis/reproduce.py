@@ -41,14 +41,14 @@ def reproduce_runs(duration_s: float = DEFAULT_DURATION_S, options: ModelOptions
 
 def e_ref_for_stride(p: Any, weights: tuple, options: ModelOptions, stride_m: float, centre_j: float,
                      duration_s: float = DEFAULT_DURATION_S, half_width_j: float = 60.0, step_j: float = 2.0,
-                     tol_j: float = 1e-4) -> tuple[float, Any] | None:
+                     tol_j: float = 1e-4, integrator: str = "fast") -> tuple[float, Any] | None:
     """The simplest tuner of E_ref alone: walk out from ``centre_j`` in ``step_j`` steps until two
     runs that last ``duration_s`` bracket ``stride_m`` (the steady stride grows with E_ref), then
     bisect to ``tol_j``. Returns (E_ref, RunResult), or None if no bracket of ok runs lies within
     ``centre_j +- half_width_j``."""
 
     def run(e: float) -> Any:
-        return simulate(p, weights, e, options=options, duration_s=duration_s)
+        return simulate(p, weights, e, options=options, duration_s=duration_s, integrator=integrator)
 
     r0 = run(centre_j)
     if r0.status != "ok":
