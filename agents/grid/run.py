@@ -104,7 +104,7 @@ def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
     return task.index, table, time.perf_counter() - t0
 
 
-def _timed_shard(task: ShardTask) -> tuple[int, pa.Table, float, float]:
+def timed_shard(task: ShardTask) -> tuple[int, pa.Table, float, float]:
     """:func:`run_shard` plus the CPU seconds this process spent on it (``time.process_time``;
     with one numba thread, less than the wall time when the core was shared with other work)."""
     c0 = time.process_time()
@@ -112,7 +112,7 @@ def _timed_shard(task: ShardTask) -> tuple[int, pa.Table, float, float]:
     return i, table, wall, time.process_time() - c0
 
 
-def _worker_init() -> None:
+def worker_init() -> None:
     # Ctrl-C goes to the whole process group: only the driver handles it (and stops workers).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # If the driver is killed outright (kill -9) nobody terminates the pool: exit as soon as
@@ -158,19 +158,19 @@ keep every worker busy while the driver writes, and a bound on the results waiti
 def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
     if workers == 1 or len(tasks) <= 1:
         for t in tasks:
-            yield (*_timed_shard(t), None)
+            yield (*timed_shard(t), None)
         return
     ctx = mp.get_context("spawn")  # numba's threading layer is not fork-safe
     done: queue.SimpleQueue = queue.SimpleQueue()
     todo = iter(tasks)
-    with ctx.Pool(min(workers, len(tasks)), initializer=_worker_init) as pool:
+    with ctx.Pool(min(workers, len(tasks)), initializer=worker_init) as pool:
         pending = 0
 
         def submit() -> None:
             nonlocal pending
             t = next(todo, None)
             if t is not None:
-                pool.apply_async(_timed_shard, (t,), callback=done.put,
+                pool.apply_async(timed_shard, (t,), callback=done.put,
                                  error_callback=lambda e: done.put(_ShardFailed(e)))
                 pending += 1
 
@@ -278,10 +278,10 @@ def check_ray_address(address: str) -> str:
 
 
 def _ray_shard(task: ShardTask) -> tuple[int, pa.Table, float, float, str]:
-    """:func:`_timed_shard` as a Ray task: also returns the node's IP (for the log)."""
+    """:func:`timed_shard` as a Ray task: also returns the node's IP (for the log)."""
     import ray
 
-    return (*_timed_shard(task), ray.util.get_node_ip_address())
+    return (*timed_shard(task), ray.util.get_node_ip_address())
 
 
 def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) -> Iterator[ShardResult]:

@@ -889,8 +889,8 @@ DEPENDENCY_STAMP = source_stamp(layout, strategy)
 
 
 @njit(cache=True)
-def _dependency_stamp():
+def dependency_stamp():
     return DEPENDENCY_STAMP
 
 
-refresh_stale_cache(_dependency_stamp, globals(), DEPENDENCY_STAMP)
+refresh_stale_cache(dependency_stamp, globals(), DEPENDENCY_STAMP)

@@ -9,10 +9,10 @@ that source file is unchanged. Globals the code reads (the layout constants of
     DEPENDENCY_STAMP = source_stamp(layout, strategy)   # the files its machine code depends on
 
     @njit(cache=True)
-    def _dependency_stamp():
+    def dependency_stamp():
         return DEPENDENCY_STAMP
 
-    refresh_stale_cache(_dependency_stamp, globals(), DEPENDENCY_STAMP)
+    refresh_stale_cache(dependency_stamp, globals(), DEPENDENCY_STAMP)
 
 so that a cache compiled against other versions of those files is recompiled on import.
 """

@@ -10,10 +10,10 @@ Model (Kitagawa et al. 2025, Eq. 4-10; see docs/MODEL.md):
 * Stance, foot at the origin, r = (x, y), l = |r|, u = r / l, l' = r.v / l:
   ``m a = [k (L0 - l) - c l' + f_push] u - m g e_y`` with ``f_push = f_in`` from maximum
   compression (l' = 0) to take-off, 0 before.
-* Integrated with the 8th-order Dormand-Prince tableau (``scipy.integrate.DOP853``'s) at a
+* Integrated with the 8th-order Dormand-Prince tableau (:mod:`slip_env.model.dop853`, SciPy's ``DOP853``) at a
   fixed step ``dt_s``; the events (maximum compression, take-off, lowest COG point) are located
   exactly by Newton iteration on the length of the last step, so the push-off discontinuity
-  falls on a step boundary. The step is spelled out with the constant tableau (``_dop853``, the
+  falls on a step boundary. The step is spelled out with the constant tableau (``dop853_step``, the
   same operations as the loop of ``rk_step``) and the acceleration at the current state is
   evaluated once per state (issue 13: the results are those of the loop, bit for bit).
 * Option ``stance_scheme="dense"`` (off by default): steps DENSE_STEP_FACTOR times as long, the
@@ -38,25 +38,23 @@ import math
 
 import numpy as np
 from numba import njit, prange
-from scipy.integrate import DOP853
-from scipy.integrate._ivp import dop853_coefficients as _dop853_coef
 
-from . import layout, options
+from . import dop853, layout, options
 from .jit import refresh_stale_cache, source_stamp
 from .layout import *  # noqa: F401,F403  (the P_, S_, R_, U_, TD_, TO_ and ST_ constants)
 from .options import MIN_STEP_S
 
 # --------------------------------------------------------------------------- tableau
-N_STAGES = DOP853.n_stages
-"""Stages of the 8th-order Dormand-Prince step (12; SciPy's DOP853 tableau)."""
-RK_A = np.ascontiguousarray(DOP853.A, dtype=np.float64)
-RK_B = np.ascontiguousarray(DOP853.B, dtype=np.float64)
-RK_C = np.ascontiguousarray(DOP853.C, dtype=np.float64)
-N_DENSE = _dop853_coef.N_STAGES_EXTENDED
+N_STAGES = dop853.N_STAGES
+"""Stages of the 8th-order Dormand-Prince step (12; the tableau of :mod:`slip_env.model.dop853`)."""
+RK_A = np.ascontiguousarray(dop853.A, dtype=np.float64)
+RK_B = np.ascontiguousarray(dop853.B, dtype=np.float64)
+RK_C = np.ascontiguousarray(dop853.C_STEP, dtype=np.float64)
+N_DENSE = dop853.N_STAGES_EXTENDED
 """Stages of DOP853 with its dense output (16: the 12 of the step, the derivative at its end, 3 more)."""
-DENSE_A = np.ascontiguousarray(_dop853_coef.A, dtype=np.float64)
-DENSE_D = np.ascontiguousarray(_dop853_coef.D, dtype=np.float64)
-N_INTERP = _dop853_coef.INTERPOLATOR_POWER
+DENSE_A = np.ascontiguousarray(dop853.A_EXTENDED, dtype=np.float64)
+DENSE_D = np.ascontiguousarray(dop853.D, dtype=np.float64)
+N_INTERP = dop853.INTERPOLATOR_POWER
 """Coefficients of the 7th-order interpolant, per component (SciPy's ``Dop853DenseOutput``)."""
 WORK_ROWS = N_DENSE + N_INTERP
 """Rows (of 4) of :func:`stance`'s scratch ``work``: the dense scheme's stages and interpolant."""
@@ -146,11 +144,11 @@ def rk_step(s, h, kst, out, k, c, l0, m, g, push, pperp):
 
 TINY_STEP = 1e-300
 """Below this step length ``h * RK_A[i, j]`` may underflow to 0, which :func:`rk_step`'s loop skips:
-:func:`_dop853` hands such steps (in practice a located event at tau = 0) to that loop."""
+:func:`dop853_step` hands such steps (in practice a located event at tau = 0) to that loop."""
 
 
 @njit(**INTEGRATOR_JIT)
-def _dop853(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
+def dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
     """:func:`rk_step` unrolled: one DOP853 step of size h from (x, y, vx, vy), whose acceleration
     (ax, ay) (the first stage) the caller has; returns the new (x, y, vx, vy).
 
@@ -310,7 +308,7 @@ EV_MAXCOMP, EV_TAKEOFF_LEN, EV_TAKEOFF_FORCE, EV_VY = 0, 1, 2, 3
 
 
 @njit(**INTEGRATOR_JIT)
-def _event(kind, x, y, vx, vy, k, c, l0, m, g, push, pperp):
+def stance_event(kind, x, y, vx, vy, k, c, l0, m, g, push, pperp):
     """(g, dg/dt, ax, ay) at state (x, y, vx, vy): :func:`event_value` and the acceleration there."""
     ax, ay, l, ld, f = stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp)
     if kind == EV_VY:
@@ -331,12 +329,12 @@ def _event(kind, x, y, vx, vy, k, c, l0, m, g, push, pperp):
 @njit(**INTEGRATOR_JIT)
 def event_value(kind, s, k, c, l0, m, g, push, pperp):
     """(g, dg/dt) of an event function at state s; the event fires when g crosses 0 upwards."""
-    gv, dg, _, _ = _event(kind, s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)
+    gv, dg, _, _ = stance_event(kind, s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)
     return gv, dg
 
 
 @njit(**INTEGRATOR_JIT)
-def _hermite_root(h, g0, d0, g1, d1):
+def hermite_root(h, g0, d0, g1, d1):
     """Root in [0, h] of the cubic Hermite interpolant of g (values g0, g1; slopes d0, d1)."""
     tau = h * g0 / (g0 - g1) if g0 != g1 else h
     for _ in range(8):
@@ -390,12 +388,12 @@ def rk4_nudge(s, d, k, c, l0, m, g, push, pperp):
 def _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g, push, pperp):
     """:func:`locate_event` from (x, y, vx, vy) with acceleration (ax, ay): returns tau, the state
     there and the acceleration at that state (the event function's last evaluation)."""
-    tau = _hermite_root(h, g0, d0, g1, d1)
-    ox, oy, ovx, ovy = _dop853(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
+    tau = hermite_root(h, g0, d0, g1, d1)
+    ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
     oax = 0.0
     oay = 0.0
     for _ in range(6):
-        gv, dg, oax, oay = _event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
+        gv, dg, oax, oay = stance_event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
         if dg == 0.0:
             break
         d = -gv / dg
@@ -408,8 +406,8 @@ def _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g, push,
     lo = 0.0
     hi = h
     for _ in range(60):
-        ox, oy, ovx, ovy = _dop853(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
-        gv, dg, oax, oay = _event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
+        ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
+        gv, dg, oax, oay = stance_event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
         if gv < 0.0:
             lo = tau
         else:
@@ -468,17 +466,17 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
     ymin = y0
     t_mc = 0.0
     to_kind = EV_TAKEOFF_LEN if takeoff_rule == 0 else EV_TAKEOFF_FORCE
-    g0, d0, ax, ay = _event(EV_MAXCOMP, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    g0, d0, ax, ay = stance_event(EV_MAXCOMP, x, y, vx, vy, k, c, l0, m, g, push, pperp)
     if g0 >= 0.0:  # not compressing at touchdown: push from the start
         phase = 1
         push = f_along
         pperp = f_perp
-        g0, d0, ax, ay = _event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+        g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
     while True:
         kind = EV_MAXCOMP if phase == 0 else to_kind
         h = dt
-        xn, yn, vxn, vyn = _dop853(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp)
-        g1, d1, axn, ayn = _event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
+        xn, yn, vxn, vyn = dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp)
+        g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
         fired = g1 >= 0.0
         if fired:
             h, xn, yn, vxn, vyn, axn, ayn = _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g,
@@ -486,8 +484,8 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
         # lowest COG point: vy crosses zero upwards inside this step. The Hermite root of vy is
         # accurate to ~1e-9 s and y is stationary there, so one RK step to it gives y_min.
         if vy < 0.0 and vyn >= 0.0 and h > 0.0:
-            tv = _hermite_root(h, vy, ay, vyn, ayn)
-            ty = _dop853(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
+            tv = hermite_root(h, vy, ay, vyn, ayn)
+            ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
             if ty < ymin:
                 ymin = ty
         if yn < ymin:
@@ -509,7 +507,7 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
                 push = f_along
                 pperp = f_perp
                 t_mc = t
-                g0, d0, ax, ay = _event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+                g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
             else:
                 break
         else:
@@ -544,7 +542,7 @@ def stance_accel_dense(x, y, vx, vy, al, bk, cc, g):
 
 @njit(**INTEGRATOR_JIT)
 def _event_dense(kind, x, y, vx, vy, k, c, l0, m, g, push, al, bk, cc):
-    """:func:`_event` with :func:`stance_accel_dense`'s acceleration: (g, dg/dt, ax, ay)."""
+    """:func:`stance_event` with :func:`stance_accel_dense`'s acceleration: (g, dg/dt, ax, ay)."""
     ax, ay = stance_accel_dense(x, y, vx, vy, al, bk, cc, g)
     if kind == EV_VY:
         return vy, ay, ax, ay
@@ -563,8 +561,8 @@ def _event_dense(kind, x, y, vx, vy, k, c, l0, m, g, push, al, bk, cc):
 
 
 @njit(**INTEGRATOR_JIT)
-def _dop853_stages(x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst):
-    """One DOP853 step (as :func:`_dop853`, with :func:`stance_accel_dense`) that also leaves its
+def dop853_step_stages(x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst):
+    """One DOP853 step (as :func:`dop853_step`, with :func:`stance_accel_dense`) that also leaves its
     stages (vx, vy, ax, ay) in ``kst[4 j:4 j + 4]``, j < 12, for the dense output."""
     kst[0] = vx
     kst[1] = vy
@@ -753,7 +751,7 @@ def _dop853_stages(x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst):
 @njit(**INTEGRATOR_JIT)
 def _dense_coefficients(x, y, vx, vy, xn, yn, vxn, vyn, axn, ayn, h, al, bk, cc, g, kst, dense):
     """The 7th-order interpolant of the step of size h from (x, y, vx, vy) to (xn, yn, vxn, vyn),
-    whose stages :func:`_dop853_stages` left in ``kst`` and whose end has acceleration (axn, ayn):
+    whose stages :func:`dop853_step_stages` left in ``kst`` and whose end has acceleration (axn, ayn):
     three more stages (unrolled, the tableau's nonzero entries), then ``dense[4 i + d]``, i < N_INTERP
     (SciPy's DOP853 dense output)."""
     kst[48] = vxn
@@ -930,7 +928,7 @@ def _dense_locate(kind, x, y, vx, vy, h, hb, g0, d0, g1, d1, dense, k, c, l0, m,
     slope dg/dt of the ODE at the interpolated state, until the correction is below
     DENSE_EVENT_TOL_S (bisection if an iterate leaves [0, hb]). Returns tau, the state there and the
     acceleration at that state."""
-    tau = _hermite_root(hb, g0, d0, g1, d1)
+    tau = hermite_root(hb, g0, d0, g1, d1)
     lo = 0.0
     hi = hb
     ox, oy, ovx, ovy = _dense_state(x, y, vx, vy, dense, tau / h)
@@ -1004,7 +1002,7 @@ def stance_dense(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor
     while True:
         kind = EV_MAXCOMP if phase == 0 else to_kind
         h = dt
-        xn, yn, vxn, vyn = _dop853_stages(x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst)
+        xn, yn, vxn, vyn = dop853_step_stages(x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst)
         g1, d1, axn, ayn = _event_dense(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, al, bk, cc)
         fired = g1 >= 0.0
         low = vy < 0.0 and vyn >= 0.0
@@ -1030,7 +1028,7 @@ def stance_dense(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor
                                                             k, c, l0, m, g, push, al, bk, cc)
             # lowest COG point before the event: vy crosses zero upwards in [0, tau]
             if vy < 0.0 and vye >= 0.0 and tau > 0.0:
-                tv = _hermite_root(tau, vy, ay, vye, aye)
+                tv = hermite_root(tau, vy, ay, vye, aye)
                 ty = _dense_state(x, y, vx, vy, dense, tv / h)[1]
                 if ty < ymin:
                     ymin = ty
@@ -1038,7 +1036,7 @@ def stance_dense(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor
             xn, yn, vxn, vyn, axn, ayn = xe, ye, vxe, vye, axe, aye
         elif low:
             # y is stationary where vy = 0, so the Hermite root of vy (~1e-9 s) is accurate enough
-            tv = _hermite_root(h, vy, ay, vyn, ayn)
+            tv = hermite_root(h, vy, ay, vyn, ayn)
             ty = _dense_state(x, y, vx, vy, dense, tv / h)[1]
             if ty < ymin:
                 ymin = ty
@@ -1500,13 +1498,13 @@ def step_batch_serial(params, states, records, active):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, options)
+DEPENDENCY_STAMP = source_stamp(layout, options, dop853)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 
 @njit(cache=True)
-def _dependency_stamp():
+def dependency_stamp():
     return DEPENDENCY_STAMP
 
 
-refresh_stale_cache(_dependency_stamp, globals(), DEPENDENCY_STAMP)
+refresh_stale_cache(dependency_stamp, globals(), DEPENDENCY_STAMP)

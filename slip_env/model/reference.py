@@ -15,7 +15,9 @@ from scipy.integrate import solve_ivp
 from . import kernel as K
 
 
-def _rhs_factory(k: float, c: float, l0: float, m: float, g: float, push: float, pperp: float = 0.0):
+def stance_rhs(k: float, c: float, l0: float, m: float, g: float, push: float, pperp: float = 0.0):
+    """The stance equations of motion as ``solve_ivp`` takes them, ``rhs(t, (x, y, vx, vy))``, for
+    one phase (push-off ``push`` along the leg, ``pperp`` perpendicular to it)."""
     def rhs(_t: float, s: np.ndarray) -> list[float]:
         x, y, vx, vy = s
         l = math.sqrt(x * x + y * y)
@@ -46,7 +48,7 @@ def stance_reference(x0: float, y0: float, vx0: float, vy0: float, k: float, c: 
     for phase in (0, 1):
         push = 0.0 if phase == 0 else (f_in * math.cos(push_angle) if push_angle != 0.0 else f_in)
         pperp = 0.0 if phase == 0 or push_angle == 0.0 else f_in * math.sin(push_angle)
-        rhs = _rhs_factory(k, c, l0, m, g, push, pperp)
+        rhs = stance_rhs(k, c, l0, m, g, push, pperp)
 
         def ev_main(_t, s, phase=phase, push=push):
             x, y, vx, vy = s
