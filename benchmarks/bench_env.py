@@ -1,7 +1,7 @@
 """Throughput of SlipRun-v0 and -v1, side by side in one run: single env, vector env, PPO vs a null env.
 
-    python benchmarks/bench_env.py                  # a few minutes
-    python benchmarks/bench_env.py --json bench_env.json --repeats 5
+    python -m benchmarks.bench_env                  # a few minutes
+    python -m benchmarks.bench_env --json bench_env.json --repeats 5
 
 Measured (each ``repeats`` times; the medians are printed and written):
 

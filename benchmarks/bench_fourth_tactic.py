@@ -1,7 +1,7 @@
 """The fourth tactic's targets, measured (issue "a potential-energy tactic"; docs/MODEL.md, "The
 fourth tactic").
 
-    python benchmarks/bench_fourth_tactic.py [--out DIR] [--evals 1200] [--json FILE]
+    python -m benchmarks.bench_fourth_tactic [--out DIR] [--evals 1200] [--json FILE]
 
 Runners: P1-P4; the identified P2 of issue 5 (a synthetic NOISY trial -> ``identify``, whose TOML
 carries the trial's amplitude); 12 perturbed runners, three around each of P1-P4 (m +-10 %, k +-15 %,
@@ -33,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from slip_env.files import atomic_write
+
 
 MODELS = ("off", "landing_angle", "rest_length", "push_angle")
 BASES = ("P1", "P2", "P3", "P4")
@@ -44,7 +45,7 @@ def perturbed_runners(n: int = 12, seed: int = 2025) -> list:
     whose three-tactic Table 4 run falls is redrawn."""
     from slip_env import simulate
     from slip_env.model.participants import get_participant
-    from sweep_online import perturbed_body
+    from benchmarks.sweep_online import perturbed_body
 
     rng = np.random.default_rng(seed)
     out = []
@@ -93,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.evals < 8:
         ap.error("--evals must be >= 8 (one CMA-ES generation)")
-    from bench_v1 import identified_p2
+    from benchmarks.bench_v1 import identified_p2
     from slip_env.model.participants import get_participant
 
     out = Path(a.out)
@@ -128,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"   amplitude CI within +-3 mm: {sum(r['ci_within_3mm'] for r in sel)}/{len(sel)}"
                       f"   median |amplitude error| {np.median([abs(r['amplitude_error_mm']) for r in sel]):.2f} mm")
     if a.json:
-        Path(a.json).write_text(json.dumps(rows, indent=1))
+        atomic_write(a.json, json.dumps(rows, indent=1))
     return 0
 
 

@@ -1,6 +1,6 @@
 """The generalist on held-out runners, against the simplest tuners that could do the job.
 
-    python benchmarks/bench_generalist.py [--policy DIR] [--out DIR] [--n-test 200] [--n-cmaes 20]
+    python -m benchmarks.bench_generalist [--policy DIR] [--out DIR] [--n-test 200] [--n-cmaes 20]
 
 Runners (the same for every method, with the same initial states):
   * ``test``: test-population runners 0..n-1 (:func:`slip_env.population.test_runners`, never
@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 GAINS_J_PER_M = (5.0, 10.0, 15.0, 20.0)
 """The integral tuner's gains tried on the training population."""
@@ -199,8 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     from slip_env.model.participants import get_participant
     from slip_env.population import test_runners
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from bench_v1 import identified_p2
+    from benchmarks.bench_v1 import identified_p2
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

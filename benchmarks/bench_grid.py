@@ -1,9 +1,9 @@
 """Time the full paper grid (section 3.2.3: 21 x 21 x 21 x 301 = 2,787,621 runs of 60 s) for one
 participant, from scratch, and say how busy the machine was meanwhile.
 
-    python benchmarks/bench_grid.py --participant P1                   # temp dir, deleted after
-    python benchmarks/bench_grid.py --participant P1 --out grid_out    # keep the grid
-    python benchmarks/bench_grid.py --participant P1 --w-step 0.5 --json bench.json
+    python -m benchmarks.bench_grid --participant P1                   # temp dir, deleted after
+    python -m benchmarks.bench_grid --participant P1 --out grid_out    # keep the grid
+    python -m benchmarks.bench_grid --participant P1 --w-step 0.5 --json bench.json
 
 Target (issue 4): the full grid of one participant in <= 15 minutes on the 2-core machine.
 Reported: wall time, runs/s, simulated steps, CPU seconds of this benchmark (driver + workers),
@@ -27,7 +27,7 @@ from agents.grid import (DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, Gri
                          run_grid)
 
 
-def _proc_stat() -> tuple[int, int] | None:
+def proc_stat() -> tuple[int, int] | None:
     """(busy, total) jiffies over all CPUs, or None off Linux."""
     try:
         fields = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     workers = args.workers or default_workers()
     sampler = _LoadSampler()
     load_before = os.getloadavg()
-    st0, cpu0, t0 = _proc_stat(), _cpu_s(), time.perf_counter()
+    st0, cpu0, t0 = proc_stat(), _cpu_s(), time.perf_counter()
     sampler.start()
     try:
         result = run_grid(spec.participant, out, args.w_step, args.e_step, args.e_span, workers=args.workers,
@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         wall = time.perf_counter() - t0
         sampler.stop()
     cpu = _cpu_s() - cpu0
-    st1 = _proc_stat()
+    st1 = proc_stat()
     n_cores = os.cpu_count() or 1
     s = result.summary
     res: dict = {

@@ -1,7 +1,7 @@
 """Identification benchmark (issue 5): recover SLIP parameters and gait targets from synthetic
 treadmill trials made by the simulator.
 
-Run ``python benchmarks/bench_identify.py [--json FILE] [--duration S] [--seeds N]``.
+Run ``python -m benchmarks.bench_identify [--json FILE] [--duration S] [--seeds N]``.
 
 For each of P1-P4 (Table 4 weights and E_ref, default options): simulate ``warmup_s`` + ``duration_s``
 with the reference integrator, write the last ``duration_s`` at 1 kHz in the treadmill frame

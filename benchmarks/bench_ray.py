@@ -1,9 +1,9 @@
 """The grid on a Ray cluster that loses a node, and a driver that is killed and resumed; and the
 grid's throughput on one node and on two, in the same session. The cluster is emulated on this
-machine (benchmarks/ray_cluster.py: real ``ray start`` nodes, 1 CPU each, loopback addresses).
+machine (agents/grid/testing.py: real ``ray start`` nodes, 1 CPU each, loopback addresses).
 
-    python benchmarks/bench_ray.py                       # P1, 110,079 runs of 60 s, 108 shards
-    python benchmarks/bench_ray.py --w-step 0.2 --e-step 1           # 400,631 runs, 392 shards (~11 min)
+    python -m benchmarks.bench_ray                       # P1, 110,079 runs of 60 s, 108 shards
+    python -m benchmarks.bench_ray --w-step 0.2 --e-step 1           # 400,631 runs, 392 shards (~11 min)
 
 Phases, each a fresh grid store and a real driver (``python -m agents.grid ...``, the local
 backend with 2 workers for the reference, ``--backend ray --address ...`` for the others):
@@ -25,162 +25,16 @@ check fails.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
-import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any
 
-sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]  # this checkout
-from ray_cluster import REPO, EmulatedCluster, Node  # noqa: E402
-
-from agents.grid import GridSpec  # noqa: E402
-from agents.grid.store import CHECKSUM_KEY  # noqa: E402
-from slip_env.files import atomic_write_json  # noqa: E402
-
-
-@dataclass
-class Phase:
-    """What one phase measured and checked."""
-
-    name: str
-    wall_s: float
-    runs_per_s: float
-    identical: bool
-    all_stored: bool
-    stored_twice: list[int]
-    shards_per_node: dict[str, int] = field(default_factory=dict)
-    task_s: float = 0.0
-    """Sum of the shards' compute times inside their tasks (log.jsonl wall_s)."""
-    task_cpu_s: float = 0.0
-    """Sum of the CPU seconds the tasks got (log.jsonl cpu_s): below task_s when the cores were shared."""
-    sessions: int = 1
-    load_1min: float = 0.0
-    notes: list[str] = field(default_factory=list)
-    victim_before: int | None = None
-    """Node loss: shards the lost node had computed when it was killed."""
-
-    @property
-    def ok(self) -> bool:
-        return self.identical and self.all_stored and not self.stored_twice
-
-
-def grid_args(spec: GridSpec, out: Path) -> list[str]:
-    four = ["--potential-tactic", spec.options.potential_tactic] if spec.options.n_tactics == 4 else []
-    return ["--participant", spec.participant.name, "--w-step", f"{spec.w_step:g}", "--e-step", f"{spec.e_step:g}",
-            "--e-span", f"{spec.e_span:g}", "--duration", f"{spec.duration_s:g}", "--shard-runs", str(spec.shard_runs),
-            "--out", str(out), "--no-progress", *four]
-
-
-def driver(spec: GridSpec, out: Path, address: str | None, env: dict[str, str] | None = None) -> subprocess.Popen:
-    """A driver process: the grid command on the local backend (2 workers) or on the cluster."""
-    backend = ["--workers", "2"] if address is None else ["--backend", "ray", "--address", address]
-    return subprocess.Popen([sys.executable, "-m", "agents.grid", *grid_args(spec, out), *backend], cwd=REPO,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-
-
-def finish(proc: subprocess.Popen, what: str, timeout_s: float = 3600.0) -> str:
-    out, err = proc.communicate(timeout=timeout_s)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{what}: exit status {proc.returncode}: {err.strip()[-2000:]}")
-    return out
-
-
-def stored(spec: GridSpec, out: Path) -> int:
-    return len(list(spec.root(out).glob("shard-*.parquet")))
-
-
-def wait_for_shards(spec: GridSpec, out: Path, n: int, proc: subprocess.Popen) -> None:
-    while stored(spec, out) < n:
-        if proc.poll() is not None:
-            raise RuntimeError(f"the driver ended before {n} shards were stored: {proc.communicate()[1][-2000:]}")
-        time.sleep(0.05)
-
-
-def checksums(spec: GridSpec, out: Path) -> dict[str, str]:
-    return json.loads((spec.root(out) / "manifest.json").read_text()).get(CHECKSUM_KEY, {})
-
-
-def log_sessions(spec: GridSpec, out: Path) -> list[list[dict[str, Any]]]:
-    sessions: dict[str, list[dict[str, Any]]] = {}
-    for line in (spec.root(out) / "log.jsonl").read_text().splitlines():
-        rec = json.loads(line)
-        sessions.setdefault(rec["session"], []).append(rec)
-    return list(sessions.values())
-
-
-def check(spec: GridSpec, out: Path, ref: dict[str, str], name: str, wall_s: float, notes: list[str]) -> Phase:
-    sums = checksums(spec, out)
-    sessions = log_sessions(spec, out)
-    seen: dict[int, int] = {}
-    per_node: dict[str, int] = {}
-    task_s = cpu_s = 0.0
-    for rec in (r for s in sessions for r in s):
-        task_s += float(rec.get("wall_s", 0.0))
-        cpu_s += float(rec.get("cpu_s", 0.0))
-        seen[rec["shard"]] = seen.get(rec["shard"], 0) + 1
-        node = rec.get("node", "local")
-        per_node[node] = per_node.get(node, 0) + 1
-    return Phase(name=name, wall_s=round(wall_s, 2), runs_per_s=round(spec.n_runs / wall_s, 1),
-                 identical=sums == ref, all_stored=len(sums) == spec.n_shards == stored(spec, out),
-                 stored_twice=sorted(i for i, k in seen.items() if k > 1), shards_per_node=per_node,
-                 task_s=round(task_s, 1), task_cpu_s=round(cpu_s, 1),
-                 sessions=len(sessions), load_1min=round(os.getloadavg()[0], 2), notes=notes)
-
-
-def run_phase(spec: GridSpec, out: Path, address: str | None, ref: dict[str, str] | None, name: str) -> Phase:
-    t0 = time.perf_counter()
-    finish(driver(spec, out, address), name)
-    wall = time.perf_counter() - t0
-    return check(spec, out, ref if ref is not None else checksums(spec, out), name, wall, [])
-
-
-def node_loss(spec: GridSpec, out: Path, cluster: EmulatedCluster, victim: Node, ref: dict[str, str],
-              at_fraction: float = 0.25) -> Phase:
-    """Two nodes; ``victim``'s raylet is SIGKILLed once ``at_fraction`` of the shards is stored
-    and ``victim`` has computed at least one of them (so it is busy when it dies)."""
-    t0 = time.perf_counter()
-    proc = driver(spec, out, cluster.address)
-    wait_for_shards(spec, out, max(1, int(at_fraction * spec.n_shards)), proc)
-    while not any(r.get("node") == victim.ip for s in log_sessions(spec, out) for r in s):
-        if proc.poll() is not None:
-            raise RuntimeError(f"the grid ended before {victim.name} computed a shard")
-        time.sleep(0.05)
-    pid = victim.kill_raylet()
-    at_kill = stored(spec, out)
-    victim_before = sum(1 for s in log_sessions(spec, out) for r in s if r.get("node") == victim.ip)
-    finish(proc, "node loss")
-    wall = time.perf_counter() - t0
-    phase = check(spec, out, ref, "node lost", wall, [])
-    phase.notes.append(f"raylet of {victim.name} ({victim.ip}, pid {pid}) SIGKILLed with {at_kill} of {spec.n_shards} "
-                       f"shards stored ({victim_before} of them computed on {victim.name}; "
-                       f"{phase.shards_per_node.get(victim.ip, 0)} in the end)")
-    phase.victim_before = victim_before
-    return phase
-
-
-def driver_loss(spec: GridSpec, out: Path, cluster: EmulatedCluster, ref: dict[str, str],
-                at_fraction: float = 0.4) -> Phase:
-    """The driver SIGKILLed once ``at_fraction`` of the shards is stored, then run again."""
-    t0 = time.perf_counter()
-    proc = driver(spec, out, cluster.address)
-    wait_for_shards(spec, out, max(1, int(at_fraction * spec.n_shards)), proc)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.communicate()
-    at_kill = stored(spec, out)
-    t1 = time.perf_counter()
-    finish(driver(spec, out, cluster.address), "resumed driver")
-    wall = time.perf_counter() - t0
-    notes = [f"driver (pid {proc.pid}) SIGKILLed with {at_kill} of {spec.n_shards} shards stored; the same command "
-             f"then computed the other {spec.n_shards - at_kill} in {time.perf_counter() - t1:.1f} s"]
-    return check(spec, out, ref, "driver lost + resumed", wall, notes)
+from agents.grid import GridSpec
+from agents.grid.testing import EmulatedCluster, Phase, checksums, driver_loss, node_loss, run_phase
+from slip_env.files import atomic_write_json
 
 
 def print_phase(p: Phase) -> None:

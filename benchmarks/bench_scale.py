@@ -1,12 +1,12 @@
 """Scale (issue 13), side by side in one run: the kernel, the grid's memory, and the four-tactic
 grid's time on one and on two Ray nodes.
 
-    python benchmarks/bench_scale.py [--json FILE] [--quick]
+    python -m benchmarks.bench_scale [--json FILE] [--quick]
 
 1. **Kernel** (:func:`scale_kernels.kernel_speed`): us per running step on one numba thread, in
-   one process, interleaved repetitions, medians: a frozen copy of the kernel before issue 13
-   (benchmarks/kernel_v0.py), today's kernel with the default ``stance_scheme="exact"`` (bit for
-   bit the old one's results) and with ``"dense"``, and a naive numba RK4 (fixed 2 ms step). Each
+   one process, interleaved repetitions, medians: today's kernel with the default
+   ``stance_scheme="exact"`` (bit for bit the old one's results: tests/test_kernel_speed.py) and with
+   ``"dense"``, and a naive numba RK4 (fixed 2 ms step). Each
    kernel's largest distance from the reference integrator is printed beside it. Targets: <= 1.8
    us/step, >= 4x the RK4, within 1e-6 m.
 2. **Grid memory** (:func:`scale_grid.grid_memory`): peak RSS of the grid command (the driver and
@@ -14,7 +14,7 @@ grid's time on one and on two Ray nodes.
    process (1 s runs: a row's memory does not depend on the simulated time). Target: <= 500 MB.
 3. **The four-tactic grid** (T_p on the landing angle; 21^4 x 301 = 58.5 M runs of 60 s at the
    paper's resolution), *extrapolated* from a measured slice: every 20th E_ref value (21^4 x 16 =
-   3.1 M runs, 5.3 % of the grid) on the emulated Ray cluster (benchmarks/ray_cluster.py) with one
+   3.1 M runs, 5.3 % of the grid) on the emulated Ray cluster (agents/grid/testing.py) with one
    node (1 CPU) and with two (1 CPU each); the full grid's time = the slice's x 301 / 16.
    Targets: <= 60 min on 2 cores; two nodes >= 1.8x one.
 
@@ -28,9 +28,9 @@ import json
 import os
 import sys
 import time
-from pathlib import Path
 
-sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parent)]
+from slip_env.files import atomic_write
+
 
 FULL_E_VALUES = 301
 """E_ref values of the paper's grid (section 3.2.3: E_min .. E_min + 300 J in 1 J steps)."""
@@ -45,8 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="write every measurement as JSON")
     ap.add_argument("--quick", action="store_true", help="small sizes (checks the script, not the targets)")
     a = ap.parse_args(argv)
-    import scale_grid
-    import scale_kernels
+    from benchmarks import scale_grid
+    from benchmarks import scale_kernels
     from agents.grid import GridSpec
     from slip_env.model.options import ModelOptions
 
@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     sizes = (20_000, 60_000) if a.quick else (300_000, 2_800_000, 10_000_000)
     mem = scale_grid.grid_memory(sizes=sizes)
     out["memory"] = mem
-    scale_grid._print_memory(mem)
+    scale_grid.print_memory(mem)
     worst = max(max(r["driver_peak_rss_mb"], r["worker_peak_rss_mb"]) for r in mem)
     print(f"largest process: {worst:.1f} MB (target <= 500 MB per process: {'met' if worst <= 500 else 'MISSED'}); "
           f"driver + 2 workers at most {max(r['driver_plus_workers_mb'] for r in mem):.1f} MB", flush=True)
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     out["load_1min_end"] = os.getloadavg()[0]
     print(f"load average {out['load_1min_start']:.2f} -> {out['load_1min_end']:.2f}; {out['wall_s']:.0f} s in all")
     if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=1, default=str))
+        atomic_write(a.json, json.dumps(out, indent=1, default=str))
     return 0
 
 

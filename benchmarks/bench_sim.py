@@ -1,6 +1,6 @@
 """Simulator benchmark: reference vs fast integrator, single runs and parallel batches.
 
-Run ``python benchmarks/bench_sim.py [--json FILE]``. Everything is measured in ONE process,
+Run ``python -m benchmarks.bench_sim [--json FILE]``. Everything is measured in ONE process,
 side by side, each measurement repeated and reported as the median:
 
 1. **Reference vs fast, same runs**: P1-P4 with Table 4 weights and E_ref, 60 s each, default

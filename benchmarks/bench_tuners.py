@@ -1,8 +1,8 @@
 """Accuracy and cost of the tuners: PPO (train.py's pipeline), CMA-ES and the online tuner against the full paper grid.
 
-    python benchmarks/bench_tuners.py                       # P1-P4 x seeds 0, 1, 2: ~1.5 hours
-    python benchmarks/bench_tuners.py --participants P3 --seeds 0 --json p3.json
-    python benchmarks/bench_tuners.py --report-only         # print what is on disk, run nothing
+    python -m benchmarks.bench_tuners                       # P1-P4 x seeds 0, 1, 2: ~1.5 hours
+    python -m benchmarks.bench_tuners --participants P3 --seeds 0 --json p3.json
+    python -m benchmarks.bench_tuners --report-only         # print what is on disk, run nothing
 
 For every (participant, seed) it runs exactly what ``python train.py --participant P --seed s``
 runs for its ``cmaes``, ``online``, ``ppo_episode`` and ``ppo_step`` rows (``agents.cmaes.run_cmaes``
@@ -39,9 +39,6 @@ from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
 PARTICIPANTS = ("P1", "P2", "P3", "P4")
 METHODS = ("cmaes", "online", "ppo_episode", "ppo_step")

@@ -1,8 +1,8 @@
 """SlipRun-v1's targets (issue 9): standard PPO learns it from scratch.
 
-    python benchmarks/bench_v1.py                          # everything: ~1 hour on 2 cores (2 workers)
-    python benchmarks/bench_v1.py --cases defaults,zoo     # only some cases
-    python benchmarks/bench_v1.py --report-only            # print what is on disk, run nothing
+    python -m benchmarks.bench_v1                          # everything: ~1 hour on 2 cores (2 workers)
+    python -m benchmarks.bench_v1 --cases defaults,zoo     # only some cases
+    python -m benchmarks.bench_v1 --report-only            # print what is on disk, run nothing
 
 Cases (each measured over the steady window of one deterministic evaluation run, against the
 runner's target: |stride error| <= 2 mm and |cadence error| <= 0.01 steps/s):
@@ -40,8 +40,6 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
 CASES = ("ppo", "identified", "defaults", "zoo")
 PARTICIPANTS = ("P1", "P2", "P3", "P4")

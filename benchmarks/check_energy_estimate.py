@@ -1,7 +1,7 @@
 """How close SlipRun-v1's energy estimate E* is (slip_env.strategy.feasible_energy_j; docs/MODEL.md,
 "SlipRun-v1's energy estimate").
 
-    python benchmarks/check_energy_estimate.py          # ~30 s
+    python -m benchmarks.check_energy_estimate          # ~30 s
 
 For P1-P4 and the 12 held-out perturbed runners of benchmarks/sweep_online.py it prints E_min, E*,
 the E_ref at which weights-1 runs meet the target stride (bisection, 40 halvings of
@@ -11,18 +11,13 @@ the E_ref at which weights-1 runs meet the target stride (bisection, 40 halvings
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-for path in (ROOT, ROOT / "benchmarks"):
-    if str(path) not in sys.path:
-        sys.path.insert(0, str(path))
 
-from sweep_online import held_out_runners  # noqa: E402
+from benchmarks.sweep_online import held_out_runners
 
-from slip_env.model.participants import get_participant  # noqa: E402
-from slip_env.simulate import simulate  # noqa: E402
-from slip_env.strategy import feasible_energy_j  # noqa: E402
+from slip_env.model.participants import get_participant
+from slip_env.simulate import simulate
+from slip_env.strategy import feasible_energy_j
 
 
 def e_ref_at_target(q, target_m: float) -> float:

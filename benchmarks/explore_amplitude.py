@@ -1,7 +1,7 @@
 """Which model parameter can move the vertical amplitude at the target stride? (issue "a
 potential-energy tactic", first step: the actuator's reach).
 
-    python benchmarks/explore_amplitude.py [--participants P1,P2,P3,P4]
+    python -m benchmarks.explore_amplitude [--participants P1,P2,P3,P4]
 
 A once-per-step tactic that settles acts, in steady state, like a constant change of the parameter
 it drives. So the reach of each candidate actuator is bounded by what a *static* change of that
@@ -17,10 +17,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 CANDIDATES = {
     "l0_m": (0.90, 0.95, 1.0, 1.05, 1.10),

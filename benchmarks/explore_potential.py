@@ -1,7 +1,7 @@
 """The fourth (potential-energy) tactic T_p: its actuator, its base gain and its stability region
 (issue "a potential-energy tactic"; docs/MODEL.md, "The fourth tactic").
 
-    python benchmarks/explore_potential.py [--participants P1,P2,P3,P4] [--json FILE]
+    python -m benchmarks.explore_potential [--participants P1,P2,P3,P4] [--json FILE]
 
 For each candidate actuator of T_p (``ModelOptions.potential_tactic``: the landing angle, the leg's
 rest length) and each runner, with the Table 4 weights and w_p = 1:
@@ -31,10 +31,10 @@ import json
 import math
 import statistics
 import sys
-from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from slip_env.files import atomic_write
+
 
 ACTUATORS = ("landing_angle", "rest_length", "push_angle")
 K_P_SCAN = (1e-6, 3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3)
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{n:6} {d:+7.1f} {e:8.2f} {s.speed_mps - p.v_ref_mps:+9.4f} {s.amplitude_mm:7.2f} "
                   f"{t.amplitude_mm:7.1f} {s.amplitude_mm - t.amplitude_mm:+10.3f}", flush=True)
     if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=1))
+        atomic_write(a.json, json.dumps(out, indent=1))
     return 0
 
 

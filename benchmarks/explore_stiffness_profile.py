@@ -1,7 +1,7 @@
 """A candidate the fourth tactic did not get: a stiffness profile (issue "a potential-energy
 tactic"; docs/MODEL.md, "The fourth tactic"). Static probe only.
 
-    python benchmarks/explore_stiffness_profile.py [--participants P1,P3] [--ratios 0.8,0.9,1.1,1.2]
+    python -m benchmarks.explore_stiffness_profile [--participants P1,P3] [--ratios 0.8,0.9,1.1,1.2]
 
 The leg's stiffness in the extension phase (from maximum compression to take-off) is k x ratio
 instead of k; the compression phase keeps k. A settled tactic acts like a static change of what it
@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def patched(ratio: float):
@@ -29,16 +27,16 @@ def patched(ratio: float):
 
     @contextlib.contextmanager
     def ctx():
-        orig = R._rhs_factory
+        orig = R.stance_rhs
 
         def factory(k, c, l0, m, g, push, pperp=0.0):
             return orig(k * ratio if push != 0.0 else k, c, l0, m, g, push, pperp)
 
-        R._rhs_factory = factory
+        R.stance_rhs = factory
         try:
             yield
         finally:
-            R._rhs_factory = orig
+            R.stance_rhs = orig
 
     return ctx()
 

@@ -1,7 +1,7 @@
 """Does the fourth tactic extend the reachable (stride, amplitude) region? (issue "a potential-energy
 tactic", "the fourth tactic earns its place"; docs/MODEL.md, "The fourth tactic").
 
-    python benchmarks/reachable_region.py [--runs 10000] [--plots DIR] [--json FILE] [--seed 0]
+    python -m benchmarks.reachable_region [--runs 10000] [--plots DIR] [--json FILE] [--seed 0]
 
 For each of P1-P4 and each model (the paper's three tactics; four tactics with T_p on the landing
 angle, the rest length or the push angle, K_p_base at ``options.K_P_BASE``), ``--runs`` strategies
@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from slip_env.files import atomic_write
+
 
 MODELS = ("off", "landing_angle", "rest_length", "push_angle")
 STEADY_STRIDE_SD_M = 0.002
@@ -162,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
             fig.savefig(out / f"reachable_{name}.png", dpi=100)
             plt.close(fig)
     if a.json:
-        Path(a.json).write_text(json.dumps(results))
+        atomic_write(a.json, json.dumps(results))
     return 0
 
 

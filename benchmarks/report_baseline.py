@@ -1,7 +1,7 @@
 """Baseline report: TacticsPolicy on SlipRun-v0 for every participant, base gains and Table 4.
 
-    python benchmarks/report_baseline.py                # all four participants
-    python benchmarks/report_baseline.py --json baseline.json --participants P1 P3
+    python -m benchmarks.report_baseline                # all four participants
+    python -m benchmarks.report_baseline --json baseline.json --participants P1 P3
 
 For each participant two constant policies run through the shared evaluation
 (:func:`agents.evaluate.evaluate_policy`, one deterministic 60 s episode from Table 2's start):

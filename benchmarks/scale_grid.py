@@ -1,11 +1,11 @@
 """How the grid scales: peak memory against the number of runs, the full paper grid's wall time,
 and the Ray speed-up from one node to two.
 
-    python benchmarks/scale_grid.py                          # memory at ~0.3 M, 2.8 M, 10 M runs
-    python benchmarks/scale_grid.py memory --sizes 300000 --baseline 1472fe8
-    python benchmarks/scale_grid.py time --participant P1    # the full paper grid (about 5 min)
-    python benchmarks/scale_grid.py time --fraction 0.1      # every 10th shard, extrapolated
-    python benchmarks/scale_grid.py ray --w-step 0.2 --e-step 1 --repeats 3
+    python -m benchmarks.scale_grid                          # memory at ~0.3 M, 2.8 M, 10 M runs
+    python -m benchmarks.scale_grid memory --sizes 300000 --baseline 1472fe8
+    python -m benchmarks.scale_grid time --participant P1    # the full paper grid (about 5 min)
+    python -m benchmarks.scale_grid time --fraction 0.1      # every 10th shard, extrapolated
+    python -m benchmarks.scale_grid ray --w-step 0.2 --e-step 1 --repeats 3
 
 **Memory** (:func:`grid_memory`). Each grid runs in a fresh process, the real command
 (``python -m agents.grid ... --workers 2``), from scratch. A row's memory does not depend on how
@@ -27,7 +27,7 @@ n_shards / shards run (labelled *extrapolated*). Reported: wall, runs/s, simulat
 us/step per core (the shards' compute time / their steps), the load average.
 
 **Ray** (:func:`ray_speedup`). The grid command against a Ray cluster emulated on this machine
-(benchmarks/ray_cluster.py): the head alone (1 CPU) and the head plus a second node (1 CPU each),
+(agents/grid/testing.py): the head alone (1 CPU) and the head plus a second node (1 CPU each),
 alternated, ``repeats`` times each; medians. See docs/GRID.md for what limits it on this
 shared 2-core machine.
 """
@@ -48,11 +48,11 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO), str(REPO / "benchmarks")]
+from agents.grid import DEFAULT_SHARD_RUNS, WEIGHT_COLUMNS, GridSpec
+from benchmarks.bench_grid import proc_stat  # (busy, total) jiffies of /proc/stat
+from slip_env.files import atomic_write
 
-from agents.grid import DEFAULT_SHARD_RUNS, WEIGHT_COLUMNS, GridSpec  # noqa: E402
-from bench_grid import _proc_stat  # noqa: E402  ((busy, total) jiffies of /proc/stat)
+REPO = Path(__file__).resolve().parents[1]
 
 _CHILD = r"""
 import json, resource, runpy, sys, time
@@ -147,9 +147,9 @@ def grid_memory(sizes: Sequence[int] = (300_000, 2_800_000, 10_000_000), duratio
 
 
 def _slice_shard(task: Any) -> tuple[int, float, int, float]:
-    from agents.grid.run import _timed_shard
+    from agents.grid.run import timed_shard
 
-    i, table, wall, cpu = _timed_shard(task)
+    i, table, wall, cpu = timed_shard(task)
     return i, wall, int(table.column("n_steps").to_numpy().sum()), cpu
 
 
@@ -175,13 +175,13 @@ def grid_time(participant: str = "P1", fraction: float = 1.0, workers: int = 2,
         kind = "measured"
         runs = spec.n_runs
     else:
-        from agents.grid.run import ShardTask, _worker_init
+        from agents.grid.run import ShardTask, worker_init
 
         k = max(1, round(1.0 / fraction))
         idx = list(range(k // 2, spec.n_shards, k))
         tasks = [ShardTask.of(spec, i) for i in idx]
         ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_worker_init) as pool:
+        with ctx.Pool(workers, initializer=worker_init) as pool:
             pool.map(_slice_shard, [ShardTask.of(GridSpec.build(participant, 1.0, 100.0, 0.0), 0)] * workers)  # import, load
             t0 = time.perf_counter()
             got = pool.map(_slice_shard, tasks, chunksize=1)
@@ -211,8 +211,8 @@ def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.
     local backend's shards byte for byte (else RuntimeError; ``check_local=False``: the first Ray
     run's shards are the reference instead of a local run's). ``options``: the grid's model options
     (e.g. the fourth tactic's)."""
-    import bench_ray
-    from ray_cluster import EmulatedCluster
+    from agents.grid import testing as bench_ray
+    from agents.grid.testing import EmulatedCluster
     from slip_env.model.options import DEFAULT_OPTIONS
 
     spec = GridSpec.build(participant, w_step, e_step, e_span, duration_s, shard_runs=shard_runs,
@@ -227,12 +227,12 @@ def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.
             for r in range(repeats):
                 for n_nodes in ((1, 2) if r % 2 == 0 else (2, 1)):
                     extra = cluster.add_node() if n_nodes == 2 else None
-                    st0 = _proc_stat()
+                    st0 = proc_stat()
                     p = bench_ray.run_phase(spec, root / f"n{n_nodes}_{r}", cluster.address, ref,
                                             f"{n_nodes} node(s), run {r + 1}")
                     if ref is None:
                         ref = bench_ray.checksums(spec, root / f"n{n_nodes}_{r}")
-                    busy = _busy_cores(st0, _proc_stat())
+                    busy = _busy_cores(st0, proc_stat())
                     if extra is not None:
                         extra.stop()
                     if not p.ok:
@@ -255,13 +255,13 @@ def ray_speedup(participant: str = "P1", w_step: float = 0.2, e_step: float = 1.
 
 
 def _busy_cores(a: tuple[int, int] | None, b: tuple[int, int] | None) -> float | None:
-    """Mean number of busy cores of the machine (every process) between two :func:`_proc_stat`."""
+    """Mean number of busy cores of the machine (every process) between two :func:`proc_stat`."""
     if a is None or b is None or b[1] <= a[1]:
         return None
     return round((b[0] - a[0]) / (b[1] - a[1]) * (os.cpu_count() or 1), 2)
 
 
-def _print_memory(rows: list[dict[str, Any]]) -> None:
+def print_memory(rows: list[dict[str, Any]]) -> None:
     print(f"{'code':>14} {'rows':>11} {'shards':>6} {'shape':>17} {'dur s':>5} {'wall s':>7} {'driver MB':>9} "
           f"{'worker MB':>9} {'drv+2wrk MB':>11}  load 1 min")
     for r in rows:
@@ -297,9 +297,9 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         if getattr(args, "baseline", None):
             rows += grid_memory(args.baseline_sizes, duration, baseline=args.baseline)
-            _print_memory(rows)
+            print_memory(rows)
         rows += (new := grid_memory(sizes, duration))
-        _print_memory(new)
+        print_memory(new)
         result: Any = rows
     elif what == "time":
         result = grid_time(args.participant, args.fraction)
@@ -319,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
         for p in result["phases"]:
             print(f"    {p}")
     if getattr(args, "json", None):
-        Path(args.json).write_text(json.dumps(result, indent=1, default=str) + "\n")
+        atomic_write(args.json, json.dumps(result, indent=1, default=str) + "\n")
     return 0
 
 

@@ -1,17 +1,18 @@
-"""Kernel speed, old vs new vs a naive RK4, interleaved in one process on one numba thread (issue 13).
+"""Kernel speed, the kernel vs a naive RK4, interleaved in one process on one numba thread.
 
-Run ``python benchmarks/scale_kernels.py [--runs N] [--repeats R] [--seed S] [--json FILE]``, or call
+Run ``python -m benchmarks.scale_kernels [--runs N] [--repeats R] [--seed S] [--json FILE]``, or call
 :func:`kernel_speed` (benchmarks/bench_scale.py does). Measured, each repetition in turn so that
 background load hits all alike, and reported as medians:
 
-* ``v0``: the kernel as it was before issue 13 (:mod:`kernel_v0`, a frozen copy);
-* ``exact``: today's kernel, default options (``stance_scheme="exact"``: bit for bit v0's results);
+* ``exact``: today's kernel, default options (``stance_scheme="exact"``: bit for bit the results of the
+  kernel before the unrolled step, whose recorded outputs tests/test_kernel_speed.py compares with; that
+  kernel's speed is in docs/BENCHMARKS.md as measured when it was replaced);
 * ``dense``: today's kernel with ``ModelOptions(stance_scheme="dense")``;
-* ``rk4``: :func:`rk4_run_batch` below, a naive numba RK4 at a fixed 2 ms step (events at the cubic
-  Hermite root of the last step, reached by one more RK4 step: no iteration), with the kernel's flight,
-  tactics and measurements.
+* ``rk4``: :func:`slip_env.testing.rk4_run_batch`, a naive numba RK4 at a fixed 2 ms step (events at the
+  cubic Hermite root of the last step, reached by one more RK4 step: no iteration), with the kernel's
+  flight, tactics and measurements.
 
-The ratios (v0/this, rk4/this) are medians over the repetitions of each repetition's ratio (its kernels
+The ratios (rk4/this) are medians over the repetitions of each repetition's ratio (its kernels
 ran back to back, under the same background load).
 
 Cost = wall time of one compiled ``run_batch`` call over a random batch of (participant, weights,
@@ -28,31 +29,17 @@ step of the first ``n_ref`` runs of the batch (a run whose status or step count 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
-import sys
 import time
-from pathlib import Path
 
-_HERE = Path(__file__).resolve().parent
-for _p in (str(_HERE.parent), str(_HERE)):  # this checkout's slip_env, and kernel_v0 beside this file
-    if _p not in sys.path:
-        sys.path.insert(0, _p)
+import numba
+import numpy as np
 
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-from numba import njit  # noqa: E402
-
-import kernel_v0  # noqa: E402
-from slip_env import PARTICIPANTS, simulate  # noqa: E402
-from slip_env.model import kernel as K  # noqa: E402
-from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions  # noqa: E402
-from slip_env.model.participants import get_participant  # noqa: E402
-from slip_env.simulate import make_params, make_state, set_gains  # noqa: E402
-
-RK4_DT_S = 0.002
-"""Step of the naive RK4 (s)."""
+from slip_env import simulate
+from slip_env.model import kernel as K
+from slip_env.model.options import DEFAULT_OPTIONS
+from slip_env.testing import RK4_DT_S, batch_arrays, random_batch, rk4_run_batch
 
 DURATION_S = 60.0
 TARGET_US = 1.8
@@ -60,147 +47,6 @@ TARGET_US = 1.8
 TARGET_VS_RK4 = 4.0
 """... and >= 4 x faster than the naive RK4; agreement with the reference within 1e-6 m."""
 TARGET_M = 1e-6
-
-
-# --------------------------------------------------------------------------- the naive RK4
-@njit(cache=True, error_model="numpy")
-def _rk4(x, y, vx, vy, h, k, c, l0, m, g, push):
-    a1x, a1y, _, _, _ = K.stance_accel(x, y, vx, vy, k, c, l0, m, g, push, 0.0)
-    h2 = 0.5 * h
-    v2x = vx + h2 * a1x
-    v2y = vy + h2 * a1y
-    a2x, a2y, _, _, _ = K.stance_accel(x + h2 * vx, y + h2 * vy, v2x, v2y, k, c, l0, m, g, push, 0.0)
-    v3x = vx + h2 * a2x
-    v3y = vy + h2 * a2y
-    a3x, a3y, _, _, _ = K.stance_accel(x + h2 * v2x, y + h2 * v2y, v3x, v3y, k, c, l0, m, g, push, 0.0)
-    v4x = vx + h * a3x
-    v4y = vy + h * a3y
-    a4x, a4y, _, _, _ = K.stance_accel(x + h * v3x, y + h * v3y, v4x, v4y, k, c, l0, m, g, push, 0.0)
-    return (x + h / 6.0 * (vx + 2.0 * v2x + 2.0 * v3x + v4x), y + h / 6.0 * (vy + 2.0 * v2y + 2.0 * v3y + v4y),
-            vx + h / 6.0 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x), vy + h / 6.0 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y))
-
-
-@njit(cache=True, error_model="numpy")
-def rk4_stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res):
-    """The stance by classical RK4 at the fixed step ``dt``; an event (maximum compression, take-off,
-    lowest point) is placed at the cubic Hermite root of its function over the step in which it fires,
-    and the state there is one RK4 step from the step's start. Same ``res`` and statuses as
-    ``kernel.stance``."""
-    x, y, vx, vy = x0, y0, vx0, vy0
-    t = 0.0
-    phase = 0
-    push = 0.0
-    ymin = y0
-    t_mc = 0.0
-    to_kind = K.EV_TAKEOFF_LEN if takeoff_rule == 0 else K.EV_TAKEOFF_FORCE
-    g0, d0, _, ay = K._event(K.EV_MAXCOMP, x, y, vx, vy, k, c, l0, m, g, push, 0.0)
-    if g0 >= 0.0:
-        phase = 1
-        push = f_in
-        g0, d0, _, ay = K._event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, 0.0)
-    while True:
-        kind = K.EV_MAXCOMP if phase == 0 else to_kind
-        h = dt
-        xn, yn, vxn, vyn = _rk4(x, y, vx, vy, h, k, c, l0, m, g, push)
-        g1, d1, _, ayn = K._event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, 0.0)
-        fired = g1 >= 0.0
-        if fired:
-            h = K._hermite_root(h, g0, d0, g1, d1)
-            xn, yn, vxn, vyn = _rk4(x, y, vx, vy, h, k, c, l0, m, g, push)
-            _, _, _, ayn = K._event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, 0.0)
-        if vy < 0.0 and vyn >= 0.0 and h > 0.0:
-            tv = K._hermite_root(h, vy, ay, vyn, ayn)
-            ty = _rk4(x, y, vx, vy, tv, k, c, l0, m, g, push)[1]
-            ymin = min(ymin, ty)
-        ymin = min(ymin, yn)
-        x, y, vx, vy, ay = xn, yn, vxn, vyn, ayn
-        t += h
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
-            return K.ST_NONFINITE
-        if ymin < floor_y:
-            return K.ST_FLOOR
-        if fired:
-            if phase == 0:
-                phase = 1
-                push = f_in
-                t_mc = t
-                g0, d0, _, ay = K._event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, 0.0)
-            else:
-                break
-        else:
-            g0 = g1
-            d0 = d1
-        if t > max_st:
-            return K.ST_NOLIFT
-    res[K.TO_DUR] = t
-    res[K.TO_X] = x
-    res[K.TO_Y] = y
-    res[K.TO_VX] = vx
-    res[K.TO_VY] = vy
-    res[K.TO_T_MC] = t_mc
-    res[K.TO_Y_MIN] = ymin
-    return K.ST_OK
-
-
-@njit(cache=True)
-def rk4_run_batch(params, states, max_steps, summaries, records, store):
-    """``kernel.run_batch`` (serially) with :func:`rk4_stance` at RK4_DT_S for every stance."""
-    n_runs = params.shape[0]
-    nsteps = np.zeros(n_runs, dtype=np.int64)
-    buf = np.empty(K.NTD + K.NTO)
-    td = buf[:K.NTD]
-    res = buf[K.NTD:]
-    for i in range(n_runs):
-        par = params[i]
-        state = states[i]
-        recs = records[i] if store else np.empty((max_steps, K.NR))
-        n = 0
-        status = K.ST_OK
-        while n < max_steps and state[K.S_T] < par[K.P_DUR]:
-            K.update_controls(state, par)
-            rec = recs[n]
-            n += 1
-            status = K.pre_stance(state, par, rec, td)
-            if status != K.ST_OK:
-                break
-            status = rk4_stance(td[K.TD_XREL], td[K.TD_Y], td[K.TD_VX], td[K.TD_VY], state[K.S_K], par[K.P_C],
-                                par[K.P_L0], par[K.P_M], par[K.P_G], state[K.S_F], RK4_DT_S, int(par[K.P_TAKEOFF]),
-                                par[K.P_FLOOR], par[K.P_MAXST], res)
-            if status != K.ST_OK:
-                state[K.S_STATUS] = status
-                break
-            status = K.post_stance(state, par, rec, td, res)
-            if status != K.ST_OK:
-                break
-        nsteps[i] = n
-        K.summarize(recs, n, status, par, state, summaries[i])
-    return nsteps
-
-
-# --------------------------------------------------------------------------- the batch
-def random_batch(n_runs: int, seed: int) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """(participants, weights, E_ref) drawn as benchmarks/bench_sim.py's ``random_batch``."""
-    rng = np.random.default_rng(seed)
-    names = list(PARTICIPANTS)
-    who = [names[i] for i in rng.integers(0, len(names), n_runs)]
-    weights = rng.uniform(0.0, 2.0, size=(n_runs, 3))
-    e_ref = np.array([PARTICIPANTS[n].e_min_j for n in who]) + rng.uniform(0.0, 300.0, n_runs)
-    return who, weights, e_ref
-
-
-def batch_arrays(who, weights, e_ref, options: ModelOptions = DEFAULT_OPTIONS,
-                 duration_s: float = DURATION_S) -> tuple[np.ndarray, np.ndarray]:
-    """The (params, states) arrays ``simulate_batch`` builds for these rows."""
-    n = len(who)
-    params = np.empty((n, K.NP))
-    states = np.empty((n, K.NS))
-    for i, name in enumerate(who):
-        p = get_participant(name)
-        params[i] = make_params(p, (1.0, 1.0, 1.0), p.table4_e_ref_j, options, duration_s)
-        states[i] = make_state(p, params[i])
-        set_gains(params[i], p, weights[i])
-    params[:, K.P_EREF] = e_ref
-    return params, states
 
 
 def _run(kind: str, params: np.ndarray, states: np.ndarray, store: bool = False):
@@ -214,13 +60,12 @@ def _run(kind: str, params: np.ndarray, states: np.ndarray, store: bool = False)
     if kind == "rk4":
         nsteps = rk4_run_batch(params, st, max_steps, summaries, recs, store)
     else:
-        mod = kernel_v0 if kind == "v0" else K
-        nsteps = mod.run_batch(params, st, max_steps, summaries, recs, store, stop)
+        nsteps = K.run_batch(params, st, max_steps, summaries, recs, store, stop)
     wall = time.perf_counter() - t0
     return wall, int(nsteps.sum()), summaries, recs
 
 
-KINDS = ("v0", "exact", "dense", "rk4")
+KINDS = ("exact", "dense", "rk4")
 """The kernels measured (see the module docstring)."""
 
 
@@ -252,10 +97,10 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
     try:
         who, weights, e_ref = random_batch(n_runs, seed)
         arrays = {
-            "v0": batch_arrays(who, weights, e_ref, DEFAULT_OPTIONS, duration_s),
+            "exact": batch_arrays(who, weights, e_ref, DEFAULT_OPTIONS, duration_s),
             "dense": batch_arrays(who, weights, e_ref, DEFAULT_OPTIONS.replace(stance_scheme="dense"), duration_s),
         }
-        arrays["exact"] = arrays["rk4"] = arrays["v0"]
+        arrays["rk4"] = arrays["exact"]
         warm = min(n_runs, 16)
         for kind in KINDS:  # compile / load the caches
             p, s = arrays[kind]
@@ -271,10 +116,6 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
                 steps[kind] = n
         load_after = os.getloadavg()[0]
         us = {k: float(statistics.median(v)) for k, v in samples.items()}
-        # the new kernel with default options gives v0's results bit for bit
-        _, _, su0, rec0 = _run("v0", *(a[: min(n_runs, 200)] for a in arrays["v0"]), store=True)
-        _, _, su1, rec1 = _run("exact", *(a[: min(n_runs, 200)] for a in arrays["exact"]), store=True)
-        identical = bool(np.array_equal(su0, su1) and np.array_equal(rec0, rec1))
         accuracy = {}
         m = min(n_ref, n_runs)
         refs = [simulate(who[i], weights=weights[i], e_ref_j=e_ref[i], duration_s=duration_s, integrator="reference")
@@ -288,8 +129,7 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
     def ratio(a: str, b: str) -> float:  # median over the repetitions of each one's a / b (same load)
         return float(statistics.median(x / y for x, y in zip(samples[a], samples[b])))
 
-    ratios = {f"{a}_over_{b}": ratio(a, b) for a, b in (("v0", "exact"), ("v0", "dense"), ("rk4", "v0"),
-                                                         ("rk4", "exact"), ("rk4", "dense"))}
+    ratios = {f"{a}_over_{b}": ratio(a, b) for a, b in (("rk4", "exact"), ("rk4", "dense"))}
     targets = {}
     for kind in ("exact", "dense"):
         targets[kind] = {
@@ -299,7 +139,7 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
         }
     return {
         "us_per_step": us, "samples_us_per_step": samples, "ratios": ratios, "steps": steps,
-        "accuracy_vs_reference": accuracy, "exact_bit_identical_to_v0": identical, "targets": targets,
+        "accuracy_vs_reference": accuracy, "targets": targets,
         "settings": {"n_runs": n_runs, "repeats": repeats, "seed": seed, "n_ref": m, "duration_s": duration_s,
                      "rk4_dt_s": RK4_DT_S, "numba_threads": 1},
         "loadavg": [load_before, load_after],
@@ -311,18 +151,17 @@ def format_table(r: dict) -> str:
     lines = [f"{s['n_runs']} random runs of {s['duration_s']:g} s (seed {s['seed']}), 1 numba thread, "
              f"medians of {s['repeats']} interleaved repetitions; load average {r['loadavg'][0]:.2f} -> "
              f"{r['loadavg'][1]:.2f}",
-             f"{'kernel':8s} {'us/step':>8s} {'steps':>8s} {'v0/this':>8s} {'rk4/this':>9s}  max |diff| vs reference "
+             f"{'kernel':8s} {'us/step':>8s} {'steps':>8s} {'rk4/this':>9s}  max |diff| vs reference "
              f"(first {s['n_ref']} runs)"]
     us = r["us_per_step"]
-    rat = dict(r["ratios"], v0_over_v0=1.0, rk4_over_rk4=1.0, v0_over_rk4=1.0 / r["ratios"]["rk4_over_v0"])
+    rat = dict(r["ratios"], rk4_over_rk4=1.0)
     for kind in KINDS:
         a = r["accuracy_vs_reference"][kind]
-        lines.append(f"{kind:8s} {us[kind]:8.3f} {r['steps'][kind]:8d} {rat[f'v0_over_{kind}']:8.2f} "
+        lines.append(f"{kind:8s} {us[kind]:8.3f} {r['steps'][kind]:8d} "
                      f"{rat[f'rk4_over_{kind}']:9.2f}  {a['max_diff_m']:.2e} m over {a['steps_compared']} steps, "
                      f"{a['status_mismatches']} status mismatches")
     lines.append("samples (us/step): " + "; ".join(
         f"{k} " + ", ".join(f"{x:.3f}" for x in v) for k, v in r["samples_us_per_step"].items()))
-    lines.append(f"exact == v0 bit for bit: {r['exact_bit_identical_to_v0']}")
     lines.append(f"targets (<= {TARGET_US} us/step, >= {TARGET_VS_RK4:g} x rk4, within 1e-6 m): {r['targets']}")
     return "\n".join(lines)
 

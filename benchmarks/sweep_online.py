@@ -1,7 +1,7 @@
 """How the online integral tuner's gain and start were chosen (agents.baseline.IntegralTuner).
 
-    python benchmarks/sweep_online.py                 # g in {5, 10, 20} x start in {50, 75, 100} J: ~10 s
-    python benchmarks/sweep_online.py --gains 10 --starts 75
+    python -m benchmarks.sweep_online                 # g in {5, 10, 20} x start in {50, 75, 100} J: ~10 s
+    python -m benchmarks.sweep_online --gains 10 --starts 75
 
 For each (g, E_ref start = E_min + s) it runs one deterministic 60 s SlipRun-v0 episode per runner
 and prints how many met the accuracy target (|stride error| <= 2 mm, |cadence error| <= 0.01
@@ -20,19 +20,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
-from agents.baseline import IntegralTuner  # noqa: E402
-from agents.evaluate import evaluate_policy  # noqa: E402
-from slip_env.model.participants import GaitStats, get_participant  # noqa: E402
-from slip_env.simulate import simulate  # noqa: E402
+from agents.baseline import IntegralTuner
+from agents.evaluate import evaluate_policy
+from slip_env.model.participants import GaitStats, get_participant
+from slip_env.simulate import simulate
 
 BASES = ("P1", "P2", "P3", "P4")
 

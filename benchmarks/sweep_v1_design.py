@@ -1,6 +1,6 @@
 """Evidence for SlipRun-v1's control lag (slip_env.env.core.CONTROL_FILTER; docs/TUNING.md, "SlipRun-v1").
 
-    python benchmarks/sweep_v1_design.py          # ~30 s
+    python -m benchmarks.sweep_v1_design          # ~30 s
 
 A fresh PPO policy explores with Gaussian noise around its mean action: SB3's default initial
 std is exp(0) = 1, the yaml's SlipRun-v1 entry starts at exp(-1) = 0.37. This prints, for P1-P4,
@@ -12,15 +12,11 @@ applied at once, as in SlipRun-v0) and the default 0.25, and the mean episode le
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
-from slip_env.env import SlipRunV1VectorEnv  # noqa: E402
+from slip_env.env import SlipRunV1VectorEnv
 
 COMPONENTS = {"w_k": [0], "w_theta": [1], "w_f": [2], "E_ref": [3], "all four": [0, 1, 2, 3]}
 

@@ -1,6 +1,6 @@
 """Issue 2's physics and agreement targets, measured and printed.
 
-    python benchmarks/validate_sim.py [--json FILE]
+    python -m benchmarks.validate_sim [--json FILE]
 
 * Energy: c = 0, f_in = 0, all tactics off (weights 0): the flight energy of the first 10 steps
   against the initial apex energy, reference (target 1e-9 relative) and fast (1e-7). P1-P4 start from

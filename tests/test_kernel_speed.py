@@ -1,38 +1,29 @@
-"""Issue 13's faster kernel: with default options it gives the results of the kernel before it
-(benchmarks/kernel_v0.py, a frozen copy) bit for bit; the unrolled DOP853 step is the tableau's
-loop, operation for operation; the dense scheme (``ModelOptions(stance_scheme="dense")``, off by
-default) agrees with the reference integrator within 1e-6 m per step."""
+"""The unrolled kernel: with default options it gives the results of the kernel before it bit
+for bit (its outputs, recorded in golden/kernel_v0.json, see :func:`test_recording_is_of_these_cases`);
+the unrolled DOP853 step is the tableau's loop, operation for operation; the dense scheme
+(``ModelOptions(stance_scheme="dense")``, off by default) agrees with the reference integrator within
+1e-6 m per step."""
 
 from __future__ import annotations
 
 import inspect
-import sys
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.integrate import DOP853
 
 from slip_env import PARTICIPANTS, ModelOptions, simulate, simulate_batch
 from slip_env.model import kernel as K
+from slip_env.model.dop853 import unrolled_source
 from slip_env.model.options import DEFAULT_OPTIONS
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import kernel_v0  # noqa: E402
-import scale_kernels  # noqa: E402
+from slip_env.testing import batch_arrays, kernel_digest, random_batch, rk4_run_batch, run_kernel_batch
 
 DENSE = DEFAULT_OPTIONS.replace(stance_scheme="dense")
 NAMES = tuple(PARTICIPANTS)
-
-
-def _batch(kernel, params, states):
-    states = states.copy()
-    max_steps = K.max_steps_for(float(params[:, K.P_DUR].max()))
-    summaries = np.zeros((len(params), K.NU))
-    recs = np.zeros((len(params), max_steps, K.NR))
-    n = kernel.run_batch(params, states, max_steps, summaries, recs, True, np.zeros(1, dtype=np.uint8))
-    return n, summaries, recs, states
-
+V0 = json.loads((Path(__file__).resolve().parent / "golden" / "kernel_v0.json").read_text())
+"""SHA-256 digests of the old kernel's outputs (steps, summaries, records, final states) for the
+cases below; how they were made is in the file's ``source``."""
 
 OPTION_SETS = [
     DEFAULT_OPTIONS,
@@ -40,38 +31,49 @@ OPTION_SETS = [
     DEFAULT_OPTIONS.replace(dt_s=0.0073, angle_units="deg", theta_sign="printed"),
     DEFAULT_OPTIONS.replace(dt_s=0.05, floor_frac=0.8, max_stance_s=0.25),
 ]
+LEG_OVERRIDES = [{"k": 1e6}, {"c": 1e5}, {"k": 2e5, "c": 5000.0}, {"m": 20.0, "k": 1e6}, {"theta0": 0.0, "vx0": 1e-3}]
+
+
+def option_case(opt_i: int):
+    """(params, states) of the random batch of option set ``opt_i`` (160 runs of 30 s, seed 100 + i)."""
+    who, w, e = random_batch(160, seed=100 + opt_i)
+    return batch_arrays(who, w, e, OPTION_SETS[opt_i], duration_s=30.0)
+
+
+def leg_case(overrides: dict):
+    """(params, states) of one 5 s base-gains run of P1 with ``overrides``."""
+    from slip_env.model.participants import get_participant
+    from slip_env.simulate import make_params, make_state
+
+    q = get_participant(PARTICIPANTS["P1"], **overrides)
+    par = make_params(q, (1.0, 1.0, 1.0), None, DEFAULT_OPTIONS, 5.0)[None, :]
+    return par, make_state(q, par[0])[None, :]
+
+
+def test_recording_is_of_these_cases():
+    """The recording covers exactly the cases this file builds (and in this order)."""
+    assert [c["case"] for c in V0["cases"]] == [f"options[{i}]" for i in range(len(OPTION_SETS))] + \
+        [f"legs{o}" for o in LEG_OVERRIDES]
 
 
 @pytest.mark.parametrize("opt_i", range(len(OPTION_SETS)))
 def test_default_scheme_is_bit_for_bit_the_old_kernel(opt_i):
     """Random (participant, weights, E_ref) runs, falls included, with several option sets: every
-    record, summary and final state identical to kernel_v0's."""
-    who, w, e = scale_kernels.random_batch(160, seed=100 + opt_i)
-    params, states = scale_kernels.batch_arrays(who, w, e, OPTION_SETS[opt_i], duration_s=30.0)
-    old = _batch(kernel_v0, params, states)
-    new = _batch(K, params, states)
-    assert len(set(old[1][:, K.U_STATUS].astype(int))) >= 2  # some runs fall
-    for a, b in zip(old, new):
-        assert np.array_equal(a, b)
+    record, summary and final state identical to the old kernel's (their recorded digests)."""
+    out = run_kernel_batch(*option_case(opt_i))
+    assert len(set(out[1][:, K.U_STATUS].astype(int))) >= 2  # some runs fall
+    assert kernel_digest(out) == V0["cases"][opt_i]["sha256"]
 
 
-@pytest.mark.parametrize("overrides", [{"k": 1e6}, {"c": 1e5}, {"k": 2e5, "c": 5000.0}, {"m": 20.0, "k": 1e6},
-                                       {"theta0": 0.0, "vx0": 1e-3}])
-def test_stiff_damped_and_odd_legs_bit_for_bit(overrides):
+@pytest.mark.parametrize("case_i", range(len(LEG_OVERRIDES)))
+def test_stiff_damped_and_odd_legs_bit_for_bit(case_i):
     """The stiffness-scaled step, a located event right at a step's start, odd geometry: v0's result."""
-    p = PARTICIPANTS["P1"]
-    from slip_env.model.participants import get_participant
-    from slip_env.simulate import make_params, make_state
-
-    q = get_participant(p, **overrides)
-    par = make_params(q, (1.0, 1.0, 1.0), None, DEFAULT_OPTIONS, 5.0)[None, :]
-    st = make_state(q, par[0])[None, :]
-    for a, b in zip(_batch(kernel_v0, par, st), _batch(K, par, st)):
-        assert np.array_equal(a, b)
+    out = run_kernel_batch(*leg_case(LEG_OVERRIDES[case_i]))
+    assert kernel_digest(out) == V0["cases"][len(OPTION_SETS) + case_i]["sha256"]
 
 
 def test_unrolled_step_is_the_loop_operation_for_operation():
-    """``_dop853`` (unrolled) == ``rk_step`` (the tableau's loop) bit for bit, tiny, zero, negative
+    """``dop853_step`` (unrolled) == ``rk_step`` (the tableau's loop) bit for bit, tiny, zero, negative
     and NaN steps included."""
     rng = np.random.default_rng(5)
     kst = np.empty((K.N_STAGES, 4))
@@ -84,33 +86,8 @@ def test_unrolled_step_is_the_loop_operation_for_operation():
             rng.uniform(0, 500)
         K.rk_step(s, h, kst, out, k, c, l0, m, 9.81, push, 0.0)
         ax, ay, _, _, _ = K.stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, 9.81, push, 0.0)
-        got = np.array(K._dop853(s[0], s[1], s[2], s[3], ax, ay, h, k, c, l0, m, 9.81, push, 0.0))
+        got = np.array(K.dop853_step(s[0], s[1], s[2], s[3], ax, ay, h, k, c, l0, m, 9.81, push, 0.0))
         assert np.array_equal(got, out, equal_nan=True), (trial, h, got - out)
-
-
-def _unrolled_source(with_stages: bool) -> str:
-    """The DOP853 step as the kernel spells it out, generated from SciPy's tableau."""
-    A, B, n = DOP853.A, DOP853.B, DOP853.n_stages
-    accel = "stance_accel_dense({s}, al, bk, cc, g)" if with_stages else "stance_accel({s}, k, c, l0, m, g, push, pperp)"
-    out = []
-    names = ("vx", "vy", "ax", "ay")
-    if with_stages:
-        out += [f"kst[{d}] = {v}" for d, v in enumerate(names)]
-    for i in range(1, n):
-        js = [j for j in range(i) if A[i, j] != 0.0]
-        out += [f"a{j} = h * {float(A[i, j])!r}" for j in js]
-        for d, comp in enumerate(("x", "y", "vx", "vy")):
-            terms = [f"a{j} * {names[d] if j == 0 else names[d] + str(j)}" for j in js]
-            out.append(f"{comp}{i} = {comp} + " + " + ".join(terms))
-        args = f"x{i}, y{i}, vx{i}, vy{i}"
-        lhs = f"ax{i}, ay{i}" if with_stages else f"ax{i}, ay{i}, _, _, _"
-        out.append(f"{lhs} = " + accel.format(s=args))
-        if with_stages:
-            out += [f"kst[{4 * i + d}] = {v}{i}" for d, v in enumerate(names)]
-    for d, comp in enumerate(("x", "y", "vx", "vy")):
-        terms = [f"{float(B[i])!r} * {names[d] if i == 0 else names[d] + str(i)}" for i in range(n)]
-        out.append(f"{comp}n = {comp} + h * (0.0 + " + " + ".join(terms) + ")")
-    return "\n".join(out)
 
 
 def _normalized(src: str) -> str:
@@ -127,10 +104,10 @@ def _normalized(src: str) -> str:
     return "\n".join(lines)
 
 
-@pytest.mark.parametrize("fn, with_stages", [(K._dop853, False), (K._dop853_stages, True)])
+@pytest.mark.parametrize("fn, with_stages", [(K.dop853_step, False), (K.dop853_step_stages, True)])
 def test_unrolled_steps_are_generated_from_the_tableau(fn, with_stages):
     src = _normalized(inspect.getsource(fn.py_func))
-    assert _unrolled_source(with_stages) in src
+    assert unrolled_source(with_stages) in src
 
 
 # --------------------------------------------------------------------------- the dense scheme
@@ -166,7 +143,7 @@ def test_dense_scheme_agrees_with_the_reference(reference_runs, name):
 def test_dense_scheme_random_runs_agree_with_the_reference():
     """Random strategies (falls included): the same statuses and step counts as the reference, every
     step within 1e-6 m."""
-    who, w, e = scale_kernels.random_batch(10, seed=7)
+    who, w, e = random_batch(10, seed=7)
     out = simulate_batch(who, w, e, duration_s=20.0, options=DENSE, records=True)
     for i in range(len(who)):
         ref = simulate(who[i], weights=w[i], e_ref_j=e[i], duration_s=20.0, integrator="reference")
@@ -186,12 +163,14 @@ def test_dense_scheme_stiff_and_damped_legs(overrides):
     assert np.abs(fast.records[:n, K.R_TD_X] - ref.records[:n, K.R_TD_X]).max(initial=0.0) <= 1e-6
 
 
-def test_naive_rk4_of_the_benchmark_is_what_it_claims():
-    """scale_kernels' naive RK4 (2 ms) is within ~1e-6 m of the reference on a Table 4 run."""
+def test_naive_rk4_is_what_it_claims():
+    """The naive RK4 (2 ms) benchmarks/scale_kernels.py times is within ~1e-6 m of the reference on a
+    Table 4 run."""
     p = PARTICIPANTS["P1"]
-    par, st = scale_kernels.batch_arrays(["P1"], np.array([p.table4_weights]), np.array([p.table4_e_ref_j]),
-                                         duration_s=10.0)
-    _, _, summ, recs = scale_kernels._run("rk4", par, st, store=True)
+    par, st = batch_arrays(["P1"], np.array([p.table4_weights]), np.array([p.table4_e_ref_j]), duration_s=10.0)
+    max_steps = K.max_steps_for(10.0)
+    summ, recs = np.zeros((1, K.NU)), np.zeros((1, max_steps, K.NR))
+    rk4_run_batch(par, st.copy(), max_steps, summ, recs, True)
     ref = simulate("P1", duration_s=10.0, integrator="reference")
     n = ref.n_complete
     assert int(summ[0, K.U_NSTEPS]) == ref.summary.n_steps

@@ -134,10 +134,8 @@ def test_interrupted_then_resumed_phase_equals_uninterrupted(decision, where, re
 
 
 CHILD = """
-import sys
 from pathlib import Path
-sys.path.insert(0, {repo!r})
-import tests.test_ppo_resume as t
+import tests.test_ppo_resume as t  # python -c in the checkout's root (cwd): its tests and packages come first
 from agents.ppo import run_phase
 run_phase(t.phase_of({decision!r}, Path({root!r})))
 """
@@ -148,7 +146,7 @@ def test_killed_process_then_resumed_equals_uninterrupted(decision, sig, referen
     """A real process killed (kill -9, or Ctrl-C) at some moment after its first checkpoint, maybe
     while writing one, then resumed."""
     phase = phase_of(decision, tmp_path)
-    code = CHILD.format(repo=str(repo), decision=decision, root=str(tmp_path))
+    code = CHILD.format(decision=decision, root=str(tmp_path))
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 180

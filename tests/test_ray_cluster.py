@@ -1,4 +1,4 @@
-"""The grid on a real multi-node Ray cluster emulated on this machine (benchmarks/ray_cluster.py:
+"""The grid on a real multi-node Ray cluster emulated on this machine (agents/grid/testing.py:
 ``ray start`` head + worker nodes, 1 CPU each): a node killed mid-grid (SIGKILL to its raylet),
 a driver killed mid-grid and resumed, the driver's own resubmission when Ray's retries are
 spent, and a cluster left without a CPU (one error line, then resumed on a new node). Each must
@@ -10,7 +10,6 @@ Skipped when Ray is not installed.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 from pathlib import Path
@@ -21,13 +20,12 @@ import pytest
 pytest.importorskip("ray")
 pytestmark = pytest.mark.slow
 
-from agents import grid as G  # noqa: E402
-from agents.grid import run as grid_run  # noqa: E402
-from agents.grid.store import ShardWarning  # noqa: E402
+from agents import grid as G
+from agents.grid import run as grid_run
+from agents.grid.store import ShardWarning
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import bench_ray  # noqa: E402
-from ray_cluster import EmulatedCluster  # noqa: E402
+from agents.grid import testing as bench_ray
+from agents.grid.testing import EmulatedCluster
 
 # 22,599 runs of 60 s in 89 shards: long enough that both nodes are busy when one is killed
 SPEC = G.GridSpec.build("P1", w_step=0.25, e_step=10.0, e_span=300.0, shard_runs=256)
