@@ -76,3 +76,16 @@ def perturbed_participants():
     return st.sampled_from(list(PARTICIPANTS)).flatmap(
         lambda name: st.builds(lambda k, m, c: scaled(name, k, m, c),
                                st.floats(0.7, 1.3), st.floats(0.8, 1.2), st.floats(0.0, 2.0)))
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--record-golden", action="store_true", default=False,
+        help="re-record tests/golden/ (only under the locked versions of constraints.txt): "
+             "python -m pytest tests/test_golden.py --record-golden")
+
+
+@pytest.fixture
+def record_golden(request) -> bool:
+    """True when the run was asked to re-record the golden files (``--record-golden``)."""
+    return bool(request.config.getoption("--record-golden"))
