@@ -133,13 +133,14 @@ def survivable(runners: list[Any], noise: float) -> np.ndarray:
 
     from agents.evaluate import evaluate_runners
     from slip_env.env.core import RunnerConfig, EnvSettingsV1, RewardSpecV1
+    from slip_env.strategy import E_REF_SPAN_J, action_from_energy, clip_action
 
     e_star = np.array([RunnerConfig.build(p, EnvSettingsV1(), RewardSpecV1(), 1).e_ref_j for p in runners])
     e_min = np.array([p.e_min_j for p in runners])
     ok = np.zeros(len(runners), dtype=bool)
     for w in itertools.product((-1.0, 0.0, 1.0), repeat=3):
         for de in (-40.0, 0.0, 40.0):
-            a3 = np.clip(2.0 * (e_star + de - e_min) / 300.0 - 1.0, -1.0, 1.0)
+            a3 = np.array([clip_action(action_from_energy(e + de, lo, E_REF_SPAN_J)) for e, lo in zip(e_star, e_min)])
             acts = np.column_stack([np.tile(w, (len(runners), 1)), a3])
             evals = evaluate_runners(PerRow(acts), runners, seed=0, init_noise=noise, env_id="SlipRun-v0")
             ok |= np.array([e.n_falls == 0 for e in evals])

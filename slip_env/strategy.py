@@ -34,21 +34,55 @@ E_min + 300 J in 1 J steps (section 3.2.3)."""
 
 
 @njit(cache=True)
+def clip_action(a):
+    """An action entry clipped into [-1, 1] (finite entries outside are clipped)."""
+    return min(max(a, -1.0), 1.0)
+
+
+@njit(cache=True)
+def weight_from_action(a):
+    """The weight an action entry maps to: ``w = 1 + a``, a clipped ([-1, 1] -> [0, 2])."""
+    return 1.0 + clip_action(a)
+
+
+@njit(cache=True)
+def action_from_weight(w):
+    """The inverse of :func:`weight_from_action`: ``a = w - 1``."""
+    return w - 1.0
+
+
+@njit(cache=True)
+def energy_from_action(a, e_low_j, e_span_j):
+    """The E_ref (J) an action entry maps to: ``e_low + e_span (1 + a) / 2``, a clipped."""
+    return e_low_j + 0.5 * e_span_j * weight_from_action(a)
+
+
+@njit(cache=True)
+def action_from_energy(e_ref_j, e_low_j, e_span_j):
+    """The inverse of :func:`energy_from_action`: ``a = (E_ref - e_low) / (e_span / 2) - 1``."""
+    return (e_ref_j - e_low_j) / (0.5 * e_span_j) - 1.0
+
+
+@njit(cache=True)
 def controls_from_action(act, e_low_j, e_span_j, e_ref_fixed_j, energy_action, ctl):
     """Map one action (float64, >= 3 entries; >= 4 with ``energy_action``) to
     ``ctl = (w_k, w_theta, w_f, E_ref)`` (module docstring); each entry is clipped to [-1, 1]."""
     for j in range(3):
-        ctl[j] = 1.0 + min(max(act[j], -1.0), 1.0)
+        ctl[j] = weight_from_action(act[j])
     if energy_action:
-        ctl[3] = e_low_j + 0.5 * e_span_j * (1.0 + min(max(act[3], -1.0), 1.0))
+        ctl[3] = energy_from_action(act[3], e_low_j, e_span_j)
     else:
         ctl[3] = e_ref_fixed_j
 
 
 @njit(cache=True)
 def _controls_batch(acts, e_low_j, e_span_j, out):
+    """:func:`controls_from_action` of each row of ``acts`` (N, 4 or 5) into ``out`` (N, 4 or 5):
+    a fifth entry is the fourth tactic's weight (:func:`weight_from_action`)."""
     for i in range(acts.shape[0]):
         controls_from_action(acts[i], e_low_j, e_span_j, 0.0, True, out[i])
+        for j in range(4, acts.shape[1]):
+            out[i, j] = weight_from_action(acts[i, j])
 
 
 def actions_to_strategies(actions: Any, e_low_j: float, e_span_j: float = E_REF_SPAN_J,
@@ -61,12 +95,10 @@ def actions_to_strategies(actions: Any, e_low_j: float, e_span_j: float = E_REF_
     if n_weights not in (3, 4):
         raise ValueError(f"n_weights must be 3 or 4, got {n_weights!r}")
     z = np.ascontiguousarray(actions, dtype=np.float64).reshape(-1, n_weights + 1)
-    out = np.empty((z.shape[0], 4))
-    _controls_batch(np.ascontiguousarray(z[:, :4]), float(e_low_j), float(e_span_j), out)
-    if n_weights == 3:
-        return out[:, :3].copy(), out[:, 3].copy()
-    w_p = 1.0 + np.clip(z[:, 4], -1.0, 1.0)
-    return np.column_stack([out[:, :3], w_p]), out[:, 3].copy()
+    out = np.empty((z.shape[0], n_weights + 1))
+    _controls_batch(z, float(e_low_j), float(e_span_j), out)
+    weights = np.column_stack([out[:, :3], out[:, 4:]]) if n_weights == 4 else out[:, :3].copy()
+    return weights, out[:, 3].copy()
 
 
 def strategy_to_action(weights: Sequence[float], e_ref_j: float | None, e_low_j: float,
@@ -74,11 +106,11 @@ def strategy_to_action(weights: Sequence[float], e_ref_j: float | None, e_low_j:
     """The action (float64) that maps to ``weights`` and ``e_ref_j``: (w - 1, (E_ref - e_low) /
     (e_span / 2) - 1); 3 entries when ``e_ref_j`` is None (no energy component). Exact for weights
     in [0.5, 2]; within a rounding error elsewhere."""
-    a = [float(w) - 1.0 for w in weights]
+    a = [action_from_weight(float(w)) for w in weights]
     if len(a) != 3:
         raise ValueError(f"weights must have 3 entries (w_k, w_theta, w_f), got {len(a)}")
     if e_ref_j is not None:
-        a.append((float(e_ref_j) - e_low_j) / (0.5 * e_span_j) - 1.0)
+        a.append(action_from_energy(float(e_ref_j), float(e_low_j), float(e_span_j)))
     return np.array(a, dtype=np.float64)
 
 
@@ -110,5 +142,6 @@ def feasible_energy_j(p: Participant, stride_m: float, w_theta: float = 1.0) -> 
     return 0.5 * p.mass_kg * v**2 + p.mass_kg * G_MPS2 * (p.l0_m * math.cos(theta) + G_MPS2 * t_flight**2 / 8.0)
 
 
-__all__ = ["E_REF_SPAN_J", "controls_from_action", "actions_to_strategies", "strategy_to_action", "steady_theta_rad",
+__all__ = ["E_REF_SPAN_J", "clip_action", "weight_from_action", "action_from_weight", "energy_from_action",
+           "action_from_energy", "controls_from_action", "actions_to_strategies", "strategy_to_action", "steady_theta_rad",
            "feasible_energy_j"]

@@ -34,7 +34,8 @@ from ..model.layout import Layout
 from ..model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from ..model.participants import G_MPS2, INIT_NOISE_HALF_WIDTHS, Participant, get_participant
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, make_params
-from ..strategy import E_REF_SPAN_J, controls_from_action
+from ..strategy import (E_REF_SPAN_J, action_from_energy, action_from_weight, clip_action, controls_from_action,
+                        weight_from_action)
 
 DECISIONS = ("step", "episode")
 """``decision``: a new action every step, or the first action held for the whole episode."""
@@ -173,27 +174,27 @@ def _pre_step(params, states, cfgs, acts, ctls, goal, active):
         if c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0 and states[i, K.S_N] == 0.0:
             controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)  # first: set
             if four:
-                u[4] = 1.0 + min(max(acts[i, jp], -1.0), 1.0)
+                u[4] = weight_from_action(acts[i, jp])
         elif c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0:  # later: the action is the step's change
             for j in range(3):
-                u[j] = min(max(u[j] + c[C_INCR] * min(max(acts[i, j], -1.0), 1.0), 0.0), 2.0)
+                u[j] = min(max(u[j] + c[C_INCR] * clip_action(acts[i, j]), 0.0), 2.0)
             if c[C_EACT] == 1.0:
-                step_j = c[C_INCR] * 0.5 * c[C_ESPAN] * min(max(acts[i, 3], -1.0), 1.0)
+                step_j = c[C_INCR] * 0.5 * c[C_ESPAN] * clip_action(acts[i, 3])
                 u[3] = min(max(u[3] + step_j, c[C_ELOW]), c[C_ELOW] + c[C_ESPAN])
             if four:
-                u[4] = min(max(u[4] + c[C_INCR] * min(max(acts[i, jp], -1.0), 1.0), 0.0), 2.0)
+                u[4] = min(max(u[4] + c[C_INCR] * clip_action(acts[i, jp]), 0.0), 2.0)
         elif c[C_EPISODE] == 0.0 or states[i, K.S_N] == 0.0:
             if c[C_FILTER] == 1.0 or c[C_EPISODE] == 1.0:
                 controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)
                 if four:
-                    u[4] = 1.0 + min(max(acts[i, jp], -1.0), 1.0)
+                    u[4] = weight_from_action(acts[i, jp])
             else:
                 g = goal[i]
                 controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, g)
                 for j in range(4):
                     u[j] += c[C_FILTER] * (g[j] - u[j])
                 if four:
-                    u[4] += c[C_FILTER] * (1.0 + min(max(acts[i, jp], -1.0), 1.0) - u[4])
+                    u[4] += c[C_FILTER] * (weight_from_action(acts[i, jp]) - u[4])
         params[i, K.P_KK] = u[0] * c[C_KKB]  # same products as simulate.set_gains
         params[i, K.P_KTH] = u[1] * c[C_KTHB]
         params[i, K.P_KF] = u[2] * c[C_KFB]
@@ -238,15 +239,15 @@ def _observe(par, s, c, u, stride, cad, spd, es, ec, ev, ea, o):
     _put(o, O_EPREV, -s[K.S_EVP] / c[C_SSPEED])
     _put(o, O_TIME, s[K.S_T] / par[K.P_DUR])
     if o.shape[0] > NO:  # SlipRun-v1: the controls in effect and the coarse stride error
-        _put(o, O_WK, u[0] - 1.0)
-        _put(o, O_WTH, u[1] - 1.0)
-        _put(o, O_WF, u[2] - 1.0)
-        _put(o, O_EACT, (u[3] - c[C_ELOW]) / (0.5 * c[C_ESPAN]) - 1.0)
+        _put(o, O_WK, action_from_weight(u[0]))
+        _put(o, O_WTH, action_from_weight(u[1]))
+        _put(o, O_WF, action_from_weight(u[2]))
+        _put(o, O_EACT, action_from_energy(u[3], c[C_ELOW], c[C_ESPAN]))
         _put(o, O_ESTRIDE_M, es * c[C_SSTRIDE] / STRIDE_OBS_COARSE_M)
     if o.shape[0] > NO_V1:  # the fourth tactic: the amplitude error, its control and w_p
         _put(o, O_EAMP, ea)
         _put(o, O_PCTL, s[K.S_P])
-        _put(o, O_WP, u[4] - 1.0)
+        _put(o, O_WP, action_from_weight(u[4]))
 
 
 @njit(cache=True)
@@ -879,7 +880,7 @@ class RunnerBatch:
             c = self.cfgs[i]
             controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, out[i])
             if four:
-                out[i, 4] = 1.0 + min(max(acts[i, actions.shape[1] - 1], -1.0), 1.0)
+                out[i, 4] = weight_from_action(acts[i, actions.shape[1] - 1])
         return out
 
 
