@@ -31,7 +31,7 @@ from slip_env.env import SlipRunVectorEnv
 from slip_env.env.core import INFO
 from slip_env.measure import mean_sd, meets_target, time_to_target, window_mask
 from slip_env.model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
-from slip_env.model.participants import Participant
+from slip_env.model.participants import Participant, weight_labels
 
 FALL_SCORE = -1e12
 """``window_reward`` of an episode that fell: below any finished run (plus its steps, so that
@@ -196,9 +196,7 @@ def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None
     else:  # no window: the strategy of the last step simulated
         last = max(n_ok, 1) - 1
         src = {k: v[last:last + 1] for k, v in c.items()}
-    controls = [src[k] for k in ("w_k", "w_theta", "w_f", "e_ref_j")]
-    if n_weights == 4:
-        controls.insert(3, src["w_p"])
+    controls = [src[k] for k in (*weight_labels(n_weights), "e_ref_j")]
     nw = n_weights
     reached = None
     if target_stride_m is not None and status == "ok":

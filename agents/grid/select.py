@@ -82,7 +82,7 @@ class BestMatch(Record):
     require_settled: bool
     target: MatchTarget
 
-    _derived = ("w_k", "w_theta", "w_f")
+    _derived = WEIGHT_COLUMNS
 
     @property
     def w_k(self) -> float:

@@ -17,7 +17,7 @@ import numpy as np
 import slip_env
 from slip_env.checks import check_int, check_name, check_range
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
-from slip_env.model.participants import WEIGHT_RANGE, Participant, get_participant
+from slip_env.model.participants import WEIGHT_RANGE, Participant, get_participant, weight_labels
 from slip_env.simulate import DEFAULT_DURATION_S, DURATION_RANGE
 from slip_env.strategy import E_REF_SPAN_J
 
@@ -31,12 +31,12 @@ DEFAULT_SHARD_RUNS = 4096
 MAX_RUNS = 10**10
 SCHEMA_VERSION = 1
 
-WEIGHT_COLUMNS = ("w_k", "w_theta", "w_f")
+WEIGHT_COLUMNS = weight_labels(3)
 """The tactic weights of the paper's grid, one grid axis each (all on the same ``w_values``), in run
 order. Code that handles a grid's weights takes them from :func:`weight_columns` (or a spec's
 ``weight_columns``), not from a literal list of three."""
 
-WEIGHT_COLUMNS_P = (*WEIGHT_COLUMNS, "w_p")
+WEIGHT_COLUMNS_P = weight_labels(4)
 """The weights of a four-tactic grid (``options.potential_tactic`` on): the paper's three, then w_p."""
 
 

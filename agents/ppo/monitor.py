@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from slip_env.files import write_together
+from slip_env.model.participants import weight_labels
 
 
 @dataclass(frozen=True)
@@ -195,7 +196,7 @@ CURVE_COLUMNS = ("env_steps", "wall_s", "status", "stride_m", "cadence_hz", "spe
 def curve_files(out_dir: Path, curve: list[dict[str, Any]]) -> list[tuple[Path, str]]:
     """The evaluation curve as ``evaluations.json`` (every field) and ``evaluations.csv``, as
     :func:`slip_env.files.write_together` items."""
-    lines = [",".join(CURVE_COLUMNS + ("w_k", "w_theta", "w_f"))]
+    lines = [",".join(CURVE_COLUMNS + weight_labels(3))]
     for row in curve:
         vals = [row.get(c) for c in CURVE_COLUMNS] + list(row.get("weights", [None] * 3))
         lines.append(",".join("" if v is None else (f"{v:.9g}" if isinstance(v, float) else str(v)) for v in vals))

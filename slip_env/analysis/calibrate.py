@@ -30,7 +30,7 @@ import numpy as np
 
 from ..model.options import AMPLITUDES, ANGLE_UNITS, EV_INITS, SPEED_MEASURES, TAKEOFFS, THETA_SIGNS, ModelOptions
 from ..measure import record_amplitude_m, window_mask
-from ..model.participants import PARTICIPANTS
+from ..model.participants import PARTICIPANTS, weight_labels
 from ..simulate import DEFAULT_DURATION_S, simulate, simulate_batch
 
 FIG3A_SETTLE_S = 10.0  # section 4.2 / Fig. 3a: steady state after about 10 s with base gains
@@ -138,7 +138,7 @@ def weight_effects(opts: ModelOptions, values: tuple[float, ...] = (0.2, 1.0, 1.
     and the final landing angle."""
     rows = []
     for name, p in PARTICIPANTS.items():
-        for j, label in enumerate(("w_k", "w_theta", "w_f")):
+        for j, label in enumerate(weight_labels(3)):
             for v in values:
                 w = [1.0, 1.0, 1.0]
                 w[j] = v

@@ -616,11 +616,23 @@ class RunnerConfig:
 
     @property
     def action_dim(self) -> int:
-        return (4 if self.energy_action else 3) + (1 if self.four_tactics else 0)
+        return action_dim_for(self.energy_action, self.four_tactics)
 
     @property
     def obs_dim(self) -> int:
-        return NO if self.version == 0 else (NO_P if self.amplitude_on else NO_V1)
+        return obs_dim_for(self.version, self.amplitude_on)
+
+
+def action_dim_for(energy_action: bool, four_tactics: bool = False) -> int:
+    """Entries of an action: the three weights, E_ref with ``energy_action``, then w_p with the
+    fourth tactic."""
+    return (4 if energy_action else 3) + (1 if four_tactics else 0)
+
+
+def obs_dim_for(version: int = 0, amplitude: bool = False) -> int:
+    """Entries of an observation: ``NO`` (v0), ``NO_V1`` (v1), ``NO_P`` (v1 with the amplitude's
+    entries)."""
+    return NO if version == 0 else (NO_P if amplitude else NO_V1)
 
 
 def check_init_noise(value: Any) -> float:
@@ -636,14 +648,14 @@ def check_render_mode(render_mode: Any, allowed: Sequence[str]) -> None:
 def action_space_for(energy_action: bool, four_tactics: bool = False) -> spaces.Box:
     """``Box(-1, 1, (4,))``, or ``(3,)`` without the energy component; one more entry (w_p, last)
     with the fourth tactic."""
-    n = (4 if energy_action else 3) + (1 if four_tactics else 0)
+    n = action_dim_for(energy_action, four_tactics)
     return spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
 
 
 def observation_space(version: int = 0, amplitude: bool = False) -> spaces.Box:
     """``Box(OBS_LOW, OBS_HIGH, (14,), float32)`` (v0), or v1's 19 entries (:data:`OBS_SPEC_V1`),
     22 with the fourth tactic or the amplitude reward (:data:`OBS_SPEC_P`)."""
-    n = NO if version == 0 else (NO_P if amplitude else NO_V1)
+    n = obs_dim_for(version, amplitude)
     return spaces.Box(_OBS_LOW64[:n].astype(np.float32), _OBS_HIGH64[:n].astype(np.float32), dtype=np.float32)
 
 

@@ -205,12 +205,20 @@ WEIGHT_RANGE = (0.0, 2.0)
 
 WEIGHT_LABELS = ("w_k", "w_theta", "w_f", "w_p")
 """The tactic weights in order; w_p (the fourth, potential-energy tactic) only with
-``ModelOptions.potential_tactic`` on."""
+``ModelOptions.potential_tactic`` on. Every list of weight names (grid columns, records, tables)
+is :func:`weight_labels`."""
+
+
+def weight_labels(n: int = 3) -> tuple[str, ...]:
+    """The names of the first ``n`` tactic weights (3: the paper's, 4: with w_p)."""
+    if not 1 <= n <= len(WEIGHT_LABELS):
+        raise ValueError(f"the number of tactic weights must be in [1, {len(WEIGHT_LABELS)}], got {n!r}")
+    return WEIGHT_LABELS[:n]
 
 
 def check_weights(weights: Any, name: str = "weights", n: int = 3) -> tuple[float, ...]:
     """Validate ``n`` tactic weights (3: (w_k, w_theta, w_f); 4: with w_p) against [0, 2]."""
-    labels = WEIGHT_LABELS[:n]
+    labels = weight_labels(n)
     try:
         w = tuple(float(x) for x in weights)
     except (TypeError, ValueError):
