@@ -1,93 +1,15 @@
-"""The full state of SlipRun envs as plain data, for checkpoints that resume bit for bit.
-
-A state is a pair ``(meta, arrays)``: ``meta`` is JSON-ready (flags, random-generator states),
-``arrays`` maps names to numpy arrays (the kernel's batch arrays: parameters, states, records,
-controls, observations, ...). Both are read back without pickle, and a restore checks every
-array's name, shape and dtype against the live env first, so a state of another env, another
-``num_envs`` or another version is refused with a ``ValueError`` naming ``source`` (the file it
-came from) and the array, before anything is changed.
-
-:mod:`slip_env.env` has no state API of its own: these helpers read and write the private
-arrays of :class:`slip_env.env.core.RunnerBatch` (every numpy array attribute, so an array
-added there is captured too) and the envs' generators (``SlipRunEnv._np_random``,
-``SlipRunVectorEnv._rngs``), without changing how the envs step.
-"""
+"""Checkpoint helpers around the envs' public state (``get_state()``/``set_state(state, source)``
+of :class:`slip_env.env.SlipRunEnv` and :class:`slip_env.env.SlipRunVectorEnv`, whose format is
+:mod:`slip_env.env.state`'s): the learner's own generators and arrays go in the same
+``(meta, arrays)`` form, their names prefixed by what they belong to."""
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
-BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
-"""numpy bit generators a saved generator state may name (anything else is refused)."""
-
-State = tuple[dict[str, Any], dict[str, np.ndarray]]
-"""``(meta, arrays)``: JSON-ready data and named numpy arrays."""
-
-
-def _plain(x: Any) -> Any:
-    """``x`` with numpy arrays and scalars turned into lists and Python numbers (JSON-ready)."""
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
-
-
-def generator_state(g: np.random.Generator | None) -> dict[str, Any] | None:
-    """A generator's bit-generator state as JSON-ready data (``None`` for no generator)."""
-    return None if g is None else _plain(g.bit_generator.state)
-
-
-def generator_from_state(state: Mapping[str, Any] | None, source: str) -> np.random.Generator | None:
-    """The generator a :func:`generator_state` describes; ValueError naming ``source`` if the state
-    is not one of :data:`BIT_GENERATORS`' or does not fit it."""
-    if state is None:
-        return None
-    name = state.get("bit_generator") if isinstance(state, Mapping) else None
-    if name not in BIT_GENERATORS:
-        raise ValueError(f"{source}: unknown random generator state (bit generator {name!r}; "
-                         f"allowed: {', '.join(BIT_GENERATORS)})")
-    bit = getattr(np.random, name)()
-    st = dict(state)
-    if name == "MT19937":
-        st["state"] = {**st["state"], "key": np.asarray(st["state"]["key"], dtype=np.uint32)}
-    try:
-        bit.state = st
-    except (TypeError, ValueError, KeyError) as e:
-        raise ValueError(f"{source}: damaged random generator state ({e})") from None
-    return np.random.Generator(bit)
-
-
-def check_arrays(live: Mapping[str, np.ndarray], saved: Mapping[str, np.ndarray], source: str, what: str) -> None:
-    """ValueError naming ``source`` unless ``saved`` has exactly ``live``'s names, each with the
-    same shape and dtype."""
-    missing, extra = sorted(set(live) - set(saved)), sorted(set(saved) - set(live))
-    if missing or extra:
-        raise ValueError(f"{source}: {what} does not match this env (missing {missing or 'none'}, "
-                         f"unexpected {extra or 'none'})")
-    for name, a in live.items():
-        b = saved[name]
-        if b.shape != a.shape or b.dtype != a.dtype:
-            raise ValueError(f"{source}: {what} {name} is {b.dtype}{list(b.shape)}, this env has {a.dtype}{list(a.shape)}")
-
-
-def batch_arrays(batch: Any) -> dict[str, np.ndarray]:
-    """Copies of every numpy array attribute of a :class:`slip_env.env.core.RunnerBatch`."""
-    return {k: v.copy() for k, v in vars(batch).items() if isinstance(v, np.ndarray)}
-
-
-def set_batch_arrays(batch: Any, arrays: Mapping[str, np.ndarray], source: str) -> None:
-    """Write :func:`batch_arrays`' output back in place (checked first, see :func:`check_arrays`)."""
-    live = {k: v for k, v in vars(batch).items() if isinstance(v, np.ndarray)}
-    check_arrays(live, arrays, source, "runner batch")
-    for name, a in live.items():
-        a[...] = arrays[name]
+from slip_env.env.state import BIT_GENERATORS, State, check_arrays, generator_from_state, generator_state
 
 
 def prefixed(prefix: str, arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -100,20 +22,5 @@ def unprefixed(prefix: str, arrays: Mapping[str, np.ndarray]) -> dict[str, np.nd
     return {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
 
 
-def single_env_state(env: Any) -> State:
-    """The state of a :class:`slip_env.env.SlipRunEnv` (its generator, whether it must be reset,
-    its batch arrays)."""
-    meta = {"np_random": generator_state(env._np_random), "np_random_seed": env._np_random_seed,
-            "needs_reset": bool(env._needs_reset)}
-    return meta, {**batch_arrays(env._batch), "active": env._active.copy()}
-
-
-def set_single_env_state(env: Any, state: State, source: str) -> None:
-    """Restore :func:`single_env_state`'s output into ``env`` (same participant and settings)."""
-    meta, arrays = state
-    rng = generator_from_state(meta["np_random"], source)
-    check_arrays({"active": env._active}, {"active": arrays.get("active", np.zeros(0))}, source, "env")
-    set_batch_arrays(env._batch, {k: v for k, v in arrays.items() if k != "active"}, source)
-    env._active[...] = arrays["active"]
-    env._np_random, env._np_random_seed = rng, meta["np_random_seed"]
-    env._needs_reset = bool(meta["needs_reset"])
+__all__ = ["BIT_GENERATORS", "State", "check_arrays", "generator_from_state", "generator_state", "prefixed",
+           "unprefixed"]

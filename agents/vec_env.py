@@ -30,7 +30,7 @@ from slip_env.env import SlipRunV1VectorEnv, SlipRunVectorEnv
 from slip_env.env.core import INFO, check_actions, check_render_mode, check_seed, step_info
 from slip_env.env.sliprun import RESET_OPTIONS
 
-from .env_state import State, batch_arrays, check_arrays, generator_from_state, generator_state, set_batch_arrays
+from .env_state import State
 
 PER_ROW_ATTRS = ("config", "participant")
 """Attributes that ``get_attr`` returns row by row (from ``SlipRunVectorEnv.configs``)."""
@@ -167,26 +167,14 @@ class SlipRunSB3VecEnv(VecEnv):
     def get_state(self) -> State:
         """``(meta, arrays)`` (:mod:`agents.env_state`): every runner's kernel arrays, which rows
         ended, each row's generator state and pending SB3 seeds. JSON and numpy arrays only."""
-        v = self.venv
-        meta = {"rngs": [generator_state(g) for g in v._rngs], "np_random": generator_state(v._np_random),
-                "np_random_seed": v._np_random_seed, "has_reset": bool(v._has_reset),
-                "seeds": list(self._seeds), "options": [dict(o) for o in self._options]}
-        return meta, {**batch_arrays(v._batch), "ended": v._ended.copy()}
+        meta, arrays = self.venv.get_state()
+        return {**meta, "seeds": list(self._seeds), "options": [dict(o) for o in self._options]}, arrays
 
     def set_state(self, state: State, source: str) -> None:
         """Restore :meth:`get_state`'s output (an env built with the same arguments); ValueError
         naming ``source`` if it does not fit this env (checked before anything changes)."""
         meta, arrays = state
-        v = self.venv
-        if len(meta["rngs"]) != self.num_envs:
-            raise ValueError(f"{source}: the state has {len(meta['rngs'])} envs, this env {self.num_envs}")
-        rngs = [generator_from_state(g, source) for g in meta["rngs"]]
-        np_random = generator_from_state(meta["np_random"], source)
-        check_arrays({"ended": v._ended}, {"ended": arrays.get("ended", np.zeros(0))}, source, "env")
-        set_batch_arrays(v._batch, {k: a for k, a in arrays.items() if k != "ended"}, source)
-        v._ended[...] = arrays["ended"]
-        v._rngs, v._np_random, v._np_random_seed = rngs, np_random, meta["np_random_seed"]
-        v._has_reset = bool(meta["has_reset"])
+        self.venv.set_state((meta, arrays), source)
         self._seeds, self._options = list(meta["seeds"]), [dict(o) for o in meta["options"]]
 
     # ------------------------------------------------------------------ helpers
@@ -240,6 +228,6 @@ class SlipRunSB3VecEnv(VecEnv):
                 raise ValueError(f"options[{int(np.flatnonzero(mask)[0])}]: {e}") from None
 
     def _info(self, row: np.ndarray) -> dict[str, Any]:
-        _, terminated, truncated, info = step_info(row, self.venv._batch.amplitude)
+        _, terminated, truncated, info = step_info(row, self.venv.amplitude_on)
         info["TimeLimit.truncated"] = truncated and not terminated
         return info

@@ -102,7 +102,7 @@ def bench_vector(n: int, cfg: Settings) -> tuple[float, float]:
 
     chunk()
     env_rate = timed(chunk, cfg.vector_seconds)
-    params, states = venv._batch.params.copy(), venv._batch.states.copy()
+    params, states = venv.kernel_params, venv.kernel_states
     start = states.copy()
     recs = np.zeros((n, K.NR))
     active = np.ones(n, dtype=np.bool_)

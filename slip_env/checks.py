@@ -13,6 +13,13 @@ import re
 from typing import Any, Sequence
 
 
+def one_line(msg: object, max_chars: int | None = None) -> str:
+    """``msg`` as a single line (whitespace runs collapsed), cut to ``max_chars`` when given: how
+    an error's text goes into a one-line message."""
+    text = " ".join(str(msg).split())
+    return text if max_chars is None else text[:max_chars]
+
+
 SHOWN_MAX_CHARS = 120
 """Longest value an error message quotes (longer ones are cut, with "...")."""
 

@@ -24,8 +24,7 @@ import pandas as pd
 import pyarrow as pa
 
 import slip_env
-from slip_env.checks import check_choice, check_int
-from slip_env.cli.common import one_line
+from slip_env.checks import check_choice, check_int, one_line
 from slip_env.files import atomic_write_json
 from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS
 from slip_env.model.options import STATUS_NAMES, ModelOptions

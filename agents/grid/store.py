@@ -51,7 +51,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from slip_env.cli.common import one_line
+from slip_env.checks import one_line
 from slip_env.files import atomic_write_json, fsync_dir, is_temp, write_together
 from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import get_participant

@@ -12,7 +12,7 @@ import numpy as np
 from slip_env.env import SlipRunEnv
 from slip_env.measure import in_online_window
 
-from ..env_state import State, check_arrays, set_single_env_state, single_env_state
+from ..env_state import State, check_arrays
 
 
 class EpisodeBandit(gym.Wrapper):
@@ -77,7 +77,7 @@ class EpisodeBandit(gym.Wrapper):
     def get_state(self) -> State:
         """``(meta, arrays)`` (:mod:`agents.env_state`): the wrapped env's full state and the
         context observation."""
-        meta, arrays = single_env_state(self.env.unwrapped)
+        meta, arrays = self.env.unwrapped.get_state()
         if self._obs0 is not None:
             arrays["obs0"] = self._obs0.copy()
         return meta, arrays
@@ -90,5 +90,5 @@ class EpisodeBandit(gym.Wrapper):
         if obs0 is not None:
             check_arrays({"obs0": np.zeros(self.observation_space.shape, self.observation_space.dtype)},
                          {"obs0": obs0}, source, "bandit")
-        set_single_env_state(self.env.unwrapped, (meta, {k: a for k, a in arrays.items() if k != "obs0"}), source)
+        self.env.unwrapped.set_state((meta, {k: a for k, a in arrays.items() if k != "obs0"}), source)
         self._obs0 = None if obs0 is None else obs0.copy()

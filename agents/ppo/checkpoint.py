@@ -46,6 +46,7 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 
+from slip_env.checks import one_line
 from slip_env.files import is_temp, write_together
 
 from ..env_state import (State, check_arrays, generator_from_state, generator_state, prefixed, unprefixed)
@@ -59,6 +60,9 @@ CHECKPOINT_DIR = "checkpoint"
 
 PART_SUFFIXES = (".pt", ".npz", ".json")
 """The files of one generation: ``state-<k>`` with these suffixes."""
+
+ERROR_CHARS = 300
+"""Longest error text (of a library reading a damaged file) a checkpoint error quotes."""
 
 
 def part_name(generation: int, suffix: str) -> str:
@@ -210,7 +214,7 @@ def model_weights(path: str | Path, device: str = "cpu") -> dict[str, Any]:
     try:
         out = torch.load(io.BytesIO(data), map_location=device, weights_only=True)
     except Exception as e:  # refusals of pickled code, damage: the file cannot be used
-        raise damaged(path, f"policy.pth is not a PyTorch file of weights ({type(e).__name__}: {one_line(e)})") from None
+        raise damaged(path, f"policy.pth is not a PyTorch file of weights ({type(e).__name__}: {one_line(e, ERROR_CHARS)})") from None
     if not isinstance(out, dict):
         raise damaged(path, "policy.pth is not a state dict")
     return out
@@ -314,7 +318,7 @@ def restore(ckpt: Checkpoint, model: Any, venv: Any) -> None:
         model.policy.load_state_dict(tensors["policy"])
         model.policy.optimizer.load_state_dict(tensors["optimizer"])
     except (KeyError, RuntimeError, ValueError, TypeError) as e:
-        raise damaged(pt, f"the weights do not fit this phase's policy ({one_line(e)})") from None
+        raise damaged(pt, f"the weights do not fit this phase's policy ({one_line(e, ERROR_CHARS)})") from None
     arrays, meta = ckpt.arrays, ckpt.meta
     try:
         sb3 = meta["sb3"]
@@ -338,10 +342,6 @@ def restore(ckpt: Checkpoint, model: Any, venv: Any) -> None:
     except (KeyError, TypeError) as e:
         raise damaged(js, f"incomplete SB3 state ({e!r})") from None
     set_rng_state(meta["rng"], unprefixed("rng.", arrays), tensors.get("torch_rng"), js)
-
-
-def one_line(e: object) -> str:
-    return " ".join(str(e).split())[:300]
 
 
 # --------------------------------------------------------------------------- files
@@ -411,7 +411,7 @@ def load_progress(out_dir: Path) -> dict[str, Any] | None:
     try:
         doc = json.loads(path.read_text())
     except (ValueError, UnicodeDecodeError) as e:
-        raise damaged(path, f"not valid JSON ({one_line(e)})") from None
+        raise damaged(path, f"not valid JSON ({one_line(e, ERROR_CHARS)})") from None
     if not isinstance(doc, dict):
         raise damaged(path, "not a JSON object")
     return doc
@@ -450,7 +450,7 @@ def read_checkpoint(out_dir: Path, *, tensors: bool = True, device: str = "cpu")
         if not isinstance(meta, dict) or meta.get("format") != FORMAT:
             raise ValueError(f"format {meta.get('format') if isinstance(meta, dict) else None!r}, expected {FORMAT}")
     except (ValueError, UnicodeDecodeError) as e:
-        raise damaged(paths[".json"], one_line(e)) from None
+        raise damaged(paths[".json"], one_line(e, ERROR_CHARS)) from None
     arrays = read_npz(data[".npz"], paths[".npz"])
     loaded = _read_tensors(data[".pt"], paths[".pt"], device) if tensors else None
     return Checkpoint(progress=progress, meta=meta, arrays=arrays, tensors=loaded, paths=paths)
@@ -462,7 +462,7 @@ def _read_tensors(data: bytes, path: Path, device: str) -> dict[str, Any]:
     try:
         out = torch.load(io.BytesIO(data), map_location=device, weights_only=True)
     except Exception as e:  # weights_only refusals (pickled code), truncation, bad zip: all unusable
-        raise damaged(path, f"not a PyTorch file of weights ({type(e).__name__}: {one_line(e)})") from None
+        raise damaged(path, f"not a PyTorch file of weights ({type(e).__name__}: {one_line(e, ERROR_CHARS)})") from None
     if not isinstance(out, dict) or not {"policy", "optimizer", "torch_rng"} <= set(out):
         raise damaged(path, "expected the policy, optimizer and torch_rng entries")
     return out
@@ -480,7 +480,7 @@ def _legacy(out_dir: Path, progress: dict[str, Any]) -> Checkpoint:
         if not isinstance(curve, list) or not curve:
             raise ValueError("no evaluations")
     except (OSError, ValueError, UnicodeDecodeError) as e:
-        raise damaged(epath, one_line(e)) from None
+        raise damaged(epath, one_line(e, ERROR_CHARS)) from None
     steps = int(progress.get("env_steps", curve[-1]["env_steps"]))
     monitor = TrainingMonitor.legacy_state(curve, steps, float(progress.get("wall_s", 0.0)))
     return Checkpoint(progress=progress, meta={"monitor": monitor}, arrays={}, tensors=None, paths={})
@@ -511,7 +511,7 @@ def _check_json(path: Path) -> None:
     try:
         json.loads(path.read_text())
     except (ValueError, UnicodeDecodeError) as e:
-        raise damaged(path, f"not valid JSON ({one_line(e)})") from None
+        raise damaged(path, f"not valid JSON ({one_line(e, ERROR_CHARS)})") from None
 
 
 SB3_ZIP_MEMBERS = ("data", "policy.pth", "policy.optimizer.pth", "pytorch_variables.pth")
@@ -525,7 +525,7 @@ def _check_zip(path: Path) -> None:
             names = set(z.namelist())
             bad = z.testzip()
     except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
-        raise damaged(path, f"not a whole zip archive ({one_line(e)})") from None
+        raise damaged(path, f"not a whole zip archive ({one_line(e, ERROR_CHARS)})") from None
     missing = [m for m in SB3_ZIP_MEMBERS if m not in names]
     if missing:
         raise damaged(path, f"not a whole SB3 model archive (no {', '.join(missing)})")
@@ -544,4 +544,4 @@ def _check_pickle(path: Path) -> None:
         for _ in pickletools.genops(path.read_bytes()):
             pass
     except Exception as e:  # truncated or not a pickle: genops only parses, it never executes
-        raise damaged(path, f"not a whole pickle ({type(e).__name__}: {one_line(e)})") from None
+        raise damaged(path, f"not a whole pickle ({type(e).__name__}: {one_line(e, ERROR_CHARS)})") from None

@@ -10,6 +10,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from slip_env.checks import one_line
 from slip_env.env import SlipRunEnv
 from slip_env.model.participants import Participant, get_participant
 from slip_env.records import Record
@@ -108,7 +109,7 @@ def load_policy(phase_dir: str | Path, participant: str | Participant, *, best: 
     try:
         model.policy.load_state_dict(model_weights(zpath, device))
     except RuntimeError as e:
-        raise damaged(zpath, f"the weights do not fit the recorded hyperparameters ({' '.join(str(e).split())[:200]})"
+        raise damaged(zpath, f"the weights do not fit the recorded hyperparameters ({one_line(e, 200)})"
                       ) from None
     stats = load_vecnormalize(phase_dir / f"{prefix}vecnormalize.npz", venv.venv)
     stats.training = False

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, NoReturn, Sequence
 
+from ..checks import one_line
 from ..files import atomic_write, writable_error
 from ..files import json_text as _json_text
 from ..model import options as _options_mod
@@ -46,11 +47,6 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         raise CLIError(message)
-
-
-def one_line(msg: object) -> str:
-    """``msg`` as a single line (whitespace runs collapsed)."""
-    return " ".join(str(msg).split())
 
 
 def fail(label: str, message: object) -> NoReturn:

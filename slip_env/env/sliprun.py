@@ -18,6 +18,7 @@ import numpy as np
 from ..model.participants import Participant
 from .core import (NI, RowUpdate, RunnerBatch, RunnerConfig, action_space_for, check_actions, check_render_mode,
                    check_reset_options, check_seed, observation_space, settings_from_kwargs, step_info)
+from .state import State, arrays_and_flags, generator_from_state, generator_state, set_arrays_and_flags
 
 RESET_OPTIONS = ("participant", "init_noise")
 """The keys ``reset(options=...)`` accepts."""
@@ -252,6 +253,23 @@ class SlipRunEnv(gym.Env):
         from .render import render_runner
 
         return render_runner(list(self._history), self._batch.states[0], self._batch.params[0])
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> State:
+        """``(meta, arrays)`` (:mod:`slip_env.env.state`): the generator, whether the env must be
+        reset, and the runner's kernel arrays. JSON-ready data and numpy arrays only."""
+        meta = {"np_random": generator_state(self._np_random), "np_random_seed": self._np_random_seed,
+                "needs_reset": bool(self._needs_reset)}
+        return meta, arrays_and_flags(self._batch, "active", self._active)
+
+    def set_state(self, state: State, source: str) -> None:
+        """Restore :meth:`get_state`'s output (an env built with the same arguments); ValueError
+        naming ``source`` if it does not fit this env (checked before anything changes)."""
+        meta, arrays = state
+        rng = generator_from_state(meta["np_random"], source)
+        set_arrays_and_flags(self._batch, "active", self._active, arrays, source)
+        self._np_random, self._np_random_seed = rng, meta["np_random_seed"]
+        self._needs_reset = bool(meta["needs_reset"])
 
     # ------------------------------------------------------------------ helpers
     def _prepare_reset_options(self, options: Any) -> RowUpdate | None:

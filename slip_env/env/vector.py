@@ -25,6 +25,7 @@ from .core import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, INF
                    RunnerConfig, action_space_for, check_actions, check_init_noise, check_render_mode,
                    check_reset_options, check_row_seeds, observation_space, settings_from_kwargs)
 from .sliprun import RENDER_HISTORY_STEPS, RESET_OPTIONS
+from .state import State, arrays_and_flags, generator_from_state, generator_state, set_arrays_and_flags
 
 VECTOR_RESET_OPTIONS = RESET_OPTIONS + ("reset_mask",)
 """The keys a vector env's ``reset(options=...)`` accepts."""
@@ -142,9 +143,40 @@ class SlipRunVectorEnv(VectorEnv):
         return self._batch.states.copy()
 
     @property
+    def kernel_params(self) -> np.ndarray:
+        """Kernel parameters (N, kernel.NP) in force (gains and E_ref of the last step), a copy."""
+        return self._batch.params.copy()
+
+    @property
     def last_records(self) -> np.ndarray:
         """Last step's records (N, kernel.NR), a copy."""
         return self._batch.records.copy()
+
+    @property
+    def amplitude_on(self) -> bool:
+        """The step's ``info`` rows carry the amplitude entries (:data:`~slip_env.env.core.INFO_KEYS_P`)."""
+        return bool(self._batch.amplitude)
+
+    # ------------------------------------------------------------------ state
+    def get_state(self) -> State:
+        """``(meta, arrays)`` (:mod:`slip_env.env.state`): each row's generator, the env's own, whether
+        it was reset, which rows ended, and every runner's kernel arrays. JSON-ready data and numpy
+        arrays only."""
+        meta = {"rngs": [generator_state(g) for g in self._rngs], "np_random": generator_state(self._np_random),
+                "np_random_seed": self._np_random_seed, "has_reset": bool(self._has_reset)}
+        return meta, arrays_and_flags(self._batch, "ended", self._ended)
+
+    def set_state(self, state: State, source: str) -> None:
+        """Restore :meth:`get_state`'s output (an env built with the same arguments); ValueError
+        naming ``source`` if it does not fit this env (checked before anything changes)."""
+        meta, arrays = state
+        if len(meta["rngs"]) != self.num_envs:
+            raise ValueError(f"{source}: the state has {len(meta['rngs'])} envs, this env {self.num_envs}")
+        rngs = [generator_from_state(g, source) for g in meta["rngs"]]
+        np_random = generator_from_state(meta["np_random"], source)
+        set_arrays_and_flags(self._batch, "ended", self._ended, arrays, source)
+        self._rngs, self._np_random, self._np_random_seed = rngs, np_random, meta["np_random_seed"]
+        self._has_reset = bool(meta["has_reset"])
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
