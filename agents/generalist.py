@@ -144,7 +144,7 @@ def generalist_phase(run_dir: str | Path, *, seed: int = 0, timesteps: int | Non
     hp = generalist_hyperparams() if hp is None else dict(hp)
     return Phase(name="generalist", participant="population", decision="step", out_dir=Path(run_dir) / "generalist",
                  seed=seed, hp=hp, budget_steps=budget_steps(hp, timesteps), eval_freq=eval_freq, progress=progress,
-                 torch_threads=torch_threads)
+                 torch_threads=torch_threads, evaluation=validation_row)
 
 
 def train_generalist(run_dir: str | Path, **kwargs: Any) -> Any:

@@ -6,6 +6,7 @@ exactly."""
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import pickle
@@ -84,6 +85,27 @@ def reference(tmp_path_factory):
     """Each phase run once without interruption."""
     root = tmp_path_factory.mktemp("uninterrupted")
     return {d: (phase_of(d, root).out_dir, run_phase(phase_of(d, root))) for d in ("episode", "step")}
+
+
+def test_a_phase_scores_with_its_own_evaluation(reference, tmp_path):
+    """``Phase.evaluation`` (how the generalist scores on its validation set) replaces the default
+    evaluation at every point of the curve; the training is the same (the default's scores, marked)."""
+    calls = []
+
+    def evaluation(policy, hp):
+        calls.append(1)
+        return {**learn.evaluate_phase(policy, "P3", "episode", hp=hp), "own": True}
+
+    res = run_phase(dataclasses.replace(phase_of("episode", tmp_path), evaluation=evaluation))
+    assert len(calls) == len(res.curve) >= 2 and all(r["own"] for r in res.curve)
+    unmarked = [{k: v for k, v in r.items() if k != "own"} for r in res.curve]
+    assert without_wall(unmarked) == without_wall(reference["episode"][1].curve)
+
+
+def test_the_generalist_phase_scores_on_its_validation_set(tmp_path):
+    from agents.generalist import generalist_phase, validation_row
+
+    assert generalist_phase(tmp_path).evaluation is validation_row
 
 
 class Stop(KeyboardInterrupt):

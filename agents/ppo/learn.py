@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -119,13 +119,8 @@ def load_policy(phase_dir: str | Path, participant: str | Participant, *, best: 
 def evaluate_phase(policy: Any, participant: str | Participant, decision: str,
                    env_extra: Mapping[str, Any] | None = None, hp: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """One deterministic episode of the phase's env (:func:`agents.evaluate.evaluate_policy`) as an
-    evaluation-curve row (:meth:`agents.evaluate.Evaluation.curve_row`); for
-    ``participant="population"`` (the generalist), its validation set
-    (:func:`agents.generalist.validation_row`)."""
-    if isinstance(participant, str) and participant == "population":
-        from ..generalist import validation_row
-
-        return validation_row(policy, hp)
+    evaluation-curve row (:meth:`agents.evaluate.Evaluation.curve_row`): a phase's evaluation
+    unless it brings its own (:attr:`Phase.evaluation`)."""
     return evaluate_policy(policy, env_id=PHASE_ENVS[decision],
                            **env_kwargs_for(participant, decision, env_extra, hp)).curve_row()
 
@@ -152,6 +147,10 @@ class Phase:
     env_extra: Mapping[str, Any] | None = None
     """Further env keyword arguments of the phase (train.py's ``--potential-tactic`` and ``--match``:
     ``options`` and ``w_amplitude``), after the hyperparameters' ``env_kwargs``."""
+    evaluation: Callable[[Any, Mapping[str, Any]], dict[str, Any]] | None = None
+    """How the phase scores its policy: ``evaluation(policy, hp)`` -> an evaluation-curve row (the
+    generalist: its validation set, :func:`agents.generalist.validation_row`); None:
+    :func:`evaluate_phase`, one episode of the phase's env."""
 
 
 @dataclass(frozen=True)
@@ -241,7 +240,10 @@ def run_phase(phase: Phase) -> PhaseResult:
     model, venv = build_phase(phase, ckpt) if training else (None, None)
 
     def evaluate() -> dict[str, Any]:
-        return evaluate_phase(NormalizedPolicy(model, venv), phase.participant, phase.decision, phase.env_extra, hp=hp)
+        policy = NormalizedPolicy(model, venv)
+        if phase.evaluation is not None:
+            return phase.evaluation(policy, hp)
+        return evaluate_phase(policy, phase.participant, phase.decision, phase.env_extra, hp=hp)
 
     mon = TrainingMonitor(evaluate=evaluate, schedule=schedule, stop_at=int(phase.budget_steps),
                           eval_freq=phase.eval_freq, progress=phase.progress,
