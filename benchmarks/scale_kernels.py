@@ -38,7 +38,7 @@ import numpy as np
 
 from slip_env import simulate
 from slip_env.model import kernel as K
-from slip_env.model.options import DEFAULT_OPTIONS
+from slip_env.model.options import DEFAULT_OPTIONS, STATUS_NAMES
 from slip_env.testing import RK4_DT_S, batch_arrays, random_batch, rk4_run_batch
 
 DURATION_S = 60.0
@@ -77,7 +77,7 @@ def _max_diff_vs_reference(kind: str, params, states, refs):
     for i, ref in enumerate(refs):
         status = int(summ[i, K.U_STATUS])
         n_fast = int(summ[i, K.U_NSTEPS]) - (0 if status == K.ST_OK else 1)
-        if ref.status != K.STATUS_NAMES[status] or ref.n_complete != n_fast:
+        if ref.status != STATUS_NAMES[status] or ref.n_complete != n_fast:
             mismatches += 1
         n = min(ref.n_complete, n_fast)
         compared += n

@@ -16,9 +16,12 @@ import gymnasium as gym
 import numpy as np
 
 from ..model.participants import Participant
-from .core import (NI, RowUpdate, RunnerBatch, RunnerConfig, action_space_for, check_actions, check_render_mode,
-                   check_reset_options, check_seed, observation_space, settings_from_kwargs, step_info)
+from .batch import RowUpdate, RunnerBatch
+from .indices import NI
+from .schema import action_space_for, observation_space, step_info
+from .settings import RunnerConfig, settings_from_kwargs
 from .state import State, arrays_and_flags, generator_from_state, generator_state, set_arrays_and_flags
+from .validation import check_actions, check_render_mode, check_reset_options, check_seed
 
 RESET_OPTIONS = ("participant", "init_noise")
 """The keys ``reset(options=...)`` accepts."""

@@ -21,11 +21,14 @@ from gymnasium.vector.utils import batch_space
 
 from ..model.options import STATUS_NAMES
 from ..model.participants import Participant
-from .core import (I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, INFO_KEYS, INFO_KEYS_P, NI, RowUpdate, RunnerBatch,
-                   RunnerConfig, action_space_for, check_actions, check_init_noise, check_render_mode,
-                   check_reset_options, check_row_seeds, observation_space, settings_from_kwargs)
+from .batch import RowUpdate, RunnerBatch
+from .indices import I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, NI
+from .schema import INFO_KEYS, INFO_KEYS_P, action_space_for, observation_space
+from .settings import RunnerConfig, settings_from_kwargs
 from .sliprun import RENDER_HISTORY_STEPS, RESET_OPTIONS
 from .state import State, arrays_and_flags, generator_from_state, generator_state, set_arrays_and_flags
+from .validation import check_actions, check_init_noise, check_render_mode, check_reset_options, check_row_seeds
+
 
 VECTOR_RESET_OPTIONS = RESET_OPTIONS + ("reset_mask",)
 """The keys a vector env's ``reset(options=...)`` accepts."""

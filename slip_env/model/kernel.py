@@ -39,9 +39,19 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import dop853, layout, options
+from . import dop853, indices, layout, options
 from .jit import refresh_stale_cache, source_stamp
-from .layout import *  # noqa: F401,F403  (the P_, S_, R_, U_, TD_, TO_ and ST_ constants)
+# the index constants of the layouts (slip_env.model.layout; also read as kernel.P_M etc. outside)
+from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_KK, P_KTH, P_KF, P_EREF, P_FLOOR, P_MAXST, P_DT, P_THSIGN,
+                      P_SPEED, P_EVINIT, P_TAKEOFF, P_AMP, P_DEG, P_DUR, P_WINDOW, P_SETTLE, P_PMODE, P_KP, P_AREF,
+                      P_SCHEME, S_T, S_X, S_Y, S_VX, S_VY, S_K, S_TH, S_F, S_EVL, S_EVP, S_EL, S_N, S_TDT, S_TDX,
+                      S_STATUS, S_P, S_AL, R_TD_T, R_TD_X, R_LO_T, R_APEX_T, R_APEX_X, R_APEX_Y, R_APEX_VX, R_MIN_Y,
+                      R_SPEED, R_E, R_K, R_TH, R_F, R_STRIDE, R_PERIOD, R_AMP, R_TD_Y, R_MC_T, R_START_Y, U_STATUS,
+                      U_NSTEPS, U_T_END, U_NWIN, U_STRIDE, U_STRIDE_SD, U_CAD, U_CAD_SD, U_SPEED, U_SPEED_SD, U_AMP,
+                      U_AMP_SD, U_SETTLE, U_SETTLED, U_K_END, U_TH_END, U_F_END, U_E_MEAN, TD_XREL, TD_Y, TD_VX,
+                      TD_VY, TD_FOOT, TD_T, TD_X, TO_DUR, TO_X, TO_Y, TO_VX, TO_VY, TO_T_MC, TO_Y_MIN, ST_OK,
+                      ST_APEX_LOW, ST_FLOOR, ST_BACK, ST_NOLIFT, ST_NONFINITE, ST_ZERO_TIME, ST_STEP_LIMIT,
+                      ST_TOO_STIFF, NP, NS, NR, NU, NTD, NTO)
 from .options import MIN_STEP_S
 
 # --------------------------------------------------------------------------- tableau
@@ -1498,7 +1508,7 @@ def step_batch_serial(params, states, records, active):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, options, dop853)
+DEPENDENCY_STAMP = source_stamp(layout, indices, options, dop853)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 

@@ -1,0 +1,49 @@
+"""The layouts' index constants are plain names in checked-in generated modules
+(slip_env/model/indices.py, slip_env/env/indices.py): regenerating them changes nothing, they equal
+the layouts' columns, and the modules that read them import them by name."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from slip_env import regenerate
+from slip_env.env import indices as env_indices
+from slip_env.env import schema
+from slip_env.model import indices as model_indices
+from slip_env.model import kernel as K
+from slip_env.model import layout
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("path", sorted(regenerate.generated(), key=str), ids=lambda p: p.parent.name)
+def test_regenerating_changes_nothing(path):
+    assert path.read_text() == regenerate.generated()[path], "run python -m slip_env.regenerate"
+
+
+@pytest.mark.parametrize("module, constants", [(model_indices, layout.CONSTANTS), (env_indices, schema.CONSTANTS)])
+def test_generated_constants_are_the_layouts_columns(module, constants):
+    defined = {k: v for k, v in vars(module).items() if k.isupper()}
+    assert defined == constants
+
+
+def test_columns_by_name_and_by_constant_agree():
+    assert K.P_KK == layout.PARAMS.index("k_k") and K.R_APEX_T == layout.RECORD.index("apex_time_s")
+    assert env_indices.O_WP == schema.OBS.index("w_p_in_effect") and env_indices.I_REWARD == schema.INFO.index("reward")
+    assert env_indices.NO == len(schema.OBS_SPEC) and env_indices.NO_V1 == len(schema.OBS_SPEC_V1)
+
+
+def test_no_generated_globals_or_star_imports_in_the_package():
+    """No ``globals().update`` and no ``import *``: every name a module uses is visible to a linter."""
+    for path in sorted((ROOT / "slip_env").rglob("*.py")) + sorted((ROOT / "agents").rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                assert all(a.name != "*" for a in node.names), f"{path}: import *"
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "update":
+                base = node.func.value
+                assert not (isinstance(base, ast.Call) and getattr(base.func, "id", "") == "globals"), \
+                    f"{path}:{node.lineno}: globals().update"
