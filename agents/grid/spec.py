@@ -98,8 +98,8 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
 
 
 # --------------------------------------------------------------------------- spec
-CODE_FILES = ("model/kernel.py", "model/dop853.py", "model/layout.py", "model/indices.py", "model/options.py",
-              "simulate.py")
+CODE_FILES = ("model/kernel.py", "model/integrator.py", "model/integrator_dense.py", "model/dop853.py",
+              "model/layout.py", "model/indices.py", "model/options.py", "simulate.py")
 """Simulator sources whose bytes enter a grid's signature (:func:`code_fingerprint`)."""
 
 

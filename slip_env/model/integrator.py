@@ -1,0 +1,510 @@
+"""The stance phase of the compiled kernel (:mod:`slip_env.model.kernel`), default scheme: the
+DOP853 tableau as arrays, the bounds of the work, the stance dynamics, the unrolled DOP853 step
+(``dop853_step``, the loop ``rk_step`` operation for operation), the events located by Newton
+iteration and ``stance``, one stance from touchdown to take-off at the fixed step ``dt_s``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from . import dop853, indices, layout, options
+from .jit import refresh_stale_cache, source_stamp
+from .indices import (TO_DUR, TO_X, TO_Y, TO_VX, TO_VY, TO_T_MC, TO_Y_MIN, ST_OK, ST_FLOOR, ST_NOLIFT, ST_NONFINITE)
+from .options import MIN_STEP_S
+
+# --------------------------------------------------------------------------- tableau
+N_STAGES = dop853.N_STAGES
+"""Stages of the 8th-order Dormand-Prince step (12; the tableau of :mod:`slip_env.model.dop853`)."""
+RK_A = np.ascontiguousarray(dop853.A, dtype=np.float64)
+RK_B = np.ascontiguousarray(dop853.B, dtype=np.float64)
+RK_C = np.ascontiguousarray(dop853.C_STEP, dtype=np.float64)
+N_DENSE = dop853.N_STAGES_EXTENDED
+"""Stages of DOP853 with its dense output (16: the 12 of the step, the derivative at its end, 3 more)."""
+DENSE_A = np.ascontiguousarray(dop853.A_EXTENDED, dtype=np.float64)
+DENSE_D = np.ascontiguousarray(dop853.D, dtype=np.float64)
+N_INTERP = dop853.INTERPOLATOR_POWER
+"""Coefficients of the 7th-order interpolant, per component (SciPy's ``Dop853DenseOutput``)."""
+WORK_ROWS = N_DENSE + N_INTERP
+"""Rows (of 4) of :func:`stance`'s scratch ``work``: the dense scheme's stages and interpolant."""
+
+INTEGRATOR_JIT = dict(cache=True, error_model="numpy")
+"""numba options of the stance integrator's functions: ``error_model="numpy"`` makes a division by
+zero give inf/NaN (caught by the finiteness check after each step, status ``nonfinite``) instead
+of raising ZeroDivisionError, which a parallel batch cannot report (numba issue #2811). The
+arithmetic is the same IEEE operations either way."""
+
+# --------------------------------------------------------------------------- bounds of the work
+STIFF_STEP = 0.6
+"""The fast integrator's step is min(dt_s, STIFF_STEP / (sqrt(|k|/m) + c/m)): for the paper's
+participants (omega = sqrt(k/m) + c/m = 22-27 rad/s) that is dt_s = 20 ms; much stiffer or more
+damped legs get proportionally shorter steps, so the accuracy does not depend on k and c."""
+
+MAX_LEG_RATE_RAD_S = STIFF_STEP / MIN_STEP_S
+"""Largest leg rate sqrt(|k|/m) + c/m the model simulates (6000 rad/s, so that the stiffness-scaled
+step is never below ``options.MIN_STEP_S`` = 0.1 ms, which bounds the work per simulated second);
+a stance with a faster leg ends the run as ``too_stiff``. The paper's legs have 22-27 rad/s; a
+runner of 20 kg or more stays below it for every k <= 1e6 N/m and c <= 1e5 N s/m of the documented
+ranges (at most 5224 rad/s). What exceeds it is a very light runner (m = 1e-7 kg: 2e9 rad/s with
+P1's damper) or a stiffness the tactics drove above ~1e9 N/m."""
+
+DENSE_STEP_FACTOR = 1.25
+"""The dense scheme (``ModelOptions.stance_scheme = "dense"``) takes steps DENSE_STEP_FACTOR times
+as long as the exact scheme's (:func:`stance_dt`): 25 ms for the paper's participants. Its error
+grows about as the 8th power of the step: measured on 30 random 20 s runs, 1.4e-8 m at 1.0,
+1.6e-7 m at 1.25, 7e-7 m at 1.5 and 7e-6 m at 2.0 (benchmarks/scale_kernels.py measures it). Tried
+and rejected: a step set by the leg's rate alone, S / (sqrt(k/m) + c/m) (S = 0.6: 25-30 ms for P1-P4,
+6.0e-7 m on those runs; S = 0.65: 8.8e-7 m)."""
+
+DENSE_EVENT_TOL_S = 1e-11
+"""The dense scheme stops its Newton iteration for an event when the correction is below this (s):
+from the Hermite root's ~1e-6 s that is usually the second iterate (the exact scheme: 1e-13 s, the
+third). An event 1e-11 s off moves the take-off state along its trajectory and the push-off's start
+by that much: below 1e-10 m at the next apex."""
+
+MAX_CADENCE_HZ = 12.0
+"""Running steps per simulated second a run may take on average (humans run at 2.5-5 steps/s),
+plus STEP_ALLOWANCE: see :func:`max_run_steps`."""
+
+STEP_ALLOWANCE = 16
+"""Running steps a run may take beyond MAX_CADENCE_HZ * duration."""
+
+
+# --------------------------------------------------------------------------- dynamics
+@njit(cache=True, inline="always")
+def stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp):
+    """Acceleration in stance (foot at the origin); returns (ax, ay, l, l_dot, leg_force)."""
+    l = math.sqrt(x * x + y * y)
+    ld = (x * vx + y * vy) / l
+    f = k * (l0 - l) - c * ld + push
+    s = f / (l * m)
+    if pperp == 0.0:
+        return s * x, s * y - g, l, ld, f
+    q = pperp / (l * m)  # a push-off perpendicular to the leg, forward (the fourth tactic's push_angle)
+    return s * x + q * y, s * y - q * x - g, l, ld, f
+
+
+@njit(**INTEGRATOR_JIT)
+def rk_step(s, h, kst, out, k, c, l0, m, g, push, pperp):
+    """One DOP853 step of size h from s (x, y, vx, vy) into out; kst is (12, 4) work space."""
+    for i in range(N_STAGES):
+        x = s[0]
+        y = s[1]
+        vx = s[2]
+        vy = s[3]
+        for j in range(i):
+            a = h * RK_A[i, j]
+            if a != 0.0:
+                x += a * kst[j, 0]
+                y += a * kst[j, 1]
+                vx += a * kst[j, 2]
+                vy += a * kst[j, 3]
+        ax, ay, _, _, _ = stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp)
+        kst[i, 0] = vx
+        kst[i, 1] = vy
+        kst[i, 2] = ax
+        kst[i, 3] = ay
+    for d in range(4):
+        acc = 0.0
+        for i in range(N_STAGES):
+            acc += RK_B[i] * kst[i, d]
+        out[d] = s[d] + h * acc
+
+
+TINY_STEP = 1e-300
+"""Below this step length ``h * RK_A[i, j]`` may underflow to 0, which :func:`rk_step`'s loop skips:
+:func:`dop853_step` hands such steps (in practice a located event at tau = 0) to that loop."""
+
+
+@njit(**INTEGRATOR_JIT)
+def dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
+    """:func:`rk_step` unrolled: one DOP853 step of size h from (x, y, vx, vy), whose acceleration
+    (ax, ay) (the first stage) the caller has; returns the new (x, y, vx, vy).
+
+    The same IEEE operations in the same order as the loop (bit for bit: tests/test_kernel_speed.py),
+    with the tableau's zero entries of A skipped at compile time instead of at run time and the
+    stages in registers instead of a (12, 4) array.
+    """
+    if not (h > TINY_STEP):  # also NaN and h <= 0: the loop, exactly
+        s = np.empty(4)
+        s[0] = x
+        s[1] = y
+        s[2] = vx
+        s[3] = vy
+        kst = np.empty((N_STAGES, 4))
+        out = np.empty(4)
+        rk_step(s, h, kst, out, k, c, l0, m, g, push, pperp)
+        return out[0], out[1], out[2], out[3]
+    # stage 1 (c = 0.0526002): the nonzero A[1, j] of the tableau, j in order
+    a0 = h * 0.05260015195876773
+    x1 = x + a0 * vx
+    y1 = y + a0 * vy
+    vx1 = vx + a0 * ax
+    vy1 = vy + a0 * ay
+    ax1, ay1, _, _, _ = stance_accel(x1, y1, vx1, vy1, k, c, l0, m, g, push, pperp)
+    # stage 2 (c = 0.0789002): the nonzero A[2, j] of the tableau, j in order
+    a0 = h * 0.0197250569845379
+    a1 = h * 0.0591751709536137
+    x2 = x + a0 * vx + a1 * vx1
+    y2 = y + a0 * vy + a1 * vy1
+    vx2 = vx + a0 * ax + a1 * ax1
+    vy2 = vy + a0 * ay + a1 * ay1
+    ax2, ay2, _, _, _ = stance_accel(x2, y2, vx2, vy2, k, c, l0, m, g, push, pperp)
+    # stage 3 (c = 0.11835): the nonzero A[3, j] of the tableau, j in order
+    a0 = h * 0.02958758547680685
+    a2 = h * 0.08876275643042054
+    x3 = x + a0 * vx + a2 * vx2
+    y3 = y + a0 * vy + a2 * vy2
+    vx3 = vx + a0 * ax + a2 * ax2
+    vy3 = vy + a0 * ay + a2 * ay2
+    ax3, ay3, _, _, _ = stance_accel(x3, y3, vx3, vy3, k, c, l0, m, g, push, pperp)
+    # stage 4 (c = 0.28165): the nonzero A[4, j] of the tableau, j in order
+    a0 = h * 0.2413651341592667
+    a2 = h * -0.8845494793282861
+    a3 = h * 0.924834003261792
+    x4 = x + a0 * vx + a2 * vx2 + a3 * vx3
+    y4 = y + a0 * vy + a2 * vy2 + a3 * vy3
+    vx4 = vx + a0 * ax + a2 * ax2 + a3 * ax3
+    vy4 = vy + a0 * ay + a2 * ay2 + a3 * ay3
+    ax4, ay4, _, _, _ = stance_accel(x4, y4, vx4, vy4, k, c, l0, m, g, push, pperp)
+    # stage 5 (c = 0.333333): the nonzero A[5, j] of the tableau, j in order
+    a0 = h * 0.037037037037037035
+    a3 = h * 0.17082860872947386
+    a4 = h * 0.12546768756682242
+    x5 = x + a0 * vx + a3 * vx3 + a4 * vx4
+    y5 = y + a0 * vy + a3 * vy3 + a4 * vy4
+    vx5 = vx + a0 * ax + a3 * ax3 + a4 * ax4
+    vy5 = vy + a0 * ay + a3 * ay3 + a4 * ay4
+    ax5, ay5, _, _, _ = stance_accel(x5, y5, vx5, vy5, k, c, l0, m, g, push, pperp)
+    # stage 6 (c = 0.25): the nonzero A[6, j] of the tableau, j in order
+    a0 = h * 0.037109375
+    a3 = h * 0.17025221101954405
+    a4 = h * 0.06021653898045596
+    a5 = h * -0.017578125
+    x6 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5
+    y6 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5
+    vx6 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5
+    vy6 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5
+    ax6, ay6, _, _, _ = stance_accel(x6, y6, vx6, vy6, k, c, l0, m, g, push, pperp)
+    # stage 7 (c = 0.307692): the nonzero A[7, j] of the tableau, j in order
+    a0 = h * 0.03709200011850479
+    a3 = h * 0.17038392571223998
+    a4 = h * 0.10726203044637328
+    a5 = h * -0.015319437748624402
+    a6 = h * 0.008273789163814023
+    x7 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6
+    y7 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6
+    vx7 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6
+    vy7 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6
+    ax7, ay7, _, _, _ = stance_accel(x7, y7, vx7, vy7, k, c, l0, m, g, push, pperp)
+    # stage 8 (c = 0.651282): the nonzero A[8, j] of the tableau, j in order
+    a0 = h * 0.6241109587160757
+    a3 = h * -3.3608926294469414
+    a4 = h * -0.868219346841726
+    a5 = h * 27.59209969944671
+    a6 = h * 20.154067550477894
+    a7 = h * -43.48988418106996
+    x8 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6 + a7 * vx7
+    y8 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6 + a7 * vy7
+    vx8 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6 + a7 * ax7
+    vy8 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6 + a7 * ay7
+    ax8, ay8, _, _, _ = stance_accel(x8, y8, vx8, vy8, k, c, l0, m, g, push, pperp)
+    # stage 9 (c = 0.6): the nonzero A[9, j] of the tableau, j in order
+    a0 = h * 0.47766253643826434
+    a3 = h * -2.4881146199716677
+    a4 = h * -0.590290826836843
+    a5 = h * 21.230051448181193
+    a6 = h * 15.279233632882423
+    a7 = h * -33.28821096898486
+    a8 = h * -0.020331201708508627
+    x9 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6 + a7 * vx7 + a8 * vx8
+    y9 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6 + a7 * vy7 + a8 * vy8
+    vx9 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6 + a7 * ax7 + a8 * ax8
+    vy9 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6 + a7 * ay7 + a8 * ay8
+    ax9, ay9, _, _, _ = stance_accel(x9, y9, vx9, vy9, k, c, l0, m, g, push, pperp)
+    # stage 10 (c = 0.857143): the nonzero A[10, j] of the tableau, j in order
+    a0 = h * -0.9371424300859873
+    a3 = h * 5.186372428844064
+    a4 = h * 1.0914373489967295
+    a5 = h * -8.149787010746927
+    a6 = h * -18.52006565999696
+    a7 = h * 22.739487099350505
+    a8 = h * 2.4936055526796523
+    a9 = h * -3.0467644718982196
+    x10 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6 + a7 * vx7 + a8 * vx8 + a9 * vx9
+    y10 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6 + a7 * vy7 + a8 * vy8 + a9 * vy9
+    vx10 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6 + a7 * ax7 + a8 * ax8 + a9 * ax9
+    vy10 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6 + a7 * ay7 + a8 * ay8 + a9 * ay9
+    ax10, ay10, _, _, _ = stance_accel(x10, y10, vx10, vy10, k, c, l0, m, g, push, pperp)
+    # stage 11 (c = 1): the nonzero A[11, j] of the tableau, j in order
+    a0 = h * 2.273310147516538
+    a3 = h * -10.53449546673725
+    a4 = h * -2.0008720582248625
+    a5 = h * -17.9589318631188
+    a6 = h * 27.94888452941996
+    a7 = h * -2.8589982771350235
+    a8 = h * -8.87285693353063
+    a9 = h * 12.360567175794303
+    a10 = h * 0.6433927460157636
+    x11 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6 + a7 * vx7 + a8 * vx8 + a9 * vx9 + a10 * vx10
+    y11 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6 + a7 * vy7 + a8 * vy8 + a9 * vy9 + a10 * vy10
+    vx11 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6 + a7 * ax7 + a8 * ax8 + a9 * ax9 + a10 * ax10
+    vy11 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6 + a7 * ay7 + a8 * ay8 + a9 * ay9 + a10 * ay10
+    ax11, ay11, _, _, _ = stance_accel(x11, y11, vx11, vy11, k, c, l0, m, g, push, pperp)
+    # s + h * sum_i B_i k_i: every term in order from 0.0, the zero weights too (as rk_step's loop)
+    xn = x + h * (0.0 + 0.054293734116568765 * vx + 0.0 * vx1 + 0.0 * vx2 + 0.0 * vx3 + 0.0 * vx4
+                  + 4.450312892752409 * vx5 + 1.8915178993145003 * vx6 + -5.801203960010585 * vx7
+                  + 0.3111643669578199 * vx8 + -0.1521609496625161 * vx9 + 0.20136540080403034 * vx10
+                  + 0.04471061572777259 * vx11)
+    yn = y + h * (0.0 + 0.054293734116568765 * vy + 0.0 * vy1 + 0.0 * vy2 + 0.0 * vy3 + 0.0 * vy4
+                  + 4.450312892752409 * vy5 + 1.8915178993145003 * vy6 + -5.801203960010585 * vy7
+                  + 0.3111643669578199 * vy8 + -0.1521609496625161 * vy9 + 0.20136540080403034 * vy10
+                  + 0.04471061572777259 * vy11)
+    vxn = vx + h * (0.0 + 0.054293734116568765 * ax + 0.0 * ax1 + 0.0 * ax2 + 0.0 * ax3 + 0.0 * ax4
+                    + 4.450312892752409 * ax5 + 1.8915178993145003 * ax6 + -5.801203960010585 * ax7
+                    + 0.3111643669578199 * ax8 + -0.1521609496625161 * ax9 + 0.20136540080403034 * ax10
+                    + 0.04471061572777259 * ax11)
+    vyn = vy + h * (0.0 + 0.054293734116568765 * ay + 0.0 * ay1 + 0.0 * ay2 + 0.0 * ay3 + 0.0 * ay4
+                    + 4.450312892752409 * ay5 + 1.8915178993145003 * ay6 + -5.801203960010585 * ay7
+                    + 0.3111643669578199 * ay8 + -0.1521609496625161 * ay9 + 0.20136540080403034 * ay10
+                    + 0.04471061572777259 * ay11)
+    return xn, yn, vxn, vyn
+
+
+
+# event kinds
+EV_MAXCOMP, EV_TAKEOFF_LEN, EV_TAKEOFF_FORCE, EV_VY = 0, 1, 2, 3
+
+
+@njit(**INTEGRATOR_JIT)
+def stance_event(kind, x, y, vx, vy, k, c, l0, m, g, push, pperp):
+    """(g, dg/dt, ax, ay) at state (x, y, vx, vy): :func:`event_value` and the acceleration there."""
+    ax, ay, l, ld, f = stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    if kind == EV_VY:
+        return vy, ay, ax, ay
+    ldd = (vx * vx + vy * vy + x * ax + y * ay) / l - ld * ld / l
+    if kind == EV_MAXCOMP:
+        return ld, ldd, ax, ay
+    g_len = l - l0
+    if kind == EV_TAKEOFF_LEN:
+        return g_len, ld, ax, ay
+    # force rule: first of zero leg force (g = -f >= 0) and l = L0
+    g_f = -f
+    if g_f > g_len:
+        return g_f, k * ld + c * ldd, ax, ay
+    return g_len, ld, ax, ay
+
+
+@njit(**INTEGRATOR_JIT)
+def event_value(kind, s, k, c, l0, m, g, push, pperp):
+    """(g, dg/dt) of an event function at state s; the event fires when g crosses 0 upwards."""
+    gv, dg, _, _ = stance_event(kind, s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)
+    return gv, dg
+
+
+@njit(**INTEGRATOR_JIT)
+def hermite_root(h, g0, d0, g1, d1):
+    """Root in [0, h] of the cubic Hermite interpolant of g (values g0, g1; slopes d0, d1)."""
+    tau = h * g0 / (g0 - g1) if g0 != g1 else h
+    for _ in range(8):
+        u = tau / h
+        h00 = 2 * u**3 - 3 * u**2 + 1
+        h10 = u**3 - 2 * u**2 + u
+        h01 = -2 * u**3 + 3 * u**2
+        h11 = u**3 - u**2
+        p = h00 * g0 + h10 * h * d0 + h01 * g1 + h11 * h * d1
+        dp = ((6 * u**2 - 6 * u) * g0 + (3 * u**2 - 4 * u + 1) * h * d0 + (-6 * u**2 + 6 * u) * g1
+              + (3 * u**2 - 2 * u) * h * d1) / h
+        if dp == 0.0:
+            break
+        step = p / dp
+        tau -= step
+        if tau < 0.0 or tau > h:
+            tau = h * g0 / (g0 - g1) if g0 != g1 else h
+            break
+        if abs(step) < 1e-14:
+            break
+    return tau
+
+
+@njit(**INTEGRATOR_JIT)
+def _nudge(x, y, vx, vy, a1x, a1y, d, k, c, l0, m, g, push, pperp):
+    """:func:`rk4_nudge` from (x, y, vx, vy), whose acceleration (a1x, a1y) the caller has."""
+    h2 = 0.5 * d
+    a2x, a2y, _, _, _ = stance_accel(x + h2 * vx, y + h2 * vy, vx + h2 * a1x, vy + h2 * a1y, k, c, l0, m, g, push, pperp)
+    v2x = vx + h2 * a1x
+    v2y = vy + h2 * a1y
+    a3x, a3y, _, _, _ = stance_accel(x + h2 * v2x, y + h2 * v2y, vx + h2 * a2x, vy + h2 * a2y, k, c, l0, m, g, push, pperp)
+    v3x = vx + h2 * a2x
+    v3y = vy + h2 * a2y
+    v4x = vx + d * a3x
+    v4y = vy + d * a3y
+    a4x, a4y, _, _, _ = stance_accel(x + d * v3x, y + d * v3y, v4x, v4y, k, c, l0, m, g, push, pperp)
+    return (x + d / 6.0 * (vx + 2.0 * v2x + 2.0 * v3x + v4x),
+            y + d / 6.0 * (vy + 2.0 * v2y + 2.0 * v3y + v4y),
+            vx + d / 6.0 * (a1x + 2.0 * a2x + 2.0 * a3x + a4x),
+            vy + d / 6.0 * (a1y + 2.0 * a2y + 2.0 * a3y + a4y))
+
+
+@njit(**INTEGRATOR_JIT)
+def rk4_nudge(s, d, k, c, l0, m, g, push, pperp):
+    """Advance s in place by a tiny time d (|d| << dt) with one classical RK4 step."""
+    a1x, a1y, _, _, _ = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)
+    s[0], s[1], s[2], s[3] = _nudge(s[0], s[1], s[2], s[3], a1x, a1y, d, k, c, l0, m, g, push, pperp)
+
+
+@njit(**INTEGRATOR_JIT)
+def _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g, push, pperp):
+    """:func:`locate_event` from (x, y, vx, vy) with acceleration (ax, ay): returns tau, the state
+    there and the acceleration at that state (the event function's last evaluation)."""
+    tau = hermite_root(h, g0, d0, g1, d1)
+    ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
+    oax = 0.0
+    oay = 0.0
+    for _ in range(6):
+        gv, dg, oax, oay = stance_event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
+        if dg == 0.0:
+            break
+        d = -gv / dg
+        if abs(d) <= 1e-13:
+            return tau, ox, oy, ovx, ovy, oax, oay
+        if tau + d < 0.0 or tau + d > h or abs(d) > 1e-3 * h:
+            break
+        ox, oy, ovx, ovy = _nudge(ox, oy, ovx, ovy, oax, oay, d, k, c, l0, m, g, push, pperp)
+        tau += d
+    lo = 0.0
+    hi = h
+    for _ in range(60):
+        ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
+        gv, dg, oax, oay = stance_event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
+        if gv < 0.0:
+            lo = tau
+        else:
+            hi = tau
+        new = tau - gv / dg if dg != 0.0 else 0.5 * (lo + hi)
+        if abs(new - tau) <= 1e-13:
+            break
+        if new <= lo or new >= hi:
+            new = 0.5 * (lo + hi)
+        tau = new
+    return tau, ox, oy, ovx, ovy, oax, oay
+
+
+@njit(**INTEGRATOR_JIT)
+def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push, pperp):
+    """Length tau in [0, h] of the step from s at which the event function is 0; ``out`` holds
+    the state there (``kst``: unused, kept for callers).
+
+    One DOP853 step to the cubic Hermite root (accurate to ~1e-6 s), then Newton corrections
+    applied as RK4 micro-steps of the correction's length (local error ~ (omega d)^5, below
+    1e-20 for d ~ 1e-6 s), until the correction is below 1e-13 s. Falls back to Newton with
+    full steps, safeguarded by bisection, if a correction leaves [0, h].
+    """
+    ax, ay, _, _, _ = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)
+    tau, out[0], out[1], out[2], out[3], _, _ = _locate(kind, s[0], s[1], s[2], s[3], ax, ay, h, g0, d0, g1, d1,
+                                                        k, c, l0, m, g, push, pperp)
+    return tau
+
+
+@njit(**INTEGRATOR_JIT)
+def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work, push_angle=0.0):
+    """Integrate one stance from touchdown (foot at the origin) to take-off.
+
+    ``res`` receives the take-off (layout ``TO_*``); ``work``: unused (the stages live in
+    registers), kept for callers. ``push_angle`` (rad) turns the push-off forward from the leg's
+    axis: f_in cos(angle) along the leg, f_in sin(angle) perpendicular to it (the fourth tactic's
+    ``push_angle`` actuator; 0: the paper's push along the leg). Returns a status code.
+
+    The acceleration at the current state is evaluated once and reused: it is the first stage of
+    the next step, of a located event's step and of the lowest point's step, and the ``vy`` slope
+    of the lowest point's Hermite root (each was a separate evaluation, with the same result).
+    """
+    x = x0
+    y = y0
+    vx = vx0
+    vy = vy0
+    t = 0.0
+    phase = 0
+    push = 0.0
+    pperp = 0.0
+    f_along = f_in
+    f_perp = 0.0
+    if push_angle != 0.0:
+        f_along = f_in * math.cos(push_angle)
+        f_perp = f_in * math.sin(push_angle)
+    ymin = y0
+    t_mc = 0.0
+    to_kind = EV_TAKEOFF_LEN if takeoff_rule == 0 else EV_TAKEOFF_FORCE
+    g0, d0, ax, ay = stance_event(EV_MAXCOMP, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    if g0 >= 0.0:  # not compressing at touchdown: push from the start
+        phase = 1
+        push = f_along
+        pperp = f_perp
+        g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    while True:
+        kind = EV_MAXCOMP if phase == 0 else to_kind
+        h = dt
+        xn, yn, vxn, vyn = dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp)
+        g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
+        fired = g1 >= 0.0
+        if fired:
+            h, xn, yn, vxn, vyn, axn, ayn = _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g,
+                                                    push, pperp)
+        # lowest COG point: vy crosses zero upwards inside this step. The Hermite root of vy is
+        # accurate to ~1e-9 s and y is stationary there, so one RK step to it gives y_min.
+        if vy < 0.0 and vyn >= 0.0 and h > 0.0:
+            tv = hermite_root(h, vy, ay, vyn, ayn)
+            ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
+            if ty < ymin:
+                ymin = ty
+        if yn < ymin:
+            ymin = yn
+        x = xn
+        y = yn
+        vx = vxn
+        vy = vyn
+        ax = axn
+        ay = ayn
+        t += h
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
+            return ST_NONFINITE
+        if ymin < floor_y:
+            return ST_FLOOR
+        if fired:
+            if phase == 0:
+                phase = 1
+                push = f_along
+                pperp = f_perp
+                t_mc = t
+                g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+            else:
+                break
+        else:
+            g0 = g1
+            d0 = d1
+        if t > max_st:
+            return ST_NOLIFT
+    res[TO_DUR] = t
+    res[TO_X] = x
+    res[TO_Y] = y
+    res[TO_VX] = vx
+    res[TO_VY] = vy
+    res[TO_T_MC] = t_mc
+    res[TO_Y_MIN] = ymin
+    return ST_OK
+
+
+# --------------------------------------------------------------------------- cache guard
+DEPENDENCY_STAMP = source_stamp(layout, indices, options, dop853)
+"""Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
+
+
+@njit(cache=True)
+def dependency_stamp():
+    return DEPENDENCY_STAMP
+
+
+refresh_stale_cache(dependency_stamp, globals(), DEPENDENCY_STAMP)
