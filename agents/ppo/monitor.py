@@ -169,8 +169,7 @@ class TrainingMonitor:
                     row = mon.record_eval()
                     mon._next_eval = mon._after(mon.cost())
                     if self.bar is not None and row["status"] == "ok":
-                        self.bar.set_postfix_str(f"stride {row['stride_error_m'] * 1e3:+.2f} mm, "
-                                                 f"cadence {row['cadence_error_hz']:+.4f}/s", refresh=False)
+                        self.bar.set_postfix_str(progress_text(row), refresh=False)
                 if self.bar is not None:
                     self.bar.update(max(0, min(mon.cost(), mon.stop_at) - self.bar.n))
                 return not mon.must_stop()
@@ -186,6 +185,16 @@ class TrainingMonitor:
                     self.bar.close()
 
         return _Monitor()
+
+
+def progress_text(row: dict[str, Any]) -> str:
+    """The progress bar's summary of an evaluation row: a single runner's stride and cadence
+    errors, or a validation set's met share and median |stride error| (the generalist's rows,
+    :func:`agents.generalist.validation_row`, carry no cadence error)."""
+    if "success_rate" in row:
+        return (f"met {row['success_rate']:.0%}, falls {row['falls']}, "
+                f"median |stride error| {row['stride_error_m'] * 1e3:.2f} mm")
+    return f"stride {row['stride_error_m'] * 1e3:+.2f} mm, cadence {row['cadence_error_hz']:+.4f}/s"
 
 
 CURVE_COLUMNS = ("env_steps", "wall_s", "status", "stride_m", "cadence_hz", "speed_mps", "amplitude_mm",
