@@ -243,12 +243,9 @@ def validate(args: Args) -> None:
         get_participant(args.participant).targets()
     except ValueError as e:
         raise ValueError(f"--participant: {e}") from None
-    import torch
+    from .ppo.learn import check_device
 
-    try:
-        torch.device(args.device)
-    except (RuntimeError, ValueError):
-        raise ValueError(f"--device must be a PyTorch device such as cpu or cuda, got {args.device!r}") from None
+    check_device("--device", args.device)
     if args.tensorboard:
         try:
             import tensorboard  # noqa: F401
@@ -546,3 +543,7 @@ def entry() -> None:
         print("interrupted: finished rows and PPO checkpoints are kept; continue with --resume <run directory>",
               file=sys.stderr)
         sys.exit(130)
+
+
+if __name__ == "__main__":  # python -m agents.train (as python train.py)
+    entry()

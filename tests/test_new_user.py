@@ -41,3 +41,29 @@ def test_progress_bar_shows_a_single_runner_row():
     row = {"status": "ok", "steps": 40, "return": 1.0, "window_reward": 0.5, "stride_error_m": -0.002,
            "cadence_error_hz": 0.01}
     assert _monitor_step(row) == "stride -2.00 mm, cadence +0.0100/s"
+
+
+def test_device_cuda_on_a_cpu_only_torch_is_one_line_error(capsys):
+    import pytest
+    import torch
+
+    from agents import train
+
+    if torch.cuda.is_available():
+        pytest.skip("this PyTorch has CUDA")
+    with pytest.raises(SystemExit) as e:
+        train.parse_args(["--participant", "P3", "--device", "cuda"])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and len(err.splitlines()) == 1
+    assert err.startswith("train.py: error: --device cuda: this PyTorch") and "use --device cpu" in err
+    with pytest.raises(SystemExit):
+        train.parse_args(["--participant", "P3", "--device", "tpu"])
+    assert "--device must be" in capsys.readouterr().err
+
+
+def test_python_m_agents_train_runs_the_command():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "agents.train", "--help"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "--participant" in r.stdout

@@ -63,6 +63,24 @@ def make_train_env(participant: str | Participant, decision: str, n_envs: int, s
     return VecNormalize(venv, gamma=gamma, **normalize_arguments(hp))
 
 
+def check_device(flag: str, device: str) -> None:
+    """ValueError (one line naming ``flag``) unless ``device`` is a PyTorch device that this
+    PyTorch build can use: a CPU-only build has no ``cuda``, a build off macOS no ``mps``."""
+    import torch
+
+    try:
+        kind = torch.device(device).type
+    except (RuntimeError, ValueError):
+        raise ValueError(f"{flag} must be a PyTorch device such as cpu or cuda, got {device!r}") from None
+    usable = {"cpu": lambda: True, "cuda": torch.cuda.is_available,
+              "mps": lambda: bool(getattr(torch.backends, "mps", None) and torch.backends.mps.is_available())}
+    if kind not in usable:
+        raise ValueError(f"{flag} must be cpu, cuda or mps, got {device!r}")
+    if not usable[kind]():
+        raise ValueError(f"{flag} {device}: this PyTorch ({torch.__version__}) has no usable {kind} device; "
+                         "use --device cpu")
+
+
 def new_model(venv: Any, hp: Mapping[str, Any], seed: int, device: str = "cpu",
               tensorboard_log: str | None = None) -> Any:
     """A fresh SB3 ``PPO(policy, venv)`` with the hyperparameters ``hp`` (an RL Zoo entry)."""
