@@ -535,13 +535,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+INTERRUPTED = "interrupted: finished rows and PPO checkpoints are kept; continue with --resume <run directory>"
+"""The line printed on Ctrl-C."""
+
+
 def entry() -> None:
     """``python train.py``: :func:`main`, with Ctrl-C reported in one line (exit status 130)."""
     try:
         sys.exit(main())
     except KeyboardInterrupt:
-        print("interrupted: finished rows and PPO checkpoints are kept; continue with --resume <run directory>",
-              file=sys.stderr)
+        print(INTERRUPTED, file=sys.stderr)
         sys.exit(130)
 
 

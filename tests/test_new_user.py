@@ -67,3 +67,102 @@ def test_python_m_agents_train_runs_the_command():
 
     r = subprocess.run([sys.executable, "-m", "agents.train", "--help"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "--participant" in r.stdout
+
+
+# --------------------------------------------------------------------------- one command-line home
+def test_sliprun_help_lists_every_command(capsys):
+    from agents import cli
+
+    assert cli.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for name in ("simulate", "reproduce", "identify", "calibrate", "grid", "base-gains", "train", "tune"):
+        assert f"\n  {name} " in out
+    assert set(cli.COMMANDS) == {"simulate", "reproduce", "identify", "calibrate", "grid", "base-gains", "train",
+                                 "tune"}
+    assert cli.main([]) == 2 and "usage: sliprun" in capsys.readouterr().err
+    assert cli.main(["fly"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("sliprun: error: unknown command 'fly'") and len(err.splitlines()) == 1
+
+
+def _help(argv, monkeypatch, capsys):
+    from agents import cli
+
+    monkeypatch.setenv("COLUMNS", "100")
+    assert cli.main([*argv, "--help"]) == 0
+    return capsys.readouterr().out
+
+
+import pytest  # noqa: E402
+
+
+@pytest.mark.parametrize("command", ["simulate", "reproduce", "identify", "calibrate", "grid", "base-gains", "train",
+                                     "tune", "train --population"])
+def test_every_command_help_fits_100_columns_and_names_sliprun(command, monkeypatch, capsys):
+    out = _help(command.split(), monkeypatch, capsys)
+    assert out.startswith(f"usage: sliprun {command} ")
+    too_long = [line for line in out.splitlines() if len(line) > 100]
+    assert not too_long, too_long
+
+
+def test_python_m_forms_keep_their_own_names(monkeypatch, capsys):
+    from agents import tune
+    from slip_env import cli
+
+    monkeypatch.setenv("COLUMNS", "100")
+    assert cli.main(["simulate", "--help"]) == 0
+    assert capsys.readouterr().out.startswith("usage: python -m slip_env simulate ")
+    with pytest.raises(SystemExit):
+        tune.main(["--help"])
+    assert capsys.readouterr().out.startswith("usage: python -m agents.tune ")
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["simulate", "--participant", "P1", "--weight", "1,1,1"], "unrecognized arguments: --weight"),
+    (["train", "--participant", "P3", "--timestep", "1000"], "unrecognized arguments: --timestep"),
+    (["tune", "--part", "P3"], "the following arguments are required: --participant"),
+])
+def test_abbreviated_flags_are_refused(argv, words, capsys):
+    from agents import cli
+
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err, err
+
+
+def test_sliprun_errors_say_sliprun(capsys):
+    from agents import cli
+
+    assert cli.main(["train", "--participant", "P3", "--seed", "-3"]) == 2
+    assert capsys.readouterr().err.startswith("sliprun train: error: ")
+    assert cli.main(["grid", "--participant", "P3", "--w-step", "0"]) == 2
+    assert capsys.readouterr().err.startswith("sliprun grid: error: ")
+
+
+def test_a_closed_pipe_ends_the_output_quietly():
+    import subprocess
+    import sys
+
+    from slip_env.cli.common import EXIT_CLOSED_PIPE
+
+    p = subprocess.Popen([sys.executable, "-m", "slip_env", "reproduce", "--duration", "5"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    first = p.stdout.readline()
+    p.stdout.close()  # (as `| head -1` does)
+    rc = p.wait(timeout=120)
+    err = p.stderr.read()
+    p.stderr.close()
+    assert first.startswith(b"Table 5") and err == b"" and rc == EXIT_CLOSED_PIPE
+
+
+def test_the_packaged_hyperparameters_serve_rl_zoo_as_a_module():
+    import importlib
+
+    import yaml
+
+    from agents.hyperparams import PPO_YAML
+    from agents.ppo.hyperparams import YAML_PATH
+
+    zoo = importlib.import_module("agents.hyperparams.zoo")  # (what --conf-file agents.hyperparams.zoo imports)
+    assert zoo.hyperparams == yaml.safe_load(PPO_YAML.read_text()) and "SlipRun-v1" in zoo.hyperparams
+    assert YAML_PATH == PPO_YAML and PPO_YAML.parent.name == "hyperparams"

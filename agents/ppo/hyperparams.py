@@ -17,8 +17,7 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 
-YAML_PATH = Path(__file__).resolve().parents[1] / "hyperparams" / "ppo.yml"
-"""The hyperparameter file (RL Zoo format)."""
+from ..hyperparams import PPO_YAML as YAML_PATH  # (the hyperparameter file, RL Zoo format)
 
 PHASE_ENTRIES = {"step": "SlipRun-v1", "episode": "SlipRun-v0-episode"}
 """train.py's PPO phases -> their entry in :data:`YAML_PATH`: ``step`` (the ppo_step row, from

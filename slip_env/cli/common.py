@@ -11,7 +11,10 @@ exit status (``python -m slip_env``) catch the ``SystemExit``.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import contextvars
 import dataclasses
+import os
 import re
 import sys
 from pathlib import Path
@@ -36,11 +39,39 @@ option (argparse's own rule accepts only plain numbers such as ``-5``; no flag o
 with a digit)."""
 
 
+_PROG_ALIAS: contextvars.ContextVar[tuple[str, str] | None] = contextvars.ContextVar("sliprun_prog_alias",
+                                                                                      default=None)
+
+
+@contextlib.contextmanager
+def prog_alias(old: str, new: str):
+    """Within the block, parsers and error lines whose program name starts with ``old`` (for
+    example ``python -m agents.tune``) say ``new`` instead (``sliprun tune``): one command run
+    through the ``sliprun`` console script reports itself as the user typed it."""
+    token = _PROG_ALIAS.set((old, new))
+    try:
+        yield
+    finally:
+        _PROG_ALIAS.reset(token)
+
+
+def as_typed(name: str) -> str:
+    """``name`` (a program name or an error label) under the current :func:`prog_alias`."""
+    alias = _PROG_ALIAS.get()
+    if alias is not None and name.startswith(alias[0]):
+        return alias[1] + name[len(alias[0]):]
+    return name
+
+
 class Parser(argparse.ArgumentParser):
-    """ArgumentParser whose errors raise :class:`CLIError` (one line) instead of printing usage, and
-    that takes values starting like a negative number (:data:`NEGATIVE_VALUE`) as values."""
+    """ArgumentParser whose errors raise :class:`CLIError` (one line) instead of printing usage,
+    that takes values starting like a negative number (:data:`NEGATIVE_VALUE`) as values, and that
+    accepts only whole flag names (``allow_abbrev=False``: ``--weight`` is not ``--weights``)."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        if kwargs.get("prog") is not None:
+            kwargs["prog"] = as_typed(kwargs["prog"])
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = NEGATIVE_VALUE
 
@@ -55,7 +86,7 @@ def one_line(msg: object) -> str:
 
 def fail(label: str, message: object) -> NoReturn:
     """Print ``<label>error: <message>`` as one line on stderr and exit with status 2."""
-    print(f"{label}error: {one_line(message)}", file=sys.stderr)
+    print(f"{as_typed(label)}error: {one_line(message)}", file=sys.stderr)
     raise SystemExit(EXIT_USAGE)
 
 
@@ -63,12 +94,32 @@ def run(label: str, command: Callable[[], int]) -> int:
     """Run ``command``; bad input (``CLIError``, ``ValueError``) or an unreadable file becomes
     :func:`fail` with ``label``."""
     try:
-        return command()
+        status = command()
+        sys.stdout.flush()  # (a closed pipe shows here, not at exit)
+        return status
+    except BrokenPipeError:
+        stop_on_closed_pipe()
     except ValueError as e:  # CLIError, range errors, IdentificationError, ...
         fail(label, e)
     except OSError as e:  # e.g. --participant naming a directory or an unreadable file
         name = f" {e.filename!r}" if getattr(e, "filename", None) else ""
         fail(label, f"cannot read{name}: {e.strerror or e}")
+
+
+EXIT_CLOSED_PIPE = 128 + 13
+"""Exit status when the reader of stdout has gone (``... | head``): 128 + SIGPIPE, as a Unix tool
+killed by the signal reports it; nothing is printed."""
+
+
+def stop_on_closed_pipe() -> NoReturn:
+    """The reader of stdout went away: stop quietly (:data:`EXIT_CLOSED_PIPE`). Stdout is pointed
+    at the null device so that the interpreter's final flush does not complain."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # (stdout replaced by an object without a file descriptor)
+        pass
+    raise SystemExit(EXIT_CLOSED_PIPE)
 
 
 def exit_status(command: Callable[[], int]) -> int:
