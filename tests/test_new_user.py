@@ -166,3 +166,25 @@ def test_the_packaged_hyperparameters_serve_rl_zoo_as_a_module():
     zoo = importlib.import_module("agents.hyperparams.zoo")  # (what --conf-file agents.hyperparams.zoo imports)
     assert zoo.hyperparams == yaml.safe_load(PPO_YAML.read_text()) and "SlipRun-v1" in zoo.hyperparams
     assert YAML_PATH == PPO_YAML and PPO_YAML.parent.name == "hyperparams"
+
+
+# --------------------------------------------------------------------------- printed tables
+def test_reproduce_four_tactics_flags_fallen_runs_and_keeps_columns_apart(capsys):
+    from slip_env import cli
+    from slip_env.analysis.reproduce import FELL_MARK
+
+    assert cli.main(["reproduce", "--tactics", "4"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = next(line for line in lines if line.startswith("P  metric"))
+    assert " paper sim 4 tactics/sim " in head
+    statuses = [line.split()[1:] for line in lines if line.split()[:1] == ["status"]]
+    assert len(statuses) == 4 and all(len(s) == 2 for s in statuses), statuses  # never glued
+    blocks = [i for i, line in enumerate(lines) if line[:2] in ("P1", "P2", "P3", "P4")]
+    for (three, four), i in zip(statuses, blocks):
+        stride = lines[i].split()
+        if four != "ok":
+            assert stride[4].endswith(FELL_MARK) and "%" not in lines[i], lines[i]
+        else:
+            assert not stride[4].endswith(FELL_MARK) and "%" in lines[i]
+    fell = any(s[1] != "ok" for s in statuses)
+    assert any(line.startswith(f"{FELL_MARK} the run fell") for line in lines) == fell

@@ -137,31 +137,51 @@ def reproduce_four_tactic_runs(duration_s: float = DEFAULT_DURATION_S, options: 
     return out
 
 
+FELL_MARK = "*"
+"""Marks the values of a run that did not last (status other than ``ok``) in Table 5's text."""
+
+
+def _cell(text: str, width: int) -> str:
+    """``text`` right-aligned in ``width``, or after one space if it is wider (never glued)."""
+    return f"{text:>{width}s}" if len(text) < width else " " + text
+
+
 def format_reproduce_table(runs: dict[str, dict[str, Any]], labels: tuple[str, str] = ("base", "table4")) -> str:
     """Table 5, ours (base gains and Table 4 weights; with ``--tactics 4``: three and four tactics)
-    beside the paper's simulation and the experiment."""
+    beside the paper's simulation and the experiment. The values of a run that fell (status other
+    than ``ok``) carry :data:`FELL_MARK` and get no comparison: they are the steps before the fall,
+    not a steady gait; a footnote says so."""
     a, b = labels
-    head = (f"{'P':3s}{'metric':19s}{a:>10s}{b:>10s}{'paper sim':>11s}{b + '/sim':>11s}"
+    wa, wb, wrel = max(10, len(a) + 1), max(10, len(b) + 1), max(11, len(b + "/sim") + 1)
+    head = (f"{'P':3s}{'metric':19s}{a:>{wa}s}{b:>{wb}s}{'paper sim':>11s}{b + '/sim':>{wrel}s}"
             f"{'experiment':>12s}   {b + ' - exp, 95 % Welch CI':32s}{'paper CI':s}")
     lines = [head, "-" * len(head)]
+    any_fell = False
     for name, pair in runs.items():
         p = pair["table4"].participant
         b, t = pair["base"].summary, pair["table4"].summary
         bv, tv = b.as_dict(), t.as_dict()  # None where a steady window holds no step
-        comp = table5_comparison(pair["table4"]) if t.n_window >= 2 else None
+        b_fell, t_fell = b.status != "ok", t.status != "ok"
+        any_fell |= b_fell or t_fell
+        comp = table5_comparison(pair["table4"]) if t.n_window >= 2 and not t_fell else None
         for i, (attr, _sd, label, gs, spec) in enumerate(SUMMARY_ROWS):
             ps = getattr(p.paper_sim, gs) if gs else None
             ex = getattr(p.experiment, gs) if gs else (p.v_ref_mps if attr == "speed_mps" else None)
-            rel = f"{100 * (tv[attr] / ps - 1):+.2f} %" if ps and tv[attr] is not None else ""
+            rel = f"{100 * (tv[attr] / ps - 1):+.2f} %" if ps and tv[attr] is not None and not t_fell else ""
             ci = paper_ci = ""
             if comp is not None and gs in comp.index:
                 r = comp.loc[gs]
                 ci = f"{r['diff']:+.3g} [{r['ci_lo']:+.3g}, {r['ci_hi']:+.3g}]"
                 paper_ci = f"[{r['paper_ci_lo']:+.3g}, {r['paper_ci_hi']:+.3g}]"
-            lines.append(f"{name if i == 0 else '':3s}{label:19s}{fmt(spec, bv[attr]):>10s}"
-                         f"{fmt(spec, tv[attr]):>10s}{fmt(spec, ps):>11s}{rel:>11s}{fmt(spec, ex):>12s}"
+            bs = fmt(spec, bv[attr]) + (FELL_MARK if b_fell and bv[attr] is not None else "")
+            ts = fmt(spec, tv[attr]) + (FELL_MARK if t_fell and tv[attr] is not None else "")
+            lines.append(f"{name if i == 0 else '':3s}{label:19s}{bs:>{wa}s}"
+                         f"{ts:>{wb}s}{fmt(spec, ps):>11s}{rel:>{wrel}s}{fmt(spec, ex):>12s}"
                          f"   {ci:32s}{paper_ci}")
-        lines.append(f"{'':3s}{'status':19s}{b.status:>10s}{t.status:>10s}")
+        lines.append(f"{'':3s}{'status':19s}{_cell(b.status, wa)}{_cell(t.status, wb)}")
+    if any_fell:
+        lines.append(f"{FELL_MARK} the run fell (its status): the values are those of its steps before the fall, "
+                     "not a steady gait, and are not compared")
     return "\n".join(lines)
 
 
