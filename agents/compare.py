@@ -76,11 +76,19 @@ def target_dict(p: Participant, target: GaitStats | None = None, match: Sequence
     return {**extra,
         **t.as_dict(),
         "stride_tol_m": STRIDE_TOL_M, "cadence_tol_hz": CADENCE_TOL_HZ, "speed_tol_mps": SPEED_TOL_MPS,
-        "v_ref_mps": p.v_ref_mps, "source": "Table 5 (Exp), mean and SD" if target is None else "user target",
+        "v_ref_mps": p.v_ref_mps, "source": targets_source(p) if target is None else "user target",
         "paper_stride_error_m": None if sim is None else round(sim.stride_m - t.stride_m, 6),
         "paper_cadence_error_hz": None if sim is None else round(sim.cadence_hz - t.cadence_hz, 6),
         "paper_amplitude_error_mm": None if sim is None else round(sim.amplitude_mm - t.amplitude_mm, 6),
     }
+
+
+def targets_source(p: Participant) -> str:
+    """Where a runner's targets come from: Table 5's experiment for the paper's P1-P4, else the
+    ``[experiment]`` table of its participant file."""
+    from slip_env.model.participants import is_paper_participant
+
+    return "Table 5 (Exp), mean and SD" if is_paper_participant(p) else f"{p.name}'s [experiment] table, mean and SD"
 
 
 def _f(x: Any) -> float | None:
@@ -256,8 +264,8 @@ def format_table(doc: Mapping[str, Any]) -> str:
     head = (f"{'method':<12} {'w_k':>5} {'w_th':>5} {'w_f':>5} {'E_ref J':>8} {'stride m':>8} {'cad /s':>7} "
             f"{'speed':>6} {'amp mm':>6} {'d_str mm':>8} {'d_cad /s':>8} {'d_amp mm':>8} {'target':>6} "
             f"{'strides':>11} {'wall s':>7}  note")
-    lines = [f"participant {doc['participant']}: target stride {t['stride_m']} m, cadence {t['cadence_hz']} steps/s, "
-             f"amplitude {t['amplitude_mm']} mm ({t['source']}); tolerance {t['stride_tol_m'] * 1e3:g} mm and "
+    lines = [f"participant {doc['participant']}: target stride {t['stride_m']:.4g} m, cadence {t['cadence_hz']:.4g} "
+             f"steps/s, amplitude {t['amplitude_mm']:.4g} mm ({t['source']}); tolerance {t['stride_tol_m'] * 1e3:g} mm and "
              f"{t['cadence_tol_hz']:g} steps/s"
              + (f" and {t['amplitude_tol_m'] * 1e3:g} mm of amplitude (--match {','.join(t['match'])})"
                 if "amplitude_tol_m" in t else ""), head, "-" * len(head)]

@@ -320,6 +320,15 @@ def constant_row(study: Study, method: str, weights: Sequence[float], e_ref_j: f
                                     strides_simulated=0, wall_s=time.perf_counter() - t0, note=note, match=study.match)
 
 
+def paper_table4_note(p: Participant) -> str:
+    """The ``paper_table4`` row's note: where its weights and E_ref come from."""
+    from slip_env.model.participants import is_paper_participant
+
+    if is_paper_participant(p):
+        return "Table 4 weights and E_ref (found by the paper's full grid; cost not counted here)"
+    return f"{p.name}'s table4_weights and table4_e_ref_j (from its participant file, not the paper's grid)"
+
+
 def paper_rows(study: Study) -> list[dict[str, Any]]:
     """``base`` (weights 1, Table 4 E_ref) and ``paper_table4`` (Table 4)."""
     p = study.participant
@@ -327,8 +336,7 @@ def paper_rows(study: Study) -> list[dict[str, Any]]:
         cached_row(study.run_dir, "base", lambda: constant_row(
             study, "base", (1.0, 1.0, 1.0), p.table4_e_ref_j, "weights 1 (Table 3 base gains), Table 4 E_ref")),
         cached_row(study.run_dir, "paper_table4", lambda: constant_row(
-            study, "paper_table4", p.table4_weights, p.table4_e_ref_j,
-            "Table 4 weights and E_ref (found by the paper's full grid; cost not counted here)")),
+            study, "paper_table4", p.table4_weights, p.table4_e_ref_j, paper_table4_note(p))),
     ]
 
 

@@ -188,3 +188,47 @@ def test_reproduce_four_tactics_flags_fallen_runs_and_keeps_columns_apart(capsys
             assert not stride[4].endswith(FELL_MARK) and "%" in lines[i]
     fell = any(s[1] != "ok" for s in statuses)
     assert any(line.startswith(f"{FELL_MARK} the run fell") for line in lines) == fell
+
+
+def _file_runner(tmp_path):
+    import dataclasses
+
+    from slip_env.model.participants import PARTICIPANTS, GaitStats, load_participant, save_participant
+
+    p3 = PARTICIPANTS["P3"]
+    e = p3.experiment.as_dict()
+    runner = dataclasses.replace(p3.replace(k=p3.k_n_per_m * 1.01), name="runner",
+                                 experiment=GaitStats(**{**e, "stride_m": 0.808776591798847}))
+    path = tmp_path / "runner.toml"
+    save_participant(runner, path)
+    return load_participant(path)
+
+
+def test_a_file_runner_targets_are_labelled_as_its_own_and_rounded(tmp_path):
+    from agents.compare import format_table, target_dict
+    from agents.train import paper_table4_note
+    from slip_env.model.participants import PARTICIPANTS
+
+    runner = _file_runner(tmp_path)
+    t = target_dict(runner)
+    assert t["source"] == "runner's [experiment] table, mean and SD"
+    assert target_dict(PARTICIPANTS["P3"])["source"] == "Table 5 (Exp), mean and SD"
+    first = format_table({"participant": "runner", "target": t, "rows": []}).splitlines()[0]
+    assert "target stride 0.8088 m," in first and "0.808776" not in first and "Table 5" not in first
+    assert "paper's full grid" not in paper_table4_note(runner) and "participant file" in paper_table4_note(runner)
+    assert "paper's full grid" in paper_table4_note(PARTICIPANTS["P3"])
+
+
+def test_the_identify_header_does_not_contradict_the_stored_height(tmp_path):
+    from slip_env.cli.identify import cli_identify as identify_main
+    from slip_env.identify.synthetic import synthetic_trial, write_trial_csv
+    from slip_env.model.participants import get_participant
+
+    cols, _ = synthetic_trial("P1", duration_s=6.0)
+    write_trial_csv(cols, tmp_path / "p1.csv")
+    assert identify_main(["--csv", str(tmp_path / "p1.csv"), "--out", str(tmp_path / "runner.toml")]) == 0
+    text = (tmp_path / "runner.toml").read_text()
+    header = [line for line in text.splitlines() if line.startswith("# height_m")]
+    assert len(header) == 1 and "not measured (unused" not in header[0], header
+    assert "nearest participant's (Table 1)" in header[0]
+    assert get_participant(str(tmp_path / "runner.toml")).height_m == get_participant("P1").height_m

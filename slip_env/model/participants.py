@@ -376,6 +376,12 @@ def is_participant_path(name: str) -> bool:
     return name.endswith(".toml") or "/" in name
 
 
+def is_paper_participant(p: Participant) -> bool:
+    """Is ``p`` one of the paper's runners P1-P4 exactly as published (Tables 1-5), not a runner
+    of a participant file or a copy with changed values?"""
+    return PARTICIPANTS.get(p.name) == p
+
+
 def get_participant(name: str | Participant, **overrides: Any) -> Participant:
     """A built-in participant by name (``"P1"``..``"P4"``, case-insensitive) or a TOML path,
     with optional overrides."""
