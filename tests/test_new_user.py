@@ -232,3 +232,20 @@ def test_the_identify_header_does_not_contradict_the_stored_height(tmp_path):
     assert len(header) == 1 and "not measured (unused" not in header[0], header
     assert "nearest participant's (Table 1)" in header[0]
     assert get_participant(str(tmp_path / "runner.toml")).height_m == get_participant("P1").height_m
+
+
+@pytest.mark.parametrize("text, words", [
+    ('base = "P3"\nk = -5\n', "k_n_per_m must be finite and in (0, 1e+06], got -5"),
+    ('base = "P3"\nk = "abc"\n', "k_n_per_m must be a number"),
+    ('base = "P3"\nkk = 3\n', "unknown participant parameter 'kk'"),
+    ('k = 3\n', "a participant without 'base' needs a 'name'"),
+])
+def test_a_bad_value_in_a_participant_file_names_the_file(tmp_path, text, words, capsys):
+    from agents import cli
+
+    path = tmp_path / "runner.toml"
+    path.write_text(text)
+    assert cli.main(["tune", "--participant", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"participant file {str(path)!r}: " in err and words in err, err
+    assert err.count(str(path)) == 1

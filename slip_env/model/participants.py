@@ -334,7 +334,14 @@ def load_participant(path: str | Path, base: Participant | None = None, *,
         raise ValueError(f"participant file {str(path)!r} cannot be read: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"participant file {str(path)!r} is not valid TOML: {e}") from None
-    return participant_from_dict(data, base=base, origin=str(path), _chain=(*_chain, key))
+    try:
+        return participant_from_dict(data, base=base, origin=str(path), _chain=(*_chain, key))
+    except ValueError as e:  # a value of the file: name the file (a base file's error already names its own)
+        msg = str(e)
+        if msg.startswith("participant file "):
+            raise
+        msg = msg[len(f"{path}: "):] if msg.startswith(f"{path}: ") else msg
+        raise ValueError(f"participant file {str(path)!r}: {msg}") from None
 
 
 def participant_from_dict(data: Mapping[str, Any], base: Participant | None = None, origin: str = "dict", *,
