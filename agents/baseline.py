@@ -40,6 +40,9 @@ class TacticsPolicy:
     E_ref to within a rounding error (exactly for weights in [0.5, 2]).
     """
 
+    env_id = "SlipRun-v0"
+    """The env it acts on (its action is a strategy; :func:`agents.evaluate.evaluate_policy` reads this)."""
+
     def __init__(self, weights: Any = (1.0, 1.0, 1.0), e_ref_j: float | None = None,
                  participant: str | Participant = "P1", energy_action: bool = True):
         p = get_participant(participant)
@@ -102,6 +105,9 @@ class IntegralTuner:
     per-row E_ref as the recurrent ``state``, reset where ``episode_start`` is true, so that
     :func:`agents.evaluate.evaluate_policy` runs it on any number of rows.
     """
+
+    env_id = "SlipRun-v0"
+    """The env it acts on (:func:`agents.evaluate.evaluate_policy` reads this)."""
 
     def __init__(self, participant: str | Participant = "P1", gain_j_per_m: float = 10.0,
                  start_offset_j: float = 75.0, weights: Any = (1.0, 1.0, 1.0),

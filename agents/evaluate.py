@@ -64,7 +64,7 @@ class EpisodeStats:
 @dataclass(frozen=True)
 class Evaluation:
     """Result of :func:`evaluate_policy`; gait values are means over episodes of each
-    episode's steady-window mean (SI units; amplitude in mm)."""
+    episode's steady-window mean (SI units; amplitude in mm). Its repr shows the headline numbers."""
 
     participant: str
     n_episodes: int
@@ -111,6 +111,15 @@ class Evaluation:
         """No fall and the accuracy target (:func:`slip_env.measure.meets_target`) in the window."""
         es, ec = self.stride_error_m, self.cadence_error_hz
         return bool(self.n_falls == 0 and math.isfinite(es) and math.isfinite(ec) and meets_target(es, ec))
+
+    def __repr__(self) -> str:
+        """The headline numbers (the episodes and per-episode tuples are in the fields)."""
+        return (f"Evaluation(participant={self.participant!r}, n_episodes={self.n_episodes}, "
+                f"mean_return={self.mean_return:.6g}, status={self.status!r}, n_falls={self.n_falls}, "
+                f"stride_m={self.stride_m:.6g}, cadence_hz={self.cadence_hz:.6g}, "
+                f"stride_error_m={self.stride_error_m:+.4g}, cadence_error_hz={self.cadence_error_hz:+.4g}, "
+                f"weights={tuple(round(w, 4) for w in self.weights)}, e_ref_j={self.e_ref_j:.6g}, "
+                f"meets_target={self.meets_target})")
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -216,10 +225,26 @@ def episode_stats(ep: np.ndarray, window_s: float, target_stride_m: float | None
     )
 
 
+def policy_env_id(model: Any, env_id: str | None = None) -> str:
+    """The env a policy is evaluated on: ``env_id`` if given, else the policy's own ``env_id``
+    attribute (:class:`~agents.baseline.TacticsPolicy` and :class:`~agents.baseline.IntegralTuner`
+    act on SlipRun-v0, the generalist on SlipRun-v1); a model that says nothing (a Stable-Baselines3
+    model) needs ``env_id``: ValueError, rather than a guess that would score it with another
+    env's rewards."""
+    env_id = env_id if env_id is not None else getattr(model, "env_id", None)
+    if env_id not in ("SlipRun-v0", "SlipRun-v1"):
+        raise ValueError(f"env_id must be 'SlipRun-v0' or 'SlipRun-v1' (the env the policy acts on), got {env_id!r}"
+                         + ("; this model does not say which: pass env_id=" if env_id is None else ""))
+    return env_id
+
+
 def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_episodes: int = 1, seed: int = 0,
                     init_noise: float = 0.0, deterministic: bool = True,
-                    options: ModelOptions = DEFAULT_OPTIONS, env_id: str = "SlipRun-v0", **env_kwargs: Any) -> Evaluation:
+                    options: ModelOptions = DEFAULT_OPTIONS, env_id: str | None = None, **env_kwargs: Any) -> Evaluation:
     """Run ``n_episodes`` deterministic episodes of ``env_id`` (SlipRun-v0 or -v1) with ``model.predict``.
+
+    Not Stable-Baselines3's ``evaluate_policy`` (which takes an env and returns the mean and SD of
+    the return): this one takes a runner and returns an :class:`Evaluation` with the steady gait.
 
     Args:
         model: a TacticsPolicy, an SB3 model or anything with SB3's ``predict``.
@@ -229,7 +254,8 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
         init_noise: initial-state perturbation in [0, 1] (see SlipRunEnv).
         deterministic: passed to ``predict``.
         options: simulator options; its ``window_s`` is the steady window.
-        env_id: ``"SlipRun-v0"`` or ``"SlipRun-v1"`` (its vector env runs the episodes).
+        env_id: ``"SlipRun-v0"`` or ``"SlipRun-v1"`` (its vector env runs the episodes); none: the
+            model's own ``env_id`` (:func:`policy_env_id`); a model without one needs it.
         **env_kwargs: further arguments of that env (decision, energy_action, duration_s, targets,
             reward weights, ...).
 
@@ -238,6 +264,7 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
     :class:`EpisodeStats`.
     """
     n_episodes = check_int("n_episodes", n_episodes, 1)
+    env_id = policy_env_id(model, env_id)
     venv = _vector_env(env_id)(n_episodes, participant=participant, init_noise=init_noise, options=options,
                                **env_kwargs)
     cfg = venv.configs[0]

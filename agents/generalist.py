@@ -195,6 +195,9 @@ class GeneralistPolicy:
     ``env_kwargs``: the SlipRun-v1 settings it was trained with (``policy.json``), which every run
     of it must use (:func:`run_generalist`)."""
 
+    env_id = "SlipRun-v1"
+    """The env it acts on (:func:`agents.evaluate.evaluate_policy` reads this)."""
+
     def __init__(self, path: str | Path | None = None):
         d = SHIPPED_DIR if path is None else Path(path)
         npz, js = d / "policy.npz", d / "policy.json"

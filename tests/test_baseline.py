@@ -81,7 +81,9 @@ def test_evaluation_counts_falls_and_runs_sb3_models():
     assert ev.n_falls == 2 and ev.fall_reasons == ("apex_below_touchdown",) * 2 and ev.mean_return < -1e4
     model = PPO("MlpPolicy", SlipRunSB3VecEnv(num_envs=2, participant="P4", duration_s=2.0), n_steps=8,
                 batch_size=16, n_epochs=1, seed=0, device="cpu")
-    ev = evaluate_policy(model, participant="P4", n_episodes=2, duration_s=2.0)
+    with pytest.raises(ValueError, match="this model does not say which"):  # (an SB3 model names no env)
+        evaluate_policy(model, participant="P4", n_episodes=2, duration_s=2.0)
+    ev = evaluate_policy(model, participant="P4", n_episodes=2, duration_s=2.0, env_id="SlipRun-v0")
     assert ev.n_episodes == 2 and np.isfinite(ev.mean_return) and ev.participant == "P4"
     with pytest.raises(ValueError, match="n_episodes"):
         evaluate_policy(falling, n_episodes=0)

@@ -249,3 +249,25 @@ def test_a_bad_value_in_a_participant_file_names_the_file(tmp_path, text, words,
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and f"participant file {str(path)!r}: " in err and words in err, err
     assert err.count(str(path)) == 1
+
+
+def test_evaluate_policy_uses_the_env_the_policy_acts_on_and_has_a_short_repr():
+    from agents.baseline import TacticsPolicy
+    from agents.evaluate import evaluate_policy
+    from agents.generalist import GeneralistPolicy
+
+    gen = GeneralistPolicy()
+    assert evaluate_policy(gen, "P3", duration_s=10.0) == evaluate_policy(gen, "P3", duration_s=10.0,
+                                                                          env_id="SlipRun-v1")
+    ev = evaluate_policy(TacticsPolicy.table4("P3"), "P3", duration_s=10.0)
+    assert ev == evaluate_policy(TacticsPolicy.table4("P3"), "P3", duration_s=10.0, env_id="SlipRun-v0")
+    assert len(repr(ev)) < 400 and repr(ev).startswith("Evaluation(participant='P3'")
+
+    class Bare:  # predict only, like a Stable-Baselines3 model
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            raise AssertionError("not reached")
+
+    with pytest.raises(ValueError, match="pass env_id="):
+        evaluate_policy(Bare(), "P3")
+    with pytest.raises(ValueError, match="env_id must be"):
+        evaluate_policy(Bare(), "P3", env_id="SlipRun-v9")
