@@ -271,3 +271,25 @@ def test_evaluate_policy_uses_the_env_the_policy_acts_on_and_has_a_short_repr():
         evaluate_policy(Bare(), "P3")
     with pytest.raises(ValueError, match="env_id must be"):
         evaluate_policy(Bare(), "P3", env_id="SlipRun-v9")
+
+
+# --------------------------------------------------------------------------- first-run compilation
+def _import_kernel_stderr(env_extra):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, **env_extra}
+    r = subprocess.run([sys.executable, "-c", "import slip_env.model.kernel"], capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    return r.stderr
+
+
+def test_first_run_compilation_is_announced_in_one_line_and_only_then(tmp_path):
+    from slip_env import simulate
+    from slip_env.model.jit import COMPILING_MESSAGE
+
+    assert _import_kernel_stderr({"NUMBA_CACHE_DIR": str(tmp_path)}) == COMPILING_MESSAGE + "\n"  # an empty cache
+    simulate("P1", duration_s=1.0)  # (compiled and cached in this process, if it was not)
+    assert _import_kernel_stderr({}) == ""

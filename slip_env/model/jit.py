@@ -15,10 +15,16 @@ that source file is unchanged. Globals the code reads (the layout constants of
     refresh_stale_cache(_dependency_stamp, globals(), DEPENDENCY_STAMP)
 
 so that a cache compiled against other versions of those files is recompiled on import.
+
+The first run after an install (or after an edit) compiles the simulator, which takes about 15 s;
+:func:`announce_compilation` says so in one line on stderr (:data:`COMPILING_MESSAGE`) when the
+cache holds no machine code for this machine. Where the package directory is not writable, numba
+keeps the cache in the user's cache directory, or in ``NUMBA_CACHE_DIR`` if that is set.
 """
 
 from __future__ import annotations
 
+import sys
 import zlib
 from pathlib import Path
 from types import ModuleType
@@ -45,4 +51,30 @@ def refresh_stale_cache(baked_stamp: Any, namespace: Mapping[str, Any], live_sta
     for obj in list(namespace.values()):
         if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == module:
             obj.recompile()  # flushes the function's on-disk cache, recompiles loaded signatures
+    return True
+
+
+COMPILING_MESSAGE = "compiling the simulator once, about 15 s (numba caches it for later runs)"
+"""What :func:`announce_compilation` prints."""
+
+
+def has_cached_code(dispatcher: Any) -> bool:
+    """Does numba's on-disk cache hold machine code of ``dispatcher`` (a ``@njit(cache=True)``
+    function) for this machine's CPU? (Reads the cache's index; any surprise answers True, so that
+    nothing is announced on a guess.)"""
+    try:
+        index = dispatcher._cache._cache_file._load_index()  # {} if missing or made for another source
+        magic = dispatcher.targetctx.codegen().magic_tuple()
+        return any(key[1] == magic for key in index)
+    except Exception:  # (numba internals moved: say nothing rather than fail)
+        return True
+
+
+def announce_compilation(dispatchers: Any, stale: bool = False) -> bool:
+    """Print :data:`COMPILING_MESSAGE` once on stderr if none of ``dispatchers`` (a module's
+    entry points: one of them runs whatever the user runs) has cached machine code, or the cache
+    was ``stale``; returns whether it printed."""
+    if not stale and any(has_cached_code(d) for d in dispatchers):
+        return False
+    print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
     return True

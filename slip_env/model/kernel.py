@@ -42,7 +42,7 @@ from scipy.integrate import DOP853
 from scipy.integrate._ivp import dop853_coefficients as _dop853_coef
 
 from . import layout, options
-from .jit import refresh_stale_cache, source_stamp
+from .jit import announce_compilation, refresh_stale_cache, source_stamp
 from .layout import *  # noqa: F401,F403  (the P_, S_, R_, U_, TD_, TO_ and ST_ constants)
 from .options import MIN_STEP_S
 
@@ -1509,4 +1509,5 @@ def _dependency_stamp():
     return DEPENDENCY_STAMP
 
 
-refresh_stale_cache(_dependency_stamp, globals(), DEPENDENCY_STAMP)
+_STALE = refresh_stale_cache(_dependency_stamp, globals(), DEPENDENCY_STAMP)
+announce_compilation((run_batch, step_batch, step_batch_serial), _STALE)  # (first run after an install: one line while numba compiles)
