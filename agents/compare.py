@@ -323,24 +323,38 @@ def _views(doc: Mapping[str, Any], grid: tuple[np.ndarray, np.ndarray] | None) -
             (t["stride_m"] - zs, t["stride_m"] + zs, t["cadence_hz"] - zc, t["cadence_hz"] + zc)]
 
 
-def _draw_panel(ax: Any, doc: Mapping[str, Any], view: tuple[float, ...], v_ref_mps: float) -> None:
-    """The curve cadence = v_ref / stride, the experiment (mean +- SD) and each row's result."""
+def _inside(view: tuple[float, ...], x: float, y: float) -> bool:
+    x0, x1, y0, y1 = view
+    return x0 <= x <= x1 and y0 <= y <= y1
+
+
+def _draw_panel(ax: Any, doc: Mapping[str, Any], view: tuple[float, ...], v_ref_mps: float) -> list[str]:
+    """The curve cadence = v_ref / stride, the experiment (mean +- SD) and each row's result that
+    lies inside ``view`` (the rows outside it are returned, not drawn, so the legend lists only what
+    the panel shows). Markers shrink in drawing order, so a later one on top of an earlier one
+    leaves that one's rim visible. Returns the methods outside the view."""
     t = doc["target"]
     x0, x1, y0, y1 = view
     xs = np.linspace(x0, x1, 200)
     ax.plot(xs, v_ref_mps / xs, "k-", lw=1, label=f"cadence = {v_ref_mps:g} / stride")
     ax.errorbar([t["stride_m"]], [t["cadence_hz"]], xerr=[t["stride_sd_m"]], yerr=[t["cadence_sd_hz"]],
                 fmt="none", ecolor="red", elinewidth=1.5, capsize=0, zorder=5, label="experiment (mean ± SD)")
-    for r in doc["rows"]:
-        if r["stride_m"] is None or r["cadence_hz"] is None:
-            continue
+    rows = [r for r in doc["rows"] if r["stride_m"] is not None and r["cadence_hz"] is not None]
+    outside = [r["method"] for r in rows if not _inside(view, r["stride_m"], r["cadence_hz"])]
+    shown = [r for r in rows if r["method"] not in outside]
+    for i, r in enumerate(shown):
         mk, col = MARKERS.get(r["method"], ("x", "k"))
-        ax.plot(r["stride_m"], r["cadence_hz"], mk, color=col, ms=9 if mk == "*" else 7, mec="k", mew=0.6,
-                zorder=6, label=r["method"])
+        size = 6.0 + 2.0 * (len(shown) - 1 - i)
+        ax.plot(r["stride_m"], r["cadence_hz"], mk, color=col, ms=size, mec="k", mew=0.6, zorder=6 + i,
+                label=r["method"])
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_xlabel("stride (m)")
     ax.set_ylabel("cadence (steps/s)")
+    if outside:
+        ax.text(0.01, 0.01, "outside this view: " + ", ".join(outside), transform=ax.transAxes, fontsize=7,
+                va="bottom", ha="left")
+    return outside
 
 
 def figure_comparison(doc: Mapping[str, Any], *, grid_stride_m: np.ndarray | None = None,

@@ -293,3 +293,25 @@ def test_first_run_compilation_is_announced_in_one_line_and_only_then(tmp_path):
     assert _import_kernel_stderr({"NUMBA_CACHE_DIR": str(tmp_path)}) == COMPILING_MESSAGE + "\n"  # an empty cache
     simulate("P1", duration_s=1.0)  # (compiled and cached in this process, if it was not)
     assert _import_kernel_stderr({}) == ""
+
+
+def test_comparison_zoom_panel_shows_every_marker_it_lists():
+    from agents.compare import figure_comparison, target_dict
+    from slip_env.model.participants import PARTICIPANTS
+
+    t = target_dict(PARTICIPANTS["P3"])
+
+    def row(method, stride, cadence):
+        return {"method": method, "stride_m": stride, "cadence_hz": cadence}
+
+    same = (t["stride_m"] + 0.0005, t["cadence_hz"] - 0.002)
+    rows = [row("base", t["stride_m"] - 0.05, t["cadence_hz"] + 0.2), row("online", *same), row("ppo_step", *same)]
+    fig = figure_comparison({"participant": "P3", "target": t, "rows": rows})
+    zoom = fig.axes[1]
+    labels = [text.get_text() for text in zoom.get_legend().get_texts()]
+    assert "online" in labels and "ppo_step" in labels and "base" not in labels
+    assert any("outside this view: base" in text.get_text() for text in zoom.texts)
+    drawn = [(line.get_label(), line.get_markersize()) for line in zoom.get_lines() if line.get_label() in
+             ("online", "ppo_step")]
+    assert [d[0] for d in drawn] == ["online", "ppo_step"] and drawn[0][1] > drawn[1][1]  # the one below is bigger
+    assert "base" in fig.axes[0].get_legend_handles_labels()[1]  # the whole-grid panel shows it
