@@ -1,0 +1,77 @@
+"""The rendered docs: ``mkdocs build --strict`` passes, and the docs name no path of one machine.
+
+(a) needs the ``docs`` extra (mkdocs, mkdocs-material, mkdocstrings[python]) and is skipped
+without it. (b) always runs.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+DOCS_MODULES = ("mkdocs", "material", "mkdocstrings", "mkdocstrings_handlers.python")
+"""What ``mkdocs build`` needs for this project's mkdocs.yml (theme, plugin, handler)."""
+
+MACHINE_PATH_RE = re.compile(r"(?<![\w.~-])/(?:work|root|tmp)/")
+"""An absolute path of the machine the docs were written on (a user's machine has none of them)."""
+
+
+def _missing_docs_modules() -> list[str]:
+    missing = []
+    for name in DOCS_MODULES:
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except ModuleNotFoundError:
+            found = False
+        if not found:
+            missing.append(name)
+    return missing
+
+
+def test_mkdocs_build_strict(tmp_path):
+    missing = _missing_docs_modules()
+    if missing:
+        pytest.skip(f"the docs extra is not installed (missing {', '.join(missing)}): pip install -e '.[docs]'")
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, f"mkdocs build --strict failed:\n{proc.stdout}\n{proc.stderr}"
+    site = tmp_path / "site"
+    for page in ("index.html", "tutorials/tune-your-own-runner/index.html", "tutorials/train-an-agent/index.html",
+                 "api/env/index.html"):
+        assert (site / page).is_file(), f"{page} was not built"
+    # the API reference is generated from the docstrings: SlipRunV1Env's contract is on its page
+    env_page = (site / "api/env/index.html").read_text(encoding="utf-8")
+    assert 'id="slip_env.env.SlipRunV1Env"' in env_page and "Observation Space" in env_page
+
+
+def _doc_files() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+def test_doc_files_found():
+    names = {p.relative_to(ROOT).as_posix() for p in _doc_files()}
+    assert {"README.md", "docs/index.md", "docs/MODEL.md", "docs/TUNING.md"} <= names
+
+
+@pytest.mark.parametrize("path", _doc_files(), ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_no_machine_paths(path):
+    hits = [f"{path.relative_to(ROOT).as_posix()}:{n}: {line.strip()[:120]}"
+            for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1) if MACHINE_PATH_RE.search(line)]
+    assert not hits, "absolute paths of this machine in the docs:\n" + "\n".join(hits)
+
+
+@pytest.mark.parametrize("text, found", [("--conf-file /work/main/agents/hyperparams/ppo.yml", True),
+                                         ("'json': '/tmp/bench/bench_env.json'", True), ("see /root/x", True),
+                                         ("agents/hyperparams/ppo.yml", False), ("logs/tmp/x", False),
+                                         ("~/work/x", False), ("http://example.org/tmp/x", False)])
+def test_machine_path_pattern(text, found):
+    assert bool(MACHINE_PATH_RE.search(text)) is found
