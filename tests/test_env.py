@@ -185,7 +185,7 @@ def test_wrong_action_shape_raises(bad):
     ({"duration_s": float("nan")}, "duration_s"), ({"w_stride": -1.0}, "w_stride"),
     ({"scale_stride_m": 0.0}, "scale_stride_m"), ({"term_clip": 0.0}, "term_clip"),
     ({"init_noise": 1.5}, "init_noise"), ({"target_stride_m": -0.8}, "target_stride_m"),
-    ({"participant": "P9"}, "participant"), ({"render_mode": "human"}, "render_mode"),
+    ({"participant": "P9"}, "participant"), ({"render_mode": "window"}, "render_mode"),
     ({"fall_penalty": float("inf")}, "fall_penalty"), ({"e_ref_j": -5.0}, "e_ref_j"),
 ])
 def test_bad_constructor_arguments_raise(kwargs, name):

@@ -4,6 +4,8 @@ determinism, vector equals single, fuzz); the out-of-the-box SB3 route builds an
 
 from __future__ import annotations
 
+from slip_env.env.registration import MAX_EPISODE_STEPS
+
 import math
 import warnings
 
@@ -55,7 +57,7 @@ def test_checkers_pass_without_warnings(decision, energy_action):
 def test_registered_beside_v0_with_the_documented_spaces():
     assert {"SlipRun-v0", V1} <= set(gym.registry)
     env = gym.make(V1, participant="P2")
-    assert isinstance(env.unwrapped, SlipRunV1Env) and env.spec.max_episode_steps is None
+    assert isinstance(env.unwrapped, SlipRunV1Env) and env.spec.max_episode_steps == MAX_EPISODE_STEPS
     assert env.observation_space.shape == (19,) and env.observation_space.dtype == np.float32
     assert env.action_space.shape == (4,) and np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
     assert np.array_equal(env.observation_space.low, np.array([f[2] for f in OBS_SPEC_V1], dtype=np.float32))

@@ -315,3 +315,63 @@ def test_comparison_zoom_panel_shows_every_marker_it_lists():
              ("online", "ppo_step")]
     assert [d[0] for d in drawn] == ["online", "ppo_step"] and drawn[0][1] > drawn[1][1]  # the one below is bigger
     assert "base" in fig.axes[0].get_legend_handles_labels()[1]  # the whole-grid panel shows it
+
+
+# --------------------------------------------------------------------------- the env spec
+def test_spec_max_episode_steps_bounds_every_allowed_run_and_never_cuts_one():
+    import gymnasium as gym
+    import numpy as np
+
+    from slip_env.env.registration import MAX_EPISODE_STEPS, step_bound
+    from slip_env.simulate import DURATION_RANGE
+
+    assert MAX_EPISODE_STEPS == step_bound(DURATION_RANGE[1])
+    for env_id in ("SlipRun-v0", "SlipRun-v1"):
+        assert gym.spec(env_id).max_episode_steps == MAX_EPISODE_STEPS and gym.spec(env_id).reward_threshold is None
+    env = gym.make("SlipRun-v1", participant="P3", duration_s=20.0)
+    env.reset(seed=0)
+    n, done = 0, False
+    while not done:
+        _, _, term, trunc, _ = env.step(np.zeros(4, dtype=np.float32))
+        n, done = n + 1, term or trunc
+    assert trunc and not term and 40 < n < step_bound(20.0)  # the env's own end (20 s), not the time limit
+
+
+def test_render_mode_human_shows_frames_in_a_pygame_window(monkeypatch):
+    import gymnasium as gym
+    import numpy as np
+
+    pygame = pytest.importorskip("pygame", reason="the human extra (pygame) is not installed")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    shown = []
+    from slip_env.env import render
+
+    real_show = render.HumanWindow.show
+    monkeypatch.setattr(render.HumanWindow, "show", lambda self, frame: (shown.append(frame.shape),
+                                                                          real_show(self, frame)))
+    env = gym.make("SlipRun-v1", participant="P3", render_mode="human")
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(4, dtype=np.float32))
+    assert shown == [render.FRAME_SHAPE] * 4 and pygame.display.get_surface() is not None
+    env.close()
+    assert pygame.display.get_init() is False
+
+
+def test_render_mode_human_without_pygame_is_one_line(monkeypatch):
+    import sys
+
+    from slip_env.env import SlipRunV1Env
+
+    monkeypatch.setitem(sys.modules, "pygame", None)  # (import pygame raises ImportError)
+    with pytest.raises(ValueError, match=r'needs pygame: pip install "sliprun\[human\]"'):
+        SlipRunV1Env("P3", render_mode="human")
+
+
+def test_make_vec_takes_the_spec_bound_and_refuses_a_step_limit_it_would_ignore():
+    import gymnasium as gym
+
+    vec = gym.make_vec("SlipRun-v1", num_envs=2, vectorization_mode="vector_entry_point")  # (spec's bound passed)
+    assert vec.num_envs == 2
+    with pytest.raises(ValueError, match=r"max_episode_steps must be None or an integer >= 737"):
+        gym.make_vec("SlipRun-v1", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=100)

@@ -19,6 +19,21 @@ ENTRY_POINTS = {
 """Each id's (entry point, vector entry point); v0's are kept as they were first registered."""
 
 
+def step_bound(duration_s: float) -> int:
+    """The most env steps a run of ``duration_s`` can take: the kernel's
+    :func:`~slip_env.model.kernel.max_run_steps` and the step that ends the run as ``step_limit``."""
+    from ..model.kernel import max_run_steps
+
+    return int(max_run_steps(float(duration_s))) + 1
+
+
+MAX_EPISODE_STEPS = 43_217
+"""The spec's ``max_episode_steps``: :func:`step_bound` of the longest run the envs allow
+(``duration_s`` = 3600 s; 12 steps/s at most, 16 steps of allowance and the ending step; tests
+check it). Episodes end by simulated time (``duration_s``) first, so Gymnasium's time limit bounds
+them without ever cutting one short (a 60 s run takes about 165 steps and at most 737)."""
+
+
 def register_envs() -> None:
     """Register ``SlipRun-v0`` and ``SlipRun-v1`` (single env and ``vector_entry_point``); safe to
     call repeatedly: an id that is already registered is left alone (no "Overriding environment"
@@ -28,5 +43,5 @@ def register_envs() -> None:
             continue
         gymnasium.register(
             id=env_id, entry_point=entry, vector_entry_point=vector_entry, nondeterministic=False,
-            # no max_episode_steps: episodes are truncated by simulated time (duration_s), not steps
+            max_episode_steps=MAX_EPISODE_STEPS,  # (episodes end by simulated time; this bounds their steps)
         )

@@ -123,3 +123,45 @@ def render_runner(history: Sequence[np.ndarray], state: np.ndarray, params: np.n
     cv.segment((x, y), foot, LEG, 5.0)
     cv.disc((x, y), MASS_RADIUS_PX, MASS)
     return cv.img
+
+
+class HumanWindow:
+    """``render_mode="human"``: the frames of :func:`render_runner` in a pygame window, at the
+    env's ``render_fps`` (pygame comes with the ``human`` extra: ``pip install "sliprun[human]"``).
+    The window opens at the first frame and closes with :meth:`close`."""
+
+    def __init__(self, fps: float):
+        self.pygame = require_pygame()
+        self.fps = float(fps)
+        self.screen = None
+        self.clock = None
+
+    def show(self, frame: np.ndarray) -> None:
+        pg = self.pygame
+        if self.screen is None:
+            pg.init()
+            pg.display.init()
+            pg.display.set_caption("SlipRun")
+            self.screen = pg.display.set_mode((WIDTH_PX, HEIGHT_PX))
+            self.clock = pg.time.Clock()
+        pg.event.pump()
+        surface = pg.surfarray.make_surface(np.ascontiguousarray(np.transpose(frame, (1, 0, 2))))
+        self.screen.blit(surface, (0, 0))
+        pg.display.flip()
+        self.clock.tick(self.fps)
+
+    def close(self) -> None:
+        if self.screen is not None:
+            self.pygame.display.quit()
+            self.pygame.quit()
+            self.screen = None
+
+
+def require_pygame():
+    """The pygame module, or ValueError in one line saying how to install it."""
+    try:
+        import pygame
+    except ImportError:
+        raise ValueError('render_mode="human" needs pygame: pip install "sliprun[human]" (or pip install pygame)'
+                         ) from None
+    return pygame

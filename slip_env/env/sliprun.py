@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..model.participants import Participant
+from .render import HumanWindow, require_pygame
 from .core import (NI, RowUpdate, RunnerBatch, RunnerConfig, action_space_for, check_actions, check_render_mode,
                    check_reset_options, check_seed, observation_space, settings_from_kwargs, step_info)
 
@@ -146,7 +147,7 @@ class SlipRunEnv(gym.Env):
     | fall_penalty | 100.0 | extra penalty on a fall |
     | init_noise | 0.0 | initial-state perturbation scale in [0, 1] |
     | options | DEFAULT_OPTIONS | the simulator's open modelling choices (``ModelOptions``) |
-    | render_mode | None | None or "rgb_array" |
+    | render_mode | None | None, "rgb_array" or "human" (a pygame window: the ``human`` extra) |
 
     ``reset(seed=..., options={"participant": ..., "init_noise": ...})``: Gymnasium seeding (seed
     None or an integer >= 0); the options change the env's participant (targets and E_ref defaults
@@ -156,7 +157,16 @@ class SlipRunEnv(gym.Env):
     on stepping).
 
     ``render_mode="rgb_array"`` returns a (400, 600, 3) uint8 picture: ground, the leg at the next
-    landing angle, the mass and the COG trace of the last steps.
+    landing angle, the mass and the COG trace of the last steps; ``render_mode="human"`` shows it in
+    a pygame window at every reset and step (``pip install "sliprun[human]"``).
+
+    The registered spec's ``max_episode_steps`` (:data:`slip_env.env.registration.MAX_EPISODE_STEPS`)
+    is the most running steps any allowed run can take (``duration_s`` <= 3600 s; the kernel ends a
+    run at that count as ``step_limit``): the truncation Gymnasium sees, which never cuts an episode
+    short: episodes end by simulated time first. The spec has no ``reward_threshold``: the return
+    depends on the runner, its target and ``duration_s``, so no one number means "solved"; success
+    is the steady stride and cadence within the accuracy target
+    (``agents.evaluate.Evaluation.meets_target``).
 
     ## Vectorized environment
 
@@ -176,15 +186,18 @@ class SlipRunEnv(gym.Env):
     * v0: initial version.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 3}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 3}
     version = 0
 
     def __init__(self, participant: str | Participant = "P1", *, init_noise: float = 0.0,
                  render_mode: str | None = None, **kwargs: Any):
         check_render_mode(render_mode, self.metadata["render_modes"])
+        if render_mode == "human":
+            require_pygame()  # (checked before any work)
         settings, reward = settings_from_kwargs(kwargs, self.version)
         cfg = RunnerConfig.build(participant, settings, reward, self.version)
         self.render_mode = render_mode
+        self._window: HumanWindow | None = None
         self.action_space = action_space_for(cfg.energy_action, cfg.four_tactics)
         self._action_shape: tuple[int, ...] = self.action_space.shape
         self.observation_space = observation_space(self.version, cfg.amplitude_on)
@@ -231,6 +244,8 @@ class SlipRunEnv(gym.Env):
         self._batch.reset_rows(np.zeros(1, dtype=np.int64), [self.np_random])
         self._history.clear()
         self._needs_reset = False
+        if self.render_mode == "human":
+            self.render()
         return self._batch.obs[0].copy(), {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -243,6 +258,8 @@ class SlipRunEnv(gym.Env):
         self._needs_reset = terminated or truncated
         if self.render_mode is not None and not terminated:
             self._history.append(self._batch.records[0].copy())
+        if self.render_mode == "human":
+            self.render()
         return self._batch.obs[0].copy(), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -251,7 +268,19 @@ class SlipRunEnv(gym.Env):
             return None
         from .render import render_runner
 
-        return render_runner(list(self._history), self._batch.states[0], self._batch.params[0])
+        frame = render_runner(list(self._history), self._batch.states[0], self._batch.params[0])
+        if self.render_mode == "human":
+            if self._window is None:
+                self._window = HumanWindow(self.metadata["render_fps"])
+            self._window.show(frame)
+            return None
+        return frame
+
+    def close(self) -> None:
+        if getattr(self, "_window", None) is not None:
+            self._window.close()
+            self._window = None
+        super().close()
 
     # ------------------------------------------------------------------ helpers
     def _prepare_reset_options(self, options: Any) -> RowUpdate | None:
@@ -385,7 +414,7 @@ class SlipRunV1Env(SlipRunEnv):
     | target_amplitude_m | None | amplitude target and T_p's reference (m); None = Table 5 experimental mean |
     | init_noise | 0.0 | initial-state perturbation scale in [0, 1] |
     | options | DEFAULT_OPTIONS | the simulator's open modelling choices (``ModelOptions``; its ``potential_tactic`` adds the fourth tactic) |
-    | render_mode | None | None or "rgb_array" |
+    | render_mode | None | None, "rgb_array" or "human" (a pygame window: the ``human`` extra) |
 
     ## Version History
 

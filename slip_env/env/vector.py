@@ -56,6 +56,23 @@ class _ResetPlan:
     update: RowUpdate | None
 
 
+def check_episode_steps(max_episode_steps: Any, duration_s: float) -> None:
+    """``max_episode_steps`` of ``gymnasium.make_vec`` (the spec's, or the caller's): the vector env
+    ends episodes by simulated time, so it accepts None or a bound no run of ``duration_s`` can
+    reach (:func:`slip_env.env.registration.step_bound`); a smaller one would have to cut episodes
+    by step count, which it does not do: ValueError, rather than ignore it."""
+    from .registration import step_bound
+
+    if max_episode_steps is None:
+        return
+    bound = step_bound(duration_s)
+    if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) \
+            or max_episode_steps < bound:
+        raise ValueError(f"max_episode_steps must be None or an integer >= {bound} (the most steps a run of "
+                         f"duration_s={duration_s:g} can take; episodes end by simulated time: set duration_s), "
+                         f"got {max_episode_steps!r}")
+
+
 class SlipRunVectorEnv(VectorEnv):
     """N independent SlipRun-v0 runners in one batch (see :class:`~slip_env.env.sliprun.SlipRunEnv`
     for actions, observations, rewards and episode ends; all its keyword arguments are accepted
@@ -103,7 +120,8 @@ class SlipRunVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, participant: str | Participant | Sequence[str | Participant] = "P1", *,
                  init_noise: float | Sequence[float] = 0.0, render_mode: str | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any):
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, max_episode_steps: int | None = None,
+                 **kwargs: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         check_render_mode(render_mode, self.metadata["render_modes"])
@@ -115,6 +133,7 @@ class SlipRunVectorEnv(VectorEnv):
         n = int(num_envs)
         settings, reward = settings_from_kwargs(kwargs, self.version)
         configs = [RunnerConfig.build(p, settings, reward, self.version) for p in _per_row(participant, n, "participant")]
+        check_episode_steps(max_episode_steps, settings.duration_s)
         self._batch = RunnerBatch(configs, _per_row(init_noise, n, "init_noise"))
         self.num_envs = n
         self.autoreset_mode = mode
