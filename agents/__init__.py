@@ -28,6 +28,10 @@ __all__ = list(_LAZY)
 
 
 def __getattr__(name: str) -> Any:
+    if name == "__version__":  # (the package's one version: slip_env's)
+        from slip_env import __version__
+
+        return __version__
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'agents' has no attribute {name!r}")

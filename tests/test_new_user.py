@@ -375,3 +375,12 @@ def test_make_vec_takes_the_spec_bound_and_refuses_a_step_limit_it_would_ignore(
     assert vec.num_envs == 2
     with pytest.raises(ValueError, match=r"max_episode_steps must be None or an integer >= 737"):
         gym.make_vec("SlipRun-v1", num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=100)
+
+
+def test_agents_has_the_package_version():
+    import importlib.metadata
+
+    import agents
+    import slip_env
+
+    assert agents.__version__ == slip_env.__version__ == importlib.metadata.version("sliprun")
