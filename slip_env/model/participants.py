@@ -342,7 +342,14 @@ def load_participant(path: str | Path, base: Participant | None = None, *,
         raise ValueError(f"participant file {str(path)!r} cannot be read: {e}") from None
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"participant file {str(path)!r} is not valid TOML: {e}") from None
-    return participant_from_dict(data, base=base, origin=str(path), _chain=(*_chain, key))
+    try:
+        return participant_from_dict(data, base=base, origin=str(path), _chain=(*_chain, key))
+    except ValueError as e:  # a value of the file: name the file (a base file's error already names its own)
+        msg = str(e)
+        if msg.startswith("participant file "):
+            raise
+        msg = msg[len(f"{path}: "):] if msg.startswith(f"{path}: ") else msg
+        raise ValueError(f"participant file {str(path)!r}: {msg}") from None
 
 
 def participant_from_dict(data: Mapping[str, Any], base: Participant | None = None, origin: str = "dict", *,
@@ -382,6 +389,12 @@ def save_participant(p: Participant, path: str | Path, comment: str = "") -> Non
 def is_participant_path(name: str) -> bool:
     """True if a participant name is a TOML path (ends with .toml or has a /), not a built-in name."""
     return name.endswith(".toml") or "/" in name
+
+
+def is_paper_participant(p: Participant) -> bool:
+    """Is ``p`` one of the paper's runners P1-P4 exactly as published (Tables 1-5), not a runner
+    of a participant file or a copy with changed values?"""
+    return PARTICIPANTS.get(p.name) == p
 
 
 def get_participant(name: str | Participant, **overrides: Any) -> Participant:
