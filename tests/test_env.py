@@ -281,10 +281,10 @@ def test_bad_reset_options_raise_before_anything_changes(options, match):
     for e in (env, twin):
         e.reset(seed=5)
         e.step(np.zeros(4))
-    config, noise = env.config, env._batch.init_noise.copy()
+    config, noise = env.config, env.get_state()[1]["init_noise"]
     with pytest.raises(ValueError, match=match):
         env.reset(seed=9, options=options)
-    assert env.config is config and np.array_equal(env._batch.init_noise, noise)
+    assert env.config is config and np.array_equal(env.get_state()[1]["init_noise"], noise)
     assert np.array_equal(env.step(np.zeros(4))[0], twin.step(np.zeros(4))[0])
     assert np.array_equal(env.reset()[0], twin.reset()[0])
 
