@@ -45,7 +45,7 @@ from slip_env.files import atomic_write_json
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import RANGES, Participant, get_participant
-from slip_env.simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, simulate, simulate_batch
+from slip_env.simulate import DEFAULT_DURATION_S, E_REF_RANGE, check_duration, simulate, simulate_batch
 
 from slip_env.measure import SPEED_TOL_MPS, speed_ok
 from slip_env.records import Record
@@ -99,7 +99,7 @@ def search_table(participant: str | Participant, *, kk: Sequence[float] = DEFAUL
     if n > MAX_RUNS:
         raise ValueError(f"the gain grid has {n:,} runs (max {MAX_RUNS:,}); use coarser steps")
     e_ref = p.table4_e_ref_j if e_ref_j is None else check_range("e_ref_j", e_ref_j, *E_REF_RANGE, False, True)
-    duration_s = check_range("duration_s", duration_s, *DURATION_RANGE, False, True)
+    duration_s = check_duration(duration_s)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)

@@ -43,7 +43,7 @@ from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import GaitStats, Participant, get_participant
 from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS, check_match, match_error, meets_target, speed_ok
-from slip_env.simulate import DEFAULT_DURATION_S, simulate_batch
+from slip_env.simulate import DEFAULT_DURATION_S, check_duration, simulate_batch
 from slip_env.strategy import actions_to_strategies
 
 FEASIBLE_BELOW = 10.0
@@ -115,7 +115,7 @@ class CMAESConfig:
             raise ValueError(f"popsize must be an integer >= 2, got {self.popsize!r}")
         if int(self.max_evals) != self.max_evals or self.max_evals < (self.popsize or 2):
             raise ValueError(f"max_evals must be an integer >= popsize, got {self.max_evals!r}")
-        check_range("duration_s", self.duration_s, 0.0, 3600.0, False, True)
+        check_duration(self.duration_s)
         check_range("speed_tol_mps", self.speed_tol_mps, 0.0, 10.0, False, True)
 
 

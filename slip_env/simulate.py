@@ -31,6 +31,13 @@ E_REF_RANGE = (0.0, 1e5)
 """Allowed E_ref (J): (0, 100000]."""
 DURATION_RANGE = (0.0, 3600.0)
 """Allowed simulated duration (s): (0, 3600]."""
+
+
+def check_duration(value: Any, name: str = "duration_s") -> float:
+    """A simulated duration (s) checked against :data:`DURATION_RANGE` ((0, 3600]): the rule every
+    entry point applies (ValueError naming ``name`` and the range)."""
+    return check_range(name, value, *DURATION_RANGE, False, True)
+
 AMPLITUDE_REF_RANGE = (0.0, 1.0)
 """Allowed amplitude reference of the fourth tactic (m): (0, 1]."""
 DEFAULT_DURATION_S = 60.0
@@ -66,7 +73,7 @@ def make_params(p: Participant, weights: Sequence[float] = (1.0, 1.0, 1.0), e_re
     """
     w = check_weights(weights, n=options.n_tactics)
     e_ref = p.table4_e_ref_j if e_ref_j is None else check_range("e_ref_j", e_ref_j, *E_REF_RANGE, False, True)
-    dur = check_range("duration_s", duration_s, *DURATION_RANGE, False, True)
+    dur = check_duration(duration_s)
     th_sign, speed, evinit, takeoff, amp, deg = options.codes
     par = np.zeros(K.NP)
     par[K.P_M] = p.mass_kg

@@ -18,7 +18,7 @@ import slip_env
 from slip_env.checks import check_int, check_name, check_range
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.model.participants import WEIGHT_RANGE, Participant, get_participant, weight_labels
-from slip_env.simulate import DEFAULT_DURATION_S, DURATION_RANGE
+from slip_env.simulate import DEFAULT_DURATION_S, check_duration
 from slip_env.strategy import E_REF_SPAN_J
 
 # Section 3.2.3 of the paper: weights 0.0 <= w <= 2.0 in steps of 0.1; E_ref every 1 J
@@ -136,7 +136,7 @@ class GridSpec:
               shard_runs: int = DEFAULT_SHARD_RUNS) -> "GridSpec":
         p = get_participant(participant)
         w_step, e_step, e_span = _check_steps(w_step, e_step, e_span)
-        duration_s = check_range("duration_s", duration_s, *DURATION_RANGE, False, True)
+        duration_s = check_duration(duration_s)
         if not isinstance(options, ModelOptions):
             raise ValueError(f"options must be a slip_env.model.options.ModelOptions, got {type(options).__name__}")
         shard_runs = check_int("shard_runs", shard_runs, 1, 10**7)

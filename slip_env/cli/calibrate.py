@@ -8,10 +8,9 @@ from dataclasses import asdict
 from typing import Sequence
 
 from ..analysis.calibrate import format_best, format_effects, format_table, run_study, weight_effects
-from ..checks import check_range
 from ..files import atomic_write_json
 from ..model.options import ModelOptions
-from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE
+from ..simulate import DEFAULT_DURATION_S, check_duration
 from .common import Parser, check_output, exit_status, run
 
 HELP = "calibration study of the open choices"
@@ -25,7 +24,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
-    duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
+    duration = check_duration(args.duration)
     check_output("--json", args.json)
     rows = run_study(duration)
     print(format_table(rows))

@@ -10,7 +10,7 @@ from ..analysis.reproduce import SUMMARY_ROWS, fmt
 from ..checks import check_range
 from ..analysis.plots import PLOT_DPI
 from ..files import write_together
-from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, INTEGRATORS, simulate
+from ..simulate import DEFAULT_DURATION_S, E_REF_RANGE, INTEGRATORS, check_duration, simulate
 from .common import (add_option_flags, changed_options, check_output, json_text, options_from_args, parse_weights,
                      resolve_participant)
 
@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     opts = options_from_args(args)
     weights = parse_weights(args.weights, opts.n_tactics) if args.weights is not None else None
     e_ref = check_range("e_ref_j", args.e_ref, *E_REF_RANGE, False, True) if args.e_ref is not None else None
-    duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
+    duration = check_duration(args.duration)
     for label in ("json", "csv", "plot"):
         check_output(f"--{label}", getattr(args, label))
     result = simulate(p, weights=weights, e_ref_j=e_ref, duration_s=duration, options=opts, integrator=args.integrator)

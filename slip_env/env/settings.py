@@ -17,7 +17,7 @@ from .. import strategy
 from ..checks import check_bool, check_choice, check_range, shown
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..model.participants import G_MPS2, Participant, get_participant
-from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, make_params
+from ..simulate import DEFAULT_DURATION_S, E_REF_RANGE, check_duration, make_params
 from ..strategy import E_REF_SPAN_J
 from .indices import (C_TSTRIDE, C_TCAD, C_VREF, C_SSTRIDE, C_SCAD, C_SSPEED, C_WSTRIDE, C_WCAD, C_WSPEED, C_CLIP,
                       C_FALL, C_KKB, C_KTHB, C_KFB, C_ELOW, C_ESPAN, C_EREF, C_EACT, C_EPISODE, C_K0, C_MG,
@@ -232,7 +232,7 @@ class RunnerConfig:
             target_cadence_hz=check_range("target_cadence_hz", cadence, 0.0, 20.0, False, True),
             e_ref_j=check_range("e_ref_j", e_ref, *E_REF_RANGE, False, True),
             energy_action=bool(st.energy_action), decision=st.decision,
-            duration_s=check_range("duration_s", st.duration_s, *DURATION_RANGE, False, True),
+            duration_s=check_duration(st.duration_s),
             options=st.options, reward=reward, settings=st, version=version, e_ref_low_j=low, e_ref_span_j=span,
             control_filter=lag, action_increment=incr, target_amplitude_m=amp,
         )

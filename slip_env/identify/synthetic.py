@@ -46,6 +46,7 @@ from ..files import atomic_write
 from ..model.layout import RECORD
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..model.participants import Participant, get_participant
+from ..simulate import DURATION_RANGE, check_duration
 from ..trajectory import sample_trajectory
 from .trial import REQUIRED_COLUMNS
 
@@ -133,8 +134,8 @@ def synthetic_trial(participant: str | Participant = "P1", *, duration_s: float 
         the run's own ``summary`` (last ``window_s`` of the run, as a dict), ``belt_speed_mps``,
         ``noise``, ``seed`` and ``participant``.
     """
-    dur = check_range("duration_s", duration_s, 0.0, 3600.0, False, True)
-    warm = check_range("warmup_s", warmup_s, 0.0, 3600.0, True, True)
+    dur = check_duration(duration_s)
+    warm = check_range("warmup_s", warmup_s, *DURATION_RANGE, True, True)
     if len(noise) != 2:
         raise ValueError(f"noise must be (force_frac, position_m), got {noise!r}")
     f_noise = check_range("noise[0] (force fraction)", noise[0], 0.0, 1.0)
