@@ -47,7 +47,7 @@ from slip_env.checks import check_range
 from slip_env.model.participants import RANGES, Participant, get_participant
 from slip_env.simulate import DEFAULT_DURATION_S, E_REF_RANGE, check_duration, simulate, simulate_batch
 
-from slip_env.measure import SPEED_TOL_MPS, speed_ok
+from slip_env.measure import SPEED_TOL_MPS, speed_objective_met
 from slip_env.records import Record
 
 from .grid import default_workers
@@ -191,8 +191,8 @@ class BaseGainSearch(Record):
 def fastest(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_MPS) -> FastestGains:
     """The fastest-settling gains of a :func:`search_table` (criterion in the module docstring)."""
     speed = df["speed_mps"].to_numpy()
-    ok = (df["status"].astype(str) == "ok").to_numpy() & df["settled"].to_numpy() & speed_ok(speed, v_ref_mps,
-                                                                                               speed_tol_mps)
+    ok = speed_objective_met((df["status"].astype(str) == "ok").to_numpy(), df["settled"].to_numpy(), speed, v_ref_mps,
+                             speed_tol_mps)
     if not ok.any():
         raise ValueError(f"no gains reach a steady state at {v_ref_mps} m/s within the searched ranges")
     c = df[ok].assign(_dv=np.abs(speed - v_ref_mps)[ok])

@@ -42,7 +42,7 @@ import numpy as np
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import GaitStats, Participant, get_participant
-from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS, check_match, match_error, meets_target, speed_ok
+from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS, check_match, match_error, meets_target, speed_objective_met
 from slip_env.simulate import DEFAULT_DURATION_S, check_duration, simulate_batch
 from slip_env.strategy import actions_to_strategies
 
@@ -67,7 +67,8 @@ def batch_loss(batch: dict[str, np.ndarray], p: Participant, target: GaitStats, 
     ok = batch["status"] == 0
     settled = batch["settled"] == 1.0
     dv = np.abs(np.nan_to_num(batch["speed_mps"], nan=1e3) - p.v_ref_mps)
-    feasible = ok & settled & speed_ok(np.nan_to_num(batch["speed_mps"], nan=1e3), p.v_ref_mps, speed_tol_mps) & (batch["n_window"] > 0)
+    feasible = speed_objective_met(ok, settled, np.nan_to_num(batch["speed_mps"], nan=1e3), p.v_ref_mps,
+                                   speed_tol_mps) & (batch["n_window"] > 0)
     slow = 10.0 + np.minimum(dv / speed_tol_mps, 50.0) + (~settled) + np.minimum(err, 9.0) ** 2 * 1e-3
     fell = 100.0 + 100.0 * (1.0 - np.clip(batch["t_end_s"] / duration_s, 0.0, 1.0))
     return np.where(feasible, np.minimum(err, 9.0) ** 2, np.where(ok, slow, fell))

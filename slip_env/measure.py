@@ -168,6 +168,14 @@ def speed_ok(speed_mps: Any, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_
     return np.abs(np.asarray(speed_mps) - v_ref_mps) <= speed_tol_mps
 
 
+def speed_objective_met(ok: Any, settled: Any, speed_mps: Any, v_ref_mps: float,
+                        speed_tol_mps: float = SPEED_TOL_MPS) -> Any:
+    """The speed objective (elementwise): the run did not fall (``ok``), reached a steady state
+    (``settled``) and holds v_ref (:func:`speed_ok`). The grid's best match, CMA-ES, the base-gains
+    search and the population's draws all select runs by it."""
+    return np.logical_and(np.logical_and(ok, settled), speed_ok(speed_mps, v_ref_mps, speed_tol_mps))
+
+
 def match_error(stride_m: Any, cadence_hz: Any, stride_target_m: float, cadence_target_hz: float,
                 amplitude_m: Any = None, amplitude_target_m: float | None = None) -> Any:
     """Combined stride/cadence error of the grid's best match (dimensionless):

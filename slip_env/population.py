@@ -60,7 +60,7 @@ from typing import Iterator
 import numpy as np
 
 from .checks import check_choice, check_int
-from .measure import SPEED_TOL_MPS
+from .measure import speed_objective_met
 from .model.participants import INIT_NOISE_HALF_WIDTHS, PARTICIPANTS, GaitStats, Participant
 from .strategy import feasible_energy_j
 
@@ -144,7 +144,7 @@ def _runs_well(q: Participant, e_ref_j: float) -> object:
     from .simulate import simulate
 
     s = simulate(q, weights=(1.0, 1.0, 1.0), e_ref_j=e_ref_j).summary
-    ok = s.status == "ok" and s.settled and abs(s.speed_mps - q.v_ref_mps) <= SPEED_TOL_MPS
+    ok = bool(speed_objective_met(s.status == "ok", s.settled, s.speed_mps, q.v_ref_mps))
     return s if ok else None
 
 

@@ -12,7 +12,7 @@ import pandas as pd
 
 from slip_env.checks import check_range
 from slip_env.measure import (CADENCE_TOL_HZ, DEFAULT_MATCH, SPEED_TOL_MPS, STRIDE_TOL_M,
-                              check_match, match_error, speed_ok, within_tolerance)
+                              check_match, match_error, speed_objective_met, within_tolerance)
 from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant, get_participant
 from slip_env.records import Record
@@ -167,10 +167,9 @@ def speed_objective(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = S
     """Mask of the runs that meet the speed objective: ``status == "ok"`` (no fall), ``settled``
     (unless ``require_settled=False``) and ``|speed_mps - v_ref| <= speed_tol_mps``."""
     tol = check_range("speed_tol_mps", speed_tol_mps, 0.0, 10.0, True, True)
-    m = (df["status"].astype(str) == "ok").to_numpy() & speed_ok(df["speed_mps"].to_numpy(), v_ref_mps, tol)
-    if require_settled:
-        m &= df["settled"].to_numpy(dtype=bool)
-    return m
+    settled = df["settled"].to_numpy(dtype=bool) if require_settled else True
+    return speed_objective_met((df["status"].astype(str) == "ok").to_numpy(), settled, df["speed_mps"].to_numpy(),
+                               v_ref_mps, tol)
 
 
 def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: float = SPEED_TOL_MPS,
