@@ -30,12 +30,15 @@ from typing import Any
 import numpy as np
 
 from slip_env.files import atomic_write
+from slip_env.measure import CADENCE_TOL_HZ, STRIDE_TOL_M
 
 
 MODELS = ("off", "landing_angle", "rest_length", "push_angle")
 STEADY_STRIDE_SD_M = 0.002
 STEADY_AMPLITUDE_SD_M = 0.001
-TOL_MM = 2.0
+TOL_MM = 1e3 * STRIDE_TOL_M
+"""Half-width of the target box (mm), in stride and in amplitude: the 2 mm tolerance of both
+(``slip_env.measure.STRIDE_TOL_M``, ``AMPLITUDE_TOL_M``)."""
 
 
 def reachable(batch: dict[str, np.ndarray], v_ref_mps: float) -> np.ndarray:
@@ -89,7 +92,7 @@ def region(name: str, model: str, n_runs: int, seed: int, threads: int | None) -
     target = np.array([t.stride_m * 1e3, t.amplitude_mm])
     inside, dist = hull_distance_mm(pts, target)
     closest = float(np.min(np.hypot(*((pts - target) / TOL_MM).T))) if len(pts) else float("inf")
-    cad_ok = np.abs(b["cadence_hz"][ok] - t.cadence_hz) <= 0.01
+    cad_ok = np.abs(b["cadence_hz"][ok] - t.cadence_hz) <= CADENCE_TOL_HZ
     within = np.abs(pts - target) <= TOL_MM
     at_stride = np.abs(pts[:, 0] - target[0]) <= TOL_MM
     best_amp = float(np.min(np.abs(pts[at_stride, 1] - target[1]))) if at_stride.any() else None

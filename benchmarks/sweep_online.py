@@ -27,6 +27,7 @@ import numpy as np
 
 from agents.baseline import IntegralTuner
 from agents.evaluate import evaluate_policy
+from slip_env.measure import meets_target
 from slip_env.model.participants import GaitStats, get_participant
 from slip_env.simulate import simulate
 
@@ -69,7 +70,7 @@ def score(gain: float, start: float, runners: list, init_noise: float, n_episode
                 falls += 1
                 continue
             es, ec = ep.stride_m - ev.target_stride_m, ep.cadence_hz - ev.target_cadence_hz
-            met += int(abs(es) <= 0.002 and abs(ec) <= 0.01)
+            met += int(meets_target(es, ec))
             errs.append(abs(es))
             if ep.time_to_target_s is not None:
                 times.append(ep.time_to_target_s)

@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import strategy
 from ..checks import check_bool, check_choice, check_range, shown
+from ..measure import AMPLITUDE_TOL_M
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..model.participants import G_MPS2, Participant, get_participant
 from ..simulate import DEFAULT_DURATION_S, E_REF_RANGE, check_duration, make_params
@@ -88,8 +89,9 @@ class RewardSpecV1(RewardTerms):
     w_amplitude: float = 0.0
     """Weight of the amplitude's closeness term (0: the amplitude is not rewarded, the reward is
     v1's as before; ``train.py --match stride,cadence,amplitude`` sets 1)."""
-    scale_amplitude_m: float = 0.002
-    """Amplitude error scale (m): the 2 mm tolerance of the amplitude target."""
+    scale_amplitude_m: float = AMPLITUDE_TOL_M
+    """Amplitude error scale (m): the 2 mm tolerance of the amplitude target
+    (:data:`slip_env.measure.AMPLITUDE_TOL_M`)."""
 
     term_clip = math.inf  # (v0's clip and fall penalty: not used by v1, which has no penalties)
     fall_penalty = 0.0
