@@ -33,13 +33,13 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import MISSING, dataclass
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 import pandas as pd
 
-from slip_env.cli.args import add_flags, from_flags, setting
+from slip_env.cli.args import add_flags, from_flags, participant_setting, setting
 from slip_env.cli.common import Parser, check_output, run
 from slip_env.files import atomic_write_json
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
@@ -249,7 +249,7 @@ PROG = "python -m agents.base_gains"
 class BaseGainsArgs:
     """The command's settings (one flag each); the ranges are checked by :class:`GainAxis`."""
 
-    participant: str = setting(MISSING, "P1..P4 or a participant TOML file")
+    participant: str = participant_setting()
     kk: tuple[float, float, float] = setting(DEFAULT_KK, "K_k_base range LOW HIGH STEP, N/m per m/s", nargs=3,
                                              metavar=("LOW", "HIGH", "STEP"))
     kth: tuple[float, float, float] = setting(DEFAULT_KTH, "K_theta_base range LOW HIGH STEP, rad per m/s", nargs=3,

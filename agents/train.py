@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from agents.grid.spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, W_MAX
-from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
+from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, participant_setting, setting
 from slip_env.cli.common import Parser, check_output, check_output_dir, run
 from slip_env.files import atomic_write, atomic_write_json
 from slip_env.measure import check_match
@@ -68,7 +68,7 @@ LABEL = "train.py: "
 class Args:
     """All settings of a run: the command line (one flag each), its defaults, and the logged config."""
 
-    participant: str = setting("P3", "runner: P1..P4 or a participant TOML file")
+    participant: str = participant_setting("P3")
     timesteps: int | None = setting(None, "PPO budget per PPO row in simulated running steps (= env steps), "
                                              "evaluations included (none: each row's n_timesteps in the "
                                              "hyperparameters: 1,000,000 for SlipRun-v1, 500,000 for the bandit)",

@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
+from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, participant_setting, setting
 from slip_env.cli.common import Parser, check_output, run
 from slip_env.model.participants import get_participant
 
@@ -33,7 +33,7 @@ LABEL = "tune: "
 class Args:
     """The command line (one flag per field, generated) and its defaults."""
 
-    participant: str = setting(help="P1-P4 or a runner's .toml (with [experiment] targets)")
+    participant: str = participant_setting(extra=" (with [experiment] targets)")
     policy: str | None = setting(None, "a generalist directory (policy.npz, policy.json); none = the shipped one",
                                  metavar="DIR")
     json: str | None = setting(None, "write the result as JSON here", metavar="FILE")

@@ -11,11 +11,11 @@ import contextlib
 import sys
 import time
 import warnings
-from dataclasses import MISSING, dataclass
+from dataclasses import dataclass
 from typing import Any, Iterator, Sequence
 
 from slip_env.checks import check_range
-from slip_env.cli.args import add_flags, from_flags, setting
+from slip_env.cli.args import add_flags, from_flags, participant_setting, setting
 from slip_env.cli.common import (Parser, add_option_flags, check_output, check_output_dir, one_line, options_from_args,
                                  run)
 from slip_env.files import atomic_write_json
@@ -36,7 +36,7 @@ class GridArgs:
     The grid's own settings are checked by :meth:`GridSpec.build`, the execution's by
     :func:`agents.grid.run.check_backend`."""
 
-    participant: str = setting(MISSING, "P1..P4 or a participant TOML file")
+    participant: str = participant_setting()
     w_step: float = setting(DEFAULT_W_STEP, "weight step, (0, 2]")
     e_step: float = setting(DEFAULT_E_STEP_J, "E_ref step in J, > 0")
     e_span: float = setting(DEFAULT_E_SPAN_J, "E_ref span above E_min in J, >= 0")

@@ -172,6 +172,15 @@ def check_settings(obj: Any, *, label: Callable[[Field], str] | None = None) -> 
                             meta["low_inclusive"], meta["high_inclusive"])
 
 
+PARTICIPANT_HELP = "P1..P4 or a participant .toml file"
+"""What ``--participant`` takes, in every command's help."""
+
+
+def participant_setting(default: Any = MISSING, extra: str = "") -> Any:
+    """The ``--participant`` setting of a command (:data:`PARTICIPANT_HELP`, then ``extra``)."""
+    return setting(default, PARTICIPANT_HELP + extra)
+
+
 def settings_dict(obj: Any) -> dict[str, Any]:
     """A settings dataclass as a JSON-ready dict (nested dataclasses as dicts)."""
     return dataclasses.asdict(obj)

@@ -11,6 +11,7 @@ from ..checks import check_range
 from ..analysis.plots import PLOT_DPI
 from ..files import write_together
 from ..simulate import DEFAULT_DURATION_S, E_REF_RANGE, INTEGRATORS, check_duration, simulate
+from .args import PARTICIPANT_HELP
 from .common import (add_option_flags, changed_options, check_output, json_text, options_from_args, parse_weights,
                      resolve_participant)
 
@@ -19,7 +20,7 @@ DESCRIPTION = "Simulate one run from the participant's initial apex (Table 2)."
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument("--participant", default="P1", help="P1-P4 or a participant .toml file [P1]")
+    ap.add_argument("--participant", default="P1", help=f"{PARTICIPANT_HELP} [P1]")
     ap.add_argument("--weights", help="w_k,w_theta,w_f in [0, 2] [the participant's Table 4 weights]")
     ap.add_argument("--e-ref", dest="e_ref", help="reference energy E_ref in J, (0, 100000] [Table 4 E_ref]")
     ap.add_argument("--duration", default=f"{DEFAULT_DURATION_S:g}",
