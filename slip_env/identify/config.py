@@ -7,6 +7,12 @@ from dataclasses import dataclass
 from ..checks import check_choice, check_range
 from ..model.options import AMPLITUDES, DEFAULT_OPTIONS
 
+SOLVERS = ("bounded", "lstsq")
+"""Least-squares solvers of the leg-force fit: ``bounded`` (default) = k >= 0, k L0 >= 0, c >= 0
+by ``scipy.optimize.lsq_linear``, used only when the unconstrained solution breaks a bound (so a fit
+inside the bounds is bit for bit the unconstrained one); ``lstsq`` = unconstrained
+(``numpy.linalg.lstsq``), a fit outside the bounds is refused (the behaviour before the option)."""
+
 CONTACT_RULES = ("leg_length", "threshold")
 """Contact (foot on the belt) in the model force: where l <= the fitted L0 (iterated), or the 50 N stance."""
 
@@ -32,6 +38,9 @@ class IdentifyConfig:
         min_stance_s: shorter supra-threshold segments are ignored as spikes (s).
         time_jitter: allowed relative deviation of a sample interval from the median interval.
         amplitude: amplitude definition, one of ``options.AMPLITUDES`` (the simulator's default).
+        solver: one of :data:`SOLVERS`.
+        bootstrap: number of bootstrap resamplings over stances for the confidence intervals (0: none).
+        bootstrap_seed: seed of the bootstrap resampling.
     """
 
     cutoff_hz: float = 20.0
@@ -45,8 +54,14 @@ class IdentifyConfig:
     min_stance_s: float = 0.08
     time_jitter: float = 0.01
     amplitude: str = DEFAULT_OPTIONS.amplitude
+    solver: str = "bounded"
+    bootstrap: int = 0
+    bootstrap_seed: int = 0
 
     def __post_init__(self) -> None:
+        check_choice("solver", self.solver, SOLVERS)
+        check_range("bootstrap", self.bootstrap, 0, 100_000)
+        check_range("bootstrap_seed", self.bootstrap_seed, 0, 2**32 - 1)
         check_range("cutoff_hz", self.cutoff_hz, 0.0, 1e4, False, True)
         check_range("filter_order", self.filter_order, 1, 12)
         check_range("stance_threshold_n", self.stance_threshold_n, 0.0, 1e5, False, True)
@@ -59,3 +74,19 @@ class IdentifyConfig:
 
 
 DEFAULT_CONFIG = IdentifyConfig()
+
+FIT_METHODS = {
+    "bounded": {},
+    "lstsq": {"solver": "lstsq"},
+    "eq11": {"solver": "lstsq", "push_term": False, "filter_model": False, "contact_rule": "threshold"},
+}
+"""Named fits (``identify --fit``): ``bounded`` (default: Eq. 11 + push-off term, filter-matched,
+leg-length contact, bounds k, c, k L0 >= 0), ``lstsq`` (the same, unconstrained: a non-physical
+fit is refused) and ``eq11`` (the literal Eq. 11: no push term, unfiltered model, contact = the
+50 N stance, unconstrained). Each maps to :class:`IdentifyConfig` fields."""
+
+
+def fit_config(method: str, **kw) -> IdentifyConfig:
+    """The :class:`IdentifyConfig` of a named fit (:data:`FIT_METHODS`), with extra fields ``kw``."""
+    check_choice("fit", method, tuple(FIT_METHODS))
+    return IdentifyConfig(**{**FIT_METHODS[method], **kw})

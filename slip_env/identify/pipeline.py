@@ -13,7 +13,7 @@ import numpy as np
 from ..checks import check_range
 from ..model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant, e_min_j
 from .config import DEFAULT_CONFIG, IdentificationError, IdentifyConfig
-from .fit import LegFit, check_physical, fit_with_contact
+from .fit import LegFit, bootstrap_ci, check_physical, fit_with_contact, residual_by_phase
 from .gait import Flight, estimate_mass, flights_between, gait_targets, touchdown_geometry
 from .stances import Signals, Stance, check_running_direction, filter_trial, find_stances, leg_stances
 from .trial import validate_trial
@@ -59,6 +59,9 @@ class Identification:
     config: IdentifyConfig
     speed_mps: float
     n_regression_samples: int
+    active_bounds: tuple[str, ...] = ()
+    ci: dict[str, tuple[float, float]] = field(default_factory=dict)
+    residual_phase: list[tuple[float, float, float]] = field(default_factory=list)
     diagnostics: Diagnostics | None = field(default=None, repr=False)
 
     def summary_dict(self) -> dict[str, Any]:
@@ -97,6 +100,10 @@ def identify(data: dict[str, np.ndarray], mass_kg: float | None = None, v_ref_mp
     fit, n_iter = fit_with_contact(sig, stances, config)
     r2, rms = fit.r2_rms()
     k, c, l0 = fit.k_n_per_m, fit.c_ns_per_m, fit.l0_m
+    if config.solver == "bounded" and ("k" in fit.active or "k L0" in fit.active):
+        raise IdentificationError(f"the leg-force fit puts {' and '.join(b for b in fit.active if b != 'c')} on its bound 0 "
+                                  "(k > 0 and L0 > 0 are needed): the data show no leg spring; is this running data "
+                                  "in the documented frame?")
     check_physical(k, c, l0)
     m, mass_source = estimate_mass(sig, complete, mass_kg)
     touchdown_geometry(sig, stances, l0, config)
@@ -108,7 +115,8 @@ def identify(data: dict[str, np.ndarray], mass_kg: float | None = None, v_ref_mp
         vx0_mps=float(np.mean([f.vx_mps for f in flights])), y0_m=float(np.mean([f.y_ap_m for f in flights])),
         flight_energy_j=float(np.mean([f.energy_j for f in flights])), experiment=gait.experiment,
         n_steps=len(stances), r2=r2, rms_n=rms, rate_hz=rate, belt_speed_mps=v_b, v_ref_mps=v_ref, config=config,
-        speed_mps=gait.speed_mps, n_regression_samples=int(fit.f_leg_n.size),
+        speed_mps=gait.speed_mps, n_regression_samples=int(fit.f_leg_n.size), active_bounds=fit.active,
+        ci=bootstrap_ci(fit, config), residual_phase=residual_by_phase(fit),
         diagnostics=Diagnostics(signals=sig, stances=stances, flights=flights, fit=fit, contact_iterations=n_iter),
     )
 
@@ -143,6 +151,24 @@ def to_participant(ident: Identification, name: str = "runner", height_m: float 
         raise IdentificationError(f"identified value out of range: {e}") from None
 
 
+def fit_diagnostics_lines(ident: Identification) -> list[str]:
+    """The fit's solver, active bounds, bootstrap intervals and residual by stance phase (text lines)."""
+    c = ident.config
+    lines = [f"solver: {c.solver}; active bounds: {', '.join(ident.active_bounds) if ident.active_bounds else 'none'}"
+             + (" (held at 0 instead of a negative value)" if ident.active_bounds else "")]
+    if ident.ci:
+        ci = ident.ci
+        lines.append(f"95 % bootstrap CI over stances ({c.bootstrap} resamplings, seed {c.bootstrap_seed}): "
+                     f"k {ci['k_n_per_m'][0]:.6g}..{ci['k_n_per_m'][1]:.6g} N/m, "
+                     f"c {ci['c_ns_per_m'][0]:.4g}..{ci['c_ns_per_m'][1]:.4g} N s/m, "
+                     f"L0 {ci['l0_m'][0]:.5g}..{ci['l0_m'][1]:.5g} m, "
+                     f"f_push {ci['f_push_n'][0]:.4g}..{ci['f_push_n'][1]:.4g} N")
+    if ident.residual_phase:
+        lines.append("residual (measured - fitted leg force) by stance phase, mean/RMS N: " + ", ".join(
+            f"{p:.2f}: {m:+.0f}/{r:.0f}" for p, m, r in ident.residual_phase))
+    return lines
+
+
 def toml_comment(ident: Identification, csv: str = "") -> str:
     """Header comment of the participant TOML: provenance, goodness of fit, assumptions."""
     c = ident.config
@@ -157,6 +183,7 @@ def toml_comment(ident: Identification, csv: str = "") -> str:
         f"{ident.n_regression_samples} samples): R^2 = {ident.r2:.6f}, residual RMS = {ident.rms_n:.3f} N",
         f"k = {ident.k_n_per_m:.6g} N/m, c = {ident.c_ns_per_m:.6g} N s/m, L0 = {ident.l0_m:.6g} m, "
         f"f_push = {ident.f_push_n:.6g} N (-> f_in0_n)",
+        *fit_diagnostics_lines(ident),
         f"mass: {ident.mass_source}",
         f"frame: treadmill, belt speed {ident.belt_speed_mps:g} m/s (x_belt = x + v_b t); "
         f"mean speed over the belt {ident.speed_mps:.4f} m/s",

@@ -26,9 +26,12 @@ def figure_identification(ident: Identification, n_stances: int = 3) -> Figure:
     shown = d.stances[1:1 + n_stances]
     i0 = max(shown[0].a - int(MARGIN_S * ident.rate_hz), 0)
     i1 = min(shown[-1].b + int(MARGIN_S * ident.rate_hz), t.size)
-    fig = Figure(figsize=(9, 6.5), layout="tight")
+    fig = Figure(figsize=(11, 8.5), layout="tight")
     FigureCanvasAgg(fig)
-    ax0, ax1 = fig.subplots(2, 1, sharex=True)
+    grid = fig.add_gridspec(3, 2, height_ratios=(1, 1, 1.1))
+    ax0 = fig.add_subplot(grid[0, :])
+    ax1 = fig.add_subplot(grid[1, :], sharex=ax0)
+    ax2, ax3 = fig.add_subplot(grid[2, 0]), fig.add_subplot(grid[2, 1])
     ax0.plot(t[i0:i1], sig.f_res_raw[i0:i1], color="0.6", lw=0.8, label="raw resultant GRF")
     ax0.plot(t[i0:i1], sig.f_res[i0:i1], color="k", lw=1, label="filtered resultant GRF")
     ax0.axhline(cfg.stance_threshold_n, color="r", ls="--", lw=0.8, label=f"{cfg.stance_threshold_n:g} N threshold")
@@ -53,7 +56,44 @@ def figure_identification(ident: Identification, n_stances: int = 3) -> Figure:
                   f"f_push = {ident.f_push_n:.0f} N; R^2 = {ident.r2:.5f}, RMS = {ident.rms_n:.2f} N", fontsize=9)
     ax1.set_ylim(top=1.25 * fit.f_leg_n.max())
     ax1.legend(loc="upper center", fontsize=7, ncol=2)
+    _residual_by_phase(ax2, ident)
+    _force_length(ax3, ident)
     return fig
+
+
+def _residual_by_phase(ax, ident: Identification) -> None:
+    """Residual (measured - fitted leg force) against stance phase, all stances, with bin means."""
+    fit = ident.diagnostics.fit
+    if fit.phase is None:
+        return
+    r = fit.f_leg_n - fit.f_fit_n
+    ax.plot(fit.phase, r, ",", color="0.6", alpha=0.5)
+    if ident.residual_phase:
+        ph, m, rms = np.array(ident.residual_phase).T
+        ax.plot(ph, m, "o-", color="tab:red", ms=3, lw=1, label="bin mean")
+        ax.plot(ph, rms, "s--", color="tab:blue", ms=3, lw=1, label="bin RMS")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("stance phase (0 = touchdown, 1 = take-off at the 50 N threshold)")
+    ax.set_ylabel("residual (N)")
+    ax.set_title(f"residual by stance phase (all {int(fit.seg.max()) + 1} stances)", fontsize=9)
+    ax.legend(fontsize=7)
+
+
+def _force_length(ax, ident: Identification) -> None:
+    """Leg force against leg length (the force-length loop): measured and fitted, all stances."""
+    fit = ident.diagnostics.fit
+    ax.plot(fit.l_m, fit.f_leg_n, ",", color="k", alpha=0.4)
+    ax.plot(fit.l_m, fit.f_fit_n, ",", color="tab:red", alpha=0.4)
+    j = 1 if fit.seg.max() >= 1 else 0
+    m = fit.seg == j
+    ax.plot(fit.l_m[m], fit.f_leg_n[m], color="k", lw=1, label=f"measured (stance {j + 1})")
+    ax.plot(fit.l_m[m], fit.f_fit_n[m], color="tab:red", lw=1, ls="--", label="fitted")
+    ax.axvline(ident.l0_m, color="0.5", ls=":", lw=0.8, label=f"L0 = {ident.l0_m:.4f} m")
+    ax.set_xlabel("leg length l = |COG - COP| (m)")
+    ax.set_ylabel("leg force (N)")
+    bounds = ", ".join(ident.active_bounds) if ident.active_bounds else "none"
+    ax.set_title(f"force-length loop; active bounds: {bounds}", fontsize=9)
+    ax.legend(fontsize=7)
 
 
 def plot_identification(ident: Identification, path: str | Path, n_stances: int = 3) -> None:
