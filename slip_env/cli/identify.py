@@ -1,5 +1,9 @@
 """``python -m slip_env identify``: a runner's SLIP parameters and gait targets from a treadmill
-trial CSV (:mod:`slip_env.identify`), written as a participant TOML.
+trial (:mod:`slip_env.identify`), written as a participant TOML.
+
+Input: the project's CSV (``--csv``), or a lab's forces file and markers file (``--grf FORCES
+--markers MARKERS --belt-speed V``; formats in :mod:`slip_env.identify.readers`, the centre of
+gravity by ``--cog`` as in :mod:`slip_env.identify.cog`).
 
 Errors (bad input, a failed identification) are one line ``identify: error: ...`` on stderr,
 exit status 2, and nothing is written.
@@ -15,6 +19,8 @@ from typing import Sequence
 from ..checks import check_name
 from ..files import write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
+from ..identify.cog import COG_METHODS, PELVIS_MARKERS
+from ..identify.config import FIT_METHODS, fit_config
 from ..model.participants import V_REF_MPS, save_participant
 from .args import add_flags, check_settings, flag_of, from_flags, setting
 from .common import Parser, check_output, exit_status, run
@@ -30,14 +36,40 @@ DESCRIPTION = ("Identify SLIP parameters (k, c, L0, mass, initial apex state) an
 class IdentifyArgs:
     """The command's settings (one flag each)."""
 
-    csv: str = setting(MISSING, "trial CSV, uniformly sampled at >= 200 Hz")
     out: str = setting(MISSING, "participant TOML to write", metavar="FILE.toml")
+    csv: str | None = setting(None, "trial CSV (columns " + ", ".join(REQUIRED_COLUMNS) + "), uniformly sampled at "
+                                     ">= 200 Hz; or give --grf and --markers")
+    grf: str | None = setting(None, "forces file (GRF and COP): Fukuchi 2017 *forces.txt (recognised from its header), "
+                                    "OpenSim .mot, C3D (needs ezc3d), or delimited text with --grf-map",
+                              metavar="FORCES")
+    markers: str | None = setting(None, "markers file: Fukuchi 2017 *markers.txt, OpenSim .trc, C3D, or delimited "
+                                        "text with --markers-map", metavar="MARKERS")
+    grf_map: str | None = setting(None, "column map of a delimited forces file, e.g. "
+                                        "'time=Time:frame@300,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:mm' (time: s, ms or "
+                                        "frame@RATE; lengths m, cm, mm; forces N, kN; optional cog_x, cog_y)",
+                                  metavar="MAP")
+    markers_map: str | None = setting(None, "column map of a delimited markers file: 'time=COLUMN:s,unit=mm' "
+                                            "(markers as NAMEX NAMEY NAMEZ)", metavar="MAP")
+    axes: str = setting("+x,+y", "the files' forward and up axes (e.g. '+x,+y': Fukuchi 2017 and OpenSim; '+y,+z' "
+                                 "for a z-up lab)", metavar="FWD,UP")
+    cog: str = setting("pelvis", "centre of gravity: pelvis = centroid of --pelvis-markers; grf = the GRF "
+                                 "integrated twice, drift removed per stride, anchored by the pelvis markers; "
+                                 "columns = the file's COG columns", choices=COG_METHODS)
+    pelvis_markers: str = setting(",".join(PELVIS_MARKERS), "the pelvis markers of --cog pelvis/grf (comma-separated)",
+                                  metavar="NAMES")
+    fit: str = setting("bounded", "leg-force fit: bounded = least squares with k, c, k L0 >= 0 (active bounds are "
+                                  "reported); lstsq = unconstrained, a non-physical fit is refused; eq11 = the "
+                                  "literal Eq. 11 (no push term, unfiltered model, 50 N contact)",
+                       choices=tuple(FIT_METHODS))
+    bootstrap: int = setting(200, "bootstrap resamplings over stances for the 95 % intervals (0: none)", low=0,
+                             high=100_000, metavar="N")
     mass: float | None = setting(None, "runner mass (kg); none: mean vertical GRF over whole cycles / g",
                                  low=0.0, high=500.0, low_inclusive=False, metavar="KG")
-    v_ref: float = setting(V_REF_MPS, "reference speed of the speed tactic (m/s, section 4.1)", low=0.0, high=15.0,
-                           low_inclusive=False, metavar="MPS")
-    belt_speed: float | None = setting(None, "treadmill belt speed (m/s); none: --v-ref; 0 for a trial recorded over "
-                                             "ground", low=0.0, high=15.0, metavar="MPS")
+    v_ref: float | None = setting(None, "reference speed of the speed tactic (m/s); none: --belt-speed when given "
+                                        "and > 0, else 2.22 (section 4.1)", low=0.0, high=15.0, low_inclusive=False,
+                                  metavar="MPS")
+    belt_speed: float | None = setting(None, "treadmill belt speed (m/s), needed with --grf; none: --v-ref; 0 for a "
+                                             "trial recorded over ground", low=0.0, high=15.0, metavar="MPS")
     name: str | None = setting(None, "participant name: letters, digits, _-.+, not starting with '.', <= 64 "
                                      "characters (none: the --out file's stem)")
     height: float | None = setting(None, "body height (m), stored only (none: the nearest participant's)",
@@ -74,26 +106,69 @@ def run_identify(args: IdentifyArgs) -> int:
             raise IdentificationError(f"{label}: directory {str(p.parent)!r} does not exist")
         check_output(label, p)
     name = check_name("--name" if args.name else "--name (default: the --out file's stem)", args.name or out.stem)
-    data = read_trial(args.csv)
-    ident = identify(data, mass_kg=args.mass, v_ref_mps=args.v_ref, belt_speed_mps=args.belt_speed)
+    data, source, cog_info = read_input(args)
+    v_ref = args.v_ref if args.v_ref is not None else (args.belt_speed if args.belt_speed else V_REF_MPS)
+    config = fit_config(args.fit, bootstrap=args.bootstrap)
+    ident = identify(data, mass_kg=args.mass, v_ref_mps=v_ref, belt_speed_mps=args.belt_speed, config=config)
     p = to_participant(ident, name=name, height_m=args.height)
-    outputs: list = [(out, lambda tmp: save_participant(p, tmp, toml_comment(ident, str(args.csv))))]
+    comment = toml_comment(ident, source) + ("\n" + cog_line(cog_info) if cog_info is not None else "")
+    outputs: list = [(out, lambda tmp: save_participant(p, tmp, comment))]
     if args.plot:
         from ..identify.plot import figure_identification
 
         fig = figure_identification(ident)
         outputs.append((args.plot, lambda tmp: fig.savefig(tmp, dpi=110)))
     write_together(outputs)
-    _report(ident, p, args, out)
+    _report(ident, p, args, out, source, cog_info)
     return 0
 
 
-def _report(ident, p, args: IdentifyArgs, out: Path) -> None:
+def read_input(args: IdentifyArgs):
+    """(trial columns, source text, COG info or None) from --csv or --grf/--markers."""
+    from ..identify.cog import assemble_trial
+    from ..identify.readers import read_forces, read_markers
+
+    if (args.csv is None) == (args.grf is None):
+        raise IdentificationError("give either --csv TRIAL.csv or --grf FORCES (with --markers MARKERS)")
+    if args.csv is not None:
+        for flag in ("markers", "grf_map", "markers_map"):
+            if getattr(args, flag) is not None:
+                raise IdentificationError(f"--{flag.replace('_', '-')} goes with --grf, not --csv")
+        return read_trial(args.csv), str(args.csv), None
+    if args.belt_speed is None:
+        raise IdentificationError("--grf needs --belt-speed (the treadmill belt speed, m/s; 0 over ground)")
+    names = [n.strip() for n in args.pelvis_markers.split(",") if n.strip()]
+    if not 1 <= len(names) <= 16:
+        raise IdentificationError(f"--pelvis-markers must name 1-16 markers, got {args.pelvis_markers!r}")
+    forces = read_forces(args.grf, args.grf_map, args.axes)
+    markers = read_markers(args.markers, args.markers_map, args.axes) if args.markers else None
+    data, info = assemble_trial(forces, markers, args.cog, names, args.mass)
+    source = f"{args.grf} ({forces.meta.get('layout', '')})"
+    if markers is not None:
+        source += f" + {args.markers} ({markers.meta.get('layout', '')}, {markers.rate_hz:.6g} Hz on the forces clock)"
+    return data, source, info
+
+
+def cog_line(info) -> str:
+    """The TOML header line on the COG method."""
+    return (f"COG: {info.method}" + (f" of {', '.join(info.markers)}" if info.method == "pelvis" else "")
+            + (f" (anchored by {', '.join(info.markers)}; {info.mass_kg:.4g} kg)" if info.method == "grf" else "")
+            + f"; mean height {info.height_m:.4f} m, peak-to-peak per cycle {info.excursion_m * 1e3:.1f} mm"
+            + (f"; {info.note.rstrip('; ')}" if info.note else ""))
+
+
+def _report(ident, p, args: IdentifyArgs, out: Path, source: str, cog_info) -> None:
+    from ..identify.pipeline import fit_diagnostics_lines
+
     e = ident.experiment
-    print(f"identified {p.name} from {args.csv}: {ident.n_steps} complete steps at {ident.rate_hz:.6g} Hz")
+    print(f"identified {p.name} from {source}: {ident.n_steps} complete steps at {ident.rate_hz:.6g} Hz")
+    if cog_info is not None:
+        print(f"  {cog_line(cog_info)}")
     print(f"  m = {ident.mass_kg:.4g} kg ({ident.mass_source})")
     print(f"  k = {ident.k_n_per_m:.6g} N/m, c = {ident.c_ns_per_m:.6g} N s/m, L0 = {ident.l0_m:.6g} m, "
           f"f_push = {ident.f_push_n:.5g} N; R^2 = {ident.r2:.6f}, RMS = {ident.rms_n:.3f} N")
+    for line in fit_diagnostics_lines(ident)[:2]:
+        print(f"  {line}")
     print(f"  apex: theta0 = {ident.theta0_deg:.4f} deg, vx0 = {ident.vx0_mps:.4f} m/s, y0 = {ident.y0_m:.4f} m; "
           f"E_ref = {ident.flight_energy_j:.2f} J")
     print(f"  targets: stride {e.stride_m:.4f} m (SD {e.stride_sd_m:.3g}), cadence {e.cadence_hz:.4f} steps/s "

@@ -1,0 +1,284 @@
+"""Identification on real treadmill data: the readers, the COG methods, the bounded fit and the
+CLI, on the shipped excerpts of two real trials (Fukuchi, Fukuchi and Duarte 2017, PeerJ
+5:e3298; slip_env/data/fukuchi2017/README.md)."""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from slip_env.cli.identify import cli_identify
+from slip_env.identify import IdentificationError, IdentifyConfig, identify
+from slip_env.identify.cog import COG_METHODS, assemble_trial, fill_gaps, rigid_fill
+from slip_env.identify.config import FIT_METHODS, fit_config
+from slip_env.identify.readers import (FUKUCHI_FORCE_RATE_HZ, parse_axes, parse_column_map, read_forces, read_markers,
+                                       regular_clock)
+
+DATA = Path(str(resources.files("slip_env") / "data" / "fukuchi2017"))
+TRIALS = {"RBDS008runT35": 3.5, "RBDS002runT45": 4.5}
+MASS_KG = {"RBDS008runT35": 69.0, "RBDS002runT45": 80.0}  # participants.csv (the data set's info sheet)
+CFG = IdentifyConfig(min_steps=10)
+
+
+def files(trial):
+    return DATA / f"{trial}forces_6s.txt", DATA / f"{trial}markers_6s.txt"
+
+
+@pytest.fixture(scope="module")
+def series():
+    return {tr: (read_forces(files(tr)[0]), read_markers(files(tr)[1])) for tr in TRIALS}
+
+
+# --------------------------------------------------------------------------- readers
+def test_excerpts_and_participants_ship_with_the_package():
+    assert (DATA / "README.md").read_text().count("PeerJ 5:e3298") >= 1
+    info = pd.read_csv(DATA / "participants.csv")
+    assert dict(zip(info.Subject, info.mass_kg)) == {2: 80.0, 8: 69.0}
+
+
+def test_fukuchi_layout_recognised_and_on_one_clock(series):
+    f, m = series["RBDS008runT35"]
+    assert f.rate_hz == FUKUCHI_FORCE_RATE_HZ and f.n == 1800 and f.time[0] == 0.0
+    assert m.rate_hz == pytest.approx(150.0, rel=1e-5) and m.n == 900
+    assert set(m.data) == {"R.ASIS", "L.ASIS", "R.PSIS", "L.PSIS", "R.Iliac.Crest", "L.Iliac.Crest"}
+    raw = pd.read_csv(files("RBDS008runT35")[0], sep="\t")
+    np.testing.assert_array_equal(f.data["force"][:, 1], raw.Fy.to_numpy())  # Fy is up
+    np.testing.assert_allclose(f.data["cop"][:, 0], raw.COPx.to_numpy() / 1e3)  # mm -> m
+    rawm = pd.read_csv(files("RBDS008runT35")[1], sep="\t")
+    np.testing.assert_allclose(m.data["R.ASIS"][:, 1], rawm["R.ASISY"].to_numpy() / 1e3)
+    # the printed times (1 ms) are within half a millisecond of the regular 150 Hz clock
+    assert np.abs(m.time - rawm.Time.to_numpy()).max() <= 0.5e-3 + 1e-9
+
+
+def test_delimited_reader_with_a_column_map_gives_the_same_series(tmp_path, series):
+    f, _ = series["RBDS002runT45"]
+    raw = pd.read_csv(files("RBDS002runT45")[0], sep="\t")
+    # another lab: comma-separated, seconds, forces in kN, COP in m, z up (forward +x, up +z)
+    df = pd.DataFrame({"t": (raw.Time - 1) / 300.0, "Fap": raw.Fx / 1e3, "Fml": -raw.Fz / 1e3, "Fv": raw.Fy / 1e3,
+                       "CoP_AP": raw.COPx / 1e3, "CoP_ML": -raw.COPz / 1e3})
+    path = tmp_path / "lab.csv"
+    df.to_csv(path, index=False)
+    g = read_forces(path, "time=t:s,grf_x=Fap:kN,grf_y=Fml:kN,grf_z=Fv:kN,cop_x=CoP_AP:m,cop_y=CoP_ML:m", "+x,+z")
+    assert g.rate_hz == pytest.approx(300.0, rel=1e-9)
+    np.testing.assert_allclose(g.data["force"][:, :2], f.data["force"][:, :2], atol=1e-9)
+    np.testing.assert_allclose(g.data["cop"][:, 0], f.data["cop"][:, 0], atol=1e-12)
+
+
+def _write_mot(path, f):
+    n = f.n
+    cols = {"time": f.time, "ground_force_vx": f.data["force"][:, 0], "ground_force_vy": f.data["force"][:, 1],
+            "ground_force_vz": f.data["force"][:, 2], "ground_force_px": f.data["cop"][:, 0],
+            "ground_force_py": f.data["cop"][:, 1], "ground_force_pz": f.data["cop"][:, 2]}
+    head = f"trial.mot\nversion=1\nnRows={n}\nnColumns={len(cols)}\ninDegrees=yes\nendheader\n"
+    body = "\t".join(cols) + "\n" + "\n".join("\t".join(f"{cols[c][i]:.10g}" for c in cols) for i in range(n)) + "\n"
+    path.write_text(head + body)
+
+
+def _write_trc(path, m, unit="mm"):
+    names = list(m.data)
+    s = 1e3 if unit == "mm" else 1.0
+    lines = [f"PathFileType\t4\t(X/Y/Z)\t{path.name}",
+             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+             f"150\t150\t{m.n}\t{len(names)}\t{unit}\t150\t1\t{m.n}",
+             "Frame#\tTime\t" + "\t\t\t".join(names) + "\t\t",
+             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(len(names)))]
+    for i in range(m.n):
+        vals = []
+        for nm in names:
+            v = m.data[nm][i] * s
+            vals += ["" if not np.isfinite(x) else f"{x:.10g}" for x in v]
+        lines.append(f"{i + 1}\t{m.time[i]:.6f}\t" + "\t".join(vals))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_opensim_mot_and_trc_round_trip(tmp_path, series):
+    f, m = series["RBDS002runT45"]
+    _write_mot(tmp_path / "grf.mot", f)
+    _write_trc(tmp_path / "markers.trc", m)
+    g = read_forces(tmp_path / "grf.mot")
+    k = read_markers(tmp_path / "markers.trc")
+    assert "OpenSim .mot" in g.meta["layout"] and "OpenSim .trc" in k.meta["layout"]
+    np.testing.assert_allclose(g.data["force"], f.data["force"], rtol=1e-9, atol=1e-9)
+    st = f.data["force"][:, 1] > 0
+    np.testing.assert_allclose(g.data["cop"][st], f.data["cop"][st], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(k.data["L.PSIS"], m.data["L.PSIS"], rtol=1e-9, atol=1e-12)  # NaN where not seen
+    assert np.isnan(k.data["L.PSIS"]).any()
+    a, _ = assemble_trial(f, m)
+    b, _ = assemble_trial(g, k)
+    for c in a:
+        on = a["grf_y_n"] > 0 if c == "cop_x_m" else slice(None)  # the COP only exists in stance
+        np.testing.assert_allclose(b[c][on], a[c][on], rtol=1e-7, atol=1e-9)
+    ka = identify(a, belt_speed_mps=4.5, config=CFG).k_n_per_m
+    assert identify(b, belt_speed_mps=4.5, config=CFG).k_n_per_m == pytest.approx(ka, rel=1e-6)
+
+
+def test_c3d_markers_through_ezc3d(tmp_path, series):
+    ezc3d = pytest.importorskip("ezc3d")
+    _, m = series["RBDS008runT35"]
+    c = ezc3d.c3d()
+    names = list(m.data)
+    pts = np.ones((4, len(names), m.n))
+    for j, nm in enumerate(names):
+        pts[:3, j, :] = (m.data[nm] * 1e3).T
+    c["parameters"]["POINT"]["RATE"]["value"] = [150.0]
+    c["parameters"]["POINT"]["LABELS"]["value"] = names
+    c.add_parameter("POINT", "UNITS", ["mm"])
+    c["data"]["points"] = pts
+    c.write(str(tmp_path / "m.c3d"))
+    k = read_markers(tmp_path / "m.c3d")
+    assert k.rate_hz == 150.0 and list(k.data) == names
+    np.testing.assert_allclose(k.data["R.ASIS"], m.data["R.ASIS"], rtol=1e-6)
+
+
+def test_c3d_without_ezc3d_names_the_extra(tmp_path, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_ezc3d(name, *a, **kw):
+        if name == "ezc3d":
+            raise ImportError("no ezc3d")
+        return real_import(name, *a, **kw)
+
+    (tmp_path / "x.c3d").write_bytes(b"\x02\x50" + b"\x00" * 510)
+    monkeypatch.setattr(builtins, "__import__", no_ezc3d)
+    with pytest.raises(IdentificationError, match=r"sliprun\[c3d\]"):
+        read_forces(tmp_path / "x.c3d")
+
+
+def test_clock_axes_and_map_checks():
+    t = np.round(np.arange(100) / 150.0, 3)
+    clock, rate = regular_clock(t, "--markers", "Time")
+    assert rate == pytest.approx(150.0, rel=1e-4)
+    with pytest.raises(IdentificationError, match="not uniformly sampled"):
+        regular_clock(np.r_[t[:50], t[50:] + 0.003], "--markers", "Time")
+    ex, ey, ez = parse_axes("-y,+z")
+    assert list(ex) == [0, -1, 0] and list(ey) == [0, 0, 1] and list(ez) == [-1, 0, 0]
+    with pytest.raises(IdentificationError, match="axes"):
+        parse_axes("+x,+x")
+    assert parse_column_map("time=T:frame@300,grf_x=A:N,grf_y=B:kN,cop_x=C:mm", "--grf")["grf_y"] == ("B", "kN")
+    with pytest.raises(IdentificationError, match="unit 'inch' of cop_x"):
+        parse_column_map("time=T:s,grf_x=A:N,grf_y=B:N,cop_x=C:inch", "--grf")
+    with pytest.raises(IdentificationError, match="lacks cop_x"):
+        parse_column_map("time=T:s,grf_x=A:N,grf_y=B:N", "--grf")
+
+
+# --------------------------------------------------------------------------- COG
+def test_rigid_fill_recovers_a_hidden_pelvis_marker(series):
+    _, m = series["RBDS008runT35"]
+    names = ["R.ASIS", "L.ASIS", "R.PSIS", "L.PSIS"]
+    data = {n: m.data[n].copy() for n in names}
+    truth = data["L.PSIS"][300:330].copy()  # 200 ms: longer than the spline fill takes
+    data["L.PSIS"][300:330] = np.nan
+    with pytest.raises(IdentificationError, match="missing for 200 ms"):
+        fill_gaps(data["L.PSIS"], m.time, 0.1, "--markers", "x", "L.PSIS")
+    filled, n = rigid_fill(data, names)
+    assert n == 30
+    err = np.abs(filled["L.PSIS"][300:330] - truth).max()
+    assert err < 0.01  # m: a pelvis is nearly rigid (skin motion of a few mm)
+
+
+@pytest.mark.parametrize("trial", list(TRIALS))
+def test_cog_methods_agree_in_height_and_differ_in_excursion(series, trial):
+    f, m = series[trial]
+    pel, ip = assemble_trial(f, m, "pelvis")
+    grf, ig = assemble_trial(f, m, "grf")
+    assert ip.method == "pelvis" and ig.method == "grf"
+    assert abs(ip.height_m - ig.height_m) < 0.005  # the markers anchor the grf method's height
+    assert 0.03 < ip.excursion_m < 0.12 and 0.03 < ig.excursion_m < 0.12
+    with pytest.raises(IdentificationError, match="no COG columns"):
+        assemble_trial(f, m, "columns")
+    with pytest.raises(IdentificationError, match="needs --markers"):
+        assemble_trial(f, None, "pelvis")
+
+
+# --------------------------------------------------------------------------- fit
+@pytest.mark.parametrize("trial", list(TRIALS))
+@pytest.mark.parametrize("cog", ["pelvis", "grf"])
+def test_bounded_fit_is_physical_on_real_runners(series, trial, cog):
+    f, m = series[trial]
+    cols, _ = assemble_trial(f, m, cog)
+    v = TRIALS[trial]
+    ident = identify(cols, belt_speed_mps=v, v_ref_mps=v, config=IdentifyConfig(min_steps=10, bootstrap=50))
+    assert ident.c_ns_per_m >= 0.0 and 5e3 <= ident.k_n_per_m <= 60e3 and 0.8 <= ident.l0_m <= 1.3
+    assert abs(ident.mass_kg / MASS_KG[trial] - 1) < 0.05
+    assert ident.r2 >= 0.9
+    lo, hi = ident.ci["k_n_per_m"]
+    assert lo <= ident.k_n_per_m <= hi
+    # the unconstrained fit, where a bound is active, is the non-physical one the bound replaces
+    if ident.active_bounds:
+        with pytest.raises(IdentificationError, match="non-physical"):
+            identify(cols, belt_speed_mps=v, config=IdentifyConfig(min_steps=10, solver="lstsq"))
+    # stride = belt speed / cadence (touchdown to touchdown), within the SD of the cadence
+    e = ident.experiment
+    assert e.stride_m * e.cadence_hz == pytest.approx(v, rel=0.02)
+
+
+def test_bounded_equals_unconstrained_inside_the_bounds():
+    from slip_env.identify.synthetic import synthetic_trial
+
+    cols, _ = synthetic_trial("P1", duration_s=6.0, warmup_s=30.0)
+    a = identify(cols, config=IdentifyConfig(solver="lstsq"))
+    b = identify(cols)
+    assert b.active_bounds == ()
+    assert (a.k_n_per_m, a.c_ns_per_m, a.l0_m, a.f_push_n) == (b.k_n_per_m, b.c_ns_per_m, b.l0_m, b.f_push_n)
+
+
+def test_fit_methods():
+    assert tuple(FIT_METHODS) == ("bounded", "lstsq", "eq11")
+    lit = fit_config("eq11")
+    assert (lit.push_term, lit.filter_model, lit.contact_rule, lit.solver) == (False, False, "threshold", "lstsq")
+    with pytest.raises(ValueError, match="fit"):
+        fit_config("magic")
+    with pytest.raises(ValueError, match="solver"):
+        IdentifyConfig(solver="magic")
+
+
+# --------------------------------------------------------------------------- CLI
+def _cli(tmp_path, trial, *extra):
+    fo, ma = files(trial)
+    out = tmp_path / "runner.toml"
+    args = ["--grf", str(fo), "--markers", str(ma), "--belt-speed", str(TRIALS[trial]), "--out", str(out), *extra]
+    return cli_identify(args), out
+
+
+@pytest.mark.parametrize("cog", ["pelvis", "grf"])
+def test_cli_identifies_a_real_runner(tmp_path, capsys, cog):
+    rc, out = _cli(tmp_path, "RBDS008runT35", "--cog", cog, "--plot", str(tmp_path / "fit.png"), "--name", "r8")
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    head = out.read_text()
+    assert "active bounds:" in head and "bootstrap CI" in head and "residual" in head and f"COG: {cog}" in head
+    assert "v_ref_mps = 3.5" in head
+    assert (tmp_path / "fit.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--cog", "columns"], "no COG columns"),
+    (["--pelvis-markers", "RASI,NOPE"], "no marker 'NOPE'"),
+    (["--grf-map", "time=Time:s,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:inch"], "unit 'inch'"),
+    (["--grf-map", "time=Time:frame@300,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:m"], "cop"),
+    (["--markers-map", "time=Time:s,unit=m"], "check the unit"),
+])
+def test_cli_bad_input_one_line_nothing_written(tmp_path, capsys, extra, needle):
+    rc, out = _cli(tmp_path, "RBDS002runT45", "--plot", str(tmp_path / "fit.png"), *extra)
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_cli_needs_belt_speed_and_one_input(tmp_path, capsys):
+    fo, ma = files("RBDS008runT35")
+    assert cli_identify(["--grf", str(fo), "--markers", str(ma), "--out", str(tmp_path / "o.toml")]) == 2
+    assert "--belt-speed" in capsys.readouterr().err
+    assert cli_identify(["--out", str(tmp_path / "o.toml")]) == 2
+    assert "either --csv" in capsys.readouterr().err
+    (tmp_path / "lab.txt").write_text("a\tb\n1\t2\n")
+    assert cli_identify(["--grf", str(tmp_path / "lab.txt"), "--belt-speed", "3", "--out", str(tmp_path / "o.toml")]) == 2
+    assert "layout not recognised" in capsys.readouterr().err
+    assert not (tmp_path / "o.toml").exists()
