@@ -61,7 +61,7 @@ class IdentifyArgs:
                                   "reported); lstsq = unconstrained, a non-physical fit is refused; eq11 = the "
                                   "literal Eq. 11 (no push term, unfiltered model, 50 N contact)",
                        choices=tuple(FIT_METHODS))
-    bootstrap: int = setting(200, "bootstrap resamplings over stances for the 95 % intervals (0: none)", low=0,
+    bootstrap: int = setting(200, "bootstrap resamplings over stances for the 95 %% intervals (0: none)", low=0,
                              high=100_000, metavar="N")
     mass: float | None = setting(None, "runner mass (kg); none: mean vertical GRF over whole cycles / g",
                                  low=0.0, high=500.0, low_inclusive=False, metavar="KG")

@@ -43,7 +43,9 @@ PELVIS_MARKERS = ("R.ASIS", "L.ASIS", "R.PSIS", "L.PSIS")
 """Default pelvis markers (the Fukuchi et al. 2017 names)."""
 PELVIS_ALIASES = {"R.ASIS": ("RASI", "RASIS", "R_ASIS"), "L.ASIS": ("LASI", "LASIS", "L_ASIS"),
                   "R.PSIS": ("RPSI", "RPSIS", "R_PSIS"), "L.PSIS": ("LPSI", "LPSIS", "L_PSIS")}
-"""Other spellings of the default pelvis markers (Plug-in Gait, OpenSim's gait models)."""
+"""Other spellings of the default pelvis markers (Plug-in Gait, OpenSim's gait models); any
+spelling of a group finds the file's spelling."""
+_ALIAS_GROUPS = tuple((k, *v) for k, v in PELVIS_ALIASES.items())
 
 MAX_GAP_S = 0.1
 """Longest marker gap filled (s) by a cubic spline through the seen samples (a common default of
@@ -78,7 +80,8 @@ def find_markers(markers: TimeSeries, wanted: Sequence[str], label: str = "--mar
     have = {_norm(n): n for n in markers.data}
     out = []
     for w in wanted:
-        cands = (w, *PELVIS_ALIASES.get(w, ()))
+        group = next((g for g in _ALIAS_GROUPS if _norm(w) in {_norm(a) for a in g}), ())
+        cands = (w, *group)
         hit = next((have[_norm(c)] for c in cands if _norm(c) in have), None)
         if hit is None:
             raise IdentificationError(f"{label}: {markers.source!r} has no marker {w!r} (needed for the COG; "
@@ -115,8 +118,10 @@ def fill_gaps(v: np.ndarray, t: np.ndarray, max_gap_s: float, label: str, source
 def rigid_fill(data: dict[str, np.ndarray], names: Sequence[str]) -> tuple[dict[str, np.ndarray], int]:
     """Fill a missing pelvis marker from the others (the pelvis is taken as rigid, as in the rigid-
     body fill of motion-capture software): where one marker is missing and the others are seen,
-    the rigid motion (Kabsch, least squares) taking the others from the nearest sample where all
-    are seen to this sample carries the missing marker along. Returns (filled copies, samples filled)."""
+    the rigid motion (Kabsch, least squares) taking the others from a sample where all are seen
+    to this sample carries the missing marker along, from the last such sample before and the
+    first after, blended linearly in time (skin motion drifts within a gap), or from the one side
+    there is. Returns (filled copies, samples filled)."""
     arr = np.stack([data[n] for n in names], axis=1)  # (n, k, 3)
     seen = np.all(np.isfinite(arr), axis=2)
     full = np.flatnonzero(seen.all(axis=1))
@@ -125,19 +130,26 @@ def rigid_fill(data: dict[str, np.ndarray], names: Sequence[str]) -> tuple[dict[
     if full.size == 0 or len(names) < 4:
         return {n: out[:, j] for j, n in enumerate(names)}, 0
     todo = np.flatnonzero((seen.sum(axis=1) == len(names) - 1))
-    for i in todo:
-        j = full[min(np.searchsorted(full, i), full.size - 1)]
-        if i > 0 and np.searchsorted(full, i) > 0:
-            jb = full[np.searchsorted(full, i) - 1]
-            j = jb if abs(i - jb) <= abs(j - i) else j
-        miss = int(np.flatnonzero(~seen[i])[0])
-        oth = [k for k in range(len(names)) if k != miss]
+
+    def carry(j: int, i: int, miss: int, oth: list[int]) -> np.ndarray:
         P, Q = arr[j, oth], arr[i, oth]
         pc, qc = P.mean(axis=0), Q.mean(axis=0)
         U, _, Vt = np.linalg.svd((P - pc).T @ (Q - qc))
         dd = np.sign(np.linalg.det(Vt.T @ U.T))
         R = Vt.T @ np.diag([1.0, 1.0, dd]) @ U.T
-        out[i, miss] = R @ (arr[j, miss] - pc) + qc
+        return R @ (arr[j, miss] - pc) + qc
+
+    for i in todo:
+        pos = int(np.searchsorted(full, i))
+        before = int(full[pos - 1]) if pos > 0 else None
+        after = int(full[pos]) if pos < full.size else None
+        miss = int(np.flatnonzero(~seen[i])[0])
+        oth = [k for k in range(len(names)) if k != miss]
+        if before is not None and after is not None:  # both sides: blend linearly in time
+            w = (i - before) / (after - before)
+            out[i, miss] = (1 - w) * carry(before, i, miss, oth) + w * carry(after, i, miss, oth)
+        else:
+            out[i, miss] = carry(before if after is None else after, i, miss, oth)
         n_filled += 1
     return {n: out[:, j] for j, n in enumerate(names)}, n_filled
 

@@ -101,8 +101,10 @@ def identify(data: dict[str, np.ndarray], mass_kg: float | None = None, v_ref_mp
     r2, rms = fit.r2_rms()
     k, c, l0 = fit.k_n_per_m, fit.c_ns_per_m, fit.l0_m
     if config.solver == "bounded" and ("k" in fit.active or "k L0" in fit.active):
-        raise IdentificationError(f"the leg-force fit puts {' and '.join(b for b in fit.active if b != 'c')} on its bound 0 "
-                                  "(k > 0 and L0 > 0 are needed): the data show no leg spring; is this running data "
+        free = np.linalg.lstsq(fit.A, fit.f_leg_n, rcond=None)[0]
+        raise IdentificationError(f"non-physical fit: k = {free[1]:.6g} N/m, k L0 = {free[0]:.6g} N unconstrained, and "
+                                  f"the bounded fit puts {' and '.join(b for b in fit.active if b != 'c')} on its bound "
+                                  "0 (k > 0 and L0 > 0 are needed): the data show no leg spring; is this running data "
                                   "in the documented frame?")
     check_physical(k, c, l0)
     m, mass_source = estimate_mass(sig, complete, mass_kg)

@@ -58,6 +58,11 @@ MAX_DURATION_S = 3600.0
 """Longest recording read (s)."""
 MAX_RATE_HZ = 100_000.0
 """Highest sampling rate accepted (Hz)."""
+MAX_FORCE_N = 1e5
+"""Largest ground reaction force component accepted (N): ~100 body weights."""
+MAX_COP_M = 100.0
+"""Largest centre-of-pressure coordinate accepted (m): a laboratory is smaller; a COP in mm read
+as m (a Fukuchi COP of 200-800 mm) lands beyond it."""
 
 FUKUCHI_FORCE_COLUMNS = ("Time", "Fx", "Fy", "Fz", "COPx", "COPy", "COPz", "Ty")
 """Header of a Fukuchi et al. 2017 forces file (PeerJ 5:e3298; README of the data set)."""
@@ -300,7 +305,7 @@ def _forces_series(path: Path, label: str, t: np.ndarray, force: np.ndarray, cop
     clock, r = regular_clock(t, label, time_col)
     if rate is not None:  # frame numbers: the clock is exact
         clock, r = t[0] + np.arange(t.size) / rate, rate
-    for name, v, lim, unit in (("force", force, 1e5, "N"), ("cop", cop, 1e4, "m")):
+    for name, v, lim, unit in (("force", force, MAX_FORCE_N, "N"), ("cop", cop, MAX_COP_M, "m")):
         bad = np.flatnonzero(~np.all(np.isfinite(v), axis=1))
         if bad.size:
             raise IdentificationError(f"{label}: {str(path)!r} {name} is empty or not finite at data row {bad[0] + 1}")
