@@ -41,12 +41,14 @@ def command_module(name: str) -> ModuleType:
     return importlib.import_module(f"{__name__}.{name}")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of the command ``only`` alone (the others' modules are not
+    imported: ``identify`` needs neither the plots of ``reproduce`` nor the calibration study)."""
     ap = Parser(prog="python -m slip_env",
                 description="SlipRun: the SLIP + motion-tactics running model of Kitagawa et al. "
                             "(Appl. Sci. 2025, 15(6), 3221).")
     sub = ap.add_subparsers(dest="command", metavar="{" + ",".join(COMMANDS) + "}")
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else (only,):
         module = command_module(name)
         module.add_arguments(sub.add_parser(name, help=module.HELP, description=module.DESCRIPTION))
     return ap
@@ -57,7 +59,7 @@ def _main(argv: list[str]) -> int:
     label = getattr(command_module(command), "LABEL", "") if command else ""
 
     def go() -> int:
-        args = build_parser().parse_args(argv)
+        args = build_parser(command).parse_args(argv)
         if args.command is None:
             raise CLIError("a command is required: " + ", ".join(COMMANDS) + " (python -m slip_env --help)")
         return getattr(command_module(args.command), COMMANDS[args.command])(args)
