@@ -41,10 +41,10 @@ import pandas as pd
 
 from slip_env.cli.args import add_flags, from_flags, setting
 from slip_env.cli.common import Parser, check_output, run
-from slip_env.files import atomic_write_json
+from slip_env.files import atomic_write, atomic_write_json
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
-from slip_env.model.participants import RANGES, Participant, get_participant
+from slip_env.model.participants import RANGES, Participant, get_participant, save_participant
 from slip_env.simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, simulate, simulate_batch
 
 from slip_env.measure import SPEED_TOL_MPS, speed_ok
@@ -261,6 +261,9 @@ class BaseGainsArgs:
     workers: int | None = setting(None, "threads (none: the cores)")
     progress: bool = setting(True, "progress bar", negate="--no-progress")
     json: str | None = setting(None, "also write the result to this JSON file")
+    out: str | None = setting(None, "write the participant with the gains found here (a participant TOML: a runner "
+                                    "identified from a trial gets base gains tuned to its own speed); nothing is "
+                                    "written if no gains settle", metavar="FILE.toml")
 
 
 def run_command(argv: Sequence[str] | None) -> int:
@@ -269,6 +272,7 @@ def run_command(argv: Sequence[str] | None) -> int:
     args = from_flags(BaseGainsArgs, ap.parse_args(argv))
     p = get_participant(args.participant)
     check_output("--json", args.json)
+    check_output("--out", args.out)
     res = search(p, kk=args.kk, kth=args.kth, kf=args.kf, e_ref_j=args.e_ref, duration_s=args.duration,
                  workers=args.workers, progress=args.progress)
     b, t = res.best, res.table3
@@ -286,7 +290,25 @@ def run_command(argv: Sequence[str] | None) -> int:
           f"speed {t.speed_mps:.4f} m/s")
     if args.json:
         atomic_write_json(args.json, res.as_dict())
+    if args.out and b is not None:
+        q = with_gains(p, res)
+        atomic_write(args.out, lambda tmp: save_participant(q, tmp, f"{q.name}: base gains by {PROG} "
+                                                                     f"({q.base_gains_source})"))
+        print(f"wrote {args.out}")
     return 0 if b is not None else 1
+
+
+def with_gains(p: Participant, res: BaseGainSearch) -> Participant:
+    """The participant with the search's fastest-settling gains and their provenance."""
+    b = res.best
+    if b is None:
+        raise ValueError(f"no base gains for {p.name}: {res.best_error}")
+    r = res.ranges
+    return p.replace(k_k_base=b.k_k_base, k_theta_base=b.k_theta_base, k_f_base=b.k_f_base,
+                     base_gains_source=(f"agents.base_gains: fastest settling at {p.v_ref_mps:g} m/s, weights 1, "
+                                        f"E_ref {res.e_ref_j:.2f} J, grid K_k {r['k_k_base']}, K_theta "
+                                        f"{r['k_theta_base']}, K_f {r['k_f_base']} ({res.n_runs} runs): "
+                                        f"settles in {b.settling_time_s:.2f} s"))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

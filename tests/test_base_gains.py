@@ -113,3 +113,18 @@ def test_cli_runs(tmp_path, repo):
     assert "Table 3" in res.stdout and "ours" in res.stdout
     d = json.loads(out.read_text())
     assert d["n_runs"] == 2 and d["table3"]["k_k_base"] == -2000.0
+
+
+def test_cli_out_writes_the_participant_with_the_gains_found(tmp_path, capsys):
+    from slip_env.model.participants import get_participant, load_participant
+
+    out = tmp_path / "p3.toml"
+    assert B.main(["--participant", "P3", "--kk", "-2000", "-1000", "1000", "--kth", "0.16", "0.16", "0.01",
+                   "--kf", "14", "14", "1", "--no-progress", "--out", str(out)]) == 0
+    q = load_participant(out)
+    text = capsys.readouterr().out
+    gains = text.split("ours   : ")[1].split(" ->")[0]
+    assert gains == f"K_k {q.k_k_base:g}, K_theta {q.k_theta_base:g}, K_f {q.k_f_base:g}"
+    assert q.k_k_base in (-2000.0, -1000.0) and "agents.base_gains" in q.base_gains_source
+    assert q.replace(k_k_base=-1200.0, base_gains_source="Table 3") == get_participant("P3").replace(
+        k_k_base=-1200.0, base_gains_source="Table 3")
