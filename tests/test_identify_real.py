@@ -282,3 +282,69 @@ def test_cli_needs_belt_speed_and_one_input(tmp_path, capsys):
     assert cli_identify(["--grf", str(tmp_path / "lab.txt"), "--belt-speed", "3", "--out", str(tmp_path / "o.toml")]) == 2
     assert "layout not recognised" in capsys.readouterr().err
     assert not (tmp_path / "o.toml").exists()
+
+
+def test_columns_method_reads_the_files_cog(tmp_path, series):
+    """--cog columns: a lab file with COG columns (here the pelvis centroid, written in mm with the
+    forces) gives the same trial and fit as the pelvis method it came from."""
+    f, m = series["RBDS008runT35"]
+    pel, _ = assemble_trial(f, m, "pelvis")
+    df = pd.DataFrame({"time_ms": pel["time_s"] * 1e3, "Fx": pel["grf_x_n"], "Fy": pel["grf_y_n"],
+                       "COPx": pel["cop_x_m"] * 1e3, "COGx": pel["cog_x_m"] * 1e3, "COGy": pel["cog_y_m"] * 1e3})
+    path = tmp_path / "lab.txt"
+    df.to_csv(path, sep=";", index=False, float_format="%.9f")
+    g = read_forces(path, "time=time_ms:ms,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:mm,cog_x=COGx:mm,cog_y=COGy:mm")
+    cols, info = assemble_trial(g, None, "columns")
+    assert info.method == "columns" and info.markers == ()
+    for c in pel:
+        np.testing.assert_allclose(cols[c], pel[c], rtol=0, atol=1e-8)
+    a = identify(pel, belt_speed_mps=3.5, config=CFG)
+    b = identify(cols, belt_speed_mps=3.5, config=CFG)
+    assert b.k_n_per_m == pytest.approx(a.k_n_per_m, rel=1e-5) and b.l0_m == pytest.approx(a.l0_m, rel=1e-6)
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("trial.mot\nversion=1\ntime\tground_force_vx\n0\t1\n", "no 'endheader'"),
+    ("trial.mot\nendheader\ntime\tF1\n0\t1\n0.01\t1\n0.02\t1\n", "no complete force plate"),
+    ("trial.mot\nendheader\ntime\tp_vx\tp_vy\tp_vz\tp_px\tp_py\n0\t1\t1\t1\t1\t1\n", "missing p_pz"),
+])
+def test_mot_errors_name_the_file_and_column(tmp_path, text, needle):
+    (tmp_path / "g.mot").write_text(text)
+    with pytest.raises(IdentificationError, match=needle) as e:
+        read_forces(tmp_path / "g.mot")
+    assert "g.mot" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_trc_errors_name_the_unit_and_rate(tmp_path, series):
+    _, m = series["RBDS008runT35"]
+    _write_trc(tmp_path / "m.trc", m, unit="mm")
+    text = (tmp_path / "m.trc").read_text()
+    (tmp_path / "inch.trc").write_text(text.replace("\tmm\t150", "\tin\t150", 1))
+    with pytest.raises(IdentificationError, match="Units 'in' is not one of m, cm, mm"):
+        read_markers(tmp_path / "inch.trc")
+    lines = text.splitlines()
+    lines[2] = lines[2].replace("150\t150", "100\t100", 1)
+    (tmp_path / "rate.trc").write_text("\n".join(lines) + "\n")
+    with pytest.raises(IdentificationError, match="DataRate says 100"):
+        read_markers(tmp_path / "rate.trc")
+    (tmp_path / "not.trc").write_text("hello\n" * 10)
+    with pytest.raises(IdentificationError, match="not a .trc file"):
+        read_markers(tmp_path / "not.trc")
+    # metres: the same markers
+    _write_trc(tmp_path / "m_m.trc", m, unit="m")
+    np.testing.assert_allclose(read_markers(tmp_path / "m_m.trc").data["R.ASIS"], m.data["R.ASIS"], atol=1e-12)
+
+
+def test_delimited_markers_with_a_map_and_frame_clock(tmp_path, series):
+    _, m = series["RBDS008runT35"]
+    df = pd.DataFrame({"frame": np.arange(1, m.n + 1)})
+    for nm in ("R.ASIS", "L.ASIS", "R.PSIS", "L.PSIS"):
+        for j, ax in enumerate("XYZ"):
+            df[f"{nm}_{ax}"] = m.data[nm][:, j] * 1e2  # cm
+    df.to_csv(tmp_path / "mk.csv", index=False)
+    k = read_markers(tmp_path / "mk.csv", "time=frame:frame@150,unit=cm")
+    assert k.rate_hz == 150.0 and set(k.data) == {"R.ASIS", "L.ASIS", "R.PSIS", "L.PSIS"}
+    np.testing.assert_allclose(k.data["R.ASIS"], m.data["R.ASIS"], atol=1e-12)
+    with pytest.raises(IdentificationError, match="frame column 'frame' must count 1 by 1"):
+        df.assign(frame=df.frame * 2).to_csv(tmp_path / "bad.csv", index=False)
+        read_markers(tmp_path / "bad.csv", "time=frame:frame@150,unit=cm")
