@@ -348,3 +348,23 @@ def test_delimited_markers_with_a_map_and_frame_clock(tmp_path, series):
     with pytest.raises(IdentificationError, match="frame column 'frame' must count 1 by 1"):
         df.assign(frame=df.frame * 2).to_csv(tmp_path / "bad.csv", index=False)
         read_markers(tmp_path / "bad.csv", "time=frame:frame@150,unit=cm")
+
+
+def test_base_gains_at_the_runners_speed_hold_a_real_runner(series):
+    """Table 3's gains (searched at 2.22 m/s) let runner 8 (3.5 m/s, shipped excerpt, pelvis COG)
+    fall; agents.base_gains at its own v_ref finds gains with which the default strategy runs 60 s
+    and settles at v_ref (docs/MODEL.md, "Real runners")."""
+    from agents.base_gains import search, with_gains
+    from slip_env import simulate
+    from slip_env.identify import to_participant
+
+    f, m = series["RBDS008runT35"]
+    cols, _ = assemble_trial(f, m, "pelvis")
+    p = to_participant(identify(cols, belt_speed_mps=3.5, v_ref_mps=3.5), name="r8")
+    assert p.v_ref_mps == 3.5 and p.base_gains_source.startswith("Table 3")
+    res = search(p, kk=(-8000.0, 0.0, 500.0), kth=(0.0, 0.6, 0.04), kf=(0.0, 80.0, 4.0), progress=False)
+    assert res.table3.status != "ok"
+    q = with_gains(p, res)
+    s = simulate(q, weights=(1.0, 1.0, 1.0), e_ref_j=q.table4_e_ref_j, duration_s=60.0).summary
+    assert s.status == "ok" and s.settled and abs(s.speed_mps - 3.5) <= 0.002
+    assert (q.k_k_base, q.k_theta_base, q.k_f_base) != (p.k_k_base, p.k_theta_base, p.k_f_base)
