@@ -180,6 +180,10 @@ def _report(ident, p, args: IdentifyArgs, out: Path, source: str, cog_info) -> N
         s = simulate(p).summary
         print(f"  check: simulate({out.name}, 60 s): {s.status}, stride {s.stride_m:.4f} m, cadence "
               f"{s.cadence_hz:.4f} steps/s, speed {s.speed_mps:.4f} m/s")
+        if s.status != "ok" or not s.settled:
+            print(f"  the base gains ({p.base_gains_source}) do not hold this runner at {p.v_ref_mps:g} m/s; search "
+                  f"gains at its speed: python -m agents.base_gains --participant {out} --out "
+                  f"{out.with_name(out.stem + '_gains.toml')}")
     except Exception as ex:  # informative only; the identification itself succeeded
         print(f"  check: simulate({out.name}) raised {type(ex).__name__}: {ex}")
     print(f"wrote {out}" + (f" and {args.plot}" if args.plot else ""))
