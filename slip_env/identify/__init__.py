@@ -7,6 +7,10 @@ gravity, in the treadmill (laboratory) frame, y = 0 on the belt (:mod:`.trial` r
 it, each column within its physical range ``trial.COLUMN_RANGES``; :mod:`.synthetic` documents
 the frame and writes such trials from the simulator).
 
+A lab's own files (forces and markers: Fukuchi et al. 2017 text, delimited text with a column map,
+OpenSim ``.mot``/``.trc``, C3D) are read by :mod:`.readers` and turned into those columns, the
+centre of gravity found by one of the methods of :mod:`.cog` (``pelvis``, ``grf``, ``columns``).
+
 Pipeline (:func:`identify`; the stages are :mod:`.stances`, :mod:`.fit`, :mod:`.gait`):
 
 1. 4th-order zero-lag Butterworth low-pass at 20 Hz (``scipy.signal.butter`` + ``sosfiltfilt``) of
@@ -24,7 +28,10 @@ Pipeline (:func:`identify`; the stages are :mod:`.stances`, :mod:`.fit`, :mod:`.
 4. Leg: ``l(t) = |COG - COP|``, ``u = (COG - COP) / l``, ``l' = u . (COG' - COP')``, leg force
    ``f_grf = GRF . u`` (the GRF along the leg).
 5. Eq. 11 by linear least squares over all stances: ``f_grf = k L0 - k l - c l' + f_push P(t)``,
-   linear in (k L0, k, c, f_push); P(t) = 1 from maximum compression (l' = 0) to take-off.
+   linear in (k L0, k, c, f_push); P(t) = 1 from maximum compression (l' = 0) to take-off. With
+   ``solver="bounded"`` (default) the solution is held to k, c, k L0 >= 0 (``scipy.optimize.lsq_linear``,
+   only when the unconstrained one breaks a bound; the active bounds are reported); ``"lstsq"``
+   refuses a non-physical fit instead. ``bootstrap`` > 0 adds percentile intervals over stances.
 
    *Push-off term*: Eq. 4's f_push. The simulator's runners push with f_in = 180-585 N in steady
    state; without the term (``push_term=False``, Eq. 11 as printed) the fit of a synthetic trial
