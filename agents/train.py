@@ -94,6 +94,10 @@ class Args:
                                    low=DEFAULT_E_STEP_J, high=DEFAULT_E_SPAN_J)
     grid_workers: int | None = setting(None, "worker processes of the coarse grid (none: all cores)", low=1)
     cmaes_evals: int = setting(1200, "CMA-ES budget in 60 s runs (at least one generation, 8)", low=8)
+    cmaes_start: str = setting("middle", "CMA-ES start: middle (weights 1, E_min + 150 J, sigma0 0.3: no knowledge of "
+                                         "the runner's strategy) or table4 (the participant's Table 4 weights and "
+                                         "E_ref, sigma0 0.1: for an identified runner, weights 1 and the measured "
+                                         "flight energy)", choices=("middle", "table4"))
     match: str = setting("stride,cadence", "what the rows match and the target checks: stride,cadence (Table 5's "
                                            "criterion) or stride,cadence,amplitude (the amplitude too, within 2 mm)",
                          choices=MATCH_CHOICES)
@@ -150,6 +154,11 @@ COMMAND_LINE_ONLY = ("resume", "json", "progress")
 """Settings a resumed run takes from its command line; every other one comes from config.json."""
 
 
+ADDED_SETTINGS = {"cmaes_start": "middle"}
+"""Settings added after runs were saved without them, with the value every such run had (the only
+behaviour before the setting existed), so that those runs still resume."""
+
+
 def resumed_args(run_dir: str, json: str | None, progress: bool) -> Args:
     """The saved settings of a run directory (its config.json), to continue it. Every setting but
     :data:`COMMAND_LINE_ONLY` must be saved there, with its type and range, and the finished rows
@@ -162,6 +171,7 @@ def resumed_args(run_dir: str, json: str | None, progress: bool) -> Args:
     if not isinstance(saved, dict):
         raise ValueError(f"--resume: {str(cfg)!r} has no 'args' object: not a train.py config")
     names = [f.name for f in dataclasses.fields(Args) if f.name not in COMMAND_LINE_ONLY]
+    saved = {**ADDED_SETTINGS, **saved}
     missing = [n for n in names if n not in saved]
     if missing:
         raise ValueError(f"--resume: {str(cfg)!r} lacks args.{', args.'.join(missing)}")
@@ -370,22 +380,36 @@ def grid_row(study: Study) -> Mapping[str, Any]:
                                     note=note, grid_kind=kind, grid_path=str(root), match=study.match)
 
 
+CMAES_TABLE4_SIGMA0 = 0.1
+"""CMA-ES's step size from ``--cmaes-start table4`` (action units): on the identified real runner 8
+(pelvis COG, docs/MODEL.md "Real runners") 0.1 meets the target, 0.05 and 0.3 do not."""
+
+
 def cmaes_row(study: Study) -> Mapping[str, Any]:
     """CMA-ES over the constant weights and E_ref (``cmaes.json`` holds its whole result)."""
     from agents import compare
+    import numpy as np
+
     from agents.cmaes import CMAESConfig, run_cmaes
     from slip_env.simulate import simulate
+    from slip_env.strategy import strategy_to_action
 
     p, o = study.participant, study.options
-    r = run_cmaes(p, CMAESConfig(seed=study.args.seed, max_evals=study.args.cmaes_evals), options=o,
-                  match=study.match)
+    start = "weights 1, E_min + 150 J (sigma0 0.3"
+    cfg = CMAESConfig(seed=study.args.seed, max_evals=study.args.cmaes_evals)
+    if study.args.cmaes_start == "table4":
+        a = [float(np.clip(v, -1.0, 1.0)) for v in strategy_to_action(p.table4_weights, p.table4_e_ref_j, p.e_min_j)]
+        x0 = a[:3] + [0.0] * (o.n_tactics - 3) + a[3:]  # w_p = 1 with the fourth tactic
+        cfg = dataclasses.replace(cfg, x0=tuple(x0), sigma0=CMAES_TABLE4_SIGMA0)
+        start = f"Table 4's weights and E_ref {p.table4_e_ref_j:.2f} J (sigma0 {CMAES_TABLE4_SIGMA0:g}"
+    r = run_cmaes(p, cfg, options=o, match=study.match)
     s = simulate(p, weights=r.weights, e_ref_j=r.e_ref_j, options=o).summary
     atomic_write_json(study.run_dir / "cmaes.json", r.as_dict(), indent=1)
     four = f"; four tactics (T_p on the {o.potential_tactic.replace('_', ' ')})" if o.n_tactics == 4 else ""
     return compare.row_from_summary(
         "cmaes", weights=r.weights, e_ref_j=r.e_ref_j, summary=s, target=study.target,
         strides_simulated=r.strides_simulated, wall_s=r.wall_s,
-        note=f"cma {r.evals} runs of 60 s from weights 1, E_min + 150 J (sigma0 0.3, stop: {r.stop_reason}){four}",
+        note=f"cma {r.evals} runs of 60 s from {start}, stop: {r.stop_reason}){four}",
         strides_to_target=r.strides_to_target, match=study.match)
 
 

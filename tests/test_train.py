@@ -335,3 +335,25 @@ def test_same_seed_same_result(tmp_path):
     fa, fb, fc = (x["ppo_episode"]["final"] for x in (a, b, c))
     assert fa["weights"] == fb["weights"] and fa["e_ref_j"] == fb["e_ref_j"] and fa["stride_m"] == fb["stride_m"]
     assert fa["e_ref_j"] != fc["e_ref_j"]
+
+
+def test_cmaes_start_table4_starts_at_the_participants_own_strategy(tmp_path):
+    """--cmaes-start table4: CMA-ES's first mean is Table 4's strategy (P3: its weights and E_ref),
+    so its first generation already holds runs near Table 4's stride; the default start is not."""
+    import json as _json
+
+    from agents import train as T
+    from slip_env.model.participants import get_participant
+
+    p = get_participant("P3")
+    rows = {}
+    for start in ("middle", "table4"):
+        args = T.parse_args(["--participant", "P3", "--cmaes-evals", "8", "--cmaes-start", start, "--no-progress"])
+        study = T.Study(participant=p, target=p.targets(), args=args, run_dir=tmp_path)
+        rows[start] = (T.cmaes_row(study), _json.loads((tmp_path / "cmaes.json").read_text()))
+    row, res = rows["table4"]
+    assert "from Table 4's weights and E_ref" in row["note"] and res["config"]["sigma0"] == T.CMAES_TABLE4_SIGMA0
+    assert res["config"]["x0"][:3] == pytest.approx([w - 1.0 for w in p.table4_weights])
+    assert "from weights 1, E_min + 150 J (sigma0 0.3" in rows["middle"][0]["note"]
+    assert rows["middle"][1]["config"]["x0"] is None
+    assert abs(row["stride_error_m"]) < abs(rows["middle"][0]["stride_error_m"])
