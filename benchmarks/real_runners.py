@@ -3,6 +3,7 @@
 "Real runners").
 
     python benchmarks/real_runners.py --data DIR [--out OUT] [--timesteps 20000] [--runs 10000]
+        [--cmaes-start middle|table4]
 
 ``--data`` holds the Fukuchi et al. 2017 trials (PeerJ 5:e3298; the files
 ``RBDS008runT35forces.txt``, ``RBDS008runT35markers.txt``, ``RBDS002runT45forces.txt``,
@@ -101,6 +102,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="real_runners_out")
     ap.add_argument("--timesteps", type=int, default=20000, help="PPO budget per PPO row of train.py [20000]")
     ap.add_argument("--runs", type=int, default=10000, help="strategies of the reachable region [10000]")
+    ap.add_argument("--cmaes-start", default="middle", choices=("middle", "table4"),
+                    help="train.py --cmaes-start: middle (its default) or table4 (weights 1, the measured E_ref)")
     ap.add_argument("--trials", default=",".join(t for t, _, _ in TRIALS))
     ap.add_argument("--cogs", default=",".join(COGS))
     a = ap.parse_args(argv)
@@ -145,7 +148,8 @@ def main(argv=None) -> int:
                   f"{row['default_searched']}, reachable {row['reachable']}", flush=True)
             tj = out / f"{name}_train.json"
             r, wall = sh([py, "train.py", "--participant", str(gtoml), "--timesteps", str(a.timesteps), "--log-folder",
-                          str(out / "logs"), "--grid-dir", str(out / "grid"), "--no-progress", "--json", str(tj)])
+                          str(out / "logs"), "--grid-dir", str(out / "grid"), "--no-progress", "--json", str(tj),
+                          "--cmaes-start", a.cmaes_start])
             print(r.stdout[-6000:], r.stderr[-2000:] if r.returncode else "", end="", flush=True)
             row["train_rc"], row["train_wall_s"] = r.returncode, wall
             if r.returncode == 0:
