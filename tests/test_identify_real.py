@@ -368,3 +368,12 @@ def test_base_gains_at_the_runners_speed_hold_a_real_runner(series):
     s = simulate(q, weights=(1.0, 1.0, 1.0), e_ref_j=q.table4_e_ref_j, duration_s=60.0).summary
     assert s.status == "ok" and s.settled and abs(s.speed_mps - 3.5) <= 0.002
     assert (q.k_k_base, q.k_theta_base, q.k_f_base) != (p.k_k_base, p.k_theta_base, p.k_f_base)
+
+
+def test_c3d_that_is_not_one_is_a_one_line_error(tmp_path):
+    pytest.importorskip("ezc3d")
+    (tmp_path / "bad.c3d").write_text("garbage\nmore\n")
+    for reader, label in ((read_forces, "--grf"), (read_markers, "--markers")):
+        with pytest.raises(IdentificationError, match=f"{label}: cannot read .*bad.c3d.* as C3D") as e:
+            reader(tmp_path / "bad.c3d")
+        assert "\n" not in str(e.value)

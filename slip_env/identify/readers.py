@@ -593,7 +593,8 @@ def read_c3d_markers(path: str | Path, axes: str = "+x,+y", label: str = "--mark
     try:
         c = ez.c3d(str(p))
     except Exception as e:
-        raise IdentificationError(f"{label}: cannot read {str(p)!r} as C3D: {e}") from None
+        raise IdentificationError(f"{label}: cannot read {str(p)!r} as C3D: {str(e).splitlines()[0] if str(e) else e}") \
+            from None
     prm = c["parameters"]["POINT"]
     names = [str(s).strip() for s in prm["LABELS"]["value"]]
     unit = str(prm["UNITS"]["value"][0]).strip() if "UNITS" in prm else "mm"
