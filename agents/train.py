@@ -253,12 +253,9 @@ def validate(args: Args) -> None:
         get_participant(args.participant).targets()
     except ValueError as e:
         raise ValueError(f"--participant: {e}") from None
-    import torch
+    from .ppo.learn import check_device
 
-    try:
-        torch.device(args.device)
-    except (RuntimeError, ValueError):
-        raise ValueError(f"--device must be a PyTorch device such as cpu or cuda, got {args.device!r}") from None
+    check_device("--device", args.device)
     if args.tensorboard:
         try:
             import tensorboard  # noqa: F401
@@ -333,6 +330,15 @@ def constant_row(study: Study, method: str, weights: Sequence[float], e_ref_j: f
                                     strides_simulated=0, wall_s=time.perf_counter() - t0, note=note, match=study.match)
 
 
+def paper_table4_note(p: Participant) -> str:
+    """The ``paper_table4`` row's note: where its weights and E_ref come from."""
+    from slip_env.model.participants import is_paper_participant
+
+    if is_paper_participant(p):
+        return "Table 4 weights and E_ref (found by the paper's full grid; cost not counted here)"
+    return f"{p.name}'s table4_weights and table4_e_ref_j (from its participant file, not the paper's grid)"
+
+
 def paper_rows(study: Study) -> list[dict[str, Any]]:
     """``base`` (weights 1, Table 4 E_ref) and ``paper_table4`` (Table 4)."""
     p = study.participant
@@ -340,8 +346,7 @@ def paper_rows(study: Study) -> list[dict[str, Any]]:
         cached_row(study.run_dir, "base", lambda: constant_row(
             study, "base", (1.0, 1.0, 1.0), p.table4_e_ref_j, "weights 1 (Table 3 base gains), Table 4 E_ref")),
         cached_row(study.run_dir, "paper_table4", lambda: constant_row(
-            study, "paper_table4", p.table4_weights, p.table4_e_ref_j,
-            "Table 4 weights and E_ref (found by the paper's full grid; cost not counted here)")),
+            study, "paper_table4", p.table4_weights, p.table4_e_ref_j, paper_table4_note(p))),
     ]
 
 
@@ -562,11 +567,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+INTERRUPTED = "interrupted: finished rows and PPO checkpoints are kept; continue with --resume <run directory>"
+"""The line printed on Ctrl-C."""
+
+
 def entry() -> None:
     """``python train.py``: :func:`main`, with Ctrl-C reported in one line (exit status 130)."""
     try:
         sys.exit(main())
     except KeyboardInterrupt:
-        print("interrupted: finished rows and PPO checkpoints are kept; continue with --resume <run directory>",
-              file=sys.stderr)
+        print(INTERRUPTED, file=sys.stderr)
         sys.exit(130)
+
+
+if __name__ == "__main__":  # python -m agents.train (as python train.py)
+    entry()
