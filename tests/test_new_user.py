@@ -150,9 +150,12 @@ def test_a_closed_pipe_ends_the_output_quietly():
     first = p.stdout.readline()
     p.stdout.close()  # (as `| head -1` does)
     rc = p.wait(timeout=120)
-    err = p.stderr.read()
+    err = p.stderr.read().decode()
     p.stderr.close()
-    assert first.startswith(b"Table 5") and err == b"" and rc == EXIT_CLOSED_PIPE
+    from slip_env.model.jit import COMPILING_MESSAGE
+
+    err = err.replace(COMPILING_MESSAGE + "\n", "")  # (a cold numba cache says so first)
+    assert first.startswith(b"Table 5") and err == "" and rc == EXIT_CLOSED_PIPE
 
 
 def test_the_packaged_hyperparameters_serve_rl_zoo_as_a_module():
