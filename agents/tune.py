@@ -10,7 +10,18 @@ which every stride stays within 2 mm of the target; ``-`` if never) and the cost
 simulated). ``--json`` writes the same as a JSON object: ``status`` (``met``: no fall and the
 steady window within the target, ``not_met``, or the fall's reason), ``participant``, ``weights``,
 ``e_ref_j``, ``stride_m``, ``cadence_hz``, ``amplitude_mm``, the targets and errors,
-``time_to_target_s`` (null if never reached), ``strides_simulated``, ``wall_s`` and ``policy``.
+``time_to_target_s`` (null if never reached), ``strides_simulated``, ``wall_s``, ``policy`` and
+``out_of_distribution``.
+
+A runner whose parameters lie outside the population the generalist was trained on
+(:func:`slip_env.population.outside_support`: mass, leg length, stiffness, damping, base gains,
+initial apex and speed, each against the range the population draws) is named before the run in one
+line, ``out of distribution: v_ref_mps 3.5 (1.28 above the trained 2.22..2.22, 57.7%), ...``, and
+again in the JSON as ``"out_of_distribution"``: a list of ``{"parameter", "value", "low", "high",
+"beyond", "beyond_relative"}`` (``beyond`` in the parameter's unit, relative to the nearer end of the
+range; empty inside the population). The run is made all the same: its status says whether it met
+the target or fell.
+
 Exit status 0 whatever the outcome; 2 with one line on stderr for bad input (checked first).
 """
 
@@ -25,6 +36,7 @@ from typing import Any, Sequence
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, participant_setting, setting
 from slip_env.cli.common import Parser, check_output, run
 from slip_env.model.participants import get_participant
+from slip_env.population import outside_support
 
 LABEL = "tune: "
 
@@ -57,6 +69,7 @@ def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed:
     pol = policy if policy is not None else GeneralistPolicy()
     p = get_participant(participant)
     target = p.targets()
+    outside = [o.as_dict() for o in outside_support(p)]
     t0 = time.perf_counter()
     ev = run_generalist(pol, [p], seed=seed, init_noise=init_noise)[0]
     wall = time.perf_counter() - t0
@@ -74,8 +87,17 @@ def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed:
         "cadence_error_hz": num(ev.cadence_error_hz), "amplitude_error_mm": num(ev.amplitude_error_mm),
         "time_to_target_s": ep.time_to_target_s, "steps_to_target": ep.steps_to_target,
         "strides_simulated": int(ep.steps), "wall_s": round(wall, 4), "init_noise": init_noise, "seed": seed,
-        "policy": str(getattr(pol, "path", pol)),
+        "policy": str(getattr(pol, "path", pol)), "out_of_distribution": outside,
     }
+
+
+def out_of_distribution_line(p: Any) -> str | None:
+    """The one line said before the run when runner ``p`` lies outside the trained population (None
+    inside it): each parameter outside, its value, by how much and the trained range."""
+    outside = outside_support(p)
+    if not outside:
+        return None
+    return "out of distribution: " + "; ".join(o.describe() for o in outside)
 
 
 def report(r: dict[str, Any]) -> str:
@@ -110,6 +132,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .generalist import GeneralistPolicy
 
         pol = GeneralistPolicy(a.policy)
+        line = out_of_distribution_line(p)
+        if line is not None:
+            print(line, flush=True)
         r = tune(p, pol, init_noise=a.init_noise, seed=a.seed)
         print(report(r))
         if a.json is not None:

@@ -130,6 +130,75 @@ def _candidate(rng: np.random.Generator) -> tuple[str, Participant, float]:
     return base_name, q, e_target
 
 
+SUPPORT_FIELDS = ("mass_kg", "l0_m", "k_n_per_m", "c_ns_per_m", "k_k_base", "k_theta_base", "k_f_base",
+                  "theta0_deg", "vx0_mps", "y0_m", "v_ref_mps")
+"""The runner parameters :func:`population_support` bounds: the drawn ones (:data:`PARAMETER_RANGES`)
+and the speed, which every base participant runs at (section 4.1: 2.22 m/s, not drawn)."""
+
+
+def population_support() -> dict[str, tuple[float, float]]:
+    """The range of each parameter of :data:`SUPPORT_FIELDS` that the population can draw: the union
+    over the base participants of ``value x [low, high]`` (scaled) or ``value + [low, high]``
+    (shifted), and the base participants' own values for the fields that are not drawn. A runner
+    outside these ranges was never seen in training (:func:`outside_support`)."""
+    out: dict[str, tuple[float, float]] = {}
+    for name in SUPPORT_FIELDS:
+        los, his = [], []
+        for b in BASES:
+            v = float(getattr(PARTICIPANTS[b], name))
+            if name in PARAMETER_RANGES:
+                kind, lo, hi = PARAMETER_RANGES[name]
+                ends = (v * lo, v * hi) if kind == "scale" else (v + lo, v + hi)
+            else:
+                ends = (v, v)
+            los.append(min(ends))
+            his.append(max(ends))
+        out[name] = (min(los), max(his))
+    return out
+
+
+@dataclass(frozen=True)
+class OutsideSupport:
+    """One parameter of a runner outside the population's range: by how much (``value - high`` above
+    it, ``value - low`` below it, in the parameter's unit) and relative to the range's nearer end."""
+
+    parameter: str
+    value: float
+    low: float
+    high: float
+
+    @property
+    def beyond(self) -> float:
+        return self.value - self.high if self.value > self.high else self.value - self.low
+
+    @property
+    def beyond_relative(self) -> float:
+        end = self.high if self.value > self.high else self.low
+        return self.beyond / abs(end) if end else float("inf")
+
+    def as_dict(self) -> dict[str, float | str]:
+        return {"parameter": self.parameter, "value": self.value, "low": self.low, "high": self.high,
+                "beyond": self.beyond, "beyond_relative": self.beyond_relative}
+
+    def describe(self) -> str:
+        sign = "above" if self.value > self.high else "below"
+        return (f"{self.parameter} {self.value:.6g} ({abs(self.beyond):.3g} {sign} the trained "
+                f"{self.low:.6g}..{self.high:.6g}, {abs(self.beyond_relative):.1%})")
+
+
+def outside_support(p: Participant, support: dict[str, tuple[float, float]] | None = None) -> list[OutsideSupport]:
+    """The parameters of runner ``p`` outside the population's ranges (:func:`population_support`, or
+    ``support``), in the order of :data:`SUPPORT_FIELDS`; empty for a runner the population could
+    draw parameter by parameter (the population's runners themselves, for example)."""
+    support = population_support() if support is None else support
+    out = []
+    for name, (lo, hi) in support.items():
+        v = float(getattr(p, name))
+        if not lo <= v <= hi:
+            out.append(OutsideSupport(name, v, lo, hi))
+    return out
+
+
 def initial_corners(q: Participant) -> Iterator[Participant]:
     """``q`` started from each corner of the initial-state box at ``init_noise = 1``
     (:data:`slip_env.model.participants.INIT_NOISE_HALF_WIDTHS`)."""
@@ -185,4 +254,5 @@ def train_runners(n: int, start: int = 0) -> list[Participant]:
 
 
 __all__ = ["POPULATION_SEED", "SPLITS", "TRAIN_SIZE", "TEST_SIZE", "PARAMETER_RANGES", "TARGET_OFFSET_J",
-           "DrawnRunner", "draw_runner", "initial_corners", "test_runners", "train_runners"]
+           "SUPPORT_FIELDS", "DrawnRunner", "OutsideSupport", "draw_runner", "initial_corners", "outside_support",
+           "population_support", "test_runners", "train_runners"]

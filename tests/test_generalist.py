@@ -111,6 +111,27 @@ def test_tune_cli_reports_and_writes_json(tmp_path, capsys):
     assert r["participant"] == "P3" and r["strides_simulated"] > 100 and len(r["weights"]) == 3
     assert r["status"] in ("met", "not_met") or r["time_to_target_s"] is None
     assert abs(r["stride_error_m"] - (r["stride_m"] - r["target_stride_m"])) < 1e-12
+    assert r["out_of_distribution"] == [] and "out of distribution" not in out  # P3 is a base of the population
+
+
+def test_tune_names_a_runner_outside_the_population_before_the_run(tmp_path, capsys):
+    import tomli_w
+
+    from agents.tune import main
+    from slip_env.model.participants import PARTICIPANTS
+    from slip_env.population import population_support
+
+    hi = population_support()["mass_kg"][1]
+    toml = tmp_path / "heavy.toml"
+    toml.write_text(tomli_w.dumps({**PARTICIPANTS["P3"].to_toml_dict(), "name": "heavy", "mass_kg": 95.0}))
+    js = tmp_path / "t.json"
+    assert main(["--participant", str(toml), "--json", str(js)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("out of distribution: mass_kg 95 (") and "above the trained" in lines[0]
+    assert lines[1].startswith("runner heavy:") and lines[-1].startswith("status: ")
+    (o,) = json.loads(js.read_text())["out_of_distribution"]
+    assert o["parameter"] == "mass_kg" and o["value"] == 95.0 and o["high"] == hi
+    assert abs(o["beyond"] - (95.0 - hi)) < 1e-12 and abs(o["beyond_relative"] - (95.0 - hi) / hi) < 1e-12
 
 
 @pytest.mark.parametrize("argv, needle", [

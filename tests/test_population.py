@@ -122,3 +122,24 @@ def test_initial_apex_is_the_apex_a_seeded_row_starts_from():
     assert (s[K.S_TH], s[K.S_VX], s[K.S_Y]) == (theta0, vx0, y0)
     assert initial_apex(p, 0.0, np.random.default_rng(5)) == (p.theta0_rad, p.vx0_mps, p.y0_m)
     assert theta0 != p.theta0_rad
+
+
+def test_the_population_lies_inside_its_support_and_a_faster_runner_does_not():
+    import dataclasses
+
+    from slip_env.population import SUPPORT_FIELDS, outside_support, population_support
+
+    support = population_support()
+    assert tuple(support) == SUPPORT_FIELDS and all(lo <= hi for lo, hi in support.values())
+    for r in test_runners(8):
+        assert outside_support(r) == [], r.name
+    for name in ("P1", "P2", "P3", "P4"):
+        assert outside_support(PARTICIPANTS[name]) == []
+    lo, hi = support["v_ref_mps"]
+    fast = dataclasses.replace(PARTICIPANTS["P2"], v_ref_mps=3.5)
+    (o,) = outside_support(fast)
+    assert (o.parameter, o.value, o.low, o.high) == ("v_ref_mps", 3.5, lo, hi)
+    assert o.beyond == 3.5 - hi and o.describe().startswith("v_ref_mps 3.5 (")
+    slow = dataclasses.replace(PARTICIPANTS["P2"], k_n_per_m=support["k_n_per_m"][0] - 100.0)
+    (o,) = outside_support(slow)
+    assert o.parameter == "k_n_per_m" and o.beyond == -100.0 and "below the trained" in o.describe()
