@@ -54,14 +54,15 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 from dataclasses import dataclass
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
 from .checks import check_choice, check_int
 from .measure import speed_objective_met
-from .model.participants import INIT_NOISE_HALF_WIDTHS, PARTICIPANTS, GaitStats, Participant
+from .model.participants import G_MPS2, INIT_NOISE_HALF_WIDTHS, PARTICIPANTS, V_REF_MPS, GaitStats, Participant
 from .strategy import feasible_energy_j
 
 POPULATION_SEED = 20250313
@@ -217,11 +218,200 @@ def _runs_well(q: Participant, e_ref_j: float) -> object:
     return s if ok else None
 
 
-def draw_runner(split: str = "train", index: int = 0) -> DrawnRunner:
-    """Runner ``index`` of ``split`` (deterministic; see the module docstring)."""
+# =========================================================================== the adult population
+POPULATIONS = ("paper", "adult")
+"""The named populations: ``"paper"`` (the default, everything above: P1-P4 scaled, 2.22 m/s) and
+``"adult"`` (adult runners over 2-5 m/s with human-like targets; docs/MODEL.md, "The adult
+population")."""
+
+ADULT_STREAM = 2
+"""The adult population's seed streams are ``[POPULATION_SEED, split, index, ADULT_STREAM]``: no
+adult runner shares a stream with a ``"paper"`` runner."""
+
+ADULT_RANGES: dict[str, tuple[float, float, str]] = {
+    # name: (low, high, source); each drawn uniformly and independently
+    "height_m": (1.60, 1.90, "Table 1: 1.64-1.76 m; Fukuchi et al. 2017 (PeerJ 5:e3298) runners 2 and 8: 1.83, 1.80 m"),
+    "bmi_kg_per_m2": (18.8, 24.2, "Table 1: BMI 18.8 (P4) - 24.2 (P2); Fukuchi runners 2 and 8: 23.9, 21.3"),
+    "l0_per_height": (0.585, 0.608, "Table 1: L0 / height 0.585-0.593; Fukuchi runners identified: 0.597-0.608"),
+    "k_dimensionless": (21.7, 48.6, "k L0 / (m g), Table 1: 37.1-48.6; Fukuchi runners identified: 21.7-25.2"),
+    "c_ns_per_m": (0.0, 264.0, "Table 1: 67-264 N s/m; Fukuchi runners identified: 0-129 N s/m"),
+    "v_ref_mps": (2.0, 5.0, "the speeds of the task (Fukuchi et al. 2017 ran 2.5, 3.5 and 4.5 m/s)"),
+    "cadence_offset_hz": (-0.25, 0.25, "Table 5 (exp): 2.32-2.79 steps/s at 2.22 m/s, the mean +- 0.24"),
+}
+"""How an adult runner is drawn (docs/MODEL.md, "The adult population"); mass = BMI x height^2,
+L0 = height x ``l0_per_height``, k = ``k_dimensionless`` m g / L0."""
+
+ADULT_CADENCE_HZ = (2.59, 0.0965)
+"""The human-like cadence at speed v (steps/s): ``a + b (v - 2.22)``, the line through the mean of
+Table 5's experimental cadences at 2.22 m/s (2.59) and Fukuchi runner 2's 2.812 steps/s at 4.5 m/s
+(it gives 2.714 at 3.5 m/s, where Fukuchi runner 8 ran 2.704). A runner's target cadence is this
+plus ``cadence_offset_hz``; its target stride is v_ref / cadence (stride x cadence = speed)."""
+
+ADULT_GAIN_GRID = ((-8000.0, 0.0, 2000.0), (0.0, 0.6, 0.1), (0.0, 80.0, 10.0))
+"""The base-gain rule of an adult runner: the criterion of ``agents.base_gains`` (weights 1, fastest
+settling among the runs that meet the speed objective; ties to the smaller |speed - v_ref|, then
+the smaller stride SD, then the first) on a coarse grid of K_k (N/m per m/s), K_theta (rad per
+m/s) and K_f (N per J), each (low, high, step): 5 x 7 x 9 = 315 runs at E_ref = E*. The fine
+search of "Real runners" is 41,943 runs (2-17 s per runner on this machine); the comparison is
+``python -m benchmarks.bench_adult_population --compare-gains N``."""
+
+ADULT_E_GRID_J = (-20.0, 200.0, 4.0)
+"""E_ref searched for the target stride (relative to E*: low, high, step), then refined."""
+
+ADULT_E_FINE_J = 0.25
+"""The refinement's E_ref step (J), within one coarse step either side of the best coarse run."""
+
+STRIDE_TOL_M = 0.002
+CADENCE_TOL_HZ = 0.01
+"""A human-like target is reached when a run of the model is within these of it (the tuners'
+target tolerance)."""
+
+
+def _grid(lo: float, hi: float, step: float) -> np.ndarray:
+    return np.round(lo + np.arange(int(np.floor((hi - lo) / step + 1e-9)) + 1) * step, 10)
+
+
+@dataclass(frozen=True)
+class AdultCandidate:
+    """One draw of the adult population before acceptance: the runner (initial apex on its target
+    gait, its base gains once found), its human-like target and what became of it: ``reason`` is
+    ``"reached"``, ``"no_flight"`` (the target cadence leaves no flight time with this leg),
+    ``"no_gains"`` (no gains of :data:`ADULT_GAIN_GRID` hold v_ref) or ``"not_reached"`` (no run
+    of the E_ref search within the tolerances)."""
+
+    participant: Participant
+    target_stride_m: float
+    target_cadence_hz: float
+    reason: str
+    e_ref_j: float
+    gains_runs: int
+
+
+def _adult_stream(split: str, index: int) -> np.random.Generator:
+    return np.random.default_rng([POPULATION_SEED, SPLITS[split], index, ADULT_STREAM])
+
+
+def _batch(q: Participant, gains: np.ndarray | None, e_ref: np.ndarray) -> dict[str, np.ndarray]:
+    from .simulate import simulate_batch
+
+    if gains is None:
+        plist: list[Participant] | Participant = q
+    else:
+        plist = [dataclasses.replace(q, k_k_base=float(a), k_theta_base=float(b), k_f_base=float(c)) for a, b, c in gains]
+    return simulate_batch(plist, np.ones((len(e_ref), 3)), e_ref, threads=1)
+
+
+def _objective(out: dict[str, np.ndarray], v_ref: float) -> np.ndarray:
+    return speed_objective_met(out["status_name"] == "ok", out["settled"] > 0.5, out["speed_mps"], v_ref)
+
+
+def adult_base_gains(q: Participant, e_ref_j: float) -> tuple[float, float, float] | None:
+    """The base gains of :data:`ADULT_GAIN_GRID`'s rule for runner ``q`` at ``e_ref_j`` (None if no
+    gains of the grid hold v_ref)."""
+    axes = [_grid(*a) for a in ADULT_GAIN_GRID]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    out = _batch(q, g, np.full(len(g), e_ref_j))
+    ok = _objective(out, q.v_ref_mps)
+    if not ok.any():
+        return None
+    idx = np.flatnonzero(ok)
+    key = np.lexsort((idx, out["stride_sd_m"][idx], np.abs(out["speed_mps"][idx] - q.v_ref_mps),
+                      out["settling_time_s"][idx]))
+    a, b, c = g[idx[key[0]]]
+    return float(a), float(b), float(c)
+
+
+def _reach(q: Participant, e_star: float, stride: float, cadence: float) -> tuple[float, Any] | None:
+    """The E_ref whose run (weights 1) meets the speed objective with its stride and cadence within
+    the tolerances of (stride, cadence) and closest to the stride; None if none does."""
+    lo, hi, step = ADULT_E_GRID_J
+    e = e_star + _grid(lo, hi, step)
+    out = _batch(q, None, e)
+    ok = _objective(out, q.v_ref_mps)
+    if not ok.any():
+        return None
+    err = np.where(ok, np.abs(out["stride_m"] - stride), np.inf)
+    best = int(np.argmin(err))
+    fine = e[best] + _grid(-step, step, ADULT_E_FINE_J)
+    fine = fine[fine > 0.0]
+    out = _batch(q, None, fine)
+    ok = _objective(out, q.v_ref_mps) & (np.abs(out["stride_m"] - stride) <= STRIDE_TOL_M) & (
+        np.abs(out["cadence_hz"] - cadence) <= CADENCE_TOL_HZ)
+    if not ok.any():
+        return None
+    i = int(np.argmin(np.where(ok, np.abs(out["stride_m"] - stride), np.inf)))
+    return float(fine[i]), {k: float(v[i]) for k, v in out.items() if k != "status_name"}
+
+
+def adult_candidate(rng: np.random.Generator, name: str = "adult") -> AdultCandidate:
+    """One candidate of the adult population from ``rng`` (docs/MODEL.md, "The adult population")."""
+    u = {k: float(rng.uniform(lo, hi)) for k, (lo, hi, _) in ADULT_RANGES.items()}
+    h = u["height_m"]
+    m = u["bmi_kg_per_m2"] * h * h
+    l0 = h * u["l0_per_height"]
+    k = u["k_dimensionless"] * m * G_MPS2 / l0
+    v = u["v_ref_mps"]
+    a, b = ADULT_CADENCE_HZ
+    cadence = a + b * (v - V_REF_MPS) + u["cadence_offset_hz"]
+    stride = v / cadence
+    # the stance sweeps about v t_c with t_c = pi sqrt(m / k) (half a period of the leg spring):
+    # the landing angle that fits it, and the flight that fills the rest of the step
+    t_c = math.pi * math.sqrt(m / k)
+    t_f = 1.0 / cadence - t_c
+    sweep = v * t_c / (2.0 * l0)
+    base = PARTICIPANTS["P2"]
+    theta = math.asin(min(sweep, 0.8))
+    y0 = l0 * math.cos(theta) + G_MPS2 * max(t_f, 0.0) ** 2 / 8.0
+    q = dataclasses.replace(base, name=name, height_m=h, mass_kg=m, l0_m=l0, k_n_per_m=k, c_ns_per_m=u["c_ns_per_m"],
+                            v_ref_mps=v, theta0_deg=math.degrees(theta), vx0_mps=v, y0_m=y0, paper_sim=None,
+                            experiment=None, table4_weights=(1.0, 1.0, 1.0), base_gains_source="adult rule")
+    q = dataclasses.replace(q, e_min_j=q.e_min_formula_j())
+    n_g = int(np.prod([len(_grid(*a)) for a in ADULT_GAIN_GRID]))
+    if t_f <= 0.0 or sweep > 0.8:
+        return AdultCandidate(q, stride, cadence, "no_flight", math.nan, 0)
+    e_star = feasible_energy_j(q, stride)
+    gains = adult_base_gains(q, e_star)
+    if gains is None:
+        return AdultCandidate(q, stride, cadence, "no_gains", math.nan, n_g)
+    q = dataclasses.replace(q, k_k_base=gains[0], k_theta_base=gains[1], k_f_base=gains[2],
+                            base_gains_source=f"adult rule (coarse base-gain search at E* = {e_star:.1f} J)")
+    r = _reach(q, e_star, stride, cadence)
+    if r is None:
+        return AdultCandidate(q, stride, cadence, "not_reached", math.nan, n_g)
+    # start on the gait: the apex at v_ref with the target run's energy, and the run from there
+    e_ref, s = r
+    y_apex = (e_ref - 0.5 * m * v * v) / (m * G_MPS2)
+    if y_apex > l0 * math.cos(theta):
+        q = dataclasses.replace(q, y0_m=y_apex)
+        r = _reach(q, e_star, stride, cadence)
+        if r is None:
+            return AdultCandidate(q, stride, cadence, "not_reached", math.nan, n_g)
+        e_ref, s = r
+    target = GaitStats(stride_m=s["stride_m"], stride_sd_m=0.0, cadence_hz=s["cadence_hz"], cadence_sd_hz=0.0,
+                       amplitude_mm=s["amplitude_m"] * 1e3, amplitude_sd_mm=0.0)
+    q = dataclasses.replace(q, experiment=target, table4_e_ref_j=e_ref)
+    return AdultCandidate(q, stride, cadence, "reached", e_ref, n_g)
+
+
+def _draw_adult(split: str, index: int) -> DrawnRunner:
+    rng = _adult_stream(split, index)
+    for attempt in range(1, MAX_ATTEMPTS + 1):
+        c = adult_candidate(rng, name=f"adult-{split}-{index}")
+        if c.reason == "reached":
+            return DrawnRunner(participant=c.participant, split=split, index=index, base="adult",
+                               target_e_ref_j=c.e_ref_j, attempts=attempt)
+    raise RuntimeError(f"adult population: no reachable runner in {MAX_ATTEMPTS} draws for {split} index {index}")
+
+
+def draw_runner(split: str = "train", index: int = 0, population: str = "paper") -> DrawnRunner:
+    """Runner ``index`` of ``split`` of ``population`` (:data:`POPULATIONS`; deterministic; see the
+    module docstring and, for ``"adult"``, :func:`adult_candidate`)."""
+    check_choice("population", population, POPULATIONS)
     check_choice("split", split, tuple(SPLITS))
     size = TRAIN_SIZE if split == "train" else TEST_SIZE
     index = check_int("index", index, 0, size - 1)
+    if population == "adult":
+        return _draw_adult(split, index)
     rng = _stream(split, index)
     for attempt in range(1, MAX_ATTEMPTS + 1):
         base_name, q, e_target = _candidate(rng)
@@ -236,23 +426,27 @@ def draw_runner(split: str = "train", index: int = 0) -> DrawnRunner:
     raise RuntimeError(f"population: no feasible runner in {MAX_ATTEMPTS} draws for {split} index {index}")
 
 
-def test_runners(n: int = 200, start: int = 0) -> list[Participant]:
-    """The held-out runners ``start .. start + n - 1`` of the test split."""
+def test_runners(n: int = 200, start: int = 0, population: str = "paper") -> list[Participant]:
+    """The held-out runners ``start .. start + n - 1`` of the test split of ``population``."""
+    check_choice("population", population, POPULATIONS)
     n = check_int("n", n, 1, TEST_SIZE)
     start = check_int("start", start, 0, TEST_SIZE - n)
-    return [draw_runner("test", i).participant for i in range(start, start + n)]
+    return [draw_runner("test", i, population).participant for i in range(start, start + n)]
 
 
 test_runners.__test__ = False  # type: ignore[attr-defined]  # (not a test when pytest sees it imported)
 
 
-def train_runners(n: int, start: int = 0) -> list[Participant]:
-    """Training runners ``start .. start + n - 1`` (e.g. to choose a baseline's gain on them)."""
+def train_runners(n: int, start: int = 0, population: str = "paper") -> list[Participant]:
+    """Training runners ``start .. start + n - 1`` of ``population`` (e.g. to choose a baseline's
+    gain on them)."""
+    check_choice("population", population, POPULATIONS)
     n = check_int("n", n, 1, 1_000_000)
     start = check_int("start", start, 0, TRAIN_SIZE - n)
-    return [draw_runner("train", i).participant for i in range(start, start + n)]
+    return [draw_runner("train", i, population).participant for i in range(start, start + n)]
 
 
-__all__ = ["POPULATION_SEED", "SPLITS", "TRAIN_SIZE", "TEST_SIZE", "PARAMETER_RANGES", "TARGET_OFFSET_J",
+__all__ = ["POPULATIONS", "ADULT_RANGES", "ADULT_CADENCE_HZ", "ADULT_GAIN_GRID", "AdultCandidate", "adult_base_gains",
+           "adult_candidate", "POPULATION_SEED", "SPLITS", "TRAIN_SIZE", "TEST_SIZE", "PARAMETER_RANGES", "TARGET_OFFSET_J",
            "SUPPORT_FIELDS", "DrawnRunner", "OutsideSupport", "draw_runner", "initial_corners", "outside_support",
            "population_support", "test_runners", "train_runners"]

@@ -143,3 +143,57 @@ def test_the_population_lies_inside_its_support_and_a_faster_runner_does_not():
     slow = dataclasses.replace(PARTICIPANTS["P2"], k_n_per_m=support["k_n_per_m"][0] - 100.0)
     (o,) = outside_support(slow)
     assert o.parameter == "k_n_per_m" and o.beyond == -100.0 and "below the trained" in o.describe()
+
+
+# ------------------------------------------------------------------ the adult population
+def test_paper_population_is_the_default_and_unchanged():
+    for i in (0, 3):
+        assert draw_runner("test", i) == draw_runner("test", i, population="paper")
+    assert test_runners(2) == test_runners(2, population="paper")
+
+
+@pytest.mark.parametrize("index", range(3))
+def test_adult_runner_is_human_like_and_reachable(index):
+    from slip_env.population import ADULT_CADENCE_HZ, ADULT_RANGES, CADENCE_TOL_HZ
+
+    d = draw_runner("test", index, population="adult")
+    p = d.participant
+    assert d == draw_runner("test", index, population="adult") and p.name == f"adult-test-{index}"
+    assert p != draw_runner("train", index, population="adult").participant
+    lo, hi, _ = ADULT_RANGES["v_ref_mps"]
+    assert lo <= p.v_ref_mps <= hi
+    h_lo, h_hi, _ = ADULT_RANGES["height_m"]
+    b_lo, b_hi, _ = ADULT_RANGES["bmi_kg_per_m2"]
+    assert h_lo <= p.height_m <= h_hi and b_lo - 1e-9 <= p.mass_kg / p.height_m**2 <= b_hi + 1e-9
+    r_lo, r_hi, _ = ADULT_RANGES["l0_per_height"]
+    assert r_lo - 1e-9 <= p.l0_m / p.height_m <= r_hi + 1e-9
+    k_lo, k_hi, _ = ADULT_RANGES["k_dimensionless"]
+    assert k_lo - 1e-9 <= p.k_n_per_m * p.l0_m / (p.mass_kg * 9.81) <= k_hi + 1e-9
+    # human-like: the cadence band at v_ref (and stride x cadence = v_ref, so the stride follows)
+    a, b = ADULT_CADENCE_HZ
+    o_lo, o_hi, _ = ADULT_RANGES["cadence_offset_hz"]
+    c0 = a + b * (p.v_ref_mps - 2.22)
+    assert c0 + o_lo - CADENCE_TOL_HZ <= p.experiment.cadence_hz <= c0 + o_hi + CADENCE_TOL_HZ
+    # reachable: weights 1 at the target's E_ref, from the runner's own start, give exactly it
+    s = simulate(p, weights=(1.0, 1.0, 1.0), e_ref_j=d.target_e_ref_j).summary
+    assert s.status == "ok" and s.settled and abs(s.speed_mps - p.v_ref_mps) <= 0.002
+    assert s.stride_m == p.experiment.stride_m and s.cadence_hz == p.experiment.cadence_hz
+    # the start is on the gait: at v_ref, with the target run's energy
+    assert p.vx0_mps == p.v_ref_mps
+    assert abs(0.5 * p.mass_kg * p.vx0_mps**2 + p.mass_kg * 9.81 * p.y0_m - d.target_e_ref_j) < 1e-6 * d.target_e_ref_j
+
+
+def test_adult_candidates_report_why_they_are_not_reached():
+    from slip_env.population import adult_candidate
+
+    rng = np.random.default_rng(5)
+    reasons = [adult_candidate(rng).reason for _ in range(12)]
+    assert set(reasons) <= {"reached", "no_flight", "no_gains", "not_reached"}
+    assert "reached" in reasons and len(set(reasons)) >= 2
+
+
+def test_bad_population_name():
+    with pytest.raises(ValueError, match="population"):
+        draw_runner("test", 0, population="adults")
+    with pytest.raises(ValueError, match="population"):
+        test_runners(2, population="")
