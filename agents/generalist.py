@@ -32,6 +32,10 @@ from slip_env.files import write_together
 ENTRY = "SlipRun-v1-population"
 """The hyperparameter entry of the generalist in ``agents/hyperparams/ppo.yml``."""
 
+ENTRIES = {"paper": ENTRY, "adult": "SlipRun-v1-adult"}
+"""The hyperparameter entry of each population's generalist (``train.py --population
+--population-name NAME``)."""
+
 ENV_ID = "SlipRun-v1"
 
 VALIDATION = {"start": 0, "n": 32, "seed": 0, "init_noise": 1.0}
@@ -40,6 +44,10 @@ keeps its best model by. The test split is never seen in training."""
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "models" / "generalist"
 """Where the shipped generalist lives (``policy.npz``, ``policy.json``)."""
+
+RUNNER_KWARGS = ("participant", "init_noise", "population")
+"""Training env settings that say which runners to draw, not how to run one: left out when the
+policy runs a given runner."""
 
 HIDDEN_PREFIX = "mlp_extractor.policy_net."
 """SB3 ``MlpPolicy``'s actor layers (``<prefix><i>``, tanh after each); then ``action_net``."""
@@ -98,11 +106,14 @@ def summarize(evals: Sequence[Any]) -> SetResult:
                      steps=int(sum(e.episodes[0].steps for e in evals)))
 
 
-def validation_runners() -> list[Any]:
-    """The runners of :data:`VALIDATION` (training split)."""
-    from slip_env.population import train_runners
+def validation_runners(population: str = "paper") -> list[Any]:
+    """The runners of :data:`VALIDATION` (training split); for ``"adult"`` the 32 training runners
+    after the bank the env draws from (``ADULT_TRAIN_BANK ..``), so never trained on."""
+    from slip_env.population import ADULT_TRAIN_BANK, train_runners
 
-    return train_runners(VALIDATION["n"], start=VALIDATION["start"])
+    if population == "paper":
+        return train_runners(VALIDATION["n"], start=VALIDATION["start"])
+    return train_runners(VALIDATION["n"], start=ADULT_TRAIN_BANK, population=population)
 
 
 def validation_row(policy: Any, hp: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -112,8 +123,9 @@ def validation_row(policy: Any, hp: Mapping[str, Any] | None = None) -> dict[str
     in seconds (fewer seconds break ties); ``meets_target``: all of them met it."""
     from .evaluate import evaluate_runners
 
-    env_kw = {k: v for k, v in dict((hp or {}).get("env_kwargs") or {}).items() if k not in ("participant", "init_noise")}
-    evals = evaluate_runners(policy, validation_runners(), seed=VALIDATION["seed"],
+    all_kw = dict((hp or {}).get("env_kwargs") or {})
+    env_kw = {k: v for k, v in all_kw.items() if k not in RUNNER_KWARGS}
+    evals = evaluate_runners(policy, validation_runners(all_kw.get("population", "paper")), seed=VALIDATION["seed"],
                              init_noise=VALIDATION["init_noise"], env_id=ENV_ID, **env_kw)
     r = summarize(evals)
     score = r.success_rate - 0.001 * (r.time_median_s if r.time_median_s is not None else 60.0)
@@ -126,14 +138,15 @@ def validation_row(policy: Any, hp: Mapping[str, Any] | None = None) -> dict[str
 
 
 # --------------------------------------------------------------------------- training
-def generalist_hyperparams(path: str | Path | None = None) -> dict[str, Any]:
-    """The ``SlipRun-v1-population`` entry (a copy)."""
+def generalist_hyperparams(path: str | Path | None = None, population: str = "paper") -> dict[str, Any]:
+    """The ``SlipRun-v1-population`` entry (a copy); :data:`ENTRIES` ``[population]``."""
     from .ppo.hyperparams import YAML_PATH, load_hyperparams
 
+    entry = ENTRIES[population]
     entries = load_hyperparams(YAML_PATH if path is None else path)
-    if ENTRY not in entries:
-        raise ValueError(f"{path or YAML_PATH} has no {ENTRY} entry")
-    return dict(entries[ENTRY])
+    if entry not in entries:
+        raise ValueError(f"{path or YAML_PATH} has no {entry} entry")
+    return dict(entries[entry])
 
 
 def generalist_phase(run_dir: str | Path, *, seed: int = 0, timesteps: int | None = None, eval_freq: int = 100_000,
@@ -223,8 +236,7 @@ class GeneralistPolicy:
         self.clip_obs, self.epsilon = float(a["clip_obs"]), float(a["epsilon"])
         self.path = d
         kw = self.record.get("env_kwargs") if isinstance(self.record, dict) else None
-        self.env_kwargs: dict[str, Any] = {k: v for k, v in dict(kw or {}).items()
-                                           if k not in ("participant", "init_noise")}
+        self.env_kwargs: dict[str, Any] = {k: v for k, v in dict(kw or {}).items() if k not in RUNNER_KWARGS}
         """The env settings it was trained with (e.g. ``action_increment``), to run it with."""
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
@@ -247,6 +259,42 @@ class GeneralistPolicy:
         return f"GeneralistPolicy({str(self.path)!r})"
 
 
+class _PerRow:
+    """A fixed action per row (SB3-style predict)."""
+
+    def __init__(self, actions: np.ndarray):
+        self.actions = actions.astype(np.float32)
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        return self.actions.copy(), None
+
+
+def runnable_starts(runners: Sequence[Any], init_noise: float, seed: int = 0) -> np.ndarray:
+    """Per runner (row i seeded with seed + i, the start a benchmark's run i has at ``init_noise``):
+    whether some constant strategy runs its 60 s from that start without a fall: any of 81 (each
+    weight in {0, 1, 2}, E_ref in {E* - 40, E*, E* + 40} J; SlipRun-v0, the strategy applied from
+    the first step). From a start none runs, the model falls within a few steps, before any tactic
+    can act: a fall there is the model's, and benchmarks report such starts apart."""
+    import itertools
+
+    from slip_env.env.core import EnvSettingsV1, RewardSpecV1, RunnerConfig
+    from slip_env.strategy import E_REF_SPAN_J, action_from_energy, clip_action
+
+    from .evaluate import evaluate_runners
+
+    runners = list(runners)
+    e_star = np.array([RunnerConfig.build(p, EnvSettingsV1(), RewardSpecV1(), 1).e_ref_j for p in runners])
+    e_min = np.array([p.e_min_j for p in runners])
+    ok = np.zeros(len(runners), dtype=bool)
+    for w in itertools.product((-1.0, 0.0, 1.0), repeat=3):
+        for de in (-40.0, 0.0, 40.0):
+            a3 = np.array([clip_action(action_from_energy(e + de, lo, E_REF_SPAN_J)) for e, lo in zip(e_star, e_min)])
+            acts = np.column_stack([np.tile(w, (len(runners), 1)), a3])
+            evals = evaluate_runners(_PerRow(acts), runners, seed=seed, init_noise=init_noise, env_id="SlipRun-v0")
+            ok |= np.array([e.n_falls == 0 for e in evals])
+    return ok
+
+
 def run_generalist(policy: "GeneralistPolicy", participants: Sequence[Any], *, seed: int = 0,
                    init_noise: float = 0.0) -> list[Any]:
     """One deterministic run of SlipRun-v1 per runner with the generalist, in the env settings it
@@ -257,5 +305,5 @@ def run_generalist(policy: "GeneralistPolicy", participants: Sequence[Any], *, s
                             **policy.env_kwargs)
 
 
-__all__ = ["ENTRY", "run_generalist", "VALIDATION", "SHIPPED_DIR", "SetResult", "GeneralistPolicy", "met_in_run", "summarize",
+__all__ = ["ENTRY", "ENTRIES", "RUNNER_KWARGS", "runnable_starts", "run_generalist", "VALIDATION", "SHIPPED_DIR", "SetResult", "GeneralistPolicy", "met_in_run", "summarize",
            "validation_row", "generalist_phase", "train_generalist", "export_policy"]

@@ -2,6 +2,7 @@
 
     python train.py --population                       # defaults: 3M steps, ~15 minutes on 2 cores
     python train.py --population --seed 1 --timesteps 1000000
+    python train.py --population --population-name adult   # the adult population (docs/MODEL.md)
     python train.py --population --resume logs/ppo/SlipRun-v1-population_1
 
 One PPO policy (Stable-Baselines3), trained from scratch, step mode, on ``SlipRun-v1`` with
@@ -45,6 +46,9 @@ class Args:
     """The generalist's settings: the command line (one flag each), its defaults, the logged config."""
 
     seed: int = setting(0, "seed of PPO and its envs", low=0)
+    population_name: str = setting("paper", "which runner population to train on: paper (P1-P4 scaled, 2.22 m/s; "
+                                            "the shipped policy's) or adult (adult runners over 2-5 m/s, "
+                                            "docs/MODEL.md)", choices=("paper", "adult"))
     timesteps: int | None = setting(None, "PPO budget in simulated running steps, evaluations included (none: "
                                           "the entry's n_timesteps, 3,000,000)", low=1)
     eval_freq: int = setting(100_000, "validation (and checkpoint) every this many simulated steps; 0 = only at "
@@ -65,7 +69,7 @@ def resolve_hyperparams(args: Args) -> dict[str, Any]:
     from .generalist import generalist_hyperparams
     from .ppo.hyperparams import apply_overrides, check_hyperparams, parse_overrides
 
-    hp = {"population": generalist_hyperparams()}
+    hp = {"population": generalist_hyperparams(population=args.population_name)}
     hp = apply_overrides(hp, parse_overrides(list(args.hyperparam_overrides), ("population",)))
     check_hyperparams(hp)
     return hp["population"]
@@ -92,16 +96,31 @@ def parse_args(argv: Sequence[str] | None) -> Args:
     return args
 
 
-def new_run_dir(log_folder: str) -> Path:
-    """``<log_folder>/ppo/SlipRun-v1-population_<n>`` with the next free n (RL Zoo's rule)."""
+def new_run_dir(log_folder: str, population_name: str = "paper") -> Path:
+    """``<log_folder>/ppo/SlipRun-v1-population_<n>`` (``SlipRun-v1-adult_<n>`` for the adult
+    population) with the next free n (RL Zoo's rule)."""
+    from .generalist import ENTRIES
     from .train import next_run_dir
 
-    return next_run_dir(log_folder, RUN_PREFIX)
+    return next_run_dir(log_folder, RUN_PREFIX if population_name == "paper" else ENTRIES[population_name])
+
+
+def config_of(args: Args) -> dict[str, Any]:
+    """The logged settings; ``population_name`` only when it is not the default (so that a run on
+    the paper's population logs what it always did)."""
+    from dataclasses import asdict
+
+    d = asdict(args)
+    if d.get("population_name") == "paper":
+        del d["population_name"]
+    return d
 
 
 def command_line(args: Args) -> str:
     """The command that makes this run (what policy.json records)."""
     parts = ["python", "train.py", "--population", "--seed", str(args.seed)]
+    if args.population_name != "paper":
+        parts += ["--population-name", args.population_name]
     if args.timesteps is not None:
         parts += ["--timesteps", str(args.timesteps)]
     if args.eval_freq != 100_000:
@@ -118,15 +137,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.resume is not None:
         run_dir = Path(args.resume)
     else:
-        run_dir = new_run_dir(args.log_folder)
-        atomic_write_json(run_dir / "config.json", {"args": asdict(args), "command": command_line(args)})
+        run_dir = new_run_dir(args.log_folder, args.population_name)
+        atomic_write_json(run_dir / "config.json", {"args": config_of(args), "command": command_line(args)})
     print(f"run directory: {run_dir}", flush=True)
     from .generalist import VALIDATION, export_policy, train_generalist
 
     t0 = time.perf_counter()
     res = train_generalist(run_dir, seed=args.seed, timesteps=args.timesteps, eval_freq=args.eval_freq,
                            hp=args.hyperparams, progress=args.progress)
-    record = {"command": command_line(args), "config": asdict(args), "env_id": "SlipRun-v1",
+    record = {"command": command_line(args), "config": config_of(args), "env_id": "SlipRun-v1",
               "env_kwargs": dict(args.hyperparams.get("env_kwargs") or {}),
               "validation": res.final, "training_steps": res.training_steps, "strides_simulated": res.strides_simulated,
               "wall_s": res.wall_s}

@@ -72,12 +72,12 @@ class Neutral:
         return np.zeros((*obs.shape[:-1], 4), dtype=np.float32), None
 
 
-def choose_gain() -> tuple[float, list[dict[str, Any]]]:
+def choose_gain(population: str = "paper") -> tuple[float, list[dict[str, Any]]]:
     from agents.generalist import summarize
     from slip_env.population import train_runners
 
     lo, hi = GAIN_RUNNERS
-    runners = train_runners(hi - lo, start=lo)
+    runners = train_runners(hi - lo, start=lo, population=population)
     seeds = list(range(len(runners)))
     rows = []
     for g in GAINS_J_PER_M:
@@ -127,24 +127,11 @@ class PerRow:
 def survivable(runners: list[Any], noise: float) -> np.ndarray:
     """Per runner (row i seeded with i): whether any of 81 constant strategies (each weight in
     {0, 1, 2}, E_ref in {E* - 40, E*, E* + 40} J) runs its 60 s from that initial state without a
-    fall (SlipRun-v0, the strategy applied from the first step). A runner none survives falls
-    before any tactic can act: a fall there is the model's."""
-    import itertools
+    fall (:func:`agents.generalist.runnable_starts`). A runner none survives falls before any
+    tactic can act: a fall there is the model's."""
+    from agents.generalist import runnable_starts
 
-    from agents.evaluate import evaluate_runners
-    from slip_env.env.core import RunnerConfig, EnvSettingsV1, RewardSpecV1
-    from slip_env.strategy import E_REF_SPAN_J, action_from_energy, clip_action
-
-    e_star = np.array([RunnerConfig.build(p, EnvSettingsV1(), RewardSpecV1(), 1).e_ref_j for p in runners])
-    e_min = np.array([p.e_min_j for p in runners])
-    ok = np.zeros(len(runners), dtype=bool)
-    for w in itertools.product((-1.0, 0.0, 1.0), repeat=3):
-        for de in (-40.0, 0.0, 40.0):
-            a3 = np.array([clip_action(action_from_energy(e + de, lo, E_REF_SPAN_J)) for e, lo in zip(e_star, e_min)])
-            acts = np.column_stack([np.tile(w, (len(runners), 1)), a3])
-            evals = evaluate_runners(PerRow(acts), runners, seed=0, init_noise=noise, env_id="SlipRun-v0")
-            ok |= np.array([e.n_falls == 0 for e in evals])
-    return ok
+    return runnable_starts(runners, noise, seed=0)
 
 
 def plot(path: Path, curves: dict[str, list[Any]]) -> None:
@@ -183,16 +170,142 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+SPEED_BINS = ((2.0, 3.0), (3.0, 4.0), (4.0, 5.0))
+MASS_BINS = ((45.0, 60.0), (60.0, 70.0), (70.0, 90.0))
+
+
+def methods_on(runners: list[Any], seeds: list[int], noise: float, gen: Any, gain: float,
+               k_cmaes: int) -> dict[str, tuple[list[Any], float, int]]:
+    """Every method on one set of runners: {method: (evaluations, wall s, extra steps)}."""
+    from agents.evaluate import evaluate_runners
+    from agents.generalist import run_generalist
+
+    methods: dict[str, Any] = {}
+    t = time.perf_counter()
+    methods["generalist"] = (run_generalist(gen, runners, seed=0, init_noise=noise) if noise > 0 else
+                             [run_generalist(gen, [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
+                             time.perf_counter() - t, 0)
+    t = time.perf_counter()
+    methods["integral"] = (integral_evals(runners, gain, seeds, noise), time.perf_counter() - t, 0)
+    t = time.perf_counter()
+    methods["tactics"] = (evaluate_runners(Neutral(), runners, seed=0, init_noise=noise) if noise > 0 else
+                          [evaluate_runners(Neutral(), [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
+                          time.perf_counter() - t, 0)
+    if k_cmaes:
+        t = time.perf_counter()
+        ev, cost = cmaes_evals(runners[:k_cmaes], seeds[:k_cmaes], noise)
+        methods["cmaes"] = (ev, time.perf_counter() - t, cost)
+    return methods
+
+
+def bin_rows(set_name: str, runners: list[Any], methods: dict[str, Any], ok_start: np.ndarray) -> list[dict[str, Any]]:
+    """Per method and per speed and mass bin: met / n and falls, on every start and on the starts
+    some constant strategy runs (``ok_start``)."""
+    from agents.generalist import met_in_run
+
+    rows = []
+    for key, bins, unit in (("v_ref_mps", SPEED_BINS, "m/s"), ("mass_kg", MASS_BINS, "kg")):
+        for lo, hi in bins:
+            sel = [i for i, p in enumerate(runners) if lo <= getattr(p, key) < hi or (hi == bins[-1][1] and getattr(p, key) == hi)]
+            for m, (ev, _, _) in methods.items():
+                idx = [i for i in sel if i < len(ev)]
+                okx = [i for i in idx if ok_start[i]]
+                rows.append({"runners": set_name, "bin": f"{lo:g}-{hi:g} {unit}", "method": m, "n": len(idx),
+                             "met": sum(1 for i in idx if met_in_run(ev[i])),
+                             "falls": sum(1 for i in idx if ev[i].n_falls), "n_runnable": len(okx),
+                             "met_runnable": sum(1 for i in okx if met_in_run(ev[i])),
+                             "falls_runnable": sum(1 for i in okx if ev[i].n_falls)})
+    return rows
+
+
+def main_adult(a: argparse.Namespace) -> int:
+    """``--population adult``: the adult population's held-out runners (binned by speed and mass),
+    the real runners (``--real``), and the paper's population and P1-P4 as before."""
+    from agents.generalist import GeneralistPolicy, met_in_run
+    from slip_env.files import atomic_write_json
+    from slip_env.model.participants import get_participant
+    from slip_env.population import test_runners
+
+    from benchmarks.bench_v1 import identified_p2
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    gen = GeneralistPolicy(a.policy)
+    gains = {}
+    for pop in ("adult", "paper"):
+        t = time.perf_counter()
+        gains[pop], _ = choose_gain(pop)
+        print(f"integral tuner's gain chosen on {pop} training runners {GAIN_RUNNERS[0]}..{GAIN_RUNNERS[1] - 1}: "
+              f"{gains[pop]:g} J/m ({time.perf_counter() - t:.0f} s)", flush=True)
+    t = time.perf_counter()
+    adult = test_runners(a.n_test, population="adult")
+    print(f"{a.n_test} adult test runners drawn ({time.perf_counter() - t:.0f} s)", flush=True)
+    sets: dict[str, tuple[list[Any], list[int], float, float, int]] = {
+        "adult": (adult, list(range(a.n_test)), 1.0, gains["adult"], a.n_cmaes),
+        "test": (test_runners(a.n_test), list(range(a.n_test)), 1.0, gains["paper"], 0),
+        "paper": ([get_participant(x) for x in ("P1", "P2", "P3", "P4")] + [get_participant(identified_p2(out))],
+                  [0] * 5, 0.0, gains["paper"], 0),
+    }
+    if a.real:
+        real = [get_participant(f) for f in a.real]
+        sets["real"] = (real, [0] * len(real), 0.0, gains["adult"], len(real))
+    rows, bins, per_runner, runnable = [], [], {}, {}
+    for set_name, (runners, seeds, noise, gain, k) in sets.items():
+        methods = methods_on(runners, seeds, noise, gen, gain, k)
+        ok = np.ones(len(runners), dtype=bool)
+        if noise > 0:
+            t = time.perf_counter()
+            ok = survivable(runners, noise)
+            print(f"{set_name}: starts some constant strategy runs: {int(ok.sum())}/{len(ok)} "
+                  f"({time.perf_counter() - t:.0f} s)", flush=True)
+        runnable[set_name] = ok.tolist()
+        for m, (ev, wall, extra) in methods.items():
+            rows.append({"runners": set_name, **row_of(m, ev, wall, extra)})
+            okx = [i for i in range(len(ev)) if ok[i]]
+            rows[-1].update({"n_runnable": len(okx), "met_runnable": sum(1 for i in okx if met_in_run(ev[i])),
+                             "falls_runnable": sum(1 for i in okx if ev[i].n_falls)})
+        if set_name == "adult":
+            bins = bin_rows(set_name, runners, methods, ok)
+        per_runner[set_name] = {m: [{"runner": e.participant, "status": e.status, "met": bool(met_in_run(e)),
+                                     "stride_error_m": e.stride_error_m, "cadence_error_hz": e.cadence_error_hz,
+                                     "time_to_target_s": e.episodes[0].time_to_target_s}
+                                    for e in v[0]] for m, v in methods.items()}
+        print(f"{set_name}: done", flush=True)
+    text = table(rows) + "\n\non the starts some constant strategy runs (met / runnable, falls):\n" + "\n".join(
+        f"  {r['runners']:8} {r['method']:11} {r['met_runnable']}/{r['n_runnable']}, falls {r['falls_runnable']}"
+        for r in rows) + "\n\nadult runners by bin (met/n, falls; on runnable starts met/n, falls):\n" + "\n".join(
+        f"  {r['bin']:10} {r['method']:11} {r['met']}/{r['n']}, {r['falls']}; {r['met_runnable']}/{r['n_runnable']}, "
+        f"{r['falls_runnable']}" for r in bins)
+    print(text)
+    atomic_write_json(out / "generalist_adult.json", {"gains_j_per_m": gains, "rows": rows, "bins": bins,
+                                                      "runners": per_runner, "runnable": runnable,
+                                                      "policy": str(gen.path), "table": text})
+    print(f"wrote {out / 'generalist_adult.json'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--policy", default=None, help="generalist directory (default: the shipped one)")
     ap.add_argument("--out", default="bench_generalist", help="output directory")
     ap.add_argument("--n-test", type=int, default=200, help="test-population runners (1..10000)")
     ap.add_argument("--n-cmaes", type=int, default=20, help="of them, tuned by CMA-ES too (0..n-test)")
+    ap.add_argument("--population", default="paper", choices=("paper", "adult"),
+                    help="paper: the benchmark as it was; adult: the adult population's held-out runners by speed "
+                         "and mass bin, the real runners (--real), then the paper's population and P1-P4")
+    ap.add_argument("--real", nargs="+", default=None, metavar="TOML",
+                    help="with --population adult: identified runners (with their base gains) to run too")
     a = ap.parse_args(argv)
     if not 1 <= a.n_test <= 10_000 or not 0 <= a.n_cmaes <= a.n_test:
         ap.error("--n-test must be in [1, 10000] and --n-cmaes in [0, n-test]")
+    if a.real and a.population != "adult":
+        ap.error("--real is used only with --population adult")
+    for f in a.real or ():
+        if not Path(f).is_file():
+            ap.error(f"--real: {f!r} does not exist")
     one_thread()
+    if a.population == "adult":
+        return main_adult(a)
     from agents.evaluate import evaluate_runners
     from agents.generalist import GeneralistPolicy, run_generalist
     from slip_env.files import atomic_write_json

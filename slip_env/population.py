@@ -53,6 +53,7 @@ Splits
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -61,7 +62,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from .checks import check_choice, check_int
-from .measure import speed_objective_met
+from .measure import CADENCE_TOL_HZ, STRIDE_TOL_M, speed_objective_met
 from .model.participants import G_MPS2, INIT_NOISE_HALF_WIDTHS, PARTICIPANTS, V_REF_MPS, GaitStats, Participant
 from .strategy import feasible_energy_j
 
@@ -261,10 +262,8 @@ ADULT_E_GRID_J = (-20.0, 200.0, 4.0)
 ADULT_E_FINE_J = 0.25
 """The refinement's E_ref step (J), within one coarse step either side of the best coarse run."""
 
-STRIDE_TOL_M = 0.002
-CADENCE_TOL_HZ = 0.01
-"""A human-like target is reached when a run of the model is within these of it (the tuners'
-target tolerance)."""
+# A human-like target is reached when a run of the model is within the tuners' target tolerances
+# of it (slip_env.measure.STRIDE_TOL_M, CADENCE_TOL_HZ: 2 mm, 0.01 steps/s).
 
 
 def _grid(lo: float, hi: float, step: float) -> np.ndarray:
@@ -393,6 +392,13 @@ def adult_candidate(rng: np.random.Generator, name: str = "adult") -> AdultCandi
     return AdultCandidate(q, stride, cadence, "reached", e_ref, n_g)
 
 
+ADULT_TRAIN_BANK = 1024
+"""An env with ``participant="population"`` and ``population="adult"`` draws training runners
+``0 .. ADULT_TRAIN_BANK - 1`` (each drawn once per process and kept: a draw costs about 0.1-0.5 s,
+the base-gain rule and the E_ref search, against 6 ms for a ``"paper"`` runner)."""
+
+
+@functools.lru_cache(maxsize=None)
 def _draw_adult(split: str, index: int) -> DrawnRunner:
     rng = _adult_stream(split, index)
     for attempt in range(1, MAX_ATTEMPTS + 1):
@@ -446,7 +452,7 @@ def train_runners(n: int, start: int = 0, population: str = "paper") -> list[Par
     return [draw_runner("train", i, population).participant for i in range(start, start + n)]
 
 
-__all__ = ["POPULATIONS", "ADULT_RANGES", "ADULT_CADENCE_HZ", "ADULT_GAIN_GRID", "AdultCandidate", "adult_base_gains",
+__all__ = ["POPULATIONS", "ADULT_TRAIN_BANK", "ADULT_RANGES", "ADULT_CADENCE_HZ", "ADULT_GAIN_GRID", "AdultCandidate", "adult_base_gains",
            "adult_candidate", "POPULATION_SEED", "SPLITS", "TRAIN_SIZE", "TEST_SIZE", "PARAMETER_RANGES", "TARGET_OFFSET_J",
            "SUPPORT_FIELDS", "DrawnRunner", "OutsideSupport", "draw_runner", "initial_corners", "outside_support",
            "population_support", "test_runners", "train_runners"]

@@ -158,3 +158,20 @@ def test_tune_cli_runner_without_targets(tmp_path):
     r = subprocess.run([sys.executable, "-m", "agents.tune", "--participant", str(toml)], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "experimental targets" in r.stderr
+
+
+def test_population_name_flag_and_its_record():
+    from agents.generalist import GeneralistPolicy, generalist_hyperparams
+    from agents.train_population import command_line, config_of, parse_args
+
+    a = parse_args(["--population-name", "adult", "--timesteps", "100"])
+    assert a.hyperparams["env_kwargs"]["population"] == "adult" and a.hyperparams["env_kwargs"]["normalize_obs"]
+    assert "--population-name adult" in command_line(a) and config_of(a)["population_name"] == "adult"
+    b = parse_args(["--timesteps", "100"])
+    assert b.hyperparams == generalist_hyperparams() and "population_name" not in config_of(b)
+    assert "--population-name" not in command_line(b)
+    from slip_env.cli.common import CLIError
+
+    with pytest.raises(CLIError, match="population-name"):
+        parse_args(["--population-name", "kids"])
+    assert "population" not in GeneralistPolicy().env_kwargs

@@ -197,3 +197,53 @@ def test_bad_population_name():
         draw_runner("test", 0, population="adults")
     with pytest.raises(ValueError, match="population"):
         test_runners(2, population="")
+
+
+def test_runnable_starts_tells_a_start_no_strategy_runs():
+    from agents.generalist import runnable_starts
+    from slip_env.model.participants import get_participant
+
+    p = draw_runner("test", 0, population="adult").participant
+    ok = runnable_starts([p, get_participant("P1")], 0.0)
+    assert ok.tolist() == [True, True]  # the adult runner's own start is on its gait
+    # a start far below the touchdown height with no speed left: every strategy falls at once
+    bad = p.replace(vx0=0.3 * p.v_ref_mps, y0=p.l0_m * 0.9)
+    assert runnable_starts([bad], 0.0).tolist() == [False]
+
+
+def test_env_draws_adult_runners_from_the_bank():
+    from slip_env.population import ADULT_TRAIN_BANK
+
+    env = gym.make("SlipRun-v1", participant="population", population="adult", init_noise=1.0)
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        name = env.unwrapped.participant.name
+        assert name.startswith("adult-train-") and int(name.rsplit("-", 1)[1]) < ADULT_TRAIN_BANK
+
+
+@pytest.mark.parametrize("kw, needle", [({"participant": "P1", "population": "adult"}, "population"),
+                                        ({"participant": "population", "population": "kids"}, "population"),
+                                        ({"participant": "P1", "normalize_obs": 1}, "normalize_obs")])
+def test_env_population_bad_settings(kw, needle):
+    with pytest.raises(ValueError, match=needle):
+        gym.make("SlipRun-v1", **kw)
+
+
+def test_normalize_obs_rescales_the_runner_scaled_entries():
+    from slip_env.env.settings import OBS_NORMALIZED
+
+    p = draw_runner("test", 1, population="adult").participant
+    envs = [gym.make("SlipRun-v1", participant=p, init_noise=1.0, normalize_obs=flag) for flag in (False, True)]
+    obs = [e.reset(seed=3)[0] for e in envs]
+    a = np.array([0.1, -0.2, 0.0, 0.3], dtype=np.float32)
+    for _ in range(4):
+        obs = [e.step(a)[0] for e in envs]
+    raw, norm = obs
+    others = [i for i in range(raw.size) if i not in OBS_NORMALIZED]
+    assert np.array_equal(raw[others], norm[others])
+    m_g_l0 = p.mass_kg * 9.81 * p.l0_m
+    expect = {0: raw[0] / p.experiment.stride_m, 1: raw[1] / p.experiment.cadence_hz, 2: raw[2] / p.v_ref_mps,
+              6: raw[6] * 100.0 / m_g_l0, 10: raw[10] / p.l0_m, 11: raw[11] / p.v_ref_mps}
+    for i, v in expect.items():
+        assert norm[i] == pytest.approx(v, rel=1e-6), OBS_NORMALIZED[i]
+    assert raw[0] > 0.3 and abs(norm[0] - 1.0) < 0.5  # a stride in metres, then about 1 target stride

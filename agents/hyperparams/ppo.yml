@@ -92,3 +92,31 @@ SlipRun-v1-population:
     participant: population
     init_noise: 1.0
     action_increment: 0.1
+
+SlipRun-v1-adult:
+  # The generalist of the adult population (python train.py --population --population-name adult):
+  # SlipRun-v1-population's settings, on adult runners over 2-5 m/s (slip_env.population,
+  # population="adult"; docs/MODEL.md, "The adult population"), with the observation's entries
+  # that carry a runner's scale in the runner's own units (normalize_obs), so that one policy
+  # serves every speed and size.
+  n_envs: 16
+  n_timesteps: !!float 3e6
+  policy: MlpPolicy
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: lin_3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[64, 64])"
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  env_kwargs:
+    participant: population
+    population: adult
+    normalize_obs: true
+    init_noise: 1.0
+    action_increment: 0.1

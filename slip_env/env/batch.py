@@ -79,6 +79,7 @@ class RunnerBatch:
         self.obs = np.zeros((n, self.obs_dim), dtype=np.float32)
         self.acts = np.zeros((n, NCTL))
         self.goal = np.zeros((n, NCTL))
+        self.obs_scale: np.ndarray | None = None
         for i, cfg in enumerate(self.configs):
             self.set_config(i, cfg)
 
@@ -90,6 +91,27 @@ class RunnerBatch:
         self.configs[i] = cfg
         self.params[i] = cfg.params()
         self.cfgs[i] = cfg.cfg()
+        self._set_scale(i, cfg)
+
+    def _set_scale(self, i: int, cfg: RunnerConfig) -> None:
+        """Row i's observation factors (``normalize_obs``; RunnerConfig.obs_scale), or none."""
+        f = cfg.obs_scale()
+        if f is None:
+            if getattr(self, "obs_scale", None) is not None:
+                self.obs_scale[i] = 1.0
+            return
+        if getattr(self, "obs_scale", None) is None:
+            self.obs_scale = np.ones((self.n, self.obs_dim))
+        self.obs_scale[i] = f
+
+    def _normalize(self, rows: np.ndarray) -> None:
+        """Rescale the observations of ``rows`` (``normalize_obs``), kept in the observation box."""
+        if getattr(self, "obs_scale", None) is None:
+            return
+        from .schema import OBS_HIGH64, OBS_LOW64
+
+        d = self.obs_dim
+        self.obs[rows] = np.clip(self.obs[rows] * self.obs_scale[rows], OBS_LOW64[:d], OBS_HIGH64[:d])
 
     def prepare(self, rows: np.ndarray, configs: Sequence[RunnerConfig] | None = None,
                 init_noise: Sequence[float] | None = None) -> "RowUpdate":
@@ -119,6 +141,8 @@ class RunnerBatch:
                 self.configs[i] = cfg
             self.params[rows] = update.params
             self.cfgs[rows] = update.cfgs
+            for i, cfg in zip(rows, update.configs):
+                self._set_scale(int(i), cfg)
         if update.init_noise is not None:
             self.init_noise[rows] = update.init_noise
 
@@ -135,6 +159,7 @@ class RunnerBatch:
             K.init_state(self.params[i], p.k_n_per_m, theta0, p.f_in0_n, 0.0, y0, vx0, self.states[i])
         self.records[rows] = 0.0
         reset_obs(self.params, self.states, self.cfgs, self.ctls, rows, self.obs)
+        self._normalize(rows)
 
     def step(self, actions: np.ndarray, active: np.ndarray, info: np.ndarray) -> None:
         """Advance the active rows by one running step; ``actions`` (N, 3 or 4) float64 (finite),
@@ -143,6 +168,7 @@ class RunnerBatch:
         pre_step(self.params, self.states, self.cfgs, self.acts, self.ctls, self.goal, active)
         status = K.step_batch_serial(self.params, self.states, self.records, active)
         post_step(self.params, self.states, self.records, self.cfgs, self.ctls, status, active, self.obs, info)
+        self._normalize(np.flatnonzero(active))
 
     def controls(self, actions: np.ndarray) -> np.ndarray:
         """(N, 4) array of the (w_k, w_theta, w_f, E_ref) each row's action (N, 3 or 4) maps to;

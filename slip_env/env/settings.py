@@ -119,6 +119,20 @@ class EnvSettingsV1(EnvSettings):
     control_filter: float = CONTROL_FILTER
     action_increment: float | None = None
     target_amplitude_m: float | None = None
+    population: str = "paper"
+    """Which population ``participant="population"`` draws from (:data:`slip_env.population.POPULATIONS`);
+    only with that participant."""
+    normalize_obs: bool = False
+    """Express the observation's entries that carry a runner's scale in the runner's own units
+    (:data:`OBS_NORMALIZED`); off leaves the observation as it was."""
+
+
+OBS_NORMALIZED = {0: "stride_m / target stride", 1: "cadence_hz / target cadence", 2: "speed_mps / v_ref",
+                  6: "(E - E_ref) / (m g L0)", 10: "apex height / L0", 11: "apex vx / v_ref"}
+"""SlipRun-v1's observation entries that ``normalize_obs=True`` rescales (index: what it then is),
+so that one policy sees runners of every speed and size alike. The errors (entries 3-5, 18) are
+already in the target's tolerance units, k, theta and f_in relative or dimensionless, the controls
+in action units."""
 
 
 SETTINGS = {0: (EnvSettings, RewardSpec), 1: (EnvSettingsV1, RewardSpecV1)}
@@ -187,6 +201,14 @@ class RunnerConfig:
         ``participant="population"`` (:data:`POPULATION`): a config that draws its runner at every
         reset (:meth:`draw`); until the first reset it holds training runner 0. Each drawn runner
         has its own feasible target, so ``target_stride_m`` and ``target_cadence_hz`` must be None."""
+        pop = getattr(settings, "population", "paper")
+        if version == 1:
+            from ..population import POPULATIONS
+
+            check_choice("population", pop, POPULATIONS)
+            check_bool("normalize_obs", settings.normalize_obs)  # type: ignore[attr-defined]
+            if pop != "paper" and not (isinstance(participant, str) and participant == POPULATION):
+                raise ValueError(f"population={pop!r} is used only with participant='population'")
         if isinstance(participant, str) and participant == POPULATION:
             for name in ("target_stride_m", "target_cadence_hz", "e_ref_j"):
                 if getattr(settings, name) is not None:
@@ -194,8 +216,10 @@ class RunnerConfig:
                                      f"has its own target and E*), got {shown(getattr(settings, name))}")
             from ..population import draw_runner
 
-            cfg = cls.build(draw_runner("train", 0).participant, settings, reward, version)
-            return dataclasses.replace(cfg, population=True)
+            first = draw_runner("train", 0, pop).participant
+            cfg = cls.build(first, dataclasses.replace(settings, population="paper") if pop != "paper" else settings,
+                            reward, version)
+            return dataclasses.replace(cfg, population=True, settings=settings)
         p = get_participant(participant)
         st = settings
         check_choice("decision", st.decision, DECISIONS)
@@ -243,10 +267,33 @@ class RunnerConfig:
         """A population config's next runner: training runner ``rng.integers(TRAIN_SIZE)`` of
         :func:`slip_env.population.draw_runner` with this config's settings (still a population
         config)."""
-        from ..population import TRAIN_SIZE, draw_runner
+        from ..population import ADULT_TRAIN_BANK, TRAIN_SIZE, draw_runner
 
-        runner = draw_runner("train", int(rng.integers(TRAIN_SIZE))).participant
-        return dataclasses.replace(RunnerConfig.build(runner, self.settings, self.reward, self.version), population=True)
+        pop = getattr(self.settings, "population", "paper")
+        if pop == "paper":
+            runner = draw_runner("train", int(rng.integers(TRAIN_SIZE))).participant
+            return dataclasses.replace(RunnerConfig.build(runner, self.settings, self.reward, self.version),
+                                       population=True)
+        runner = draw_runner("train", int(rng.integers(ADULT_TRAIN_BANK)), pop).participant
+        cfg = RunnerConfig.build(runner, dataclasses.replace(self.settings, population="paper"), self.reward,
+                                 self.version)
+        return dataclasses.replace(cfg, population=True, settings=self.settings)
+
+    def obs_scale(self) -> np.ndarray | None:
+        """Per observation entry, the factor ``normalize_obs`` multiplies it by (:data:`OBS_NORMALIZED`);
+        None when it is off."""
+        if not getattr(self.settings, "normalize_obs", False):
+            return None
+        from .schema import ENERGY_OBS_SCALE_J
+
+        p = self.participant
+        f = np.ones(self.obs_dim)
+        f[0] = 1.0 / self.target_stride_m
+        f[1] = 1.0 / self.target_cadence_hz
+        f[2] = f[11] = 1.0 / p.v_ref_mps
+        f[6] = ENERGY_OBS_SCALE_J / (p.mass_kg * G_MPS2 * p.l0_m)
+        f[10] = 1.0 / p.l0_m
+        return f
 
     def with_participant(self, participant: str | Participant) -> "RunnerConfig":
         """The same settings for another participant; the defaults the settings leave to the

@@ -375,6 +375,11 @@ class SlipRunV1Env(SlipRunEnv):
     | 17 | e_ref_in_effect | -1 | 1 | (E_ref - E*) / h of the step just run |
     | 18 | stride_error_coarse | -10 | 10 | (stride - stride*) / 0.1 m |
 
+    With ``normalize_obs=True`` six entries are in the runner's own units, so that one policy sees
+    runners of every speed and size alike (``slip_env.env.settings.OBS_NORMALIZED``): stride /
+    target stride (0), cadence / target cadence (1), speed / v_ref (2), (E - E_ref) / (m g L0) (6),
+    apex height / L0 (10) and apex vx / v_ref (11), each kept in its box. The rest is unchanged.
+
     With the fourth tactic or ``w_amplitude > 0``, three more (22 entries):
 
     | index | name | low | high | meaning |
@@ -423,6 +428,8 @@ class SlipRunV1Env(SlipRunEnv):
     | e_ref_half_span_j | 40.0 | half span h of the energy action around E* (J) |
     | control_filter | 0.25 | share of the gap to the action's controls closed per step, (0, 1] |
     | action_increment | None | None, or s in (0, 1]: the action is the step's change, s a |
+    | population | "paper" | with ``participant="population"``: which population, "paper" or "adult" (docs/MODEL.md) |
+    | normalize_obs | False | the observation entries that carry a runner's scale in its own units (below) |
     | duration_s | 60.0 | run length (s), (0, 3600] |
     | target_stride_m | None | stride target (m); None = Table 5 experimental mean |
     | target_cadence_hz | None | cadence target (steps/s); None = Table 5 experimental mean |
@@ -452,7 +459,8 @@ class SlipRunV1Env(SlipRunEnv):
         saturates at 10 cm).
       The model, the step, the weights' map, v0's 14 observation entries and the episode ends
       are unchanged. Added later without a new version (off by default, every output unchanged):
-      ``participant="population"``, ``action_increment``, and the fourth tactic
+      ``participant="population"`` (and its ``population``), ``action_increment``, ``normalize_obs``,
+      and the fourth tactic
       (``options.potential_tactic``, a fifth action entry w_p and three observation entries) with
       the amplitude reward (``w_amplitude``, ``scale_amplitude_m``, ``target_amplitude_m``).
     * v0: initial version (kept unchanged, for reproducibility).
