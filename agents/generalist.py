@@ -238,6 +238,8 @@ class GeneralistPolicy:
         kw = self.record.get("env_kwargs") if isinstance(self.record, dict) else None
         self.env_kwargs: dict[str, Any] = {k: v for k, v in dict(kw or {}).items() if k not in RUNNER_KWARGS}
         """The env settings it was trained with (e.g. ``action_increment``), to run it with."""
+        self.population: str = str(dict(kw or {}).get("population", "paper"))
+        """The population it was trained on (``"paper"`` unless its policy.json says otherwise)."""
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """VecNormalize's observation transform with the saved statistics."""

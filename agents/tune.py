@@ -36,7 +36,7 @@ from typing import Any, Sequence
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, participant_setting, setting
 from slip_env.cli.common import Parser, check_output, run
 from slip_env.model.participants import get_participant
-from slip_env.population import outside_support
+from slip_env.population import outside_support, population_support
 
 LABEL = "tune: "
 
@@ -69,7 +69,7 @@ def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed:
     pol = policy if policy is not None else GeneralistPolicy()
     p = get_participant(participant)
     target = p.targets()
-    outside = [o.as_dict() for o in outside_support(p)]
+    outside = [o.as_dict() for o in outside_support(p, population_support(getattr(pol, "population", "paper")))]
     t0 = time.perf_counter()
     ev = run_generalist(pol, [p], seed=seed, init_noise=init_noise)[0]
     wall = time.perf_counter() - t0
@@ -91,10 +91,10 @@ def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed:
     }
 
 
-def out_of_distribution_line(p: Any) -> str | None:
+def out_of_distribution_line(p: Any, population: str = "paper") -> str | None:
     """The one line said before the run when runner ``p`` lies outside the trained population (None
     inside it): each parameter outside, its value, by how much and the trained range."""
-    outside = outside_support(p)
+    outside = outside_support(p, population_support(population))
     if not outside:
         return None
     return "out of distribution: " + "; ".join(o.describe() for o in outside)
@@ -132,7 +132,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .generalist import GeneralistPolicy
 
         pol = GeneralistPolicy(a.policy)
-        line = out_of_distribution_line(p)
+        line = out_of_distribution_line(p, pol.population)
         if line is not None:
             print(line, flush=True)
         r = tune(p, pol, init_noise=a.init_noise, seed=a.seed)

@@ -138,11 +138,15 @@ SUPPORT_FIELDS = ("mass_kg", "l0_m", "k_n_per_m", "c_ns_per_m", "k_k_base", "k_t
 and the speed, which every base participant runs at (section 4.1: 2.22 m/s, not drawn)."""
 
 
-def population_support() -> dict[str, tuple[float, float]]:
+def population_support(population: str = "paper") -> dict[str, tuple[float, float]]:
     """The range of each parameter of :data:`SUPPORT_FIELDS` that the population can draw: the union
     over the base participants of ``value x [low, high]`` (scaled) or ``value + [low, high]``
     (shifted), and the base participants' own values for the fields that are not drawn. A runner
-    outside these ranges was never seen in training (:func:`outside_support`)."""
+    outside these ranges was never seen in training (:func:`outside_support`). For ``"adult"``: the
+    ranges its draws can take (:func:`adult_support`)."""
+    check_choice("population", population, POPULATIONS)
+    if population == "adult":
+        return adult_support()
     out: dict[str, tuple[float, float]] = {}
     for name in SUPPORT_FIELDS:
         los, his = [], []
@@ -390,6 +394,22 @@ def adult_candidate(rng: np.random.Generator, name: str = "adult") -> AdultCandi
                        amplitude_mm=s["amplitude_m"] * 1e3, amplitude_sd_mm=0.0)
     q = dataclasses.replace(q, experiment=target, table4_e_ref_j=e_ref)
     return AdultCandidate(q, stride, cadence, "reached", e_ref, n_g)
+
+
+def adult_support() -> dict[str, tuple[float, float]]:
+    """The ranges the adult population's runners can take: mass, L0, stiffness and damping from
+    :data:`ADULT_RANGES` (k from the extremes of m / L0 and k L0 / (m g)), the base gains from
+    :data:`ADULT_GAIN_GRID`, and v_ref. The start (theta0, vx0, y0) follows from the runner's
+    gait, so it is not bounded here."""
+    r = {k: (lo, hi) for k, (lo, hi, _) in ADULT_RANGES.items()}
+    (h0, h1), (b0, b1), (q0, q1), (s0, s1) = r["height_m"], r["bmi_kg_per_m2"], r["l0_per_height"], r["k_dimensionless"]
+    m0, m1 = b0 * h0 * h0, b1 * h1 * h1
+    # k = s m g / L0 = s g BMI h / r
+    k0, k1 = s0 * G_MPS2 * b0 * h0 / q1, s1 * G_MPS2 * b1 * h1 / q0
+    (kk, kth, kf) = ADULT_GAIN_GRID
+    return {"mass_kg": (m0, m1), "l0_m": (h0 * q0, h1 * q1), "k_n_per_m": (k0, k1), "c_ns_per_m": r["c_ns_per_m"],
+            "k_k_base": (kk[0], kk[1]), "k_theta_base": (kth[0], kth[1]), "k_f_base": (kf[0], kf[1]),
+            "v_ref_mps": r["v_ref_mps"]}
 
 
 ADULT_TRAIN_BANK = 1024

@@ -247,3 +247,20 @@ def test_normalize_obs_rescales_the_runner_scaled_entries():
     for i, v in expect.items():
         assert norm[i] == pytest.approx(v, rel=1e-6), OBS_NORMALIZED[i]
     assert raw[0] > 0.3 and abs(norm[0] - 1.0) < 0.5  # a stride in metres, then about 1 target stride
+
+
+def test_adult_support_holds_its_runners_and_names_the_rest():
+    from slip_env.population import outside_support, population_support
+
+    sup = population_support("adult")
+    assert population_support() == population_support("paper") != sup
+    for i in range(3):
+        assert outside_support(draw_runner("test", i, population="adult").participant, sup) == []
+    p = draw_runner("test", 0, population="adult").participant
+    out = outside_support(p.replace(v_ref=5.5, m=40.0), sup)
+    assert [o.parameter for o in out] == ["mass_kg", "v_ref_mps"]
+    assert out[1].beyond == pytest.approx(0.5)
+    # a paper-population runner at 2.22 m/s lies outside the paper support only if changed
+    assert [o.parameter for o in outside_support(p)] != []  # (an adult runner is not a P1-P4 one)
+    with pytest.raises(ValueError, match="population"):
+        population_support("adults")
