@@ -32,7 +32,7 @@ from slip_env.files import write_together
 ENTRY = "SlipRun-v1-population"
 """The hyperparameter entry of the generalist in ``agents/hyperparams/ppo.yml``."""
 
-ENTRIES = {"paper": ENTRY, "adult": "SlipRun-v1-adult"}
+ENTRIES = {"paper": ENTRY, "adult": "SlipRun-v1-adult", "mixed": "SlipRun-v1-mixed"}
 """The hyperparameter entry of each population's generalist (``train.py --population
 --population-name NAME``)."""
 
@@ -48,6 +48,11 @@ SHIPPED_DIR = Path(__file__).resolve().parent / "models" / "generalist"
 RUNNER_KWARGS = ("participant", "init_noise", "population")
 """Training env settings that say which runners to draw, not how to run one: left out when the
 policy runs a given runner."""
+
+ADULT_DIR = Path(__file__).resolve().parent / "models" / "generalist_adult"
+"""The generalist trained on the adult population (``python train.py --population
+--population-name adult``; docs/TUNING.md): not the default, since it is worse than the shipped
+one on the paper's population; ``python -m agents.tune --policy`` this directory to use it."""
 
 HIDDEN_PREFIX = "mlp_extractor.policy_net."
 """SB3 ``MlpPolicy``'s actor layers (``<prefix><i>``, tanh after each); then ``action_net``."""
@@ -108,11 +113,16 @@ def summarize(evals: Sequence[Any]) -> SetResult:
 
 def validation_runners(population: str = "paper") -> list[Any]:
     """The runners of :data:`VALIDATION` (training split); for ``"adult"`` the 32 training runners
-    after the bank the env draws from (``ADULT_TRAIN_BANK ..``), so never trained on."""
+    after the bank the env draws from (``ADULT_TRAIN_BANK ..``), so never trained on; for
+    ``"mixed"`` the first half of each."""
     from slip_env.population import ADULT_TRAIN_BANK, train_runners
 
     if population == "paper":
         return train_runners(VALIDATION["n"], start=VALIDATION["start"])
+    if population == "mixed":  # half of each: the paper's first 16, the adult's first 16
+        half = VALIDATION["n"] // 2
+        return (train_runners(half, start=VALIDATION["start"])
+                + train_runners(VALIDATION["n"] - half, start=ADULT_TRAIN_BANK, population="adult"))
     return train_runners(VALIDATION["n"], start=ADULT_TRAIN_BANK, population=population)
 
 
@@ -307,5 +317,5 @@ def run_generalist(policy: "GeneralistPolicy", participants: Sequence[Any], *, s
                             **policy.env_kwargs)
 
 
-__all__ = ["ENTRY", "ENTRIES", "RUNNER_KWARGS", "runnable_starts", "run_generalist", "VALIDATION", "SHIPPED_DIR", "SetResult", "GeneralistPolicy", "met_in_run", "summarize",
+__all__ = ["ADULT_DIR", "ENTRY", "ENTRIES", "RUNNER_KWARGS", "runnable_starts", "run_generalist", "VALIDATION", "SHIPPED_DIR", "SetResult", "GeneralistPolicy", "met_in_run", "summarize",
            "validation_row", "generalist_phase", "train_generalist", "export_policy"]

@@ -48,7 +48,8 @@ class Args:
     seed: int = setting(0, "seed of PPO and its envs", low=0)
     population_name: str = setting("paper", "which runner population to train on: paper (P1-P4 scaled, 2.22 m/s; "
                                             "the shipped policy's) or adult (adult runners over 2-5 m/s, "
-                                            "docs/MODEL.md)", choices=("paper", "adult"))
+                                            "docs/MODEL.md) or mixed (each runner from either)",
+                                   choices=("paper", "adult", "mixed"))
     timesteps: int | None = setting(None, "PPO budget in simulated running steps, evaluations included (none: "
                                           "the entry's n_timesteps, 3,000,000)", low=1)
     eval_freq: int = setting(100_000, "validation (and checkpoint) every this many simulated steps; 0 = only at "

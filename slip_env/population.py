@@ -144,9 +144,12 @@ def population_support(population: str = "paper") -> dict[str, tuple[float, floa
     (shifted), and the base participants' own values for the fields that are not drawn. A runner
     outside these ranges was never seen in training (:func:`outside_support`). For ``"adult"``: the
     ranges its draws can take (:func:`adult_support`)."""
-    check_choice("population", population, POPULATIONS)
+    check_choice("population", population, POPULATIONS + ("mixed",))
     if population == "adult":
         return adult_support()
+    if population == "mixed":  # (an env's mixture of both, MIXED_ADULT_SHARE: the union of the two)
+        a, b = population_support("paper"), adult_support()
+        return {k: (min(a[k][0], b[k][0]), max(a[k][1], b[k][1])) if k in b else a[k] for k in a}
     out: dict[str, tuple[float, float]] = {}
     for name in SUPPORT_FIELDS:
         los, his = [], []
@@ -412,6 +415,10 @@ def adult_support() -> dict[str, tuple[float, float]]:
             "v_ref_mps": r["v_ref_mps"]}
 
 
+MIXED_ADULT_SHARE = 0.5
+"""An env with ``population="mixed"`` draws each new runner from the adult bank with this
+probability, else from the ``"paper"`` population (one policy for both)."""
+
 ADULT_TRAIN_BANK = 1024
 """An env with ``participant="population"`` and ``population="adult"`` draws training runners
 ``0 .. ADULT_TRAIN_BANK - 1`` (each drawn once per process and kept: a draw costs about 0.1-0.5 s,
@@ -472,7 +479,7 @@ def train_runners(n: int, start: int = 0, population: str = "paper") -> list[Par
     return [draw_runner("train", i, population).participant for i in range(start, start + n)]
 
 
-__all__ = ["POPULATIONS", "ADULT_TRAIN_BANK", "ADULT_RANGES", "ADULT_CADENCE_HZ", "ADULT_GAIN_GRID", "AdultCandidate", "adult_base_gains",
+__all__ = ["POPULATIONS", "ADULT_TRAIN_BANK", "MIXED_ADULT_SHARE", "ADULT_RANGES", "ADULT_CADENCE_HZ", "ADULT_GAIN_GRID", "AdultCandidate", "adult_base_gains",
            "adult_candidate", "POPULATION_SEED", "SPLITS", "TRAIN_SIZE", "TEST_SIZE", "PARAMETER_RANGES", "TARGET_OFFSET_J",
            "SUPPORT_FIELDS", "DrawnRunner", "OutsideSupport", "draw_runner", "initial_corners", "outside_support",
            "population_support", "test_runners", "train_runners"]

@@ -175,3 +175,14 @@ def test_population_name_flag_and_its_record():
     with pytest.raises(CLIError, match="population-name"):
         parse_args(["--population-name", "kids"])
     assert "population" not in GeneralistPolicy().env_kwargs
+
+
+def test_adult_policy_ships_beside_the_default():
+    from agents.generalist import ADULT_DIR, SHIPPED_DIR, GeneralistPolicy
+
+    a, d = GeneralistPolicy(ADULT_DIR), GeneralistPolicy()
+    assert a.population == "adult" and d.population == "paper"
+    assert a.env_kwargs == {"normalize_obs": True, "action_increment": 0.1}
+    assert d.env_kwargs == {"action_increment": 0.1}
+    assert sum(f.stat().st_size for f in ADULT_DIR.iterdir()) < 2_000_000
+    assert SHIPPED_DIR != ADULT_DIR and a.obs_mean.shape == d.obs_mean.shape == (19,)

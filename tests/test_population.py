@@ -264,3 +264,17 @@ def test_adult_support_holds_its_runners_and_names_the_rest():
     assert [o.parameter for o in outside_support(p)] != []  # (an adult runner is not a P1-P4 one)
     with pytest.raises(ValueError, match="population"):
         population_support("adults")
+
+
+def test_mixed_population_draws_both_and_leaves_paper_draws_alone():
+    env = gym.make("SlipRun-v1", participant="population", population="mixed", init_noise=1.0)
+    names = []
+    for seed in range(8):
+        env.reset(seed=seed)
+        names.append(env.unwrapped.participant.name)
+    assert any(n.startswith("adult-train-") for n in names) and any(n.startswith("pop-train-") for n in names)
+    paper = gym.make("SlipRun-v1", participant="population", init_noise=1.0)
+    named = gym.make("SlipRun-v1", participant="population", population="paper", init_noise=1.0)
+    for seed in (0, 1):
+        a, b = paper.reset(seed=seed)[0], named.reset(seed=seed)[0]
+        assert paper.unwrapped.participant == named.unwrapped.participant and np.array_equal(a, b)

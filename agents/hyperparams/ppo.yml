@@ -120,3 +120,29 @@ SlipRun-v1-adult:
     normalize_obs: true
     init_noise: 1.0
     action_increment: 0.1
+
+SlipRun-v1-mixed:
+  # One generalist for both populations (python train.py --population --population-name mixed):
+  # SlipRun-v1-adult's settings, each new runner drawn from the adult bank or from the paper's
+  # population with equal probability (slip_env.population.MIXED_ADULT_SHARE).
+  n_envs: 16
+  n_timesteps: !!float 3e6
+  policy: MlpPolicy
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: lin_3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[64, 64])"
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  env_kwargs:
+    participant: population
+    population: mixed
+    normalize_obs: true
+    init_noise: 1.0
+    action_increment: 0.1

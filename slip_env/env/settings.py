@@ -120,8 +120,9 @@ class EnvSettingsV1(EnvSettings):
     action_increment: float | None = None
     target_amplitude_m: float | None = None
     population: str = "paper"
-    """Which population ``participant="population"`` draws from (:data:`slip_env.population.POPULATIONS`);
-    only with that participant."""
+    """Which population ``participant="population"`` draws from (:data:`slip_env.population.POPULATIONS`,
+    or ``"mixed"``: each runner from either, :data:`slip_env.population.MIXED_ADULT_SHARE`); only
+    with that participant."""
     normalize_obs: bool = False
     """Express the observation's entries that carry a runner's scale in the runner's own units
     (:data:`OBS_NORMALIZED`); off leaves the observation as it was."""
@@ -205,7 +206,7 @@ class RunnerConfig:
         if version == 1:
             from ..population import POPULATIONS
 
-            check_choice("population", pop, POPULATIONS)
+            check_choice("population", pop, POPULATIONS + ("mixed",))
             check_bool("normalize_obs", settings.normalize_obs)  # type: ignore[attr-defined]
             if pop != "paper" and not (isinstance(participant, str) and participant == POPULATION):
                 raise ValueError(f"population={pop!r} is used only with participant='population'")
@@ -216,7 +217,7 @@ class RunnerConfig:
                                      f"has its own target and E*), got {shown(getattr(settings, name))}")
             from ..population import draw_runner
 
-            first = draw_runner("train", 0, pop).participant
+            first = draw_runner("train", 0, "paper" if pop == "mixed" else pop).participant
             cfg = cls.build(first, dataclasses.replace(settings, population="paper") if pop != "paper" else settings,
                             reward, version)
             return dataclasses.replace(cfg, population=True, settings=settings)
@@ -267,14 +268,19 @@ class RunnerConfig:
         """A population config's next runner: training runner ``rng.integers(TRAIN_SIZE)`` of
         :func:`slip_env.population.draw_runner` with this config's settings (still a population
         config)."""
-        from ..population import ADULT_TRAIN_BANK, TRAIN_SIZE, draw_runner
+        from ..population import ADULT_TRAIN_BANK, MIXED_ADULT_SHARE, TRAIN_SIZE, draw_runner
 
         pop = getattr(self.settings, "population", "paper")
-        if pop == "paper":
+        if pop == "mixed":  # (the paper branch below keeps a "paper" env's draws as they were)
+            pop = "adult" if rng.random() < MIXED_ADULT_SHARE else "paper"
+        if pop == "paper" and self.settings.population == "paper":  # type: ignore[attr-defined]
             runner = draw_runner("train", int(rng.integers(TRAIN_SIZE))).participant
             return dataclasses.replace(RunnerConfig.build(runner, self.settings, self.reward, self.version),
                                        population=True)
-        runner = draw_runner("train", int(rng.integers(ADULT_TRAIN_BANK)), pop).participant
+        if pop == "paper":
+            runner = draw_runner("train", int(rng.integers(TRAIN_SIZE))).participant
+        else:
+            runner = draw_runner("train", int(rng.integers(ADULT_TRAIN_BANK)), pop).participant
         cfg = RunnerConfig.build(runner, dataclasses.replace(self.settings, population="paper"), self.reward,
                                  self.version)
         return dataclasses.replace(cfg, population=True, settings=self.settings)
