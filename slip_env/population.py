@@ -44,6 +44,13 @@ Feasible targets
     of 81 (docs/MODEL.md, "The runner population"; benchmarks/bench_generalist.py), before any
     tactic acts. A fall there is the model's, not the policy's.
 
+The adult population
+    ``population="adult"`` (:data:`POPULATIONS`; every function here takes it, ``"paper"`` above
+    is the default and unchanged): adult runners over 2-5 m/s, each with a human-like target
+    stride and cadence at its speed, base gains from a coarse base-gain search
+    (:data:`ADULT_GAIN_GRID`), a start on its target gait, and accepted only if a run of the model
+    reaches the target (:func:`adult_candidate`; docs/MODEL.md, "The adult population").
+
 Splits
     ``train``: any index in [0, 2^31); an env with ``participant="population"`` draws a new index
     at every reset. ``test``: the held-out runners, indices [0, :data:`TEST_SIZE`). The two splits
