@@ -278,3 +278,18 @@ def test_mixed_population_draws_both_and_leaves_paper_draws_alone():
     for seed in (0, 1):
         a, b = paper.reset(seed=seed)[0], named.reset(seed=seed)[0]
         assert paper.unwrapped.participant == named.unwrapped.participant and np.array_equal(a, b)
+
+
+def test_bench_adult_population_counts_every_candidate(capsys):
+    from benchmarks.bench_adult_population import main
+
+    assert main(["--n", "6"]) == 0
+    out = capsys.readouterr().out
+    rows = [line.split() for line in out.splitlines() if line.startswith("all")]
+    assert len(rows) == 2  # speed and mass tables
+    for r in rows:
+        n, reached, no_flight, no_gains, not_reached = map(int, r[1:6])
+        assert n == 6 and reached + no_flight + no_gains + not_reached == 6
+    with pytest.raises(SystemExit):
+        main(["--n", "0"])
+    assert "--n must be in [1, 10000]" in capsys.readouterr().err
