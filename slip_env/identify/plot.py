@@ -13,6 +13,11 @@ from .pipeline import Identification
 MARGIN_S = 0.15
 """Time drawn before the first and after the last stance shown (s)."""
 
+MARGINS = dict(left=0.07, right=0.985, bottom=0.06, top=0.965, hspace=0.42, wspace=0.18)
+"""Fixed subplot margins (figure fractions) of the 11 x 8.5 in figure. Fixed rather than
+``layout="tight"``, whose extra layout pass (every text measured once more) cost about a third of
+the rendering time; the labels are fixed, so the margins need no measuring."""
+
 
 def figure_identification(ident: Identification, n_stances: int = 3) -> Figure:
     """Stance detection (raw and filtered resultant GRF, threshold, detected stance and model
@@ -26,8 +31,9 @@ def figure_identification(ident: Identification, n_stances: int = 3) -> Figure:
     shown = d.stances[1:1 + n_stances]
     i0 = max(shown[0].a - int(MARGIN_S * ident.rate_hz), 0)
     i1 = min(shown[-1].b + int(MARGIN_S * ident.rate_hz), t.size)
-    fig = Figure(figsize=(11, 8.5), layout="tight")
+    fig = Figure(figsize=(11, 8.5))
     FigureCanvasAgg(fig)
+    fig.subplots_adjust(**MARGINS)
     grid = fig.add_gridspec(3, 2, height_ratios=(1, 1, 1.1))
     ax0 = fig.add_subplot(grid[0, :])
     ax1 = fig.add_subplot(grid[1, :], sharex=ax0)
@@ -76,7 +82,7 @@ def _residual_by_phase(ax, ident: Identification) -> None:
     ax.set_xlabel("stance phase (0 = touchdown, 1 = take-off at the 50 N threshold)")
     ax.set_ylabel("residual (N)")
     ax.set_title(f"residual by stance phase (all {int(fit.seg.max()) + 1} stances)", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(loc="lower right", fontsize=7)  # (a fixed place: "best" searches all the points)
 
 
 def _force_length(ax, ident: Identification) -> None:
@@ -93,7 +99,7 @@ def _force_length(ax, ident: Identification) -> None:
     ax.set_ylabel("leg force (N)")
     bounds = ", ".join(ident.active_bounds) if ident.active_bounds else "none"
     ax.set_title(f"force-length loop; active bounds: {bounds}", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(loc="upper right", fontsize=7)  # (a fixed place: the loop runs from upper left to lower right)
 
 
 def plot_identification(ident: Identification, path: str | Path, n_stances: int = 3) -> None:

@@ -140,15 +140,20 @@ def _split(header: str, sep: str) -> list[str]:
     return [c.strip() for c in (re.split(sep, header.strip()) if sep == r"\s+" else header.split(sep))]
 
 
+EMPTY_CELLS = ("", "nan", "NaN", "NA")
+"""Cells read as a missing value (NaN: a marker not seen). Fukuchi 2017's markers files write ``NaN``;
+the fast path of :func:`_read_numeric` takes them too, so such a file is parsed once, not twice."""
+
+
 def _read_numeric(p: Path, label: str, skiprows: int, sep: str, names: Sequence[str]) -> np.ndarray:
     """The numeric table after ``skiprows`` lines, as float64 (n, len(names)); a cell that is not a
     number is an error naming its row and column (an empty cell is NaN: a marker not seen)."""
     import pandas as pd
 
     engine = "c" if sep != r"\s+" else "python"
-    try:  # fast path: every cell a number or empty
+    try:  # fast path: every cell a number or one of EMPTY_CELLS (the slow path's empties, unstripped)
         fast = pd.read_csv(p, sep=sep, skiprows=skiprows, header=None, names=list(names), engine=engine,
-                           dtype=np.float64, skip_blank_lines=True, index_col=False, na_values=[""],
+                           dtype=np.float64, skip_blank_lines=True, index_col=False, na_values=list(EMPTY_CELLS),
                            keep_default_na=False)
         v = fast.to_numpy(dtype=np.float64)
         if len(fast) >= 3 and not np.any(np.isinf(v)):
@@ -167,7 +172,7 @@ def _read_numeric(p: Path, label: str, skiprows: int, sep: str, names: Sequence[
     out = np.empty((len(df), len(names)))
     for j, c in enumerate(names):
         s = df[c].astype(str).str.strip()
-        empty = s.isin(["", "nan", "NaN", "NA"])
+        empty = s.isin(EMPTY_CELLS)
         v = pd.to_numeric(s.where(~empty, "nan"), errors="coerce").to_numpy(dtype=np.float64)
         bad = np.flatnonzero(np.isnan(v) & ~empty.to_numpy())
         if bad.size:
