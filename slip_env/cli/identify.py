@@ -21,6 +21,7 @@ from ..files import write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
 from ..identify.cog import COG_METHODS, PELVIS_MARKERS
 from ..identify.config import FIT_METHODS, fit_config
+from ..identify.simfit import MAX_EVALS_DEFAULT, MAX_EVALS_RANGE, REFINE_METHODS
 from ..model.participants import V_REF_MPS, save_participant
 from .args import add_flags, check_settings, flag_of, from_flags, setting
 from .common import Parser, check_output, exit_status, run
@@ -61,6 +62,14 @@ class IdentifyArgs:
                                   "reported); lstsq = unconstrained, a non-physical fit is refused; eq11 = the "
                                   "literal Eq. 11 (no push term, unfiltered model, 50 N contact)",
                        choices=tuple(FIT_METHODS))
+    refine: str = setting("none", "refine the fit by simulation: none = the --fit result as it is; simulate = "
+                                  "from it, k, c, L0, f_push and theta0 whose simulated run (tactics off, from the "
+                                  "measured apex) reproduces the measured stride, cadence, amplitude, speed and "
+                                  "stance GRF curve (bounded least squares; slip_env.identify.simfit)",
+                          choices=REFINE_METHODS)
+    refine_evals: int | None = setting(None, f"simulations the refinement may run, finite differences included "
+                                             f"(none: {MAX_EVALS_DEFAULT}); only with --refine simulate",
+                                       low=MAX_EVALS_RANGE[0], high=MAX_EVALS_RANGE[1], metavar="N")
     bootstrap: int = setting(200, "bootstrap resamplings over stances for the 95 %% intervals (0: none)", low=0,
                              high=100_000, metavar="N")
     mass: float | None = setting(None, "runner mass (kg); none: mean vertical GRF over whole cycles / g",
@@ -106,21 +115,39 @@ def run_identify(args: IdentifyArgs) -> int:
             raise IdentificationError(f"{label}: directory {str(p.parent)!r} does not exist")
         check_output(label, p)
     name = check_name("--name" if args.name else "--name (default: the --out file's stem)", args.name or out.stem)
+    if args.refine_evals is not None and args.refine != "simulate":
+        raise IdentificationError("--refine-evals goes with --refine simulate")
     data, source, cog_info = read_input(args)
     v_ref = args.v_ref if args.v_ref is not None else (args.belt_speed if args.belt_speed else V_REF_MPS)
     config = fit_config(args.fit, bootstrap=args.bootstrap)
     ident = identify(data, mass_kg=args.mass, v_ref_mps=v_ref, belt_speed_mps=args.belt_speed, config=config)
+    refined, fitted = None, ident  # (the figure shows the least-squares fit's diagnostics)
+    if args.refine == "simulate":
+        from ..identify.simfit import apply, refine_by_simulation
+
+        refined = refine_by_simulation(ident, to_participant(ident, name=name, height_m=args.height),
+                                       args.refine_evals or MAX_EVALS_DEFAULT)
+        ident = apply(ident, refined)
     p = to_participant(ident, name=name, height_m=args.height)
     comment = toml_comment(ident, source) + ("\n" + cog_line(cog_info) if cog_info is not None else "")
+    if refined is not None:
+        comment += "\n" + "\n".join(refine_lines(refined))
     outputs: list = [(out, lambda tmp: save_participant(p, tmp, comment))]
     if args.plot:
         from ..identify.plot import figure_identification
 
-        fig = figure_identification(ident)
+        fig = figure_identification(fitted)
         outputs.append((args.plot, lambda tmp: fig.savefig(tmp, dpi=110)))
     write_together(outputs)
-    _report(ident, p, args, out, source, cog_info)
+    _report(ident, p, args, out, source, cog_info, refined)
     return 0
+
+
+def refine_lines(refined) -> list[str]:
+    """The refinement's lines (report and TOML header)."""
+    return refined.lines() + ["  (R^2, RMS and the bootstrap intervals above are the least-squares fit's; k, c, L0, "
+                              "f_push and theta0 are the refined ones)" if refined.accepted else
+                              "  (every value above is the least-squares fit's)"]
 
 
 def read_input(args: IdentifyArgs):
@@ -157,7 +184,7 @@ def cog_line(info) -> str:
             + (f"; {info.note.rstrip('; ')}" if info.note else ""))
 
 
-def _report(ident, p, args: IdentifyArgs, out: Path, source: str, cog_info) -> None:
+def _report(ident, p, args: IdentifyArgs, out: Path, source: str, cog_info, refined=None) -> None:
     from ..identify.pipeline import fit_diagnostics_lines
 
     e = ident.experiment
@@ -168,6 +195,8 @@ def _report(ident, p, args: IdentifyArgs, out: Path, source: str, cog_info) -> N
     print(f"  k = {ident.k_n_per_m:.6g} N/m, c = {ident.c_ns_per_m:.6g} N s/m, L0 = {ident.l0_m:.6g} m, "
           f"f_push = {ident.f_push_n:.5g} N; R^2 = {ident.r2:.6f}, RMS = {ident.rms_n:.3f} N")
     for line in fit_diagnostics_lines(ident)[:2]:
+        print(f"  {line}")
+    for line in refine_lines(refined) if refined is not None else ():
         print(f"  {line}")
     print(f"  apex: theta0 = {ident.theta0_deg:.4f} deg, vx0 = {ident.vx0_mps:.4f} m/s, y0 = {ident.y0_m:.4f} m; "
           f"E_ref = {ident.flight_energy_j:.2f} J")
