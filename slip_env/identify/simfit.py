@@ -6,11 +6,15 @@ force sample by sample. This refinement starts there and chooses instead the par
 curve.
 
 The simulated run: :func:`slip_env.trajectory.sample_trajectory` (the public simulator, reference
-integrator, sampled densely) from the measured initial apex (y0, vx0) with the tactics off
-(weights 0, so k, theta and f_in keep their values step after step) for :data:`SIM_STEPS` steps.
-A gait of constant leg parameters that returns to its apex is exactly the rest point of the
-paper's tactics (Eq. 5-7: no speed error, the flight energy at E_ref, so no correction), so the
-refined parameters are the controller's steady state that reproduces the measurement.
+integrator, sampled densely) of one step, apex to apex, from the measured initial apex (y0, vx0)
+with the tactics off (weights 0: k, theta and f_in as given). A periodic gait is one whose step
+returns to its apex (the step's return map); for it the apex-to-apex distance and time are the
+stride and the step period. A periodic gait of constant leg parameters at v_ref and the measured
+flight energy is exactly the rest point of the paper's tactics (Eq. 5-7: no speed error, no energy
+error, so no correction), so the refined parameters are the controller's steady state that
+reproduces the measurement. One step, not several: the open-loop SLIP is unstable (on runner 8 a
+degree of theta0 moves the third step's stride by 280 mm), so errors compounded over steps make
+the cost too rugged to descend.
 
 Free parameters (each within :data:`BOUNDS`): k, c, L0, f_push (-> ``f_in0_n``) and the landing
 angle theta0 (the touchdown geometry of a real foot, which rolls from heel to toe, is the least
@@ -19,16 +23,13 @@ certain input of the point-foot model). The mass, the initial apex and E_ref sta
 Cost (``scipy.optimize.least_squares``, bounded, 'trf'): the sum of squares of residuals, each in
 units of a tolerance and with weight 1 (:data:`WEIGHTS`; no target preferred):
 
-* stride and cadence (mean of the simulated steps 2.. :data:`SIM_STEPS`, the first has no previous
-  touchdown), in the project's accuracy tolerances ``measure.STRIDE_TOL_M`` (2 mm) and
-  ``measure.CADENCE_TOL_HZ`` (0.01 steps/s);
-* amplitude (mean of the simulated steps) in ``measure.AMPLITUDE_TOL_M`` (2 mm);
-* speed (mean over the simulated steps 2.., touchdown to touchdown) against v_ref in
-  ``measure.SPEED_TOL_MPS`` (0.002 m/s, the speed objective): with the apex return below, this makes
-  the gait the tactics' rest point (no speed error, no energy error);
-* apex return (periodicity): each simulated apex height against y0 in ``AMPLITUDE_TOL_M`` and each
-  apex speed against vx0 in ``measure.SPEED_TOL_MPS`` (0.002 m/s), the residuals of the
-  :data:`SIM_STEPS` apexes divided by sqrt(SIM_STEPS) so that each counts as one target;
+* stride (apex-to-apex distance) and cadence (1 / apex-to-apex time), in the project's accuracy
+  tolerances ``measure.STRIDE_TOL_M`` (2 mm) and ``measure.CADENCE_TOL_HZ`` (0.01 steps/s);
+* amplitude (the step's, ``ModelOptions.amplitude``) in ``measure.AMPLITUDE_TOL_M`` (2 mm);
+* speed (stride x cadence) against v_ref in ``measure.SPEED_TOL_MPS`` (0.002 m/s, the speed
+  objective): with the apex return below, this makes the gait the tactics' rest point;
+* apex return (periodicity): the next apex height against y0 in ``AMPLITUDE_TOL_M`` and its speed
+  against vx0 in ``measure.SPEED_TOL_MPS``;
 * the stance GRF curve: the vertical GRF at :data:`GRF_POINTS` times from the 50 N touchdown over
   the mean measured stance, simulated (sampled at the trial's rate and low-passed like the data,
   the filter-matched model of the package docstring; the mean over the simulated stances) against
@@ -36,8 +37,7 @@ units of a tolerance and with weight 1 (:data:`WEIGHTS`; no target preferred):
   (what the leg model achieves on the leg force sample by sample), divided by sqrt(GRF_POINTS)
   so that the curve counts as one target: a residual of 1 is an RMS difference equal to that RMS.
 
-A simulated run that falls or takes fewer than :data:`SIM_STEPS` steps gets :data:`FAIL_RESIDUAL`
-in every residual. Bounded in time: at most ``max_evals`` simulations in all (finite-difference
+A simulated step that fails (no touchdown, a fall) gets :data:`FAIL_RESIDUAL` in every residual. Bounded in time: at most ``max_evals`` simulations in all (finite-difference
 Jacobians included); the best parameters seen are kept. The refined parameters are accepted only
 if their cost is below the start's (else the least-squares fit is kept, and that is reported).
 """
@@ -58,9 +58,8 @@ from .config import IdentificationError
 REFINE_METHODS = ("none", "simulate")
 """``identify --refine``: ``none`` (default: the least-squares fit as it is) or ``simulate``."""
 
-SIM_STEPS = 3
-"""Simulated steps per evaluation: step 1 has no previous touchdown, so 3 give two strides and
-cadences and three apex returns."""
+SIM_DURATION_S = 1e-3
+"""Duration asked of each simulation (s): a run ends at the first apex at or after it, so one step."""
 
 GRF_POINTS = 40
 """Points of the stance GRF curve compared (over the mean measured 50 N stance)."""
@@ -149,11 +148,11 @@ class SimFit:
         out = [f"refine simulate: {self.n_evals} simulations, {self.wall_s:.2f} s ({self.stop}); cost "
                f"{self.start_cost:.6g} -> {self.best_cost:.6g}"
                + ("" if self.accepted else " (not lower: the least-squares fit is kept)"),
-               f"  least-squares start (open-loop {SIM_STEPS} steps): {gait(self.start_gait)}",
+               f"  least-squares start (one open-loop step): {gait(self.start_gait)}",
                f"  refined: k = {b['k_n_per_m']:.6g} N/m, c = {b['c_ns_per_m']:.6g} N s/m, L0 = {b['l0_m']:.6g} m, "
                f"f_push = {b['f_push_n']:.5g} N, theta0 = {b['theta0_deg']:.4f} deg; active bounds: "
                f"{', '.join(self.active_bounds) if self.active_bounds else 'none'}",
-               f"  refined (open-loop {SIM_STEPS} steps): {gait(self.best_gait)}"]
+               f"  refined (one open-loop step): {gait(self.best_gait)}"]
         return out
 
 
@@ -188,13 +187,12 @@ class _Problem:
         self.tau = np.linspace(0.0, self.t_stance, GRF_POINTS)
         self.grf_meas = measured_grf_curve(ident, self.tau)
         self.grf_scale = float(ident.rms_n) if ident.rms_n > 0 else 1.0
-        self.duration = SIM_STEPS / e.cadence_hz
         self.bounds = bounds_for(ident.mass_kg)
         self.lo = np.array([self.bounds[k][0] for k in PARAMS])
         self.hi = np.array([self.bounds[k][1] for k in PARAMS])
         self.best_x: np.ndarray | None = None
         self.best_cost = math.inf
-        self.n_res = 4 + 2 * SIM_STEPS + GRF_POINTS
+        self.n_res = 6 + GRF_POINTS
         from scipy.signal import butter
 
         cfg = ident.config  # the data's filter (stances.lowpass), designed once
@@ -223,16 +221,17 @@ class _Problem:
             return fail, SimGait(f"invalid: {ex}", None, None, None, None)
         if not self.p.y0_m > l0 * math.cos(math.radians(th)):  # the leg cannot be placed
             return fail, SimGait("apex_below_touchdown", None, None, None, None)
-        tr = sample_trajectory(p, weights=(0.0, 0.0, 0.0), duration_s=self.duration, rate_hz=self.ident.rate_hz)
+        tr = sample_trajectory(p, weights=(0.0, 0.0, 0.0), duration_s=SIM_DURATION_S, rate_hz=self.ident.rate_hz)
         run = tr["run"]
-        if run.status != "ok" or run.n_complete < SIM_STEPS:
-            return fail, SimGait(run.status if run.status != "ok" else "too_few_steps", None, None, None, None)
-        stride = float(np.mean(run.column("stride_m")[1:SIM_STEPS]))
-        cad = float(np.mean(1.0 / run.column("period_s")[1:SIM_STEPS]))
-        amp = float(np.mean(run.column("amplitude_m")[:SIM_STEPS]))
-        speed = float(np.mean(run.column("speed_mps")[1:SIM_STEPS]))
-        y_ap = run.column("apex_height_m")[:SIM_STEPS]
-        vx_ap = run.column("apex_speed_mps")[:SIM_STEPS]
+        if run.status != "ok" or run.n_complete < 1:
+            return fail, SimGait(run.status if run.status != "ok" else "no_step", None, None, None, None)
+        t_ap = float(run.column("apex_time_s")[0])
+        stride = float(run.column("apex_x_m")[0])  # from the start apex at x = 0, t = 0
+        cad = 1.0 / t_ap
+        amp = float(run.column("amplitude_m")[0])
+        speed = stride * cad
+        y_ap = float(run.column("apex_height_m")[0])
+        vx_ap = float(run.column("apex_speed_mps")[0])
         cfg = self.ident.config
         t = tr["time_s"]
         fy = lowpass(tr["grf_y_n"])
@@ -240,7 +239,7 @@ class _Problem:
         on = fres >= cfg.stance_threshold_n
         starts = np.flatnonzero(on[1:] & ~on[:-1]) + 1
         curves = []
-        for i in starts[:SIM_STEPS]:
+        for i in starts[:1]:
             t_td = t[i - 1] + (cfg.stance_threshold_n - fres[i - 1]) / (fres[i] - fres[i - 1]) * (t[i] - t[i - 1])
             curves.append(np.interp(t_td + self.tau, t, fy))
         if not curves:
@@ -252,8 +251,8 @@ class _Problem:
              w["cadence"] * (cad - self.target[1]) / CADENCE_TOL_HZ,
              w["amplitude"] * (amp - self.target[2]) / AMPLITUDE_TOL_M,
              w["speed"] * (speed - self.p.v_ref_mps) / SPEED_TOL_MPS],
-            w["apex_height"] * (y_ap - self.p.y0_m) / AMPLITUDE_TOL_M / math.sqrt(SIM_STEPS),
-            w["apex_speed"] * (vx_ap - self.p.vx0_mps) / SPEED_TOL_MPS / math.sqrt(SIM_STEPS),
+            [w["apex_height"] * (y_ap - self.p.y0_m) / AMPLITUDE_TOL_M,
+             w["apex_speed"] * (vx_ap - self.p.vx0_mps) / SPEED_TOL_MPS],
             w["grf"] * dg / self.grf_scale / math.sqrt(GRF_POINTS),
         ])
         return r, SimGait("ok", stride, cad, amp * 1e3, float(np.sqrt(np.mean(dg * dg))))
