@@ -9,7 +9,7 @@ For each trial and COG method (pelvis, grf), with and without the refinement:
 
 1. ``python -m slip_env identify ... [--refine simulate]`` timed (start-up included);
 2. the same in-process: the parameters, and the open-loop simulated gait the refinement fits (the
-   tactics off, 3 steps from the measured apex) against the measured stride, cadence, amplitude;
+   tactics off, one step from the measured apex) against the measured stride, cadence, amplitude;
 3. 60 s with the default strategy (weights 1, E_ref = the measured flight energy) and the base
    gains ``identify`` writes (Table 3, nearest in mass);
 4. ``agents.base_gains.search`` at v_ref (the grid of benchmarks/real_runners.py) and 60 s with the
@@ -130,7 +130,7 @@ def main(argv=None) -> int:
                              f"{fit.n_evals}, {fit.wall_s:.1f} s, cost {fit.start_cost:.4g} -> {fit.best_cost:.4g}"
                              if refine == "simulate" else "-"))
                 print(" | ".join(rows[-1]), flush=True)
-    print("\n| trial | COG | refine | k N/m | c N s/m | L0 m | f_push N | theta0 deg | open-loop 3 steps: stride mm / "
+    print("\n| trial | COG | refine | k N/m | c N s/m | L0 m | f_push N | theta0 deg | one open-loop step: stride mm / "
           "cadence /s / amplitude mm | 60 s, Table 3 gains | 60 s, searched gains K_k/K_theta/K_f | CMA-ES from "
           "Table 4, searched gains | identify s | simulations, refine s, cost |")
     print("|" + "---|" * 14)

@@ -66,6 +66,10 @@ parameters, base gains of the paper's participant nearest in mass (Table 3, name
 ``base_gains_source``), ``table4_weights = (1, 1, 1)``, ``table4_e_ref_j`` = the measured mean flight
 energy (so the energy tactic holds the measured energy), ``f_in0_n`` = the identified f_push and
 ``[experiment]`` = the measured targets.
+
+Optional refinement by simulation (``identify --refine simulate``, :mod:`.simfit`): from that fit, the
+k, c, L0, f_push and theta0 whose simulated step reproduces the measured stride, cadence, amplitude
+and stance GRF curve.
 """
 
 from .config import CONTACT_RULES, DEFAULT_CONFIG, IdentificationError, IdentifyConfig
