@@ -16,7 +16,7 @@ reproduces the measurement. One step, not several: the open-loop SLIP is unstabl
 degree of theta0 moves the third step's stride by 280 mm), so errors compounded over steps make
 the cost too rugged to descend.
 
-Free parameters (each within :data:`BOUNDS`): k, c, L0, f_push (-> ``f_in0_n``) and the landing
+Free parameters (each within :func:`bounds_for`): k, c, L0, f_push (-> ``f_in0_n``) and the landing
 angle theta0 (the touchdown geometry of a real foot, which rolls from heel to toe, is the least
 certain input of the point-foot model). The mass, the initial apex and E_ref stay as measured.
 
@@ -32,13 +32,14 @@ units of a tolerance and with weight 1 (:data:`WEIGHTS`; no target preferred):
   against vx0 in ``measure.SPEED_TOL_MPS``;
 * the stance GRF curve: the vertical GRF at :data:`GRF_POINTS` times from the 50 N touchdown over
   the mean measured stance, simulated (sampled at the trial's rate and low-passed like the data,
-  the filter-matched model of the package docstring; the mean over the simulated stances) against
+  the filter-matched model of the package docstring) against
   the measured mean over all complete stances, in units of the least-squares fit's residual RMS
   (what the leg model achieves on the leg force sample by sample), divided by sqrt(GRF_POINTS)
   so that the curve counts as one target: a residual of 1 is an RMS difference equal to that RMS.
 
-A simulated step that fails (no touchdown, a fall) gets :data:`FAIL_RESIDUAL` in every residual. Bounded in time: at most ``max_evals`` simulations in all (finite-difference
-Jacobians included); the best parameters seen are kept. The refined parameters are accepted only
+A simulated step that fails (no touchdown, a fall) gets :data:`FAIL_RESIDUAL` in every residual.
+Bounded in time: at most ``max_evals`` simulations in all (finite-difference Jacobians included);
+the best parameters seen are kept. The refined parameters are accepted only
 if their cost is below the start's (else the least-squares fit is kept, and that is reported).
 """
 
@@ -65,7 +66,8 @@ GRF_POINTS = 40
 """Points of the stance GRF curve compared (over the mean measured 50 N stance)."""
 
 MAX_EVALS_DEFAULT = 300
-"""Default budget of simulations (``--refine-evals``); about 2-3 ms each, 1-2 s in all."""
+"""Default budget of simulations (``--refine-evals``). A simulation takes about 5-15 ms; on the real
+runners the search stopped after 86-134 (0.5-1.7 s; docs/MODEL.md, "Real runners")."""
 
 MAX_EVALS_RANGE = (10, 100_000)
 """Allowed ``--refine-evals``."""
@@ -174,8 +176,6 @@ class _Problem:
     """The residual function of the refinement and its bookkeeping."""
 
     def __init__(self, ident, participant, max_evals: int):
-        from ..identify.config import IdentifyConfig  # noqa: F401  (same package; the config is ident's)
-
         self.ident = ident
         self.p = participant
         self.max_evals = int(max_evals)
