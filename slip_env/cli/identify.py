@@ -63,9 +63,10 @@ class IdentifyArgs:
                                   "literal Eq. 11 (no push term, unfiltered model, 50 N contact)",
                        choices=tuple(FIT_METHODS))
     refine: str = setting("none", "refine the fit by simulation: none = the --fit result as it is; simulate = "
-                                  "from it, k, c, L0, f_push and theta0 whose simulated run (tactics off, from the "
-                                  "measured apex) reproduces the measured stride, cadence, amplitude, speed and "
-                                  "stance GRF curve (bounded least squares; slip_env.identify.simfit)",
+                                  "from it, k, c, L0, f_push and theta0 whose simulated step (apex to apex, "
+                                  "tactics off, from the measured apex) reproduces the measured stride, cadence, "
+                                  "amplitude, speed and stance GRF curve (bounded least squares; "
+                                  "slip_env.identify.simfit)",
                           choices=REFINE_METHODS)
     refine_evals: int | None = setting(None, f"simulations the refinement may run, finite differences included "
                                              f"(none: {MAX_EVALS_DEFAULT}); only with --refine simulate",
