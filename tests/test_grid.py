@@ -474,6 +474,9 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig, repo):
     sessions = _log_shards(root)
     first_done = {int(n[6:12]) for n in before}
     assert set(sessions[-1]) == set(range(spec.n_shards)) - first_done  # exactly the missing ones
+    # the checksum log folded into the manifest: the finished store's files, as an uninterrupted run's
+    assert not (root / "checksums.jsonl").exists()
+    assert list(_manifest(root)[CHECKSUM_KEY]) == [f"shard-{i:06d}.parquet" for i in range(spec.n_shards)]
     assert len(sessions[-1]) == len(set(sessions[-1]))
     df = G.load_grid(tmp_path, "P2", 0.25, 5.0, 40.0, 60.0, shard_runs=20)
     assert df is not None and df["run"].tolist() == list(range(spec.n_runs))

@@ -522,6 +522,7 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
         if reducer.n_runs != spec.n_runs:  # pragma: no cover (every shard is either done or computed)
             raise RuntimeError(f"{root}: {reducer.n_runs} runs summarized, expected {spec.n_runs}")
         wall_s = time.perf_counter() - t0
+        store.seal()  # the checksum log folded into the manifest: the finished store's files
         if not store.complete_path.exists() or n_new:
             atomic_write_json(store.complete_path, {
                 "n_runs": spec.n_runs, "n_shards": spec.n_shards,

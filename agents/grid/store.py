@@ -4,19 +4,24 @@ pandas-readable).
 A sweep of ``n_shards`` shards lives in one directory::
 
     <root>/manifest.json          what the sweep is, and the SHA-256 of every finished shard
+    <root>/checksums.jsonl        while it runs: one line per shard finished since (append-only)
     <root>/shard-000000.parquet   one table per finished shard
     <root>/.lock                  held (flock) by the process that writes the sweep
     <root>/complete.json          written after the last shard (totals; informational)
 
 Durability and integrity contract (what makes resume safe):
 
-* A shard and the manifest that lists its checksum (``"shard_sha256"``: file name -> SHA-256 of
-  the file's bytes) are written as one with :func:`slip_env.files.write_together`: both go to
-  hidden temporary names, are flushed and ``fsync``-ed, then renamed onto their final names with
-  :func:`os.replace` (atomic on POSIX; the shard first, then the manifest) and the directory is
-  ``fsync``-ed. A run killed mid-write leaves only temporary files, which are never read and are
-  removed on restart.
-* A shard is *finished* iff its file's SHA-256 equals the manifest's entry for it. Anything else
+* A shard is written to a hidden temporary name and ``fsync``-ed; its checksum (SHA-256 of the
+  file's bytes) is appended to ``checksums.jsonl`` and ``fsync``-ed (:mod:`agents.grid.checksum_log`:
+  constant bytes per shard, a torn last line ignored); then the shard is renamed onto its final
+  name with :func:`os.replace` (atomic on POSIX) and the directory ``fsync``-ed. A run killed
+  mid-write leaves only temporary files, which are never read and are removed on restart, or a
+  listed shard that is missing, which is reported and recomputed; never a shard without its
+  checksum. When the sweep finishes (:meth:`ShardStore.seal`)
+  the log is folded into the manifest's ``"shard_sha256"`` table (file name -> SHA-256, sorted) and
+  removed, so a finished store is one manifest as before.
+* A shard is *finished* iff its file's SHA-256 equals its checksum (the log's last line for it,
+  else the manifest's entry). Anything else
   (unreadable, truncated, byte-flipped, replaced by another valid table, listed but missing,
   present but not listed) is reported in one line (:class:`ShardWarning`) and is not finished:
   a resumed run recomputes it, and :meth:`ShardStore.read` (so ``load_grid`` and
@@ -57,6 +62,7 @@ from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import get_participant
 
 from . import spec as _spec
+from .checksum_log import NAME as CHECKSUM_LOG_NAME, ChecksumLog
 from .spec import GRID_COLUMNS, GridSpec, as_spec, participant_dir
 
 SHARD_RE = re.compile(r"^shard-(\d{6})\.parquet$")
@@ -120,6 +126,8 @@ class ShardStore:
         self.check_table = check_table
         self._lock_fh: Any = None
         self._upgraded: dict[int, str] | None = None  # checksums of an upgrade not written back
+        self.log = ChecksumLog(self.root / CHECKSUM_LOG_NAME)
+        self._appending = False  # the manifest is known to have a checksum table: write() only appends
 
     # ------------------------------------------------------------------ names
     @staticmethod
@@ -164,12 +172,14 @@ class ShardStore:
         for p in self.root.iterdir():
             if is_temp(p):  # left by a killed writer: never a finished shard
                 p.unlink(missing_ok=True)
+        self.log.repair()  # a line torn by a killed writer
 
     def release(self) -> None:
         if self._lock_fh is not None:
             fcntl.flock(self._lock_fh.fileno(), fcntl.LOCK_UN)
             self._lock_fh.close()
             self._lock_fh = None
+        self._appending = False
 
     @property
     def locked(self) -> bool:
@@ -200,29 +210,29 @@ class ShardStore:
 
     def create(self, manifest: Mapping[str, Any]) -> None:
         """Write a new sweep's manifest (``manifest`` plus an empty checksum table), atomically."""
+        self.log.remove()  # (a log without a manifest lists no shard of this sweep)
         atomic_write_json(self.manifest_path, {**manifest, CHECKSUM_KEY: {}})
 
-    def _write_manifest_with(self, manifest: dict[str, Any], sums: Mapping[int, str],
-                             shard: tuple[int, bytes] | None = None) -> None:
+    def _write_manifest_with(self, manifest: dict[str, Any], sums: Mapping[int, str]) -> None:
         m = {**manifest, CHECKSUM_KEY: {self.name(i): sums[i] for i in sorted(sums)}}
-        files: list[tuple[Path, bytes | str]] = [] if shard is None else [(self.path(shard[0]), shard[1])]
-        files.append((self.manifest_path, json.dumps(m, indent=2) + "\n"))
-        write_together(files)
+        write_together([(self.manifest_path, json.dumps(m, indent=2) + "\n")])
 
     def checksums(self) -> dict[int, str] | None:
-        """``{shard index: SHA-256}`` as the manifest lists them (an upgrade's if not written back;
-        empty without a manifest); None for a manifest without checksums not yet upgraded."""
+        """``{shard index: SHA-256}`` as the manifest lists them, updated by the checksum log (an
+        upgrade's if not written back; empty without a manifest); None for a manifest without
+        checksums not yet upgraded."""
         m = self.read_manifest()
         if m is None:
             return {}
         listed = m.get(CHECKSUM_KEY)
-        if listed is None:
-            return self._upgraded
-        out: dict[int, str] = {}
-        for name, digest in listed.items():
+        if listed is None and self._upgraded is None:
+            return None
+        out: dict[int, str] = dict(self._upgraded or {}) if listed is None else {}
+        for name, digest in (listed or {}).items():
             mm = SHARD_RE.match(name)
             if mm and int(mm.group(1)) < self.n_shards:
                 out[int(mm.group(1))] = str(digest)
+        out.update({i: d for i, d in self.log.read().items() if i < self.n_shards})
         return out
 
     # ------------------------------------------------------------------ shards
@@ -316,22 +326,48 @@ class ShardStore:
         return set(sums)
 
     def write(self, i: int, table: pa.Table | pd.DataFrame) -> Path:
-        """Store shard ``i`` and its checksum in the manifest, as one atomic write
-        (:func:`slip_env.files.write_together`). Needs the manifest (:meth:`create`)."""
+        """Store shard ``i`` atomically, then append its checksum to the log (the module docstring);
+        constant work per shard. Needs the manifest (:meth:`create`) and the writer lock."""
         if isinstance(table, pd.DataFrame):
             table = pa.Table.from_pandas(table, preserve_index=False)
         if table.num_rows != self.rows_of(i):
             raise ValueError(f"shard {i} has {table.num_rows} rows, expected {self.rows_of(i)}")
         data = encode_shard(table)
+        if not self._appending:
+            manifest = self.read_manifest()
+            if manifest is None:
+                raise ValueError(f"{self.root} has no manifest.json; create the store first")
+            if CHECKSUM_KEY not in manifest:  # a manifest without checksums: upgrade it first, or its
+                self.finished()               # shards would be unlisted
+                manifest = self.read_manifest() or {}
+                if CHECKSUM_KEY not in manifest:
+                    self._write_manifest_with(manifest, self._upgraded or {})
+                    self._upgraded = None
+            self._appending = self.locked
+        name, digest = self.name(i), shard_digest(data)
+
+        def put(tmp: Path) -> None:  # the bytes on disk under the temporary name, then the log line
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            self.log.append(name, digest)
+
+        write_together([(self.path(i), put)])  # renamed onto its final name after the log line
+        return self.path(i)
+
+    def seal(self) -> None:
+        """Fold the checksum log into the manifest (sorted by shard name) and remove the log: the
+        finished store's files, whatever the order the shards finished in. Atomic (the manifest is
+        replaced in one rename; a run killed before the log is removed folds the same lines again)."""
+        if not self.log.exists():
+            return
         manifest = self.read_manifest()
         if manifest is None:
             raise ValueError(f"{self.root} has no manifest.json; create the store first")
-        listed = self.checksums()
-        if listed is None:  # a manifest without checksums: upgrade it first, or its shards would be unlisted
-            self.finished()
-            manifest, listed = self.read_manifest() or {}, self.checksums() or {}
-        self._write_manifest_with(manifest, {**listed, i: shard_digest(data)}, shard=(i, data))
-        return self.path(i)
+        self._write_manifest_with(manifest, self.checksums() or {})
+        self.log.remove()
+        fsync_dir(self.root)
 
     def mark_incomplete(self) -> None:
         """Remove ``complete.json`` (a shard is about to be (re)computed): the directory no longer
