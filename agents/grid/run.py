@@ -35,8 +35,9 @@ from .select import BestMatch, GridReducer, GridSummary, reducer_columns
 from .spec import GridSpec, as_spec, code_fingerprint, combos, grid_columns, weight_columns
 from .store import ShardWarning, grid_store, load_grid
 
-BACKENDS = ("local", "ray")
-"""Where the shards run: local worker processes, or Ray tasks."""
+BACKENDS = ("local", "processes", "ray")
+"""Where the shards run: this process (one shard at a time over ``workers`` numba threads), local
+worker processes (one shard each, one thread), or Ray tasks."""
 
 RAY_OBJECT_STORE_BYTES = 100 * 1024**2
 """Object store of the local Ray started by ``backend="ray"`` without an address (a shard
@@ -72,8 +73,9 @@ class CodeMismatchError(ValueError):
     to the grid's signature)."""
 
 
-def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
-    """Simulate one shard on one core (``simulate_batch(..., threads=1)``); returns
+def run_shard(task: ShardTask, threads: int = 1) -> tuple[int, pa.Table, float]:
+    """Simulate one shard on ``threads`` numba threads (``simulate_batch(..., threads=threads)``:
+    the runs are independent, so the rows are the same bits for any thread count); returns
     ``(shard index, table, wall seconds)``. Raises :class:`CodeMismatchError` if this process's
     simulator sources are not the driver's (``task.code``), e.g. a cluster node with another
     version installed."""
@@ -85,7 +87,8 @@ def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
     wcols = weight_columns(task.options)
     run, weights, e_ref = combos(np.asarray(task.w_values), np.asarray(task.e_values), task.start, task.stop,
                                  len(wcols))
-    out = simulate_batch(task.participant, weights, e_ref, duration_s=task.duration_s, options=task.options, threads=1)
+    out = simulate_batch(task.participant, weights, e_ref, duration_s=task.duration_s, options=task.options,
+                         threads=threads)
     status = pd.Categorical(out["status_name"], categories=list(STATUS_NAMES))
     cols = {
         "run": run,
@@ -103,11 +106,11 @@ def run_shard(task: ShardTask) -> tuple[int, pa.Table, float]:
     return task.index, table, time.perf_counter() - t0
 
 
-def timed_shard(task: ShardTask) -> tuple[int, pa.Table, float, float]:
+def timed_shard(task: ShardTask, threads: int = 1) -> tuple[int, pa.Table, float, float]:
     """:func:`run_shard` plus the CPU seconds this process spent on it (``time.process_time``;
     with one numba thread, less than the wall time when the core was shared with other work)."""
     c0 = time.process_time()
-    i, table, wall = run_shard(task)
+    i, table, wall = run_shard(task, threads)
     return i, table, wall, time.process_time() - c0
 
 
@@ -155,6 +158,14 @@ keep every worker busy while the driver writes, and a bound on the results waiti
 
 
 def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
+    """``backend="local"``: every shard in this process, one after the other, each over ``workers``
+    numba threads (no process imports the stack a second time)."""
+    for t in tasks:
+        yield (*timed_shard(t, workers), None)
+
+
+def _iter_processes(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
+    """``backend="processes"``: a pool of ``workers`` processes, one shard and one thread each."""
     if workers == 1 or len(tasks) <= 1:
         for t in tasks:
             yield (*timed_shard(t), None)
@@ -500,7 +511,9 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
         n_new = 0
         try:
             if tasks:
-                it = _iter_local(tasks, n_workers) if backend == "local" else _iter_ray(tasks, n_workers, address)
+                it = (_iter_local(tasks, n_workers) if backend == "local" else
+                      _iter_processes(tasks, n_workers) if backend == "processes" else
+                      _iter_ray(tasks, n_workers, address))
                 with contextlib.closing(it), open(root / "log.jsonl", "a") as log:
                     for i, table, wall, cpu, node in it:
                         store.write(i, table)
