@@ -92,7 +92,7 @@ class Args:
     coarse_e_step: float = setting(1.0, f"E_ref step (J) of that coarse grid, [{DEFAULT_E_STEP_J:g}, "
                                         f"{DEFAULT_E_SPAN_J:g}] (the paper's step to its whole E_ref span)",
                                    low=DEFAULT_E_STEP_J, high=DEFAULT_E_SPAN_J)
-    grid_workers: int | None = setting(None, "worker processes of the coarse grid (none: all cores)", low=1)
+    grid_workers: int | None = setting(None, "workers (numba threads) of the coarse grid (none: all cores)", low=1)
     cmaes_evals: int = setting(1200, "CMA-ES budget in 60 s runs (at least one generation, 8)", low=8)
     cmaes_start: str = setting("middle", "CMA-ES start: middle (weights 1, E_min + 150 J, sigma0 0.3: no knowledge of "
                                          "the runner's strategy) or table4 (the participant's Table 4 weights and "

@@ -23,7 +23,7 @@ import threading
 import time
 from pathlib import Path
 
-from agents.grid import (DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, GridSpec, ShardStore, default_workers,
+from agents.grid import (BACKENDS, DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, GridSpec, ShardStore, default_workers,
                          run_grid)
 
 
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--e-step", type=float, default=DEFAULT_E_STEP_J)
     ap.add_argument("--e-span", type=float, default=DEFAULT_E_SPAN_J)
     ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--backend", choices=("local", "ray"), default="local")
+    ap.add_argument("--backend", choices=BACKENDS, default="local")
     ap.add_argument("--out", default=None, help="keep the grid here (default: a temp dir, deleted afterwards)")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--json", default=None, help="write the measurement to this JSON file")

@@ -8,7 +8,7 @@ machine (agents/grid/testing.py: real ``ray start`` nodes, 1 CPU each, loopback 
 Phases, each a fresh grid store and a real driver (``python -m agents.grid ...``, the local
 backend with 2 workers for the reference, ``--backend ray --address ...`` for the others):
 
-1. reference: the local backend (2 worker processes);
+1. reference: the local backend (2 workers: numba threads in one process);
 2. throughput: the head alone (1 CPU) and the head plus node1 (1 CPU each), ``--repeats`` times
    each, alternated (1, 2, 2, 1, ...) since the machine is shared; medians;
 3. node lost: two nodes, node1's raylet SIGKILLed once a quarter of the shards is stored and

@@ -110,9 +110,16 @@ def test_simulator_edit_starts_a_new_grid(tiny_ref, monkeypatch):
 # --------------------------------------------------------------------------- content
 def test_tiny_grid_rows_equal_direct_simulations(tiny_ref, tmp_path):
     out, ref = tiny_ref
-    # the same grid with 2 worker processes gives the identical table
+    # the same grid over 2 numba threads in this process gives the identical table, and so do 2 worker
+    # processes: the same shard bytes
     df = G.run_grid("P1", tmp_path, **TINY, workers=2, progress=False, shard_runs=10).load()
     pd.testing.assert_frame_equal(df, ref)
+    procs = tmp_path / "processes"
+    pd.testing.assert_frame_equal(G.run_grid("P1", procs, **TINY, workers=2, backend="processes", progress=False,
+                                             shard_runs=10).load(), ref)
+    assert (_manifest(G.grid_dir(procs, "P1", **TINY, shard_runs=10))[CHECKSUM_KEY]
+            == _manifest(G.grid_dir(tmp_path, "P1", **TINY, shard_runs=10))[CHECKSUM_KEY]
+            == _manifest(G.grid_dir(out, "P1", **TINY, shard_runs=10))[CHECKSUM_KEY])
     assert list(df.columns) == list(G.GRID_COLUMNS)
     assert len(df) == 81 and df["run"].tolist() == list(range(81))
     assert set(df["status"].astype(str)) - {"ok"}, "the tiny grid should contain falls too"

@@ -1,5 +1,6 @@
-"""Running a grid: one shard per task, on local worker processes or on Ray, written by the
-driver alone into the crash-safe store (:mod:`.store`), resumable after any interruption."""
+"""Running a grid: one shard per task, in this process over numba threads, on local worker
+processes or on Ray, written by the driver alone into the crash-safe store (:mod:`.store`),
+resumable after any interruption."""
 
 from __future__ import annotations
 
