@@ -108,11 +108,14 @@ def _run_child(argv: list[str], src: Path, env_extra: dict[str, str] | None = No
 
 def grid_memory(sizes: Sequence[int] = (300_000, 2_800_000, 10_000_000), duration_s: float = 1.0,
                 out_dir: str | Path | None = None, participant: str = "P1", workers: int = 2,
-                shard_runs: int = DEFAULT_SHARD_RUNS, baseline: str | None = None) -> list[dict[str, Any]]:
+                shard_runs: int = DEFAULT_SHARD_RUNS, baseline: str | None = None,
+                backend: str = "local") -> list[dict[str, Any]]:
     """Peak RSS of grids of about ``sizes`` runs, each run from scratch by the grid command in a
     fresh process (see the module's docstring); one dict per grid. ``out_dir``: where the grids
     are stored (default: a temporary directory, deleted afterwards; each grid is deleted once
-    measured). ``baseline``: a git commit whose code is measured instead of this checkout's."""
+    measured). ``baseline``: a git commit whose code is measured instead of this checkout's.
+    ``backend``: the grid command's ``--backend`` (``local``: one process; ``processes``: the driver
+    and ``workers`` worker processes, whose peak RSS is counted once each)."""
     tmp = Path(tempfile.mkdtemp(prefix="scale_grid_"))
     out_root = Path(out_dir) if out_dir is not None else tmp / "grids"
     rows = []
@@ -129,15 +132,17 @@ def grid_memory(sizes: Sequence[int] = (300_000, 2_800_000, 10_000_000), duratio
             out = out_root / f"mem-{spec.n_runs}"
             argv = ["--participant", participant, "--w-step", repr(w_step), "--e-step", repr(e_step),
                     "--e-span", repr(e_span), "--duration", repr(duration_s), "--shard-runs", str(shard_runs),
-                    "--workers", str(workers), "--out", str(out), "--no-progress"]
+                    "--workers", str(workers), "--out", str(out), "--no-progress",
+                    *(["--backend", backend] if baseline is None else [])]
             load0 = os.getloadavg()[0]
             res = _run_child(argv, src, numba_cache)
             driver, worker = res["driver_maxrss_kb"] / 1024, res["workers_maxrss_kb"] / 1024
-            rows.append({"code": baseline or "this checkout", "rows": spec.n_runs, "shards": spec.n_shards,
+            n_procs = workers if (backend == "processes" or baseline is not None) else 0
+            rows.append({"code": baseline or f"this ({backend})", "rows": spec.n_runs, "shards": spec.n_shards,
                          "shape": "x".join(map(str, spec.shape)), "duration_s": duration_s, "workers": workers,
                          "wall_s": round(res["wall_s"], 1), "driver_peak_rss_mb": round(driver, 1),
                          "worker_peak_rss_mb": round(worker, 1),
-                         "driver_plus_workers_mb": round(driver + workers * worker, 1),
+                         "driver_plus_workers_mb": round(driver + n_procs * worker, 1),
                          "load_1min": [round(load0, 2), round(os.getloadavg()[0], 2)],
                          "summary": [ln for ln in res["stdout"].splitlines() if ln.startswith(("status", "best"))]})
             shutil.rmtree(out, ignore_errors=True)
@@ -263,11 +268,11 @@ def _busy_cores(a: tuple[int, int] | None, b: tuple[int, int] | None) -> float |
 
 def print_memory(rows: list[dict[str, Any]]) -> None:
     print(f"{'code':>14} {'rows':>11} {'shards':>6} {'shape':>17} {'dur s':>5} {'wall s':>7} {'driver MB':>9} "
-          f"{'worker MB':>9} {'drv+2wrk MB':>11}  load 1 min")
+          f"{'worker MB':>9} {'all procs MB':>12}  load 1 min")
     for r in rows:
         print(f"{r['code']:>14} {r['rows']:>11,} {r['shards']:>6,} {r['shape']:>17} {r['duration_s']:>5g} "
               f"{r['wall_s']:>7.1f} {r['driver_peak_rss_mb']:>9.1f} {r['worker_peak_rss_mb']:>9.1f} "
-              f"{r['driver_plus_workers_mb']:>11.1f}  {r['load_1min'][0]} -> {r['load_1min'][1]}", flush=True)
+              f"{r['driver_plus_workers_mb']:>12.1f}  {r['load_1min'][0]} -> {r['load_1min'][1]}", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -278,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     m = sub.add_parser("memory", parents=[common])
     m.add_argument("--sizes", type=int, nargs="+", default=[300_000, 2_800_000, 10_000_000])
     m.add_argument("--duration", type=float, default=1.0)
+    m.add_argument("--backends", nargs="+", default=["local", "processes"], help="grid --backend values to measure")
     m.add_argument("--baseline", default=None, help="also measure this git commit's code (first)")
     m.add_argument("--baseline-sizes", type=int, nargs="+", default=[300_000, 2_800_000],
                    help="the baseline's sizes (it holds the whole grid: 10 M runs would need ~4.5 GB)")
@@ -298,8 +304,9 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "baseline", None):
             rows += grid_memory(args.baseline_sizes, duration, baseline=args.baseline)
             print_memory(rows)
-        rows += (new := grid_memory(sizes, duration))
-        print_memory(new)
+        for backend in getattr(args, "backends", ["local"]):
+            rows += (new := grid_memory(sizes, duration, backend=backend))
+            print_memory(new)
         result: Any = rows
     elif what == "time":
         result = grid_time(args.participant, args.fraction)
