@@ -16,7 +16,7 @@ stride_m, cadence_hz   steady-window means (m, steps/s)
 speed_mps              steady-window mean speed (m/s)
 amplitude_mm           steady-window mean COG amplitude (mm; ``ModelOptions.amplitude``)
 *_error_*              simulated - experimental mean (m, steps/s, mm)
-meets_target           |stride error| <= 2 mm and |cadence error| <= 0.01 steps/s (issue 4)
+meets_target           |stride error| <= 2 mm and |cadence error| <= 0.01 steps/s (slip_env.measure's accuracy target)
 speed_ok               |speed - v_ref| <= 0.002 m/s (the grid's speed objective, agents.grid)
 status                 the evaluation run's status (``ok`` or the fall reason)
 strides_simulated      tuning cost: running steps simulated to find the strategy (0 = none)
@@ -67,7 +67,7 @@ SCHEMA_VERSION = 1
 
 # --------------------------------------------------------------------------- rows
 def target_dict(p: Participant, target: GaitStats | None = None, match: Sequence[str] = DEFAULT_MATCH) -> dict[str, Any]:
-    """The comparison's target: experimental means and SDs (Table 5), the tolerances of issue 4's
+    """The comparison's target: experimental means and SDs (Table 5), the tolerances of the accuracy target's
     target and the paper's own simulation error (Table 5, sim - exp) for reference. When the
     amplitude is matched too (``match``), also ``match`` and ``amplitude_tol_m``."""
     t = p.targets() if target is None else target

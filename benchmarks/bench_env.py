@@ -18,8 +18,8 @@ Measured (each ``repeats`` times; the medians are printed and written):
   agents/hyperparams/ppo.yml's SlipRun-v1 entry (what train.py runs: shorter rollouts, so the env
   is a larger share of the time).
 
-Targets: issue 3, ppo_ratio >= 0.85 and vector env >= 150 000 steps/s at N >= 256 on one core;
-issue 9, PPO on SlipRun-v1 >= 0.9 of its speed on the null env.
+Targets: ppo_ratio >= 0.85 and vector env >= 150 000 steps/s at N >= 256 on one core;
+and PPO on SlipRun-v1 >= 0.9 of its speed on the null env.
 The machine is shared: numbers are noisy, the 1-minute load average is printed alongside.
 """
 

@@ -3,7 +3,7 @@ fourth tactic").
 
     python -m benchmarks.bench_fourth_tactic [--out DIR] [--evals 1200] [--json FILE]
 
-Runners: P1-P4; the identified P2 of issue 5 (a synthetic NOISY trial -> ``identify``, whose TOML
+Runners: P1-P4; the identified P2 (a synthetic NOISY trial -> ``identify``, whose TOML
 carries the trial's amplitude); 12 perturbed runners, three around each of P1-P4 (m +-10 %, k +-15 %,
 c +-30 %, L0 +-3 %, seeded), each with its base participant's experimental targets (Table 5: the same
 human gait asked of a slightly different body).

@@ -5,7 +5,7 @@
 Runners (the same for every method, with the same initial states):
   * ``test``: test-population runners 0..n-1 (:func:`slip_env.population.test_runners`, never
     trained on) at ``init_noise=1``, runner i's initial state drawn with seed i;
-  * ``paper``: P1-P4 and the identified P2 of issue 5 (a synthetic NOISY trial, identified), from
+  * ``paper``: P1-P4 and the identified P2 (a synthetic NOISY trial, identified), from
     their nominal initial apex (init_noise 0).
 
 Methods, each one run of 60 s per runner unless said otherwise:

@@ -5,7 +5,7 @@ participant, from scratch, and say how busy the machine was meanwhile.
     python -m benchmarks.bench_grid --participant P1 --out grid_out    # keep the grid
     python -m benchmarks.bench_grid --participant P1 --w-step 0.5 --json bench.json
 
-Target (issue 4): the full grid of one participant in <= 15 minutes on the 2-core machine.
+Target: the full grid of one participant in <= 15 minutes on the 2-core machine.
 Reported: wall time, runs/s, simulated steps, CPU seconds of this benchmark (driver + workers),
 microseconds per simulated step per core, the 1-minute load average (sampled every 5 s) and the
 CPU used by *other* processes meanwhile (from /proc/stat minus our own CPU time).

@@ -1,17 +1,17 @@
-"""Identification benchmark (issue 5): recover SLIP parameters and gait targets from synthetic
+"""Identification benchmark: recover SLIP parameters and gait targets from synthetic
 treadmill trials made by the simulator.
 
 Run ``python -m benchmarks.bench_identify [--json FILE] [--duration S] [--seeds N]``.
 
 For each of P1-P4 (Table 4 weights and E_ref, default options): simulate ``warmup_s`` + ``duration_s``
 with the reference integrator, write the last ``duration_s`` at 1 kHz in the treadmill frame
-(:mod:`slip_env.identify.synthetic`), once noise-free and ``seeds`` times with issue 5's noise (force SD 1 %
+(:mod:`slip_env.identify.synthetic`), once noise-free and ``seeds`` times with noise (force SD 1 %
 of the peak resultant GRF, position SD 1 mm), and identify it (:func:`slip_env.identify.identify`,
 default pipeline). Truth: c and L0 of Table 1; k = the mean k of the trial's steps (the speed tactic
 moves k away from Table 1's value: by -3.7, -9.4, -12.8, -3.9 % for P1-P4); mass; f_in. Targets: the simulator's own
 stride, cadence and amplitude over the trial's steps, and its run summary (last 20 s).
 
-Targets (issue 5): k, c, L0 within 1 % noise-free and 3 % noisy; stride and amplitude within 1 mm,
+Targets: k, c, L0 within 1 % noise-free and 3 % noisy; stride and amplitude within 1 mm,
 cadence within 0.01 steps/s.
 
 Second table ("what the 20 Hz filter does"): the noise-free trials identified with variants of
@@ -36,7 +36,7 @@ from slip_env.identify.synthetic import NOISE_FREE, NOISY, WARMUP_S, synthetic_t
 class Settings:
     participants: tuple[str, ...] = ("P1", "P2", "P3", "P4")
     duration_s: float = 120.0
-    """trial length (s), issue 5: 2 min"""
+    """trial length (s): 2 min"""
     warmup_s: float = WARMUP_S
     """simulated and discarded before the trial (s)"""
     rate_hz: float = 1000.0

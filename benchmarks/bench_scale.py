@@ -1,4 +1,4 @@
-"""Scale (issue 13), side by side in one run: the kernel, the grid's memory, and the four-tactic
+"""Scale, side by side in one run: the kernel, the grid's memory, and the four-tactic
 grid's time on one and on two Ray nodes.
 
     python -m benchmarks.bench_scale [--json FILE] [--quick]

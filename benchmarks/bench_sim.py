@@ -15,7 +15,7 @@ side by side, each measurement repeated and reported as the median:
    it simulated) / wall time of the whole call. The 1- and 2-thread repetitions alternate so
    that background load hits both alike. Ratio = 2-core speed-up.
 
-Targets (issue 2): fast <= 5 us per step amortised over a batch on one core; fast >= 300 x
+Targets: fast <= 5 us per step amortised over a batch on one core; fast >= 300 x
 faster than the reference in the same runs; 2-core batch >= 1.8 x the 1-core one.
 
 The machine is shared: the JSON records the load average before and after, and the script

@@ -9,7 +9,7 @@ runs for its ``cmaes``, ``online``, ``ppo_episode`` and ``ppo_step`` rows (``age
 with train.py's budget; ``agents.baseline.IntegralTuner`` in one 60 s run, the same for every seed;
 ``agents.ppo.train_ppo`` with its defaults: the yaml's n_timesteps, 500,000 simulated steps for
 ppo_episode and 1,000,000 for ppo_step on SlipRun-v1) and records each method's steady-window stride/cadence/amplitude errors against Table 5's
-experimental means, whether it met issue 4's target (|stride error| <= 2 mm and |cadence error|
+experimental means, whether it met the accuracy target (|stride error| <= 2 mm and |cadence error|
 <= 0.01 steps/s), its cost in simulated running steps (total and at the first evaluation that met
 the target) and its wall time.
 
@@ -43,7 +43,7 @@ import numpy as np
 PARTICIPANTS = ("P1", "P2", "P3", "P4")
 METHODS = ("cmaes", "online", "ppo_episode", "ppo_step")
 PPO_BUDGET = None  # each PPO row's n_timesteps in agents/hyperparams/ppo.yml
-GRID_SHARE_TARGET = 0.05  # issue 4: "simulating <= 5 % of the steps the full grid simulates"
+GRID_SHARE_TARGET = 0.05  # the target: "simulating <= 5 % of the steps the full grid simulates"
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:

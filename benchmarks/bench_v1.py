@@ -1,4 +1,4 @@
-"""SlipRun-v1's targets (issue 9): standard PPO learns it from scratch.
+"""SlipRun-v1's targets: standard PPO learns it from scratch.
 
     python -m benchmarks.bench_v1                          # everything: ~1 hour on 2 cores (2 workers)
     python -m benchmarks.bench_v1 --cases defaults,zoo     # only some cases
@@ -12,7 +12,7 @@ runner's target: |stride error| <= 2 mm and |cadence error| <= 0.01 steps/s):
                 SlipRun-v1 entry, 1,000,000 env steps, evaluations included). The reported model is
                 the best evaluation (train.py's rule); the cost at the first evaluation that met the
                 target is printed beside it.
-``identified``  the identified P2 runner of issue 5 (a synthetic 120 s P2 trial with the NOISY
+``identified``  the identified P2 runner (a synthetic 120 s P2 trial with the NOISY
                 noise, seed 0, through ``python -m slip_env identify``), seeds 0, 1, 2, as ``ppo``.
 ``defaults``    out of the box: ``PPO("MlpPolicy", make_vec_env("SlipRun-v1", n_envs=8,
                 env_kwargs={"participant": "P3"}), seed=0)``, SB3's defaults, 200,000 steps, then the
@@ -44,9 +44,9 @@ ROOT = Path(__file__).resolve().parents[1]
 CASES = ("ppo", "identified", "defaults", "zoo")
 PARTICIPANTS = ("P1", "P2", "P3", "P4")
 SEEDS = (0, 1, 2)
-BUDGET = 1_000_000  # issue 9: "within 1,000,000 env steps"
-DEFAULTS_STEPS = 200_000  # issue 9: "trained for 200,000 steps"
-DEFAULTS_STRIDE_TOL_M = 0.010  # issue 9: "a stride error <= 10 mm"
+BUDGET = 1_000_000  # the target: "within 1,000,000 env steps"
+DEFAULTS_STEPS = 200_000  # the target: "trained for 200,000 steps"
+DEFAULTS_STRIDE_TOL_M = 0.010  # the target: "a stride error <= 10 mm"
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:
@@ -69,7 +69,7 @@ def evaluation_record(f: dict[str, Any], **extra: Any) -> dict[str, Any]:
 
 
 def identified_p2(out: Path) -> str:
-    """The identified P2 runner (issue 5's path): a synthetic NOISY trial -> identify -> TOML."""
+    """The identified P2 runner (the identification path): a synthetic NOISY trial -> identify -> TOML."""
     from slip_env.cli import main as cli_main
     from slip_env.identify.synthetic import NOISY, write_synthetic_trial
 

@@ -43,7 +43,7 @@ from slip_env.testing import RK4_DT_S, batch_arrays, random_batch, rk4_run_batch
 
 DURATION_S = 60.0
 TARGET_US = 1.8
-"""Issue 13: <= 1.8 us per running step on one core ..."""
+"""The target: <= 1.8 us per running step on one core ..."""
 TARGET_VS_RK4 = 4.0
 """... and >= 4 x faster than the naive RK4; agreement with the reference within 1e-6 m."""
 TARGET_M = 1e-6

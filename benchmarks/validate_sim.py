@@ -1,4 +1,4 @@
-"""Issue 2's physics and agreement targets, measured and printed.
+"""The simulator's physics and agreement targets, measured and printed.
 
     python -m benchmarks.validate_sim [--json FILE]
 

@@ -14,7 +14,7 @@ Steady-state window (docs/MODEL.md, "Metrics")
     ``t_end``; its causal version is ``apex time >= duration_s - window_s`` (:func:`in_online_window`),
     which differs from the offline window by at most the last step.
 
-Accuracy target (issue 4)
+Accuracy target
     ``|stride error| <= 2 mm`` and ``|cadence error| <= 0.01 steps/s`` against the experimental
     means of Table 5 (the paper's own accuracy, Table 5: up to 4 mm and 0.01 steps/s).
 

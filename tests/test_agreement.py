@@ -1,7 +1,7 @@
 """Fast (numba) vs reference (scipy solve_ivp) integrator, batch vs single runs, and the
 metrics module vs the kernel's own summary.
 
-Issue 2 target: per-step touchdown x and apex height within 1e-6 m over the first 50 steps of
+Agreement target: per-step touchdown x and apex height within 1e-6 m over the first 50 steps of
 each participant's Table 4 run (60 s, default options); summaries within 1e-5 relative.
 """
 

@@ -1,4 +1,4 @@
-"""Bad input (issue 2, "Bad input"): a ValueError naming the parameter and its allowed range,
+"""Bad input: a ValueError naming the parameter and its allowed range,
 and on the command line a one-line error with exit status 2. Never a NaN, a hang or a
 silent clip."""
 

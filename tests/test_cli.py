@@ -1,4 +1,4 @@
-"""Command line smoke tests: ``simulate`` and ``reproduce`` produce the JSON keys issue 2 lists
+"""Command line smoke tests: ``simulate`` and ``reproduce`` produce the JSON keys the command line promises
 (point 8), the CSV and the plots; option flags cover every ModelOptions field."""
 
 from __future__ import annotations

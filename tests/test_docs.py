@@ -75,3 +75,28 @@ def test_no_machine_paths(path):
                                          ("~/work/x", False), ("http://example.org/tmp/x", False)])
 def test_machine_path_pattern(text, found):
     assert bool(MACHINE_PATH_RE.search(text)) is found
+
+
+INTERNAL_ISSUE_RE = re.compile(r"\b[Ii]ssues? #?\d+|\bissue \d+'s\b")
+"""The project's internal issue numbers ("issue 13", "Issue 5's"), which a user cannot look up.
+Another project's issue (``numba issue #2811``) names its project and is allowed."""
+
+
+def _user_facing_files() -> list[Path]:
+    py = [p for d in ("slip_env", "agents", "benchmarks") for p in sorted((ROOT / d).rglob("*.py"))]
+    return [*_doc_files(), *py, ROOT / "train.py"]
+
+
+@pytest.mark.parametrize("path", _user_facing_files(), ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_no_internal_issue_numbers(path):
+    hits = [f"{path.relative_to(ROOT).as_posix()}:{n}: {line.strip()[:120]}"
+            for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
+            if INTERNAL_ISSUE_RE.search(line.replace("numba issue #", "numba-issue-"))]
+    assert not hits, "internal issue numbers in what users read:\n" + "\n".join(hits)
+
+
+@pytest.mark.parametrize("text, found", [("Targets (issue 5): k", True), ("Issue 13's targets", True),
+                                         ("issues 4 and 5", True), ("numba issue #2811", False),
+                                         ("an issue with the fit", False), ("tissue 5", False)])
+def test_internal_issue_pattern(text, found):
+    assert bool(INTERNAL_ISSUE_RE.search(text.replace("numba issue #", "numba-issue-"))) is found

@@ -1,4 +1,4 @@
-"""Issue 5's whole path on a short trial: a synthetic treadmill trial written by the simulator ->
+"""Identification's whole path on a short trial: a synthetic treadmill trial written by the simulator ->
 ``python -m slip_env identify`` -> runner.toml -> ``train.py --participant runner.toml`` (smoke
 settings) -> a comparison JSON whose target is the identified runner's measured means."""
 

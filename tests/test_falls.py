@@ -193,7 +193,7 @@ def test_base_gains_stable(name):
 
 @pytest.mark.parametrize("name", tuple(PARTICIPANTS))
 def test_table4_reproduction_targets(name):
-    """Issue 2 targets, Table 4 weights and E_ref, default options: 60 s without falling, speed
+    """The simulator's targets, Table 4 weights and E_ref, default options: 60 s without falling, speed
     within 0.5 % of 2.22 m/s, stride and cadence within 3 % of the paper's simulation
     (Table 5), amplitude within 15 %."""
     p = PARTICIPANTS[name]

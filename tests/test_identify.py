@@ -1,4 +1,4 @@
-"""Identification of SLIP parameters from treadmill trials (issue 5): recovery on synthetic
+"""Identification of SLIP parameters from treadmill trials: recovery on synthetic
 trials, the participant TOML, the CLI and every bad-input case."""
 
 import math
@@ -13,7 +13,7 @@ from slip_env.identify import (CONTACT_RULES, IdentificationError, IdentifyConfi
 from slip_env.model.participants import save_participant
 from slip_env.identify.synthetic import CSV_COLUMNS, NOISY, synthetic_trial, write_synthetic_trial, write_trial_csv
 
-# Short trials keep the tests fast (the 2 min trials of issue 5 are in benchmarks/bench_identify.py).
+# Short trials keep the tests fast (the 2 min trials are in benchmarks/bench_identify.py).
 TRIAL_S = 30.0
 
 

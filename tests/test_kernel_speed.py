@@ -127,7 +127,7 @@ def reference_runs():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_dense_scheme_agrees_with_the_reference(reference_runs, name):
-    """Issue 2's agreement target for the dense scheme: per-step touchdown x and apex height within
+    """The agreement target for the dense scheme: per-step touchdown x and apex height within
     1e-6 m over the first 50 steps of each Table 4 run (measured: <= 4e-8 m), summaries within 1e-5."""
     ref = reference_runs[name]
     run = simulate(name, options=DENSE)

@@ -1,5 +1,5 @@
 """Participant data equals the paper's Tables 1-5 (typed again here, independently of
-slip_env/participants.py, from /work/shared/MODEL-NOTES.md and the paper's tables), every field
+slip_env/participants.py, from the shared MODEL-NOTES.md and the paper's tables), every field
 carries its table, and TOML files / overrides build the participants users ask for."""
 
 from __future__ import annotations

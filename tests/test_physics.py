@@ -1,7 +1,7 @@
 """Physics of the model (Eq. 4): energy conservation without damping, push-off or tactics;
 dissipation with damping; the flight and touchdown geometry of the records.
 
-Energy conservation (issue 2 target): with c = 0, f_in = 0 and every tactic off (weights 0,
+Energy conservation: with c = 0, f_in = 0 and every tactic off (weights 0,
 so k, theta and f_in keep their initial values; f_in0 = 0), the mechanical energy
 E = m |v|^2 / 2 + m g y (+ k (L0 - l)^2 / 2 in stance) stays at its initial value to 1e-9
 relative over 10 steps with the reference integrator and to 1e-7 with the fast one, at every

@@ -1,4 +1,4 @@
-"""Each rule is defined once (issue 8): the compiled kernel's twins of the measurement rules equal
+"""Each rule is defined once: the compiled kernel's twins of the measurement rules equal
 :mod:`slip_env.measure`, the env's action map is :mod:`slip_env.strategy`'s, the layouts'
 constants are generated from their names, the numba cache guard notices a stale cache, and the
 env's documented argument defaults are the settings' own."""

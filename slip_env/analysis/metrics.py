@@ -52,7 +52,7 @@ TABLE5_METRICS = ("stride_m", "cadence_hz", "amplitude_mm")
 _SD_FIELD = {"stride_m": "stride_sd_m", "cadence_hz": "cadence_sd_hz", "amplitude_mm": "amplitude_sd_mm"}
 
 SUMMARY_KEYS = ("stride_m", "cadence_hz", "speed_mps", "amplitude_mm", "settling_time_s")
-"""The summary keys the command line's JSON promises (issue 2, point 8)."""
+"""The summary keys the command line's JSON promises."""
 
 
 # --------------------------------------------------------------------------- per-step records

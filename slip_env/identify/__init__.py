@@ -1,4 +1,4 @@
-"""Identify a runner's SLIP parameters from a treadmill trial (issue 5; paper section 4.1, Eq. 11).
+"""Identify a runner's SLIP parameters from a treadmill trial (paper section 4.1, Eq. 11).
 
 Input: a CSV with one row per sample, uniformly sampled at >= 200 Hz, columns (extra ones ignored)
 ``time_s, grf_x_n, grf_y_n, cop_x_m, cog_x_m, cog_y_m`` (s, N, N, m, m, m): the ground reaction

@@ -29,7 +29,7 @@ class IdentifyConfig:
         cutoff_hz: low-pass cutoff (Hz), section 4.1: 20.
         filter_order: Butterworth order (section 4.1: 4; zero-lag = applied forwards and backwards).
         stance_threshold_n: stance where the filtered resultant GRF >= this (N), section 4.1: 50.
-        min_steps: fewer complete steps is an error (issue 5: 10).
+        min_steps: fewer complete steps is an error (default 10).
         edge_trim_s: the COP is trusted from this long (s) after the 50 N touchdown crossing to this
             long before the take-off crossing; also the regression window of ``filter_model=False``.
         push_term: fit Eq. 4's push-off force f_push along with Eq. 11 (see the package docstring).

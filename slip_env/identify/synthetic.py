@@ -29,7 +29,7 @@ default ``--v-ref``); a trial recorded over ground is read with belt speed 0.
 
 **Noise** ``(force_frac, position_m)``: independent Gaussian noise, SD ``force_frac`` x the trial's
 peak resultant GRF on grf_x_n and grf_y_n (in flight too), and SD ``position_m`` on cop_x_m,
-cog_x_m and cog_y_m. :data:`NOISY` = (0.01, 0.001) is issue 5's "1 % on forces, 1 mm on
+cog_x_m and cog_y_m. :data:`NOISY` = (0.01, 0.001) is the identification benchmark's "1 % on forces, 1 mm on
 positions". The same seed gives the same trial.
 """
 
@@ -51,11 +51,11 @@ from ..trajectory import sample_trajectory
 from .trial import REQUIRED_COLUMNS
 
 CSV_COLUMNS = REQUIRED_COLUMNS
-"""Columns of a treadmill trial CSV (issue 5), in this order."""
+"""Columns of a treadmill trial CSV, in this order."""
 
 NOISE_FREE = (0.0, 0.0)
 NOISY = (0.01, 0.001)
-"""Issue 5's noisy trial: force SD 1 % of the peak resultant GRF, position SD 1 mm."""
+"""The noisy trial of the identification benchmark: force SD 1 % of the peak resultant GRF, position SD 1 mm."""
 
 WARMUP_S = 40.0
 """Default simulated time discarded before the trial (s): P1-P4 settle within 14.7-27.4 s

@@ -21,7 +21,7 @@ REQUIRED_COLUMNS = ("time_s", "grf_x_n", "grf_y_n", "cop_x_m", "cog_x_m", "cog_y
 """CSV columns the pipeline needs (others are ignored)."""
 
 MIN_RATE_HZ = 200.0
-"""Lowest accepted sampling rate (Hz; issue 5: motion capture at 200 Hz, section 4.1)."""
+"""Lowest accepted sampling rate (Hz; the paper's motion capture ran at 200 Hz, section 4.1)."""
 
 COLUMN_RANGES: dict[str, tuple[float, float, bool, str]] = {
     "time_s": (-1e6, 1e6, True, "s"),

@@ -15,7 +15,7 @@ Model (Kitagawa et al. 2025, Eq. 4-10; see docs/MODEL.md):
   exactly by Newton iteration on the length of the last step, so the push-off discontinuity
   falls on a step boundary. The step is spelled out with the constant tableau (``dop853_step``, the
   same operations as the loop of ``rk_step``) and the acceleration at the current state is
-  evaluated once per state (issue 13: the results are those of the loop, bit for bit).
+  evaluated once per state (the results are those of the loop, bit for bit).
 * Option ``stance_scheme="dense"`` (off by default): steps DENSE_STEP_FACTOR times as long, the
   events and the lowest point found on each step's 7th-order dense output (``stance_dense``).
 
