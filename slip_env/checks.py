@@ -31,20 +31,49 @@ def range_text(lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -
     return f"{'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
 
 
+def is_numpy_bool(value: Any) -> bool:
+    """True for numpy's bool scalar (``np.bool_``; its type is named ``bool`` in numpy 2)."""
+    t = type(value)
+    return t.__module__ == "numpy" and t.__name__ in ("bool_", "bool")
+
+
+def is_number(value: Any) -> bool:
+    """True for a real number (Python's or numpy's, a 0-d numeric array too), never a bool, a string
+    or bytes: values from files and command lines are not coerced from text ("1.5" is an error)."""
+    if isinstance(value, bool) or is_numpy_bool(value):
+        return False
+    if isinstance(value, numbers.Real):
+        return True
+    dtype = getattr(value, "dtype", None)
+    return dtype is not None and getattr(value, "shape", None) == () and dtype.kind in "iuf"
+
+
 def check_range(name: str, value: Any, lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -> float:
     """``float(value)``, or ValueError naming ``name`` and the allowed range unless it is finite and
     in the range. Booleans are not numbers here (a TOML ``true`` is an error, not 1.0)."""
-    if isinstance(value, bool):
+    if not is_number(value):
         raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, got {shown(value)}")
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, "
                          f"got {shown(value)}") from None
     ok = math.isfinite(v) and (v >= lo if lo_inc else v > lo) and (v <= hi if hi_inc else v < hi)
     if not ok:
         raise ValueError(f"{name} must be finite and in {range_text(lo, hi, lo_inc, hi_inc)}, got {shown(value)}")
     return v
+
+
+def check_range_text(name: str, value: Any, lo: float, hi: float, lo_inc: bool = True, hi_inc: bool = True) -> float:
+    """:func:`check_range` of a command-line value: text is parsed as a number here (and only
+    here, where text is what a flag holds), numbers pass as they are."""
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            raise ValueError(f"{name} must be a number in {range_text(lo, hi, lo_inc, hi_inc)}, "
+                             f"got {shown(value)}") from None
+    return check_range(name, value, lo, hi, lo_inc, hi_inc)
 
 
 def check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
@@ -66,7 +95,7 @@ def check_choice(name: str, value: Any, allowed: Sequence[str]) -> str:
 
 def check_bool(name: str, value: Any) -> bool:
     """``value`` if it is True or False (numpy's bool too), else ValueError."""
-    if isinstance(value, bool) or type(value).__name__ == "bool_":
+    if isinstance(value, bool) or is_numpy_bool(value):
         return bool(value)
     raise ValueError(f"{name} must be True or False, got {shown(value)}")
 

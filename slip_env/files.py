@@ -15,9 +15,11 @@ work. JSON (:func:`json_text`, :func:`atomic_write_json`) is always valid JSON: 
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import stat
 from pathlib import Path
 from typing import Any, Callable
 
@@ -190,3 +192,100 @@ def atomic_write_json(path: str | Path, obj: Any, *, indent: int | None = 2, sor
                       default: Callable[[Any], Any] | None = None) -> Path:
     """:func:`atomic_write` of :func:`json_text` (valid JSON: NaN and +-inf are written as ``null``)."""
     return atomic_write(path, json_text(obj, indent=indent, sort_keys=sort_keys, default=default))
+
+
+# --------------------------------------------------------------------------- input files
+INPUT_MAX_BYTES = 100 * 1024 * 1024
+"""Largest input file any command reads (100 MB); each kind of file has its own smaller cap."""
+
+SMALL_INPUT_MAX_BYTES = 1024 * 1024
+"""Cap of a small settings file (participant TOML, config.json, policy.json, --strategies): 1 MB."""
+
+
+def read_input_file(path: str | Path, label: str, max_bytes: int = INPUT_MAX_BYTES) -> bytes:
+    """The bytes of the input file ``path``; ValueError (one line naming ``label`` and the path)
+    unless it is a regular file (not a directory, a device such as /dev/zero, a FIFO or a socket)
+    of at most ``max_bytes``, reached without a symlink loop.
+
+    It never blocks and never reads more than ``max_bytes + 1`` bytes: the type and size are checked
+    with ``stat`` before opening, the file is opened with ``O_NONBLOCK`` (a FIFO swapped in between
+    does not hang) and checked again on the open descriptor."""
+    p = str(path)
+    where = f"{label} {p!r}"
+    cap = f"{max_bytes / 1e6:g} MB" if max_bytes >= 1e6 else f"{max_bytes} bytes"
+
+    def kind(mode: int) -> str | None:
+        if stat.S_ISREG(mode):
+            return None
+        if stat.S_ISDIR(mode):
+            return "is a directory, not a file"
+        return "is not a regular file (a device, FIFO or socket)"
+
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise ValueError(f"{where} does not exist") from None
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise ValueError(f"{where}: too many levels of symbolic links (a symlink loop)") from None
+        raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
+    problem = kind(st.st_mode)
+    if problem:
+        raise ValueError(f"{where} {problem}")
+    if st.st_size > max_bytes:
+        raise ValueError(f"{where} is {st.st_size} bytes, more than the {cap} allowed")
+    try:
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as e:
+        raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
+    try:
+        problem = kind(os.fstat(fd).st_mode)
+        if problem:
+            raise ValueError(f"{where} {problem}")
+        chunks, n = [], 0
+        while n <= max_bytes:
+            chunk = os.read(fd, min(1 << 20, max_bytes + 1 - n))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            n += len(chunk)
+    except OSError as e:
+        raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
+    finally:
+        os.close(fd)
+    if n > max_bytes:
+        raise ValueError(f"{where} is more than the {cap} allowed")
+    return b"".join(chunks)
+
+
+def read_input_text(path: str | Path, label: str, max_bytes: int = INPUT_MAX_BYTES) -> str:
+    """:func:`read_input_file` decoded as UTF-8 (ValueError naming the file if it is not)."""
+    data = read_input_file(path, label, max_bytes)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{label} {str(path)!r} is not UTF-8 text (byte {e.start})") from None
+
+
+def read_input_json(path: str | Path, label: str, max_bytes: int = SMALL_INPUT_MAX_BYTES) -> Any:
+    """:func:`read_input_text` parsed as strict JSON (no NaN / Infinity literals, no duplicate
+    keys); ValueError naming the file."""
+    text = read_input_text(path, label, max_bytes)
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in items:
+            if k in out:
+                raise ValueError(f"duplicate key {k!r}")
+            out[k] = v
+        return out
+
+    def constant(name: str) -> Any:
+        raise ValueError(f"{name} is not a JSON number")
+
+    try:
+        return json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+    except RecursionError:
+        raise ValueError(f"{label} {str(path)!r} is nested too deeply") from None
+    except ValueError as e:
+        raise ValueError(f"{label} {str(path)!r} is not valid JSON: {e}") from None

@@ -355,12 +355,16 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     nt = options.n_tactics
     if amplitude_ref_m is not None and nt == 3:
         raise ValueError("amplitude_ref_m is given only with the potential_tactic option on")
-    w = np.ascontiguousarray(weights, dtype=np.float64)
-    if w.ndim == 1 and w.size % nt == 0:
-        w = w.reshape(-1, nt)
-    if w.ndim != 2 or w.shape[1] != nt:
+    raw = np.asarray(weights)
+    if raw.dtype.kind not in "iuf":  # strings, bools, objects: not coerced to numbers
+        raise ValueError(f"weights must be an (N, {nt}) array of numbers ({', '.join(WEIGHT_LABELS[:nt])}); "
+                         f"got dtype {raw.dtype}")
+    w = np.ascontiguousarray(raw, dtype=np.float64)
+    if w.ndim != 2 or w.shape[1] != nt:  # a flat (N * nt,) array is refused, never reshaped into rows
         raise ValueError(f"weights must be an (N, {nt}) array ({', '.join(WEIGHT_LABELS[:nt])}); got shape "
                              f"{tuple(np.shape(weights))}")
+    if np.asarray(e_ref_j).dtype.kind not in "iuf":
+        raise ValueError(f"e_ref_j must be numbers (J); got dtype {np.asarray(e_ref_j).dtype}")
     e = np.ascontiguousarray(e_ref_j, dtype=np.float64).reshape(-1)
     n = w.shape[0]
     if e.shape[0] != n:

@@ -128,7 +128,7 @@ EXPERIMENT = "stride_m = 0.8\nstride_sd_m = 0.02\ncadence_hz = 2.7\ncadence_sd_h
 
 @pytest.mark.parametrize("table,msg", [
     (EXPERIMENT.replace("0.8", '"x"') + "amplitude_sd_mm = 1.0\n",
-     r"experiment\.stride_m must be a number in \[0, 10000\], got 'x'"),
+     r"experiment\.stride_m must be a number in \(0, 10000\], got 'x'"),
     (EXPERIMENT + "amplitude_sd_mm = -1.0\n", r"experiment\.amplitude_sd_mm must be finite and in \[0, 10000\]"),
     (EXPERIMENT, r"experiment lacks amplitude_sd_mm"),
     ('stride_m = "x"\n', r"experiment lacks stride_sd_m, cadence_hz"),

@@ -8,7 +8,7 @@ from dataclasses import asdict
 from typing import Sequence
 
 from ..analysis.calibrate import format_best, format_effects, format_table, run_study, weight_effects
-from ..checks import check_range
+from ..checks import check_range_text
 from ..files import atomic_write_json
 from ..model.options import ModelOptions
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE
@@ -25,7 +25,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
-    duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
+    duration = check_range_text("duration_s", args.duration, *DURATION_RANGE, False, True)
     check_output("--json", args.json)
     rows = run_study(duration)
     print(format_table(rows))

@@ -24,6 +24,7 @@ from ..files import atomic_write, writable_error
 from ..files import json_text as _json_text
 from ..model import options as _options_mod
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
+from ..checks import check_range_text
 from ..model.participants import Participant, check_weights, get_participant, parse_set
 
 EXIT_USAGE = 2
@@ -202,7 +203,9 @@ def parse_weights(text: str, n: int = 3) -> tuple[float, ...]:
                              f"--potential-tactic, got {text!r}")
         raise ValueError(f"--weights must be three comma-separated numbers w_k,w_theta,w_f in [0, 2], got {text!r}"
                          + (" (w_p needs --potential-tactic)" if len(parts) == 4 else ""))
-    return check_weights(parts, "weights", n)
+    labels = ("w_k", "w_theta", "w_f", "w_p")
+    return check_weights([check_range_text(f"weights.{labels[i]}", x, 0.0, 2.0) for i, x in enumerate(parts)],
+                         "weights", n)
 
 
 def resolve_participant(name: str, sets: Sequence[str] | None) -> Participant:

@@ -9,7 +9,7 @@ from pathlib import Path
 from ..analysis.metrics import experimental_n
 from ..analysis.reproduce import (FOUR_TACTICS_DEFAULT, format_reproduce_table, read_strategies,
                                   reproduce_four_tactic_runs, reproduce_json, reproduce_runs)
-from ..checks import check_range
+from ..checks import check_range_text
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, INTEGRATORS
 from ..files import write_together
 from .common import add_option_flags, changed_options, check_output, check_output_dir, json_text, options_from_args
@@ -35,7 +35,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
+    duration = check_range_text("duration_s", args.duration, *DURATION_RANGE, False, True)
     if args.tactics == "4" and getattr(args, "opt_potential_tactic", None) is None:
         args.opt_potential_tactic = FOUR_TACTICS_DEFAULT
     opts = options_from_args(args)

@@ -7,7 +7,7 @@ import argparse
 from typing import Any
 
 from ..analysis.reproduce import SUMMARY_ROWS, fmt
-from ..checks import check_range
+from ..checks import check_range_text
 from ..analysis.plots import PLOT_DPI
 from ..files import write_together
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, INTEGRATORS, simulate
@@ -40,8 +40,8 @@ def run(args: argparse.Namespace) -> int:
     p = resolve_participant(args.participant, args.sets)
     opts = options_from_args(args)
     weights = parse_weights(args.weights, opts.n_tactics) if args.weights is not None else None
-    e_ref = check_range("e_ref_j", args.e_ref, *E_REF_RANGE, False, True) if args.e_ref is not None else None
-    duration = check_range("duration_s", args.duration, *DURATION_RANGE, False, True)
+    e_ref = check_range_text("e_ref_j", args.e_ref, *E_REF_RANGE, False, True) if args.e_ref is not None else None
+    duration = check_range_text("duration_s", args.duration, *DURATION_RANGE, False, True)
     for label in ("json", "csv", "plot"):
         check_output(f"--{label}", getattr(args, label))
     result = simulate(p, weights=weights, e_ref_j=e_ref, duration_s=duration, options=opts, integrator=args.integrator)

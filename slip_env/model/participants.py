@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..checks import check_name, check_range
+from ..checks import check_name, check_range, is_number, shown
 
 G_MPS2 = 9.81
 """Gravitational acceleration used throughout (m/s^2); the paper gives no value, 9.81 is
@@ -111,6 +111,7 @@ class Participant:
         resolved: dict[str, Any] = {}
         for key, value in overrides.items():
             name = resolve_field(key)
+            _check_once(resolved, name, key, overrides)
             resolved[name] = _coerce(name, value)
         changed = {n for n, v in resolved.items() if v != getattr(self, n)}
         if changed - set(DESCRIPTIVE_FIELDS):
@@ -183,6 +184,14 @@ RANGES: dict[str, tuple[float, float, bool, bool]] = {
 GAIT_RANGE = (0.0, 1e4)
 """Allowed value of every :class:`GaitStats` entry (m, steps/s, mm and their SDs), inclusive."""
 
+GAIT_POSITIVE = ("stride_m", "cadence_hz")
+""":class:`GaitStats` entries that must be above 0 (a stride or cadence of 0 is no gait, and the
+tuners divide by them): (0, 1e4]."""
+
+
+def _gait_range(key: str) -> tuple[float, float, bool, bool]:
+    return (*GAIT_RANGE, key not in GAIT_POSITIVE, True)
+
 DESCRIPTIVE_FIELDS = ("name", "height_m", "base_gains_source", "experiment", "paper_sim")
 """Fields that do not enter the simulation: the name, the body height (stored only), the base gains'
 provenance note, the experimental targets (a measurement of the person, what tuners match) and
@@ -211,10 +220,16 @@ WEIGHT_LABELS = ("w_k", "w_theta", "w_f", "w_p")
 def check_weights(weights: Any, name: str = "weights", n: int = 3) -> tuple[float, ...]:
     """Validate ``n`` tactic weights (3: (w_k, w_theta, w_f); 4: with w_p) against [0, 2]."""
     labels = WEIGHT_LABELS[:n]
+    bad = f"{name} must be {n} numbers ({', '.join(labels)}) in [0, 2], got {shown(weights)}"
+    if isinstance(weights, (str, bytes, Mapping)) or getattr(weights, "ndim", 1) != 1:
+        raise ValueError(bad)  # a string is not a sequence of numbers ("012" is not (0, 1, 2))
     try:
-        w = tuple(float(x) for x in weights)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {n} numbers ({', '.join(labels)}) in [0, 2], got {weights!r}") from None
+        items = list(weights)
+    except TypeError:
+        raise ValueError(bad) from None
+    if not all(is_number(x) for x in items):
+        raise ValueError(bad)
+    w = tuple(float(x) for x in items)
     if len(w) != n:
         extra = " (w_p is given only with the potential_tactic option on)" if len(w) == 4 and n == 3 else ""
         raise ValueError(f"{name} must have {n} entries ({', '.join(labels)}), got {len(w)}{extra}")
@@ -232,7 +247,14 @@ def validate_participant(p: Participant) -> None:
         stats = getattr(p, label)
         if stats is not None:
             for f in dataclasses.fields(GaitStats):
-                check_range(f"{label}.{f.name}", getattr(stats, f.name), *GAIT_RANGE)
+                check_range(f"{label}.{f.name}", getattr(stats, f.name), *_gait_range(f.name))
+
+
+def _check_once(resolved: Mapping[str, Any], name: str, key: str, given: Mapping[str, Any]) -> None:
+    """ValueError if ``name`` was already set under another key (``k`` and ``k_n_per_m`` both)."""
+    if name in resolved:
+        other = [k for k in given if k != key and ALIASES.get(k, k) == name]
+        raise ValueError(f"{name} is given twice ({', '.join(map(repr, [*other, key]))}); give it once")
 
 
 def resolve_field(key: str) -> str:
@@ -253,7 +275,9 @@ def _coerce(name: str, value: Any) -> Any:
     if name == "table4_weights":
         return check_weights(value, name)
     if name == "base_gains_source":
-        return str(value)
+        if not isinstance(value, str):
+            raise ValueError(f"base_gains_source must be a string, got {shown(value)}")
+        return value
     lo, hi, li, hi_inc = RANGES.get(name, (-math.inf, math.inf, True, True))
     return check_range(name, value, lo, hi, li, hi_inc)
 
@@ -269,7 +293,7 @@ def _gait_stats(name: str, table: Mapping[str, Any]) -> GaitStats:
     missing = [k for k in keys if k not in table]
     if missing:
         raise ValueError(f"{name} lacks {', '.join(missing)} (a table needs all of {', '.join(keys)})")
-    return GaitStats(**{k: check_range(f"{name}.{k}", table[k], *GAIT_RANGE) for k in keys})
+    return GaitStats(**{k: check_range(f"{name}.{k}", table[k], *_gait_range(k)) for k in keys})
 
 
 def field_sources(cls: type = Participant) -> dict[str, str]:
@@ -309,33 +333,51 @@ TABLE5_CI_95: dict[str, dict[str, tuple[float, float]]] = {
 }
 
 
+PARTICIPANT_FILE_MAX_BYTES = 1024 * 1024
+"""Largest participant TOML file read (1 MB; a runner's file is well under 1 kB)."""
+
+BASE_CHAIN_MAX = 32
+"""Most participant files one ``base`` chain may read (the file itself included)."""
+
+
 def load_participant(path: str | Path, base: Participant | None = None, *,
                      _chain: tuple[Path, ...] = ()) -> Participant:
     """Read a participant TOML file.
 
-    Keys are :class:`Participant` field names or :data:`ALIASES`; ``base = "P1"`` (or another
-    TOML file's path) starts from that participant and overrides what the file sets, inheriting
-    what stays true (:data:`RESULT_FIELDS`). ``[experiment]`` and ``[paper_sim]`` are tables of
-    all :class:`GaitStats` fields. A chain of ``base`` files that returns to a file already in it
-    is an error. Errors are ``ValueError``.
+    Keys are :class:`Participant` field names or :data:`ALIASES` (each field once: ``k`` and
+    ``k_n_per_m`` together are an error); values are TOML numbers (a number written as a string,
+    ``k = "28500"``, is an error), ``table4_weights`` an array of 3 numbers, ``name`` a
+    non-empty name. ``base = "P1"`` (or another TOML file's path) starts from that participant and
+    overrides what the file sets, inheriting what stays true (:data:`RESULT_FIELDS`). A relative
+    ``base`` path is read from the directory of the file that names it (not the working
+    directory), so a file means the same runner wherever the command runs. ``[experiment]`` and
+    ``[paper_sim]`` are tables of all :class:`GaitStats` fields. A chain of ``base`` files that
+    returns to a file already in it, or longer than :data:`BASE_CHAIN_MAX` files, is an error, and
+    so is a file that is not a regular file (a directory, a device, a FIFO) or larger than
+    :data:`PARTICIPANT_FILE_MAX_BYTES`. Errors are ``ValueError``.
     """
+    from ..files import read_input_text
+
     path = Path(path)
-    key = path.resolve()
+    try:
+        key = path.resolve()
+    except (OSError, RuntimeError):
+        raise ValueError(f"participant file {str(path)!r}: too many levels of symbolic links (a symlink loop)") from None
     if key in _chain:
         loop = " -> ".join(str(p) for p in (*_chain[_chain.index(key):], key))
         raise ValueError(f"participant file {str(path)!r}: its base chain is a cycle ({loop})")
+    if len(_chain) >= BASE_CHAIN_MAX:
+        raise ValueError(f"participant file {str(path)!r}: its base chain is longer than {BASE_CHAIN_MAX} files")
+    text = read_input_text(path, "participant file", PARTICIPANT_FILE_MAX_BYTES)
     try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"participant file {str(path)!r} does not exist") from None
-    except IsADirectoryError:
-        raise ValueError(f"participant file {str(path)!r} is a directory, not a .toml file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ValueError(f"participant file {str(path)!r} cannot be read: {e}") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"participant file {str(path)!r} is not valid TOML: {e}") from None
+    except RecursionError:
+        raise ValueError(f"participant file {str(path)!r} is nested too deeply") from None
     try:
-        return participant_from_dict(data, base=base, origin=str(path), _chain=(*_chain, key))
+        return participant_from_dict(data, base=base, origin=str(path), _chain=(*_chain, key),
+                                     _dir=path.parent)
     except ValueError as e:  # a value of the file: name the file (a base file's error already names its own)
         msg = str(e)
         if msg.startswith("participant file "):
@@ -345,21 +387,39 @@ def load_participant(path: str | Path, base: Participant | None = None, *,
 
 
 def participant_from_dict(data: Mapping[str, Any], base: Participant | None = None, origin: str = "dict", *,
-                          _chain: tuple[Path, ...] = ()) -> Participant:
+                          _chain: tuple[Path, ...] = (), _dir: Path | None = None) -> Participant:
     """A participant from a mapping (a TOML file's content, :func:`load_participant`); ``_chain``:
-    the files already being read through ``base`` (to refuse a cycle)."""
+    the files already being read through ``base`` (to refuse a cycle); ``_dir``: the directory a
+    relative ``base`` path is read from (the naming file's)."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{origin}: a participant is a table of parameters, got {shown(data)}")
     data = dict(data)
     base_name = data.pop("base", None)
     if base_name is not None:
-        base_name = str(base_name)
-        base = load_participant(base_name, _chain=_chain) if is_participant_path(base_name) else get_participant(base_name)
+        if not isinstance(base_name, str) or not base_name:
+            raise ValueError(f"base must be a participant name (P1-P4) or a .toml path, got {shown(base_name)}")
+        if is_participant_path(base_name):
+            base_path = Path(base_name)
+            if _dir is not None and not base_path.is_absolute():
+                base_path = _dir / base_path
+            base = load_participant(base_path, _chain=_chain)
+        else:
+            base = get_participant(base_name)
+    has_name = "name" in data
     name = data.pop("name", None)
+    if has_name:
+        check_name("participant name", name)
+    seen: dict[str, Any] = {}
+    for key in data:
+        fname = resolve_field(str(key))
+        _check_once(seen, fname, key, data)
+        seen[fname] = True
     if base is not None:
         p = base.replace(**data)
-        return dataclasses.replace(p, name=str(name)) if name else p
-    if not name:
+        return dataclasses.replace(p, name=name) if has_name else p
+    if not has_name:
         raise ValueError(f"{origin}: a participant without 'base' needs a 'name'")
-    kwargs: dict[str, Any] = {"name": str(name)}
+    kwargs: dict[str, Any] = {"name": name}
     for key, value in data.items():
         fname = resolve_field(key)
         kwargs[fname] = _coerce(fname, value)
