@@ -68,6 +68,12 @@ def resolve_hyperparams(args: Args) -> dict[str, Any]:
     hp = {"population": generalist_hyperparams()}
     hp = apply_overrides(hp, parse_overrides(list(args.hyperparam_overrides), ("population",)))
     check_hyperparams(hp)
+    from .ppo.hyperparams import parse_mapping
+
+    act = parse_mapping(hp["population"].get("policy_kwargs"), "policy_kwargs").get("activation_fn")
+    if act is not None and getattr(act, "__name__", None) != "Tanh":
+        raise ValueError(f"--hyperparams policy_kwargs.activation_fn: the exported generalist runs its actor "
+                         f"with tanh (nn.Tanh, SB3's default); got {act!r}")
     return hp["population"]
 
 

@@ -52,7 +52,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from slip_env.cli.common import one_line
-from slip_env.files import atomic_write_json, fsync_dir, is_temp, write_together
+from slip_env.files import atomic_write_json, fsync_dir, is_temp, read_input_json, write_together
 from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import get_participant
 
@@ -62,6 +62,48 @@ from .spec import GRID_COLUMNS, GridSpec, as_spec, participant_dir
 SHARD_RE = re.compile(r"^shard-(\d{6})\.parquet$")
 CHECKSUM_KEY = "shard_sha256"
 """Manifest entry: ``{shard file name: SHA-256 (hex) of the file's bytes}``."""
+
+MANIFEST_MAX_BYTES = 100 * 1024 * 1024
+"""Largest manifest.json read (100 MB: about a million shards' checksums)."""
+
+_SHA256_RE = re.compile(r"^[0-9a-f]{64}$")
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def manifest_problem(m: Any) -> str | None:
+    """What is wrong with a grid manifest's structure (one phrase), or None. The checksum table,
+    when present, is an object ``{shard file name: 64 hex digits}`` (null, a list or a string is
+    refused: it never switches verification off); ``n_runs``, ``shard_runs`` and ``n_shards`` are
+    positive integers with ``n_shards = ceil(n_runs / shard_runs)`` and ``n_runs`` the product of
+    ``shape`` (so an edited count cannot make a partial grid read as complete). A manifest
+    without a checksum table (written before they were kept) is upgraded by reading its shards."""
+    if not isinstance(m, dict):
+        return "is not a JSON object"
+    if CHECKSUM_KEY in m:
+        table = m[CHECKSUM_KEY]
+        if not isinstance(table, dict):
+            return f"{CHECKSUM_KEY} must be an object {{shard file name: SHA-256}}, got {type(table).__name__}"
+        for name, digest in table.items():
+            if not SHARD_RE.match(name) or not isinstance(digest, str) or not _SHA256_RE.match(digest):
+                return f"{CHECKSUM_KEY} entry {name!r}: {digest!r} is not a shard's SHA-256 (64 hex digits)"
+    counts = [k for k in ("n_runs", "shard_runs", "n_shards") if k in m]
+    for k in counts:
+        if not _is_int(m[k]) or m[k] < (0 if k == "n_shards" else 1):
+            return f"{k} must be a positive integer, got {m[k]!r}"
+    if len(counts) == 3 and m["n_shards"] != -(-m["n_runs"] // m["shard_runs"]):
+        return (f"n_shards {m['n_shards']} is not ceil(n_runs / shard_runs) = "
+                f"{-(-m['n_runs'] // m['shard_runs'])} (edited?)")
+    shape = m.get("shape")
+    if "n_runs" in m and shape is not None:
+        if not isinstance(shape, dict) or not all(_is_int(v) and v >= 1 for v in shape.values()):
+            return f"shape must be an object of positive integers, got {shape!r}"
+        if int(np.prod(list(shape.values()), dtype=object)) != m["n_runs"]:
+            return f"n_runs {m['n_runs']} is not the product of shape {shape} (edited?)"
+    return None
+
 
 TableCheck = Callable[[int, pa.Table], "str | None"]
 """``check(i, table)``: what is wrong with shard ``i``'s table (one phrase), or None."""
@@ -186,16 +228,15 @@ class ShardStore:
     # ------------------------------------------------------------------ manifest
     def read_manifest(self) -> dict[str, Any] | None:
         """The manifest, or None if there is none (ValueError if it is not a JSON object)."""
-        try:
-            text = self.manifest_path.read_text()
-        except FileNotFoundError:
+        if not os.path.lexists(self.manifest_path):
             return None
         try:
-            m = json.loads(text)
+            m = read_input_json(self.manifest_path, "grid manifest", MANIFEST_MAX_BYTES)
         except ValueError as e:
-            raise ValueError(f"{self.manifest_path} is not valid JSON ({e}); remove the directory to start over") from None
-        if not isinstance(m, dict):
-            raise ValueError(f"{self.manifest_path} is not a JSON object; remove the directory to start over")
+            raise ValueError(f"{e}; remove the directory to start over") from None
+        problem = manifest_problem(m)
+        if problem is not None:
+            raise ValueError(f"grid manifest {str(self.manifest_path)!r}: {problem}; remove the directory to start over")
         return m
 
     def create(self, manifest: Mapping[str, Any]) -> None:

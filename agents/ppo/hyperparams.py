@@ -104,14 +104,99 @@ def apply_overrides(hps: Mapping[str, dict[str, Any]], overrides: Mapping[str, M
     out = copy.deepcopy(dict(hps))
     for phase, kv in overrides.items():
         for key, value in kv.items():
+            if key in RUN_OWNED_KEYS:
+                raise ValueError(f"--hyperparams {phase}.{key}: set by the run itself ({RUN_OWNED_KEYS[key]}), "
+                                 "not a hyperparameter")
             if key not in known and key not in out[phase]:
                 raise ValueError(f"--hyperparams: {key!r} is not a PPO, RL Zoo or train.py hyperparameter")
+            if key == "env_kwargs":
+                given = env_kwargs_of(value, f"--hyperparams {phase}.env_kwargs")
+                owned = [k for k in given if k in RUN_OWNED_ENV_KWARGS]
+                if owned:
+                    k = owned[0]
+                    raise ValueError(f"--hyperparams {phase}.env_kwargs: {k!r} is set by the run itself "
+                                     f"({RUN_OWNED_ENV_KWARGS[k]}), not a hyperparameter")
+                base = env_kwargs_of(out[phase].get("env_kwargs"), f"{phase}.env_kwargs")
+                value = {**given, **{k: v for k, v in base.items() if k in RUN_OWNED_ENV_KWARGS}}
             out[phase][key] = value
     return out
 
 
-INT_KEYS = {"n_envs": 1, "n_steps": 1, "batch_size": 1, "n_epochs": 1, "n_timesteps": 1}
-"""Integer hyperparameters and their lowest allowed value."""
+RUN_OWNED_KEYS = {"seed": "--seed", "env": "the phase's env", "device": "--device", "verbose": "the progress output",
+                  "tensorboard_log": "--tensorboard", "_init_setup_model": "the trainer"}
+"""PPO arguments the run sets itself: never hyperparameters (an override is an error, before any work)."""
+
+RUN_OWNED_ENV_KWARGS = {"participant": "--participant", "target_stride_m": "the participant's targets",
+                        "target_cadence_hz": "the participant's targets", "init_noise": "the run's evaluation",
+                        "seed": "--seed", "render_mode": "the trainer"}
+"""Env arguments the run sets itself: an ``env_kwargs`` override may not name them (the entry's own
+values, such as the generalist's ``participant: population``, are kept)."""
+
+POLICIES = ("MlpPolicy",)
+"""``policy``: SlipRun's observations are vectors, and the exported actor is an MLP."""
+
+POLICY_KWARGS = ("net_arch", "activation_fn", "log_std_init", "ortho_init", "full_std", "use_expln",
+                 "squash_output", "share_features_extractor", "optimizer_kwargs")
+"""``policy_kwargs`` keys of SB3's ActorCriticPolicy that an entry may set."""
+
+NET_WIDTH_MAX = 4096
+"""Widest hidden layer of ``net_arch``."""
+
+PHASE_ENVS_ALL = {**PHASE_ENVS, "population": "SlipRun-v1"}
+
+
+def env_kwargs_of(value: Any, name: str) -> dict[str, Any]:
+    """An ``env_kwargs`` value as a dict (a mapping or RL Zoo's ``dict(...)`` string; None: empty)."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{name} must be a mapping of env arguments, got {value!r}")
+    return dict(value)
+
+
+def _check_net_arch(value: Any, name: str) -> None:
+    def layers(v: Any, label: str) -> None:
+        if not isinstance(v, (list, tuple)) or not all(
+                isinstance(x, int) and not isinstance(x, bool) and 1 <= x <= NET_WIDTH_MAX for x in v):
+            raise ValueError(f"{label} must be a list of layer widths, integers in [1, {NET_WIDTH_MAX}], got {v!r}")
+
+    if isinstance(value, Mapping):
+        unknown = [k for k in value if k not in ("pi", "vf")]
+        if unknown:
+            raise ValueError(f"{name}: unknown key(s) {unknown}; keys: pi, vf")
+        for k, v in value.items():
+            layers(v, f"{name}.{k}")
+    else:
+        layers(value, name)
+
+
+def check_env_kwargs(phase: str, value: Any) -> None:
+    """An entry's ``env_kwargs``: a mapping the phase's env accepts (built once, nothing simulated)."""
+    import gymnasium as gym
+
+    import slip_env  # noqa: F401 (registers the envs)
+
+    name = f"hyperparameter {phase}.env_kwargs"
+    kw = env_kwargs_of(value, name)
+    env_id = PHASE_ENVS_ALL.get(phase)
+    if env_id is None:
+        return
+    kw = {"participant": "P1", **{k: v for k, v in kw.items() if k != "participant"}}
+    spec = gym.spec(env_id)
+    try:
+        from gymnasium.envs.registration import load_env_creator
+
+        creator = load_env_creator(spec.entry_point) if isinstance(spec.entry_point, str) else spec.entry_point
+        creator(**{**spec.kwargs, **kw}).close()  # (not gym.make: no wrappers, no deprecation warning)
+    except TypeError as e:
+        raise ValueError(f"{name}: {e}") from None
+    except ValueError as e:
+        raise ValueError(f"{name}: {e}") from None
+
+
+INT_KEYS = {"n_envs": 1, "n_steps": 1, "batch_size": 2, "n_epochs": 1, "n_timesteps": 1}
+"""Integer hyperparameters and their lowest allowed value (SB3 normalizes the advantages of a
+minibatch: ``batch_size`` 1 is refused by PPO)."""
 
 FLOAT_KEYS = {"learning_rate": (0.0, 1.0, False), "gamma": (0.0, 1.0, True), "gae_lambda": (0.0, 1.0, True),
               "clip_range": (0.0, 10.0, False), "ent_coef": (0.0, 10.0, True), "vf_coef": (0.0, 10.0, True),
@@ -138,8 +223,27 @@ def check_hyperparams(hps: Mapping[str, Mapping[str, Any]]) -> None:
                     schedule(value, f"hyperparameter {phase}.{key}")
                     value = initial_rate(value)
                 check_range(f"hyperparameter {phase}.{key}", value, lo, hi, lo_inc, True)
-        parse_mapping(hp.get("policy_kwargs"), f"hyperparameter {phase}.policy_kwargs")
-        normalize_arguments(hp)
+        owned = [k for k in hp if k in RUN_OWNED_KEYS]
+        if owned:
+            raise ValueError(f"hyperparameter {phase}.{owned[0]}: set by the run itself "
+                             f"({RUN_OWNED_KEYS[owned[0]]}), not a hyperparameter")
+        if "policy" in hp and hp["policy"] not in POLICIES:
+            raise ValueError(f"hyperparameter {phase}.policy must be one of {', '.join(POLICIES)}; got {hp['policy']!r}")
+        pk = parse_mapping(hp.get("policy_kwargs"), f"hyperparameter {phase}.policy_kwargs")
+        unknown = [k for k in pk if k not in POLICY_KWARGS]
+        if unknown:
+            raise ValueError(f"hyperparameter {phase}.policy_kwargs: unknown key(s) {', '.join(map(str, unknown))}; "
+                             f"keys: {', '.join(POLICY_KWARGS)}")
+        if "net_arch" in pk:
+            _check_net_arch(pk["net_arch"], f"hyperparameter {phase}.policy_kwargs.net_arch")
+        if "log_std_init" in pk:
+            check_range(f"hyperparameter {phase}.policy_kwargs.log_std_init", pk["log_std_init"], -20.0, 2.0)
+        if "activation_fn" in pk and not (isinstance(pk["activation_fn"], type)
+                                          and pk["activation_fn"].__module__.startswith("torch.nn")):
+            raise ValueError(f"hyperparameter {phase}.policy_kwargs.activation_fn must be nn.<Module>, "
+                             f"got {pk['activation_fn']!r}")
+        normalize_arguments(hp, f"hyperparameter {phase}.normalize")
+        check_env_kwargs(phase, hp.get("env_kwargs"))
         if hp.get("bandit_reward", "mean") not in ("mean", "log"):
             raise ValueError(f"hyperparameter {phase}.bandit_reward must be one of mean, log; "
                              f"got {hp['bandit_reward']!r}")
@@ -220,13 +324,21 @@ def initial_rate(value: Any) -> float:
     return float(value[4:]) if isinstance(value, str) and value.startswith("lin_") else float(value)
 
 
-def normalize_arguments(hp: Mapping[str, Any]) -> dict[str, bool]:
-    """VecNormalize's ``norm_obs`` and ``norm_reward`` of an entry (RL Zoo's ``normalize``)."""
+def normalize_arguments(hp: Mapping[str, Any], name: str = "normalize") -> dict[str, bool]:
+    """VecNormalize's ``norm_obs`` and ``norm_reward`` of an entry (RL Zoo's ``normalize``: true or
+    false, or a mapping of ``norm_obs`` / ``norm_reward`` to true or false; a missing one is true).
+    Strict: ``'false'`` (text) is an error, never "true because it is not empty"."""
     value = hp.get("normalize", False)
     if isinstance(value, bool):
         return {"norm_obs": value, "norm_reward": value}
-    d = parse_mapping(value, "normalize")
-    return {"norm_obs": bool(d.get("norm_obs", True)), "norm_reward": bool(d.get("norm_reward", True))}
+    d = parse_mapping(value, name)
+    unknown = [k for k in d if k not in ("norm_obs", "norm_reward")]
+    if unknown:
+        raise ValueError(f"{name}: unknown key(s) {', '.join(map(str, unknown))}; keys: norm_obs, norm_reward")
+    for k, v in d.items():
+        if not isinstance(v, bool):
+            raise ValueError(f"{name}.{k} must be True or False, got {v!r}")
+    return {"norm_obs": d.get("norm_obs", True), "norm_reward": d.get("norm_reward", True)}
 
 
 HYPERPARAMS: dict[str, dict[str, Any]] = phase_hyperparams()
