@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -186,6 +187,90 @@ def export_policy(phase_dir: str | Path, out_dir: str | Path, record: Mapping[st
     return write_together([(out / "policy.npz", npz_bytes(arrays)), (out / "policy.json", json_text(dict(record)))])
 
 
+POLICY_NPZ_MAX_BYTES = 100 * 1024 * 1024
+"""Largest policy.npz read (100 MB; the shipped one is 30 kB)."""
+
+POLICY_JSON_MAX_BYTES = 1024 * 1024
+"""Largest policy.json read (1 MB)."""
+
+OBS_DIM, ACT_DIM = 19, 4
+"""SlipRun-v1's observation and action sizes (the exported actor maps one to the other)."""
+
+RUN_SET_ENV_KWARGS = ("target_stride_m", "target_cadence_hz", "seed", "render_mode")
+"""Env arguments a policy file may not carry: the runner's targets and the run's seed come from the
+run (``agents.tune`` prints the targets it uses), never from the policy."""
+
+
+def check_record(record: Any, path: Path) -> dict[str, Any]:
+    """policy.json's record: an object with ``env_id`` SlipRun-v1 and ``env_kwargs``, an object of
+    SlipRun-v1 arguments the env accepts and none of :data:`RUN_SET_ENV_KWARGS`; ValueError naming
+    the file and the entry otherwise."""
+    where = f"--policy: {str(path)!r}"
+    if not isinstance(record, dict):
+        raise ValueError(f"{where} must hold a JSON object (command, config, env_id, env_kwargs, ...), "
+                         f"got a JSON {type(record).__name__}")
+    missing = [k for k in ("env_id", "env_kwargs") if k not in record]
+    if missing:
+        raise ValueError(f"{where} lacks {', '.join(missing)} (not a policy written by train.py --population)")
+    if record["env_id"] != ENV_ID:
+        raise ValueError(f"{where}: env_id must be {ENV_ID!r}, got {record['env_id']!r}")
+    kw = record["env_kwargs"]
+    if not isinstance(kw, dict):
+        raise ValueError(f"{where}: env_kwargs must be an object of {ENV_ID} arguments, got {kw!r}")
+    owned = [k for k in kw if k in RUN_SET_ENV_KWARGS]
+    if owned:
+        raise ValueError(f"{where}: env_kwargs.{owned[0]} is set by the run (the runner's targets, --seed), "
+                         "not by the policy")
+    from .ppo.hyperparams import check_env_kwargs
+
+    try:
+        check_env_kwargs("population", {k: v for k, v in kw.items() if k != "participant"})
+    except ValueError as e:
+        raise ValueError(f"{where}: {str(e).removeprefix('hyperparameter population.')}") from None
+    return record
+
+
+def check_arrays(a: Mapping[str, np.ndarray], path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray,
+                                                                    np.ndarray, float, float]:
+    """policy.npz's arrays, checked: the layer names, each layer's weight (out, in) and bias (out,)
+    chaining from the 19 observations to the 4 actions, ``obs_mean`` and ``obs_var`` of shape (19,)
+    (the variances >= 0), ``clip_obs`` and ``epsilon`` scalars > 0; all finite numbers. Returns
+    (layers, obs_mean, obs_var, clip_obs, epsilon); ValueError naming the file and the array."""
+    where = f"--policy: {str(path)!r}"
+    names = a.get("layers")
+    if names is None or names.ndim != 1 or names.dtype.kind != "U" or len(names) == 0:
+        raise ValueError(f"{where}: 'layers' must be a list of layer names")
+    layers_ = [str(x) for x in names]
+    need = [f"{layer}.{p}" for layer in layers_ for p in ("weight", "bias")] + ["obs_mean", "obs_var", "clip_obs", "epsilon"]
+    missing = [k for k in need if k not in a]
+    if missing:
+        raise ValueError(f"{where} lacks {', '.join(missing)}")
+
+    def numeric(key: str, shape: tuple[int, ...]) -> np.ndarray:
+        x = a[key]
+        if x.dtype.kind not in "iuf" or x.shape != shape or not np.isfinite(x).all():
+            raise ValueError(f"{where}: {key} must be finite numbers of shape {shape}, got {x.dtype} {x.shape}")
+        return x.astype(np.float64)
+
+    layers: list[tuple[np.ndarray, np.ndarray]] = []
+    n_in = OBS_DIM
+    for k, layer in enumerate(layers_):
+        wkey = f"{layer}.weight"
+        shp = a[wkey].shape
+        n_out = ACT_DIM if k == len(layers_) - 1 else (shp[0] if len(shp) == 2 else -1)
+        if n_out < 1:
+            raise ValueError(f"{where}: {wkey} must be a matrix (out, {n_in}), got shape {shp}")
+        layers.append((numeric(wkey, (n_out, n_in)), numeric(f"{layer}.bias", (n_out,))))
+        n_in = n_out
+    mean, var = numeric("obs_mean", (OBS_DIM,)), numeric("obs_var", (OBS_DIM,))
+    if (var < 0).any():
+        raise ValueError(f"{where}: obs_var must be >= 0")
+    clip, eps = numeric("clip_obs", ()), numeric("epsilon", ())
+    if not (clip > 0 and eps > 0):
+        raise ValueError(f"{where}: clip_obs and epsilon must be > 0, got {float(clip)}, {float(eps)}")
+    return layers, mean, var, float(clip), float(eps)
+
+
 class GeneralistPolicy:
     """The exported generalist (:func:`export_policy`) with SB3's ``predict``: observations (19,)
     or (n, 19) of SlipRun-v1 -> deterministic actions (4,) or (n, 4), numpy only.
@@ -199,32 +284,28 @@ class GeneralistPolicy:
     """The env it acts on (:func:`agents.evaluate.evaluate_policy` reads this)."""
 
     def __init__(self, path: str | Path | None = None):
+        import io
+
+        from slip_env.files import read_input_file, read_input_json
+
         d = SHIPPED_DIR if path is None else Path(path)
         npz, js = d / "policy.npz", d / "policy.json"
         for f in (npz, js):
-            if not f.is_file():
+            if not os.path.lexists(f):
                 raise ValueError(f"--policy: {str(f)!r} does not exist (a generalist directory holds policy.npz "
                                  f"and policy.json)")
+        raw = read_input_file(npz, "--policy", POLICY_NPZ_MAX_BYTES)
+        record = read_input_json(js, "--policy", POLICY_JSON_MAX_BYTES)
         try:
-            with np.load(npz, allow_pickle=False) as z:
+            with np.load(io.BytesIO(raw), allow_pickle=False) as z:
                 a = {k: z[k] for k in z.files}
-            self.record = json.loads(js.read_text())
-        except Exception as e:  # noqa: BLE001 (zip, format and JSON errors alike: the file cannot be used)
-            raise ValueError(f"--policy: {str(d)!r} is not a generalist policy ({type(e).__name__}: {e})") from None
-        layers = [str(x) for x in a["layers"]] if "layers" in a else []
-        need = ["layers"] + [f"{layer}.{p}" for layer in layers for p in ("weight", "bias")]
-        need += ["obs_mean", "obs_var", "clip_obs", "epsilon"]
-        missing = [k for k in need if k not in a]
-        if missing:
-            raise ValueError(f"--policy: {str(npz)!r} lacks {', '.join(missing)}")
-        self.layers = [(a[f"{layer}.weight"].astype(np.float64), a[f"{layer}.bias"].astype(np.float64))
-                       for layer in layers]
-        self.obs_mean, self.obs_var = a["obs_mean"], a["obs_var"]
-        self.clip_obs, self.epsilon = float(a["clip_obs"]), float(a["epsilon"])
+        except Exception as e:  # noqa: BLE001 (zip and format errors alike: the file cannot be used)
+            raise ValueError(f"--policy: {str(npz)!r} is not a generalist policy ({type(e).__name__}: {e})") from None
+        self.record = check_record(record, js)
+        self.layers, self.obs_mean, self.obs_var, self.clip_obs, self.epsilon = check_arrays(a, npz)
         self.path = d
-        kw = self.record.get("env_kwargs") if isinstance(self.record, dict) else None
-        self.env_kwargs: dict[str, Any] = {k: v for k, v in dict(kw or {}).items()
-                                           if k not in ("participant", "init_noise")}
+        kw = self.record["env_kwargs"]
+        self.env_kwargs: dict[str, Any] = {k: v for k, v in kw.items() if k not in ("participant", "init_noise")}
         """The env settings it was trained with (e.g. ``action_increment``), to run it with."""
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:

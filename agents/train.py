@@ -41,6 +41,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -50,10 +52,10 @@ from typing import Any, Callable, Mapping, Sequence
 from agents.grid.spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, W_MAX
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, setting
 from slip_env.cli.common import Parser, check_output, check_output_dir, run
-from slip_env.files import atomic_write, atomic_write_json
+from slip_env.files import atomic_write, atomic_write_json, check_outputs
 from slip_env.measure import check_match
 from slip_env.model.options import POTENTIAL_TACTICS, ModelOptions
-from slip_env.model.participants import GaitStats, Participant, get_participant
+from slip_env.model.participants import GaitStats, Participant, get_participant, is_participant_path
 
 MATCH_CHOICES = ("stride,cadence", "stride,cadence,amplitude")
 """``--match``: Table 5's stride and cadence, or the amplitude too (issue "a potential-energy tactic")."""
@@ -123,6 +125,12 @@ def _parse(argv: Sequence[str] | None) -> Args:
                     help="train the generalist on the runner population instead (train.py --population --help)")
     ns = ap.parse_args(argv)
     if ns.resume is not None:
+        given = [f for f in dataclasses.fields(Args) if f.name not in COMMAND_LINE_ONLY and f.metadata.get("cli", True)
+                 and hasattr(ns, f.name) and getattr(ns, f.name) != _field_default(f)]
+        if given:
+            raise ValueError(f"{flag_of(given[0])} cannot be given with --resume: a resumed run keeps the settings "
+                             f"of its config.json (only {', '.join('--' + n for n in COMMAND_LINE_ONLY)} are taken "
+                             "from the command line)")
         args = resumed_args(ns.resume, json=ns.json, progress=ns.progress)
     else:
         args = from_flags(Args, ns)
@@ -131,6 +139,12 @@ def _parse(argv: Sequence[str] | None) -> Args:
     if args.resume is not None:
         check_ppo_checkpoints(args)
     return args
+
+
+def _field_default(f: dataclasses.Field) -> Any:  # type: ignore[type-arg]
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    return f.default_factory() if f.default_factory is not dataclasses.MISSING else None  # type: ignore[misc]
 
 
 def resolve_hyperparams(args: Args) -> dict[str, dict[str, Any]]:
@@ -165,6 +179,12 @@ def resumed_args(run_dir: str, json: str | None, progress: bool) -> Args:
     missing = [n for n in names if n not in saved]
     if missing:
         raise ValueError(f"--resume: {str(cfg)!r} lacks args.{', args.'.join(missing)}")
+    unknown = [k for k in saved if k not in names and k not in COMMAND_LINE_ONLY]
+    if unknown:
+        raise ValueError(f"--resume: {str(cfg)!r} has unknown setting(s) args.{', args.'.join(map(str, unknown))}")
+    rows_dir = Path(run_dir) / "rows"
+    if os.path.lexists(rows_dir) and not rows_dir.is_dir():
+        raise ValueError(f"--resume: {str(rows_dir)!r} is not a directory (it holds the finished rows)")
     values = {n: saved[n] for n in names}
     if isinstance(values["hyperparam_overrides"], list):
         values["hyperparam_overrides"] = tuple(values["hyperparam_overrides"])
@@ -202,10 +222,12 @@ def check_saved_hyperparams(hps: Any) -> None:
 
 def _json_load(path: Path, label: str) -> dict[str, Any]:
     """A JSON object read from ``path``; ValueError naming ``label`` and the file otherwise."""
+    from slip_env.files import SMALL_INPUT_MAX_BYTES, read_input_json
+
     try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, ValueError) as e:
-        raise ValueError(f"{label}: cannot read {str(path)!r} as JSON: {getattr(e, 'strerror', None) or e}") from None
+        data = read_input_json(path, "file", SMALL_INPUT_MAX_BYTES)
+    except ValueError as e:
+        raise ValueError(f"{label}: {e}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{label}: {str(path)!r} must hold a JSON object, got {type(data).__name__}")
     return data
@@ -253,10 +275,18 @@ def validate(args: Args) -> None:
             raise ValueError("--tensorboard needs the tensorboard package (pip install tensorboard)") from None
     check_output("--json", args.json)
     check_output_dir("--grid-dir", args.grid_dir)
+    from agents.grid.spec import participant_dir
+
+    check_output_dir("--grid-dir", participant_dir(args.grid_dir, get_participant(args.participant)))
     if args.resume is None:
         check_output_dir("--log-folder", args.log_folder)
+        check_output_dir("--log-folder", Path(args.log_folder) / "ppo")
     else:
         check_output_dir("--resume", args.resume)
+    pfile = args.participant if is_participant_path(args.participant) else None
+    check_outputs([("--json", args.json)], inputs=[("--participant", pfile)],
+                  owned_dirs=[("the --resume run directory", args.resume), ("--grid-dir", args.grid_dir),
+                              ("the runs directory", Path(args.log_folder) / "ppo" if args.resume is None else None)])
 
 
 def new_run_dir(log_folder: str, participant: str) -> Path:
@@ -365,7 +395,9 @@ def grid_row(study: Study) -> Mapping[str, Any]:
         note = (f"coarse grid (w step {args.coarse_w_step:g}, E_ref step {args.coarse_e_step:g} J, "
                 f"{s.n_runs:,} runs) run here, stored in {root}")
     if s.best is None:
-        raise ValueError(s.best_error)
+        hint = ("" if kind == "full" else f"; start a new run with a finer grid (--coarse-w-step below "
+                f"{args.coarse_w_step:g} or --coarse-e-step below {args.coarse_e_step:g})")
+        raise ValueError(f"the {kind} grid in {root}: {s.best_error}{hint}")
     best = s.best
     run = simulate(p, weights=best.weights, e_ref_j=best.e_ref_j, options=o).summary
     if o.n_tactics == 4:
@@ -530,17 +562,55 @@ def main(argv: Sequence[str] | None = None) -> int:
         return population_entry([a for a in argv if a != "--population"])
     args = parse_args(argv)
     participant = get_participant(args.participant)
+    return run(LABEL, lambda: _run(args, participant))
+
+
+def _run(args: Args, participant: Participant) -> int:
+    """The run after its checks; a failure is one line (:func:`slip_env.cli.common.run`): a fresh run
+    that fails before its first costly row (the grid's) leaves no run directory behind, a later
+    failure keeps it and says how to continue."""
+    from agents.grid.store import StoreLockedError
+
+    check_grid_lock(args, participant)
+    fresh = args.resume is None
     run_dir = start_run(args, participant)
     print(f"run directory: {run_dir}", flush=True)
     t_start = time.perf_counter()
     study = Study(participant=participant, target=participant.targets(), args=args, run_dir=run_dir)
-    rows = paper_rows(study)
-    rows.append(cached_row(run_dir, "grid", lambda: grid_row(study)))
-    rows.append(cached_row(run_dir, "cmaes", lambda: cmaes_row(study)))
-    rows.append(cached_row(run_dir, "online", lambda: online_row(study)))
-    rows += ppo_rows(study)
-    write_comparison(study, rows, t_start)
+    try:
+        rows = paper_rows(study)
+        rows.append(cached_row(run_dir, "grid", lambda: grid_row(study)))
+    except (ValueError, StoreLockedError, OSError) as e:
+        if fresh:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise ValueError(f"{e}" + ("" if fresh else f" (run directory {run_dir})")) from None
+    try:
+        rows.append(cached_row(run_dir, "cmaes", lambda: cmaes_row(study)))
+        rows.append(cached_row(run_dir, "online", lambda: online_row(study)))
+        rows += ppo_rows(study)
+        write_comparison(study, rows, t_start)
+    except (ValueError, OSError) as e:
+        msg = f"{e.strerror or e}" if isinstance(e, OSError) else str(e)
+        raise ValueError(f"{msg}; finished rows and PPO checkpoints are kept: fix the cause and continue with "
+                         f"--resume {run_dir}") from None
     return 0
+
+
+def check_grid_lock(args: Args, participant: Participant) -> None:
+    """ValueError, before any work, if another process is writing the coarse grid this run would
+    run (two runs sharing ``--grid-dir``): the grid CLI's one-line refusal, and no run directory."""
+    from agents import grid
+    from agents.grid.store import lock_holder
+
+    if args.resume is not None and (Path(args.resume) / "rows" / "grid.json").is_file():
+        return
+    o = ModelOptions(potential_tactic=args.potential_tactic)
+    coarse = grid.GridSpec.build(participant, w_step=args.coarse_w_step, e_step=args.coarse_e_step, options=o)
+    for spec in (coarse, grid.GridSpec.build(participant, options=o)):
+        holder = lock_holder(spec.root(args.grid_dir))
+        if holder is not None:
+            raise ValueError(f"--grid-dir: {spec.root(args.grid_dir)} is being written by another process "
+                             f"(pid {holder}); wait for it or give another --grid-dir")
 
 
 INTERRUPTED = "interrupted: finished rows and PPO checkpoints are kept; continue with --resume <run directory>"

@@ -77,17 +77,42 @@ def resolve_hyperparams(args: Args) -> dict[str, Any]:
     return hp["population"]
 
 
+def _default(f: Any) -> Any:
+    import dataclasses
+
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    return f.default_factory() if f.default_factory is not dataclasses.MISSING else None
+
+
 def parse_args(argv: Sequence[str] | None) -> Args:
     ap = Parser(prog="train.py --population", description=__doc__.split("\n\n")[0] if __doc__ else None)
     add_flags(ap, Args)
     ns = ap.parse_args(argv)
     if ns.resume is not None:
+        import dataclasses
+
+        from slip_env.files import SMALL_INPUT_MAX_BYTES, read_input_json
+
+        given = [f for f in dataclasses.fields(Args) if f.name not in ("resume", "progress")
+                 and f.metadata.get("cli", True) and hasattr(ns, f.name) and getattr(ns, f.name) != _default(f)]
+        if given:
+            raise ValueError(f"{flag_of(given[0])} cannot be given with --resume: a resumed run keeps the settings "
+                             "of its config.json")
         cfg = Path(ns.resume) / "config.json"
+        doc = read_input_json(cfg, "--resume", SMALL_INPUT_MAX_BYTES)
+        saved = doc.get("args") if isinstance(doc, dict) else None
+        if not isinstance(saved, dict):
+            raise ValueError(f"--resume: {str(cfg)!r} has no 'args' object: not a train.py --population config")
+        names = {f.name for f in dataclasses.fields(Args)}
+        unknown = [k for k in saved if k not in names]
+        if unknown:
+            raise ValueError(f"--resume: {str(cfg)!r} has unknown setting(s) args.{', args.'.join(map(str, unknown))}")
         try:
-            saved = json.loads(cfg.read_text())["args"]
-            args = Args(**{k: (tuple(v) if k == "hyperparam_overrides" else v) for k, v in saved.items()})
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise ValueError(f"--resume: cannot read the settings in {str(cfg)!r} ({e})") from None
+            args = Args(**{k: (tuple(v) if k == "hyperparam_overrides" and isinstance(v, list) else v)
+                           for k, v in saved.items()})
+        except (ValueError, TypeError) as e:
+            raise ValueError(f"--resume: {str(cfg)!r}: {e}") from None
         args.resume, args.progress = ns.resume, ns.progress
         if args.hyperparams != resolve_hyperparams(args):
             raise ValueError(f"--resume: {str(cfg)!r} holds other hyperparameters than its overrides give")
@@ -95,6 +120,7 @@ def parse_args(argv: Sequence[str] | None) -> Args:
     args = from_flags(Args, ns)
     args.hyperparams = resolve_hyperparams(args)
     check_output_dir("--log-folder", args.log_folder)
+    check_output_dir("--log-folder", Path(args.log_folder) / "ppo")
     return args
 
 
@@ -121,6 +147,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     from dataclasses import asdict
 
     args = run(LABEL, lambda: parse_args(argv))  # type: ignore[arg-type,return-value]
+    return run(LABEL, lambda: _run(args))
+
+
+def _run(args: Args) -> int:
+    from dataclasses import asdict
+
     if args.resume is not None:
         run_dir = Path(args.resume)
     else:

@@ -21,7 +21,7 @@ import math
 import os
 import stat
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 TMP_PREFIX = ".tmp-"
 """File names starting with this are temporary files of an unfinished write: never read."""
@@ -289,3 +289,51 @@ def read_input_json(path: str | Path, label: str, max_bytes: int = SMALL_INPUT_M
         raise ValueError(f"{label} {str(path)!r} is nested too deeply") from None
     except ValueError as e:
         raise ValueError(f"{label} {str(path)!r} is not valid JSON: {e}") from None
+
+
+# --------------------------------------------------------------------------- outputs against each other
+def _same(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+        return a.resolve() == b.resolve()
+    except (OSError, RuntimeError):
+        return False
+
+
+def _inside(path: Path, d: Path) -> bool:
+    try:
+        return path.resolve().is_relative_to(d.resolve())
+    except (OSError, RuntimeError):
+        return False
+
+
+def output_conflict(outputs: Sequence[tuple[str, str | Path | None]],
+                    inputs: Sequence[tuple[str, str | Path | None]] = (),
+                    owned_dirs: Sequence[tuple[str, str | Path | None]] = ()) -> str | None:
+    """Why a command's outputs clash (one phrase naming both), or None: two outputs that are the same
+    file (``--json x --csv x``), an output that is one of the inputs, or an output inside a
+    directory the command keeps for itself (a grid store, a run directory). ``None`` entries (an
+    output not asked for) are skipped. Checked before any work, so that no output overwrites
+    another, an input or a store's own file."""
+    outs = [(label, Path(p)) for label, p in outputs if p is not None]
+    for i, (la, a) in enumerate(outs):
+        for lb, b in outs[:i]:
+            if _same(a, b):
+                return f"{la} and {lb} are the same file ({str(a)!r}): give each output its own path"
+        for lb, b in ((lb, Path(b)) for lb, b in inputs if b is not None):
+            if _same(a, b):
+                return f"{la} {str(a)!r} is the input {lb}: it would be overwritten"
+        for lb, d in ((lb, Path(d)) for lb, d in owned_dirs if d is not None):
+            if _inside(a, d):
+                return f"{la} {str(a)!r} is inside {lb} {str(d)!r}, which the command keeps for its own files"
+    return None
+
+
+def check_outputs(outputs: Sequence[tuple[str, str | Path | None]],
+                  inputs: Sequence[tuple[str, str | Path | None]] = (),
+                  owned_dirs: Sequence[tuple[str, str | Path | None]] = ()) -> None:
+    """ValueError with :func:`output_conflict`'s phrase, if there is one."""
+    problem = output_conflict(outputs, inputs, owned_dirs)
+    if problem is not None:
+        raise ValueError(problem)

@@ -15,6 +15,7 @@ from dataclasses import MISSING, dataclass
 from typing import Any, Iterator, Sequence
 
 from slip_env.checks import check_range
+from slip_env.files import check_outputs
 from slip_env.cli.args import add_flags, from_flags, setting
 from slip_env.cli.common import (Parser, add_option_flags, check_output, check_output_dir, one_line, options_from_args,
                                  run)
@@ -118,6 +119,7 @@ def run_command(argv: Sequence[str] | None) -> int:
     check_output("--json", args.json)
     root = spec.root(args.out)
     check_output_dir("--out", root)
+    check_outputs([("--json", args.json)], owned_dirs=[("the grid store", root)])
     t0 = time.perf_counter()
     try:
         with _store_reports_one_line():

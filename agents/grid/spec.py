@@ -29,6 +29,11 @@ DEFAULT_E_STEP_J = 1.0
 DEFAULT_E_SPAN_J = E_REF_SPAN_J
 DEFAULT_SHARD_RUNS = 4096
 MAX_RUNS = 10**10
+MAX_AXIS_VALUES = 10**6
+"""Most values of one grid axis (E_ref: e_span / e_step + 1): its array is built in memory (8 MB)."""
+MAX_SHARDS = 100_000
+"""Most shards of one grid: the store's manifest lists every shard's checksum and is rewritten
+with each shard, and the plan lists the shards still to do (checked before anything is built)."""
 SCHEMA_VERSION = 1
 
 WEIGHT_COLUMNS = ("w_k", "w_theta", "w_f")
@@ -89,6 +94,9 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
     n_w = _count(W_MAX, w_step)
     n_e = _count(e_span, e_step)
     k = n_weights
+    if n_e > MAX_AXIS_VALUES:
+        raise ValueError(f"e_span / e_step gives {n_e:,} E_ref values, more than {MAX_AXIS_VALUES:,}; "
+                         "increase e_step or decrease e_span")
     if n_w**k * n_e > MAX_RUNS:
         raise ValueError(f"grid of {n_w}^{k} x {n_e} = {n_w**k * n_e:,} runs is too large (max {MAX_RUNS:,}); "
                          "increase w_step or e_step")
@@ -139,6 +147,11 @@ class GridSpec:
         if not isinstance(options, ModelOptions):
             raise ValueError(f"options must be a slip_env.model.options.ModelOptions, got {type(options).__name__}")
         shard_runs = check_int("shard_runs", shard_runs, 1, 10**7)
+        n_runs = _count(W_MAX, w_step) ** len(weight_columns(options)) * _count(e_span, e_step)
+        if n_runs <= MAX_RUNS and -(-n_runs // shard_runs) > MAX_SHARDS:
+            raise ValueError(f"a grid of {n_runs:,} runs in shards of {shard_runs:,} runs is "
+                             f"{-(-n_runs // shard_runs):,} shards, more than {MAX_SHARDS:,}; increase shard_runs "
+                             f"(--shard-runs) to at least {-(-n_runs // MAX_SHARDS):,}")
         w, e = grid_axes(p, w_step, e_step, e_span, len(weight_columns(options)))
         return cls(p, w_step, e_step, e_span, duration_s, options, int(shard_runs), w, e)
 

@@ -105,6 +105,26 @@ def manifest_problem(m: Any) -> str | None:
     return None
 
 
+def lock_holder(root: str | Path) -> str | None:
+    """The pid (as the lock file records it) of another process holding the writer lock of the store
+    in ``root``, or None if it is free or there is no store (nothing is created). A check before
+    work; :meth:`ShardStore.acquire` is still what takes the lock."""
+    path = Path(root) / ".lock"
+    try:
+        fh = open(path, "r")
+    except OSError:
+        return None
+    with fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return fh.read(64).strip() or "?"
+        except OSError:
+            return None
+        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+    return None
+
+
 TableCheck = Callable[[int, pa.Table], "str | None"]
 """``check(i, table)``: what is wrong with shard ``i``'s table (one phrase), or None."""
 

@@ -89,15 +89,34 @@ def read_strategies(path: str, potential_tactic: str) -> dict[str, tuple[tuple[f
     ``model`` (the actuator), ``weights`` (4) and ``e_ref_j`` (``benchmarks/bench_fourth_tactic.py
     --json``): ``{participant: (weights, e_ref_j)}`` of the rows of ``potential_tactic``.
     ValueError naming the file and the problem."""
-    import json
-    from pathlib import Path
+    from ..checks import check_range, is_number, shown
+    from ..files import SMALL_INPUT_MAX_BYTES, read_input_json
 
-    try:
-        rows = json.loads(Path(path).read_text())
-        out = {str(r["participant"]): (tuple(float(w) for w in r["weights"]), float(r["e_ref_j"]))
-               for r in rows if r.get("model") == potential_tactic}
-    except (OSError, ValueError, TypeError, KeyError) as e:
-        raise ValueError(f"--strategies {path}: not a list of rows with participant, model, weights, e_ref_j ({e})") from None
+    rows = read_input_json(path, "--strategies", SMALL_INPUT_MAX_BYTES)
+    shape = "a JSON list of rows (objects) with participant, model, weights, e_ref_j"
+    if not isinstance(rows, list):
+        raise ValueError(f"--strategies {path}: must be {shape}, got a JSON {type(rows).__name__}")
+    out: dict[str, tuple[tuple[float, ...], float]] = {}
+    for i, r in enumerate(rows):
+        if not isinstance(r, dict):
+            raise ValueError(f"--strategies {path}: row {i} must be an object ({shape}), got {shown(r)}")
+        if r.get("model") != potential_tactic:
+            continue
+        missing = [k for k in ("participant", "weights", "e_ref_j") if k not in r]
+        if missing:
+            raise ValueError(f"--strategies {path}: row {i} lacks {', '.join(missing)}")
+        name, w, e = r["participant"], r["weights"], r["e_ref_j"]
+        if not isinstance(name, str):
+            raise ValueError(f"--strategies {path}: row {i}: participant must be a name (P1-P4), got {shown(name)}")
+        if not isinstance(w, list) or not all(is_number(x) for x in w):
+            raise ValueError(f"--strategies {path}: row {i}: weights must be a list of numbers in [0, 2], got {shown(w)}")
+        if name in out:
+            raise ValueError(f"--strategies {path}: row {i}: a second {potential_tactic} row for {name}")
+        try:
+            out[name] = (tuple(check_range(f"weights[{j}]", x, 0.0, 2.0) for j, x in enumerate(w)),
+                         check_range("e_ref_j", e, 0.0, 1e5, False, True))
+        except ValueError as err:
+            raise ValueError(f"--strategies {path}: row {i}: {err}") from None
     missing = [n for n in PARTICIPANTS if n not in out]
     if missing:
         raise ValueError(f"--strategies {path}: no {potential_tactic} row for {', '.join(missing)}")

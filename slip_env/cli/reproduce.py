@@ -10,6 +10,7 @@ from ..analysis.metrics import experimental_n
 from ..analysis.reproduce import (FOUR_TACTICS_DEFAULT, format_reproduce_table, read_strategies,
                                   reproduce_four_tactic_runs, reproduce_json, reproduce_runs)
 from ..checks import check_range_text
+from ..files import check_outputs
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, INTEGRATORS
 from ..files import write_together
 from .common import add_option_flags, changed_options, check_output, check_output_dir, json_text, options_from_args
@@ -41,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
     opts = options_from_args(args)
     check_output("--json", args.json)
     check_output_dir("--plots", args.plots)  # created only when the plots are written
+    check_outputs([("--json", args.json)], inputs=[("--strategies", args.strategies)], owned_dirs=[("--plots", args.plots)])
     four = args.tactics == "4"
     if args.strategies is not None and not four:
         raise ValueError("--strategies is used only with --tactics 4")

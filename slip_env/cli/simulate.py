@@ -8,6 +8,8 @@ from typing import Any
 
 from ..analysis.reproduce import SUMMARY_ROWS, fmt
 from ..checks import check_range_text
+from ..files import check_outputs
+from ..model.participants import is_participant_path
 from ..analysis.plots import PLOT_DPI
 from ..files import write_together
 from ..simulate import DEFAULT_DURATION_S, DURATION_RANGE, E_REF_RANGE, INTEGRATORS, simulate
@@ -44,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     duration = check_range_text("duration_s", args.duration, *DURATION_RANGE, False, True)
     for label in ("json", "csv", "plot"):
         check_output(f"--{label}", getattr(args, label))
+    check_outputs([(f"--{label}", getattr(args, label)) for label in ("json", "csv", "plot")],
+                  inputs=[("--participant", args.participant if is_participant_path(args.participant) else None)])
     result = simulate(p, weights=weights, e_ref_j=e_ref, duration_s=duration, options=opts, integrator=args.integrator)
     s = result.summary
     comparison = table5_comparison(result) if p.experiment is not None and s.n_window >= 2 else None
