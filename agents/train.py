@@ -170,7 +170,7 @@ def resumed_args(run_dir: str, json: str | None, progress: bool) -> Args:
     must be readable (:func:`read_row`): else ValueError naming the file and the first bad entry,
     before any work (a resumed run must compute what the uninterrupted one would have)."""
     cfg = Path(run_dir) / "config.json"
-    if not cfg.is_file():
+    if not os.path.lexists(cfg):
         raise ValueError(f"--resume: {run_dir!r} is not a run directory (no config.json)")
     saved = _json_load(cfg, "--resume").get("args")
     if not isinstance(saved, dict):
@@ -227,7 +227,8 @@ def _json_load(path: Path, label: str) -> dict[str, Any]:
     try:
         data = read_input_json(path, "file", SMALL_INPUT_MAX_BYTES)
     except ValueError as e:
-        raise ValueError(f"{label}: {e}") from None
+        detail = str(e).removeprefix(f"file {str(path)!r} ").removeprefix(": ")
+        raise ValueError(f"{label}: cannot read {str(path)!r} as JSON: {detail}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{label}: {str(path)!r} must hold a JSON object, got {type(data).__name__}")
     return data

@@ -337,3 +337,34 @@ def check_outputs(outputs: Sequence[tuple[str, str | Path | None]],
     problem = output_conflict(outputs, inputs, owned_dirs)
     if problem is not None:
         raise ValueError(problem)
+
+
+# --------------------------------------------------------------------------- text tables
+CSV_MAX_BYTES = 100 * 1024 * 1024
+"""Largest CSV read (100 MB: a 1 kHz trial of 10 columns for hours)."""
+
+CSV_MAX_LINE_BYTES = 64 * 1024
+"""Longest CSV line (64 kB): a row of a trial is well under 1 kB; a longer one is not such a table."""
+
+CSV_MAX_FIELDS = 1000
+"""Most fields of a CSV line."""
+
+
+def check_csv_input(path: str | Path, label: str, max_bytes: int = CSV_MAX_BYTES,
+                    max_line_bytes: int = CSV_MAX_LINE_BYTES, max_fields: int = CSV_MAX_FIELDS) -> bytes:
+    """The bytes of a CSV input (:func:`read_input_file`), after checking every line's length and
+    field count (a 6 MB line of 3 M fields is refused at once, before a parser spends minutes on
+    it); ValueError naming the file, the line and the limit."""
+    data = read_input_file(path, label, max_bytes)
+    start, n = 0, 1
+    size = len(data)
+    while start < size:
+        end = data.find(b"\n", start)
+        end = size if end < 0 else end
+        if end - start > max_line_bytes:
+            raise ValueError(f"{label} {str(path)!r}: line {n} is {end - start} bytes, more than the "
+                             f"{max_line_bytes} allowed")
+        if data.count(b",", start, end) + 1 > max_fields:
+            raise ValueError(f"{label} {str(path)!r}: line {n} has more than {max_fields} fields")
+        start, n = end + 1, n + 1
+    return data

@@ -41,9 +41,15 @@ def read_trial(path: str | Path) -> dict[str, np.ndarray]:
     :func:`validate_trial`). Raises :class:`IdentificationError`."""
     import pandas as pd
 
+    from ..files import check_csv_input
+
     path = Path(path)
     if not path.is_file():
         raise IdentificationError(f"--csv: file {str(path)!r} does not exist")
+    try:
+        check_csv_input(path, "--csv")  # bounded: size, line length and field count, before pandas
+    except ValueError as e:
+        raise IdentificationError(str(e)) from None
     try:
         df = pd.read_csv(path)
     except Exception as e:  # pandas raises several kinds (EmptyDataError, ParserError, ...)
