@@ -212,7 +212,7 @@ def read_input_file(path: str | Path, label: str, max_bytes: int = INPUT_MAX_BYT
     does not hang) and checked again on the open descriptor."""
     p = str(path)
     where = f"{label} {p!r}"
-    cap = f"{max_bytes / 1e6:g} MB" if max_bytes >= 1e6 else f"{max_bytes} bytes"
+    cap = f"{max_bytes / 2**20:g} MB" if max_bytes >= 2**20 else f"{max_bytes} bytes"
 
     def kind(mode: int) -> str | None:
         if stat.S_ISREG(mode):
@@ -351,11 +351,20 @@ CSV_MAX_FIELDS = 1000
 
 
 def check_csv_input(path: str | Path, label: str, max_bytes: int = CSV_MAX_BYTES,
-                    max_line_bytes: int = CSV_MAX_LINE_BYTES, max_fields: int = CSV_MAX_FIELDS) -> bytes:
+                    max_line_bytes: int = CSV_MAX_LINE_BYTES, max_fields: int = CSV_MAX_FIELDS,
+                    unique_header: bool = True) -> bytes:
     """The bytes of a CSV input (:func:`read_input_file`), after checking every line's length and
     field count (a 6 MB line of 3 M fields is refused at once, before a parser spends minutes on
-    it); ValueError naming the file, the line and the limit."""
+    it) and, with ``unique_header``, that no column name of the first line is given twice (a parser
+    would silently use one of them); ValueError naming the file, the line and the limit."""
     data = read_input_file(path, label, max_bytes)
+    if unique_header:
+        head = data.split(b"\n", 1)[0][:max_line_bytes + 1].decode("utf-8", errors="replace")
+        names = [c.strip().strip('"').strip() for c in head.split(",")]
+        dup = sorted({c for c in names if c and names.count(c) > 1})
+        if dup:
+            raise ValueError(f"{label} {str(path)!r}: column(s) {', '.join(map(repr, dup))} appear more than once "
+                             "in the header")
     start, n = 0, 1
     size = len(data)
     while start < size:

@@ -492,6 +492,9 @@ def test_csv_line_and_field_caps(tmp_path):
     assert time.perf_counter() - t0 < 2.0
     path.write_text("a,b\n1,2\n")
     assert check_csv_input(path, "--csv") == b"a,b\n1,2\n"
+    path.write_text("time_s,fz_n, fz_n\n1,2,3\n")
+    with pytest.raises(ValueError, match="column\\(s\\) 'fz_n' appear more than once"):
+        check_csv_input(path, "--csv")
 
 
 def test_identify_refuses_a_6mb_line_quickly(tmp_path):
@@ -501,4 +504,76 @@ def test_identify_refuses_a_6mb_line_quickly(tmp_path):
     path.write_text("time_s,fz_n\n" + ",".join(["1"] * 3_000_000) + "\n")
     t0 = time.perf_counter()
     _one_line(*_call(main, ["identify", "--csv", str(path), "--out", str(tmp_path / "r.toml")]), "line 2")
+    assert time.perf_counter() - t0 < 2.0
+
+
+def test_failures_after_the_checks_are_one_line(tmp_path, monkeypatch):
+    """A failure during the run (a full disk, the grid's lock taken by a run that started at the
+    same moment) is one line: before the grid row the fresh run directory is removed, after it the
+    directory is kept and the line says how to continue."""
+    import errno
+
+    from agents import train
+    from agents.grid.store import StoreLockedError
+
+    argv = ["--log-folder", str(tmp_path / "logs"), "--grid-dir", str(tmp_path / "g"), "--no-progress"]
+    monkeypatch.setattr(train, "paper_rows", lambda study: [])
+
+    def locked(study):
+        raise StoreLockedError("grid_out/P3/x is being written by another process (pid 1)")
+
+    monkeypatch.setattr(train, "grid_row", locked)
+    _one_line(*_call(train.main, argv), "being written by another process")
+    assert list((tmp_path / "logs" / "ppo").iterdir()) == []
+
+    def full(study):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(train, "grid_row", lambda study: {"method": "grid"})
+    monkeypatch.setattr(train, "cmaes_row", full)
+    rc, err = _call(train.main, argv)
+    (run,) = (tmp_path / "logs" / "ppo").iterdir()
+    _one_line(rc, err, "No space left on device", f"--resume {run}")
+    assert (run / "rows" / "grid.json").is_file()
+
+
+# --------------------------------------------------------------------------- store, checkpoint and hyperparameter files
+def test_a_shard_that_is_a_fifo_is_reported_not_read(tmp_path):
+    """A shard swapped for a FIFO is reported as unreadable at once (no blocking read)."""
+    from agents.grid.store import ShardWarning
+
+    store = _store(tmp_path, {"shard-000000.parquet": "0" * 64})
+    os.mkfifo(store.root / "shard-000000.parquet")
+    t0 = time.perf_counter()
+    with pytest.warns(ShardWarning, match="is unreadable .*not a regular file"):
+        assert store.finished() == set()
+    assert time.perf_counter() - t0 < 2.0
+
+
+def test_checkpoint_files_are_bounded(tmp_path):
+    """A checkpoint file over the 100 MB cap is refused by its size, before it is read."""
+    from agents.ppo.checkpoint import _check_json, load_progress
+
+    big = tmp_path / "progress.json"
+    with open(big, "wb") as f:
+        f.truncate(100 * 1024 * 1024 + 1)  # sparse: nothing is written
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="progress.json' is 104857601 bytes, more than the 100 MB allowed"):
+        load_progress(tmp_path)
+    with pytest.raises(ValueError, match="more than the 100 MB allowed"):
+        _check_json(big)
+    assert time.perf_counter() - t0 < 2.0
+
+
+@pytest.mark.parametrize("kind", ["dev_zero", "fifo"])
+def test_hyperparameter_file_is_bounded(tmp_path, kind):
+    from agents.ppo.hyperparams import load_hyperparams
+
+    path = Path("/dev/zero")
+    if kind == "fifo":
+        path = tmp_path / "hp.yml"
+        os.mkfifo(path)
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="hyperparameter file .* is not a regular file"):
+        load_hyperparams(path)
     assert time.perf_counter() - t0 < 2.0

@@ -4,7 +4,7 @@ sweep of every CLI entry point over bad inputs.
 Every generated case is validation only: it either passes the checks (then no work is done: the
 simulation or the grid is replaced by a marker that stops the command at its first step of work)
 or fails with a ValueError / exit status 2 and one line. Never another exception, a traceback or a
-second line. 2,000+ cases in the default run; ``-m slow`` runs ten times as many."""
+second line. 2,050 cases in the default run (1,100 + 200 + 250 + 400 + 100); ``-m slow`` runs ten times as many."""
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def _one_line_value_error(fn, *args):
         return None
 
 
-@fast(n(1000))
+@fast(n(1100))
 @given(TOML_DICTS)
 def test_participant_mapping_property(data):
     p = _one_line_value_error(participant_from_dict, data)
@@ -89,7 +89,7 @@ def toml_dir():
         yield Path(d)
 
 
-@fast(n(300))
+@fast(n(200))
 @given(TOML_DICTS)
 def test_participant_file_property(toml_dir, data):
     path = toml_dir / "p.toml"
@@ -138,7 +138,7 @@ SIMULATE_FLAGS = ["--participant", "--weights", "--e-ref", "--duration", "--set"
                   "--floor-frac", "--dt-s", "--window-s", "--potential-tactic", "--k-p-base", "--theta-sign"]
 
 
-@fast(n(400))
+@fast(n(250))
 @given(_argv(SIMULATE_FLAGS))
 def test_simulate_flag_property(monkeypatch, tmp_path, argv):
     from slip_env.cli import main
@@ -153,7 +153,7 @@ GRID_FLAGS = ["--participant", "--w-step", "--e-step", "--e-span", "--duration",
               "--speed-tol", "--backend", "--match"]
 
 
-@fast(n(200))
+@fast(n(400))
 @given(_argv(GRID_FLAGS))
 def test_grid_flag_property(monkeypatch, tmp_path, argv):
     from agents.grid import cli
@@ -172,7 +172,7 @@ HP_ITEMS = st.sampled_from(["step.seed:1", "n_steps:0", "batch_size:1", "gamma:2
                             "ent_coef:0.01", "step.policy:CnnPolicy", "episode.n_epochs:3", "bogus:1"])
 
 
-@fast(n(150))
+@fast(n(100))
 @given(_argv(TRAIN_FLAGS[:-1]), st.lists(HP_ITEMS, max_size=2))
 def test_train_flag_property(monkeypatch, tmp_path, argv, items):
     from agents import train
@@ -252,13 +252,10 @@ def test_every_entry_point_one_line_exit_2(tmp_path):
     assert not (tmp_path / "l").exists() and not (tmp_path / "g").exists()
 
 
-@pytest.mark.parametrize("argv", [
-    ["-m", "slip_env", "simulate", "--participant", "/dev/zero"],
-    ["train.py", "--participant", "P3", "--hyperparams", "step.seed:3", "--log-folder", "{tmp}/l"],
-])
-def test_entry_points_as_processes(tmp_path, argv):
-    """The same as real processes (the modules' own ``__main__``): one line, exit 2."""
-    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+def test_entry_point_as_a_process():
+    """The same as a real process (the module's own ``__main__``): one line, exit 2 (one process;
+    the in-process sweep above covers every entry point's ``main``)."""
+    argv = ["-m", "slip_env", "simulate", "--participant", "/dev/zero"]
     r = subprocess.run([sys.executable, *argv], cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
                        capture_output=True, text=True, timeout=120)
     lines = [ln for ln in r.stderr.splitlines() if not ln.startswith("compiling the simulator")]

@@ -59,6 +59,18 @@ from slip_env.model.participants import get_participant
 from . import spec as _spec
 from .spec import GRID_COLUMNS, GridSpec, as_spec, participant_dir
 
+
+def _read_bytes(path: Path) -> bytes:
+    """A store file's bytes, bounded (:func:`slip_env.files.read_input_file`: a regular file of at most
+    100 MB, never blocking on a FIFO); OSError (as the callers handle) otherwise."""
+    from slip_env.files import read_input_file
+
+    try:
+        return read_input_file(path, "store file")
+    except ValueError as e:
+        raise OSError(str(e)) from None
+
+
 SHARD_RE = re.compile(r"^shard-(\d{6})\.parquet$")
 CHECKSUM_KEY = "shard_sha256"
 """Manifest entry: ``{shard file name: SHA-256 (hex) of the file's bytes}``."""
@@ -318,7 +330,7 @@ class ShardStore:
                 self._report(i, "has no checksum in the manifest")
             else:
                 try:
-                    digest = shard_digest(present[i].read_bytes())
+                    digest = shard_digest(_read_bytes(present[i]))
                 except OSError as e:
                     self._report(i, f"is unreadable ({e.strerror or e})")
                     continue
@@ -348,7 +360,7 @@ class ShardStore:
         sums: dict[int, str] = {}
         for i in sorted(present):
             try:
-                data = present[i].read_bytes()
+                data = _read_bytes(present[i])
             except OSError as e:
                 self._report(i, f"is unreadable ({e.strerror or e})")
                 continue
@@ -414,7 +426,7 @@ class ShardStore:
             listed = self.checksums() or {}
         for i in idx:
             try:
-                data = self.path(i).read_bytes()
+                data = _read_bytes(self.path(i))
             except OSError as e:
                 raise ValueError(f"cannot read shard {str(self.path(i))!r}: {e.strerror or e}") from None
             if listed.get(i) != shard_digest(data):
@@ -648,7 +660,7 @@ def stored_wall_s(root: str | Path) -> float:
     workers."""
     root = Path(root)
     try:
-        c = json.loads((root / "complete.json").read_text())
+        c = json.loads(_read_bytes(root / "complete.json").decode())
         last = c.get("last_session", {})
         if int(last.get("shards_computed", -1)) == int(c.get("n_shards", -2)):
             return float(last["wall_s"])
@@ -656,10 +668,10 @@ def stored_wall_s(root: str | Path) -> float:
         pass
     total, workers = 0.0, 1
     try:
-        for line in (root / "log.jsonl").read_text().splitlines():
+        for line in _read_bytes(root / "log.jsonl").decode().splitlines():
             rec = json.loads(line)
             total += float(rec.get("wall_s", 0.0))
-        workers = max(int(json.loads((root / "complete.json").read_text())["last_session"].get("workers", 1)), 1)
+        workers = max(int(json.loads(_read_bytes(root / "complete.json").decode())["last_session"].get("workers", 1)), 1)
     except (OSError, ValueError, KeyError):
         pass
     return total / workers

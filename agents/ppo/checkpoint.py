@@ -61,6 +61,14 @@ PART_SUFFIXES = (".pt", ".npz", ".json")
 """The files of one generation: ``state-<k>`` with these suffixes."""
 
 
+def _read_bytes(path: Path) -> bytes:
+    """A checkpoint file's bytes, bounded (:func:`slip_env.files.read_input_file`: a regular file
+    of at most 100 MB, never blocking on a FIFO); ValueError naming the file otherwise."""
+    from slip_env.files import read_input_file
+
+    return read_input_file(path, "checkpoint file")
+
+
 def part_name(generation: int, suffix: str) -> str:
     """``state-000012.pt`` etc.: the name of one file of a generation."""
     return f"state-{generation:06d}{suffix}"
@@ -190,7 +198,7 @@ def load_vecnormalize(path: str | Path, venv: Any) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
     path = Path(path)
-    arrays = read_npz(path.read_bytes(), path)
+    arrays = read_npz(_read_bytes(path), path)
     if "norm_obs" not in arrays or "norm_reward" not in arrays:
         raise damaged(path, "not a file of VecNormalize statistics (no norm_obs, norm_reward)")
     vn = VecNormalize(venv, norm_obs=bool(arrays["norm_obs"]), norm_reward=bool(arrays["norm_reward"]))
@@ -408,8 +416,9 @@ def load_progress(out_dir: Path) -> dict[str, Any] | None:
     path = out_dir / "progress.json"
     if not path.is_file():
         return None
+    data = _read_bytes(path)
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(data.decode())
     except (ValueError, UnicodeDecodeError) as e:
         raise damaged(path, f"not valid JSON ({one_line(e)})") from None
     if not isinstance(doc, dict):
@@ -442,7 +451,7 @@ def read_checkpoint(out_dir: Path, *, tensors: bool = True, device: str = "cpu")
     for s, p in paths.items():
         if not p.is_file():
             raise ValueError(f"missing checkpoint file {str(p)!r} (named by {str(ppath)!r})")
-        data[s] = p.read_bytes()
+        data[s] = _read_bytes(p)
         if _sha256(data[s]) != digests[p.name]:
             raise damaged(p, "its SHA-256 differs from the one progress.json recorded (truncated or changed)")
     try:
@@ -476,7 +485,7 @@ def _legacy(out_dir: Path, progress: dict[str, Any]) -> Checkpoint:
                              "start a new run")
     epath = out_dir / "evaluations.json"
     try:
-        curve = json.loads(epath.read_text())
+        curve = json.loads(_read_bytes(epath).decode())
         if not isinstance(curve, list) or not curve:
             raise ValueError("no evaluations")
     except (OSError, ValueError, UnicodeDecodeError) as e:
@@ -508,8 +517,9 @@ def check_user_files(out_dir: Path, legacy: bool = False) -> None:
 
 
 def _check_json(path: Path) -> None:
+    data = _read_bytes(path)
     try:
-        json.loads(path.read_text())
+        json.loads(data.decode())
     except (ValueError, UnicodeDecodeError) as e:
         raise damaged(path, f"not valid JSON ({one_line(e)})") from None
 
@@ -534,14 +544,15 @@ def _check_zip(path: Path) -> None:
 
 
 def _check_npz(path: Path) -> None:
-    arrays = read_npz(path.read_bytes(), path)
+    arrays = read_npz(_read_bytes(path), path)
     if "ret_rms.mean" not in arrays:
         raise damaged(path, "not a file of VecNormalize statistics (no ret_rms.mean)")
 
 
 def _check_pickle(path: Path) -> None:
+    data = _read_bytes(path)
     try:
-        for _ in pickletools.genops(path.read_bytes()):
+        for _ in pickletools.genops(data):
             pass
     except Exception as e:  # truncated or not a pickle: genops only parses, it never executes
         raise damaged(path, f"not a whole pickle ({type(e).__name__}: {one_line(e)})") from None

@@ -40,8 +40,11 @@ the phase / its budget; a ``lin_`` rate is ``lr_power`` 1) and ``bandit_reward``
 
 def load_hyperparams(path: str | Path = YAML_PATH) -> dict[str, dict[str, Any]]:
     """Every entry of a hyperparameter file (``{env_id: entry}``); ValueError if unreadable."""
+    from slip_env.files import SMALL_INPUT_MAX_BYTES, read_input_text
+
+    text = read_input_text(path, "hyperparameter file", SMALL_INPUT_MAX_BYTES)
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.safe_load(text)
     except (OSError, yaml.YAMLError) as e:
         raise ValueError(f"cannot read the hyperparameters {str(path)!r}: {str(e).splitlines()[0]}") from None
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
