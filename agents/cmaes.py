@@ -49,6 +49,9 @@ from slip_env.strategy import actions_to_strategies
 FEASIBLE_BELOW = 10.0
 """Scores below this meet the speed objective (see module docstring)."""
 
+DEFAULT_POPSIZE = 8
+"""cma's default population, 4 + floor(3 ln n), for the n = 4 or 5 coordinates searched here."""
+
 
 # --------------------------------------------------------------------------- loss
 def errors(stride_m: Any, cadence_hz: Any, target: GaitStats) -> tuple[np.ndarray, np.ndarray]:
@@ -85,7 +88,8 @@ class CMAESConfig:
             last); ``None`` = weights 1 and E_ref in the middle of the range (E_min + 150 J): no
             knowledge of the paper's Table 4.
         popsize: candidates per generation (>= 2); ``None`` = cma's default 4 + 3 ln 4 = 8.
-        max_evals: budget of 60 s runs (>= popsize).
+        max_evals: budget of 60 s runs (>= popsize, 8 by default): at most this many are run, in
+            whole generations (1,200 with popsize 8 is 150 generations; 12 is one).
         stop_at_target: stop at the first generation whose best run meets the accuracy target.
         duration_s: length of each simulated run (s), (0, 3600].
         speed_tol_mps: the speed objective (m/s), default the grid's 0.002.
@@ -113,8 +117,9 @@ class CMAESConfig:
                 check_range(f"x0[{i}]", v, -1.0, 1.0)
         if self.popsize is not None and (int(self.popsize) != self.popsize or self.popsize < 2):
             raise ValueError(f"popsize must be an integer >= 2, got {self.popsize!r}")
-        if int(self.max_evals) != self.max_evals or self.max_evals < (self.popsize or 2):
-            raise ValueError(f"max_evals must be an integer >= popsize, got {self.max_evals!r}")
+        if int(self.max_evals) != self.max_evals or self.max_evals < (self.popsize or DEFAULT_POPSIZE):
+            raise ValueError(f"max_evals must be an integer >= popsize ({self.popsize or DEFAULT_POPSIZE}), "
+                             f"got {self.max_evals!r}")
         check_range("duration_s", self.duration_s, 0.0, 3600.0, False, True)
         check_range("speed_tol_mps", self.speed_tol_mps, 0.0, 10.0, False, True)
 
@@ -192,6 +197,9 @@ def run_cmaes(participant: str | Participant, config: CMAESConfig = CMAESConfig(
         stop = es.stop()
         if stop:
             stop_reason = ",".join(sorted(stop))
+            break
+        if evals + es.popsize > config.max_evals:  # cma's own maxfevals allows one generation more
+            stop_reason = "maxfevals"
             break
         xs = es.ask()
         z = np.asarray(xs)

@@ -57,7 +57,7 @@ def test_cmaes_reaches_the_target_and_reports_its_cost(p3_run):
     assert meets_target(r.stride_error_m, r.cadence_error_hz)
     assert abs(r.speed_mps - 2.22) <= grid.SPEED_TOL_MPS
     assert r.evals_to_target is not None and r.strides_to_target <= r.strides_simulated
-    assert 400 <= r.evals <= 400 + 8 and r.evals == r.history[-1]["evals"]
+    assert r.evals == 400 == r.history[-1]["evals"]
     assert 100 * r.evals < r.strides_simulated < 250 * r.evals  # 60 s runs have ~130-170 steps
     # the reported outcome is what the simulator gives for the reported strategy
     s = simulate("P3", weights=r.weights, e_ref_j=r.e_ref_j).summary
@@ -79,8 +79,26 @@ def test_stop_at_target_stops_early():
     assert r.stop_reason == "target" and r.evals == r.evals_to_target and r.evals < 1200
 
 
+@pytest.mark.parametrize("budget, runs", [(8, 8), (12, 8), (16, 16), (20, 16)])
+def test_the_budget_is_never_exceeded(monkeypatch, budget, runs):
+    """At most ``max_evals`` simulations, in whole generations of 8 (cma's own maxfevals check
+    lets one more generation run: a budget of 8 ran 16)."""
+    import agents.cmaes as C
+
+    simulated = []
+
+    def counting(p, weights, *a, **kw):
+        simulated.append(len(weights))
+        return simulate_batch(p, weights, *a, **kw)
+
+    monkeypatch.setattr(C, "simulate_batch", counting)
+    r = run_cmaes("P3", CMAESConfig(seed=0, max_evals=budget, duration_s=2.0))
+    assert sum(simulated) == r.evals == runs and r.stop_reason == "maxfevals"
+    assert len(r.history) == runs // 8
+
+
 @pytest.mark.parametrize("kw, name", [
-    ({"seed": -1}, "seed"), ({"sigma0": 0.0}, "sigma0"), ({"sigma0": 3.0}, "sigma0"),
+    ({"seed": -1}, "seed"), ({"max_evals": 7}, r"max_evals must be an integer >= popsize \(8\)"), ({"sigma0": 0.0}, "sigma0"), ({"sigma0": 3.0}, "sigma0"),
     ({"x0": (0.0, 0.0, 0.0)}, "x0"), ({"x0": (0.0, 0.0, 0.0, 1.5)}, "x0[3]"), ({"popsize": 1}, "popsize"),
     ({"max_evals": 1}, "max_evals"), ({"duration_s": 0.0}, "duration_s"), ({"speed_tol_mps": -1.0}, "speed_tol_mps"),
 ])

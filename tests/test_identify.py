@@ -111,8 +111,11 @@ def test_over_ground_trial_with_belt_speed_zero(trials):
     b = identify(cols_g, belt_speed_mps=0.0)
     assert b.k_n_per_m == pytest.approx(a.k_n_per_m, rel=1e-6)
     assert b.experiment.stride_m == pytest.approx(a.experiment.stride_m, abs=1e-7)
-    # the wrong frame is caught by the stride, not silently accepted
-    assert identify(cols_g).experiment.stride_m > 1.5 * truth["stride_m"]
+    # the wrong frame is refused, not fitted as a runner of twice (or zero) the speed
+    with pytest.raises(IdentificationError, match=r"cog_x_m moves \+2.22 m/s on average, but on a treadmill"):
+        identify(cols_g)
+    with pytest.raises(IdentificationError, match="the runner stays in place, as on a treadmill, but the belt speed is 0"):
+        identify(cols_t, belt_speed_mps=0.0)
 
 
 def test_noise_is_reproducible():
@@ -380,6 +383,24 @@ def test_bad_mirrored_over_ground_trial(tmp_path, capsys):
     assert "runs towards -x" in _bad(tmp_path, capsys, _mirrored(cols), extra=["--belt-speed", "0"])
     assert cli_identify(["--csv", str(_write(tmp_path, cols)), "--out", str(tmp_path / "ok.toml"),
                          "--belt-speed", "0"]) == 0  # the same trial the right way round is fine
+
+
+def test_bad_frame_belt_speed_given_twice(tmp_path, capsys):
+    """Positions already in the belt frame (here: over ground) read with the default belt speed:
+    refused in one line (accepted, they wrote a runner of twice the stride and speed)."""
+    cols, _ = synthetic_trial("P1", duration_s=8.0, warmup_s=30.0, belt_speed_mps=0.0)
+    msg = _bad(tmp_path, capsys, cols)
+    assert "cog_x_m moves +2.2" in msg and "need belt speed 0 (--belt-speed 0)" in msg
+
+
+def test_bad_duplicated_column(tmp_path, capsys, short_cols):
+    """A column given twice: refused by name (a parser would silently use one of them)."""
+    csv = _write(tmp_path, short_cols)
+    lines = csv.read_text().splitlines()
+    lines[0] += ",cog_x_m"
+    lines[1:] = [ln + ",0.0" for ln in lines[1:]]
+    msg = _bad(tmp_path, capsys, text="\n".join(lines) + "\n")
+    assert "column(s) 'cog_x_m' appear more than once in the header" in msg
 
 
 def _write(tmp_path, cols):

@@ -17,7 +17,10 @@ Pipeline (:func:`identify`; the stages are :mod:`.stances`, :mod:`.fit`, :mod:`.
    whose x axis runs backwards is refused (fitted, a 30 s synthetic P1 trial mirrored in x gives
    k +16.8 % and c +73 % with R^2 0.986).
 3. Belt frame: ``x_belt = x + v_b t`` (v_b = belt speed, default v_ref), where the foot is still
-   during stance, as in the simulator. The COP is only trusted inside the stance (it is undefined
+   during stance, as in the simulator. The frame is checked first (:func:`.pipeline.check_frame`):
+   on a treadmill the COG stays in place (mean speed at most 0.25 m/s, or a quarter of v_b), over
+   ground (v_b = 0) it advances; positions already in the belt frame read with a belt speed would
+   give a runner of twice the stride and speed, and are refused. The COP is only trusted inside the stance (it is undefined
    in flight, and the 50 N stance of the filtered force starts a few ms before the real contact):
    it is filtered per stance over the samples ``edge_trim_s`` = 30 ms inside the 50 N crossings and
    held constant from there to the stance edges.

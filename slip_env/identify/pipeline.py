@@ -68,6 +68,35 @@ class Identification:
         return d
 
 
+FRAME_DRIFT_MPS = 0.25
+"""On a treadmill the runner stays in place: the COG's mean speed in the trial's frame is at most
+this, or this fraction of the belt speed if more (a 10 s trial drifting 2.5 m would leave the
+belt); over ground (belt speed 0) it is at least this (the runner advances)."""
+
+
+def check_frame(data: dict[str, np.ndarray], belt_speed_mps: float) -> float:
+    """Step 3 (check): the trial's frame fits the belt speed; returns the COG's mean speed in the
+    trial's frame (m/s, a least-squares slope of ``cog_x_m``). A trial already in the belt frame
+    (or recorded over ground) read with the belt speed, or a treadmill trial read with belt speed
+    0, raises :class:`IdentificationError`: moved into the belt frame a second time (or not at
+    all) it would fit a runner of about twice (or zero) the speed, with a good-looking R^2."""
+    t = np.asarray(data["time_s"], dtype=np.float64)
+    drift = float(np.polyfit(t - t[0], np.asarray(data["cog_x_m"], dtype=np.float64), 1)[0])
+    if belt_speed_mps > 0.0:
+        limit = max(FRAME_DRIFT_MPS, FRAME_DRIFT_MPS * belt_speed_mps)
+        if abs(drift) > limit:
+            raise IdentificationError(
+                f"cog_x_m moves {drift:+.3g} m/s on average, but on a treadmill (belt speed {belt_speed_mps:g} m/s) "
+                f"the runner stays in place (at most {limit:.3g} m/s): positions already in the belt frame, or a "
+                "trial recorded over ground, need belt speed 0 (--belt-speed 0)")
+    elif abs(drift) < FRAME_DRIFT_MPS:
+        raise IdentificationError(
+            f"cog_x_m moves {drift:+.3g} m/s on average: the runner stays in place, as on a treadmill, but the belt "
+            f"speed is 0 (over ground the runner advances at least {FRAME_DRIFT_MPS:g} m/s): give the treadmill's "
+            "belt speed (--belt-speed)")
+    return drift
+
+
 def nearest_participant(mass_kg: float) -> Participant:
     """The paper's participant (P1-P4) nearest in mass (Table 1)."""
     return min(PARTICIPANTS.values(), key=lambda p: (abs(p.mass_kg - mass_kg), p.name))
@@ -90,6 +119,7 @@ def identify(data: dict[str, np.ndarray], mass_kg: float | None = None, v_ref_mp
     if mass_kg is not None:
         check_range("mass_kg", mass_kg, 0.0, 500.0, False, True)
     rate = validate_trial(data, config)
+    check_frame(data, v_b)
     sig = filter_trial(data, rate, v_b, config)
     complete = find_stances(sig, config)
     check_running_direction(sig, complete)
