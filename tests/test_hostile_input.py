@@ -577,3 +577,15 @@ def test_hyperparameter_file_is_bounded(tmp_path, kind):
     with pytest.raises(ValueError, match="hyperparameter file .* is not a regular file"):
         load_hyperparams(path)
     assert time.perf_counter() - t0 < 2.0
+
+
+def test_a_coarse_grid_without_a_feasible_run_is_one_line(tmp_path):
+    """Both steps in range, but no run of the 16 meets the speed objective: one line that says
+    what to change, and the fresh run leaves no directory to resume (a resume would repeat it)."""
+    from agents.train import main
+
+    rc, err = _call(main, ["--coarse-w-step", "2", "--coarse-e-step", "300", "--log-folder", str(tmp_path / "logs"),
+                           "--grid-dir", str(tmp_path / "g"), "--no-progress"])
+    _one_line(rc, err, "no run meets the speed objective", "among 16 runs",
+              "start a new run with a finer grid (--coarse-w-step below 2 or --coarse-e-step below 300)")
+    assert list((tmp_path / "logs" / "ppo").iterdir()) == []
