@@ -161,7 +161,7 @@ def export_policy(phase_dir: str | Path, out_dir: str | Path, record: Mapping[st
     """Write the phase's best policy as ``out_dir/policy.npz`` (actor weights ``<layer>.weight`` /
     ``.bias`` of :func:`actor_layers`, their names ``layers``, ``obs_mean``, ``obs_var``, ``clip_obs``, ``epsilon``) and
     ``out_dir/policy.json`` (``record``: command, config, result), together. Read without pickle."""
-    from .ppo.checkpoint import model_weights, npz_bytes, read_npz
+    from .ppo.checkpoint import _read_bytes, model_weights, npz_bytes, read_npz
 
     phase_dir = Path(phase_dir)
     kwargs = str((record.get("config") or {}).get("hyperparams", {}).get("policy_kwargs", ""))
@@ -170,7 +170,7 @@ def export_policy(phase_dir: str | Path, out_dir: str | Path, record: Mapping[st
                          f"got policy_kwargs {kwargs!r}")
     weights = model_weights(phase_dir / "best_model.zip")
     layers = actor_layers(weights)
-    stats = read_npz((phase_dir / "best_vecnormalize.npz").read_bytes(), phase_dir / "best_vecnormalize.npz")
+    stats = read_npz(_read_bytes(phase_dir / "best_vecnormalize.npz"), phase_dir / "best_vecnormalize.npz")
     arrays: dict[str, np.ndarray] = {}
     arrays["layers"] = np.array(layers)  # (a unicode array: read without pickle)
     for layer in layers:

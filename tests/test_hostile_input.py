@@ -113,7 +113,7 @@ def test_symlink_loop_and_deep_chain_are_one_line(tmp_path):
     for i in range(1, 1200):
         (tmp_path / f"c{i}.toml").write_text(f'base = "c{i - 1}.toml"\n')
     _one_line(*_call(main, ["simulate", "--participant", str(tmp_path / "c1199.toml")]),
-              f"longer than {BASE_CHAIN_MAX} files")
+              f"{str(tmp_path / 'c1199.toml')!r}: its base chain is longer than {BASE_CHAIN_MAX} files")
     assert load_participant(tmp_path / f"c{BASE_CHAIN_MAX - 1}.toml").name == "P1"  # 32 files: allowed
     with pytest.raises(ValueError, match="longer than"):
         load_participant(tmp_path / f"c{BASE_CHAIN_MAX}.toml")
@@ -589,3 +589,29 @@ def test_a_coarse_grid_without_a_feasible_run_is_one_line(tmp_path):
     _one_line(rc, err, "no run meets the speed objective", "among 16 runs",
               "start a new run with a finer grid (--coarse-w-step below 2 or --coarse-e-step below 300)")
     assert list((tmp_path / "logs" / "ppo").iterdir()) == []
+
+
+def test_model_archives_are_bounded(tmp_path):
+    """A model.zip that is a FIFO is refused at once; a member that unpacks to more than 100 MB is
+    refused by its recorded size, before it is unpacked."""
+    import zipfile
+
+    from agents.ppo.checkpoint import model_weights
+
+    fifo = tmp_path / "model.zip"
+    os.mkfifo(fifo)
+    bomb = tmp_path / "bomb.zip"
+    with zipfile.ZipFile(bomb, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for name in ("data", "policy.optimizer.pth", "pytorch_variables.pth"):
+            z.writestr(name, b"")
+        with z.open("policy.pth", "w", force_zip64=True) as f:
+            block = bytes(1 << 20)
+            for _ in range(101):
+                f.write(block)
+    assert bomb.stat().st_size < 1_000_000
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="not a regular file"):
+        model_weights(fifo)
+    with pytest.raises(ValueError, match="member 'policy.pth' unpacks to more than 100 MB"):
+        model_weights(bomb)
+    assert time.perf_counter() - t0 < 2.0

@@ -212,8 +212,7 @@ def model_weights(path: str | Path, device: str = "cpu") -> dict[str, Any]:
     import torch
 
     path = Path(path)
-    _check_zip(path)
-    with zipfile.ZipFile(path) as z:
+    with zipfile.ZipFile(io.BytesIO(_check_zip(path))) as z:  # (its members' sizes checked)
         data = z.read("policy.pth")
     try:
         out = torch.load(io.BytesIO(data), map_location=device, weights_only=True)
@@ -529,18 +528,29 @@ SB3_ZIP_MEMBERS = ("data", "policy.pth", "policy.optimizer.pth", "pytorch_variab
 stored inside it, so the names are checked too)."""
 
 
-def _check_zip(path: Path) -> None:
+MEMBER_MAX_BYTES = 100 * 1024 * 1024
+"""Largest member of a model archive that is unpacked (100 MB)."""
+
+
+def _check_zip(path: Path) -> bytes:
+    """The bytes of an SB3 model archive (bounded, :func:`_read_bytes`) after checking its members
+    and their CRCs; ValueError naming the file otherwise."""
+    raw = _read_bytes(path)
     try:
-        with zipfile.ZipFile(path) as z:
+        with zipfile.ZipFile(io.BytesIO(raw)) as z:
             names = set(z.namelist())
-            bad = z.testzip()
+            big = [i.filename for i in z.infolist() if i.file_size > MEMBER_MAX_BYTES]
+            bad = None if big else z.testzip()  # (testzip unpacks every member)
     except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
         raise damaged(path, f"not a whole zip archive ({one_line(e)})") from None
+    if big:
+        raise damaged(path, f"member {big[0]!r} unpacks to more than {MEMBER_MAX_BYTES >> 20} MB")
     missing = [m for m in SB3_ZIP_MEMBERS if m not in names]
     if missing:
         raise damaged(path, f"not a whole SB3 model archive (no {', '.join(missing)})")
     if bad is not None:
         raise damaged(path, f"member {bad!r} fails its CRC check")
+    return raw
 
 
 def _check_npz(path: Path) -> None:

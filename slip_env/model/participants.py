@@ -367,7 +367,8 @@ def load_participant(path: str | Path, base: Participant | None = None, *,
         loop = " -> ".join(str(p) for p in (*_chain[_chain.index(key):], key))
         raise ValueError(f"participant file {str(path)!r}: its base chain is a cycle ({loop})")
     if len(_chain) >= BASE_CHAIN_MAX:
-        raise ValueError(f"participant file {str(path)!r}: its base chain is longer than {BASE_CHAIN_MAX} files")
+        raise ValueError(f"participant file {str(_chain[0])!r}: its base chain is longer than {BASE_CHAIN_MAX} files "
+                         f"(the next would be {str(path)!r})")
     text = read_input_text(path, "participant file", PARTICIPANT_FILE_MAX_BYTES)
     try:
         data = tomllib.loads(text)
