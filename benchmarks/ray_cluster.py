@@ -8,9 +8,11 @@ Ray replaces 127.0.0.1 itself by the machine's routable address when clusters ar
 nodes use the other loopback addresses). Every node runs with ``PYTHONPATH`` set to this
 repository, so its workers import the same simulator code as the driver.
 
-Faults: :meth:`Node.kill_raylet` sends SIGKILL to that node's raylet only (the process found by
-its ``--temp-dir``; its workers die with it), what a crashed machine looks like to the rest of
-the cluster. ``ray stop`` would stop every node on the machine (and other users' Ray), so it is
+Faults: :meth:`Node.kill_raylet` sends SIGKILL to that node's raylet (the process found by its
+``--temp-dir``) and, at the same moment, to the raylet's descendants (its workers): what a crashed
+machine looks like to the rest of the cluster. (Killed alone, the raylet leaves its workers
+running for up to a second, until they notice; a worker then finishes the shard it computes and
+hands it to the driver, so the lost node fails no task at all.) ``ray stop`` would stop every node on the machine (and other users' Ray), so it is
 never used here. :meth:`Node.stop` ends a node's own process group, by its id.
 
 Only processes started here are signalled, and only by their ids.
@@ -67,12 +69,31 @@ def _state(pid: int) -> str:
         return "X"
 
 
+def _descendants(pid: int) -> list[int]:
+    """The pids of every living descendant of ``pid`` (children first found, by /proc's ppid)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int(Path(f"/proc/{entry.name}/stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(entry.name))
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
 class Node:
     """One emulated node: a ``ray start --block`` process group."""
 
     def __init__(self, name: str, ip: str, temp_dir: Path, args: list[str], env: dict[str, str]):
         self.name, self.ip, self.temp_dir = name, ip, temp_dir
         self.dead = False
+        self._raylet: int | None = None
         self.log_path = temp_dir.parent / f"{name}.log"
         self.cmd = [ray_executable(), "start", "--block", f"--node-ip-address={ip}", f"--temp-dir={temp_dir}",
                     "--disable-usage-stats", *args]
@@ -105,10 +126,22 @@ class Node:
             time.sleep(0.2)
         raise RuntimeError(f"no raylet of node {self.name} found (log: {self.log_path})")
 
+    def running(self, task: str) -> bool:
+        """Whether a worker of this node runs a task of the function ``task`` now (Ray titles a
+        busy worker process ``ray::<function>``, an idle one ``ray::IDLE``)."""
+        if self.dead:
+            return False
+        if self._raylet is None:
+            self._raylet = self.raylet_pid()
+        return any(_cmdline(d)[:1] == [f"ray::{task}"] for d in _descendants(self._raylet))
+
     def kill_raylet(self) -> int:
-        """SIGKILL this node's raylet (a crashed node); returns its pid."""
+        """SIGKILL this node's raylet and its workers at once (a crashed node); returns the
+        raylet's pid."""
         pid = self.raylet_pid()
-        os.kill(pid, signal.SIGKILL)
+        for p in [pid, *_descendants(pid)]:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(p, signal.SIGKILL)
         self.dead = True
         return pid
 

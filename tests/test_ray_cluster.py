@@ -73,26 +73,31 @@ def test_node_killed_mid_grid(cluster, reference, tmp_path):
 
 
 def test_driver_killed_mid_grid_then_resumed(cluster, reference, tmp_path):
-    cluster.add_node()
-    phase = bench_ray.driver_loss(SPEC, tmp_path, cluster, reference[1])
-    _assert_complete_and_identical(tmp_path, phase, reference)
-    assert phase.sessions == 2  # the killed driver's and the resumed one's, no shard in both
+    extra = cluster.add_node()
+    try:
+        phase = bench_ray.driver_loss(SPEC, tmp_path, cluster, reference[1])
+        _assert_complete_and_identical(tmp_path, phase, reference)
+        assert phase.sessions == 2  # the killed driver's and the resumed one's, no shard in both
+    finally:
+        extra.stop()  # the next test's cluster: the head and its own node
 
 
-def _kill_when_busy(root: Path, victim, shards_on_victim: int = 2) -> tuple[threading.Thread, list[int]]:
-    """A thread that SIGKILLs ``victim``'s raylet once ``shards_on_victim`` of its shards are
-    stored (its workers are up and busy); the list gets the number of shards stored then."""
+def _kill_when_busy(root: Path, victim, shards_on_victim: int = 1) -> tuple[threading.Thread, list[int]]:
+    """A thread that SIGKILLs ``victim``'s raylet and workers once ``shards_on_victim`` of its shards
+    are stored and one of its workers computes a shard at that moment (so a task is lost: Ray
+    runs most shards on the driver's node, and a victim killed while idle fails no task; polled
+    every 10 ms, a shard takes about 0.1 s); the list gets the number of shards stored then."""
     killed: list[int] = []
 
     def kill() -> None:
         deadline = time.monotonic() + 600
         while time.monotonic() < deadline:
             log = (root / "log.jsonl").read_text() if (root / "log.jsonl").exists() else ""
-            if log.count(f'"node": "{victim.ip}"') >= shards_on_victim:
+            if log.count(f'"node": "{victim.ip}"') >= shards_on_victim and victim.running("_ray_shard"):
                 killed.append(len(list(root.glob("shard-*.parquet"))))
                 victim.kill_raylet()
                 return
-            time.sleep(0.05)
+            time.sleep(0.01)
 
     thread = threading.Thread(target=kill, daemon=True)
     thread.start()
@@ -104,7 +109,7 @@ def test_driver_resubmits_when_ray_retries_are_spent(cluster, reference, tmp_pat
     those shards again (one line each) and still stores every shard exactly once."""
     monkeypatch.setattr(grid_run, "RAY_TASK_RETRIES", 0)
     victim = cluster.add_node()
-    killer, killed = _kill_when_busy(SPEC.root(tmp_path), victim)
+    killer, killed = _kill_when_busy(SPEC.root(tmp_path), victim, shards_on_victim=0)
     with pytest.warns(ShardWarning, match=r"shard \d+: its Ray task failed \(\w+Error"):
         df = G.run_grid(SPEC, tmp_path, backend="ray", address=cluster.address, progress=False).load()
     killer.join(timeout=5)
