@@ -57,6 +57,7 @@ nav:
       - Tuning a runner: TUNING.md
       - The grid search: GRID.md
       - Benchmarks: BENCHMARKS.md
+      - Bad input and failures: RELIABILITY.md
   - API reference:
       - Overview: api/index.md
       - slip_env: api/slip_env.md
