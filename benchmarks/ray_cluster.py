@@ -12,8 +12,9 @@ Faults: :meth:`Node.kill_raylet` sends SIGKILL to that node's raylet (the proces
 ``--temp-dir``) and, at the same moment, to the raylet's descendants (its workers): what a crashed
 machine looks like to the rest of the cluster. (Killed alone, the raylet leaves its workers
 running for up to a second, until they notice; a worker then finishes the shard it computes and
-hands it to the driver, so the lost node fails no task at all.) ``ray stop`` would stop every node on the machine (and other users' Ray), so it is
-never used here. :meth:`Node.stop` ends a node's own process group, by its id.
+hands it to the driver, so the lost node fails no task at all.) ``ray stop`` would stop every
+node on the machine (and other users' Ray), so it is never used here. :meth:`Node.stop` ends a
+node's own process group, by its id.
 
 Only processes started here are signalled, and only by their ids.
 """

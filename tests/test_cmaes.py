@@ -98,7 +98,8 @@ def test_the_budget_is_never_exceeded(monkeypatch, budget, runs):
 
 
 @pytest.mark.parametrize("kw, name", [
-    ({"seed": -1}, "seed"), ({"max_evals": 7}, r"max_evals must be an integer >= popsize \(8\)"), ({"sigma0": 0.0}, "sigma0"), ({"sigma0": 3.0}, "sigma0"),
+    ({"seed": -1}, "seed"), ({"max_evals": 7}, r"max_evals must be an integer >= popsize \(8\)"),
+    ({"sigma0": 0.0}, "sigma0"), ({"sigma0": 3.0}, "sigma0"),
     ({"x0": (0.0, 0.0, 0.0)}, "x0"), ({"x0": (0.0, 0.0, 0.0, 1.5)}, "x0[3]"), ({"popsize": 1}, "popsize"),
     ({"max_evals": 1}, "max_evals"), ({"duration_s": 0.0}, "duration_s"), ({"speed_tol_mps": -1.0}, "speed_tol_mps"),
 ])

@@ -267,7 +267,8 @@ def test_reproduce_four_tactics_runs_the_given_strategies(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["reproduce", "--strategies", "x.json"], "--strategies is used only with --tactics 4"),
-    (["reproduce", "--tactics", "4", "--strategies", "/nonexistent.json"], "--strategies /nonexistent.json"),
+    (["reproduce", "--tactics", "4", "--strategies", "/nonexistent.json"],
+     "--strategies '/nonexistent.json' does not exist"),
 ])
 def test_reproduce_four_tactics_bad_input(argv, message, capsys):
     from slip_env.cli import main

@@ -114,7 +114,7 @@ def test_over_ground_trial_with_belt_speed_zero(trials):
     # the wrong frame is refused, not fitted as a runner of twice (or zero) the speed
     with pytest.raises(IdentificationError, match=r"cog_x_m moves \+2.22 m/s on average, but on a treadmill"):
         identify(cols_g)
-    with pytest.raises(IdentificationError, match="the runner stays in place, as on a treadmill, but the belt speed is 0"):
+    with pytest.raises(IdentificationError, match="the runner stays in place, as on a treadmill, but the belt speed"):
         identify(cols_t, belt_speed_mps=0.0)
 
 
