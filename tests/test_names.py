@@ -53,7 +53,8 @@ def test_grid_cli_rejects_traversing_toml_names(tmp_path, repo, name):
                           "--e-step", "20", "--e-span", "0", "--workers", "1", "--no-progress", "--out", str(out)],
                          cwd=repo, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
-    assert res.stderr.startswith("python -m agents.grid: error: participant name must be") and NAME_RULE in res.stderr
+    assert res.stderr.startswith(f"python -m agents.grid: error: participant file {str(toml)!r}: participant name "
+                                 "must be") and NAME_RULE in res.stderr
     assert not any(out.iterdir()) and sorted(p.name for p in tmp_path.iterdir()) == before
     assert not (tmp_path / "x").exists() and not (tmp_path.parent / "x").exists()
 
