@@ -15,11 +15,13 @@ work. JSON (:func:`json_text`, :func:`atomic_write_json`) is always valid JSON: 
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import stat
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 TMP_PREFIX = ".tmp-"
 """File names starting with this are temporary files of an unfinished write: never read."""
@@ -190,3 +192,188 @@ def atomic_write_json(path: str | Path, obj: Any, *, indent: int | None = 2, sor
                       default: Callable[[Any], Any] | None = None) -> Path:
     """:func:`atomic_write` of :func:`json_text` (valid JSON: NaN and +-inf are written as ``null``)."""
     return atomic_write(path, json_text(obj, indent=indent, sort_keys=sort_keys, default=default))
+
+
+# --------------------------------------------------------------------------- input files
+INPUT_MAX_BYTES = 100 * 1024 * 1024
+"""Largest input file any command reads (100 MB); each kind of file has its own smaller cap."""
+
+SMALL_INPUT_MAX_BYTES = 1024 * 1024
+"""Cap of a small settings file (participant TOML, config.json, policy.json, --strategies): 1 MB."""
+
+
+def read_input_file(path: str | Path, label: str, max_bytes: int = INPUT_MAX_BYTES) -> bytes:
+    """The bytes of the input file ``path``; ValueError (one line naming ``label`` and the path)
+    unless it is a regular file (not a directory, a device such as /dev/zero, a FIFO or a socket)
+    of at most ``max_bytes``, reached without a symlink loop.
+
+    It never blocks and never reads more than ``max_bytes + 1`` bytes: the type and size are checked
+    with ``stat`` before opening, the file is opened with ``O_NONBLOCK`` (a FIFO swapped in between
+    does not hang) and checked again on the open descriptor."""
+    p = str(path)
+    where = f"{label} {p!r}"
+    cap = f"{max_bytes / 2**20:g} MB" if max_bytes >= 2**20 else f"{max_bytes} bytes"
+
+    def kind(mode: int) -> str | None:
+        if stat.S_ISREG(mode):
+            return None
+        if stat.S_ISDIR(mode):
+            return "is a directory, not a file"
+        return "is not a regular file (a device, FIFO or socket)"
+
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise ValueError(f"{where} does not exist") from None
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise ValueError(f"{where}: too many levels of symbolic links (a symlink loop)") from None
+        raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
+    problem = kind(st.st_mode)
+    if problem:
+        raise ValueError(f"{where} {problem}")
+    if st.st_size > max_bytes:
+        raise ValueError(f"{where} is {st.st_size} bytes, more than the {cap} allowed")
+    try:
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as e:
+        raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
+    try:
+        problem = kind(os.fstat(fd).st_mode)
+        if problem:
+            raise ValueError(f"{where} {problem}")
+        chunks, n = [], 0
+        while n <= max_bytes:
+            chunk = os.read(fd, min(1 << 20, max_bytes + 1 - n))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            n += len(chunk)
+    except OSError as e:
+        raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
+    finally:
+        os.close(fd)
+    if n > max_bytes:
+        raise ValueError(f"{where} is more than the {cap} allowed")
+    return b"".join(chunks)
+
+
+def read_input_text(path: str | Path, label: str, max_bytes: int = INPUT_MAX_BYTES) -> str:
+    """:func:`read_input_file` decoded as UTF-8 (ValueError naming the file if it is not)."""
+    data = read_input_file(path, label, max_bytes)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{label} {str(path)!r} is not UTF-8 text (byte {e.start})") from None
+
+
+def read_input_json(path: str | Path, label: str, max_bytes: int = SMALL_INPUT_MAX_BYTES) -> Any:
+    """:func:`read_input_text` parsed as strict JSON (no NaN / Infinity literals, no duplicate
+    keys); ValueError naming the file."""
+    text = read_input_text(path, label, max_bytes)
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in items:
+            if k in out:
+                raise ValueError(f"duplicate key {k!r}")
+            out[k] = v
+        return out
+
+    def constant(name: str) -> Any:
+        raise ValueError(f"{name} is not a JSON number")
+
+    try:
+        return json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+    except RecursionError:
+        raise ValueError(f"{label} {str(path)!r} is nested too deeply") from None
+    except ValueError as e:
+        raise ValueError(f"{label} {str(path)!r} is not valid JSON: {e}") from None
+
+
+# --------------------------------------------------------------------------- outputs against each other
+def _same(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+        return a.resolve() == b.resolve()
+    except (OSError, RuntimeError):
+        return False
+
+
+def _inside(path: Path, d: Path) -> bool:
+    try:
+        return path.resolve().is_relative_to(d.resolve())
+    except (OSError, RuntimeError):
+        return False
+
+
+def output_conflict(outputs: Sequence[tuple[str, str | Path | None]],
+                    inputs: Sequence[tuple[str, str | Path | None]] = (),
+                    owned_dirs: Sequence[tuple[str, str | Path | None]] = ()) -> str | None:
+    """Why a command's outputs clash (one phrase naming both), or None: two outputs that are the same
+    file (``--json x --csv x``), an output that is one of the inputs, or an output inside a
+    directory the command keeps for itself (a grid store, a run directory). ``None`` entries (an
+    output not asked for) are skipped. Checked before any work, so that no output overwrites
+    another, an input or a store's own file."""
+    outs = [(label, Path(p)) for label, p in outputs if p is not None]
+    for i, (la, a) in enumerate(outs):
+        for lb, b in outs[:i]:
+            if _same(a, b):
+                return f"{la} and {lb} are the same file ({str(a)!r}): give each output its own path"
+        for lb, b in ((lb, Path(b)) for lb, b in inputs if b is not None):
+            if _same(a, b):
+                return f"{la} {str(a)!r} is the input {lb}: it would be overwritten"
+        for lb, d in ((lb, Path(d)) for lb, d in owned_dirs if d is not None):
+            if _inside(a, d):
+                return f"{la} {str(a)!r} is inside {lb} {str(d)!r}, which the command keeps for its own files"
+    return None
+
+
+def check_outputs(outputs: Sequence[tuple[str, str | Path | None]],
+                  inputs: Sequence[tuple[str, str | Path | None]] = (),
+                  owned_dirs: Sequence[tuple[str, str | Path | None]] = ()) -> None:
+    """ValueError with :func:`output_conflict`'s phrase, if there is one."""
+    problem = output_conflict(outputs, inputs, owned_dirs)
+    if problem is not None:
+        raise ValueError(problem)
+
+
+# --------------------------------------------------------------------------- text tables
+CSV_MAX_BYTES = 100 * 1024 * 1024
+"""Largest CSV read (100 MB: a 1 kHz trial of 10 columns for hours)."""
+
+CSV_MAX_LINE_BYTES = 64 * 1024
+"""Longest CSV line (64 kB): a row of a trial is well under 1 kB; a longer one is not such a table."""
+
+CSV_MAX_FIELDS = 1000
+"""Most fields of a CSV line."""
+
+
+def check_csv_input(path: str | Path, label: str, max_bytes: int = CSV_MAX_BYTES,
+                    max_line_bytes: int = CSV_MAX_LINE_BYTES, max_fields: int = CSV_MAX_FIELDS,
+                    unique_header: bool = True) -> bytes:
+    """The bytes of a CSV input (:func:`read_input_file`), after checking every line's length and
+    field count (a 6 MB line of 3 M fields is refused at once, before a parser spends minutes on
+    it) and, with ``unique_header``, that no column name of the first line is given twice (a parser
+    would silently use one of them); ValueError naming the file, the line and the limit."""
+    data = read_input_file(path, label, max_bytes)
+    if unique_header:
+        head = data.split(b"\n", 1)[0][:max_line_bytes + 1].decode("utf-8", errors="replace")
+        names = [c.strip().strip('"').strip() for c in head.split(",")]
+        dup = sorted({c for c in names if c and names.count(c) > 1})
+        if dup:
+            raise ValueError(f"{label} {str(path)!r}: column(s) {', '.join(map(repr, dup))} appear more than once "
+                             "in the header")
+    start, n = 0, 1
+    size = len(data)
+    while start < size:
+        end = data.find(b"\n", start)
+        end = size if end < 0 else end
+        if end - start > max_line_bytes:
+            raise ValueError(f"{label} {str(path)!r}: line {n} is {end - start} bytes, more than the "
+                             f"{max_line_bytes} allowed")
+        if data.count(b",", start, end) + 1 > max_fields:
+            raise ValueError(f"{label} {str(path)!r}: line {n} has more than {max_fields} fields")
+        start, n = end + 1, n + 1
+    return data

@@ -23,7 +23,7 @@ import numpy as np
 from .model import kernel as K
 from .model.layout import RECORD, SUMMARY
 from .model.options import DEFAULT_OPTIONS, POTENTIAL_TACTICS, STANCE_SCHEMES, STATUS_NAMES, ModelOptions
-from .checks import check_range
+from .checks import check_range, check_range_text
 from .model.participants import G_MPS2, WEIGHT_LABELS, Participant, check_weights, get_participant
 
 INTEGRATORS = ("fast", "reference")
@@ -33,9 +33,12 @@ DURATION_RANGE = (0.0, 3600.0)
 """Allowed simulated duration (s): (0, 3600]."""
 
 
-def check_duration(value: Any, name: str = "duration_s") -> float:
+def check_duration(value: Any, name: str = "duration_s", *, text: bool = False) -> float:
     """A simulated duration (s) checked against :data:`DURATION_RANGE` ((0, 3600]): the rule every
-    entry point applies (ValueError naming ``name`` and the range)."""
+    entry point applies (ValueError naming ``name`` and the range). ``text``: a command-line value,
+    whose text is parsed as a number here (:func:`slip_env.checks.check_range_text`)."""
+    if text:
+        return check_range_text(name, value, *DURATION_RANGE, False, True)
     return check_range(name, value, *DURATION_RANGE, False, True)
 
 AMPLITUDE_REF_RANGE = (0.0, 1.0)
@@ -370,12 +373,16 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     nt = options.n_tactics
     if amplitude_ref_m is not None and nt == 3:
         raise ValueError("amplitude_ref_m is given only with the potential_tactic option on")
-    w = np.ascontiguousarray(weights, dtype=np.float64)
-    if w.ndim == 1 and w.size % nt == 0:
-        w = w.reshape(-1, nt)
-    if w.ndim != 2 or w.shape[1] != nt:
+    raw = np.asarray(weights)
+    if raw.dtype.kind not in "iuf":  # strings, bools, objects: not coerced to numbers
+        raise ValueError(f"weights must be an (N, {nt}) array of numbers ({', '.join(WEIGHT_LABELS[:nt])}); "
+                         f"got dtype {raw.dtype}")
+    w = np.ascontiguousarray(raw, dtype=np.float64)
+    if w.ndim != 2 or w.shape[1] != nt:  # a flat (N * nt,) array is refused, never reshaped into rows
         raise ValueError(f"weights must be an (N, {nt}) array ({', '.join(WEIGHT_LABELS[:nt])}); got shape "
                              f"{tuple(np.shape(weights))}")
+    if np.asarray(e_ref_j).dtype.kind not in "iuf":
+        raise ValueError(f"e_ref_j must be numbers (J); got dtype {np.asarray(e_ref_j).dtype}")
     e = np.ascontiguousarray(e_ref_j, dtype=np.float64).reshape(-1)
     n = w.shape[0]
     if e.shape[0] != n:

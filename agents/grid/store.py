@@ -57,7 +57,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from slip_env.checks import one_line
-from slip_env.files import atomic_write_json, fsync_dir, is_temp, write_together
+from slip_env.files import atomic_write_json, fsync_dir, is_temp, read_input_json, write_together
 from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import get_participant
 
@@ -65,9 +65,83 @@ from . import spec as _spec
 from .checksum_log import NAME as CHECKSUM_LOG_NAME, ChecksumLog
 from .spec import GRID_COLUMNS, GridSpec, as_spec, participant_dir
 
+
+def _read_bytes(path: Path) -> bytes:
+    """A store file's bytes, bounded (:func:`slip_env.files.read_input_file`: a regular file of at most
+    100 MB, never blocking on a FIFO); OSError (as the callers handle) otherwise."""
+    from slip_env.files import read_input_file
+
+    try:
+        return read_input_file(path, "store file")
+    except ValueError as e:
+        raise OSError(str(e)) from None
+
+
 SHARD_RE = re.compile(r"^shard-(\d{6})\.parquet$")
 CHECKSUM_KEY = "shard_sha256"
 """Manifest entry: ``{shard file name: SHA-256 (hex) of the file's bytes}``."""
+
+MANIFEST_MAX_BYTES = 100 * 1024 * 1024
+"""Largest manifest.json read (100 MB: about a million shards' checksums)."""
+
+_SHA256_RE = re.compile(r"^[0-9a-f]{64}$")
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def manifest_problem(m: Any) -> str | None:
+    """What is wrong with a grid manifest's structure (one phrase), or None. The checksum table,
+    when present, is an object ``{shard file name: 64 hex digits}`` (null, a list or a string is
+    refused: it never switches verification off); ``n_runs``, ``shard_runs`` and ``n_shards`` are
+    positive integers with ``n_shards = ceil(n_runs / shard_runs)`` and ``n_runs`` the product of
+    ``shape`` (so an edited count cannot make a partial grid read as complete). A manifest
+    without a checksum table (written before they were kept) is upgraded by reading its shards."""
+    if not isinstance(m, dict):
+        return "is not a JSON object"
+    if CHECKSUM_KEY in m:
+        table = m[CHECKSUM_KEY]
+        if not isinstance(table, dict):
+            return f"{CHECKSUM_KEY} must be an object {{shard file name: SHA-256}}, got {type(table).__name__}"
+        for name, digest in table.items():
+            if not SHARD_RE.match(name) or not isinstance(digest, str) or not _SHA256_RE.match(digest):
+                return f"{CHECKSUM_KEY} entry {name!r}: {digest!r} is not a shard's SHA-256 (64 hex digits)"
+    counts = [k for k in ("n_runs", "shard_runs", "n_shards") if k in m]
+    for k in counts:
+        if not _is_int(m[k]) or m[k] < (0 if k == "n_shards" else 1):
+            return f"{k} must be a positive integer, got {m[k]!r}"
+    if len(counts) == 3 and m["n_shards"] != -(-m["n_runs"] // m["shard_runs"]):
+        return (f"n_shards {m['n_shards']} is not ceil(n_runs / shard_runs) = "
+                f"{-(-m['n_runs'] // m['shard_runs'])} (edited?)")
+    shape = m.get("shape")
+    if "n_runs" in m and shape is not None:
+        if not isinstance(shape, dict) or not all(_is_int(v) and v >= 1 for v in shape.values()):
+            return f"shape must be an object of positive integers, got {shape!r}"
+        if int(np.prod(list(shape.values()), dtype=object)) != m["n_runs"]:
+            return f"n_runs {m['n_runs']} is not the product of shape {shape} (edited?)"
+    return None
+
+
+def lock_holder(root: str | Path) -> str | None:
+    """The pid (as the lock file records it) of another process holding the writer lock of the store
+    in ``root``, or None if it is free or there is no store (nothing is created). A check before
+    work; :meth:`ShardStore.acquire` is still what takes the lock."""
+    path = Path(root) / ".lock"
+    try:
+        fh = open(path, "r")
+    except OSError:
+        return None
+    with fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return fh.read(64).strip() or "?"
+        except OSError:
+            return None
+        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+    return None
+
 
 TableCheck = Callable[[int, pa.Table], "str | None"]
 """``check(i, table)``: what is wrong with shard ``i``'s table (one phrase), or None."""
@@ -196,16 +270,15 @@ class ShardStore:
     # ------------------------------------------------------------------ manifest
     def read_manifest(self) -> dict[str, Any] | None:
         """The manifest, or None if there is none (ValueError if it is not a JSON object)."""
-        try:
-            text = self.manifest_path.read_text()
-        except FileNotFoundError:
+        if not os.path.lexists(self.manifest_path):
             return None
         try:
-            m = json.loads(text)
+            m = read_input_json(self.manifest_path, "grid manifest", MANIFEST_MAX_BYTES)
         except ValueError as e:
-            raise ValueError(f"{self.manifest_path} is not valid JSON ({e}); remove the directory to start over") from None
-        if not isinstance(m, dict):
-            raise ValueError(f"{self.manifest_path} is not a JSON object; remove the directory to start over")
+            raise ValueError(f"{e}; remove the directory to start over") from None
+        problem = manifest_problem(m)
+        if problem is not None:
+            raise ValueError(f"grid manifest {str(self.manifest_path)!r}: {problem}; remove the directory to start over")
         return m
 
     def create(self, manifest: Mapping[str, Any]) -> None:
@@ -267,7 +340,7 @@ class ShardStore:
                 self._report(i, "has no checksum in the manifest")
             else:
                 try:
-                    digest = shard_digest(present[i].read_bytes())
+                    digest = shard_digest(_read_bytes(present[i]))
                 except OSError as e:
                     self._report(i, f"is unreadable ({e.strerror or e})")
                     continue
@@ -297,7 +370,7 @@ class ShardStore:
         sums: dict[int, str] = {}
         for i in sorted(present):
             try:
-                data = present[i].read_bytes()
+                data = _read_bytes(present[i])
             except OSError as e:
                 self._report(i, f"is unreadable ({e.strerror or e})")
                 continue
@@ -389,7 +462,7 @@ class ShardStore:
             listed = self.checksums() or {}
         for i in idx:
             try:
-                data = self.path(i).read_bytes()
+                data = _read_bytes(self.path(i))
             except OSError as e:
                 raise ValueError(f"cannot read shard {str(self.path(i))!r}: {e.strerror or e}") from None
             if listed.get(i) != shard_digest(data):
@@ -623,7 +696,7 @@ def stored_wall_s(root: str | Path) -> float:
     workers."""
     root = Path(root)
     try:
-        c = json.loads((root / "complete.json").read_text())
+        c = json.loads(_read_bytes(root / "complete.json").decode())
         last = c.get("last_session", {})
         if int(last.get("shards_computed", -1)) == int(c.get("n_shards", -2)):
             return float(last["wall_s"])
@@ -631,10 +704,10 @@ def stored_wall_s(root: str | Path) -> float:
         pass
     total, workers = 0.0, 1
     try:
-        for line in (root / "log.jsonl").read_text().splitlines():
+        for line in _read_bytes(root / "log.jsonl").decode().splitlines():
             rec = json.loads(line)
             total += float(rec.get("wall_s", 0.0))
-        workers = max(int(json.loads((root / "complete.json").read_text())["last_session"].get("workers", 1)), 1)
+        workers = max(int(json.loads(_read_bytes(root / "complete.json").decode())["last_session"].get("workers", 1)), 1)
     except (OSError, ValueError, KeyError):
         pass
     return total / workers

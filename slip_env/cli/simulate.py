@@ -7,7 +7,9 @@ import argparse
 from typing import Any
 
 from ..analysis.reproduce import SUMMARY_ROWS, fmt
-from ..checks import check_range
+from ..checks import check_range_text
+from ..files import check_outputs
+from ..model.participants import is_participant_path
 from ..analysis.plots import PLOT_DPI
 from ..files import write_together
 from ..simulate import DEFAULT_DURATION_S, E_REF_RANGE, INTEGRATORS, check_duration, simulate
@@ -41,10 +43,12 @@ def run(args: argparse.Namespace) -> int:
     p = resolve_participant(args.participant, args.sets)
     opts = options_from_args(args)
     weights = parse_weights(args.weights, opts.n_tactics) if args.weights is not None else None
-    e_ref = check_range("e_ref_j", args.e_ref, *E_REF_RANGE, False, True) if args.e_ref is not None else None
-    duration = check_duration(args.duration)
+    e_ref = check_range_text("e_ref_j", args.e_ref, *E_REF_RANGE, False, True) if args.e_ref is not None else None
+    duration = check_duration(args.duration, text=True)
     for label in ("json", "csv", "plot"):
         check_output(f"--{label}", getattr(args, label))
+    check_outputs([(f"--{label}", getattr(args, label)) for label in ("json", "csv", "plot")],
+                  inputs=[("--participant", args.participant if is_participant_path(args.participant) else None)])
     result = simulate(p, weights=weights, e_ref_j=e_ref, duration_s=duration, options=opts, integrator=args.integrator)
     s = result.summary
     comparison = table5_comparison(result) if p.experiment is not None and s.n_window >= 2 else None
