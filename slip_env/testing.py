@@ -150,14 +150,7 @@ def rk4_stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y
             d0 = d1
         if t > max_st:
             return K.ST_NOLIFT
-    res[K.TO_DUR] = t
-    res[K.TO_X] = x
-    res[K.TO_Y] = y
-    res[K.TO_VX] = vx
-    res[K.TO_VY] = vy
-    res[K.TO_T_MC] = t_mc
-    res[K.TO_Y_MIN] = ymin
-    return K.ST_OK
+    return K.stance_result(res, t, x, y, vx, vy, t_mc, ymin)
 
 
 @njit(cache=True)

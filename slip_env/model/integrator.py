@@ -409,6 +409,20 @@ def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push, ppe
     return tau
 
 
+@njit(cache=True, inline="always")
+def stance_result(res, t, x, y, vx, vy, t_mc, ymin):
+    """A finished stance into ``res``: its duration ``t``, the take-off state, the time of maximum
+    compression and the lowest point; returns ``ST_OK``. Every stance integrator ends with it."""
+    res[TO_DUR] = t
+    res[TO_X] = x
+    res[TO_Y] = y
+    res[TO_VX] = vx
+    res[TO_VY] = vy
+    res[TO_T_MC] = t_mc
+    res[TO_Y_MIN] = ymin
+    return ST_OK
+
+
 @njit(**INTEGRATOR_JIT)
 def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work, push_angle=0.0):
     """Integrate one stance from touchdown (foot at the origin) to take-off.
@@ -487,14 +501,7 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
             d0 = d1
         if t > max_st:
             return ST_NOLIFT
-    res[TO_DUR] = t
-    res[TO_X] = x
-    res[TO_Y] = y
-    res[TO_VX] = vx
-    res[TO_VY] = vy
-    res[TO_T_MC] = t_mc
-    res[TO_Y_MIN] = ymin
-    return ST_OK
+    return stance_result(res, t, x, y, vx, vy, t_mc, ymin)
 
 
 # --------------------------------------------------------------------------- cache guard

@@ -11,9 +11,9 @@ from numba import njit
 
 from . import dop853, indices, integrator, layout, options
 from .jit import refresh_stale_cache, source_stamp
-from .indices import (TO_DUR, TO_X, TO_Y, TO_VX, TO_VY, TO_T_MC, TO_Y_MIN, ST_OK, ST_FLOOR, ST_NOLIFT, ST_NONFINITE)
+from .indices import (ST_FLOOR, ST_NOLIFT, ST_NONFINITE)
 from .integrator import (DENSE_EVENT_TOL_S, EV_MAXCOMP, EV_TAKEOFF_FORCE, EV_TAKEOFF_LEN, EV_VY, INTEGRATOR_JIT, N_DENSE,
-                         N_INTERP, hermite_root)
+                         N_INTERP, hermite_root, stance_result)
 
 
 # --------------------------------------------------------------------------- the dense scheme
@@ -558,14 +558,7 @@ def stance_dense(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor
             d0 = d1
         if t > max_st:
             return ST_NOLIFT
-    res[TO_DUR] = t
-    res[TO_X] = x
-    res[TO_Y] = y
-    res[TO_VX] = vx
-    res[TO_VY] = vy
-    res[TO_T_MC] = t_mc
-    res[TO_Y_MIN] = ymin
-    return ST_OK
+    return stance_result(res, t, x, y, vx, vy, t_mc, ymin)
 
 
 # --------------------------------------------------------------------------- cache guard

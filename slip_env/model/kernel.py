@@ -60,7 +60,7 @@ from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_KK, P_KTH, P_KF, P_EREF, P_
 # the stance (re-exported: also read as kernel.<name> outside)
 from .integrator import (N_STAGES, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DENSE_STEP_FACTOR, MAX_CADENCE_HZ,
                          STEP_ALLOWANCE, stance_accel, rk_step, dop853_step, EV_MAXCOMP, EV_TAKEOFF_LEN,
-                         EV_TAKEOFF_FORCE, stance_event, hermite_root, stance)
+                         EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result)
 from .integrator_dense import (dop853_step_stages, stance_dense)
 
 
