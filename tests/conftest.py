@@ -78,6 +78,31 @@ def perturbed_participants():
                                st.floats(0.7, 1.3), st.floats(0.8, 1.2), st.floats(0.0, 2.0)))
 
 
+def fuzz_strategies() -> dict:
+    """The Hypothesis strategies the envs' fuzz tests share, by argument name: ``p``
+    (:func:`perturbed_participants`), ``noise``, ``seed``, ``scale`` and ``special`` (the
+    arguments of :func:`fuzz_steps` and :func:`check_fuzz_run`)."""
+    from hypothesis import strategies as st
+
+    return dict(p=perturbed_participants(), noise=st.floats(0.0, 1.0), seed=st.integers(0, 2**31 - 1),
+                scale=st.floats(0.0, 1e6), special=st.sampled_from([None, 1.0, -1.0, 1e30, -1e30, 1e-300]))
+
+
+def check_fuzz_run(env, seed: int, scale: float, special: float | None,
+                   reward_ok: Callable[[float, bool], bool]) -> None:
+    """Step ``env`` by :func:`fuzz_steps`: every observation is in the observation space and
+    finite, every reward passes ``reward_ok(reward, terminated)``, every info value but
+    ``fall_reason`` is finite; the env is reset at each episode's end."""
+    steps = fuzz_steps(env, seed, scale, special)
+    assert env.observation_space.contains(next(steps)[0])
+    for obs, r, term, trunc, info in steps:
+        assert env.observation_space.contains(obs) and np.all(np.isfinite(obs))
+        assert reward_ok(r, term), (r, term)
+        assert all(np.isfinite(v) for k, v in info.items() if k != "fall_reason")
+        if term or trunc:
+            obs, _ = env.reset()
+
+
 def pytest_addoption(parser):
     parser.addoption(
         "--record-golden", action="store_true", default=False,

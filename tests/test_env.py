@@ -12,7 +12,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import fuzz_steps, perturbed_participants
+from conftest import check_fuzz_run, fuzz_strategies
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -436,20 +436,8 @@ def test_render_rgb_array(table4_action):
 
 
 # --------------------------------------------------------------------------- fuzz
-participants = perturbed_participants()
-
-
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(p=participants, noise=st.floats(0.0, 1.0), seed=st.integers(0, 2**31 - 1),
-       decision=st.sampled_from(["step", "episode"]), scale=st.floats(0.0, 1e6),
-       special=st.sampled_from([None, 1.0, -1.0, 1e30, -1e30, 1e-300]))
+@given(decision=st.sampled_from(["step", "episode"]), **fuzz_strategies())
 def test_fuzz_observations_and_rewards_stay_finite(p, noise, seed, decision, scale, special):
     env = SlipRunEnv(p, init_noise=noise, decision=decision, duration_s=10.0)
-    steps = fuzz_steps(env, seed, scale, special)
-    assert env.observation_space.contains(next(steps)[0])
-    for obs, r, term, trunc, info in steps:
-        assert env.observation_space.contains(obs) and np.all(np.isfinite(obs))
-        assert np.isfinite(r)
-        assert all(np.isfinite(v) for k, v in info.items() if k != "fall_reason")
-        if term or trunc:
-            obs, _ = env.reset()
+    check_fuzz_run(env, seed, scale, special, lambda r, term: np.isfinite(r))

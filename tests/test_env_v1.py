@@ -12,7 +12,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import fuzz_steps, perturbed_participants
+from conftest import check_fuzz_run, fuzz_strategies
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode
@@ -232,23 +232,11 @@ def test_vector_equals_sync_vector_of_single_envs(mode):
     assert n_term > 0 and n_trunc > 0
 
 
-participants = perturbed_participants()
-
-
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(p=participants, noise=st.floats(0.0, 1.0), seed=st.integers(0, 2**31 - 1),
-       lag=st.sampled_from([0.05, 0.25, 1.0]), scale=st.floats(0.0, 1e6),
-       special=st.sampled_from([None, 1.0, -1.0, 1e30, -1e30, 1e-300]))
+@given(lag=st.sampled_from([0.05, 0.25, 1.0]), **fuzz_strategies())
 def test_fuzz_observations_and_rewards_stay_finite_and_bounded(p, noise, seed, lag, scale, special):
     env = SlipRunV1Env(p, init_noise=noise, control_filter=lag, duration_s=10.0)
-    steps = fuzz_steps(env, seed, scale, special)
-    assert env.observation_space.contains(next(steps)[0])
-    for obs, r, term, trunc, info in steps:
-        assert env.observation_space.contains(obs) and np.all(np.isfinite(obs))
-        assert (0.0 < r <= 1.0) or (term and r == 0.0)
-        assert all(np.isfinite(v) for k, v in info.items() if k != "fall_reason")
-        if term or trunc:
-            obs, _ = env.reset()
+    check_fuzz_run(env, seed, scale, special, lambda r, term: (0.0 < r <= 1.0) or (term and r == 0.0))
 
 
 def test_unknown_and_bad_arguments_name_the_parameter():
