@@ -12,7 +12,7 @@ import pytest
 
 from agents import grid as G
 from agents.grid.store import ShardStore
-from slip_env import PARTICIPANTS
+from slip_env import PARTICIPANTS, get_participant
 
 TINY = dict(w_step=1.0, e_step=20.0, e_span=40.0, shard_runs=10)
 
@@ -45,7 +45,7 @@ def _with_ties(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _reduce(df: pd.DataFrame, order, **kw) -> G.GridReducer:
-    red = G.GridReducer("P1", **kw)
+    red = G.GridReducer(get_participant("P1"), **kw)
     for i in order:
         red.update(df.iloc[i * 10:(i + 1) * 10])
     return red
@@ -71,12 +71,19 @@ def test_reducer_equals_whole_dataframe(tiny, tol, settled):
         assert s.n_within_target >= 2
 
 
+def test_reducer_takes_a_resolved_participant():
+    """The reducer is a lower layer: the entry points (run_grid, summarize_stored) resolve the
+    participant once and hand it down; a name is a one-line error naming what to pass."""
+    with pytest.raises(ValueError, match="GridReducer takes a resolved participant .* got str"):
+        G.GridReducer("P1")
+
+
 def test_reducer_without_a_feasible_run(tiny):
     _, _, df = tiny
     d = df[df["status"].astype(str) != "ok"].reset_index(drop=True)
     with pytest.raises(ValueError) as whole:
         G.best_match(d, "P1")
-    red = G.GridReducer("P1").update(d.iloc[:5]).update(d.iloc[5:])
+    red = G.GridReducer(get_participant("P1")).update(d.iloc[:5]).update(d.iloc[5:])
     with pytest.raises(ValueError) as streamed:
         red.best()
     assert str(streamed.value) == str(whole.value) and "among" in str(whole.value)

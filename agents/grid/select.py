@@ -146,11 +146,12 @@ def status_counts(df: pd.DataFrame) -> dict[str, int]:
 
 def match_target(t: Any) -> MatchTarget:
     """The target of a participant (its Table 5 experiment), a GaitStats or a mapping with
-    ``stride_m``, ``cadence_hz`` (and optionally ``v_ref_mps``, ``amplitude_mm``)."""
+    ``stride_m``, ``cadence_hz`` (and optionally ``v_ref_mps``, ``amplitude_mm``); a
+    :class:`MatchTarget` is returned as it is."""
+    if isinstance(t, MatchTarget):
+        return t
     if isinstance(t, (str, Participant)):
-        p = get_participant(t)
-        g = p.targets()
-        return MatchTarget(g.stride_m, g.cadence_hz, p.v_ref_mps, g.amplitude_mm)
+        return participant_target(get_participant(t))
     if isinstance(t, GaitStats):
         return MatchTarget(t.stride_m, t.cadence_hz, V_REF_MPS, t.amplitude_mm)
     if isinstance(t, Mapping):
@@ -160,6 +161,12 @@ def match_target(t: Any) -> MatchTarget:
         except KeyError as e:
             raise ValueError(f"targets need stride_m and cadence_hz (and optionally v_ref_mps); missing {e}") from None
     raise ValueError(f"targets must be a participant, GaitStats or mapping, got {type(t).__name__}")
+
+
+def participant_target(p: Participant) -> MatchTarget:
+    """The target of a resolved participant: its Table 5 experiment at its ``v_ref_mps``."""
+    g = p.targets()
+    return MatchTarget(g.stride_m, g.cadence_hz, p.v_ref_mps, g.amplitude_mm)
 
 
 def speed_objective(df: pd.DataFrame, v_ref_mps: float, speed_tol_mps: float = SPEED_TOL_MPS,
@@ -188,7 +195,12 @@ def best_match(df: pd.DataFrame, participant_or_targets: Any, speed_tol_mps: flo
 
     Raises ``ValueError`` if no run meets the speed objective.
     """
-    tgt = match_target(participant_or_targets)
+    return _best_match(df, match_target(participant_or_targets), speed_tol_mps, require_settled, match)
+
+
+def _best_match(df: pd.DataFrame, tgt: MatchTarget, speed_tol_mps: float, require_settled: bool,
+                match: Any) -> BestMatch:
+    """:func:`best_match` against a resolved target."""
     tol = check_range("speed_tol_mps", speed_tol_mps, 0.0, 10.0, True, True)
     ok = (df["status"].astype(str) == "ok").to_numpy()
     feasible = speed_objective(df, tgt.v_ref_mps, tol, require_settled)
@@ -231,7 +243,11 @@ def nearest_table4(best: Mapping[str, Any], participant: str | Participant) -> T
     own Table 4 row; ``nearest``: the row (of any participant) with the smallest max-norm weight
     difference, then the smallest |E_ref - E_min| difference.
     """
-    p = get_participant(participant)
+    return _nearest_table4(best, get_participant(participant))
+
+
+def _nearest_table4(best: Mapping[str, Any], p: Participant) -> Table4Comparison:
+    """:func:`nearest_table4` of a resolved participant."""
     above = float(best["e_ref_j"]) - p.e_min_j
     rows = []
     for name, q in PARTICIPANTS.items():
@@ -250,7 +266,12 @@ def within_target(df: pd.DataFrame, participant_or_targets: Any, stride_tol_m: f
                   cadence_tol_hz: float = CADENCE_TOL_HZ, speed_tol_mps: float = SPEED_TOL_MPS) -> np.ndarray:
     """Mask of the runs that meet the speed objective and the accuracy target
     (|stride error| <= 2 mm and |cadence error| <= 0.01 steps/s by default)."""
-    tgt = match_target(participant_or_targets)
+    return _within_target(df, match_target(participant_or_targets), stride_tol_m, cadence_tol_hz, speed_tol_mps)
+
+
+def _within_target(df: pd.DataFrame, tgt: MatchTarget, stride_tol_m: float = STRIDE_TOL_M,
+                   cadence_tol_hz: float = CADENCE_TOL_HZ, speed_tol_mps: float = SPEED_TOL_MPS) -> np.ndarray:
+    """:func:`within_target` against a resolved target."""
     feasible = speed_objective(df, tgt.v_ref_mps, speed_tol_mps)
     return feasible & within_tolerance(df["stride_m"].to_numpy() - tgt.stride_m,
                                        df["cadence_hz"].to_numpy() - tgt.cadence_hz, stride_tol_m, cadence_tol_hz)
@@ -263,10 +284,11 @@ def summarize_grid(df: pd.DataFrame, participant: str | Participant,
     base = {"participant": p.name, "n_runs": int(len(df)), "status_counts": status_counts(df),
             "total_steps": int(df["n_steps"].sum())}
     try:
-        best = best_match(df, p, speed_tol_mps)
+        tgt = participant_target(p)  # (a participant without experimental targets: no best match)
+        best = _best_match(df, tgt, speed_tol_mps, True, DEFAULT_MATCH)
     except ValueError as e:
         return GridSummary(**base, best=None, best_error=str(e))
-    hit = within_target(df, p, speed_tol_mps=speed_tol_mps)
+    hit = _within_target(df, tgt, speed_tol_mps=speed_tol_mps)
     ranges = None
     if hit.any():
         sub = df[hit]
@@ -275,7 +297,7 @@ def summarize_grid(df: pd.DataFrame, participant: str | Participant,
     t4_run = None
     if len(t4):
         t4_run = _table4_run(t4.iloc[0])
-    return GridSummary(**base, best=best, table4=nearest_table4(best, p), n_within_target=int(hit.sum()),
+    return GridSummary(**base, best=best, table4=_nearest_table4(best, p), n_within_target=int(hit.sum()),
                        within_target_ranges=ranges, table4_run=t4_run)
 
 
@@ -318,13 +340,19 @@ class GridReducer:
     match error, then the lowest run index; a NaN error ranks last, as in ``np.lexsort``), and
     ``status_counts`` == :func:`status_counts` ``(df)``. Each shard's masks and errors are
     computed by the same functions on its rows, so every value is bit for bit the same.
+
+    It takes the participant resolved (a :class:`Participant`, as a :class:`GridSpec` holds it):
+    the entry points (:func:`agents.grid.run_grid`, :func:`summarize_stored`) resolve it once.
     """
 
-    def __init__(self, participant: str | Participant, speed_tol_mps: float = SPEED_TOL_MPS,
+    def __init__(self, participant: Participant, speed_tol_mps: float = SPEED_TOL_MPS,
                  require_settled: bool = True, targets: Any = None, match: Any = DEFAULT_MATCH):
-        self.participant = get_participant(participant)
+        if not isinstance(participant, Participant):
+            raise ValueError(f"GridReducer takes a resolved participant (slip_env.get_participant(name) or a "
+                             f"GridSpec's participant), got {type(participant).__name__}")
+        self.participant = participant
         self.match = check_match(match)
-        self.target = match_target(self.participant if targets is None else targets)
+        self.target = participant_target(participant) if targets is None else match_target(targets)
         self.speed_tol_mps = check_range("speed_tol_mps", speed_tol_mps, 0.0, 10.0, True, True)
         self.require_settled = bool(require_settled)
         self.n_runs = 0
@@ -356,7 +384,7 @@ class GridReducer:
             key = (bool(np.isnan(e)), 0.0 if np.isnan(e) else e, int(cand["run"].iloc[k]))
             if self._best is None or key < self._best[0]:
                 self._best = (key, cand.iloc[k].copy(), e)
-        hit = within_target(df, tgt, speed_tol_mps=tol)
+        hit = _within_target(df, tgt, speed_tol_mps=tol)
         if hit.any():
             self.n_within_target += int(hit.sum())
             sub = df[hit]
@@ -390,7 +418,7 @@ class GridReducer:
         except ValueError as e:
             return GridSummary(**base, best=None, best_error=str(e))
         ranges = {c: list(v) for c, v in self._ranges.items()} if self.n_within_target else None
-        return GridSummary(**base, best=best, table4=nearest_table4(best, p), n_within_target=self.n_within_target,
+        return GridSummary(**base, best=best, table4=_nearest_table4(best, p), n_within_target=self.n_within_target,
                            within_target_ranges=ranges, table4_run=None if self._t4 is None else dict(self._t4[1]))
 
 

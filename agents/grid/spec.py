@@ -84,8 +84,11 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
         e_step: energy step (J), > 0.
         e_span: energy span above E_min (J), >= 0.
     """
-    p = get_participant(participant)
-    w_step, e_step, e_span = _check_steps(w_step, e_step, e_span)
+    return _axes(get_participant(participant).e_min_j, *_check_steps(w_step, e_step, e_span), n_weights)
+
+
+def _axes(e_min_j: float, w_step: float, e_step: float, e_span: float, n_weights: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`grid_axes` of a participant whose E_min is ``e_min_j``, with checked steps."""
     n_w = _count(W_MAX, w_step)
     n_e = _count(e_span, e_step)
     k = n_weights
@@ -93,7 +96,7 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
         raise ValueError(f"grid of {n_w}^{k} x {n_e} = {n_w**k * n_e:,} runs is too large (max {MAX_RUNS:,}); "
                          "increase w_step or e_step")
     w = np.round(np.arange(n_w) * w_step, 10)
-    e = np.round(p.e_min_j + np.arange(n_e) * e_step, 9)
+    e = np.round(e_min_j + np.arange(n_e) * e_step, 9)
     return w, e
 
 
@@ -140,7 +143,7 @@ class GridSpec:
         if not isinstance(options, ModelOptions):
             raise ValueError(f"options must be a slip_env.model.options.ModelOptions, got {type(options).__name__}")
         shard_runs = check_int("shard_runs", shard_runs, 1, 10**7)
-        w, e = grid_axes(p, w_step, e_step, e_span, len(weight_columns(options)))
+        w, e = _axes(p.e_min_j, w_step, e_step, e_span, len(weight_columns(options)))
         return cls(p, w_step, e_step, e_span, duration_s, options, int(shard_runs), w, e)
 
     @property
