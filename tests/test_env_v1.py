@@ -309,3 +309,26 @@ def test_failed_resets_change_nothing():
         assert np.array_equal(out[0], ref[0]) and out[1:4] == ref[1:4]
         if out[2] or out[3]:  # the episode ended: the next resets draw from the same generator
             assert np.array_equal(single.reset()[0], single_twin.reset()[0])
+
+
+def test_each_version_is_one_object_chosen_at_construction():
+    """SlipRun-v0 and SlipRun-v1 are each one EnvVersion (settings, reward, observation length,
+    action rule); the envs, Gymnasium's ids and their entry points are read from it."""
+    from slip_env.env.registration import ENTRY_POINTS
+    from slip_env.env.versions import VERSIONS, env_version
+
+    assert sorted(VERSIONS) == [0, 1]
+    for n, v in VERSIONS.items():
+        assert v.number == n and ENTRY_POINTS[v.env_id] == v.entry_points and v.env_id in gym.registry
+    env0, env1 = SlipRunEnv("P2"), SlipRunV1Env("P2", e_ref_half_span_j=25.0, control_filter=0.5)
+    for env, v in ((env0, VERSIONS[0]), (env1, VERSIONS[1])):
+        cfg = env.config
+        assert env.observation_space.shape == (v.obs_dim(cfg.amplitude_on),)
+        assert type(cfg.settings) is v.settings and type(cfg.reward) is v.reward
+        rule = v.rule(cfg.participant, cfg.settings, cfg.reward, cfg.target_stride_m)
+        assert (cfg.e_ref_low_j, cfg.e_ref_span_j, cfg.control_filter) == (
+            rule.e_ref_low_j, rule.e_ref_span_j, rule.control_filter)
+    assert env1.config.e_ref_span_j == 50.0 and env1.config.control_filter == 0.5
+    assert env0.config.e_ref_low_j == get_participant("P2").e_min_j and env0.config.control_filter == 1.0
+    with pytest.raises(ValueError, match=r"version must be one of 0, 1, got 2$"):
+        env_version(2)

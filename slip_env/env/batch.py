@@ -14,7 +14,7 @@ from ..model.participants import INIT_NOISE_HALF_WIDTHS, Participant
 from ..strategy import controls_from_action, weight_from_action
 from .indices import C_EACT, C_ELOW, C_EREF, C_ESPAN, NC
 from .schema import NCTL
-from .settings import RunnerConfig
+from .runner import RunnerConfig
 from .step import post_step, pre_step, reset_obs
 from .validation import check_init_noise
 

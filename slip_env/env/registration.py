@@ -9,14 +9,16 @@ from __future__ import annotations
 
 import gymnasium
 
-ENV_ID = "SlipRun-v0"
-ENV_ID_V1 = "SlipRun-v1"
+from .v0 import V0
+from .v1 import V1
+from .versions import VERSIONS
 
-ENTRY_POINTS = {
-    ENV_ID: ("slip_env.env:SlipRunEnv", "slip_env.vector_env:SlipRunVectorEnv"),
-    ENV_ID_V1: ("slip_env.env:SlipRunV1Env", "slip_env.env:SlipRunV1VectorEnv"),
-}
-"""Each id's (entry point, vector entry point); v0's are kept as they were first registered."""
+ENV_ID = V0.env_id
+ENV_ID_V1 = V1.env_id
+
+ENTRY_POINTS = {v.env_id: v.entry_points for v in VERSIONS.values()}
+"""Each id's (entry point, vector entry point) (:data:`slip_env.env.versions.VERSIONS`); v0's are
+kept as they were first registered."""
 
 
 def step_bound(duration_s: float) -> int:

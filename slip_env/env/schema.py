@@ -1,8 +1,8 @@
 """The env's schema: the observation (its entries and bounds), the info row, the per-runner
 constants the compiled step reads (layouts ``OBS`` (``O_*``), ``INFO`` (``I_*``) and ``CFG``
 (``C_*``), declared once like the kernel's in :mod:`slip_env.model.layout`; their index constants
-are the generated module :mod:`slip_env.env.indices`), the action and observation spaces and the
-decoding of an info row (:func:`step_info`).
+are the generated module :mod:`slip_env.env.indices`), the action space and the decoding of an
+info row (:func:`step_info`). Each version's observation length and space: :mod:`.versions`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from gymnasium import spaces
 
 from ..model.layout import Layout, constants_source
 from ..model.options import STATUS_NAMES
-from .indices import (I_REWARD, I_STATUS, I_TERM, I_TRUNC, I_STRIDE, NO, NO_V1, NO_P)
+from .indices import (I_REWARD, I_STATUS, I_TERM, I_TRUNC, I_STRIDE)
 
 DECISIONS = ("step", "episode")
 """``decision``: a new action every step, or the first action held for the whole episode."""
@@ -121,9 +121,6 @@ def indices_source() -> str:
 
 NCTL = 5
 """Controls per runner: (w_k, w_theta, w_f, E_ref, w_p); w_p only with the fourth tactic."""
-VERSIONS = (0, 1)
-"""The env versions (``SlipRun-v0``, ``SlipRun-v1``)."""
-
 POPULATION = "population"
 """The ``participant`` value that draws a new runner of :mod:`slip_env.population`'s training split
 at every reset (:meth:`RunnerConfig.draw`)."""
@@ -135,24 +132,11 @@ def action_dim_for(energy_action: bool, four_tactics: bool = False) -> int:
     return (4 if energy_action else 3) + (1 if four_tactics else 0)
 
 
-def obs_dim_for(version: int = 0, amplitude: bool = False) -> int:
-    """Entries of an observation: ``NO`` (v0), ``NO_V1`` (v1), ``NO_P`` (v1 with the amplitude's
-    entries)."""
-    return NO if version == 0 else (NO_P if amplitude else NO_V1)
-
-
 def action_space_for(energy_action: bool, four_tactics: bool = False) -> spaces.Box:
     """``Box(-1, 1, (4,))``, or ``(3,)`` without the energy component; one more entry (w_p, last)
     with the fourth tactic."""
     n = action_dim_for(energy_action, four_tactics)
     return spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
-
-
-def observation_space(version: int = 0, amplitude: bool = False) -> spaces.Box:
-    """``Box(OBS_LOW, OBS_HIGH, (14,), float32)`` (v0), or v1's 19 entries (:data:`OBS_SPEC_V1`),
-    22 with the fourth tactic or the amplitude reward (:data:`OBS_SPEC_P`)."""
-    n = obs_dim_for(version, amplitude)
-    return spaces.Box(OBS_LOW64[:n].astype(np.float32), OBS_HIGH64[:n].astype(np.float32), dtype=np.float32)
 
 
 def step_info(row: np.ndarray, amplitude: bool = False) -> tuple[float, bool, bool, dict[str, Any]]:

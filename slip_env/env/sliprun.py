@@ -19,8 +19,9 @@ from ..model.participants import Participant
 from .batch import RowUpdate, RunnerBatch
 from .indices import NI
 from .render import HumanWindow, require_pygame
-from .schema import action_space_for, observation_space, step_info
-from .settings import RunnerConfig, settings_from_kwargs
+from .runner import RunnerConfig
+from .schema import action_space_for, step_info
+from .versions import settings_from_kwargs, observation_space
 from .state import State, arrays_and_flags, generator_from_state, generator_state, set_arrays_and_flags
 from .validation import check_actions, check_render_mode, check_reset_options, check_seed
 

@@ -23,8 +23,9 @@ from ..model.options import STATUS_NAMES
 from ..model.participants import Participant
 from .batch import RowUpdate, RunnerBatch
 from .indices import I_REWARD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC, NI
-from .schema import INFO_KEYS, INFO_KEYS_P, action_space_for, observation_space
-from .settings import RunnerConfig, settings_from_kwargs
+from .runner import RunnerConfig
+from .schema import INFO_KEYS, INFO_KEYS_P, action_space_for
+from .versions import settings_from_kwargs, observation_space
 from .sliprun import RENDER_HISTORY_STEPS, RESET_OPTIONS
 from .state import State, arrays_and_flags, generator_from_state, generator_state, set_arrays_and_flags
 from .validation import check_actions, check_init_noise, check_render_mode, check_reset_options, check_row_seeds
