@@ -23,6 +23,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from slip_env import PARTICIPANTS, get_participant, simulate
 from slip_env.env import SlipRunEnv, SlipRunV1Env, SlipRunV1VectorEnv
 from slip_env.env.core import CONTROL_FILTER, E_REF_HALF_SPAN_J, OBS_NAMES_V1, OBS_SPEC_V1, STRIDE_OBS_COARSE_M
+from slip_env.env.indices import C_REWARD
 from slip_env.model.participants import G_MPS2
 from slip_env.strategy import feasible_energy_j
 
@@ -332,3 +333,35 @@ def test_each_version_is_one_object_chosen_at_construction():
     assert env0.config.e_ref_low_j == get_participant("P2").e_min_j and env0.config.control_filter == 1.0
     with pytest.raises(ValueError, match=r"version must be one of 0, 1, got 2$"):
         env_version(2)
+
+
+def test_a_new_version_is_one_object_and_one_registry_entry(monkeypatch):
+    """A toy SlipRun-v2, defined in this test alone: v1's settings and closeness reward with a
+    narrower E_ref range (E* +- 10 J), made known by one entry in VERSIONS; its env runs through the
+    same batch and compiled step."""
+    import dataclasses
+
+    from slip_env.env import versions
+    from slip_env.env.v1 import V1
+    from slip_env.env.version import REWARD_CLOSENESS, EnvVersion
+
+    def rule(p, settings, reward, stride_m):
+        r = V1.rule(p, settings, reward, stride_m)
+        return dataclasses.replace(r, e_ref_low_j=r.default_e_ref_j - 10.0, e_ref_span_j=20.0)
+
+    v2 = EnvVersion(2, "SlipRun-v2", V1.settings, V1.reward, ("", ""), V1.obs_dims, REWARD_CLOSENESS, rule)
+    monkeypatch.setitem(versions.VERSIONS, 2, v2)
+
+    class SlipRunV2Env(SlipRunV1Env):
+        version = 2
+
+    env = SlipRunV2Env("P1", control_filter=1.0)
+    with pytest.raises(ValueError, match="unknown SlipRun-v2 argument"):
+        SlipRunV2Env("P1", term_clip=1.0)
+    env.reset(seed=0)
+    low = env.action_to_controls(np.array([0.0, 0.0, 0.0, -1.0]))[1]
+    high = env.action_to_controls(np.array([0.0, 0.0, 0.0, 1.0]))[1]
+    assert (low, high) == pytest.approx((env.config.e_ref_j - 10.0, env.config.e_ref_j + 10.0), abs=1e-9)
+    assert env.observation_space.shape == (v2.obs_dim(),) and env.config.cfg()[C_REWARD] == REWARD_CLOSENESS
+    obs, r, term, trunc, info = env.step(np.zeros(4))
+    assert env.observation_space.contains(obs) and (0.0 < r <= 1.0 or (term and r == 0.0))

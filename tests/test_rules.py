@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from slip_env import PARTICIPANTS, ModelOptions, simulate, strategy
-from slip_env.env import SlipRunEnv, schema, step
+from slip_env.env import SlipRunEnv, schema, step, version
 from slip_env.env import indices as env_indices
 from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, OBS_SPEC_P, OBS_SPEC_V1
 from slip_env.measure import amplitude_m, mean_sd, record_amplitude_m, window_mask
@@ -91,9 +91,10 @@ def test_cache_guard_recompiles_only_a_stale_module():
                                                                       integrator_dense)
     assert integrator.dependency_stamp() == source_stamp(L, model_indices, O, dop853)
     assert integrator_dense.dependency_stamp() == source_stamp(L, model_indices, O, dop853, integrator)
-    # the env's step freezes the layouts' constants and observation bounds and the action map
+    # the env's step freezes the layouts' constants and observation bounds, the action map and the
+    # versions' reward rules
     assert step.dependency_stamp() == step.DEPENDENCY_STAMP == source_stamp(L, model_indices, strategy, schema,
-                                                                            env_indices)
+                                                                            env_indices, version)
 
 
 @pytest.mark.parametrize("version", [0, 1])

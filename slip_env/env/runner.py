@@ -18,7 +18,7 @@ from ..simulate import E_REF_RANGE, check_duration, make_params
 from ..strategy import E_REF_SPAN_J
 from .indices import (C_TSTRIDE, C_TCAD, C_VREF, C_SSTRIDE, C_SCAD, C_SSPEED, C_WSTRIDE, C_WCAD, C_WSPEED, C_CLIP,
                       C_FALL, C_KKB, C_KTHB, C_KFB, C_ELOW, C_ESPAN, C_EREF, C_EACT, C_EPISODE, C_K0, C_MG,
-                      C_VERSION, C_FILTER, C_INCR, C_NT, C_KPB, C_TAMP, C_SAMP, C_WAMP, NC)
+                      C_REWARD, C_FILTER, C_INCR, C_NT, C_KPB, C_TAMP, C_SAMP, C_WAMP, NC)
 from .schema import DECISIONS, POPULATION, action_dim_for
 from .settings import EnvSettings
 from .v0 import RewardSpec
@@ -138,7 +138,7 @@ class RunnerConfig:
         c[C_EPISODE] = 1.0 if self.decision == "episode" else 0.0
         c[C_K0] = p.k_n_per_m
         c[C_MG] = p.mass_kg * G_MPS2
-        c[C_VERSION] = float(self.version)
+        c[C_REWARD] = float(env_version(self.version).reward_rule)
         c[C_FILTER] = self.control_filter
         c[C_INCR] = self.action_increment
         c[C_NT] = float(self.options.n_tactics)

@@ -97,7 +97,7 @@ CFG = Layout("C", (
     ("WSTRIDE", "w_stride"), ("WCAD", "w_cadence"), ("WSPEED", "w_speed"), ("CLIP", "term_clip"),
     ("FALL", "fall_penalty"), ("KKB", "k_k_base"), ("KTHB", "k_theta_base"), ("KFB", "k_f_base"),
     ("ELOW", "e_ref_low_j"), ("ESPAN", "e_ref_span_j"), ("EREF", "e_ref_j"), ("EACT", "energy_action"),
-    ("EPISODE", "episode_decision"), ("K0", "k0_n_per_m"), ("MG", "weight_n"), ("VERSION", "version"),
+    ("EPISODE", "episode_decision"), ("K0", "k0_n_per_m"), ("MG", "weight_n"), ("REWARD", "reward_rule"),
     ("FILTER", "control_filter"), ("INCR", "action_increment"),
     # the fourth tactic (0 when it is off)
     ("NT", "n_tactics"), ("KPB", "k_p_base"), ("TAMP", "target_amplitude_m"), ("SAMP", "scale_amplitude_m"),

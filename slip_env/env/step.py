@@ -14,15 +14,16 @@ from ..model import kernel as K
 from ..model import layout
 from ..model.jit import refresh_stale_cache, source_stamp
 from ..strategy import action_from_energy, action_from_weight, clip_action, controls_from_action, weight_from_action
-from . import indices, schema
+from . import indices, schema, version
 from .indices import (O_STRIDE, O_CAD, O_SPEED, O_ESTRIDE, O_ECAD, O_ESPEED, O_EENERGY, O_K, O_TH, O_F, O_Y, O_VX,
                       O_EPREV, O_TIME, O_WK, O_WTH, O_WF, O_EACT, O_ESTRIDE_M, O_EAMP, O_PCTL, O_WP, I_REWARD,
                       I_STATUS, I_TERM, I_TRUNC, I_STRIDE, I_CAD, I_SPEED, I_AMP, I_ENERGY, I_APEX_Y, I_APEX_T, I_K,
                       I_TH, I_F, I_WK, I_WTH, I_WF, I_EREF, I_RSTRIDE, I_RCAD, I_RSPEED, I_RFALL, I_WP, I_PCTL,
                       I_RAMP, C_TSTRIDE, C_TCAD, C_VREF, C_SSTRIDE, C_SCAD, C_SSPEED, C_WSTRIDE, C_WCAD, C_WSPEED,
                       C_CLIP, C_FALL, C_KKB, C_KTHB, C_KFB, C_ELOW, C_ESPAN, C_EREF, C_EACT, C_EPISODE, C_K0, C_MG,
-                      C_VERSION, C_FILTER, C_INCR, C_NT, C_KPB, C_TAMP, C_SAMP, C_WAMP, NO, NO_V1)
+                      C_REWARD, C_FILTER, C_INCR, C_NT, C_KPB, C_TAMP, C_SAMP, C_WAMP, NO, NO_V1)
 from .schema import (OBS_LOW64, OBS_HIGH64, ENERGY_OBS_SCALE_J, STRIDE_OBS_COARSE_M)
+from .version import REWARD_PENALTIES
 
 
 # --------------------------------------------------------------------------- compiled core
@@ -161,7 +162,7 @@ def post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
                 cad = 1.0 / r[K.R_PERIOD]
                 es = (stride - c[C_TSTRIDE]) / c[C_SSTRIDE]
                 ec = (cad - c[C_TCAD]) / c[C_SCAD]
-            if c[C_VERSION] == 0.0:
+            if c[C_REWARD] == REWARD_PENALTIES:
                 rs = -c[C_WSTRIDE] * _soft_sq(es, c[C_CLIP])
                 rc = -c[C_WCAD] * _soft_sq(ec, c[C_CLIP])
                 rv = -c[C_WSPEED] * _soft_sq(ev, c[C_CLIP])
@@ -182,7 +183,7 @@ def post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
             f[I_TRUNC] = 1.0 if s[K.S_T] >= par[K.P_DUR] else 0.0
         else:  # a fall: v0 charges the worst tracking penalty for every step left, plus fall_penalty;
             # v1 simply ends the episode (reward 0: the positive rewards of the steps left are lost)
-            if c[C_VERSION] == 0.0:
+            if c[C_REWARD] == REWARD_PENALTIES:
                 n_left = max(par[K.P_DUR] - s[K.S_T], 0.0) * c[C_TCAD]
                 rf = -(c[C_FALL] + c[C_CLIP] * (c[C_WSTRIDE] + c[C_WCAD] + c[C_WSPEED]) * n_left)
             f[I_TERM] = 1.0
@@ -225,7 +226,7 @@ def reset_obs(params, states, cfgs, ctls, rows, obs):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, model_indices, strategy, schema, indices)
+DEPENDENCY_STAMP = source_stamp(layout, model_indices, strategy, schema, indices, version)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 

@@ -14,7 +14,7 @@ from ..model.participants import Participant
 from ..strategy import E_REF_SPAN_J
 from .indices import NO
 from .settings import EnvSettings, RewardTerms
-from .version import ActionRule, EnvVersion
+from .version import REWARD_PENALTIES, ActionRule, EnvVersion
 
 
 @dataclass(frozen=True)
@@ -41,5 +41,6 @@ def action_rule(p: Participant, settings: EnvSettings, reward: Any, stride_m: fl
 
 
 V0 = EnvVersion(0, "SlipRun-v0", EnvSettings, RewardSpec,
-                ("slip_env.env:SlipRunEnv", "slip_env.vector_env:SlipRunVectorEnv"), (NO, NO), action_rule)
+                ("slip_env.env:SlipRunEnv", "slip_env.vector_env:SlipRunVectorEnv"), (NO, NO), REWARD_PENALTIES,
+                action_rule)
 """SlipRun-v0 (:class:`~slip_env.env.sliprun.SlipRunEnv`)."""

@@ -16,7 +16,7 @@ from ..measure import AMPLITUDE_TOL_M
 from ..model.participants import Participant
 from .indices import NO_P, NO_V1
 from .settings import EnvSettings, RewardTerms
-from .version import ActionRule, EnvVersion
+from .version import REWARD_CLOSENESS, ActionRule, EnvVersion
 
 
 @dataclass(frozen=True)
@@ -92,5 +92,6 @@ def action_rule(p: Participant, settings: EnvSettingsV1, reward: Any, stride_m: 
 
 
 V1 = EnvVersion(1, "SlipRun-v1", EnvSettingsV1, RewardSpecV1,
-                ("slip_env.env:SlipRunV1Env", "slip_env.env:SlipRunV1VectorEnv"), (NO_V1, NO_P), action_rule)
+                ("slip_env.env:SlipRunV1Env", "slip_env.env:SlipRunV1VectorEnv"), (NO_V1, NO_P), REWARD_CLOSENESS,
+                action_rule)
 """SlipRun-v1 (:class:`~slip_env.env.sliprun.SlipRunV1Env`)."""

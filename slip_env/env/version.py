@@ -1,12 +1,13 @@
 """What an env version is: one :class:`EnvVersion` object, chosen when an env is made.
 
 A version brings its settings and reward dataclasses (their fields are its keyword arguments),
-the length of its observation and its action rule (:attr:`EnvVersion.rule`: the E_ref
+the length of its observation, the compiled step's reward rule (:data:`REWARD_PENALTIES` or
+:data:`REWARD_CLOSENESS`) and its action rule (:attr:`EnvVersion.rule`: the E_ref
 range of the energy action, the default E_ref, the control filter and increment, the amplitude
 target). Each version lives in a module of its own (:mod:`.v0`, :mod:`.v1`);
 :data:`slip_env.env.versions.VERSIONS` lists them, and nothing else branches on a version's
-number in Python. (The compiled step, :mod:`.step`, reads the number from the runner's constants
-row to pick v0's or v1's reward and observation.)
+number: the compiled step (:mod:`.step`) reads the reward rule from the runner's constants row
+(``C_REWARD``) and the observation's length from its observation array.
 """
 
 from __future__ import annotations
@@ -16,6 +17,14 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from ..model.participants import Participant
+
+
+REWARD_PENALTIES = 0
+"""SlipRun-v0's reward: minus the weighted soft-clipped squared errors; a fall costs the worst
+tracking penalty for every step left plus the fall penalty."""
+REWARD_CLOSENESS = 1
+"""SlipRun-v1's reward: the weighted mean of closeness terms, in (0, 1]; a fall ends the episode
+with reward 0."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +58,8 @@ class EnvVersion:
     obs_dims: tuple[int, int]
     """Entries of an observation: without, and with, the amplitude's entries (the fourth tactic or
     the amplitude reward on)."""
+    reward_rule: int
+    """The compiled step's reward: :data:`REWARD_PENALTIES` or :data:`REWARD_CLOSENESS`."""
     rule: Callable[[Participant, Any, Any, float], ActionRule] = dataclasses.field(repr=False)
     """``rule(p, settings, reward, stride_m)``: the checked :class:`ActionRule` of participant ``p``
     at the target stride ``stride_m`` (ValueError naming the parameter and its range)."""
