@@ -309,8 +309,13 @@ def _run_chunked(par: np.ndarray, state: np.ndarray, recs: np.ndarray) -> tuple[
         t_stop += RUN_CHUNK_S
 
 
+class BatchStopped(Exception):
+    """A batch stopped by its ``stop`` event (:func:`simulate_batch`)."""
+
+
 def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: int, summaries: np.ndarray,
-                             recs: np.ndarray, store: bool, threads: int | None) -> np.ndarray:
+                             recs: np.ndarray, store: bool, threads: int | None,
+                             stop_event: threading.Event | None = None) -> np.ndarray:
     """``kernel.run_batch`` on a helper thread (it releases the GIL) while this thread waits, so
     that Ctrl-C (KeyboardInterrupt, or any exception raised here) stops the batch within one
     running step: the kernel sees ``stop`` set, returns, and the exception goes on. Rows not
@@ -336,6 +341,8 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
     try:
         while worker.is_alive():
             worker.join(STOP_POLL_S)
+            if stop_event is not None and stop_event.is_set():
+                raise BatchStopped("the batch was stopped")
     except BaseException:
         stop[0] = 1
         worker.join()
@@ -348,7 +355,7 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
 def simulate_batch(participants: Participant | str | Sequence[Participant | str], weights: np.ndarray,
                    e_ref_j: np.ndarray, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
                    threads: int | None = None, records: bool = False,
-                   amplitude_ref_m: float | None = None) -> dict[str, np.ndarray]:
+                   amplitude_ref_m: float | None = None, stop: threading.Event | None = None) -> dict[str, np.ndarray]:
     """Run a batch of (participant, weights, E_ref) combinations in one compiled call.
 
     Args:
@@ -360,6 +367,9 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         records: also return per-step records ``"records"`` (N, max_steps, NR) and ``"n_steps"``.
         amplitude_ref_m: the fourth tactic's amplitude reference for every row (m); None = each
             participant's experimental amplitude. Only with the tactic on.
+        stop: an event another thread may set to stop the batch within one running step, as
+            Ctrl-C does (:class:`BatchStopped`, nothing returned); for a batch run on a thread
+            of its own, which Ctrl-C does not reach.
 
     Returns a dict of (N,) arrays keyed by ``kernel.SUMMARY_FIELDS`` (SI units; amplitude in m)
     plus ``"status_name"``. Every row is what :func:`simulate` gives for it. Ctrl-C stops the
@@ -410,7 +420,7 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     summaries = np.zeros((n, K.NU))
     summaries[:, K.U_STATUS] = -1.0  # written by the kernel when a row's run is complete
     recs = np.zeros((n, max_steps, K.NR)) if records else np.zeros((1, 1, K.NR))
-    nsteps = _run_batch_interruptibly(params, states, max_steps, summaries, recs, records, threads)
+    nsteps = _run_batch_interruptibly(params, states, max_steps, summaries, recs, records, threads, stop)
     unfinished = np.flatnonzero(summaries[:, K.U_STATUS] < 0.0)
     if unfinished.size:
         raise RuntimeError(f"simulate_batch: the kernel did not finish {unfinished.size} of {n} rows "

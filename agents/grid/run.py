@@ -4,6 +4,7 @@ resumable after any interruption."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import importlib.util
 import json
@@ -74,7 +75,7 @@ class CodeMismatchError(ValueError):
     to the grid's signature)."""
 
 
-def run_shard(task: ShardTask, threads: int = 1) -> tuple[int, pa.Table, float]:
+def run_shard(task: ShardTask, threads: int = 1, *, stop: threading.Event | None = None) -> tuple[int, pa.Table, float]:
     """Simulate one shard on ``threads`` numba threads (``simulate_batch(..., threads=threads)``:
     the runs are independent, so the rows are the same bits for any thread count); returns
     ``(shard index, table, wall seconds)``. Raises :class:`CodeMismatchError` if this process's
@@ -89,7 +90,7 @@ def run_shard(task: ShardTask, threads: int = 1) -> tuple[int, pa.Table, float]:
     run, weights, e_ref = combos(np.asarray(task.w_values), np.asarray(task.e_values), task.start, task.stop,
                                  len(wcols))
     out = simulate_batch(task.participant, weights, e_ref, duration_s=task.duration_s, options=task.options,
-                         threads=threads)
+                         threads=threads, stop=stop)
     status = pd.Categorical(out["status_name"], categories=list(STATUS_NAMES))
     cols = {
         "run": run,
@@ -160,9 +161,29 @@ keep every worker busy while the driver writes, and a bound on the results waiti
 
 def _iter_local(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
     """``backend="local"``: every shard in this process, one after the other, each over ``workers``
-    numba threads (no process imports the stack a second time)."""
-    for t in tasks:
-        yield (*timed_shard(t, workers), None)
+    numba threads (no process imports the stack a second time). The next shard is computed on a
+    helper thread while the driver stores the one before (the kernel releases the GIL), so the
+    set-up, encoding and ``fsync`` of a shard overlap the next shard's batch; when the driver stops
+    (Ctrl-C, an error), the shard in flight is stopped within one running step and dropped."""
+    if not tasks:
+        return
+    stop = threading.Event()
+
+    def compute(t: ShardTask) -> tuple[int, pa.Table, float, float]:
+        c0 = time.process_time()
+        i, table, wall = run_shard(t, workers, stop=stop)
+        return i, table, wall, time.process_time() - c0  # (the whole process's CPU meanwhile)
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="grid-shard") as ex:
+        try:
+            ahead = ex.submit(compute, tasks[0])
+            for nxt in [*tasks[1:], None]:
+                result = ahead.result()
+                if nxt is not None:
+                    ahead = ex.submit(compute, nxt)
+                yield (*result, None)
+        finally:
+            stop.set()  # a shard still in flight stops at once; the pool's exit waits for it
 
 
 def _iter_processes(tasks: list[ShardTask], workers: int) -> Iterator[ShardResult]:
