@@ -12,7 +12,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import fuzz_steps, perturbed_participants
+from conftest import check_fuzz_run, fuzz_strategies
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode
@@ -23,6 +23,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from slip_env import PARTICIPANTS, get_participant, simulate
 from slip_env.env import SlipRunEnv, SlipRunV1Env, SlipRunV1VectorEnv
 from slip_env.env.core import CONTROL_FILTER, E_REF_HALF_SPAN_J, OBS_NAMES_V1, OBS_SPEC_V1, STRIDE_OBS_COARSE_M
+from slip_env.env.indices import C_REWARD
 from slip_env.model.participants import G_MPS2
 from slip_env.strategy import feasible_energy_j
 
@@ -232,23 +233,11 @@ def test_vector_equals_sync_vector_of_single_envs(mode):
     assert n_term > 0 and n_trunc > 0
 
 
-participants = perturbed_participants()
-
-
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(p=participants, noise=st.floats(0.0, 1.0), seed=st.integers(0, 2**31 - 1),
-       lag=st.sampled_from([0.05, 0.25, 1.0]), scale=st.floats(0.0, 1e6),
-       special=st.sampled_from([None, 1.0, -1.0, 1e30, -1e30, 1e-300]))
+@given(lag=st.sampled_from([0.05, 0.25, 1.0]), **fuzz_strategies())
 def test_fuzz_observations_and_rewards_stay_finite_and_bounded(p, noise, seed, lag, scale, special):
     env = SlipRunV1Env(p, init_noise=noise, control_filter=lag, duration_s=10.0)
-    steps = fuzz_steps(env, seed, scale, special)
-    assert env.observation_space.contains(next(steps)[0])
-    for obs, r, term, trunc, info in steps:
-        assert env.observation_space.contains(obs) and np.all(np.isfinite(obs))
-        assert (0.0 < r <= 1.0) or (term and r == 0.0)
-        assert all(np.isfinite(v) for k, v in info.items() if k != "fall_reason")
-        if term or trunc:
-            obs, _ = env.reset()
+    check_fuzz_run(env, seed, scale, special, lambda r, term: (0.0 < r <= 1.0) or (term and r == 0.0))
 
 
 def test_unknown_and_bad_arguments_name_the_parameter():
@@ -321,3 +310,58 @@ def test_failed_resets_change_nothing():
         assert np.array_equal(out[0], ref[0]) and out[1:4] == ref[1:4]
         if out[2] or out[3]:  # the episode ended: the next resets draw from the same generator
             assert np.array_equal(single.reset()[0], single_twin.reset()[0])
+
+
+def test_each_version_is_one_object_chosen_at_construction():
+    """SlipRun-v0 and SlipRun-v1 are each one EnvVersion (settings, reward, observation length,
+    action rule); the envs, Gymnasium's ids and their entry points are read from it."""
+    from slip_env.env.registration import ENTRY_POINTS
+    from slip_env.env.versions import VERSIONS, env_version
+
+    assert sorted(VERSIONS) == [0, 1]
+    for n, v in VERSIONS.items():
+        assert v.number == n and ENTRY_POINTS[v.env_id] == v.entry_points and v.env_id in gym.registry
+    env0, env1 = SlipRunEnv("P2"), SlipRunV1Env("P2", e_ref_half_span_j=25.0, control_filter=0.5)
+    for env, v in ((env0, VERSIONS[0]), (env1, VERSIONS[1])):
+        cfg = env.config
+        assert env.observation_space.shape == (v.obs_dim(cfg.amplitude_on),)
+        assert type(cfg.settings) is v.settings and type(cfg.reward) is v.reward
+        rule = v.rule(cfg.participant, cfg.settings, cfg.reward, cfg.target_stride_m)
+        assert (cfg.e_ref_low_j, cfg.e_ref_span_j, cfg.control_filter) == (
+            rule.e_ref_low_j, rule.e_ref_span_j, rule.control_filter)
+    assert env1.config.e_ref_span_j == 50.0 and env1.config.control_filter == 0.5
+    assert env0.config.e_ref_low_j == get_participant("P2").e_min_j and env0.config.control_filter == 1.0
+    with pytest.raises(ValueError, match=r"version must be one of 0, 1, got 2$"):
+        env_version(2)
+
+
+def test_a_new_version_is_one_object_and_one_registry_entry(monkeypatch):
+    """A toy SlipRun-v2, defined in this test alone: v1's settings and closeness reward with a
+    narrower E_ref range (E* +- 10 J), made known by one entry in VERSIONS; its env runs through the
+    same batch and compiled step."""
+    import dataclasses
+
+    from slip_env.env import versions
+    from slip_env.env.v1 import V1
+    from slip_env.env.version import REWARD_CLOSENESS, EnvVersion
+
+    def rule(p, settings, reward, stride_m):
+        r = V1.rule(p, settings, reward, stride_m)
+        return dataclasses.replace(r, e_ref_low_j=r.default_e_ref_j - 10.0, e_ref_span_j=20.0)
+
+    v2 = EnvVersion(2, "SlipRun-v2", V1.settings, V1.reward, ("", ""), V1.obs_dims, REWARD_CLOSENESS, rule)
+    monkeypatch.setitem(versions.VERSIONS, 2, v2)
+
+    class SlipRunV2Env(SlipRunV1Env):
+        version = 2
+
+    env = SlipRunV2Env("P1", control_filter=1.0)
+    with pytest.raises(ValueError, match="unknown SlipRun-v2 argument"):
+        SlipRunV2Env("P1", term_clip=1.0)
+    env.reset(seed=0)
+    low = env.action_to_controls(np.array([0.0, 0.0, 0.0, -1.0]))[1]
+    high = env.action_to_controls(np.array([0.0, 0.0, 0.0, 1.0]))[1]
+    assert (low, high) == pytest.approx((env.config.e_ref_j - 10.0, env.config.e_ref_j + 10.0), abs=1e-9)
+    assert env.observation_space.shape == (v2.obs_dim(),) and env.config.cfg()[C_REWARD] == REWARD_CLOSENESS
+    obs, r, term, trunc, info = env.step(np.zeros(4))
+    assert env.observation_space.contains(obs) and (0.0 < r <= 1.0 or (term and r == 0.0))
