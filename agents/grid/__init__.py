@@ -54,8 +54,8 @@ from .select import (REDUCER_COLUMNS, reducer_columns, BestMatch, GridReducer, G
 from .spec import (CODE_FILES, DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GRID_COLUMNS,
                    WEIGHT_COLUMNS, WEIGHT_COLUMNS_P, GridSpec, as_spec, code_fingerprint, combos, grid_axes,
                    grid_columns, weight_columns)
-from .store import (ShardStore, ShardWarning, StoreLockedError, find_complete_grids, grid_dir, grid_store, load_grid,
-                    read_complete, stored_wall_s)
+from .store import ShardStore, ShardWarning, StoreLockedError
+from .stored import find_complete_grids, grid_dir, grid_store, load_grid, read_complete, stored_wall_s
 
 __all__ = ["SPEED_TOL_MPS", "main", "BACKENDS", "GridRun", "ShardTask", "check_backend", "default_workers", "run_grid", "run_shard", "BestMatch",
            "GridSummary", "GridReducer", "REDUCER_COLUMNS", "reducer_columns", "summarize_stored", "WEIGHT_COLUMNS", "WEIGHT_COLUMNS_P",

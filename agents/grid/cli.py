@@ -26,7 +26,8 @@ from slip_env.simulate import DEFAULT_DURATION_S
 from .run import BACKENDS, ClusterLostError, check_backend, run_grid
 from .select import GridSummary
 from .spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GridSpec
-from .store import ShardWarning, StoreLockedError, grid_store
+from .store import ShardWarning, StoreLockedError
+from .stored import grid_store
 
 PROG = "python -m agents.grid"
 

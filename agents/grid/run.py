@@ -35,7 +35,8 @@ from slip_env.simulate import simulate_batch
 
 from .select import BestMatch, GridReducer, GridSummary, reducer_columns
 from .spec import GridSpec, as_spec, code_fingerprint, combos, grid_columns, weight_columns
-from .store import ShardWarning, grid_store, load_grid
+from .store import ShardWarning
+from .stored import grid_store, load_grid
 
 BACKENDS = ("local", "processes", "ray")
 """Where the shards run: this process (one shard at a time over ``workers`` numba threads), local

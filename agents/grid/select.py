@@ -430,7 +430,7 @@ def summarize_stored(out_dir: Any, spec_or_participant: Any, *spec_args: Any, sp
     :func:`agents.grid.load_grid`). ``.summary()`` and ``.best()`` then give what
     :func:`summarize_grid` and :func:`best_match` give on the whole grid."""
     from .spec import as_spec
-    from .store import grid_store
+    from .stored import grid_store
 
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
     red = GridReducer(spec.participant, speed_tol_mps, require_settled, targets, match)
