@@ -1,5 +1,5 @@
-"""The fourth tactic's targets, measured (issue "a potential-energy tactic"; docs/MODEL.md, "The
-fourth tactic").
+"""The fourth tactic's targets, measured (docs/MODEL.md, "The fourth
+tactic").
 
     python -m benchmarks.bench_fourth_tactic [--out DIR] [--evals 1200] [--json FILE]
 

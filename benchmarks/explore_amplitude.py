@@ -1,5 +1,5 @@
-"""Which model parameter can move the vertical amplitude at the target stride? (issue "a
-potential-energy tactic", first step: the actuator's reach).
+"""Which model parameter can move the vertical amplitude at the target stride? (the
+first step toward a fourth tactic: the actuator's reach).
 
     python -m benchmarks.explore_amplitude [--participants P1,P2,P3,P4]
 

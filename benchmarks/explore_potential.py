@@ -1,5 +1,5 @@
 """The fourth (potential-energy) tactic T_p: its actuator, its base gain and its stability region
-(issue "a potential-energy tactic"; docs/MODEL.md, "The fourth tactic").
+(docs/MODEL.md, "The fourth tactic").
 
     python -m benchmarks.explore_potential [--participants P1,P2,P3,P4] [--json FILE]
 

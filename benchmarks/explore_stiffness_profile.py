@@ -1,5 +1,5 @@
-"""A candidate the fourth tactic did not get: a stiffness profile (issue "a potential-energy
-tactic"; docs/MODEL.md, "The fourth tactic"). Static probe only.
+"""A candidate the fourth tactic did not get: a stiffness profile
+(docs/MODEL.md, "The fourth tactic"). Static probe only.
 
     python -m benchmarks.explore_stiffness_profile [--participants P1,P3] [--ratios 0.8,0.9,1.1,1.2]
 

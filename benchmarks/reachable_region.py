@@ -1,5 +1,5 @@
-"""Does the fourth tactic extend the reachable (stride, amplitude) region? (issue "a potential-energy
-tactic", "the fourth tactic earns its place"; docs/MODEL.md, "The fourth tactic").
+"""Does the fourth tactic extend the reachable (stride, amplitude) region?
+(docs/MODEL.md, "The fourth tactic").
 
     python -m benchmarks.reachable_region [--runs 10000] [--plots DIR] [--json FILE] [--seed 0]
 

@@ -46,7 +46,7 @@ CADENCE_TOL_HZ = 0.01
 
 AMPLITUDE_TOL_M = 0.002
 """Amplitude tolerance of the accuracy target when the amplitude is matched too
-(``--match stride,cadence,amplitude``): 2 mm (issue "a potential-energy tactic")."""
+(``--match stride,cadence,amplitude``): 2 mm (docs/MODEL.md, "The fourth tactic")."""
 
 MATCH_QUANTITIES = ("stride", "cadence", "amplitude")
 """What a tuner can be asked to match (``train.py --match``); the default is stride and cadence,

@@ -77,8 +77,9 @@ def test_machine_path_pattern(text, found):
     assert bool(MACHINE_PATH_RE.search(text)) is found
 
 
-INTERNAL_ISSUE_RE = re.compile(r"\b[Ii]ssues? #?\d+|\bissue \d+'s\b")
-"""The project's internal issue numbers ("issue 13", "Issue 5's"), which a user cannot look up.
+INTERNAL_ISSUE_RE = re.compile(r"\b[Ii]ssues? #?\d+|\b[Ii]ssue \"")
+"""The project's internal issues, by number ("issue 13", "Issue 5's") or by title ('issue "scale"'),
+which a user cannot look up.
 Another project's issue (``numba issue #2811``) names its project and is allowed."""
 
 
@@ -97,6 +98,7 @@ def test_no_internal_issue_numbers(path):
 
 @pytest.mark.parametrize("text, found", [("Targets (issue 5): k", True), ("Issue 13's targets", True),
                                          ("issues 4 and 5", True), ("numba issue #2811", False),
-                                         ("an issue with the fit", False), ("tissue 5", False)])
+                                         ("an issue with the fit", False), ("tissue 5", False),
+                                         ('(issue "a potential-energy tactic")', True)])
 def test_internal_issue_pattern(text, found):
     assert bool(INTERNAL_ISSUE_RE.search(text.replace("numba issue #", "numba-issue-"))) is found
