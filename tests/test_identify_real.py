@@ -135,6 +135,175 @@ def test_c3d_markers_through_ezc3d(tmp_path, series):
     np.testing.assert_allclose(k.data["R.ASIS"], m.data["R.ASIS"], rtol=1e-6)
 
 
+C3D_ORIGIN_MM = np.array([0.0, 0.0, -40.0])
+"""FORCE_PLATFORM:ORIGIN of the written plate (mm, in the plate's frame): the transducer origin
+40 mm below the centre of the working surface (the C3D manual: z down, so ORIGIN(3) < 0)."""
+
+
+def _write_c3d(path, f, m, up="y", plates=1):
+    """A C3D of a trial as a lab writes it: the markers of ``m`` (mm, 150 Hz POINT data; none if
+    ``m`` is None) and the forces of ``f`` as type-2 force platforms (ANALOG channels Fx Fy Fz Mx My
+    Mz at 300 Hz, in each plate's frame, z down, moments about the transducer origin; none if ``f``
+    is None), in a lab frame with y or z up.
+
+    The analogs are the plate's components of the ground reaction force on the runner, as BTK,
+    OpenSim and ezc3d read a type-2 plate (ezc3d's force is the plate frame turned to the lab by
+    the CORNERS, the COP is -My/Fz, Mx/Fz about the surface centre). With ``plates=2`` the trial is
+    split over two plates side by side (a split-belt treadmill): each carries part of the force at
+    its own COP, and the two wrenches add up to the trial's."""
+    import ezc3d
+
+    # project (x forward, y up, z lateral) -> lab: y up is the same frame; z up is (x, -z, y)
+    P = np.eye(3) if up == "y" else np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+    vert = P @ np.array([0.0, 1.0, 0.0])
+    ex = np.array([1.0, 0, 0])
+    ez = -vert  # the plate's z points down
+    R = np.stack([ex, np.cross(ez, ex), ez], axis=1)  # columns: the plate's axes in the lab
+    c3 = ezc3d.c3d()
+    names = list(m.data) if m is not None else []
+    n_pt = m.n if m is not None else f.n // 2
+    pts = np.ones((4, len(names), n_pt))
+    for j, nm in enumerate(names):
+        pts[:3, j, :] = (m.data[nm] * 1e3 @ P.T).T
+    c3["parameters"]["POINT"]["RATE"]["value"] = [150.0]
+    c3["parameters"]["POINT"]["LABELS"]["value"] = names
+    c3.add_parameter("POINT", "UNITS", ["mm"])
+    c3["data"]["points"] = pts
+    if f is None:
+        c3.write(str(path))
+        return path
+    force = f.data["force"] @ P.T
+    cop_mm = f.data["cop"] * 1e3 @ P.T
+    assert np.all(cop_mm @ vert == 0.0)  # the COP is on the surface (height 0)
+    half = (1000.0, 250.0 if plates == 2 else 500.0)  # mm: a 2 m x 1 m belt, or two 0.5 m halves
+    centres = [P @ np.array([2000.0, 0.0, 1000.0])]
+    loads = [(force, cop_mm)]
+    if plates == 2:  # 40 % of the load on the left plate, 250 mm left of the COP; the rest on the right
+        d = P @ np.array([0.0, 0.0, 250.0])
+        centres = [centres[0] + d, centres[0] - d]
+        alpha = 0.4
+        loads = [(alpha * force, cop_mm + d), ((1 - alpha) * force, cop_mm - alpha / (1 - alpha) * d)]
+    analogs, labels, corners = [], [], []
+    for i, (c, (fl, cl)) in enumerate(zip(centres, loads)):
+        a, b = half
+        corners.append(np.stack([c + a * R[:, 0] + b * R[:, 1], c - a * R[:, 0] + b * R[:, 1],
+                                 c - a * R[:, 0] - b * R[:, 1], c + a * R[:, 0] - b * R[:, 1]], axis=1))
+        f_pl = fl @ R
+        r_pl = (cl - c) @ R
+        m_pl = np.cross(r_pl + C3D_ORIGIN_MM, f_pl)  # about the transducer origin, N mm
+        analogs += [f_pl.T, m_pl.T]
+        labels += [f"{q}{i + 1}" for q in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")]
+    an = c3["parameters"]["ANALOG"]
+    an["RATE"]["value"] = [300.0]
+    an["LABELS"]["value"] = labels
+    an["UNITS"]["value"] = ["N", "N", "N", "Nmm", "Nmm", "Nmm"] * plates
+    c3["data"]["analogs"] = np.concatenate(analogs, axis=0)[None]
+    fp = c3["parameters"]["FORCE_PLATFORM"]
+    fp["USED"]["value"] = [plates]
+    fp["TYPE"]["value"] = [2] * plates
+    fp["CORNERS"]["value"] = np.stack(corners, axis=2)  # (3, 4, plates)
+    fp["ORIGIN"]["value"] = np.stack([C3D_ORIGIN_MM] * plates, axis=1)  # (3, plates)
+    fp["CHANNEL"]["value"] = np.arange(1, 6 * plates + 1).reshape(plates, 6).T  # (6, plates), 1-based, int
+    c3.write(str(path))
+    return path
+
+
+@pytest.mark.parametrize("up, plates", [("y", 1), ("z", 1), ("z", 2)])
+def test_c3d_forces_through_ezc3d(tmp_path, series, up, plates):
+    """A type-2 force platform written with the real runner 8's forces reads back as the source:
+    the force to float32 rounding, the COP (from the moments) to its propagation, at 300 Hz."""
+    pytest.importorskip("ezc3d")
+    from slip_env.identify.readers import read_c3d_forces
+
+    f, m = series["RBDS008runT35"]
+    axes = "+x,+y" if up == "y" else "+x,+z"
+    path = _write_c3d(tmp_path / "trial.c3d", f, m, up, plates)
+    g = read_c3d_forces(path, axes)
+    h = read_forces(path, axes=axes)  # the identify command's reader, by the .c3d suffix
+    for k in ("force", "cop"):
+        np.testing.assert_array_equal(h.data[k], g.data[k])
+    assert g.rate_hz == 300.0 and h.rate_hz == 300.0 and g.n == f.n == 1800
+    assert f"C3D ({plates} force platform(s)" in g.meta["layout"]
+    np.testing.assert_allclose(g.time, f.time, rtol=0, atol=1e-12)
+    eps = 2.0 ** -24  # float32 rounds to nearest: relative error at most 2^-24
+    # one plate: each component is one float32 rounding (CORNERS make the turn a signed permutation);
+    # two plates: the sum of two such, each at most eps of its part (|part| <= |total|)
+    np.testing.assert_allclose(g.data["force"], f.data["force"], rtol=plates * eps, atol=0)
+    # the COP is -My/Fz, Mx/Fz of rounded moments and forces: with r the COP from the surface centre
+    # and o the ORIGIN, |M| <= (|r| + |o|) |F| and the error is at most 3 eps (|r| + |o|) |F| / Fz;
+    # 4 eps, plus 1e-12 m for the float64 arithmetic of the weighting
+    st = f.data["force"][:, 1] > 0
+    fn = np.linalg.norm(f.data["force"], axis=1)
+    r = np.linalg.norm(f.data["cop"] - np.array([2.0, 0.0, 1.0]), axis=1) * 1e3 + (250.0 if plates == 2 else 0.0)
+    tol = 4 * eps * (r + np.linalg.norm(C3D_ORIGIN_MM)) * fn / np.where(st, f.data["force"][:, 1], 1.0) * 1e-3
+    if plates == 2:  # r above: + 250 mm (each plate's COP from its centre); the 40/60 weighting of the
+        tol = tol * 2.5  # two plates' errors and of their rounded weights (COPs 417 mm apart): x 2.5
+    err = np.abs(g.data["cop"] - f.data["cop"]).max(axis=1)
+    assert st.sum() > 600 and np.all(err[st] <= tol[st] + 1e-12), (err[st] / (tol[st] + 1e-12)).max()
+    assert np.all(np.isfinite(g.data["cop"]))
+
+
+def test_c3d_without_force_platform_is_a_one_line_error(tmp_path):
+    ezc3d = pytest.importorskip("ezc3d")
+    c = ezc3d.c3d()  # FORCE_PLATFORM:USED = 0, no analogs
+    c["parameters"]["POINT"]["RATE"]["value"] = [150.0]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ["RASI"]
+    c["data"]["points"] = np.ones((4, 1, 30))
+    c.write(str(tmp_path / "markers_only.c3d"))
+    with pytest.raises(IdentificationError, match=r"^--grf: .*markers_only\.c3d.* has no force platform") as e:
+        read_forces(tmp_path / "markers_only.c3d")
+    assert "\n" not in str(e.value)
+
+
+def _flat(d, prefix=""):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _flat(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def test_cli_identify_from_c3d_equals_the_text_layout(tmp_path, series):
+    """``python -m slip_env identify --grf forces.c3d --markers markers.c3d`` (runner 8 written as a
+    lab's C3D, z up, read with --axes) gives the parameters of the same data in the Fukuchi text
+    layout. The reference's markers are the shipped ones with their 150 Hz clock printed in full:
+    the shipped file prints time to 1 ms, and the clock fitted to it (150 Hz within 1e-5) moves the
+    cadence SD by 8e-5 relative, which is the text's clock, not the C3D."""
+    pytest.importorskip("ezc3d")
+    import subprocess
+    import sys
+    import tomllib
+
+    f, m = series["RBDS008runT35"]
+    forces = _write_c3d(tmp_path / "forces.c3d", f, None, up="z")
+    markers = _write_c3d(tmp_path / "markers.c3d", None, m, up="z")
+    raw = pd.read_csv(files("RBDS008runT35")[1], sep="\t")
+    raw["Time"] = np.arange(len(raw)) / 150.0
+    raw.to_csv(tmp_path / "markers.txt", sep="\t", index=False, float_format="%.9f", na_rep="NaN")
+    args = ["--belt-speed", "3.5", "--cog", "pelvis", "--name", "r8"]
+    assert cli_identify(["--grf", str(files("RBDS008runT35")[0]), "--markers", str(tmp_path / "markers.txt"),
+                         "--out", str(tmp_path / "txt.toml"), *args]) == 0
+    root = Path(__file__).resolve().parents[1]
+    res = subprocess.run([sys.executable, "-m", "slip_env", "identify", "--grf", str(forces), "--markers", str(markers),
+                          "--axes", "+x,+z", "--out", str(tmp_path / "r.toml"), *args], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300,
+                         env={**__import__("os").environ, "PYTHONPATH": str(root)})
+    assert res.returncode == 0, res.stderr
+    assert "C3D (1 force platform(s), ezc3d)" in res.stdout and "16 complete steps" in res.stdout
+    a = dict(_flat(tomllib.loads((tmp_path / "txt.toml").read_text())))
+    b = dict(_flat(tomllib.loads((tmp_path / "r.toml").read_text())))
+    assert a.keys() == b.keys()
+    # float32 rounding (2^-24 = 6e-8 relative) of forces and markers moves a fitted value by at most
+    # 1e-6 relative (measured: 1e-7); a spread over steps (the SDs) is a difference of close values,
+    # so its floor is the rounding of a lab coordinate, 2^-24 x 2 m = 1.2e-7 m (1.2e-4 mm)
+    floor = {"experiment.amplitude_sd_mm": 1.2e-4, "experiment.stride_sd_m": 1.2e-7}
+    for k, v in a.items():
+        if isinstance(v, float):
+            assert b[k] == pytest.approx(v, rel=1e-6, abs=floor.get(k, 0.0)), k
+        else:
+            assert b[k] == v, k
+
+
 def test_c3d_without_ezc3d_names_the_extra(tmp_path, monkeypatch):
     import builtins
 
