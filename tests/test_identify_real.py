@@ -5,6 +5,7 @@ CLI, on the shipped excerpts of two real trials (Fukuchi, Fukuchi and Duarte 201
 from __future__ import annotations
 
 import math
+import re
 from importlib import resources
 from pathlib import Path
 
@@ -253,6 +254,32 @@ def test_c3d_without_force_platform_is_a_one_line_error(tmp_path):
     with pytest.raises(IdentificationError, match=r"^--grf: .*markers_only\.c3d.* has no force platform") as e:
         read_forces(tmp_path / "markers_only.c3d")
     assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("up, sign, axes, needle", [
+    ("z", 1.0, "+x,+y", "points along +z, but axes '+x,+y' put up along +y"),  # a z-up lab read as y up
+    ("y", -1.0, "+x,+y", "points along -y, but axes '+x,+y' put up along +y"),  # the force on the plate
+])
+def test_c3d_forces_not_upward_is_a_one_line_error(tmp_path, series, up, sign, axes, needle):
+    pytest.importorskip("ezc3d")
+    f, m = series["RBDS008runT35"]
+    f = type(f)(f.time, {"force": sign * f.data["force"], "cop": f.data["cop"]}, f.units, f.source, f.rate_hz)
+    path = _write_c3d(tmp_path / "trial.c3d", f, None, up)
+    with pytest.raises(IdentificationError, match=r"^--grf: .*trial\.c3d.*: the platforms' mean force \(\d+(\.\d+)? N\) "
+                       + re.escape(needle)) as e:
+        read_forces(path, axes=axes)
+    assert "\n" not in str(e.value) and "--axes" in str(e.value)
+
+
+def test_c3d_forces_of_two_samples_is_a_one_line_error(tmp_path, series):
+    pytest.importorskip("ezc3d")
+    f, _ = series["RBDS008runT35"]
+    i = np.flatnonzero(f.data["force"][:, 1] > 500)[:2]  # two samples of stance: upward, finite
+    f = type(f)(f.time[:2], {"force": f.data["force"][i], "cop": f.data["cop"][i]}, f.units, f.source, f.rate_hz)
+    path = _write_c3d(tmp_path / "short.c3d", f, None)
+    with pytest.raises(IdentificationError, match=r"^--grf: .*short\.c3d.* has 2 analog sample\(s\) of its force "
+                                                  r"platforms; need a few seconds$"):
+        read_forces(path)
 
 
 def _flat(d, prefix=""):

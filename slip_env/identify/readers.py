@@ -423,7 +423,12 @@ def read_mot(path: str | Path, axes: str = "+x,+y", label: str = "--grf") -> Tim
 
 def read_c3d_forces(path: str | Path, axes: str = "+x,+y", label: str = "--grf") -> TimeSeries:
     """Forces of a C3D file's force platforms through ezc3d (optional extra ``sliprun[c3d]``),
-    summed over plates, COP weighted by vertical force; ezc3d gives them in the file's point unit."""
+    summed over plates, COP weighted by vertical force; ezc3d gives them in the file's point unit.
+
+    Each plate's force is ezc3d's: its channels turned from the plate's frame (``CORNERS``) to the
+    lab's, read as the ground reaction on the runner (as BTK and OpenSim read them too). The mean
+    force of a trial is the runner's weight, upward: a mean force along another axis, or downward,
+    is an error naming the axis (the file's up axis is not the one ``axes`` says)."""
     p = check_file(path, label)
     ez = _ezc3d(label)
     try:
@@ -448,6 +453,17 @@ def read_c3d_forces(path: str | Path, axes: str = "+x,+y", label: str = "--grf")
         force = f if force is None else force + f
         moment = cp * fv[:, None] if moment is None else moment + cp * fv[:, None]
         w = fv if w is None else w + fv
+    if force.shape[0] < 3:
+        raise IdentificationError(f"{label}: {str(p)!r} has {force.shape[0]} analog sample(s) of its force platforms; "
+                                  "need a few seconds")
+    mean = force.mean(axis=0)  # not finite: _forces_series names the row
+    j = int(np.argmax(np.abs(mean)))
+    along = f"{'-' if mean[j] < 0 else '+'}{'xyz'[j]}"
+    up = f"{'-' if ey.sum() < 0 else '+'}{'xyz'[int(np.argmax(np.abs(ey)))]}"
+    if np.all(np.isfinite(mean)) and along != up:
+        raise IdentificationError(f"{label}: {str(p)!r}: the platforms' mean force ({abs(mean[j]):.4g} N) points along "
+                                  f"{along}, but axes {axes!r} put up along {up}: give the file's forward and up axes "
+                                  "(--axes; C3D labs often have z up: '+x,+z')")
     cop = np.where(w[:, None] > 0, moment / np.where(w > 0, w, 1.0)[:, None], 0.0)
     rate = float(c["header"]["analogs"]["frame_rate"])
     t = np.arange(force.shape[0]) / rate
