@@ -141,11 +141,11 @@ C3D_ORIGIN_MM = np.array([0.0, 0.0, -40.0])
 40 mm below the centre of the working surface (the C3D manual: z down, so ORIGIN(3) < 0)."""
 
 
-def _write_c3d(path, f, m, up="y", plates=1):
+def _write_c3d(path, f, m, up="y", plates=1, unit="mm"):
     """A C3D of a trial as a lab writes it: the markers of ``m`` (mm, 150 Hz POINT data; none if
     ``m`` is None) and the forces of ``f`` as type-2 force platforms (ANALOG channels Fx Fy Fz Mx My
     Mz at 300 Hz, in each plate's frame, z down, moments about the transducer origin; none if ``f``
-    is None), in a lab frame with y or z up.
+    is None), in a lab frame with y or z up, lengths in ``unit`` (POINT:UNITS: mm or m).
 
     The analogs are the plate's components of the ground reaction force on the runner, as BTK,
     OpenSim and ezc3d read a type-2 plate (ezc3d's force is the plate frame turned to the lab by
@@ -160,27 +160,28 @@ def _write_c3d(path, f, m, up="y", plates=1):
     ex = np.array([1.0, 0, 0])
     ez = -vert  # the plate's z points down
     R = np.stack([ex, np.cross(ez, ex), ez], axis=1)  # columns: the plate's axes in the lab
+    u = {"mm": 1.0, "m": 1e-3}[unit]  # mm -> unit
     c3 = ezc3d.c3d()
     names = list(m.data) if m is not None else []
     n_pt = m.n if m is not None else f.n // 2
     pts = np.ones((4, len(names), n_pt))
     for j, nm in enumerate(names):
-        pts[:3, j, :] = (m.data[nm] * 1e3 @ P.T).T
+        pts[:3, j, :] = (m.data[nm] * 1e3 * u @ P.T).T
     c3["parameters"]["POINT"]["RATE"]["value"] = [150.0]
     c3["parameters"]["POINT"]["LABELS"]["value"] = names
-    c3.add_parameter("POINT", "UNITS", ["mm"])
+    c3.add_parameter("POINT", "UNITS", [unit])
     c3["data"]["points"] = pts
     if f is None:
         c3.write(str(path))
         return path
     force = f.data["force"] @ P.T
-    cop_mm = f.data["cop"] * 1e3 @ P.T
+    cop_mm = f.data["cop"] * 1e3 * u @ P.T  # in unit
     assert np.all(cop_mm @ vert == 0.0)  # the COP is on the surface (height 0)
-    half = (1000.0, 250.0 if plates == 2 else 500.0)  # mm: a 2 m x 1 m belt, or two 0.5 m halves
-    centres = [P @ np.array([2000.0, 0.0, 1000.0])]
+    half = (1000.0 * u, (250.0 if plates == 2 else 500.0) * u)  # a 2 m x 1 m belt, or two 0.5 m halves
+    centres = [P @ np.array([2000.0, 0.0, 1000.0]) * u]
     loads = [(force, cop_mm)]
     if plates == 2:  # 40 % of the load on the left plate, 250 mm left of the COP; the rest on the right
-        d = P @ np.array([0.0, 0.0, 250.0])
+        d = P @ np.array([0.0, 0.0, 250.0]) * u
         centres = [centres[0] + d, centres[0] - d]
         alpha = 0.4
         loads = [(alpha * force, cop_mm + d), ((1 - alpha) * force, cop_mm - alpha / (1 - alpha) * d)]
@@ -191,34 +192,35 @@ def _write_c3d(path, f, m, up="y", plates=1):
                                  c - a * R[:, 0] - b * R[:, 1], c + a * R[:, 0] - b * R[:, 1]], axis=1))
         f_pl = fl @ R
         r_pl = (cl - c) @ R
-        m_pl = np.cross(r_pl + C3D_ORIGIN_MM, f_pl)  # about the transducer origin, N mm
+        m_pl = np.cross(r_pl + C3D_ORIGIN_MM * u, f_pl)  # about the transducer origin, N unit
         analogs += [f_pl.T, m_pl.T]
         labels += [f"{q}{i + 1}" for q in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")]
     an = c3["parameters"]["ANALOG"]
     an["RATE"]["value"] = [300.0]
     an["LABELS"]["value"] = labels
-    an["UNITS"]["value"] = ["N", "N", "N", "Nmm", "Nmm", "Nmm"] * plates
+    an["UNITS"]["value"] = ["N", "N", "N", f"N{unit}", f"N{unit}", f"N{unit}"] * plates
     c3["data"]["analogs"] = np.concatenate(analogs, axis=0)[None]
     fp = c3["parameters"]["FORCE_PLATFORM"]
     fp["USED"]["value"] = [plates]
     fp["TYPE"]["value"] = [2] * plates
     fp["CORNERS"]["value"] = np.stack(corners, axis=2)  # (3, 4, plates)
-    fp["ORIGIN"]["value"] = np.stack([C3D_ORIGIN_MM] * plates, axis=1)  # (3, plates)
+    fp["ORIGIN"]["value"] = np.stack([C3D_ORIGIN_MM * u] * plates, axis=1)  # (3, plates)
     fp["CHANNEL"]["value"] = np.arange(1, 6 * plates + 1).reshape(plates, 6).T  # (6, plates), 1-based, int
     c3.write(str(path))
     return path
 
 
-@pytest.mark.parametrize("up, plates", [("y", 1), ("z", 1), ("z", 2)])
-def test_c3d_forces_through_ezc3d(tmp_path, series, up, plates):
+@pytest.mark.parametrize("up, plates, unit", [("y", 1, "mm"), ("z", 1, "mm"), ("z", 1, "m"), ("z", 2, "mm")])
+def test_c3d_forces_through_ezc3d(tmp_path, series, up, plates, unit):
     """A type-2 force platform written with the real runner 8's forces reads back as the source:
-    the force to float32 rounding, the COP (from the moments) to its propagation, at 300 Hz."""
+    the force to float32 rounding, the COP (from the moments) to its propagation, at 300 Hz, in SI
+    from a file in mm or m (POINT:UNITS, which ezc3d gives the COP in)."""
     pytest.importorskip("ezc3d")
     from slip_env.identify.readers import read_c3d_forces
 
     f, m = series["RBDS008runT35"]
     axes = "+x,+y" if up == "y" else "+x,+z"
-    path = _write_c3d(tmp_path / "trial.c3d", f, m, up, plates)
+    path = _write_c3d(tmp_path / "trial.c3d", f, m, up, plates, unit)
     g = read_c3d_forces(path, axes)
     h = read_forces(path, axes=axes)  # the identify command's reader, by the .c3d suffix
     for k in ("force", "cop"):
