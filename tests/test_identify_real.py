@@ -216,7 +216,7 @@ def test_c3d_forces_through_ezc3d(tmp_path, series, up, plates, unit):
     the force to float32 rounding, the COP (from the moments) to its propagation, at 300 Hz, in SI
     from a file in mm or m (POINT:UNITS, which ezc3d gives the COP in)."""
     pytest.importorskip("ezc3d")
-    from slip_env.identify.readers import read_c3d_forces
+    from slip_env.identify.readers_c3d import read_c3d_forces
 
     f, m = series["RBDS008runT35"]
     axes = "+x,+y" if up == "y" else "+x,+z"
