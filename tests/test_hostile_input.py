@@ -6,8 +6,6 @@ Each case is validation only (no simulation, no training), so the file runs in s
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import shutil
@@ -21,25 +19,9 @@ from slip_env import ModelOptions, get_participant, load_participant, simulate_b
 from slip_env.files import output_conflict, read_input_file, read_input_json
 from slip_env.model.participants import BASE_CHAIN_MAX
 
+from cli_capture import assert_one_line as _one_line, call_main as _call, small_store as _store
+
 REPO = Path(__file__).resolve().parents[1]
-
-
-def _call(main, argv):
-    """(exit status, stderr) of an in-process CLI main."""
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            rc = main(argv)
-        except SystemExit as e:
-            rc = e.code
-    return rc, err.getvalue()
-
-
-def _one_line(rc, err, *words):
-    assert rc == 2, (rc, err)
-    assert err.count("\n") == 1 and "Traceback" not in err, err
-    for w in words:
-        assert w in err, (w, err)
 
 
 # --------------------------------------------------------------------------- input files
@@ -311,18 +293,6 @@ def test_policy_files_are_bounded(policy_dir):
 
 
 # --------------------------------------------------------------------------- grid manifest
-def _store(tmp_path, table):
-    from agents.grid.store import ShardStore
-
-    root = tmp_path / "store"
-    root.mkdir(exist_ok=True)
-    manifest = {"n_runs": 16, "shard_runs": 4, "n_shards": 4, "shape": {"w_k": 2, "w_theta": 2, "w_f": 2, "e_ref_j": 2}}
-    if table is not ...:
-        manifest["shard_sha256"] = table
-    (root / "manifest.json").write_text(json.dumps(manifest))
-    return ShardStore(root, 4, lambda i: 4)
-
-
 @pytest.mark.parametrize("table, words", [
     (None, "shard_sha256 must be an object"), ([], "shard_sha256 must be an object"),
     ("abc", "shard_sha256 must be an object"), ({"shard-000000.parquet": "abc"}, "is not a shard's SHA-256"),

@@ -6,8 +6,6 @@ Each case is validation only (no simulation, no training), so the file runs in s
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import shutil
@@ -19,25 +17,9 @@ import pytest
 from slip_env import get_participant
 from slip_env.files import check_csv_input
 
+from cli_capture import assert_one_line as _one_line, call_main as _call, small_store as _store
+
 REPO = Path(__file__).resolve().parents[1]
-
-
-def _call(main, argv):
-    """(exit status, stderr) of an in-process CLI main."""
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            rc = main(argv)
-        except SystemExit as e:
-            rc = e.code
-    return rc, err.getvalue()
-
-
-def _one_line(rc, err, *words):
-    assert rc == 2, (rc, err)
-    assert err.count("\n") == 1 and "Traceback" not in err, err
-    for w in words:
-        assert w in err, (w, err)
 
 
 # --------------------------------------------------------------------------- train.py runs
@@ -190,8 +172,6 @@ def test_failures_after_the_checks_are_one_line(tmp_path, monkeypatch):
 def test_a_shard_that_is_a_fifo_is_reported_not_read(tmp_path):
     """A shard swapped for a FIFO is reported as unreadable at once (no blocking read)."""
     from agents.grid.store import ShardWarning
-
-    from test_hostile_input import _store
 
     store = _store(tmp_path, {"shard-000000.parquet": "0" * 64})
     os.mkfifo(store.root / "shard-000000.parquet")

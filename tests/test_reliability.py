@@ -8,8 +8,6 @@ second line. 2,050 cases in the default run (1,100 + 200 + 250 + 400 + 100); ``-
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import os
 import subprocess
@@ -21,6 +19,8 @@ import pytest
 import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+from cli_capture import call_main
 
 from slip_env.model.participants import (ALIASES, RANGES, Participant, load_participant, participant_from_dict)
 
@@ -123,15 +123,7 @@ def _argv(flags):
 
 
 def _run_cli(main, argv):
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            rc = main(argv)
-        except SystemExit as e:
-            rc = e.code
-        except ReachedWork:
-            return "work", ""
-    return rc, err.getvalue()
+    return call_main(main, argv, stop_at=ReachedWork)
 
 
 SIMULATE_FLAGS = ["--participant", "--weights", "--e-ref", "--duration", "--set", "--integrator",
