@@ -47,7 +47,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -428,12 +428,9 @@ def read_forces(path: str | Path, column_map: str | None = None, axes: str = "+x
     header (Fukuchi 2017), else through ``column_map``."""
     p = check_file(path, label)
     suffix = p.suffix.lower()
-    if suffix == ".mot":
-        return read_mot(p, axes, label)
-    if suffix == ".c3d":
-        from .readers_c3d import read_c3d_forces
-
-        return read_c3d_forces(p, axes, label)
+    by_suffix = {".mot": read_mot, ".c3d": _c3d("read_c3d_forces")}
+    if suffix in by_suffix:
+        return by_suffix[suffix](p, axes, label)
     if column_map:
         return read_delimited_forces(p, column_map, axes, label)
     lines = _first_lines(p, label, 1)
@@ -556,10 +553,16 @@ def read_markers(path: str | Path, column_map: str | None = None, axes: str = "+
     """Markers from any supported file (module docstring)."""
     p = check_file(path, label)
     suffix = p.suffix.lower()
-    if suffix == ".trc":
-        return read_trc(p, axes, label)
-    if suffix == ".c3d":
-        from .readers_c3d import read_c3d_markers
-
-        return read_c3d_markers(p, axes, label)
+    if suffix in (".trc", ".c3d"):
+        return (read_trc if suffix == ".trc" else _c3d("read_c3d_markers"))(p, axes, label)
     return read_marker_table(p, column_map, axes, label)
+
+
+def _c3d(name: str) -> Callable[[Path, str, str], TimeSeries]:
+    """A reader of :mod:`slip_env.identify.readers_c3d`, imported when a C3D file is read."""
+    def read(p: Path, axes: str, label: str) -> TimeSeries:
+        from . import readers_c3d
+
+        return getattr(readers_c3d, name)(p, axes, label)
+
+    return read
