@@ -1,7 +1,7 @@
 """CMA-ES from a participant's own Table 4 strategy at several step sizes (evidence for
 ``agents.train.CMAES_TABLE4_SIGMA0``; docs/MODEL.md, "Real runners").
 
-    python benchmarks/cmaes_start_sigma.py RUNNER.toml [RUNNER.toml ...] [--sigma 0.05,0.1,0.3]
+    python -m benchmarks.cmaes_start_sigma RUNNER.toml [RUNNER.toml ...] [--sigma 0.05,0.1,0.3]
 
 For each runner (a participant TOML, e.g. written by ``python -m agents.base_gains --out``) and
 each sigma0: ``agents.cmaes.run_cmaes`` with 1,200 runs of 60 s from x0 = Table 4's weights and
@@ -12,9 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main(argv=None) -> int:

@@ -2,7 +2,7 @@
 runners"): the leg's k and L0 scaled around the least-squares values, E_ref around the measured
 flight energy, weights 1 and the runner's base gains held, 60 s each.
 
-    python benchmarks/explore_simfit.py RUNNER.toml [RUNNER.toml ...]
+    python -m benchmarks.explore_simfit RUNNER.toml [RUNNER.toml ...]
 
 Grid: k x 0.6 .. 2.0 (15 values), L0 x 0.94 .. 1.06 (13), E_ref - measured -40 .. +40 J step 4 (21):
 4,095 runs per runner. A run counts as steady if it does not fall, settles, holds v_ref within
@@ -14,11 +14,9 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 K_SCALES = np.linspace(0.6, 2.0, 15)
 L0_SCALES = np.linspace(0.94, 1.06, 13)

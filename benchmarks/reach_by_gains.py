@@ -1,7 +1,7 @@
 """How far the reachable stride of a runner depends on its base gains (docs/MODEL.md, "Real
 runners").
 
-    python benchmarks/reach_by_gains.py [--runs 10000] RUNNER.toml -- K_K/K_THETA/K_F [K_K/K_THETA/K_F ...]
+    python -m benchmarks.reach_by_gains [--runs 10000] RUNNER.toml -- K_K/K_THETA/K_F [K_K/K_THETA/K_F ...]
 
 For each gain set: ``--runs`` strategies drawn uniformly from the paper's box (weights in [0, 2],
 E_ref in [E_min, E_min + 300 J], seed 0, the same draws for every gain set), 60 s each. Printed:
@@ -13,11 +13,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main(argv=None) -> int:

@@ -2,7 +2,7 @@
 ``train.py`` and ``python -m agents.tune``, and the region the model can reach (docs/MODEL.md,
 "Real runners").
 
-    python benchmarks/real_runners.py --data DIR [--out OUT] [--timesteps 20000] [--runs 10000]
+    python -m benchmarks.real_runners --data DIR [--out OUT] [--timesteps 20000] [--runs 10000]
         [--cmaes-start middle|table4]
 
 ``--data`` holds the Fukuchi et al. 2017 trials (PeerJ 5:e3298; the files
@@ -42,7 +42,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 TRIALS = (("RBDS008runT35", 3.5, 69.0), ("RBDS002runT45", 4.5, 80.0))
 """(trial, belt speed m/s, reported body mass kg: participants.csv of Fukuchi et al. 2017)."""

@@ -1,7 +1,7 @@
 """The simulation-based refinement (``identify --refine simulate``) on the real runners, against the
 default least-squares fit (docs/MODEL.md, "Real runners", "Simulation-based fit").
 
-    python benchmarks/simfit_real.py --data DIR [--evals 300]
+    python -m benchmarks.simfit_real --data DIR [--evals 300]
 
 ``--data`` holds the Fukuchi et al. 2017 trials (PeerJ 5:e3298; ``RBDS008runT35forces.txt``,
 ``RBDS008runT35markers.txt``, ``RBDS002runT45forces.txt``, ``RBDS002runT45markers.txt``, 30 s each).
@@ -31,7 +31,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 TRIALS = (("RBDS008runT35", 3.5), ("RBDS002runT45", 4.5))
 COGS = ("pelvis", "grf")

@@ -1,7 +1,7 @@
 """Does ``identify --refine simulate`` stop in a local minimum? Random starts in its box
 (docs/MODEL.md, "Real runners", "Simulation-based fit").
 
-    python benchmarks/simfit_starts.py --data DIR [--trial RBDS008runT35] [--speed 3.5] [--cog pelvis]
+    python -m benchmarks.simfit_starts --data DIR [--trial RBDS008runT35] [--speed 3.5] [--cog pelvis]
         [--starts 20] [--evals 150]
 
 ``--data`` holds the Fukuchi et al. 2017 trials (PeerJ 5:e3298). The trial is identified as
@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main(argv=None) -> int:
@@ -38,7 +37,7 @@ def main(argv=None) -> int:
     from slip_env.identify import identify, to_participant
     from slip_env.identify.cog import assemble_trial
     from slip_env.identify.readers import read_forces, read_markers
-    from slip_env.identify.simfit import DIFF_STEP, _Budget, _Problem
+    from slip_env.identify.simfit import DIFF_STEP, SimulationBudgetSpent, RefineProblem
 
     data = Path(a.data)
     cols, _ = assemble_trial(read_forces(data / f"{a.trial}forces.txt"), read_markers(data / f"{a.trial}markers.txt"),
@@ -49,12 +48,12 @@ def main(argv=None) -> int:
     lines = []
     t0 = time.perf_counter()
     for _ in range(a.starts):
-        pr = _Problem(ident, p, a.evals)
+        pr = RefineProblem(ident, p, a.evals)
         x0 = rng.uniform(0.05, 0.95, 5)
         try:
             least_squares(pr.fun, x0, bounds=(0.0, 1.0), method="trf", diff_step=DIFF_STEP, x_scale=1.0,
                           max_nfev=a.evals)
-        except _Budget:
+        except SimulationBudgetSpent:
             pass
         q = pr.to_q(pr.best_x)
         _, g = pr.simulate(q)

@@ -183,7 +183,7 @@ def test_a_shard_that_is_a_fifo_is_reported_not_read(tmp_path):
 
 def test_checkpoint_files_are_bounded(tmp_path):
     """A checkpoint file over the 100 MB cap is refused by its size, before it is read."""
-    from agents.ppo.checkpoint import _check_json, load_progress
+    from agents.ppo.checkpoint import check_json_file, load_progress
 
     big = tmp_path / "progress.json"
     with open(big, "wb") as f:
@@ -192,7 +192,7 @@ def test_checkpoint_files_are_bounded(tmp_path):
     with pytest.raises(ValueError, match="progress.json' is 104857601 bytes, more than the 100 MB allowed"):
         load_progress(tmp_path)
     with pytest.raises(ValueError, match="more than the 100 MB allowed"):
-        _check_json(big)
+        check_json_file(big)
     assert time.perf_counter() - t0 < 2.0
 
 

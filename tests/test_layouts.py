@@ -47,3 +47,24 @@ def test_no_generated_globals_or_star_imports_in_the_package():
                 base = node.func.value
                 assert not (isinstance(base, ast.Call) and getattr(base.func, "id", "") == "globals"), \
                     f"{path}:{node.lineno}: globals().update"
+
+
+def _scripts() -> list[Path]:
+    root = Path(__file__).resolve().parents[1]
+    return sorted([*(root / "benchmarks").rglob("*.py"), *(root / "tests").rglob("*.py")])
+
+
+@pytest.mark.parametrize("path", _scripts(), ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_benchmarks_and_tests_use_the_public_api(path):
+    """benchmarks/ and tests/ edit no ``sys.path`` and import no private name of slip_env or agents
+    (``from slip_env.x import _y``): they run on the installed package as a user's code would."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] in ("slip_env", "agents"):
+            bad += [f"line {node.lineno}: from {node.module} import {a.name}" for a in node.names
+                    if a.name.startswith("_")]
+        if (isinstance(node, ast.Attribute) and node.attr == "path" and isinstance(node.value, ast.Name)
+                and node.value.id == "sys"):
+            bad.append(f"line {node.lineno}: sys.path")
+    assert not bad, "\n".join(bad)

@@ -505,7 +505,7 @@ def check_user_files(out_dir: Path, legacy: bool = False) -> None:
     version's checkpoint, ``legacy``, has no ``.npz`` files), checked without unpickling: zip
     archives by their members and CRCs, npz files by reading their arrays, pickles by walking
     their opcodes (never executing them), the curve as JSON."""
-    checks = {".zip": _check_zip, ".npz": _check_npz, ".pkl": _check_pickle, ".json": _check_json}
+    checks = {".zip": _check_zip, ".npz": _check_npz, ".pkl": _check_pickle, ".json": check_json_file}
     for name in USER_FILES:
         path = out_dir / name
         if legacy and path.suffix == ".npz":
@@ -515,7 +515,9 @@ def check_user_files(out_dir: Path, legacy: bool = False) -> None:
         checks[path.suffix](path)
 
 
-def _check_json(path: Path) -> None:
+def check_json_file(path: Path) -> None:
+    """A checkpoint's JSON file read bounded (:func:`_read_bytes`) and parsed; ValueError naming the
+    file otherwise."""
     data = _read_bytes(path)
     try:
         json.loads(data.decode())

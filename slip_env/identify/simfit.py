@@ -168,11 +168,11 @@ def measured_grf_curve(ident, tau: np.ndarray) -> np.ndarray:
     return np.mean(curves, axis=0)
 
 
-class _Budget(Exception):
+class SimulationBudgetSpent(Exception):
     pass
 
 
-class _Problem:
+class RefineProblem:
     """The residual function of the refinement and its bookkeeping."""
 
     def __init__(self, ident, participant, max_evals: int):
@@ -259,7 +259,7 @@ class _Problem:
 
     def fun(self, x: np.ndarray) -> np.ndarray:
         if self.n >= self.max_evals:
-            raise _Budget
+            raise SimulationBudgetSpent
         self.n += 1
         r, _ = self.simulate(self.to_q(x))
         cost = 0.5 * float(r @ r)
@@ -276,7 +276,7 @@ def refine_by_simulation(ident, participant, max_evals: int = MAX_EVALS_DEFAULT)
 
     check_refine("simulate", max_evals)
     t0 = time.perf_counter()
-    prob = _Problem(ident, participant, max_evals)
+    prob = RefineProblem(ident, participant, max_evals)
     q0 = np.array([ident.k_n_per_m, ident.c_ns_per_m, ident.l0_m, ident.f_push_n, ident.theta0_deg])
     if np.any(q0 < prob.lo) or np.any(q0 > prob.hi):
         bad = [f"{k} = {v:.6g} outside [{prob.bounds[k][0]:.6g}, {prob.bounds[k][1]:.6g}]"
@@ -293,7 +293,7 @@ def refine_by_simulation(ident, participant, max_evals: int = MAX_EVALS_DEFAULT)
         res = least_squares(prob.fun, x0, bounds=(0.0, 1.0), method="trf", diff_step=DIFF_STEP, x_scale=1.0,
                             max_nfev=max_evals)
         stop = {0: "evaluation budget", 1: "gtol", 2: "ftol", 3: "xtol", 4: "ftol and xtol"}.get(res.status, "stopped")
-    except _Budget:
+    except SimulationBudgetSpent:
         stop = "evaluation budget"
     qb = prob.to_q(prob.best_x)
     rb, gb = prob.simulate(qb)
