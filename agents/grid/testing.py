@@ -37,7 +37,6 @@ from pathlib import Path
 from typing import Any
 
 from agents.grid.spec import GridSpec
-from agents.grid.store import CHECKSUM_KEY
 
 REPO = Path(__file__).resolve().parents[2]
 """The directory that holds the ``agents`` package (a checkout's root): the nodes' ``PYTHONPATH``
@@ -331,7 +330,12 @@ def wait_for_shards(spec: GridSpec, out: Path, n: int, proc: subprocess.Popen) -
 
 
 def checksums(spec: GridSpec, out: Path) -> dict[str, str]:
-    return json.loads((spec.root(out) / "manifest.json").read_text()).get(CHECKSUM_KEY, {})
+    """``{shard file name: SHA-256}`` of the grid's store as it stands: the manifest's table updated
+    by the checksum log of a grid still running or interrupted (:meth:`ShardStore.checksums`)."""
+    from .stored import grid_store
+
+    store = grid_store(spec, out)
+    return {store.name(i): d for i, d in sorted((store.checksums() or {}).items())}
 
 
 def log_sessions(spec: GridSpec, out: Path) -> list[list[dict[str, Any]]]:
