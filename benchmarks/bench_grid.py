@@ -5,7 +5,7 @@ participant, from scratch, and say how busy the machine was meanwhile.
     python -m benchmarks.bench_grid --participant P1 --out grid_out    # keep the grid
     python -m benchmarks.bench_grid --participant P1 --w-step 0.5 --json bench.json
 
-Target (issue 4): the full grid of one participant in <= 15 minutes on the 2-core machine.
+Target: the full grid of one participant in <= 15 minutes on the 2-core machine.
 Reported: wall time, runs/s, simulated steps, CPU seconds of this benchmark (driver + workers),
 microseconds per simulated step per core, the 1-minute load average (sampled every 5 s) and the
 CPU used by *other* processes meanwhile (from /proc/stat minus our own CPU time).
@@ -23,7 +23,7 @@ import threading
 import time
 from pathlib import Path
 
-from agents.grid import (DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, GridSpec, ShardStore, default_workers,
+from agents.grid import (BACKENDS, DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, GridSpec, ShardStore, default_workers,
                          run_grid)
 
 
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--e-step", type=float, default=DEFAULT_E_STEP_J)
     ap.add_argument("--e-span", type=float, default=DEFAULT_E_SPAN_J)
     ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--backend", choices=("local", "ray"), default="local")
+    ap.add_argument("--backend", choices=BACKENDS, default="local")
     ap.add_argument("--out", default=None, help="keep the grid here (default: a temp dir, deleted afterwards)")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--json", default=None, help="write the measurement to this JSON file")

@@ -23,7 +23,7 @@ import numpy as np
 from .model import kernel as K
 from .model.layout import RECORD, SUMMARY
 from .model.options import DEFAULT_OPTIONS, POTENTIAL_TACTICS, STANCE_SCHEMES, STATUS_NAMES, ModelOptions
-from .checks import check_range
+from .checks import check_range, check_range_text
 from .model.participants import G_MPS2, WEIGHT_LABELS, Participant, check_weights, get_participant
 
 INTEGRATORS = ("fast", "reference")
@@ -33,9 +33,12 @@ DURATION_RANGE = (0.0, 3600.0)
 """Allowed simulated duration (s): (0, 3600]."""
 
 
-def check_duration(value: Any, name: str = "duration_s") -> float:
+def check_duration(value: Any, name: str = "duration_s", *, text: bool = False) -> float:
     """A simulated duration (s) checked against :data:`DURATION_RANGE` ((0, 3600]): the rule every
-    entry point applies (ValueError naming ``name`` and the range)."""
+    entry point applies (ValueError naming ``name`` and the range). ``text``: a command-line value,
+    whose text is parsed as a number here (:func:`slip_env.checks.check_range_text`)."""
+    if text:
+        return check_range_text(name, value, *DURATION_RANGE, False, True)
     return check_range(name, value, *DURATION_RANGE, False, True)
 
 AMPLITUDE_REF_RANGE = (0.0, 1.0)
@@ -291,6 +294,12 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
 
 _NEVER_STOP = np.zeros(1, dtype=np.uint8)
 
+PARALLEL_CHUNK_RUNS = 16
+"""Runs per chunk that a batch over several numba threads hands out to a free thread
+(``numba.set_parallel_chunksize``; numba's default splits the rows into one block per thread up
+front, and a block of runs that fall within a few steps leaves its thread idle). Scheduling only:
+each run's result is the same bits whatever thread runs it."""
+
 
 def _run_chunked(par: np.ndarray, state: np.ndarray, recs: np.ndarray) -> tuple[int, int]:
     """``kernel.run_one`` in calls of RUN_CHUNK_S simulated seconds each (same result)."""
@@ -303,8 +312,13 @@ def _run_chunked(par: np.ndarray, state: np.ndarray, recs: np.ndarray) -> tuple[
         t_stop += RUN_CHUNK_S
 
 
+class BatchStopped(Exception):
+    """A batch stopped by its ``stop`` event (:func:`simulate_batch`)."""
+
+
 def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: int, summaries: np.ndarray,
-                             recs: np.ndarray, store: bool, threads: int | None) -> np.ndarray:
+                             recs: np.ndarray, store: bool, threads: int | None,
+                             stop_event: threading.Event | None = None) -> np.ndarray:
     """``kernel.run_batch`` on a helper thread (it releases the GIL) while this thread waits, so
     that Ctrl-C (KeyboardInterrupt, or any exception raised here) stops the batch within one
     running step: the kernel sees ``stop`` set, returns, and the exception goes on. Rows not
@@ -319,6 +333,8 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
     def work() -> None:
         try:
             numba.set_num_threads(n_threads)
+            if n_threads > 1:  # runs take from 1 to thousands of steps: hand them out in small chunks
+                numba.set_parallel_chunksize(PARALLEL_CHUNK_RUNS)
             result["nsteps"] = K.run_batch(params, states, max_steps, summaries, recs, store, stop)
         except BaseException as e:  # re-raised in the calling thread
             result["error"] = e
@@ -328,6 +344,8 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
     try:
         while worker.is_alive():
             worker.join(STOP_POLL_S)
+            if stop_event is not None and stop_event.is_set():
+                raise BatchStopped("the batch was stopped")
     except BaseException:
         stop[0] = 1
         worker.join()
@@ -340,7 +358,7 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
 def simulate_batch(participants: Participant | str | Sequence[Participant | str], weights: np.ndarray,
                    e_ref_j: np.ndarray, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
                    threads: int | None = None, records: bool = False,
-                   amplitude_ref_m: float | None = None) -> dict[str, np.ndarray]:
+                   amplitude_ref_m: float | None = None, stop: threading.Event | None = None) -> dict[str, np.ndarray]:
     """Run a batch of (participant, weights, E_ref) combinations in one compiled call.
 
     Args:
@@ -352,6 +370,9 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         records: also return per-step records ``"records"`` (N, max_steps, NR) and ``"n_steps"``.
         amplitude_ref_m: the fourth tactic's amplitude reference for every row (m); None = each
             participant's experimental amplitude. Only with the tactic on.
+        stop: an event another thread may set to stop the batch within one running step, as
+            Ctrl-C does (:class:`BatchStopped`, nothing returned); for a batch run on a thread
+            of its own, which Ctrl-C does not reach.
 
     Returns a dict of (N,) arrays keyed by ``kernel.SUMMARY_FIELDS`` (SI units; amplitude in m)
     plus ``"status_name"``. Every row is what :func:`simulate` gives for it. Ctrl-C stops the
@@ -362,12 +383,16 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     nt = options.n_tactics
     if amplitude_ref_m is not None and nt == 3:
         raise ValueError("amplitude_ref_m is given only with the potential_tactic option on")
-    w = np.ascontiguousarray(weights, dtype=np.float64)
-    if w.ndim == 1 and w.size % nt == 0:
-        w = w.reshape(-1, nt)
-    if w.ndim != 2 or w.shape[1] != nt:
+    raw = np.asarray(weights)
+    if raw.dtype.kind not in "iuf":  # strings, bools, objects: not coerced to numbers
+        raise ValueError(f"weights must be an (N, {nt}) array of numbers ({', '.join(WEIGHT_LABELS[:nt])}); "
+                         f"got dtype {raw.dtype}")
+    w = np.ascontiguousarray(raw, dtype=np.float64)
+    if w.ndim != 2 or w.shape[1] != nt:  # a flat (N * nt,) array is refused, never reshaped into rows
         raise ValueError(f"weights must be an (N, {nt}) array ({', '.join(WEIGHT_LABELS[:nt])}); got shape "
                              f"{tuple(np.shape(weights))}")
+    if np.asarray(e_ref_j).dtype.kind not in "iuf":
+        raise ValueError(f"e_ref_j must be numbers (J); got dtype {np.asarray(e_ref_j).dtype}")
     e = np.ascontiguousarray(e_ref_j, dtype=np.float64).reshape(-1)
     n = w.shape[0]
     if e.shape[0] != n:
@@ -402,7 +427,7 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     summaries = np.zeros((n, K.NU))
     summaries[:, K.U_STATUS] = -1.0  # written by the kernel when a row's run is complete
     recs = np.zeros((n, max_steps, K.NR)) if records else np.zeros((1, 1, K.NR))
-    nsteps = _run_batch_interruptibly(params, states, max_steps, summaries, recs, records, threads)
+    nsteps = _run_batch_interruptibly(params, states, max_steps, summaries, recs, records, threads, stop)
     unfinished = np.flatnonzero(summaries[:, K.U_STATUS] < 0.0)
     if unfinished.size:
         raise RuntimeError(f"simulate_batch: the kernel did not finish {unfinished.size} of {n} rows "

@@ -110,9 +110,16 @@ def test_simulator_edit_starts_a_new_grid(tiny_ref, monkeypatch):
 # --------------------------------------------------------------------------- content
 def test_tiny_grid_rows_equal_direct_simulations(tiny_ref, tmp_path):
     out, ref = tiny_ref
-    # the same grid with 2 worker processes gives the identical table
+    # the same grid over 2 numba threads in this process gives the identical table, and so do 2 worker
+    # processes: the same shard bytes
     df = G.run_grid("P1", tmp_path, **TINY, workers=2, progress=False, shard_runs=10).load()
     pd.testing.assert_frame_equal(df, ref)
+    procs = tmp_path / "processes"
+    pd.testing.assert_frame_equal(G.run_grid("P1", procs, **TINY, workers=2, backend="processes", progress=False,
+                                             shard_runs=10).load(), ref)
+    assert (_manifest(G.grid_dir(procs, "P1", **TINY, shard_runs=10))[CHECKSUM_KEY]
+            == _manifest(G.grid_dir(tmp_path, "P1", **TINY, shard_runs=10))[CHECKSUM_KEY]
+            == _manifest(G.grid_dir(out, "P1", **TINY, shard_runs=10))[CHECKSUM_KEY])
     assert list(df.columns) == list(G.GRID_COLUMNS)
     assert len(df) == 81 and df["run"].tolist() == list(range(81))
     assert set(df["status"].astype(str)) - {"ok"}, "the tiny grid should contain falls too"
@@ -474,6 +481,9 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig, repo):
     sessions = _log_shards(root)
     first_done = {int(n[6:12]) for n in before}
     assert set(sessions[-1]) == set(range(spec.n_shards)) - first_done  # exactly the missing ones
+    # the checksum log folded into the manifest: the finished store's files, as an uninterrupted run's
+    assert not (root / "checksums.jsonl").exists()
+    assert list(_manifest(root)[CHECKSUM_KEY]) == [f"shard-{i:06d}.parquet" for i in range(spec.n_shards)]
     assert len(sessions[-1]) == len(set(sessions[-1]))
     df = G.load_grid(tmp_path, "P2", 0.25, 5.0, 40.0, 60.0, shard_runs=20)
     assert df is not None and df["run"].tolist() == list(range(spec.n_runs))

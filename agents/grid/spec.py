@@ -29,6 +29,11 @@ DEFAULT_E_STEP_J = 1.0
 DEFAULT_E_SPAN_J = E_REF_SPAN_J
 DEFAULT_SHARD_RUNS = 4096
 MAX_RUNS = 10**10
+MAX_AXIS_VALUES = 10**6
+"""Most values of one grid axis (E_ref: e_span / e_step + 1): its array is built in memory (8 MB)."""
+MAX_SHARDS = 100_000
+"""Most shards of one grid: the store's manifest lists every shard's checksum and is rewritten
+with each shard, and the plan lists the shards still to do (checked before anything is built)."""
 SCHEMA_VERSION = 1
 
 WEIGHT_COLUMNS = weight_labels(3)
@@ -84,16 +89,22 @@ def grid_axes(participant: str | Participant, w_step: float = DEFAULT_W_STEP, e_
         e_step: energy step (J), > 0.
         e_span: energy span above E_min (J), >= 0.
     """
-    p = get_participant(participant)
-    w_step, e_step, e_span = _check_steps(w_step, e_step, e_span)
+    return _axes(get_participant(participant).e_min_j, *_check_steps(w_step, e_step, e_span), n_weights)
+
+
+def _axes(e_min_j: float, w_step: float, e_step: float, e_span: float, n_weights: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`grid_axes` of a participant whose E_min is ``e_min_j``, with checked steps."""
     n_w = _count(W_MAX, w_step)
     n_e = _count(e_span, e_step)
     k = n_weights
+    if n_e > MAX_AXIS_VALUES:
+        raise ValueError(f"e_span / e_step gives {n_e:,} E_ref values, more than {MAX_AXIS_VALUES:,}; "
+                         "increase e_step or decrease e_span")
     if n_w**k * n_e > MAX_RUNS:
         raise ValueError(f"grid of {n_w}^{k} x {n_e} = {n_w**k * n_e:,} runs is too large (max {MAX_RUNS:,}); "
                          "increase w_step or e_step")
     w = np.round(np.arange(n_w) * w_step, 10)
-    e = np.round(p.e_min_j + np.arange(n_e) * e_step, 9)
+    e = np.round(e_min_j + np.arange(n_e) * e_step, 9)
     return w, e
 
 
@@ -140,7 +151,12 @@ class GridSpec:
         if not isinstance(options, ModelOptions):
             raise ValueError(f"options must be a slip_env.model.options.ModelOptions, got {type(options).__name__}")
         shard_runs = check_int("shard_runs", shard_runs, 1, 10**7)
-        w, e = grid_axes(p, w_step, e_step, e_span, len(weight_columns(options)))
+        n_runs = _count(W_MAX, w_step) ** len(weight_columns(options)) * _count(e_span, e_step)
+        if n_runs <= MAX_RUNS and -(-n_runs // shard_runs) > MAX_SHARDS:
+            raise ValueError(f"a grid of {n_runs:,} runs in shards of {shard_runs:,} runs is "
+                             f"{-(-n_runs // shard_runs):,} shards, more than {MAX_SHARDS:,}; increase shard_runs "
+                             f"(--shard-runs) to at least {-(-n_runs // MAX_SHARDS):,}")
+        w, e = _axes(p.e_min_j, w_step, e_step, e_span, len(weight_columns(options)))
         return cls(p, w_step, e_step, e_span, duration_s, options, int(shard_runs), w, e)
 
     @property

@@ -65,6 +65,14 @@ ERROR_CHARS = 300
 """Longest error text (of a library reading a damaged file) a checkpoint error quotes."""
 
 
+def _read_bytes(path: Path) -> bytes:
+    """A checkpoint file's bytes, bounded (:func:`slip_env.files.read_input_file`: a regular file
+    of at most 100 MB, never blocking on a FIFO); ValueError naming the file otherwise."""
+    from slip_env.files import read_input_file
+
+    return read_input_file(path, "checkpoint file")
+
+
 def part_name(generation: int, suffix: str) -> str:
     """``state-000012.pt`` etc.: the name of one file of a generation."""
     return f"state-{generation:06d}{suffix}"
@@ -194,7 +202,7 @@ def load_vecnormalize(path: str | Path, venv: Any) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
     path = Path(path)
-    arrays = read_npz(path.read_bytes(), path)
+    arrays = read_npz(_read_bytes(path), path)
     if "norm_obs" not in arrays or "norm_reward" not in arrays:
         raise damaged(path, "not a file of VecNormalize statistics (no norm_obs, norm_reward)")
     vn = VecNormalize(venv, norm_obs=bool(arrays["norm_obs"]), norm_reward=bool(arrays["norm_reward"]))
@@ -208,8 +216,7 @@ def model_weights(path: str | Path, device: str = "cpu") -> dict[str, Any]:
     import torch
 
     path = Path(path)
-    _check_zip(path)
-    with zipfile.ZipFile(path) as z:
+    with zipfile.ZipFile(io.BytesIO(_check_zip(path))) as z:  # (its members' sizes checked)
         data = z.read("policy.pth")
     try:
         out = torch.load(io.BytesIO(data), map_location=device, weights_only=True)
@@ -408,8 +415,9 @@ def load_progress(out_dir: Path) -> dict[str, Any] | None:
     path = out_dir / "progress.json"
     if not path.is_file():
         return None
+    data = _read_bytes(path)
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(data.decode())
     except (ValueError, UnicodeDecodeError) as e:
         raise damaged(path, f"not valid JSON ({one_line(e, ERROR_CHARS)})") from None
     if not isinstance(doc, dict):
@@ -442,7 +450,7 @@ def read_checkpoint(out_dir: Path, *, tensors: bool = True, device: str = "cpu")
     for s, p in paths.items():
         if not p.is_file():
             raise ValueError(f"missing checkpoint file {str(p)!r} (named by {str(ppath)!r})")
-        data[s] = p.read_bytes()
+        data[s] = _read_bytes(p)
         if _sha256(data[s]) != digests[p.name]:
             raise damaged(p, "its SHA-256 differs from the one progress.json recorded (truncated or changed)")
     try:
@@ -476,7 +484,7 @@ def _legacy(out_dir: Path, progress: dict[str, Any]) -> Checkpoint:
                              "start a new run")
     epath = out_dir / "evaluations.json"
     try:
-        curve = json.loads(epath.read_text())
+        curve = json.loads(_read_bytes(epath).decode())
         if not isinstance(curve, list) or not curve:
             raise ValueError("no evaluations")
     except (OSError, ValueError, UnicodeDecodeError) as e:
@@ -497,7 +505,7 @@ def check_user_files(out_dir: Path, legacy: bool = False) -> None:
     version's checkpoint, ``legacy``, has no ``.npz`` files), checked without unpickling: zip
     archives by their members and CRCs, npz files by reading their arrays, pickles by walking
     their opcodes (never executing them), the curve as JSON."""
-    checks = {".zip": _check_zip, ".npz": _check_npz, ".pkl": _check_pickle, ".json": _check_json}
+    checks = {".zip": _check_zip, ".npz": _check_npz, ".pkl": _check_pickle, ".json": check_json_file}
     for name in USER_FILES:
         path = out_dir / name
         if legacy and path.suffix == ".npz":
@@ -507,9 +515,12 @@ def check_user_files(out_dir: Path, legacy: bool = False) -> None:
         checks[path.suffix](path)
 
 
-def _check_json(path: Path) -> None:
+def check_json_file(path: Path) -> None:
+    """A checkpoint's JSON file read bounded (:func:`_read_bytes`) and parsed; ValueError naming the
+    file otherwise."""
+    data = _read_bytes(path)
     try:
-        json.loads(path.read_text())
+        json.loads(data.decode())
     except (ValueError, UnicodeDecodeError) as e:
         raise damaged(path, f"not valid JSON ({one_line(e, ERROR_CHARS)})") from None
 
@@ -519,29 +530,41 @@ SB3_ZIP_MEMBERS = ("data", "policy.pth", "policy.optimizer.pth", "pytorch_variab
 stored inside it, so the names are checked too)."""
 
 
-def _check_zip(path: Path) -> None:
+MEMBER_MAX_BYTES = 100 * 1024 * 1024
+"""Largest member of a model archive that is unpacked (100 MB)."""
+
+
+def _check_zip(path: Path) -> bytes:
+    """The bytes of an SB3 model archive (bounded, :func:`_read_bytes`) after checking its members
+    and their CRCs; ValueError naming the file otherwise."""
+    raw = _read_bytes(path)
     try:
-        with zipfile.ZipFile(path) as z:
+        with zipfile.ZipFile(io.BytesIO(raw)) as z:
             names = set(z.namelist())
-            bad = z.testzip()
+            big = [i.filename for i in z.infolist() if i.file_size > MEMBER_MAX_BYTES]
+            bad = None if big else z.testzip()  # (testzip unpacks every member)
     except (zipfile.BadZipFile, OSError, EOFError, ValueError) as e:
         raise damaged(path, f"not a whole zip archive ({one_line(e, ERROR_CHARS)})") from None
+    if big:
+        raise damaged(path, f"member {big[0]!r} unpacks to more than {MEMBER_MAX_BYTES >> 20} MB")
     missing = [m for m in SB3_ZIP_MEMBERS if m not in names]
     if missing:
         raise damaged(path, f"not a whole SB3 model archive (no {', '.join(missing)})")
     if bad is not None:
         raise damaged(path, f"member {bad!r} fails its CRC check")
+    return raw
 
 
 def _check_npz(path: Path) -> None:
-    arrays = read_npz(path.read_bytes(), path)
+    arrays = read_npz(_read_bytes(path), path)
     if "ret_rms.mean" not in arrays:
         raise damaged(path, "not a file of VecNormalize statistics (no ret_rms.mean)")
 
 
 def _check_pickle(path: Path) -> None:
+    data = _read_bytes(path)
     try:
-        for _ in pickletools.genops(path.read_bytes()):
+        for _ in pickletools.genops(data):
             pass
     except Exception as e:  # truncated or not a pickle: genops only parses, it never executes
         raise damaged(path, f"not a whole pickle ({type(e).__name__}: {one_line(e, ERROR_CHARS)})") from None

@@ -24,7 +24,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
-    duration = check_duration(args.duration)
+    duration = check_duration(args.duration, text=True)
     check_output("--json", args.json)
     rows = run_study(duration)
     print(format_table(rows))

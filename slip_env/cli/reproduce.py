@@ -9,6 +9,7 @@ from pathlib import Path
 from ..analysis.metrics import experimental_n
 from ..analysis.reproduce import (FOUR_TACTICS_DEFAULT, format_reproduce_table, read_strategies,
                                   reproduce_four_tactic_runs, reproduce_json, reproduce_runs)
+from ..files import check_outputs
 from ..simulate import DEFAULT_DURATION_S, INTEGRATORS, check_duration
 from ..files import write_together
 from .common import add_option_flags, changed_options, check_output, check_output_dir, json_text, options_from_args
@@ -34,12 +35,13 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    duration = check_duration(args.duration)
+    duration = check_duration(args.duration, text=True)
     if args.tactics == "4" and getattr(args, "opt_potential_tactic", None) is None:
         args.opt_potential_tactic = FOUR_TACTICS_DEFAULT
     opts = options_from_args(args)
     check_output("--json", args.json)
     check_output_dir("--plots", args.plots)  # created only when the plots are written
+    check_outputs([("--json", args.json)], inputs=[("--strategies", args.strategies)], owned_dirs=[("--plots", args.plots)])
     four = args.tactics == "4"
     if args.strategies is not None and not four:
         raise ValueError("--strategies is used only with --tactics 4")

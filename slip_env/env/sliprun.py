@@ -19,8 +19,9 @@ from ..model.participants import Participant
 from .batch import RowUpdate, RunnerBatch
 from .indices import NI
 from .render import HumanWindow, require_pygame
-from .schema import action_space_for, observation_space, step_info
-from .settings import RunnerConfig, settings_from_kwargs
+from .runner import RunnerConfig
+from .schema import action_space_for, step_info
+from .versions import settings_from_kwargs, observation_space
 from .state import State, arrays_and_flags, generator_from_state, generator_state, set_arrays_and_flags
 from .validation import check_actions, check_render_mode, check_reset_options, check_seed
 
@@ -376,7 +377,7 @@ class SlipRunV1Env(SlipRunEnv):
     | 18 | stride_error_coarse | -10 | 10 | (stride - stride*) / 0.1 m |
 
     With ``normalize_obs=True`` six entries are in the runner's own units, so that one policy sees
-    runners of every speed and size alike (``slip_env.env.settings.OBS_NORMALIZED``): stride /
+    runners of every speed and size alike (``slip_env.env.v1.OBS_NORMALIZED``): stride /
     target stride (0), cadence / target cadence (1), speed / v_ref (2), (E - E_ref) / (m g L0) (6),
     apex height / L0 (10) and apex vx / v_ref (11), each kept in its box. The rest is unchanged.
 

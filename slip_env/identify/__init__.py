@@ -1,4 +1,4 @@
-"""Identify a runner's SLIP parameters from a treadmill trial (issue 5; paper section 4.1, Eq. 11).
+"""Identify a runner's SLIP parameters from a treadmill trial (paper section 4.1, Eq. 11).
 
 Input: a CSV with one row per sample, uniformly sampled at >= 200 Hz, columns (extra ones ignored)
 ``time_s, grf_x_n, grf_y_n, cop_x_m, cog_x_m, cog_y_m`` (s, N, N, m, m, m): the ground reaction
@@ -21,7 +21,10 @@ Pipeline (:func:`identify`; the stages are :mod:`.stances`, :mod:`.fit`, :mod:`.
    whose x axis runs backwards is refused (fitted, a 30 s synthetic P1 trial mirrored in x gives
    k +16.8 % and c +73 % with R^2 0.986).
 3. Belt frame: ``x_belt = x + v_b t`` (v_b = belt speed, default v_ref), where the foot is still
-   during stance, as in the simulator. The COP is only trusted inside the stance (it is undefined
+   during stance, as in the simulator. The frame is checked first (:func:`.pipeline.check_frame`):
+   on a treadmill the COG stays in place (mean speed at most 0.25 m/s, or a quarter of v_b), over
+   ground (v_b = 0) it advances; positions already in the belt frame read with a belt speed would
+   give a runner of twice the stride and speed, and are refused. The COP is only trusted inside the stance (it is undefined
    in flight, and the 50 N stance of the filtered force starts a few ms before the real contact):
    it is filtered per stance over the samples ``edge_trim_s`` = 30 ms inside the 50 N crossings and
    held constant from there to the stance edges.
@@ -66,6 +69,10 @@ parameters, base gains of the paper's participant nearest in mass (Table 3, name
 ``base_gains_source``), ``table4_weights = (1, 1, 1)``, ``table4_e_ref_j`` = the measured mean flight
 energy (so the energy tactic holds the measured energy), ``f_in0_n`` = the identified f_push and
 ``[experiment]`` = the measured targets.
+
+Optional refinement by simulation (``identify --refine simulate``, :mod:`.simfit`): from that fit, the
+k, c, L0, f_push and theta0 whose simulated step reproduces the measured stride, cadence, amplitude
+and stance GRF curve.
 """
 
 from .config import CONTACT_RULES, DEFAULT_CONFIG, IdentificationError, IdentifyConfig

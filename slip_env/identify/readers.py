@@ -26,7 +26,8 @@ OpenSim ``.mot``       GRF "storage" file: header up to ``endheader``, columns `
                        (N) and ``*_px *_py *_pz`` (m); several plates are summed, the COP
                        weighted by vertical force. OpenSim's axes: y up.
 OpenSim ``.trc``       marker file: ``Units`` (mm or m) and ``DataRate`` from its header.
-C3D ``.c3d``           through ``ezc3d`` (optional extra ``sliprun[c3d]``): POINT markers with
+C3D ``.c3d``           through ``ezc3d`` (optional extra ``sliprun[c3d]``;
+                       :mod:`slip_env.identify.readers_c3d`): POINT markers with
                        ``POINT:UNITS``; forces from the FORCE_PLATFORM parameters (ezc3d's
                        platform extraction, summed over plates). C3D labs often have z up: give
                        ``axes="+y,+z"`` (forward, up).
@@ -46,7 +47,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -140,15 +141,20 @@ def _split(header: str, sep: str) -> list[str]:
     return [c.strip() for c in (re.split(sep, header.strip()) if sep == r"\s+" else header.split(sep))]
 
 
+EMPTY_CELLS = ("", "nan", "NaN", "NA")
+"""Cells read as a missing value (NaN: a marker not seen). Fukuchi 2017's markers files write ``NaN``;
+the fast path of :func:`_read_numeric` takes them too, so such a file is parsed once, not twice."""
+
+
 def _read_numeric(p: Path, label: str, skiprows: int, sep: str, names: Sequence[str]) -> np.ndarray:
     """The numeric table after ``skiprows`` lines, as float64 (n, len(names)); a cell that is not a
     number is an error naming its row and column (an empty cell is NaN: a marker not seen)."""
     import pandas as pd
 
     engine = "c" if sep != r"\s+" else "python"
-    try:  # fast path: every cell a number or empty
+    try:  # fast path: every cell a number or one of EMPTY_CELLS (the slow path's empties, unstripped)
         fast = pd.read_csv(p, sep=sep, skiprows=skiprows, header=None, names=list(names), engine=engine,
-                           dtype=np.float64, skip_blank_lines=True, index_col=False, na_values=[""],
+                           dtype=np.float64, skip_blank_lines=True, index_col=False, na_values=list(EMPTY_CELLS),
                            keep_default_na=False)
         v = fast.to_numpy(dtype=np.float64)
         if len(fast) >= 3 and not np.any(np.isinf(v)):
@@ -167,7 +173,7 @@ def _read_numeric(p: Path, label: str, skiprows: int, sep: str, names: Sequence[
     out = np.empty((len(df), len(names)))
     for j, c in enumerate(names):
         s = df[c].astype(str).str.strip()
-        empty = s.isin(["", "nan", "NaN", "NA"])
+        empty = s.isin(EMPTY_CELLS)
         v = pd.to_numeric(s.where(~empty, "nan"), errors="coerce").to_numpy(dtype=np.float64)
         bad = np.flatnonzero(np.isnan(v) & ~empty.to_numpy())
         if bad.size:
@@ -416,59 +422,15 @@ def read_mot(path: str | Path, axes: str = "+x,+y", label: str = "--grf") -> Tim
                           {"layout": f"OpenSim .mot ({len(prefixes)} plate(s): {', '.join(prefixes)})"})
 
 
-def read_c3d_forces(path: str | Path, axes: str = "+x,+y", label: str = "--grf") -> TimeSeries:
-    """Forces of a C3D file's force platforms through ezc3d (optional extra ``sliprun[c3d]``),
-    summed over plates, COP weighted by vertical force; ezc3d gives them in the file's point unit."""
-    p = check_file(path, label)
-    ez = _ezc3d(label)
-    try:
-        c = ez.c3d(str(p), extract_forceplat_data=True)
-    except Exception as e:
-        raise IdentificationError(f"{label}: cannot read {str(p)!r} as C3D: {str(e).splitlines()[0] if str(e) else e}") \
-            from None
-    plats = c["data"].get("platform", [])
-    if not plats:
-        raise IdentificationError(f"{label}: {str(p)!r} has no force platform (FORCE_PLATFORM parameters)")
-    _, ey, _ = parse_axes(axes)
-    force = moment = w = None
-    for pl in plats:
-        f = np.asarray(pl["force"], float).T
-        unit = str(pl.get("unit_position", "mm")).strip() or "mm"
-        if unit not in LENGTH_UNITS:
-            raise IdentificationError(f"{label}: {str(p)!r} platform position unit {unit!r} is not one of "
-                                      f"{', '.join(LENGTH_UNITS)}")
-        cp = np.asarray(pl["center_of_pressure"], float).T * LENGTH_UNITS[unit]
-        cp = np.nan_to_num(cp)
-        fv = np.clip(f @ ey, 0.0, None)
-        force = f if force is None else force + f
-        moment = cp * fv[:, None] if moment is None else moment + cp * fv[:, None]
-        w = fv if w is None else w + fv
-    cop = np.where(w[:, None] > 0, moment / np.where(w > 0, w, 1.0)[:, None], 0.0)
-    rate = float(c["header"]["analogs"]["frame_rate"])
-    t = np.arange(force.shape[0]) / rate
-    return _forces_series(p, label, t, force, cop, axes, "analog frames",
-                          {"layout": f"C3D ({len(plats)} force platform(s), ezc3d)"}, rate=rate)
-
-
-def _ezc3d(label: str):
-    try:
-        import ezc3d
-    except ImportError:
-        raise IdentificationError(f"{label}: reading C3D needs ezc3d: pip install 'sliprun[c3d]' "
-                                  "(or pip install ezc3d)") from None
-    return ezc3d
-
-
 def read_forces(path: str | Path, column_map: str | None = None, axes: str = "+x,+y",
                 label: str = "--grf") -> TimeSeries:
     """Forces from any supported file (module docstring): by suffix (``.mot``, ``.c3d``), else by
     header (Fukuchi 2017), else through ``column_map``."""
     p = check_file(path, label)
     suffix = p.suffix.lower()
-    if suffix == ".mot":
-        return read_mot(p, axes, label)
-    if suffix == ".c3d":
-        return read_c3d_forces(p, axes, label)
+    by_suffix = {".mot": read_mot, ".c3d": _c3d("read_c3d_forces")}
+    if suffix in by_suffix:
+        return by_suffix[suffix](p, axes, label)
     if column_map:
         return read_delimited_forces(p, column_map, axes, label)
     lines = _first_lines(p, label, 1)
@@ -586,37 +548,21 @@ def read_trc(path: str | Path, axes: str = "+x,+y", label: str = "--markers") ->
     return ts
 
 
-def read_c3d_markers(path: str | Path, axes: str = "+x,+y", label: str = "--markers") -> TimeSeries:
-    """C3D POINT data through ezc3d (``POINT:LABELS``, ``POINT:UNITS``, ``POINT:RATE``)."""
-    p = check_file(path, label)
-    ez = _ezc3d(label)
-    try:
-        c = ez.c3d(str(p))
-    except Exception as e:
-        raise IdentificationError(f"{label}: cannot read {str(p)!r} as C3D: {str(e).splitlines()[0] if str(e) else e}") \
-            from None
-    prm = c["parameters"]["POINT"]
-    names = [str(s).strip() for s in prm["LABELS"]["value"]]
-    unit = str(prm["UNITS"]["value"][0]).strip() if "UNITS" in prm else "mm"
-    if unit not in LENGTH_UNITS:
-        raise IdentificationError(f"{label}: {str(p)!r} POINT:UNITS {unit!r} is not one of {', '.join(LENGTH_UNITS)}")
-    rate = float(c["header"]["points"]["frame_rate"])
-    pts = np.asarray(c["data"]["points"], float)  # (4, n_markers, n_frames)
-    if not names or pts.shape[2] < 3:
-        raise IdentificationError(f"{label}: {str(p)!r} has no markers (POINT data)")
-    xyz = [pts[:3, i, :].T for i in range(len(names))]
-    t = np.arange(pts.shape[2]) / rate
-    return _markers_series(p, label, t, names, xyz, LENGTH_UNITS[unit], axes, "point frames",
-                           {"layout": f"C3D ({unit}, {rate:g} Hz, ezc3d)"}, rate=rate)
-
-
 def read_markers(path: str | Path, column_map: str | None = None, axes: str = "+x,+y",
                  label: str = "--markers") -> TimeSeries:
     """Markers from any supported file (module docstring)."""
     p = check_file(path, label)
     suffix = p.suffix.lower()
-    if suffix == ".trc":
-        return read_trc(p, axes, label)
-    if suffix == ".c3d":
-        return read_c3d_markers(p, axes, label)
+    if suffix in (".trc", ".c3d"):
+        return (read_trc if suffix == ".trc" else _c3d("read_c3d_markers"))(p, axes, label)
     return read_marker_table(p, column_map, axes, label)
+
+
+def _c3d(name: str) -> Callable[[Path, str, str], TimeSeries]:
+    """A reader of :mod:`slip_env.identify.readers_c3d`, imported when a C3D file is read."""
+    def read(p: Path, axes: str, label: str) -> TimeSeries:
+        from . import readers_c3d
+
+        return getattr(readers_c3d, name)(p, axes, label)
+
+    return read

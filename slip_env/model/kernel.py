@@ -15,7 +15,7 @@ Model (Kitagawa et al. 2025, Eq. 4-10; see docs/MODEL.md):
   exactly by Newton iteration on the length of the last step, so the push-off discontinuity
   falls on a step boundary. The step is spelled out with the constant tableau (``dop853_step``, the
   same operations as the loop of ``rk_step``) and the acceleration at the current state is
-  evaluated once per state (issue 13: the results are those of the loop, bit for bit).
+  evaluated once per state (the results are those of the loop, bit for bit).
 * Option ``stance_scheme="dense"`` (off by default): steps DENSE_STEP_FACTOR times as long, the
   events and the lowest point found on each step's 7th-order dense output (``stance_dense``).
 
@@ -60,7 +60,7 @@ from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_KK, P_KTH, P_KF, P_EREF, P_
 # the stance (re-exported: also read as kernel.<name> outside)
 from .integrator import (N_STAGES, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DENSE_STEP_FACTOR, MAX_CADENCE_HZ,
                          STEP_ALLOWANCE, stance_accel, rk_step, dop853_step, EV_MAXCOMP, EV_TAKEOFF_LEN,
-                         EV_TAKEOFF_FORCE, stance_event, hermite_root, stance)
+                         EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result)
 from .integrator_dense import (dop853_step_stages, stance_dense)
 
 
