@@ -37,9 +37,9 @@ FINE = ((-8000.0, 0.0, 250.0), (0.0, 0.6, 0.02), (0.0, 80.0, 2.0))
 
 
 def first_candidates(n: int) -> list[Any]:
-    from slip_env.population import _adult_stream, adult_candidate
+    from slip_env.population import adult_stream, adult_candidate
 
-    return [adult_candidate(_adult_stream("test", i), name=f"adult-test-{i}") for i in range(n)]
+    return [adult_candidate(adult_stream("test", i), name=f"adult-test-{i}") for i in range(n)]
 
 
 def bin_table(cands: list[Any], key: str, bins: tuple[tuple[float, float], ...], unit: str) -> list[dict[str, Any]]:

@@ -300,7 +300,9 @@ class AdultCandidate:
     gains_runs: int
 
 
-def _adult_stream(split: str, index: int) -> np.random.Generator:
+def adult_stream(split: str, index: int) -> np.random.Generator:
+    """The seeded stream of the adult population's runner ``index`` of ``split`` (its first
+    candidate is :func:`adult_candidate` of it)."""
     return np.random.default_rng([POPULATION_SEED, SPLITS[split], index, ADULT_STREAM])
 
 
@@ -434,7 +436,7 @@ the base-gain rule and the E_ref search, against 6 ms for a ``"paper"`` runner).
 
 @functools.lru_cache(maxsize=None)
 def _draw_adult(split: str, index: int) -> DrawnRunner:
-    rng = _adult_stream(split, index)
+    rng = adult_stream(split, index)
     for attempt in range(1, MAX_ATTEMPTS + 1):
         c = adult_candidate(rng, name=f"adult-{split}-{index}")
         if c.reason == "reached":

@@ -230,7 +230,7 @@ def test_env_population_bad_settings(kw, needle):
 
 
 def test_normalize_obs_rescales_the_runner_scaled_entries():
-    from slip_env.env.settings import OBS_NORMALIZED
+    from slip_env.env.v1 import OBS_NORMALIZED
 
     p = draw_runner("test", 1, population="adult").participant
     envs = [gym.make("SlipRun-v1", participant=p, init_noise=1.0, normalize_obs=flag) for flag in (False, True)]

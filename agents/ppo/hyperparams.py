@@ -184,7 +184,8 @@ def check_env_kwargs(phase: str, value: Any) -> None:
     env_id = PHASE_ENVS_ALL.get(phase)
     if env_id is None:
         return
-    kw = {"participant": "P1", **{k: v for k, v in kw.items() if k != "participant"}}
+    runner = "population" if phase == "population" else "P1"  # (the run sets it; a population entry draws)
+    kw = {"participant": runner, **{k: v for k, v in kw.items() if k != "participant"}}
     spec = gym.spec(env_id)
     try:
         from gymnasium.envs.registration import load_env_creator
