@@ -57,7 +57,8 @@ def _scripts() -> list[Path]:
 @pytest.mark.parametrize("path", _scripts(), ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_benchmarks_and_tests_use_the_public_api(path):
     """benchmarks/ and tests/ edit no ``sys.path`` and import no private name of slip_env or agents
-    (``from slip_env.x import _y``): they run on the installed package as a user's code would."""
+    (``from slip_env.x import _y``), and tests import nothing from benchmarks/: they run on the
+    installed package as a user's code would."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     bad = []
     for node in ast.walk(tree):
@@ -67,4 +68,8 @@ def test_benchmarks_and_tests_use_the_public_api(path):
         if (isinstance(node, ast.Attribute) and node.attr == "path" and isinstance(node.value, ast.Name)
                 and node.value.id == "sys"):
             bad.append(f"line {node.lineno}: sys.path")
+        if path.parent.name == "tests" and (
+                (isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "benchmarks")
+                or (isinstance(node, ast.Import) and any(a.name.split(".")[0] == "benchmarks" for a in node.names))):
+            bad.append(f"line {node.lineno}: a test imports benchmarks/ (run it as python -m benchmarks.X)")
     assert not bad, "\n".join(bad)

@@ -280,16 +280,20 @@ def test_mixed_population_draws_both_and_leaves_paper_draws_alone():
         assert paper.unwrapped.participant == named.unwrapped.participant and np.array_equal(a, b)
 
 
-def test_bench_adult_population_counts_every_candidate(capsys):
-    from benchmarks.bench_adult_population import main
+def test_bench_adult_population_counts_every_candidate(repo):
+    import subprocess
+    import sys
 
-    assert main(["--n", "6"]) == 0
-    out = capsys.readouterr().out
-    rows = [line.split() for line in out.splitlines() if line.startswith("all")]
+    def bench(*argv: str) -> subprocess.CompletedProcess:  # as a user runs it (tests import no benchmark)
+        return subprocess.run([sys.executable, "-m", "benchmarks.bench_adult_population", *argv], cwd=repo,
+                              capture_output=True, text=True, timeout=300)
+
+    r = bench("--n", "6")
+    assert r.returncode == 0, r.stderr
+    rows = [line.split() for line in r.stdout.splitlines() if line.startswith("all")]
     assert len(rows) == 2  # speed and mass tables
-    for r in rows:
-        n, reached, no_flight, no_gains, not_reached = map(int, r[1:6])
+    for row in rows:
+        n, reached, no_flight, no_gains, not_reached = map(int, row[1:6])
         assert n == 6 and reached + no_flight + no_gains + not_reached == 6
-    with pytest.raises(SystemExit):
-        main(["--n", "0"])
-    assert "--n must be in [1, 10000]" in capsys.readouterr().err
+    r = bench("--n", "0")
+    assert r.returncode == 2 and "--n must be in [1, 10000]" in r.stderr
