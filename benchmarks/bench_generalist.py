@@ -306,8 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     one_thread()
     if a.population == "adult":
         return main_adult(a)
-    from agents.evaluate import evaluate_runners
-    from agents.generalist import GeneralistPolicy, run_generalist
+    from agents.generalist import GeneralistPolicy
     from slip_env.files import atomic_write_json
     from slip_env.model.participants import get_participant
     from slip_env.population import test_runners
@@ -329,22 +328,9 @@ def main(argv: list[str] | None = None) -> int:
                       [0] * 5, 0.0)}
     rows, curves, per_runner, rows_extra = [], {}, {}, []
     for set_name, (runners, seeds, noise) in sets.items():
-        methods: dict[str, Any] = {}
-        t = time.perf_counter()
-        methods["generalist"] = (run_generalist(gen, runners, seed=0, init_noise=noise) if noise > 0 else
-                                 [run_generalist(gen, [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
-                                 time.perf_counter() - t, 0)
-        t = time.perf_counter()
-        methods["integral"] = (integral_evals(runners, gain, seeds, noise), time.perf_counter() - t, 0)
-        t = time.perf_counter()
-        methods["tactics"] = (evaluate_runners(Neutral(), runners, seed=0, init_noise=noise) if noise > 0 else
-                              [evaluate_runners(Neutral(), [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
-                              time.perf_counter() - t, 0)
         k = a.n_cmaes if set_name == "test" else len(runners)
+        methods = methods_on(runners, seeds, noise, gen, gain, k)
         if k:
-            t = time.perf_counter()
-            ev, cost = cmaes_evals(runners[:k], seeds[:k], noise)
-            methods["cmaes"] = (ev, time.perf_counter() - t, cost)
             sub = {m: (v[0][:k], v[1] * k / len(runners), 0) for m, v in methods.items() if m != "cmaes"}
         for m, (ev, wall, extra) in methods.items():
             rows.append({"runners": set_name, **row_of(m, ev, wall, extra)})
