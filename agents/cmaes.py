@@ -44,7 +44,7 @@ from slip_env.checks import check_range
 from slip_env.model.participants import GaitStats, Participant, get_participant
 from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS, check_match, match_error, meets_target, speed_objective_met
 from slip_env.simulate import DEFAULT_DURATION_S, check_duration, simulate_batch
-from slip_env.strategy import actions_to_strategies
+from slip_env.strategy import Strategy, actions_to_strategies
 
 FEASIBLE_BELOW = 10.0
 """Scores below this meet the speed objective (see module docstring)."""
@@ -158,6 +158,11 @@ class CMAESResult:
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    @property
+    def strategy(self) -> Strategy:
+        """The best run's constant strategy (weights and E_ref)."""
+        return Strategy(self.weights, self.e_ref_j)
+
 
 # --------------------------------------------------------------------------- the run
 def run_cmaes(participant: str | Participant, config: CMAESConfig = CMAESConfig(),
@@ -206,7 +211,7 @@ def run_cmaes(participant: str | Participant, config: CMAESConfig = CMAESConfig(
         z = np.asarray(xs)
         weights, e_ref = actions_to_strategies(z, p.e_min_j, n_weights=nt)
         batch = simulate_batch(p, weights, e_ref, duration_s=config.duration_s, options=options, threads=config.threads,
-                               amplitude_ref_m=amp_target_m if nt == 4 else None)
+                               amplitude_ref_m=amp_target_m if options.potential_tactic != "off" else None)
         loss = batch_loss(batch, p, tgt, config.duration_s, config.speed_tol_mps, match)
         es.tell(xs, loss.tolist())
         evals += len(xs)

@@ -266,7 +266,7 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
     venv = _vector_env(env_id)(n_episodes, participant=participant, init_noise=init_noise, options=options,
                                **env_kwargs)
     cfg = venv.configs[0]
-    episodes = [episode_stats(ep, options.window_s, cfg.target_stride_m, 4 if cfg.four_tactics else 3)
+    episodes = [episode_stats(ep, options.window_s, cfg.target_stride_m, cfg.options.n_tactics)
                 for ep in _run_episodes(model, venv, seed, deterministic)]
     return _evaluation(cfg, episodes)
 
@@ -283,7 +283,7 @@ def evaluate_runners(model: Any, participants: Sequence[str | Participant], *, s
     venv = _vector_env(env_id)(len(participants), participant=list(participants), init_noise=init_noise,
                                options=options, **env_kwargs)
     eps = _run_episodes(model, venv, seed, deterministic)
-    return [_evaluation(cfg, [episode_stats(ep, options.window_s, cfg.target_stride_m, 4 if cfg.four_tactics else 3)])
+    return [_evaluation(cfg, [episode_stats(ep, options.window_s, cfg.target_stride_m, cfg.options.n_tactics)])
             for cfg, ep in zip(venv.configs, eps)]
 
 

@@ -141,8 +141,8 @@ def grid_row(study: Study) -> Mapping[str, Any]:
                 f"{args.coarse_w_step:g} or --coarse-e-step below {args.coarse_e_step:g})")
         raise ValueError(f"the {kind} grid in {root}: {s.best_error}{hint}")
     best = s.best
-    run = simulate(p, weights=best.weights, e_ref_j=best.e_ref_j, options=o).summary
-    if o.n_tactics == 4:
+    run = simulate(p, best.strategy, options=o).summary
+    if o.potential_tactic != "off":
         note += f"; four tactics (T_p on the {o.potential_tactic.replace('_', ' ')}: a w_p axis)"
     return compare.row_from_summary("grid", weights=best.weights, e_ref_j=best.e_ref_j, summary=run,
                                     target=study.target, strides_simulated=s.total_steps, wall_s=wall,
@@ -172,9 +172,9 @@ def cmaes_row(study: Study) -> Mapping[str, Any]:
         cfg = dataclasses.replace(cfg, x0=tuple(x0), sigma0=CMAES_TABLE4_SIGMA0)
         start = f"Table 4's weights and E_ref {p.table4_e_ref_j:.2f} J (sigma0 {CMAES_TABLE4_SIGMA0:g}"
     r = run_cmaes(p, cfg, options=o, match=study.match)
-    s = simulate(p, weights=r.weights, e_ref_j=r.e_ref_j, options=o).summary
+    s = simulate(p, r.strategy, options=o).summary
     atomic_write_json(study.run_dir / "cmaes.json", r.as_dict(), indent=1)
-    four = f"; four tactics (T_p on the {o.potential_tactic.replace('_', ' ')})" if o.n_tactics == 4 else ""
+    four = f"; four tactics (T_p on the {o.potential_tactic.replace('_', ' ')})" if o.potential_tactic != "off" else ""
     return compare.row_from_summary(
         "cmaes", weights=r.weights, e_ref_j=r.e_ref_j, summary=s, target=study.target,
         strides_simulated=r.strides_simulated, wall_s=r.wall_s,
@@ -209,7 +209,7 @@ def online_row(study: Study) -> Mapping[str, Any]:
                else f"per-step stride within 2 mm from {f['time_to_target_s']:.1f} s (step {f['steps_to_target']}) on")
     note = (f"online integral tuner: weights 1, E_ref <- E_ref - {tuner.gain_j_per_m:g} J/m x stride error per step "
             f"from E_min + {tuner.start_offset_j:g} J, one 60 s run; {reached}; weights, E_ref = steady-window means")
-    if study.options.n_tactics == 4:
+    if study.options.potential_tactic != "off":
         note += "; three tactics (it tunes E_ref alone on SlipRun-v0)"
     return curve_row(study, "online", f, strides_simulated=int(f["steps"]), wall_s=time.perf_counter() - t0,
                      note=note, strides_to_target=f["steps_to_target"])
@@ -242,7 +242,7 @@ def ppo_rows(study: Study) -> list[dict[str, Any]]:
                   f"{rec.training_steps:,} training + {rec.evaluation_steps:,} evaluation steps")
         if method == "ppo_episode":
             note = f"PPO on SlipRun-v0, decision=episode as a one-step bandit; weights, E_ref = the held action; {picked}"
-            if study.options.n_tactics == 4 or "amplitude" in study.match:
+            if study.options.potential_tactic != "off" or "amplitude" in study.match:
                 note += "; three tactics, stride and cadence (SlipRun-v0's model and reward)"
         else:
             note = f"PPO from scratch on SlipRun-v1, decision=step; weights, E_ref = steady-window means; {picked}"

@@ -69,7 +69,7 @@ def tune(p: Any, model: str, evals: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     r = run_cmaes(p, CMAESConfig(seed=0, max_evals=evals, threads=1), options=o, match="stride,cadence,amplitude")
     tgt = p.targets()
-    run = simulate(p, r.weights, r.e_ref_j, options=o)
+    run = simulate(p, r.strategy, options=o)
     s = run.summary
     ci = None
     if s.n_window >= 2:

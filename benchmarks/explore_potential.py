@@ -165,14 +165,14 @@ def main(argv: list[str] | None = None) -> int:
 
 def _p_end(run: Any) -> float:
     """T_p's control at the end of a run (rad or m), re-derived from its records: p sums
-    +-K_p e_P over the steps (the kernel's update_controls; + for the landing angle)."""
+    K_p e_P over the steps (the kernel's update_controls; K_p signed, + for the landing angle)."""
     import slip_env.model.kernel as K
 
     par = run.params
     amps = run.column("amplitude_m")
     e_p = par[K.P_M] * par[K.P_G] * (par[K.P_AREF] - amps[1:-1])  # from the second step (the kernel)
-    sign = 1.0 if par[K.P_PMODE] == K.PM_LANDING_ANGLE else -1.0
-    return float(sign * (par[K.P_KP] * e_p).sum())
+    k_p = par[K.P_TACTICS + 3 * K.NTC + K.TC_GAIN]  # T_p's row of the tactic table, signed
+    return float((k_p * e_p).sum())
 
 
 if __name__ == "__main__":

@@ -73,7 +73,7 @@ def cmaes_table4(q, t) -> str:
     x0 = [float(np.clip(v, -1.0, 1.0)) for v in strategy_to_action(q.table4_weights, q.table4_e_ref_j, q.e_min_j)]
     cfg = dataclasses.replace(CMAESConfig(seed=0, max_evals=1200), x0=tuple(x0), sigma0=CMAES_TABLE4_SIGMA0)
     r = run_cmaes(q, cfg)
-    s = simulate(q, weights=r.weights, e_ref_j=r.e_ref_j).summary
+    s = simulate(q, r.strategy).summary
     met = abs(s.stride_m - t.stride_m) <= 0.002 and abs(s.cadence_hz - t.cadence_hz) <= 0.01 and s.settled
     return err(s, t) + (" (met)" if met else "")
 

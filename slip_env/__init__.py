@@ -5,11 +5,14 @@
 from .model.options import DEFAULT_OPTIONS, STATUS_NAMES, ModelOptions
 from .model.participants import PARTICIPANTS, GaitStats, Participant, get_participant, load_participant
 from .simulate import RunResult, Summary, simulate, simulate_batch
+from .strategy import Strategy
+from .model.tactics import Tactic, register_tactic
 from .env import SlipRunEnv, SlipRunV1Env, SlipRunV1VectorEnv, SlipRunVectorEnv
 
 __all__ = [
     "DEFAULT_OPTIONS", "STATUS_NAMES", "ModelOptions", "PARTICIPANTS", "GaitStats", "Participant",
-    "get_participant", "load_participant", "RunResult", "Summary", "simulate", "simulate_batch",
+    "get_participant", "load_participant", "RunResult", "Summary", "simulate", "simulate_batch", "Strategy",
+    "Tactic", "register_tactic",
     "SlipRunEnv", "SlipRunVectorEnv", "SlipRunV1Env", "SlipRunV1VectorEnv",
 ]
 __version__ = "0.1.0"

@@ -24,7 +24,8 @@ from .model import kernel as K
 from .model.layout import RECORD, SUMMARY
 from .model.options import DEFAULT_OPTIONS, POTENTIAL_TACTICS, STANCE_SCHEMES, STATUS_NAMES, ModelOptions
 from .checks import check_range, check_range_text
-from .model.participants import G_MPS2, WEIGHT_LABELS, Participant, check_weights, get_participant
+from .strategy import Strategy
+from .model.participants import G_MPS2, Participant, check_weights, get_participant
 
 INTEGRATORS = ("fast", "reference")
 E_REF_RANGE = (0.0, 1e5)
@@ -74,37 +75,32 @@ def make_params(p: Participant, weights: Sequence[float] = (1.0, 1.0, 1.0), e_re
     ``weights`` has four entries (w_p last) and ``amplitude_ref_m`` (None: the participant's
     experimental amplitude) is T_p's reference.
     """
-    w = check_weights(weights, n=options.n_tactics)
+    w = check_weights(weights, labels=options.weight_labels)
     e_ref = p.table4_e_ref_j if e_ref_j is None else check_range("e_ref_j", e_ref_j, *E_REF_RANGE, False, True)
     dur = check_duration(duration_s)
-    th_sign, speed, evinit, takeoff, amp, deg = options.codes
+    _, speed, evinit, takeoff, amp, _ = options.codes
     par = np.zeros(K.NP)
     par[K.P_M] = p.mass_kg
     par[K.P_C] = p.c_ns_per_m
     par[K.P_L0] = p.l0_m
     par[K.P_G] = G_MPS2
     par[K.P_VREF] = p.v_ref_mps
-    par[K.P_KK] = w[0] * p.k_k_base
-    par[K.P_KTH] = w[1] * p.k_theta_base
-    par[K.P_KF] = w[2] * p.k_f_base
     par[K.P_EREF] = e_ref
     par[K.P_FLOOR] = options.floor_frac * p.l0_m
     par[K.P_MAXST] = options.max_stance_s
     par[K.P_DT] = options.dt_s
-    par[K.P_THSIGN] = -1.0 if th_sign == 0 else 1.0
     par[K.P_SPEED] = speed
     par[K.P_EVINIT] = evinit
     par[K.P_TAKEOFF] = takeoff
     par[K.P_AMP] = amp
-    par[K.P_DEG] = deg
     par[K.P_DUR] = dur
     par[K.P_WINDOW] = options.window_s
     par[K.P_SETTLE] = options.settle_tol
-    if options.n_tactics == 4:
+    if options.potential_tactic != "off":
         par[K.P_PMODE] = POTENTIAL_TACTICS.index(options.potential_tactic)
-        par[K.P_KP] = w[3] * options.k_p_base_value
         par[K.P_AREF] = amplitude_ref(p, amplitude_ref_m)
     par[K.P_SCHEME] = STANCE_SCHEMES.index(options.stance_scheme)
+    set_tactics(par, p, w, options)
     return par
 
 
@@ -115,14 +111,22 @@ def make_state(p: Participant, par: np.ndarray) -> np.ndarray:
     return state
 
 
-def set_gains(par: np.ndarray, p: Participant, weights: Sequence[float], k_p_base: float = 0.0) -> None:
-    """Write K_j = w_j K_j_base (Eq. 8-10) into a parameter vector (weights not validated); with
-    the fourth tactic on (``par[P_PMODE]``), K_p = w_p ``k_p_base`` too."""
-    par[K.P_KK] = weights[0] * p.k_k_base
-    par[K.P_KTH] = weights[1] * p.k_theta_base
-    par[K.P_KF] = weights[2] * p.k_f_base
-    if par[K.P_PMODE] != 0.0:
-        par[K.P_KP] = weights[3] * k_p_base
+def set_tactics(par: np.ndarray, p: Participant, weights: Sequence[float], options: ModelOptions) -> None:
+    """Write the run's tactic table into a parameter vector: one row per tactic of ``options``
+    (:meth:`~slip_env.model.tactics.Tactic.kernel_row`, K_j = w_j K_j_base, Eq. 8-10), in the
+    weights' order (weights not validated)."""
+    tactics = options.tactics
+    par[K.P_NTAC] = len(tactics)
+    for j, (tactic, w) in enumerate(zip(tactics, weights, strict=True)):
+        row = K.P_TACTICS + j * K.NTC
+        par[row: row + K.NTC] = tactic.kernel_row(p, options, w)
+
+
+def set_gains(par: np.ndarray, p: Participant, weights: Sequence[float], options: ModelOptions) -> None:
+    """Write K_j = w_j K_j_base (Eq. 8-10) of each of ``options``' tactics into a parameter vector
+    whose table :func:`set_tactics` wrote (weights not validated)."""
+    for j, (tactic, w) in enumerate(zip(options.tactics, weights, strict=True)):
+        par[K.P_TACTICS + j * K.NTC + K.TC_GAIN] = w * tactic.base_gain(p, options)
 
 
 # --------------------------------------------------------------------------- results
@@ -212,6 +216,11 @@ class RunResult:
         return self.summary.status
 
     @property
+    def strategy(self) -> Strategy:
+        """The run's constant strategy (weights and E_ref)."""
+        return Strategy(self.weights, self.e_ref_j)
+
+    @property
     def n_complete(self) -> int:
         """Number of complete steps (a failing last step is excluded)."""
         return len(self.records) if self.status == "ok" else max(len(self.records) - 1, 0)
@@ -244,7 +253,7 @@ class RunResult:
 
 
 # --------------------------------------------------------------------------- runs
-def simulate(participant: str | Participant = "P1", weights: Sequence[float] | None = None,
+def simulate(participant: str | Participant = "P1", weights: Sequence[float] | Strategy | None = None,
              e_ref_j: float | None = None, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
              integrator: str = "fast", amplitude_ref_m: float | None = None, **overrides: Any) -> RunResult:
     """Simulate one run from the participant's initial apex (Table 2).
@@ -252,7 +261,9 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
     Args:
         participant: ``"P1"``..``"P4"``, a TOML path or a :class:`Participant`.
         weights: (w_k, w_theta, w_f) in [0, 2]; ``None`` = the Table 4 weights. With
-            ``options.potential_tactic`` on, (w_k, w_theta, w_f, w_p); ``None`` = Table 4's and w_p 1.
+            ``options.potential_tactic`` on, (w_k, w_theta, w_f, w_p); ``None`` = Table 4's and w_p 1
+            (the weights of any further tactic: 1). Or a :class:`~slip_env.strategy.Strategy`, which
+            carries E_ref too (then ``e_ref_j`` is not given).
         e_ref_j: reference energy (J); ``None`` = Table 4's E_ref.
         duration_s: simulated time (s), (0, 3600].
         options: open modelling choices (:class:`ModelOptions`).
@@ -261,14 +272,18 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | N
             experimental amplitude. Only with the tactic on.
         **overrides: participant parameters (``m``, ``k``, ``c``, ``L0``, ...).
     """
+    if isinstance(weights, Strategy):
+        if e_ref_j is not None:
+            raise ValueError("e_ref_j is given twice: by the Strategy and by e_ref_j")
+        weights, e_ref_j = weights.weights, weights.e_ref_j
     p = get_participant(participant, **overrides)
     nt = options.n_tactics
-    if amplitude_ref_m is not None and nt == 3:
+    if amplitude_ref_m is not None and options.potential_tactic == "off":
         raise ValueError("amplitude_ref_m is given only with the potential_tactic option on")
     if weights is None:
         w = p.table4_weights + (1.0,) * (nt - 3)
     else:
-        w = check_weights(weights, n=nt)
+        w = check_weights(weights, labels=options.weight_labels)
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}; got {integrator!r}")
     par = make_params(p, w, e_ref_j, options, duration_s, amplitude_ref_m)
@@ -381,15 +396,16 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     numba issue #2811) raises RuntimeError instead of coming back as an "ok" row.
     """
     nt = options.n_tactics
-    if amplitude_ref_m is not None and nt == 3:
+    labels = ", ".join(options.weight_labels)
+    if amplitude_ref_m is not None and options.potential_tactic == "off":
         raise ValueError("amplitude_ref_m is given only with the potential_tactic option on")
     raw = np.asarray(weights)
     if raw.dtype.kind not in "iuf":  # strings, bools, objects: not coerced to numbers
-        raise ValueError(f"weights must be an (N, {nt}) array of numbers ({', '.join(WEIGHT_LABELS[:nt])}); "
+        raise ValueError(f"weights must be an (N, {nt}) array of numbers ({labels}); "
                          f"got dtype {raw.dtype}")
     w = np.ascontiguousarray(raw, dtype=np.float64)
     if w.ndim != 2 or w.shape[1] != nt:  # a flat (N * nt,) array is refused, never reshaped into rows
-        raise ValueError(f"weights must be an (N, {nt}) array ({', '.join(WEIGHT_LABELS[:nt])}); got shape "
+        raise ValueError(f"weights must be an (N, {nt}) array ({labels}); got shape "
                              f"{tuple(np.shape(weights))}")
     if np.asarray(e_ref_j).dtype.kind not in "iuf":
         raise ValueError(f"e_ref_j must be numbers (J); got dtype {np.asarray(e_ref_j).dtype}")
@@ -413,15 +429,15 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
             raise ValueError(f"{len(plist)} participants for {n} rows")
     params = np.empty((n, K.NP))
     states = np.empty((n, K.NS))
-    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    bases = np.empty((n, nt))
+    cache: dict[int, tuple[np.ndarray, np.ndarray, list[float]]] = {}
     for i, p in enumerate(plist):
         key = id(p)
         if key not in cache:
             par = make_params(p, (1.0,) * nt, p.table4_e_ref_j, options, duration_s, amplitude_ref_m)
-            cache[key] = (par, make_state(p, par))
-        params[i] = cache[key][0]
-        states[i] = cache[key][1]
-        set_gains(params[i], p, w[i], options.k_p_base_value)
+            cache[key] = (par, make_state(p, par), [t.base_gain(p, options) for t in options.tactics])
+        params[i], states[i], bases[i] = cache[key]
+    params[:, K.P_TACTICS + K.TC_GAIN: K.P_TACTICS + nt * K.NTC: K.NTC] = w * bases  # K_j = w_j K_j_base (set_gains)
     params[:, K.P_EREF] = e
     max_steps = K.max_steps_for(duration_s)
     summaries = np.zeros((n, K.NU))

@@ -21,12 +21,34 @@ it; :func:`actions_to_strategies` applies the same function to a batch from Pyth
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 from numba import njit
 
 from .model.participants import G_MPS2, Participant
+from .model.tactics import MAX_TACTICS
+
+@dataclass(frozen=True)
+class Strategy:
+    """A constant strategy: one weight per tactic (in ``ModelOptions.weight_labels``' order) and
+    the reference energy E_ref (J). What a tuner finds and :func:`slip_env.simulate.simulate` runs
+    (``simulate(p, strategy)``); ``.strategy`` of a run, a grid's best match and a CMA-ES result."""
+
+    weights: tuple[float, ...]
+    e_ref_j: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "weights", tuple(float(w) for w in self.weights))
+        object.__setattr__(self, "e_ref_j", float(self.e_ref_j))
+
+    def as_dict(self, labels: Sequence[str]) -> dict[str, float]:
+        """``{label: weight, ..., "e_ref_j": E_ref}`` with the run's weight labels."""
+        if len(labels) != len(self.weights):
+            raise ValueError(f"{len(self.weights)} weights but {len(labels)} labels ({', '.join(labels)})")
+        return {**dict(zip(labels, self.weights)), "e_ref_j": self.e_ref_j}
+
 
 E_REF_SPAN_J = 300.0
 """E_ref range covered by the action above its low end: the paper sweeps E_ref from E_min to
@@ -89,15 +111,16 @@ def actions_to_strategies(actions: Any, e_low_j: float, e_span_j: float = E_REF_
                           n_weights: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Actions (N, 4) -> (weights (N, 3) in [0, 2], E_ref (N,) in J), by :func:`controls_from_action`.
 
-    With ``n_weights=4`` (the fourth tactic on) the actions are (N, 5): (w_k, w_theta, w_f, E_ref,
-    w_p), the fourth tactic's weight appended last (w_p = 1 + a_4, clipped like the others), so
-    that the first four entries mean what they always meant."""
-    if n_weights not in (3, 4):
-        raise ValueError(f"n_weights must be 3 or 4, got {n_weights!r}")
+    With ``n_weights`` > 3 (the fourth tactic on, or further tactics: ``options.n_tactics``) the
+    actions are (N, n_weights + 1): (w_k, w_theta, w_f, E_ref, w_p, ...), the further tactics'
+    weights appended last (w = 1 + a, clipped like the others), so that the first four entries
+    mean what they always meant."""
+    if not isinstance(n_weights, int) or not 3 <= n_weights <= MAX_TACTICS:
+        raise ValueError(f"n_weights must be an integer in [3, {MAX_TACTICS}], got {n_weights!r}")
     z = np.ascontiguousarray(actions, dtype=np.float64).reshape(-1, n_weights + 1)
     out = np.empty((z.shape[0], n_weights + 1))
     _controls_batch(z, float(e_low_j), float(e_span_j), out)
-    weights = np.column_stack([out[:, :3], out[:, 4:]]) if n_weights == 4 else out[:, :3].copy()
+    weights = np.column_stack([out[:, :3], out[:, 4:]]) if n_weights > 3 else out[:, :3].copy()
     return weights, out[:, 3].copy()
 
 
@@ -142,6 +165,6 @@ def feasible_energy_j(p: Participant, stride_m: float, w_theta: float = 1.0) -> 
     return 0.5 * p.mass_kg * v**2 + p.mass_kg * G_MPS2 * (p.l0_m * math.cos(theta) + G_MPS2 * t_flight**2 / 8.0)
 
 
-__all__ = ["E_REF_SPAN_J", "clip_action", "weight_from_action", "action_from_weight", "energy_from_action",
+__all__ = ["Strategy", "E_REF_SPAN_J", "clip_action", "weight_from_action", "action_from_weight", "energy_from_action",
            "action_from_energy", "controls_from_action", "actions_to_strategies", "strategy_to_action", "steady_theta_rad",
            "feasible_energy_j"]

@@ -44,7 +44,7 @@ def batch_arrays(who, weights, e_ref, options: ModelOptions = DEFAULT_OPTIONS,
         p = get_participant(name)
         params[i] = make_params(p, (1.0, 1.0, 1.0), p.table4_e_ref_j, options, duration_s)
         states[i] = make_state(p, params[i])
-        set_gains(params[i], p, weights[i])
+        set_gains(params[i], p, weights[i], options)
     params[:, K.P_EREF] = e_ref
     return params, states
 

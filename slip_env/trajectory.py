@@ -203,7 +203,7 @@ def sample_trajectory(participant: str | Participant = "P1", weights: Sequence[f
     rate = check_range("rate_hz", rate_hz, *RATE_RANGE_HZ)
     p = get_participant(participant, **overrides)
     nt = options.n_tactics
-    w = p.table4_weights + (1.0,) * (nt - 3) if weights is None else check_weights(weights, n=nt)
+    w = p.table4_weights + (1.0,) * (nt - 3) if weights is None else check_weights(weights, labels=options.weight_labels)
     run, steps = dense_run(p, w, e_ref_j, duration_s, options)
     out: dict[str, Any] = sample_steps(steps, run.params, rate)
     out["run"] = run

@@ -13,6 +13,7 @@ import pytest
 
 from slip_env import PARTICIPANTS, ModelOptions, simulate
 from slip_env.cli import build_parser, main, option_flag, options_from_args
+from toy_tactic import TOY_NAME
 
 STRIDE_KEYS = {"touchdown_time_s", "touchdown_x_m", "liftoff_time_s", "apex_height_m", "apex_speed_mps",
                "min_height_m", "speed_mps", "energy_j", "k_n_per_m", "theta_deg", "f_in_n"}
@@ -78,12 +79,14 @@ def test_every_model_option_has_a_flag():
     values = {"theta_sign": "printed", "speed_measure": "touchdown", "ev_init": "first", "takeoff": "force",
               "amplitude": "apex_above_touchdown", "angle_units": "deg", "floor_frac": "0.4", "max_stance_s": "2",
               "dt_s": "0.01", "rtol": "1e-9", "window_s": "10", "settle_tol": "0.02",
-              "potential_tactic": "landing_angle", "k_p_base": "2e-4", "stance_scheme": "dense"}
+              "potential_tactic": "landing_angle", "k_p_base": "2e-4", "stance_scheme": "dense",
+              "extra_tactics": TOY_NAME}
     assert set(values) == {f.name for f in dataclasses.fields(ModelOptions)}, "update this test's values"
     argv = ["simulate"] + [x for k, v in values.items() for x in (option_flag(k), v)]
     opts = options_from_args(ap.parse_args(argv))
     for k, v in values.items():
-        assert getattr(opts, k) == (v if isinstance(getattr(opts, k), str) else float(v)), k
+        got = getattr(opts, k)
+        assert got == (v if isinstance(got, str) else (v,) if isinstance(got, tuple) else float(v)), k
 
 
 def test_reproduce_json_and_plots(tmp_path, capsys):

@@ -11,7 +11,7 @@ import pytest
 
 from slip_env import ModelOptions, PARTICIPANTS, simulate
 from slip_env.model import kernel as K
-from slip_env.model.options import STATUS_NAMES
+from slip_env.model.options import DEFAULT_OPTIONS, STATUS_NAMES
 
 V_REF = 2.22
 
@@ -172,7 +172,7 @@ def test_nonfinite_gain_in_kernel():
     p = PARTICIPANTS["P1"]
     par = simulate(p, duration_s=0.1).params.copy()
     par[K.P_DUR] = 5.0
-    set_gains(par, p, (math.nan, 1.0, 1.0))
+    set_gains(par, p, (math.nan, 1.0, 1.0), DEFAULT_OPTIONS)
     status, n, _ = _kernel_run(par, p.k_n_per_m, p.theta0_rad, 0.0, p)
     assert STATUS_NAMES[status] == "nonfinite" and n == 2
 

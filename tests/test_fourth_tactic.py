@@ -41,10 +41,11 @@ def test_the_control_is_the_documented_sum_of_feedbacks(actuator):
     amps = run.column("amplitude_m")
     e_p = par[K.P_M] * par[K.P_G] * (par[K.P_AREF] - amps)
     sign = 1.0 if actuator == "landing_angle" else -1.0
+    k_p = sign * par[K.P_TACTICS + 3 * K.NTC + K.TC_GAIN]  # T_p is the fourth row of the tactic table
     # the first update (after step 0, whose amplitude starts at the initial apex) is skipped
-    expected_p = sign * par[K.P_KP] * np.concatenate([[0.0, 0.0], np.cumsum(e_p[1:-1])])
+    expected_p = sign * k_p * np.concatenate([[0.0, 0.0], np.cumsum(e_p[1:-1])])
     three = simulate("P3", None, None, duration_s=5)  # the three tactics alone, for the landing angle's part
-    assert par[K.P_KP] == K_P_BASE[actuator] and par[K.P_AREF] == pytest.approx(0.0468)
+    assert k_p == K_P_BASE[actuator] and par[K.P_AREF] == pytest.approx(0.0468)
     if actuator == "landing_angle":  # the recorded landing angle is theta + p
         theta_tactic = run.column("theta_rad") - expected_p
         assert abs(theta_tactic[0] - three.column("theta_rad")[0]) < 1e-15

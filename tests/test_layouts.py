@@ -31,7 +31,7 @@ def test_generated_constants_are_the_layouts_columns(module, constants):
 
 
 def test_columns_by_name_and_by_constant_agree():
-    assert K.P_KK == layout.PARAMS.index("k_k") and K.R_APEX_T == layout.RECORD.index("apex_time_s")
+    assert K.P_EREF == layout.PARAMS.index("e_ref_j") and K.R_APEX_T == layout.RECORD.index("apex_time_s")
     assert env_indices.O_WP == schema.OBS.index("w_p_in_effect") and env_indices.I_REWARD == schema.INFO.index("reward")
     assert env_indices.NO == len(schema.OBS_SPEC) and env_indices.NO_V1 == len(schema.OBS_SPEC_V1)
 

@@ -17,7 +17,7 @@ from slip_env.env import indices as env_indices
 from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, OBS_SPEC_P, OBS_SPEC_V1
 from slip_env.measure import amplitude_m, mean_sd, record_amplitude_m, window_mask
 from slip_env.model import kernel as K
-from slip_env.model import dop853, integrator, integrator_dense
+from slip_env.model import dop853, integrator, integrator_dense, tactics
 from slip_env.model import indices as model_indices
 from slip_env.model import layout as L
 from slip_env.model import options as O
@@ -72,7 +72,7 @@ def test_layout_constants_are_generated_from_the_names():
         for i, (key, field) in enumerate(zip(lay.keys, lay.fields)):
             assert lay.index(field) == i
             if lay in L.LAYOUTS:
-                assert getattr(K, f"{lay.prefix}_{key}") == i
+                assert getattr(model_indices, f"{lay.prefix}_{key}") == i
     assert (K.NP, K.NS, K.NR, K.NU) == (L.PARAMS.size, L.STATE.size, L.RECORD.size, L.SUMMARY.size)
     assert L.STATUS_NAMES[K.ST_NONFINITE] == "nonfinite"
     with pytest.raises(KeyError, match="not a R_ column"):
@@ -86,9 +86,10 @@ def test_layout_constants_are_generated_from_the_names():
 def test_cache_guard_recompiles_only_a_stale_module():
     assert refresh_stale_cache(lambda: 7, {"__name__": "m"}, 7) is False
     assert refresh_stale_cache(lambda: 7, {"__name__": "m"}, 8) is True
-    # the kernel's machine code freezes the layout's constants, options.MIN_STEP_S and the DOP853 tableau
-    assert K.dependency_stamp() == K.DEPENDENCY_STAMP == source_stamp(L, model_indices, O, dop853, integrator,
-                                                                      integrator_dense)
+    # the kernel's machine code freezes the layout's constants, options.MIN_STEP_S, the tactics'
+    # signal and actuator codes and the DOP853 tableau
+    assert K.dependency_stamp() == K.DEPENDENCY_STAMP == source_stamp(L, model_indices, O, tactics, dop853,
+                                                                      integrator, integrator_dense)
     assert integrator.dependency_stamp() == source_stamp(L, model_indices, O, dop853)
     assert integrator_dense.dependency_stamp() == source_stamp(L, model_indices, O, dop853, integrator)
     # the env's step freezes the layouts' constants and observation bounds, the action map and the

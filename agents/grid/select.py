@@ -16,6 +16,7 @@ from slip_env.measure import (CADENCE_TOL_HZ, DEFAULT_MATCH, SPEED_TOL_MPS, STRI
 from slip_env.model.options import STATUS_NAMES
 from slip_env.model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant, get_participant
 from slip_env.records import Record
+from slip_env.strategy import Strategy
 
 from .spec import WEIGHT_COLUMNS, WEIGHT_COLUMNS_P
 
@@ -95,6 +96,11 @@ class BestMatch(Record):
     @property
     def w_f(self) -> float:
         return self.weights[2]
+
+    @property
+    def strategy(self) -> Strategy:
+        """The best run's constant strategy (weights and E_ref)."""
+        return Strategy(self.weights, self.e_ref_j)
 
 
 @dataclass(frozen=True)

@@ -46,9 +46,9 @@ WEIGHT_COLUMNS_P = weight_labels(4)
 
 
 def weight_columns(options: ModelOptions = DEFAULT_OPTIONS) -> tuple[str, ...]:
-    """The weight columns of a grid with these options: :data:`WEIGHT_COLUMNS`, or
-    :data:`WEIGHT_COLUMNS_P` with the fourth tactic."""
-    return WEIGHT_COLUMNS_P if options.n_tactics == 4 else WEIGHT_COLUMNS
+    """The weight columns of a grid with these options: one per tactic (``options.weight_labels``:
+    :data:`WEIGHT_COLUMNS`, or :data:`WEIGHT_COLUMNS_P` with the fourth tactic)."""
+    return options.weight_labels
 
 
 def grid_columns(weights: tuple[str, ...] = WEIGHT_COLUMNS) -> tuple[str, ...]:

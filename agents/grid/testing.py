@@ -297,7 +297,7 @@ class Phase:
 
 
 def grid_args(spec: GridSpec, out: Path) -> list[str]:
-    four = ["--potential-tactic", spec.options.potential_tactic] if spec.options.n_tactics == 4 else []
+    four = ["--potential-tactic", spec.options.potential_tactic] if spec.options.potential_tactic != "off" else []
     return ["--participant", spec.participant.name, "--w-step", f"{spec.w_step:g}", "--e-step", f"{spec.e_step:g}",
             "--e-span", f"{spec.e_span:g}", "--duration", f"{spec.duration_s:g}", "--shard-runs", str(spec.shard_runs),
             "--out", str(out), "--no-progress", *four]

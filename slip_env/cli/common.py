@@ -26,7 +26,7 @@ from ..files import json_text as _json_text
 from ..model import options as _options_mod
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..checks import check_range_text
-from ..model.participants import Participant, check_weights, get_participant, parse_set
+from ..model.participants import WEIGHT_LABELS, Participant, check_weights, get_participant, parse_set
 
 EXIT_USAGE = 2
 
@@ -155,6 +155,8 @@ def add_option_flags(ap: argparse.ArgumentParser) -> None:
         default = getattr(DEFAULT_OPTIONS, f.name)
         choices = option_choices(f.name) if isinstance(default, str) else None
         what = f"one of {', '.join(choices)}" if choices else ("text" if isinstance(default, str) else "number")
+        if isinstance(default, tuple):
+            what, default = "comma-separated names of registered tactics", "none"
         g.add_argument(*flags, dest=f"opt_{f.name}", default=None, metavar=f.name.upper(),
                        help=f"{f.name}: {what} [{default}]")
 
@@ -169,6 +171,8 @@ def options_from_args(args: argparse.Namespace) -> ModelOptions:
         default = getattr(DEFAULT_OPTIONS, f.name)
         if isinstance(default, str):
             kw[f.name] = raw
+        elif isinstance(default, tuple):
+            kw[f.name] = tuple(x.strip() for x in str(raw).split(",") if x.strip())
         else:
             try:
                 kw[f.name] = float(raw) if default is None else type(default)(raw)
@@ -189,19 +193,18 @@ def changed_options(opts: ModelOptions) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- participant, weights
-def parse_weights(text: str, n: int = 3) -> tuple[float, ...]:
-    """``"0.6,1.2,0.6"`` -> (w_k, w_theta, w_f), each in [0, 2]; ``n=4``: with w_p (the fourth
-    tactic, ``--potential-tactic``)."""
+def parse_weights(text: str, labels: Sequence[str] = WEIGHT_LABELS[:3]) -> tuple[float, ...]:
+    """``"0.6,1.2,0.6"`` -> (w_k, w_theta, w_f), each in [0, 2]; ``labels``: the run's weights
+    (``ModelOptions.weight_labels``: with w_p for ``--potential-tactic``)."""
+    labels = tuple(labels)
     parts = [s.strip() for s in str(text).split(",")]
-    if len(parts) != n or not all(parts):
-        if n == 4:
-            raise ValueError(f"--weights must be four comma-separated numbers w_k,w_theta,w_f,w_p in [0, 2] with "
-                             f"--potential-tactic, got {text!r}")
-        raise ValueError(f"--weights must be three comma-separated numbers w_k,w_theta,w_f in [0, 2], got {text!r}"
-                         + (" (w_p needs --potential-tactic)" if len(parts) == 4 else ""))
-    labels = ("w_k", "w_theta", "w_f", "w_p")
+    if len(parts) != len(labels) or not all(parts):
+        count = {3: "three", 4: "four"}.get(len(labels), str(len(labels)))
+        raise ValueError(f"--weights must be {count} comma-separated numbers {','.join(labels)} in [0, 2]"
+                         + (" with --potential-tactic" if "w_p" in labels else "") + f", got {text!r}"
+                         + (" (w_p needs --potential-tactic)" if len(labels) == 3 and len(parts) == 4 else ""))
     return check_weights([check_range_text(f"weights.{labels[i]}", x, 0.0, 2.0) for i, x in enumerate(parts)],
-                         "weights", n)
+                         "weights", labels=labels)
 
 
 def resolve_participant(name: str, sets: Sequence[str] | None) -> Participant:

@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     p = resolve_participant(args.participant, args.sets)
     opts = options_from_args(args)
-    weights = parse_weights(args.weights, opts.n_tactics) if args.weights is not None else None
+    weights = parse_weights(args.weights, opts.weight_labels) if args.weights is not None else None
     e_ref = check_range_text("e_ref_j", args.e_ref, *E_REF_RANGE, False, True) if args.e_ref is not None else None
     duration = check_duration(args.duration, text=True)
     for label in ("json", "csv", "plot"):

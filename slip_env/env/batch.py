@@ -172,14 +172,15 @@ class RunnerBatch:
 
     def controls(self, actions: np.ndarray) -> np.ndarray:
         """(N, 4) array of the (w_k, w_theta, w_f, E_ref) each row's action (N, 3 or 4) maps to;
-        (N, 5) with w_p last with the fourth tactic."""
+        (N, 4 + n) with the weights of the n further tactics after E_ref (w_p with the fourth)."""
         acts = np.zeros((self.n, NCTL))
         acts[:, : actions.shape[1]] = actions
-        four = self.configs[0].four_tactics
-        out = np.zeros((self.n, 5 if four else 4))
+        nt = self.configs[0].options.n_tactics
+        out = np.zeros((self.n, nt + 1))
         for i in range(self.n):
             c = self.cfgs[i]
             controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, out[i])
-            if four:
-                out[i, 4] = weight_from_action(acts[i, actions.shape[1] - 1])
+            first = 4 if c[C_EACT] == 1.0 else 3  # the action's entry of the fourth tactic
+            for j in range(3, nt):
+                out[i, j + 1] = weight_from_action(acts[i, first + j - 3])
         return out

@@ -17,8 +17,8 @@ from ..model.participants import G_MPS2, Participant, get_participant
 from ..simulate import E_REF_RANGE, check_duration, make_params
 from ..strategy import E_REF_SPAN_J
 from .indices import (C_TSTRIDE, C_TCAD, C_VREF, C_SSTRIDE, C_SCAD, C_SSPEED, C_WSTRIDE, C_WCAD, C_WSPEED, C_CLIP,
-                      C_FALL, C_KKB, C_KTHB, C_KFB, C_ELOW, C_ESPAN, C_EREF, C_EACT, C_EPISODE, C_K0, C_MG,
-                      C_REWARD, C_FILTER, C_INCR, C_NT, C_KPB, C_TAMP, C_SAMP, C_WAMP, NC)
+                      C_FALL, C_ELOW, C_ESPAN, C_EREF, C_EACT, C_EPISODE, C_K0, C_MG,
+                      C_REWARD, C_FILTER, C_INCR, C_NT, C_PT, C_KB, C_TAMP, C_SAMP, C_WAMP, NC)
 from .schema import DECISIONS, POPULATION, action_dim_for
 from .settings import EnvSettings
 from .v0 import RewardSpec
@@ -149,9 +149,9 @@ class RunnerConfig:
 
     def params(self) -> np.ndarray:
         """Kernel parameter row (gains and E_ref are overwritten by every step's action)."""
-        nt = self.options.n_tactics
-        return make_params(self.participant, (1.0,) * nt, self.e_ref_j, self.options, self.duration_s,
-                           self.target_amplitude_m if nt == 4 else None)
+        o = self.options
+        return make_params(self.participant, (1.0,) * o.n_tactics, self.e_ref_j, o, self.duration_s,
+                           self.target_amplitude_m if o.potential_tactic != "off" else None)
 
     def cfg(self) -> np.ndarray:
         """Config row (layout C_*) for the compiled functions."""
@@ -168,7 +168,6 @@ class RunnerConfig:
         c[C_WSPEED] = rw.w_speed
         c[C_CLIP] = rw.term_clip
         c[C_FALL] = rw.fall_penalty
-        c[C_KKB], c[C_KTHB], c[C_KFB] = p.k_k_base, p.k_theta_base, p.k_f_base
         c[C_ELOW] = self.e_ref_low_j  # the action's E_ref range (see build)
         c[C_ESPAN] = self.e_ref_span_j
         c[C_EREF] = self.e_ref_j
@@ -180,7 +179,9 @@ class RunnerConfig:
         c[C_FILTER] = self.control_filter
         c[C_INCR] = self.action_increment
         c[C_NT] = float(self.options.n_tactics)
-        c[C_KPB] = self.options.k_p_base_value
+        c[C_PT] = 1.0 if self.options.potential_tactic != "off" else 0.0
+        for j, tactic in enumerate(self.options.tactics):
+            c[C_KB + j] = tactic.base_gain(p, self.options)
         if self.amplitude_on:
             c[C_TAMP] = self.target_amplitude_m
             c[C_SAMP] = rw.scale_amplitude_m
@@ -194,12 +195,8 @@ class RunnerConfig:
         return not math.isnan(self.target_amplitude_m)
 
     @property
-    def four_tactics(self) -> bool:
-        return self.options.n_tactics == 4
-
-    @property
     def action_dim(self) -> int:
-        return action_dim_for(self.energy_action, self.four_tactics)
+        return action_dim_for(self.energy_action, self.options.n_tactics)
 
     @property
     def obs_dim(self) -> int:

@@ -14,6 +14,7 @@ from gymnasium import spaces
 
 from ..model.layout import Layout, constants_source
 from ..model.options import STATUS_NAMES
+from ..model.tactics import MAX_TACTICS
 from .indices import (I_REWARD, I_STATUS, I_TERM, I_TRUNC, I_STRIDE)
 
 DECISIONS = ("step", "episode")
@@ -95,13 +96,16 @@ CFG = Layout("C", (
     ("TSTRIDE", "target_stride_m"), ("TCAD", "target_cadence_hz"), ("VREF", "v_ref_mps"),
     ("SSTRIDE", "scale_stride_m"), ("SCAD", "scale_cadence_hz"), ("SSPEED", "scale_speed_mps"),
     ("WSTRIDE", "w_stride"), ("WCAD", "w_cadence"), ("WSPEED", "w_speed"), ("CLIP", "term_clip"),
-    ("FALL", "fall_penalty"), ("KKB", "k_k_base"), ("KTHB", "k_theta_base"), ("KFB", "k_f_base"),
+    ("FALL", "fall_penalty"),
     ("ELOW", "e_ref_low_j"), ("ESPAN", "e_ref_span_j"), ("EREF", "e_ref_j"), ("EACT", "energy_action"),
     ("EPISODE", "episode_decision"), ("K0", "k0_n_per_m"), ("MG", "weight_n"), ("REWARD", "reward_rule"),
     ("FILTER", "control_filter"), ("INCR", "action_increment"),
-    # the fourth tactic (0 when it is off)
-    ("NT", "n_tactics"), ("KPB", "k_p_base"), ("TAMP", "target_amplitude_m"), ("SAMP", "scale_amplitude_m"),
-    ("WAMP", "w_amplitude"),
+    # the tactics: their number, whether the fourth (potential) one is on, and each one's K_base
+    # (slip_env.model.tactics; signed as the kernel's row takes it)
+    ("NT", "n_tactics"), ("PT", "potential_tactic_on"),
+    *(("KB" if j == 0 else f"KB{j}", f"tactic{j}_base_gain") for j in range(MAX_TACTICS)),
+    # the amplitude (0 when neither the fourth tactic nor the amplitude reward is on)
+    ("TAMP", "target_amplitude_m"), ("SAMP", "scale_amplitude_m"), ("WAMP", "w_amplitude"),
 ))
 """Constants of one runner read by the compiled step (:meth:`RunnerConfig.cfg` fills them)."""
 
@@ -119,23 +123,30 @@ def indices_source() -> str:
     return constants_source(CONSTANTS, "slip_env.env.schema", INDICES_COMMAND)
 
 
-NCTL = 5
-"""Controls per runner: (w_k, w_theta, w_f, E_ref, w_p); w_p only with the fourth tactic."""
+NCTL = MAX_TACTICS + 1
+"""Controls per runner: (w_k, w_theta, w_f, E_ref, then the weights of the further tactics: w_p,
+...); :func:`control_index` gives a tactic's entry."""
+
+
+def control_index(j: int) -> int:
+    """The entry of tactic ``j``'s weight in a runner's controls (and, with the energy component,
+    in its action): E_ref sits after the paper's three weights, the further tactics after it."""
+    return j if j < 3 else j + 1
 POPULATION = "population"
 """The ``participant`` value that draws a new runner of :mod:`slip_env.population`'s training split
 at every reset (:meth:`RunnerConfig.draw`)."""
 
 
-def action_dim_for(energy_action: bool, four_tactics: bool = False) -> int:
-    """Entries of an action: the three weights, E_ref with ``energy_action``, then w_p with the
-    fourth tactic."""
-    return (4 if energy_action else 3) + (1 if four_tactics else 0)
+def action_dim_for(energy_action: bool, n_tactics: int = 3) -> int:
+    """Entries of an action: the three weights, E_ref with ``energy_action``, then the further
+    tactics' weights (w_p with the fourth tactic, ...)."""
+    return (4 if energy_action else 3) + (n_tactics - 3)
 
 
-def action_space_for(energy_action: bool, four_tactics: bool = False) -> spaces.Box:
-    """``Box(-1, 1, (4,))``, or ``(3,)`` without the energy component; one more entry (w_p, last)
-    with the fourth tactic."""
-    n = action_dim_for(energy_action, four_tactics)
+def action_space_for(energy_action: bool, n_tactics: int = 3) -> spaces.Box:
+    """``Box(-1, 1, (4,))``, or ``(3,)`` without the energy component; one more entry per further
+    tactic (w_p, last, with the fourth tactic)."""
+    n = action_dim_for(energy_action, n_tactics)
     return spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
 
 

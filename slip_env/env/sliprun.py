@@ -203,7 +203,7 @@ class SlipRunEnv(gym.Env):
         cfg = RunnerConfig.build(participant, settings, reward, self.version)
         self.render_mode = render_mode
         self._window: HumanWindow | None = None
-        self.action_space = action_space_for(cfg.energy_action, cfg.four_tactics)
+        self.action_space = action_space_for(cfg.energy_action, cfg.options.n_tactics)
         self._action_shape: tuple[int, ...] = self.action_space.shape
         self.observation_space = observation_space(self.version, cfg.amplitude_on)
         self._batch = RunnerBatch([cfg], [init_noise])
@@ -233,9 +233,9 @@ class SlipRunEnv(gym.Env):
 
     def action_to_controls(self, action: Any) -> tuple[tuple[float, ...], float]:
         """The (w_k, w_theta, w_f) and E_ref (J) an action maps to (clipped; NaN/inf rejected);
-        the weights are (w_k, w_theta, w_f, w_p) with the fourth tactic."""
+        the weights are (w_k, w_theta, w_f, w_p) with the fourth tactic (``options.weight_labels``)."""
         ctl = self._batch.controls(check_actions(action, self._action_shape)[None])[0]
-        weights = tuple(float(x) for x in ctl[:3]) + ((float(ctl[4]),) if ctl.shape[0] == 5 else ())
+        weights = tuple(float(x) for x in ctl[:3]) + tuple(float(x) for x in ctl[4:])
         return weights, float(ctl[3])
 
     # ------------------------------------------------------------------ API

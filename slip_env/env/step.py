@@ -20,8 +20,8 @@ from .indices import (O_STRIDE, O_CAD, O_SPEED, O_ESTRIDE, O_ECAD, O_ESPEED, O_E
                       I_STATUS, I_TERM, I_TRUNC, I_STRIDE, I_CAD, I_SPEED, I_AMP, I_ENERGY, I_APEX_Y, I_APEX_T, I_K,
                       I_TH, I_F, I_WK, I_WTH, I_WF, I_EREF, I_RSTRIDE, I_RCAD, I_RSPEED, I_RFALL, I_WP, I_PCTL,
                       I_RAMP, C_TSTRIDE, C_TCAD, C_VREF, C_SSTRIDE, C_SCAD, C_SSPEED, C_WSTRIDE, C_WCAD, C_WSPEED,
-                      C_CLIP, C_FALL, C_KKB, C_KTHB, C_KFB, C_ELOW, C_ESPAN, C_EREF, C_EACT, C_EPISODE, C_K0, C_MG,
-                      C_REWARD, C_FILTER, C_INCR, C_NT, C_KPB, C_TAMP, C_SAMP, C_WAMP, NO, NO_V1)
+                      C_CLIP, C_FALL, C_ELOW, C_ESPAN, C_EREF, C_EACT, C_EPISODE, C_K0, C_MG,
+                      C_REWARD, C_FILTER, C_INCR, C_NT, C_PT, C_KB, C_TAMP, C_SAMP, C_WAMP, NO, NO_V1)
 from .schema import (OBS_LOW64, OBS_HIGH64, ENERGY_OBS_SCALE_J, STRIDE_OBS_COARSE_M)
 from .version import REWARD_PENALTIES
 
@@ -47,47 +47,45 @@ def pre_step(params, states, cfgs, acts, ctls, goal, active):
     of an episode when decision="episode"), let the controls in effect follow them (SlipRun-v1,
     decision="step": ``u += control_filter (goal - u)``, or with ``action_increment`` s > 0 the
     episode's first action at once and each later one as ``u += s a`` in action units, kept in the
-    box; else at once) and write K_j = w_j K_j_base
-    and E_ref into the row's parameters; with the fourth tactic (``C_NT`` 4) the action's last
-    entry is w_p = 1 + a and K_p = w_p K_p_base (its control u[4] follows the same rule).
-    ``goal`` (N, 5) is scratch space."""
+    box; else at once) and write each tactic's K_j = w_j K_j_base and E_ref into the row's
+    parameters. The weights of the tactics after the paper's three (w_p with the fourth tactic)
+    are the action's last entries, each ``w = 1 + a`` under the same rule
+    (:func:`~slip_env.env.schema.control_index`: their controls follow E_ref). ``goal`` (N, NCTL)
+    is scratch space."""
     for i in range(params.shape[0]):
         if not active[i]:
             continue
         c = cfgs[i]
         u = ctls[i]
-        four = c[C_NT] == 4.0
-        jp = 4 if c[C_EACT] == 1.0 else 3  # the action's w_p entry
+        nt = int(c[C_NT])
+        first = 4 if c[C_EACT] == 1.0 else 3  # the action's entry of the fourth tactic
         if c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0 and states[i, K.S_N] == 0.0:
             controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)  # first: set
-            if four:
-                u[4] = weight_from_action(acts[i, jp])
+            for j in range(3, nt):
+                u[j + 1] = weight_from_action(acts[i, first + j - 3])
         elif c[C_INCR] > 0.0 and c[C_EPISODE] == 0.0:  # later: the action is the step's change
             for j in range(3):
                 u[j] = min(max(u[j] + c[C_INCR] * clip_action(acts[i, j]), 0.0), 2.0)
             if c[C_EACT] == 1.0:
                 step_j = c[C_INCR] * 0.5 * c[C_ESPAN] * clip_action(acts[i, 3])
                 u[3] = min(max(u[3] + step_j, c[C_ELOW]), c[C_ELOW] + c[C_ESPAN])
-            if four:
-                u[4] = min(max(u[4] + c[C_INCR] * clip_action(acts[i, jp]), 0.0), 2.0)
+            for j in range(3, nt):
+                u[j + 1] = min(max(u[j + 1] + c[C_INCR] * clip_action(acts[i, first + j - 3]), 0.0), 2.0)
         elif c[C_EPISODE] == 0.0 or states[i, K.S_N] == 0.0:
             if c[C_FILTER] == 1.0 or c[C_EPISODE] == 1.0:
                 controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, u)
-                if four:
-                    u[4] = weight_from_action(acts[i, jp])
+                for j in range(3, nt):
+                    u[j + 1] = weight_from_action(acts[i, first + j - 3])
             else:
                 g = goal[i]
                 controls_from_action(acts[i], c[C_ELOW], c[C_ESPAN], c[C_EREF], c[C_EACT] == 1.0, g)
                 for j in range(4):
                     u[j] += c[C_FILTER] * (g[j] - u[j])
-                if four:
-                    u[4] += c[C_FILTER] * (weight_from_action(acts[i, jp]) - u[4])
-        params[i, K.P_KK] = u[0] * c[C_KKB]  # same products as simulate.set_gains
-        params[i, K.P_KTH] = u[1] * c[C_KTHB]
-        params[i, K.P_KF] = u[2] * c[C_KFB]
+                for j in range(3, nt):
+                    u[j + 1] += c[C_FILTER] * (weight_from_action(acts[i, first + j - 3]) - u[j + 1])
+        for j in range(nt):  # same products as simulate.set_gains
+            params[i, K.P_TACTICS + j * K.NTC + K.TC_GAIN] = u[j if j < 3 else j + 1] * c[C_KB + j]
         params[i, K.P_EREF] = u[3]
-        if four:
-            params[i, K.P_KP] = u[4] * c[C_KPB]
 
 
 @njit(cache=True)
@@ -134,7 +132,7 @@ def _observe(par, s, c, u, stride, cad, spd, es, ec, ev, ea, o):
     if o.shape[0] > NO_V1:  # the fourth tactic: the amplitude error, its control and w_p
         _put(o, O_EAMP, ea)
         _put(o, O_PCTL, s[K.S_P])
-        _put(o, O_WP, action_from_weight(u[4]))
+        _put(o, O_WP, action_from_weight(u[4]) if c[C_PT] == 1.0 else -1.0)
 
 
 @njit(cache=True)
@@ -168,7 +166,7 @@ def post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
                 rv = -c[C_WSPEED] * _soft_sq(ev, c[C_CLIP])
             else:  # a weighted mean of closeness terms, in (0, 1]
                 wsum = c[C_WSTRIDE] + c[C_WCAD] + c[C_WSPEED]
-                if c[C_NT] == 4.0 or c[C_WAMP] > 0.0:
+                if c[C_PT] == 1.0 or c[C_WAMP] > 0.0:
                     ea = (r[K.R_AMP] - c[C_TAMP]) / c[C_SAMP]
                     if c[C_WAMP] > 0.0:  # the amplitude matched too
                         wsum += c[C_WAMP]
@@ -203,8 +201,8 @@ def post_step(params, states, recs, cfgs, ctls, status, active, obs, info):
         f[I_RCAD] = rc
         f[I_RSPEED] = rv
         f[I_RFALL] = rf
-        if c[C_NT] == 4.0 or c[C_WAMP] > 0.0:
-            f[I_WP] = u[4]
+        if c[C_PT] == 1.0 or c[C_WAMP] > 0.0:
+            f[I_WP] = u[4] if c[C_PT] == 1.0 else 0.0
             f[I_PCTL] = s[K.S_P]
             f[I_RAMP] = ra
         _observe(par, s, c, u, stride, cad, spd, es, ec, ev, ea, obs[i])
@@ -220,8 +218,8 @@ def reset_obs(params, states, cfgs, ctls, rows, obs):
         u[1] = 1.0
         u[2] = 1.0
         u[3] = cfgs[i, C_EREF]
-        if cfgs[i, C_NT] == 4.0:
-            u[4] = 1.0
+        for j in range(3, int(cfgs[i, C_NT])):  # the further tactics' weights (control_index)
+            u[j + 1] = 1.0
         _observe(params[i], states[i], cfgs[i], u, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, obs[i])
 
 

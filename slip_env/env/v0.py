@@ -34,9 +34,11 @@ class RewardSpec(RewardTerms):
 def action_rule(p: Participant, settings: EnvSettings, reward: Any, stride_m: float) -> ActionRule:
     """E_ref from E_min (Table 3) to E_min + 300 J (section 3.2.3), Table 4's E_ref by default, no
     lag and no increment; the paper's three tactics only."""
-    if settings.options.n_tactics == 4:
+    if settings.options.potential_tactic != "off":
         raise ValueError("options.potential_tactic (the fourth tactic) is a SlipRun-v1 option; SlipRun-v0 runs "
                          "the paper's three tactics")
+    if settings.options.extra_tactics:
+        raise ValueError("options.extra_tactics is a SlipRun-v1 option; SlipRun-v0 runs the paper's three tactics")
     return ActionRule(p.e_min_j, E_REF_SPAN_J, p.table4_e_ref_j, 1.0, 0.0, math.nan)
 
 

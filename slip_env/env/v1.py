@@ -88,7 +88,7 @@ def action_rule(p: Participant, settings: EnvSettingsV1, reward: Any, stride_m: 
     reward is on."""
     st = settings
     amp = math.nan
-    if st.options.n_tactics == 4 or reward.w_amplitude > 0.0:
+    if st.options.potential_tactic != "off" or reward.w_amplitude > 0.0:
         given = st.target_amplitude_m
         if given is None and p.experiment is None:
             raise ValueError(f"target_amplitude_m is needed for participant {p.name!r}: it has no experimental "

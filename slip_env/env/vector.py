@@ -144,7 +144,7 @@ class SlipRunVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = dict(type(self).metadata, autoreset_mode=mode)
         self.render_mode = render_mode
-        self.single_action_space = action_space_for(configs[0].energy_action, configs[0].four_tactics)
+        self.single_action_space = action_space_for(configs[0].energy_action, configs[0].options.n_tactics)
         self.action_space = batch_space(self.single_action_space, n)
         self.single_observation_space = observation_space(self.version, configs[0].amplitude_on)
         self.observation_space = batch_space(self.single_observation_space, n)

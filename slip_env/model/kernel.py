@@ -44,12 +44,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import dop853, indices, integrator, integrator_dense, layout, options
+from . import dop853, indices, integrator, integrator_dense, layout, options, tactics
 from .jit import announce_compilation, refresh_stale_cache, source_stamp
 # the index constants of the layouts (slip_env.model.layout; also read as kernel.P_M etc. outside)
-from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_KK, P_KTH, P_KF, P_EREF, P_FLOOR, P_MAXST, P_DT, P_THSIGN,
-                      P_SPEED, P_EVINIT, P_TAKEOFF, P_AMP, P_DEG, P_DUR, P_WINDOW, P_SETTLE, P_PMODE, P_KP, P_AREF,
-                      P_SCHEME, S_T, S_X, S_Y, S_VX, S_VY, S_K, S_TH, S_F, S_EVL, S_EVP, S_EL, S_N, S_TDT, S_TDX,
+from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_DT, P_SPEED, P_EVINIT, P_TAKEOFF,
+                      P_AMP, P_DUR, P_WINDOW, P_SETTLE, P_PMODE, P_AREF, P_SCHEME, P_NTAC, P_TACTICS, TC_SIG, TC_ACT,
+                      TC_GAIN, TC_SCALE, TC_FROM, NTC, S_T, S_X, S_Y, S_VX, S_VY, S_K, S_TH, S_F, S_EVL, S_EVP, S_EL, S_N, S_TDT, S_TDX,
                       S_STATUS, S_P, S_AL, R_TD_T, R_TD_X, R_LO_T, R_APEX_T, R_APEX_X, R_APEX_Y, R_APEX_VX, R_MIN_Y,
                       R_SPEED, R_E, R_K, R_TH, R_F, R_STRIDE, R_PERIOD, R_AMP, R_TD_Y, R_MC_T, R_START_Y, U_STATUS,
                       U_NSTEPS, U_T_END, U_NWIN, U_STRIDE, U_STRIDE_SD, U_CAD, U_CAD_SD, U_SPEED, U_SPEED_SD, U_AMP,
@@ -83,11 +83,20 @@ def init_state(par, k0, theta0_rad, f_in0, x0, y0, vx0, state):
         state[S_EVP] = par[P_VREF] - vx0
 
 
+SIG_SPEED, SIG_SPEED_CHANGE, SIG_ENERGY, SIG_POTENTIAL = 0.0, 1.0, 2.0, 3.0
+"""Codes of ``tactics.SIGNALS`` (a tactic row's ``TC_SIG``)."""
+ACT_STIFFNESS, ACT_LANDING_ANGLE, ACT_PUSH_OFF, ACT_POTENTIAL = 0.0, 1.0, 2.0, 3.0
+"""Codes of ``tactics.ACTUATORS`` (a tactic row's ``TC_ACT``)."""
+assert tactics.SIGNALS == ("speed_error", "speed_error_change", "energy_error", "potential_error")
+assert tactics.ACTUATORS == ("stiffness", "landing_angle", "push_off_force", "potential_control")
+
+
 @njit(cache=True)
 def update_controls(state, par):
-    """Apply the three tactics (Eq. 5-7 with K_j = w_j K_j_base, Eq. 8-10) once, using the
-    measurements of the last simulated step, and the fourth (potential-energy) tactic T_p when
-    ``par[P_PMODE]`` is not 0 (docs/MODEL.md, "The fourth tactic"). No-op before the first step."""
+    """Apply the run's tactics once (``u += K e`` per row of ``par``'s tactic table, in order;
+    :mod:`slip_env.model.tactics`: the paper's Eq. 5-10 with K_j = w_j K_j_base, and the fourth,
+    potential-energy tactic T_p), using the measurements of the last simulated step. No-op
+    before the first step; a row acts from its ``first_update`` on."""
     n = state[S_N]
     if n < 1.0:
         return
@@ -95,22 +104,30 @@ def update_controls(state, par):
     evp = state[S_EVP]
     if n == 1.0 and par[P_EVINIT] == 1.0:  # "first": e_v(-1) = e_v(0)
         evp = ev
-    state[S_K] += par[P_KK] * ev
-    dth = par[P_THSIGN] * par[P_KTH] * (ev - evp)
-    if par[P_DEG] == 1.0:
-        dth = dth * (math.pi / 180.0)
-    state[S_TH] += dth
-    state[S_F] += par[P_KF] * (par[P_EREF] - state[S_EL])
+    for j in range(int(par[P_NTAC])):
+        row = P_TACTICS + j * NTC
+        if n < par[row + TC_FROM]:  # T_p waits a step: the first step's amplitude is measured from
+            continue  # the initial apex (Table 2's y0), and would make its first correction an artifact
+        sig = par[row + TC_SIG]
+        if sig == SIG_SPEED:
+            e = ev
+        elif sig == SIG_SPEED_CHANGE:
+            e = ev - evp
+        elif sig == SIG_ENERGY:
+            e = par[P_EREF] - state[S_EL]
+        else:  # e_P(i) = m g (A_ref - A(i)) (J)
+            e = par[P_M] * par[P_G] * (par[P_AREF] - state[S_AL])
+        d = par[row + TC_GAIN] * e * par[row + TC_SCALE]
+        act = par[row + TC_ACT]
+        if act == ACT_STIFFNESS:
+            state[S_K] += d
+        elif act == ACT_LANDING_ANGLE:
+            state[S_TH] += d
+        elif act == ACT_PUSH_OFF:
+            state[S_F] += d
+        else:
+            state[S_P] += d
     state[S_EVP] = ev
-    pm = par[P_PMODE]
-    # T_p acts from the second update: the first step's amplitude is measured from the initial
-    # apex (Table 2's y0), not from a step's own apex, and would make its first correction an artifact
-    if pm != PM_OFF and n >= 2.0:  # T_p: p(i+1) = p(i) +- K_p e_P(i), e_P(i) = m g (A_ref - A(i)) (J)
-        e_p = par[P_M] * par[P_G] * (par[P_AREF] - state[S_AL])
-        if pm == PM_LANDING_ANGLE:  # a steeper landing (smaller theta) lowers the amplitude
-            state[S_P] += par[P_KP] * e_p
-        else:  # a longer rest length, or a push-off turned forward, lowers it
-            state[S_P] -= par[P_KP] * e_p
 
 
 @njit(cache=True)
@@ -485,7 +502,7 @@ def step_batch_serial(params, states, records, active):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, indices, options, dop853, integrator, integrator_dense)
+DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, integrator, integrator_dense)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 

@@ -7,17 +7,18 @@ index constant ``<PREFIX>_<KEY>`` used inside compiled code (``P_M``, ``R_APEX_T
 reads them as compile-time constants), ``field_name`` (with its unit) is how code outside the
 kernel names the column (``RECORD.index("apex_time_s")``, ``RECORD.columns(records)``).
 
-========  ==========  ==========================================================
-layout    prefix      one row is
-========  ==========  ==========================================================
-PARAMS    ``P_``      the parameters of one run (participant, gains, options)
-STATE     ``S_``      a runner at a flight apex, plus the tactics' memory
-RECORD    ``R_``      the measurements of one running step
-SUMMARY   ``U_``      the steady-state summary of one run
-TOUCHDOWN ``TD_``     the state at touchdown (flight -> stance)
-TAKEOFF   ``TO_``     the stance's result at take-off (stance -> flight)
-STATUS    ``ST_``     (codes, not columns) how a step or run ended
-========  ==========  ==========================================================
+==========  ==========  ==========================================================
+layout      prefix      one row is
+==========  ==========  ==========================================================
+PARAMS      ``P_``      the parameters of one run (participant, tactics, options)
+STATE       ``S_``      a runner at a flight apex, plus the tactics' memory
+RECORD      ``R_``      the measurements of one running step
+SUMMARY     ``U_``      the steady-state summary of one run
+TOUCHDOWN   ``TD_``     the state at touchdown (flight -> stance)
+TAKEOFF     ``TO_``     the stance's result at take-off (stance -> flight)
+STATUS      ``ST_``     (codes, not columns) how a step or run ended
+TACTIC_ROW  ``TC_``     (offsets in PARAMS) one tactic: signal, actuator, gain
+==========  ==========  ==========================================================
 
 Numba's on-disk cache freezes these constants into the compiled code of the modules that use
 them; :mod:`slip_env.model.jit` recompiles a module whose cache was built with another layout.
@@ -28,6 +29,8 @@ from __future__ import annotations
 from typing import Iterable
 
 import numpy as np
+
+from .tactics import MAX_TACTICS
 
 
 class Layout:
@@ -73,18 +76,26 @@ class Layout:
         return f"Layout({self.prefix!r}, {self.size} columns)"
 
 
+TACTIC_ROW = Layout("TC", (
+    ("SIG", "signal"), ("ACT", "actuator"), ("GAIN", "gain"), ("SCALE", "scale"), ("FROM", "first_update"),
+))
+"""One tactic's row in the parameters (:data:`slip_env.model.tactics.TACTIC_COLUMNS`): ``TC_*`` are
+offsets from the row's start ``P_TACTICS + j * NTC``."""
+
 PARAMS = Layout("P", (
     ("M", "mass_kg"), ("C", "c_ns_per_m"), ("L0", "l0_m"), ("G", "g_mps2"), ("VREF", "v_ref_mps"),
-    ("KK", "k_k"), ("KTH", "k_theta"), ("KF", "k_f"), ("EREF", "e_ref_j"), ("FLOOR", "floor_y_m"),
-    ("MAXST", "max_stance_s"), ("DT", "dt_s"),
+    ("EREF", "e_ref_j"), ("FLOOR", "floor_y_m"), ("MAXST", "max_stance_s"), ("DT", "dt_s"),
     # option codes (ModelOptions.codes) and run settings
-    ("THSIGN", "theta_sign"), ("SPEED", "speed_measure"), ("EVINIT", "ev_init"), ("TAKEOFF", "takeoff"),
-    ("AMP", "amplitude"), ("DEG", "angle_units"), ("DUR", "duration_s"), ("WINDOW", "window_s"),
-    ("SETTLE", "settle_tol"),
-    # appended for the potential-energy tactic (docs/MODEL.md, "The fourth tactic"); 0 when it is off
-    ("PMODE", "potential_tactic"), ("KP", "k_p"), ("AREF", "amplitude_ref_m"),
-    # appended for the stance scheme (ModelOptions.stance_scheme)
+    ("SPEED", "speed_measure"), ("EVINIT", "ev_init"), ("TAKEOFF", "takeoff"),
+    ("AMP", "amplitude"), ("DUR", "duration_s"), ("WINDOW", "window_s"), ("SETTLE", "settle_tol"),
+    # the potential-energy tactic's actuator and reference (docs/MODEL.md, "The fourth tactic"); 0 when it is off
+    ("PMODE", "potential_tactic"), ("AREF", "amplitude_ref_m"),
+    # the stance scheme (ModelOptions.stance_scheme)
     ("SCHEME", "stance_scheme"),
+    # the tactics (slip_env.model.tactics): their number, then MAX_TACTICS rows of TACTIC_ROW
+    ("NTAC", "n_tactics"),
+    *((("TACTICS" if j == 0 and k == "SIG" else f"T{j}{k}"), f"tactic{j}_{f}")
+      for j in range(MAX_TACTICS) for k, f in zip(TACTIC_ROW.keys, TACTIC_ROW.fields)),
 ))
 """Kernel parameters of one run (``simulate.make_params`` fills them)."""
 
@@ -141,12 +152,12 @@ STATUS = Layout("ST", (
 """Status codes of a step or run (index = code; docs/MODEL.md, "Falls and failures"). New codes
 are only ever appended."""
 
-LAYOUTS = (PARAMS, STATE, RECORD, SUMMARY, TOUCHDOWN, TAKEOFF, STATUS)
+LAYOUTS = (PARAMS, STATE, RECORD, SUMMARY, TOUCHDOWN, TAKEOFF, STATUS, TACTIC_ROW)
 
 CONSTANTS: dict[str, int] = {}
 for _layout in LAYOUTS:
     CONSTANTS.update(_layout.constants())
-CONSTANTS.update(NP=PARAMS.size, NS=STATE.size, NR=RECORD.size, NU=SUMMARY.size, NTD=TOUCHDOWN.size,
+CONSTANTS.update(NTC=TACTIC_ROW.size, NP=PARAMS.size, NS=STATE.size, NR=RECORD.size, NU=SUMMARY.size, NTD=TOUCHDOWN.size,
                  NTO=TAKEOFF.size)
 """Every index constant of these layouts and each array's width (``NP``, ``NS``, ...): the names
 :mod:`slip_env.model.indices` defines (generated from this dict by :func:`constants_source`)."""
@@ -178,6 +189,6 @@ def indices_source() -> str:
     return constants_source(CONSTANTS, "slip_env.model.layout", INDICES_COMMAND)
 
 
-__all__ = ["Layout", "PARAMS", "STATE", "RECORD", "SUMMARY", "TOUCHDOWN", "TAKEOFF", "STATUS", "LAYOUTS",
+__all__ = ["Layout", "TACTIC_ROW", "PARAMS", "STATE", "RECORD", "SUMMARY", "TOUCHDOWN", "TAKEOFF", "STATUS", "LAYOUTS",
            "CONSTANTS", "STATUS_NAMES", "RECORD_FIELDS", "SUMMARY_FIELDS", "constants_source", "indices_source"]
 

@@ -12,6 +12,7 @@ from typing import Any
 
 from ..checks import check_range
 from .layout import STATUS_NAMES  # noqa: F401  (re-exported: the names of the status codes)
+from .tactics import BUILTIN_TACTICS, MAX_TACTICS, Tactic, active_tactics, registered_tactic
 
 THETA_SIGNS = ("reversed", "printed")
 SPEED_MEASURES = ("apex", "touchdown")
@@ -87,6 +88,9 @@ class ModelOptions:
             runs take four weights (w_k, w_theta, w_f, w_p) and an amplitude reference.
         k_p_base: T_p's base gain K_p_base (rad/J or m/J); None (default) takes
             :data:`K_P_BASE` of the actuator. Only with the tactic on.
+        extra_tactics: names of registered tactics (:func:`slip_env.model.tactics.register_tactic`)
+            run after the built-in ones, each with one more weight (its label last); ``()`` (the
+            default) runs none, every output as before.
         stance_scheme: how the fast integrator solves a stance: ``"exact"`` (DOP853 steps of
             ``dt_s``, every event located by Newton iteration on the length of the step, each
             iterate one more integration; the calibrated default) or ``"dense"`` (DOP853 steps
@@ -112,6 +116,7 @@ class ModelOptions:
     potential_tactic: str = "off"
     k_p_base: float | None = None
     stance_scheme: str = "exact"
+    extra_tactics: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -134,14 +139,38 @@ class ModelOptions:
                 raise ValueError("k_p_base is set only with potential_tactic on ("
                                  + ", ".join(POTENTIAL_TACTICS[1:]) + ")")
             check_range("k_p_base", self.k_p_base, *K_P_BASE_RANGE)
+        if isinstance(self.extra_tactics, list):  # as read back from as_dict's JSON
+            object.__setattr__(self, "extra_tactics", tuple(self.extra_tactics))
+        if not isinstance(self.extra_tactics, tuple) or not all(isinstance(n, str) for n in self.extra_tactics):
+            raise ValueError(f"extra_tactics must be a tuple of tactic names; got {self.extra_tactics!r}")
+        if len(set(self.extra_tactics)) != len(self.extra_tactics):
+            raise ValueError(f"extra_tactics names a tactic twice: {self.extra_tactics!r}")
+        for name in self.extra_tactics:
+            if name in BUILTIN_TACTICS:
+                raise ValueError(f"extra_tactics: {name!r} is a built-in tactic (the potential tactic is "
+                                 "potential_tactic's)")
+            registered_tactic(name)
+        if self.n_tactics > MAX_TACTICS:
+            raise ValueError(f"at most {MAX_TACTICS} tactics per run; these options have {self.n_tactics}")
         if self.potential_tactic == "push_angle" and self.stance_scheme != "exact":
             raise ValueError("potential_tactic push_angle needs stance_scheme exact (the dense scheme has no "
                              "perpendicular push-off)")
 
     @property
+    def tactics(self) -> tuple[Tactic, ...]:
+        """The tactics of a run, in weight order (:func:`slip_env.model.tactics.active_tactics`)."""
+        return active_tactics(self)
+
+    @property
     def n_tactics(self) -> int:
-        """3 (the paper's tactics) or 4 (with the potential-energy tactic)."""
-        return 3 if self.potential_tactic == "off" else 4
+        """The number of tactics, and of weights: 3 (the paper's), 4 with the potential-energy
+        tactic, and one more per extra tactic."""
+        return 3 + (self.potential_tactic != "off") + len(self.extra_tactics)
+
+    @property
+    def weight_labels(self) -> tuple[str, ...]:
+        """The weights' names, in order (``w_k``, ``w_theta``, ``w_f``, then ``w_p``, ...)."""
+        return tuple(t.label for t in self.tactics)
 
     @property
     def k_p_base_value(self) -> float:
@@ -151,14 +180,18 @@ class ModelOptions:
         return K_P_BASE[self.potential_tactic] if self.k_p_base is None else float(self.k_p_base)
 
     def as_dict(self) -> dict[str, Any]:
-        """Every option, except the fourth tactic's while it is off and the stance scheme while it
-        is the default "exact" (so that the JSON of every output of the default model is what it
+        """Every option, except the fourth tactic's while it is off, the stance scheme while it
+        is the default "exact" and the extra tactics while there are none (so that the JSON of every output of the default model is what it
         was before these options existed)."""
         d = dataclasses.asdict(self)
         if self.potential_tactic == "off":
             del d["potential_tactic"], d["k_p_base"]
         if self.stance_scheme == "exact":
             del d["stance_scheme"]
+        if not self.extra_tactics:
+            del d["extra_tactics"]
+        else:
+            d["extra_tactics"] = list(self.extra_tactics)
         return d
 
     def replace(self, **kw: Any) -> "ModelOptions":

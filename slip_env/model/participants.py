@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..checks import check_name, check_range, is_number, shown
+from .tactics import PAPER_TACTICS, POTENTIAL, WEIGHT_RANGE
 
 G_MPS2 = 9.81
 """Gravitational acceleration used throughout (m/s^2); the paper gives no value, 9.81 is
@@ -208,26 +209,25 @@ INIT_NOISE_HALF_WIDTHS = {"theta0_deg": 2.0, "vx0_mps": 0.1, "y0_m": 0.02}
 """Half-widths of the uniform initial-apex perturbation of an episode at ``init_noise = 1`` (the
 envs scale them linearly by ``init_noise`` in [0, 1]): theta0 +- 2 deg, vx0 +- 0.1 m/s, y0 +- 0.02 m."""
 
-WEIGHT_RANGE = (0.0, 2.0)
-"""Allowed tactic weights w_j (section 3.2.3: 0.0 <= w <= 2.0)."""
-
-
-WEIGHT_LABELS = ("w_k", "w_theta", "w_f", "w_p")
-"""The tactic weights in order; w_p (the fourth, potential-energy tactic) only with
-``ModelOptions.potential_tactic`` on. Every list of weight names (grid columns, records, tables)
-is :func:`weight_labels`."""
+WEIGHT_LABELS = tuple(t.label for t in (*PAPER_TACTICS, POTENTIAL))
+"""The built-in tactics' weights in order; w_p (the fourth, potential-energy tactic) only with
+``ModelOptions.potential_tactic`` on. A run's own list is ``ModelOptions.weight_labels`` (with
+any extra tactics)."""
 
 
 def weight_labels(n: int = 3) -> tuple[str, ...]:
-    """The names of the first ``n`` tactic weights (3: the paper's, 4: with w_p)."""
+    """The names of the first ``n`` built-in tactic weights (3: the paper's, 4: with w_p)."""
     if not 1 <= n <= len(WEIGHT_LABELS):
         raise ValueError(f"the number of tactic weights must be in [1, {len(WEIGHT_LABELS)}], got {n!r}")
     return WEIGHT_LABELS[:n]
 
 
-def check_weights(weights: Any, name: str = "weights", n: int = 3) -> tuple[float, ...]:
-    """Validate ``n`` tactic weights (3: (w_k, w_theta, w_f); 4: with w_p) against [0, 2]."""
-    labels = weight_labels(n)
+def check_weights(weights: Any, name: str = "weights", n: int = 3,
+                  labels: tuple[str, ...] | None = None) -> tuple[float, ...]:
+    """Validate tactic weights against [0, 2]: ``labels`` (``ModelOptions.weight_labels``), or
+    the first ``n`` built-in ones (3: (w_k, w_theta, w_f); 4: with w_p)."""
+    labels = weight_labels(n) if labels is None else tuple(labels)
+    n = len(labels)
     bad = f"{name} must be {n} numbers ({', '.join(labels)}) in [0, 2], got {shown(weights)}"
     if isinstance(weights, (str, bytes, Mapping)) or getattr(weights, "ndim", 1) != 1:
         raise ValueError(bad)  # a string is not a sequence of numbers ("012" is not (0, 1, 2))
