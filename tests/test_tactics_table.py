@@ -163,3 +163,9 @@ def test_a_strategy_travels_from_a_tuner_to_simulate():
                                                                   "e_ref_j": 930.0}
     with pytest.raises(ValueError, match="e_ref_j is given twice"):
         simulate("P3", run.strategy, 930.0)
+
+
+def test_the_table_is_part_of_a_grid_signature():
+    from agents.grid.spec import CODE_FILES
+
+    assert "model/tactics.py" in CODE_FILES  # its base gains and signs decide every run's result
