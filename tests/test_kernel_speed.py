@@ -175,3 +175,42 @@ def test_naive_rk4_is_what_it_claims():
     n = ref.n_complete
     assert int(summ[0, K.U_NSTEPS]) == ref.summary.n_steps
     assert 1e-8 < np.abs(recs[0, :n, K.R_TD_X] - ref.records[:n, K.R_TD_X]).max() < 2e-6
+
+
+# --------------------------------------------------------------------------- two runs per thread
+@pytest.mark.parametrize("opt_i", range(len(OPTION_SETS)))
+def test_two_lanes_give_the_one_lane_bits(opt_i):
+    """run_batch's two lanes (kernel.LANES, the default) and one lane: the same records, summaries,
+    step counts and final states, with runs of very different lengths (falls after a few steps
+    beside 30 s runs), an odd number of rows and dense-scheme rows among them."""
+    params, states = option_case(opt_i)
+    params, states = params[:61].copy(), states[:61].copy()
+    params[::7, K.P_SCHEME] = 1.0  # every 7th row the dense scheme (run one at a time)
+    one = run_kernel_batch(params, states, lanes=1)
+    two = run_kernel_batch(params, states, lanes=2)
+    assert kernel_digest(one) == kernel_digest(two)
+    if opt_i == 0:  # (with option set 2, the printed sign, every run falls within 10 steps)
+        assert len(set(one[1][:, K.U_STATUS].astype(int))) >= 2 and one[0].min() < 10 < 50 < one[0].max()
+
+
+def test_two_lane_step_is_generated_and_its_lanes_are_the_one_runner_step():
+    from slip_env.model import dop853, dop853_lanes
+
+    src = inspect.getsource(dop853_lanes)
+    assert src == dop853.lanes_source()
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        a = (*rng.uniform(-0.3, 0.3, 1), *rng.uniform(0.8, 1.0, 1), *rng.uniform(2.0, 5.0, 1), *rng.uniform(-1, 1, 1))
+        b = (*rng.uniform(-0.3, 0.3, 1), *rng.uniform(0.8, 1.0, 1), *rng.uniform(2.0, 5.0, 1), *rng.uniform(-1, 1, 1))
+        pa = (float(rng.uniform(1e4, 3e4)), 50.0, 1.0, 70.0, 9.81, float(rng.uniform(0, 300)), 0.0)
+        pb = (float(rng.uniform(1e4, 3e4)), 80.0, 0.95, 60.0, 9.81, 0.0, float(rng.uniform(0, 50)))
+        h = float(rng.choice([0.02, 0.0073, 1e-301]))
+        aa = K.stance_accel(*a, pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6])[:2]
+        ab = K.stance_accel(*b, pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6])[:2]
+        two = dop853_lanes.dop853_step_lanes(*a, *aa, h, *pa, *b, *ab, h, *pb)
+        assert two[:4] == K.dop853_step(*a, *aa, h, *pa) and two[4:] == K.dop853_step(*b, *ab, h, *pb)
+
+
+def test_lanes_is_checked():
+    with pytest.raises(ValueError, match="lanes must be 1 or 2"):
+        simulate_batch("P1", np.ones((1, 3)), np.array([936.0]), duration_s=1.0, lanes=3)
