@@ -169,3 +169,9 @@ def test_the_table_is_part_of_a_grid_signature():
     from agents.grid.spec import CODE_FILES
 
     assert "model/tactics.py" in CODE_FILES  # its base gains and signs decide every run's result
+    import slip_env
+    from pathlib import Path
+
+    model = Path(slip_env.__file__).parent / "model"
+    compiled = {f"model/{p.name}" for p in model.glob("*.py") if "@njit" in p.read_text()}
+    assert compiled - {"model/jit.py"} <= set(CODE_FILES), "every compiled model module enters the fingerprint"

@@ -99,7 +99,8 @@ def add_flags(parser: argparse.ArgumentParser | Any, cls: type, *, dest_prefix: 
         help_text = f"{meta['help']} [{shown}]" if meta["help"] else f"[{shown}]"
         kw: dict[str, Any] = {"dest": dest_prefix + f.name, "help": help_text}
         if kind is bool:
-            if meta.get("negate"):
+            if meta.get("negate"):  # the flag turns off what is on by default
+                kw["help"] = f"no {meta['help']} (on by default)" if meta["help"] else "(on by default)"
                 parser.add_argument(meta["negate"], action="store_false", **kw)
             else:
                 parser.add_argument(*names, action="store_true", **kw)
