@@ -295,6 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--e-step", type=float, default=1.0)
     r.add_argument("--shard-runs", type=int, default=DEFAULT_SHARD_RUNS)
     r.add_argument("--repeats", type=int, default=3)
+    r.add_argument("--potential-tactic", default="off",
+                   help="the fourth tactic's actuator (off, landing_angle, ...): its four-tactic grid")
     args = ap.parse_args(argv)
     what = args.what or "memory"
     if what == "memory":
@@ -317,7 +319,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{result['load_1min'][1]}; the same CPU on {result['workers']} free cores: "
               f"{result['wall_if_cores_free_s']:.1f} s (projection)")
     else:
-        result = ray_speedup(w_step=args.w_step, e_step=args.e_step, shard_runs=args.shard_runs, repeats=args.repeats)
+        from slip_env.model.options import ModelOptions
+
+        options = ModelOptions(potential_tactic=args.potential_tactic)
+        result = ray_speedup(w_step=args.w_step, e_step=args.e_step, shard_runs=args.shard_runs, repeats=args.repeats,
+                             options=options)
         print(f"ray: {result['runs']:,} runs in {result['shards']} shards of {result['shard_runs']}; local 2 workers "
               f"{result['local_2_workers_s']:.1f} s; one node {result['one_node_s']} s, two nodes {result['two_nodes_s']} s; "
               f"medians of {result['repeats']}: {result['one_node_median_s']:.1f} s vs {result['two_nodes_median_s']:.1f} s "
