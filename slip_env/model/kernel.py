@@ -381,6 +381,62 @@ def _next_stance(par, state, rec, td, s, q):
     return st, s, q, (k, par[P_C], l0, par[P_M], par[P_G], stance_dt(par, k), par[P_FLOOR], par[P_MAXST])
 
 
+@njit(cache=True)
+def _lane_next_row(params, states, rows, nxt, records, store, scratch, stop, nsteps, summaries, r, n, st, par, state,
+                   recs):
+    """A lane whose run has ended (or that has none yet): the run's step count and summary, then
+    the block's next row. Returns (row or -1, next index, steps, status, goes on, par, state, recs)."""
+    on = False
+    while not on:
+        if r >= 0:
+            nsteps[r] = n
+            if stop[0] == 0:
+                summarize(recs, n, st, par, state, summaries[r])
+        r = -1
+        if nxt >= rows.shape[0] or stop[0] != 0:
+            break
+        r = rows[nxt]
+        nxt += 1
+        par, state = params[r], states[r]
+        recs = records[r] if store else scratch
+        n = 0
+        st = ST_OK
+        on = _goes_on(par, state, recs, n, par[P_DUR], stop)
+    return r, nxt, n, st, on, par, state, recs
+
+
+@njit(cache=True)
+def _lane_begin(par, state, recs, n, td, s, q, p, on):
+    """A lane between stances: its run's next step up to touchdown (a fall in the flight ends the
+    run). Returns (status, in a stance, steps, goes on, stance state and constants, its parameters)."""
+    in_stance = False
+    st = ST_OK
+    while on and not in_stance:
+        st, s, q, p = _next_stance(par, state, recs[n], td, s, q)
+        in_stance = st == ST_OK
+        if not in_stance:
+            n += 1
+            on = False
+    return st, in_stance, n, on, s, q, p
+
+
+@njit(cache=True, inline="always")
+def _lane_advance(s, q, p, kind, xn, yn, vxn, vyn):
+    """A lane in a stance after its DOP853 step to (xn, yn, vxn, vyn): the event there and the
+    stance's next state (``integrator.stance_advance``). Returns (stance state, code)."""
+    k, c, l0, m, g, dt, floor_y, max_st = p
+    g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, s[8], s[9])
+    return stance_advance(s, q, kind, dt, xn, yn, vxn, vyn, g1, d1, axn, ayn, k, c, l0, m, g, floor_y, max_st)
+
+
+@njit(cache=True)
+def _lane_stance_end(par, state, recs, n, td, res, s, code, stop):
+    """A lane whose stance ended: the take-off to the next apex. Returns (status, steps, goes on)."""
+    st = _after_stance(state, par, recs[n], td, res, stance_end(s, code, res))
+    n += 1
+    return st, n, st == ST_OK and _goes_on(par, state, recs, n, par[P_DUR], stop)
+
+
 @njit(cache=True, nogil=True)
 def run_rows_lanes(params, states, rows, max_steps, summaries, records, store, stop, nsteps):
     """:func:`run_batch`'s work on ``rows`` (runs with the default stance scheme), two runs at a
@@ -403,91 +459,47 @@ def run_rows_lanes(params, states, rows, max_steps, summaries, records, store, s
     nxt = 0
     n_a = n_b = 0
     st_a = st_b = ST_OK
-    code_a = code_b = STANCE_GOES_ON
     on_a = on_b = in_a = in_b = False
     while True:
-        while not on_a and not in_a:  # lane a: its run has ended (or none yet): the next row
-            if r_a >= 0:
-                nsteps[r_a] = n_a
-                if stop[0] == 0:
-                    summarize(recs_a, n_a, st_a, par_a, state_a, summaries[r_a])
-            r_a = -1
-            if nxt >= rows.shape[0] or stop[0] != 0:
-                break
-            r_a = rows[nxt]
-            nxt += 1
-            par_a, state_a = params[r_a], states[r_a]
-            recs_a = records[r_a] if store else scratch_a
-            n_a = 0
-            st_a = ST_OK
-            on_a = _goes_on(par_a, state_a, recs_a, n_a, par_a[P_DUR], stop)
-        while not on_b and not in_b:
-            if r_b >= 0:
-                nsteps[r_b] = n_b
-                if stop[0] == 0:
-                    summarize(recs_b, n_b, st_b, par_b, state_b, summaries[r_b])
-            r_b = -1
-            if nxt >= rows.shape[0] or stop[0] != 0:
-                break
-            r_b = rows[nxt]
-            nxt += 1
-            par_b, state_b = params[r_b], states[r_b]
-            recs_b = records[r_b] if store else scratch_b
-            n_b = 0
-            st_b = ST_OK
-            on_b = _goes_on(par_b, state_b, recs_b, n_b, par_b[P_DUR], stop)
-        while on_a and not in_a:  # lane a: begin its run's next step (a fall in the flight ends it)
-            st_a, s_a, q_a, p_a = _next_stance(par_a, state_a, recs_a[n_a], td_a, s_a, q_a)
-            in_a = st_a == ST_OK
-            if not in_a:
-                n_a += 1
-                on_a = False
-            code_a = STANCE_GOES_ON
-        while on_b and not in_b:
-            st_b, s_b, q_b, p_b = _next_stance(par_b, state_b, recs_b[n_b], td_b, s_b, q_b)
-            in_b = st_b == ST_OK
-            if not in_b:
-                n_b += 1
-                on_b = False
-            code_b = STANCE_GOES_ON
+        if not (on_a or in_a):
+            r_a, nxt, n_a, st_a, on_a, par_a, state_a, recs_a = _lane_next_row(
+                params, states, rows, nxt, records, store, scratch_a, stop, nsteps, summaries, r_a, n_a, st_a, par_a,
+                state_a, recs_a)
+        if not (on_b or in_b):
+            r_b, nxt, n_b, st_b, on_b, par_b, state_b, recs_b = _lane_next_row(
+                params, states, rows, nxt, records, store, scratch_b, stop, nsteps, summaries, r_b, n_b, st_b, par_b,
+                state_b, recs_b)
+        if not in_a:
+            st_a, in_a, n_a, on_a, s_a, q_a, p_a = _lane_begin(par_a, state_a, recs_a, n_a, td_a, s_a, q_a, p_a, on_a)
+        if not in_b:
+            st_b, in_b, n_b, on_b, s_b, q_b, p_b = _lane_begin(par_b, state_b, recs_b, n_b, td_b, s_b, q_b, p_b, on_b)
         if not (in_a or in_b):
             if r_a < 0 and r_b < 0:
                 break
             continue  # a run ended in its flight: its lane takes the next row
         kind_a = stance_kind(s_a, q_a)
         kind_b = stance_kind(s_b, q_b)
-        k_a, c_a, l0_a, m_a, g_a, dt_a, fl_a, mx_a = p_a
-        k_b, c_b, l0_b, m_b, g_b, dt_b, fl_b, mx_b = p_b
         if in_a and in_b:
             xa, ya, vxa, vya, xb, yb, vxb, vyb = dop853_step_lanes(
-                s_a[0], s_a[1], s_a[2], s_a[3], s_a[4], s_a[5], dt_a, k_a, c_a, l0_a, m_a, g_a, s_a[8], s_a[9],
-                s_b[0], s_b[1], s_b[2], s_b[3], s_b[4], s_b[5], dt_b, k_b, c_b, l0_b, m_b, g_b, s_b[8], s_b[9])
-        elif in_a:
-            xa, ya, vxa, vya = dop853_step(s_a[0], s_a[1], s_a[2], s_a[3], s_a[4], s_a[5], dt_a, k_a, c_a, l0_a, m_a,
-                                           g_a, s_a[8], s_a[9])
+                s_a[0], s_a[1], s_a[2], s_a[3], s_a[4], s_a[5], p_a[5], p_a[0], p_a[1], p_a[2], p_a[3], p_a[4], s_a[8],
+                s_a[9],
+                s_b[0], s_b[1], s_b[2], s_b[3], s_b[4], s_b[5], p_b[5], p_b[0], p_b[1], p_b[2], p_b[3], p_b[4], s_b[8],
+                s_b[9])
+        else:  # one lane in a stance: its step alone
+            s1, p1 = (s_a, p_a) if in_a else (s_b, p_b)
+            xa, ya, vxa, vya = dop853_step(s1[0], s1[1], s1[2], s1[3], s1[4], s1[5], p1[5], p1[0], p1[1], p1[2], p1[3],
+                                           p1[4], s1[8], s1[9])
             xb, yb, vxb, vyb = xa, ya, vxa, vya
-        else:
-            xb, yb, vxb, vyb = dop853_step(s_b[0], s_b[1], s_b[2], s_b[3], s_b[4], s_b[5], dt_b, k_b, c_b, l0_b, m_b,
-                                           g_b, s_b[8], s_b[9])
-            xa, ya, vxa, vya = xb, yb, vxb, vyb
         if in_a:
-            g1, d1, axn, ayn = stance_event(kind_a, xa, ya, vxa, vya, k_a, c_a, l0_a, m_a, g_a, s_a[8], s_a[9])
-            s_a, code_a = stance_advance(s_a, q_a, kind_a, dt_a, xa, ya, vxa, vya, g1, d1, axn, ayn, k_a, c_a, l0_a,
-                                         m_a, g_a, fl_a, mx_a)
-            if code_a != STANCE_GOES_ON:  # the stance ended: take-off to the next apex
-                st_a = _after_stance(state_a, par_a, recs_a[n_a], td_a, res_a, stance_end(s_a, code_a, res_a))
-                n_a += 1
+            s_a, code_a = _lane_advance(s_a, q_a, p_a, kind_a, xa, ya, vxa, vya)
+            if code_a != STANCE_GOES_ON:
                 in_a = False
-                on_a = st_a == ST_OK and _goes_on(par_a, state_a, recs_a, n_a, par_a[P_DUR], stop)
+                st_a, n_a, on_a = _lane_stance_end(par_a, state_a, recs_a, n_a, td_a, res_a, s_a, code_a, stop)
         if in_b:
-            g1, d1, axn, ayn = stance_event(kind_b, xb, yb, vxb, vyb, k_b, c_b, l0_b, m_b, g_b, s_b[8], s_b[9])
-            s_b, code_b = stance_advance(s_b, q_b, kind_b, dt_b, xb, yb, vxb, vyb, g1, d1, axn, ayn, k_b, c_b, l0_b,
-                                         m_b, g_b, fl_b, mx_b)
+            s_b, code_b = _lane_advance(s_b, q_b, p_b, kind_b, xb, yb, vxb, vyb)
             if code_b != STANCE_GOES_ON:
-                st_b = _after_stance(state_b, par_b, recs_b[n_b], td_b, res_b, stance_end(s_b, code_b, res_b))
-                n_b += 1
                 in_b = False
-                on_b = st_b == ST_OK and _goes_on(par_b, state_b, recs_b, n_b, par_b[P_DUR], stop)
+                st_b, n_b, on_b = _lane_stance_end(par_b, state_b, recs_b, n_b, td_b, res_b, s_b, code_b, stop)
 
 
 @njit(cache=True)
