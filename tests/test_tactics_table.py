@@ -175,3 +175,27 @@ def test_the_table_is_part_of_a_grid_signature():
     model = Path(slip_env.__file__).parent / "model"
     compiled = {f"model/{p.name}" for p in model.glob("*.py") if "@njit" in p.read_text()}
     assert compiled - {"model/jit.py"} <= set(CODE_FILES), "every compiled model module enters the fingerprint"
+
+
+def test_an_installed_package_offers_a_tactic_through_an_entry_point(monkeypatch, capsys):
+    """A package's ``sliprun.tactics`` entry point is loaded when its name is first asked for,
+    so the command line's --extra-tactics reaches it."""
+    import importlib.metadata as md
+
+    from slip_env.cli import main
+
+    plugin = T.Tactic("stiffness_from_energy", "w_ke", "energy_error", "stiffness", lambda p, o: 2.0)
+
+    class EP:
+        name, value = "stiffness_from_energy", "a_package:TACTIC"
+
+        def load(self):
+            return plugin
+
+    monkeypatch.setattr(T, "_plugins_loaded", False)
+    monkeypatch.setattr(md, "entry_points", lambda group: [EP()] if group == T.ENTRY_POINT_GROUP else [])
+    monkeypatch.setattr(T, "_REGISTRY", dict(T._REGISTRY))
+    assert main(["simulate", "--participant", "P3", "--duration", "5", "--weights", "1,1,1,0.5",
+                 "--extra-tactics", "stiffness_from_energy"]) == 0
+    assert "stride" in capsys.readouterr().out
+    assert T.registered_tactic("stiffness_from_energy") is plugin

@@ -150,8 +150,36 @@ def register_tactic(tactic: Tactic) -> Tactic:
     return tactic
 
 
+ENTRY_POINT_GROUP = "sliprun.tactics"
+"""The entry-point group through which an installed package offers tactics: each entry point is a
+:class:`Tactic` (or a callable returning one), registered under its name the first time an
+unknown tactic is asked for, so that ``--extra-tactics NAME`` works from the command line too."""
+
+_plugins_loaded = False
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        obj = ep.load()
+        tactic = obj if isinstance(obj, Tactic) else obj()
+        if not isinstance(tactic, Tactic) or tactic.name != ep.name:
+            raise ValueError(f"entry point {ep.name!r} of {ENTRY_POINT_GROUP!r} ({ep.value}) is not a Tactic named "
+                             f"{ep.name!r}")
+        if tactic.name not in _REGISTRY:
+            register_tactic(tactic)
+
+
 def registered_tactic(name: str) -> Tactic:
-    """The registered tactic ``name`` (ValueError naming the registered ones if unknown)."""
+    """The registered tactic ``name`` (ValueError naming the registered ones if unknown); an
+    unknown name first loads the installed packages' tactics (:data:`ENTRY_POINT_GROUP`)."""
+    if name not in _REGISTRY:
+        _load_plugins()
     try:
         return _REGISTRY[name]
     except KeyError:
@@ -166,5 +194,5 @@ def active_tactics(options: "ModelOptions") -> tuple[Tactic, ...]:
 
 
 __all__ = ["SIGNALS", "ACTUATORS", "WEIGHT_RANGE", "MAX_TACTICS", "TACTIC_COLUMNS", "Tactic", "STIFFNESS",
-           "LANDING_ANGLE", "PUSH_OFF", "POTENTIAL", "PAPER_TACTICS", "BUILTIN_TACTICS", "register_tactic", "registered_tactic",
+           "LANDING_ANGLE", "PUSH_OFF", "POTENTIAL", "PAPER_TACTICS", "BUILTIN_TACTICS", "ENTRY_POINT_GROUP", "register_tactic", "registered_tactic",
            "active_tactics"]
