@@ -183,7 +183,9 @@ def registered_tactic(name: str) -> Tactic:
     try:
         return _REGISTRY[name]
     except KeyError:
-        raise ValueError(f"no tactic named {name!r} is registered; registered: {', '.join(_REGISTRY)}") from None
+        extra = ", ".join(n for n in _REGISTRY if n not in BUILTIN_TACTICS) or "none"
+        raise ValueError(f"no tactic named {name!r} is registered (registered beside the built-in ones: {extra}; "
+                         f"register_tactic, or an entry point in {ENTRY_POINT_GROUP!r})") from None
 
 
 def active_tactics(options: "ModelOptions") -> tuple[Tactic, ...]:
