@@ -7,9 +7,8 @@ background load hits all alike, and reported as medians:
 * ``exact``: today's kernel, default options (``stance_scheme="exact"``: bit for bit the results of the
   kernel before the unrolled step, whose recorded outputs tests/test_kernel_speed.py compares with; that
   kernel's speed is in docs/BENCHMARKS.md as measured when it was replaced), two runs per thread at a
-  time (``kernel.LANES``, their stances' DOP853 steps interleaved);
-* ``exact_1lane``: the same kernel one run at a time (``lanes=1``: the kernel before the lanes; the
-  same bits);
+  time (``lanes=2``, their stances' DOP853 steps interleaved);
+* ``exact_1lane``: the same kernel one run at a time (``lanes=1``, the default; the same bits);
 * ``dense``: today's kernel with ``ModelOptions(stance_scheme="dense")``;
 * ``rk4``: :func:`slip_env.testing.rk4_run_batch`, a naive numba RK4 at a fixed 2 ms step (events at the
   cubic Hermite root of the last step, reached by one more RK4 step: no iteration), with the kernel's
@@ -63,7 +62,7 @@ def _run(kind: str, params: np.ndarray, states: np.ndarray, store: bool = False)
     if kind == "rk4":
         nsteps = rk4_run_batch(params, st, max_steps, summaries, recs, store)
     else:
-        lanes = 1 if kind == "exact_1lane" else K.LANES
+        lanes = 1 if kind == "exact_1lane" else 2
         nsteps = K.run_batch(params, st, max_steps, summaries, recs, store, stop, lanes)
     wall = time.perf_counter() - t0
     return wall, int(nsteps.sum()), summaries, recs

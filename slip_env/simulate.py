@@ -389,8 +389,8 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         stop: an event another thread may set to stop the batch within one running step, as
             Ctrl-C does (:class:`BatchStopped`, nothing returned); for a batch run on a thread
             of its own, which Ctrl-C does not reach.
-        lanes: runs each thread takes at a time, their stances interleaved (``kernel.LANES``,
-            default 2; 1: one at a time). The same results either way, to the bit.
+        lanes: runs each thread takes at a time: 1 (``kernel.LANES``, the default) or 2, their
+            stances' steps interleaved. The same results either way, to the bit.
 
     Returns a dict of (N,) arrays keyed by ``kernel.SUMMARY_FIELDS`` (SI units; amplitude in m)
     plus ``"status_name"``. Every row is what :func:`simulate` gives for it. Ctrl-C stops the

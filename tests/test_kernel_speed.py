@@ -180,7 +180,7 @@ def test_naive_rk4_is_what_it_claims():
 # --------------------------------------------------------------------------- two runs per thread
 @pytest.mark.parametrize("opt_i", range(len(OPTION_SETS)))
 def test_two_lanes_give_the_one_lane_bits(opt_i):
-    """run_batch's two lanes (kernel.LANES, the default) and one lane: the same records, summaries,
+    """run_batch's two lanes (lanes=2) and one lane (kernel.LANES, the default): the same records, summaries,
     step counts and final states, with runs of very different lengths (falls after a few steps
     beside 30 s runs), an odd number of rows and dense-scheme rows among them."""
     params, states = option_case(opt_i)

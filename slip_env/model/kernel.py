@@ -67,10 +67,11 @@ from .dop853_lanes import dop853_step_lanes
 from .actuators import PM_OFF, PM_LANDING_ANGLE, PM_REST_LENGTH, PM_PUSH_ANGLE, landing_angle, push_angle, rest_length
 from .summary import summarize
 
-LANES = 2
-"""Runs a thread of :func:`run_batch` takes at a time, their stances' DOP853 steps interleaved
-(:mod:`slip_env.model.integrator_lanes`): 2, or 1 (one run at a time). The results are the same
-bits either way; 2 is faster (docs/BENCHMARKS.md)."""
+LANES = 1
+"""Runs a thread of :func:`run_batch` takes at a time by default: 1, or 2 (``simulate_batch(lanes=2)``:
+their stances' DOP853 steps interleaved, :mod:`slip_env.model.dop853_lanes`). The results are the
+same bits either way. Two lanes measured 0.88-1.15 x one lane's speed on this 2-core machine, depending on
+what else its host ran (docs/BENCHMARKS.md), so the default stays one."""
 
 LANE_BLOCK_RUNS = 8
 """Rows a thread of :func:`run_batch` takes at a time with two lanes: when one lane's run ends it
