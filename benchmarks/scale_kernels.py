@@ -6,9 +6,7 @@ background load hits all alike, and reported as medians:
 
 * ``exact``: today's kernel, default options (``stance_scheme="exact"``: bit for bit the results of the
   kernel before the unrolled step, whose recorded outputs tests/test_kernel_speed.py compares with; that
-  kernel's speed is in docs/BENCHMARKS.md as measured when it was replaced), two runs per thread at a
-  time (``lanes=2``, their stances' DOP853 steps interleaved);
-* ``exact_1lane``: the same kernel one run at a time (``lanes=1``, the default; the same bits);
+  kernel's speed is in docs/BENCHMARKS.md as measured when it was replaced);
 * ``dense``: today's kernel with ``ModelOptions(stance_scheme="dense")``;
 * ``rk4``: :func:`slip_env.testing.rk4_run_batch`, a naive numba RK4 at a fixed 2 ms step (events at the
   cubic Hermite root of the last step, reached by one more RK4 step: no iteration), with the kernel's
@@ -62,13 +60,12 @@ def _run(kind: str, params: np.ndarray, states: np.ndarray, store: bool = False)
     if kind == "rk4":
         nsteps = rk4_run_batch(params, st, max_steps, summaries, recs, store)
     else:
-        lanes = 1 if kind == "exact_1lane" else 2
-        nsteps = K.run_batch(params, st, max_steps, summaries, recs, store, stop, lanes)
+        nsteps = K.run_batch(params, st, max_steps, summaries, recs, store, stop)
     wall = time.perf_counter() - t0
     return wall, int(nsteps.sum()), summaries, recs
 
 
-KINDS = ("exact", "exact_1lane", "dense", "rk4")
+KINDS = ("exact", "dense", "rk4")
 """The kernels measured (see the module docstring)."""
 
 
@@ -103,7 +100,7 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
             "exact": batch_arrays(who, weights, e_ref, DEFAULT_OPTIONS, duration_s),
             "dense": batch_arrays(who, weights, e_ref, DEFAULT_OPTIONS.replace(stance_scheme="dense"), duration_s),
         }
-        arrays["rk4"] = arrays["exact_1lane"] = arrays["exact"]
+        arrays["rk4"] = arrays["exact"]
         warm = min(n_runs, 16)
         for kind in KINDS:  # compile / load the caches
             p, s = arrays[kind]
@@ -132,10 +129,9 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
     def ratio(a: str, b: str) -> float:  # median over the repetitions of each one's a / b (same load)
         return float(statistics.median(x / y for x, y in zip(samples[a], samples[b])))
 
-    ratios = {f"{a}_over_{b}": ratio(a, b) for a, b in (("rk4", "exact"), ("rk4", "exact_1lane"), ("rk4", "dense"),
-                                                        ("exact_1lane", "exact"))}
+    ratios = {f"{a}_over_{b}": ratio(a, b) for a, b in (("rk4", "exact"), ("rk4", "dense"))}
     targets = {}
-    for kind in ("exact", "exact_1lane", "dense"):
+    for kind in ("exact", "dense"):
         targets[kind] = {
             f"le_{TARGET_US}_us": us[kind] <= TARGET_US,
             f"ge_{TARGET_VS_RK4:g}x_rk4": ratios[f"rk4_over_{kind}"] >= TARGET_VS_RK4,
@@ -166,7 +162,6 @@ def format_table(r: dict) -> str:
                      f"{a['status_mismatches']} status mismatches")
     lines.append("samples (us/step): " + "; ".join(
         f"{k} " + ", ".join(f"{x:.3f}" for x in v) for k, v in r["samples_us_per_step"].items()))
-    lines.append(f"two lanes / one lane (exact_1lane / exact, median of the pairs): {r['ratios']['exact_1lane_over_exact']:.3f} x")
     lines.append(f"targets (<= {TARGET_US} us/step, >= {TARGET_VS_RK4:g} x rk4, within 1e-6 m): {r['targets']}")
     return "\n".join(lines)
 

@@ -1,6 +1,6 @@
 """``python -m slip_env.regenerate``: rewrite the checked-in generated modules from their sources
 (the index constants of the kernel's layouts, :mod:`slip_env.model.indices`, and of the env's,
-:mod:`slip_env.env.indices`, and the two-runner DOP853 step, :mod:`slip_env.model.dop853_lanes`) and say which changed. tests/test_layouts.py checks that this changes
+:mod:`slip_env.env.indices`) and say which changed. tests/test_layouts.py checks that this changes
 nothing."""
 
 from __future__ import annotations
@@ -8,15 +8,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from .env import schema
-from .model import dop853, layout
+from .model import layout
 
 ROOT = Path(__file__).resolve().parent
 
 
 def generated() -> dict[Path, str]:
     """Each generated module's path and the text it must have."""
-    return {ROOT / "model" / "indices.py": layout.indices_source(), ROOT / "env" / "indices.py": schema.indices_source(),
-            ROOT / "model" / "dop853_lanes.py": dop853.lanes_source()}
+    return {ROOT / "model" / "indices.py": layout.indices_source(), ROOT / "env" / "indices.py": schema.indices_source()}
 
 
 def main() -> int:

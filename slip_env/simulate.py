@@ -333,7 +333,7 @@ class BatchStopped(Exception):
 
 def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: int, summaries: np.ndarray,
                              recs: np.ndarray, store: bool, threads: int | None,
-                             stop_event: threading.Event | None = None, lanes: int = K.LANES) -> np.ndarray:
+                             stop_event: threading.Event | None = None) -> np.ndarray:
     """``kernel.run_batch`` on a helper thread (it releases the GIL) while this thread waits, so
     that Ctrl-C (KeyboardInterrupt, or any exception raised here) stops the batch within one
     running step: the kernel sees ``stop`` set, returns, and the exception goes on. Rows not
@@ -350,7 +350,7 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
             numba.set_num_threads(n_threads)
             if n_threads > 1:  # runs take from 1 to thousands of steps: hand them out in small chunks
                 numba.set_parallel_chunksize(PARALLEL_CHUNK_RUNS)
-            result["nsteps"] = K.run_batch(params, states, max_steps, summaries, recs, store, stop, lanes)
+            result["nsteps"] = K.run_batch(params, states, max_steps, summaries, recs, store, stop)
         except BaseException as e:  # re-raised in the calling thread
             result["error"] = e
 
@@ -373,8 +373,7 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
 def simulate_batch(participants: Participant | str | Sequence[Participant | str], weights: np.ndarray,
                    e_ref_j: np.ndarray, *, duration_s: float = DEFAULT_DURATION_S, options: ModelOptions = DEFAULT_OPTIONS,
                    threads: int | None = None, records: bool = False,
-                   amplitude_ref_m: float | None = None, stop: threading.Event | None = None,
-                   lanes: int = K.LANES) -> dict[str, np.ndarray]:
+                   amplitude_ref_m: float | None = None, stop: threading.Event | None = None) -> dict[str, np.ndarray]:
     """Run a batch of (participant, weights, E_ref) combinations in one compiled call.
 
     Args:
@@ -389,8 +388,6 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         stop: an event another thread may set to stop the batch within one running step, as
             Ctrl-C does (:class:`BatchStopped`, nothing returned); for a batch run on a thread
             of its own, which Ctrl-C does not reach.
-        lanes: runs each thread takes at a time: 1 (``kernel.LANES``, the default) or 2, their
-            stances' steps interleaved. The same results either way, to the bit.
 
     Returns a dict of (N,) arrays keyed by ``kernel.SUMMARY_FIELDS`` (SI units; amplitude in m)
     plus ``"status_name"``. Every row is what :func:`simulate` gives for it. Ctrl-C stops the
@@ -398,8 +395,6 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     finish (it cannot raise for validated inputs, but an exception inside a numba thread is lost,
     numba issue #2811) raises RuntimeError instead of coming back as an "ok" row.
     """
-    if lanes not in (1, 2):
-        raise ValueError(f"lanes must be 1 or 2, got {lanes!r}")
     nt = options.n_tactics
     labels = ", ".join(options.weight_labels)
     if amplitude_ref_m is not None and options.potential_tactic == "off":
@@ -448,7 +443,7 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
     summaries = np.zeros((n, K.NU))
     summaries[:, K.U_STATUS] = -1.0  # written by the kernel when a row's run is complete
     recs = np.zeros((n, max_steps, K.NR)) if records else np.zeros((1, 1, K.NR))
-    nsteps = _run_batch_interruptibly(params, states, max_steps, summaries, recs, records, threads, stop, lanes)
+    nsteps = _run_batch_interruptibly(params, states, max_steps, summaries, recs, records, threads, stop)
     unfinished = np.flatnonzero(summaries[:, K.U_STATUS] < 0.0)
     if unfinished.size:
         raise RuntimeError(f"simulate_batch: the kernel did not finish {unfinished.size} of {n} rows "

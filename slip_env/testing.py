@@ -49,14 +49,14 @@ def batch_arrays(who, weights, e_ref, options: ModelOptions = DEFAULT_OPTIONS,
     return params, states
 
 
-def run_kernel_batch(params: np.ndarray, states: np.ndarray, kernel=K, lanes: int = K.LANES):
+def run_kernel_batch(params: np.ndarray, states: np.ndarray, kernel=K):
     """One compiled ``kernel.run_batch`` call over (params, copy of states), records kept:
-    (steps per run, summaries, records, final states); ``lanes``: runs per thread at a time."""
+    (steps per run, summaries, records, final states)."""
     states = states.copy()
     max_steps = K.max_steps_for(float(params[:, K.P_DUR].max()))
     summaries = np.zeros((len(params), K.NU))
     recs = np.zeros((len(params), max_steps, K.NR))
-    n = kernel.run_batch(params, states, max_steps, summaries, recs, True, np.zeros(1, dtype=np.uint8), lanes)
+    n = kernel.run_batch(params, states, max_steps, summaries, recs, True, np.zeros(1, dtype=np.uint8))
     return n, summaries, recs, states
 
 

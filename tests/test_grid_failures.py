@@ -80,10 +80,10 @@ def test_rows_lost_inside_the_compiled_batch_raise(tmp_path, monkeypatch):
     now finds them unfinished and raises, so the grid stores no shard."""
     real = K.run_batch
 
-    def loses_rows(params, states, max_steps, summaries, records, store, stop, lanes):
+    def loses_rows(params, states, max_steps, summaries, records, store, stop):
         h = params.shape[0] // 2  # rows from h on are "lost", as after an exception in a thread
         nsteps = np.zeros(params.shape[0], dtype=np.int64)
-        nsteps[:h] = real(params[:h], states[:h], max_steps, summaries[:h], records, store, stop, lanes)
+        nsteps[:h] = real(params[:h], states[:h], max_steps, summaries[:h], records, store, stop)
         return nsteps
 
     monkeypatch.setattr(K, "run_batch", loses_rows)

@@ -110,8 +110,7 @@ def _axes(e_min_j: float, w_step: float, e_step: float, e_span: float, n_weights
 
 # --------------------------------------------------------------------------- spec
 CODE_FILES = ("model/kernel.py", "model/integrator.py", "model/integrator_dense.py", "model/dop853.py",
-              "model/dop853_lanes.py", "model/actuators.py", "model/summary.py", "model/layout.py",
-              "model/indices.py", "model/options.py", "model/tactics.py", "simulate.py")
+              "model/layout.py", "model/indices.py", "model/options.py", "model/tactics.py", "simulate.py")
 """Simulator sources whose bytes enter a grid's signature (:func:`code_fingerprint`)."""
 
 

@@ -423,110 +423,6 @@ def stance_result(res, t, x, y, vx, vy, t_mc, ymin):
     return ST_OK
 
 
-STANCE_GOES_ON = -1
-"""What :func:`stance_advance` returns while the stance goes on (else ST_OK at take-off, or the
-status that ended it)."""
-
-
-@njit(cache=True, inline="always")
-def stance_start(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, takeoff_rule, push_angle):
-    """The state of a stance at touchdown, as :func:`stance_advance` carries it: (x, y, vx, vy, ax,
-    ay, t, phase, push, pperp, ymin, t_mc, g0, d0), then its constants (f_along, f_perp,
-    to_kind)."""
-    phase = 0
-    push = 0.0
-    pperp = 0.0
-    f_along = f_in
-    f_perp = 0.0
-    if push_angle != 0.0:
-        f_along = f_in * math.cos(push_angle)
-        f_perp = f_in * math.sin(push_angle)
-    to_kind = EV_TAKEOFF_LEN if takeoff_rule == 0 else EV_TAKEOFF_FORCE
-    g0, d0, ax, ay = stance_event(EV_MAXCOMP, x0, y0, vx0, vy0, k, c, l0, m, g, push, pperp)
-    if g0 >= 0.0:  # not compressing at touchdown: push from the start
-        phase = 1
-        push = f_along
-        pperp = f_perp
-        g0, d0, ax, ay = stance_event(to_kind, x0, y0, vx0, vy0, k, c, l0, m, g, push, pperp)
-    return (x0, y0, vx0, vy0, ax, ay, 0.0, phase, push, pperp, y0, 0.0, g0, d0), (f_along, f_perp, to_kind)
-
-
-@njit(cache=True, inline="always")
-def stance_kind(s, consts):
-    """The event the stance's next step looks for: maximum compression, then the take-off."""
-    return EV_MAXCOMP if s[7] == 0 else consts[2]
-
-
-@njit(cache=True, inline="always")
-def stance_advance(s, consts, kind, h, xn, yn, vxn, vyn, g1, d1, axn, ayn, k, c, l0, m, g, floor_y, max_st):
-    """One step of a stance (state ``s``, :func:`stance_start`) from its DOP853 step of length
-    ``h`` to (xn, yn, vxn, vyn) and the event function there (g1, d1; acceleration axn, ayn): the
-    event located if it fired, the lowest point, the checks. Returns (new state, STANCE_GOES_ON,
-    ST_OK at take-off or the status that ended the stance)."""
-    x, y, vx, vy, ax, ay, t, phase, push, pperp, ymin, t_mc, g0, d0 = s
-    fired = g1 >= 0.0
-    if fired:
-        h, xn, yn, vxn, vyn, axn, ayn = _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g,
-                                                push, pperp)
-    # lowest COG point: vy crosses zero upwards inside this step. The Hermite root of vy is
-    # accurate to ~1e-9 s and y is stationary there, so one RK step to it gives y_min.
-    if vy < 0.0 and vyn >= 0.0 and h > 0.0:
-        tv = hermite_root(h, vy, ay, vyn, ayn)
-        ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
-        if ty < ymin:
-            ymin = ty
-    if yn < ymin:
-        ymin = yn
-    x = xn
-    y = yn
-    vx = vxn
-    vy = vyn
-    ax = axn
-    ay = ayn
-    t += h
-    code = STANCE_GOES_ON
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
-        code = ST_NONFINITE
-    elif ymin < floor_y:
-        code = ST_FLOOR
-    elif fired:
-        if phase == 0:
-            phase = 1
-            push = consts[0]
-            pperp = consts[1]
-            t_mc = t
-            g0, d0, ax, ay = stance_event(consts[2], x, y, vx, vy, k, c, l0, m, g, push, pperp)
-        else:
-            code = ST_OK
-    else:
-        g0 = g1
-        d0 = d1
-    if code == STANCE_GOES_ON and t > max_st:
-        code = ST_NOLIFT
-    return (x, y, vx, vy, ax, ay, t, phase, push, pperp, ymin, t_mc, g0, d0), code
-
-
-@njit(cache=True, inline="always")
-def stance_run(s, consts, k, c, l0, m, g, dt, floor_y, max_st, res):
-    """Run a stance from state ``s`` to its end (``res`` at take-off); returns its status."""
-    while True:
-        kind = stance_kind(s, consts)
-        xn, yn, vxn, vyn = dop853_step(s[0], s[1], s[2], s[3], s[4], s[5], dt, k, c, l0, m, g, s[8], s[9])
-        g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, s[8], s[9])
-        s, code = stance_advance(s, consts, kind, dt, xn, yn, vxn, vyn, g1, d1, axn, ayn, k, c, l0, m, g, floor_y,
-                                 max_st)
-        if code != STANCE_GOES_ON:
-            return stance_end(s, code, res)
-
-
-@njit(cache=True, inline="always")
-def stance_end(s, code, res):
-    """A stance's status: at take-off (ST_OK) its result written into ``res``."""
-    if code == ST_OK:
-        return stance_result(res, s[6], s[0], s[1], s[2], s[3], s[11], s[10])
-    return code
-
-
 @njit(**INTEGRATOR_JIT)
 def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work, push_angle=0.0):
     """Integrate one stance from touchdown (foot at the origin) to take-off.
@@ -539,11 +435,73 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
     The acceleration at the current state is evaluated once and reused: it is the first stage of
     the next step, of a located event's step and of the lowest point's step, and the ``vy`` slope
     of the lowest point's Hermite root (each was a separate evaluation, with the same result).
-    The stance is :func:`stance_start`, then :func:`stance_advance` after each DOP853 step, so
-    that :mod:`slip_env.model.integrator_lanes` runs two stances' steps together.
     """
-    s, consts = stance_start(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, takeoff_rule, push_angle)
-    return stance_run(s, consts, k, c, l0, m, g, dt, floor_y, max_st, res)
+    x = x0
+    y = y0
+    vx = vx0
+    vy = vy0
+    t = 0.0
+    phase = 0
+    push = 0.0
+    pperp = 0.0
+    f_along = f_in
+    f_perp = 0.0
+    if push_angle != 0.0:
+        f_along = f_in * math.cos(push_angle)
+        f_perp = f_in * math.sin(push_angle)
+    ymin = y0
+    t_mc = 0.0
+    to_kind = EV_TAKEOFF_LEN if takeoff_rule == 0 else EV_TAKEOFF_FORCE
+    g0, d0, ax, ay = stance_event(EV_MAXCOMP, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    if g0 >= 0.0:  # not compressing at touchdown: push from the start
+        phase = 1
+        push = f_along
+        pperp = f_perp
+        g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    while True:
+        kind = EV_MAXCOMP if phase == 0 else to_kind
+        h = dt
+        xn, yn, vxn, vyn = dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp)
+        g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
+        fired = g1 >= 0.0
+        if fired:
+            h, xn, yn, vxn, vyn, axn, ayn = _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g,
+                                                    push, pperp)
+        # lowest COG point: vy crosses zero upwards inside this step. The Hermite root of vy is
+        # accurate to ~1e-9 s and y is stationary there, so one RK step to it gives y_min.
+        if vy < 0.0 and vyn >= 0.0 and h > 0.0:
+            tv = hermite_root(h, vy, ay, vyn, ayn)
+            ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
+            if ty < ymin:
+                ymin = ty
+        if yn < ymin:
+            ymin = yn
+        x = xn
+        y = yn
+        vx = vxn
+        vy = vyn
+        ax = axn
+        ay = ayn
+        t += h
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
+            return ST_NONFINITE
+        if ymin < floor_y:
+            return ST_FLOOR
+        if fired:
+            if phase == 0:
+                phase = 1
+                push = f_along
+                pperp = f_perp
+                t_mc = t
+                g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+            else:
+                break
+        else:
+            g0 = g1
+            d0 = d1
+        if t > max_st:
+            return ST_NOLIFT
+    return stance_result(res, t, x, y, vx, vy, t_mc, ymin)
 
 
 # --------------------------------------------------------------------------- cache guard

@@ -44,7 +44,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import actuators, dop853, dop853_lanes, indices, integrator, integrator_dense, layout, options, summary, tactics
+from . import dop853, indices, integrator, integrator_dense, layout, options, tactics
 from .jit import announce_compilation, refresh_stale_cache, source_stamp
 # the index constants of the layouts (slip_env.model.layout; also read as kernel.P_M etc. outside)
 from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_DT, P_SPEED, P_EVINIT, P_TAKEOFF,
@@ -60,26 +60,13 @@ from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_D
 # the stance (re-exported: also read as kernel.<name> outside)
 from .integrator import (N_STAGES, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DENSE_STEP_FACTOR, MAX_CADENCE_HZ,
                          STEP_ALLOWANCE, stance_accel, rk_step, dop853_step, EV_MAXCOMP, EV_TAKEOFF_LEN,
-                         EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result, STANCE_GOES_ON,
-                         stance_advance, stance_end, stance_kind, stance_start)
+                         EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result)
 from .integrator_dense import (dop853_step_stages, stance_dense)
-from .dop853_lanes import dop853_step_lanes
-from .actuators import PM_OFF, PM_LANDING_ANGLE, PM_REST_LENGTH, PM_PUSH_ANGLE, landing_angle, push_angle, rest_length
-from .summary import summarize
-
-LANES = 1
-"""Runs a thread of :func:`run_batch` takes at a time by default: 1, or 2 (``simulate_batch(lanes=2)``:
-their stances' DOP853 steps interleaved, :mod:`slip_env.model.dop853_lanes`). The results are the
-same bits either way. Two lanes measured 0.88-1.15 x one lane's speed on this 2-core machine, depending on
-what else its host ran (docs/BENCHMARKS.md), so the default stays one."""
-
-LANE_BLOCK_RUNS = 8
-"""Rows a thread of :func:`run_batch` takes at a time with two lanes: when one lane's run ends it
-takes the block's next row, so that both lanes stay busy while runs of very different lengths
-(falls after a few steps, 60 s runs) finish."""
 
 
 # --------------------------------------------------------------------------- one step
+PM_OFF, PM_LANDING_ANGLE, PM_REST_LENGTH, PM_PUSH_ANGLE = 0.0, 1.0, 2.0, 3.0
+"""Codes of ``ModelOptions.potential_tactic`` (``par[P_PMODE]``): what T_p's control p offsets."""
 
 
 @njit(cache=True)
@@ -155,6 +142,33 @@ def leg_rate(par, k):
     """The leg's rate sqrt(|k|/m) + c/m (rad/s) with stiffness k (see STIFF_STEP)."""
     m = par[P_M]
     return math.sqrt(abs(k) / m) + par[P_C] / m
+
+
+@njit(cache=True, inline="always")
+def landing_angle(state, par):
+    """The landing angle of the next step (rad): theta, plus T_p's control p when T_p drives the
+    landing angle."""
+    if par[P_PMODE] == PM_LANDING_ANGLE:
+        return state[S_TH] + state[S_P]
+    return state[S_TH]
+
+
+@njit(cache=True, inline="always")
+def rest_length(state, par):
+    """The leg's rest length for the next step (m): L0, plus T_p's control p when T_p drives the
+    rest length."""
+    if par[P_PMODE] == PM_REST_LENGTH:
+        return par[P_L0] + state[S_P]
+    return par[P_L0]
+
+
+@njit(cache=True, inline="always")
+def push_angle(state, par):
+    """The push-off's forward angle from the leg's axis for the next step (rad): T_p's control p
+    when T_p drives the push-off's direction, else 0 (the paper's push along the leg)."""
+    if par[P_PMODE] == PM_PUSH_ANGLE:
+        return state[S_P]
+    return 0.0
 
 
 @njit(cache=True)
@@ -310,16 +324,10 @@ def _simulate_step(state, par, rec, work, buf):
     """:func:`simulate_step` with its scratch arrays (``work`` (WORK_ROWS, 4), ``buf`` NTD + NTO)
     given, so that a run allocates them once (:func:`run_until`)."""
     td = buf[:NTD]
+    res = buf[NTD:]
     st = pre_stance(state, par, rec, td)
     if st != ST_OK:
         return st
-    return _stance_and_post(state, par, rec, td, buf[NTD:], work)
-
-
-@njit(cache=True, inline="always")
-def _stance_and_post(state, par, rec, td, res, work):
-    """The stance (scheme ``par[P_SCHEME]``) and :func:`post_stance` of a step whose
-    :func:`pre_stance` went on."""
     if par[P_SCHEME] == 1.0:
         st = stance_dense(td[TD_XREL], td[TD_Y], td[TD_VX], td[TD_VY], state[S_K], par[P_C], rest_length(state, par), par[P_M],
                           par[P_G], state[S_F], DENSE_STEP_FACTOR * stance_dt(par, state[S_K]), int(par[P_TAKEOFF]),
@@ -328,11 +336,6 @@ def _stance_and_post(state, par, rec, td, res, work):
         st = stance(td[TD_XREL], td[TD_Y], td[TD_VX], td[TD_VY], state[S_K], par[P_C], rest_length(state, par), par[P_M],
                     par[P_G], state[S_F], stance_dt(par, state[S_K]), int(par[P_TAKEOFF]), par[P_FLOOR],
                     par[P_MAXST], res, work, push_angle(state, par))
-    return _after_stance(state, par, rec, td, res, st)
-
-
-@njit(cache=True, inline="always")
-def _after_stance(state, par, rec, td, res, st):
     if st != ST_OK:
         state[S_STATUS] = st
         return st
@@ -361,154 +364,86 @@ def run_until(par, state, recs, n, t_stop_s, stop):
     return status, n
 
 
-@njit(cache=True, inline="always")
-def _goes_on(par, state, recs, n, t_stop_s, stop):
-    """:func:`run_until`'s condition for another step."""
-    return n < recs.shape[0] and state[S_T] < par[P_DUR] and state[S_T] < t_stop_s and stop[0] == 0
-
-
-@njit(cache=True, inline="always")
-def _next_stance(par, state, rec, td, s, q):
-    """Begin the next step of a run: the tactics' update and the flight to touchdown. Returns
-    (status, the stance's state and constants (``integrator.stance_start``; ``s, q`` unchanged if
-    the flight ended the run) and its parameters k, c, l0, m, g, dt, floor, max stance)."""
-    update_controls(state, par)
-    st = pre_stance(state, par, rec, td)
-    k = state[S_K]
-    l0 = rest_length(state, par)
-    if st == ST_OK:
-        s, q = stance_start(td[TD_XREL], td[TD_Y], td[TD_VX], td[TD_VY], k, par[P_C], l0, par[P_M], par[P_G],
-                            state[S_F], int(par[P_TAKEOFF]), push_angle(state, par))
-    return st, s, q, (k, par[P_C], l0, par[P_M], par[P_G], stance_dt(par, k), par[P_FLOOR], par[P_MAXST])
-
-
-@njit(cache=True)
-def _lane_next_row(params, states, rows, nxt, records, store, scratch, stop, nsteps, summaries, r, n, st, par, state,
-                   recs):
-    """A lane whose run has ended (or that has none yet): the run's step count and summary, then
-    the block's next row. Returns (row or -1, next index, steps, status, goes on, par, state, recs)."""
-    on = False
-    while not on:
-        if r >= 0:
-            nsteps[r] = n
-            if stop[0] == 0:
-                summarize(recs, n, st, par, state, summaries[r])
-        r = -1
-        if nxt >= rows.shape[0] or stop[0] != 0:
-            break
-        r = rows[nxt]
-        nxt += 1
-        par, state = params[r], states[r]
-        recs = records[r] if store else scratch
-        n = 0
-        st = ST_OK
-        on = _goes_on(par, state, recs, n, par[P_DUR], stop)
-    return r, nxt, n, st, on, par, state, recs
-
-
-@njit(cache=True)
-def _lane_begin(par, state, recs, n, td, s, q, p, on):
-    """A lane between stances: its run's next step up to touchdown (a fall in the flight ends the
-    run). Returns (status, in a stance, steps, goes on, stance state and constants, its parameters)."""
-    in_stance = False
-    st = ST_OK
-    while on and not in_stance:
-        st, s, q, p = _next_stance(par, state, recs[n], td, s, q)
-        in_stance = st == ST_OK
-        if not in_stance:
-            n += 1
-            on = False
-    return st, in_stance, n, on, s, q, p
-
-
-@njit(cache=True, inline="always")
-def _lane_advance(s, q, p, kind, xn, yn, vxn, vyn):
-    """A lane in a stance after its DOP853 step to (xn, yn, vxn, vyn): the event there and the
-    stance's next state (``integrator.stance_advance``). Returns (stance state, code)."""
-    k, c, l0, m, g, dt, floor_y, max_st = p
-    g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, s[8], s[9])
-    return stance_advance(s, q, kind, dt, xn, yn, vxn, vyn, g1, d1, axn, ayn, k, c, l0, m, g, floor_y, max_st)
-
-
-@njit(cache=True)
-def _lane_stance_end(par, state, recs, n, td, res, s, code, stop):
-    """A lane whose stance ended: the take-off to the next apex. Returns (status, steps, goes on)."""
-    st = _after_stance(state, par, recs[n], td, res, stance_end(s, code, res))
-    n += 1
-    return st, n, st == ST_OK and _goes_on(par, state, recs, n, par[P_DUR], stop)
-
-
-@njit(cache=True, nogil=True)
-def run_rows_lanes(params, states, rows, max_steps, summaries, records, store, stop, nsteps):
-    """:func:`run_batch`'s work on ``rows`` (runs with the default stance scheme), two runs at a
-    time. Each run is a state machine: between stances it takes its step's update, flight and
-    take-off alone; in a stance it takes one DOP853 step per turn, together with the other lane's
-    run when both are in a stance (``dop853_lanes.dop853_step_lanes``). A lane whose run ends
-    takes the next row. Every run's records, summary and step count are what :func:`run_until`
-    gives it, bit for bit."""
-    buf_a = np.empty(NTD + NTO)
-    buf_b = np.empty(NTD + NTO)
-    td_a, res_a, td_b, res_b = buf_a[:NTD], buf_a[NTD:], buf_b[:NTD], buf_b[NTD:]
-    scratch_a = np.empty((max_steps, NR))
-    scratch_b = np.empty((max_steps, NR))
-    s_a, q_a = stance_start(0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0, 0.0)  # (typed; unused until set)
-    s_b, q_b = s_a, q_a
-    p_a = p_b = (1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0, 1.0)
-    par_a, state_a, recs_a = params[rows[0]], states[rows[0]], scratch_a
-    par_b, state_b, recs_b = par_a, state_a, scratch_b
-    r_a = r_b = -1  # each lane's row (-1: none)
-    nxt = 0
-    n_a = n_b = 0
-    st_a = st_b = ST_OK
-    on_a = on_b = in_a = in_b = False
-    while True:
-        if not (on_a or in_a):
-            r_a, nxt, n_a, st_a, on_a, par_a, state_a, recs_a = _lane_next_row(
-                params, states, rows, nxt, records, store, scratch_a, stop, nsteps, summaries, r_a, n_a, st_a, par_a,
-                state_a, recs_a)
-        if not (on_b or in_b):
-            r_b, nxt, n_b, st_b, on_b, par_b, state_b, recs_b = _lane_next_row(
-                params, states, rows, nxt, records, store, scratch_b, stop, nsteps, summaries, r_b, n_b, st_b, par_b,
-                state_b, recs_b)
-        if not in_a:
-            st_a, in_a, n_a, on_a, s_a, q_a, p_a = _lane_begin(par_a, state_a, recs_a, n_a, td_a, s_a, q_a, p_a, on_a)
-        if not in_b:
-            st_b, in_b, n_b, on_b, s_b, q_b, p_b = _lane_begin(par_b, state_b, recs_b, n_b, td_b, s_b, q_b, p_b, on_b)
-        if not (in_a or in_b):
-            if r_a < 0 and r_b < 0:
-                break
-            continue  # a run ended in its flight: its lane takes the next row
-        kind_a = stance_kind(s_a, q_a)
-        kind_b = stance_kind(s_b, q_b)
-        if in_a and in_b:
-            xa, ya, vxa, vya, xb, yb, vxb, vyb = dop853_step_lanes(
-                s_a[0], s_a[1], s_a[2], s_a[3], s_a[4], s_a[5], p_a[5], p_a[0], p_a[1], p_a[2], p_a[3], p_a[4], s_a[8],
-                s_a[9],
-                s_b[0], s_b[1], s_b[2], s_b[3], s_b[4], s_b[5], p_b[5], p_b[0], p_b[1], p_b[2], p_b[3], p_b[4], s_b[8],
-                s_b[9])
-        else:  # one lane in a stance: its step alone
-            s1, p1 = (s_a, p_a) if in_a else (s_b, p_b)
-            xa, ya, vxa, vya = dop853_step(s1[0], s1[1], s1[2], s1[3], s1[4], s1[5], p1[5], p1[0], p1[1], p1[2], p1[3],
-                                           p1[4], s1[8], s1[9])
-            xb, yb, vxb, vyb = xa, ya, vxa, vya
-        if in_a:
-            s_a, code_a = _lane_advance(s_a, q_a, p_a, kind_a, xa, ya, vxa, vya)
-            if code_a != STANCE_GOES_ON:
-                in_a = False
-                st_a, n_a, on_a = _lane_stance_end(par_a, state_a, recs_a, n_a, td_a, res_a, s_a, code_a, stop)
-        if in_b:
-            s_b, code_b = _lane_advance(s_b, q_b, p_b, kind_b, xb, yb, vxb, vyb)
-            if code_b != STANCE_GOES_ON:
-                in_b = False
-                st_b, n_b, on_b = _lane_stance_end(par_b, state_b, recs_b, n_b, td_b, res_b, s_b, code_b, stop)
-
-
 @njit(cache=True)
 def run_one(par, state, recs):
     """Run from ``state`` until the apex time reaches par[P_DUR], a fall, or len(recs) steps
     (:func:`max_steps_for` holds every step a run can take). Returns (status, number of steps
     recorded)."""
     return run_until(par, state, recs, 0, par[P_DUR], np.zeros(1, dtype=np.uint8))
+
+
+@njit(cache=True)
+def summarize(recs, n, status, par, state, out):
+    """Steady-state summary over the last ``window_s`` of the run (steps with a stride, i.e.
+    from the second step on, whose apex time is >= t_end - window_s); settling time."""
+    out[:] = 0.0
+    out[U_STATUS] = status
+    out[U_NSTEPS] = n
+    n_ok = n if status == ST_OK else n - 1  # the failing step has no complete record
+    t_end = recs[n_ok - 1, R_APEX_T] if n_ok > 0 else 0.0
+    out[U_T_END] = t_end
+    out[U_K_END] = state[S_K]
+    out[U_TH_END] = landing_angle(state, par)
+    out[U_F_END] = state[S_F]
+    t_start = t_end - par[P_WINDOW]
+    cnt = 0
+    s_str = 0.0
+    s_cad = 0.0
+    s_spd = 0.0
+    s_amp = 0.0
+    s_e = 0.0
+    for i in range(1, n_ok):
+        if recs[i, R_APEX_T] >= t_start:
+            cnt += 1
+            s_str += recs[i, R_STRIDE]
+            s_cad += 1.0 / recs[i, R_PERIOD]
+            s_spd += recs[i, R_SPEED]
+            s_amp += recs[i, R_AMP]
+            s_e += recs[i, R_E]
+    out[U_NWIN] = cnt
+    if cnt == 0:
+        return
+    m_str = s_str / cnt
+    m_cad = s_cad / cnt
+    m_spd = s_spd / cnt
+    m_amp = s_amp / cnt
+    q_str = 0.0
+    q_cad = 0.0
+    q_spd = 0.0
+    q_amp = 0.0
+    for i in range(1, n_ok):
+        if recs[i, R_APEX_T] >= t_start:
+            q_str += (recs[i, R_STRIDE] - m_str) ** 2
+            q_cad += (1.0 / recs[i, R_PERIOD] - m_cad) ** 2
+            q_spd += (recs[i, R_SPEED] - m_spd) ** 2
+            q_amp += (recs[i, R_AMP] - m_amp) ** 2
+    dd = cnt - 1 if cnt > 1 else 1
+    out[U_STRIDE] = m_str
+    out[U_STRIDE_SD] = math.sqrt(q_str / dd)
+    out[U_CAD] = m_cad
+    out[U_CAD_SD] = math.sqrt(q_cad / dd)
+    out[U_SPEED] = m_spd
+    out[U_SPEED_SD] = math.sqrt(q_spd / dd)
+    out[U_AMP] = m_amp
+    out[U_AMP_SD] = math.sqrt(q_amp / dd)
+    out[U_E_MEAN] = s_e / cnt
+    # settling: the apex time of the last step outside the band (speed vs v_ref, stride vs mean)
+    tol = par[P_SETTLE]
+    vref = par[P_VREF]
+    last_bad = -1
+    amp_too = par[P_PMODE] != PM_OFF  # with T_p, the amplitude settles too (within tol of A_ref)
+    aref = par[P_AREF]
+    for i in range(1, n_ok):
+        if abs(recs[i, R_SPEED] - vref) > tol * vref or abs(recs[i, R_STRIDE] - m_str) > tol * m_str:
+            last_bad = i
+        elif amp_too and abs(recs[i, R_AMP] - aref) > tol * aref:
+            last_bad = i
+    if status != ST_OK or last_bad == n_ok - 1:
+        out[U_SETTLE] = t_end
+        out[U_SETTLED] = 0.0
+    else:
+        out[U_SETTLE] = recs[last_bad, R_APEX_T] if last_bad >= 0 else 0.0
+        out[U_SETTLED] = 1.0
 
 
 def max_steps_for(duration_s: float) -> int:
@@ -518,7 +453,7 @@ def max_steps_for(duration_s: float) -> int:
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def run_batch(params, states, max_steps, summaries, records, store, stop, lanes=LANES):
+def run_batch(params, states, max_steps, summaries, records, store, stop):
     """Run every row of ``params`` from ``states`` (modified in place) to its duration.
 
     summaries: (N, NU) output; a row's summary is written only when its run is complete, so a
@@ -529,17 +464,7 @@ def run_batch(params, states, max_steps, summaries, records, store, stop, lanes=
     """
     n_runs = params.shape[0]
     nsteps = np.zeros(n_runs, dtype=np.int64)
-    if lanes == 2:  # blocks of LANE_BLOCK_RUNS rows, each run two at a time (run_rows_lanes)
-        exact = np.flatnonzero(params[:, P_SCHEME] == 0.0)
-        n_blocks = (exact.shape[0] + LANE_BLOCK_RUNS - 1) // LANE_BLOCK_RUNS
-        for j in prange(n_blocks):
-            rows = exact[j * LANE_BLOCK_RUNS: min((j + 1) * LANE_BLOCK_RUNS, exact.shape[0])]
-            run_rows_lanes(params, states, rows, max_steps, summaries, records, store, stop, nsteps)
-        todo = np.flatnonzero(params[:, P_SCHEME] != 0.0)  # the dense scheme: one run at a time
-    else:
-        todo = np.arange(n_runs)
-    for j in prange(todo.shape[0]):
-        i = todo[j]
+    for i in prange(n_runs):
         if store:
             recs = records[i]
         else:
@@ -577,8 +502,7 @@ def step_batch_serial(params, states, records, active):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, integrator, integrator_dense, dop853_lanes,
-                                actuators, summary)
+DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, integrator, integrator_dense)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 
