@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from ..model.layout import Layout, constants_source
 from ..model.options import STATUS_NAMES
@@ -128,6 +129,7 @@ NCTL = MAX_TACTICS + 1
 ...); :func:`control_index` gives a tactic's entry."""
 
 
+@njit(cache=True, inline="always")
 def control_index(j: int) -> int:
     """The entry of tactic ``j``'s weight in a runner's controls (and, with the energy component,
     in its action): E_ref sits after the paper's three weights, the further tactics after it."""

@@ -22,7 +22,7 @@ from .indices import (O_STRIDE, O_CAD, O_SPEED, O_ESTRIDE, O_ECAD, O_ESPEED, O_E
                       I_RAMP, C_TSTRIDE, C_TCAD, C_VREF, C_SSTRIDE, C_SCAD, C_SSPEED, C_WSTRIDE, C_WCAD, C_WSPEED,
                       C_CLIP, C_FALL, C_ELOW, C_ESPAN, C_EREF, C_EACT, C_EPISODE, C_K0, C_MG,
                       C_REWARD, C_FILTER, C_INCR, C_NT, C_PT, C_KB, C_TAMP, C_SAMP, C_WAMP, NO, NO_V1)
-from .schema import (OBS_LOW64, OBS_HIGH64, ENERGY_OBS_SCALE_J, STRIDE_OBS_COARSE_M)
+from .schema import (OBS_LOW64, OBS_HIGH64, ENERGY_OBS_SCALE_J, STRIDE_OBS_COARSE_M, control_index)
 from .version import REWARD_PENALTIES
 
 
@@ -84,7 +84,7 @@ def pre_step(params, states, cfgs, acts, ctls, goal, active):
                 for j in range(3, nt):
                     u[j + 1] += c[C_FILTER] * (weight_from_action(acts[i, first + j - 3]) - u[j + 1])
         for j in range(nt):  # same products as simulate.set_gains
-            params[i, K.P_TACTICS + j * K.NTC + K.TC_GAIN] = u[j if j < 3 else j + 1] * c[C_KB + j]
+            params[i, K.P_TACTICS + j * K.NTC + K.TC_GAIN] = u[control_index(j)] * c[C_KB + j]
         params[i, K.P_EREF] = u[3]
 
 
