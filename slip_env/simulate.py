@@ -122,13 +122,6 @@ def set_tactics(par: np.ndarray, p: Participant, weights: Sequence[float], optio
         par[row: row + K.NTC] = tactic.kernel_row(p, options, w)
 
 
-def set_gains(par: np.ndarray, p: Participant, weights: Sequence[float], options: ModelOptions) -> None:
-    """Write K_j = w_j K_j_base (Eq. 8-10) of each of ``options``' tactics into a parameter vector
-    whose table :func:`set_tactics` wrote (weights not validated)."""
-    for j, (tactic, w) in enumerate(zip(options.tactics, weights, strict=True)):
-        par[K.P_TACTICS + j * K.NTC + K.TC_GAIN] = w * tactic.base_gain(p, options)
-
-
 # --------------------------------------------------------------------------- results
 @dataclass(frozen=True)
 class Summary:
@@ -437,7 +430,7 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
             par = make_params(p, (1.0,) * nt, p.table4_e_ref_j, options, duration_s, amplitude_ref_m)
             cache[key] = (par, make_state(p, par), [t.base_gain(p, options) for t in options.tactics])
         params[i], states[i], bases[i] = cache[key]
-    params[:, K.P_TACTICS + K.TC_GAIN: K.P_TACTICS + nt * K.NTC: K.NTC] = w * bases  # K_j = w_j K_j_base (set_gains)
+    params[:, K.P_TACTICS + K.TC_GAIN: K.P_TACTICS + nt * K.NTC: K.NTC] = w * bases  # K_j = w_j K_j_base (Tactic.kernel_row)
     params[:, K.P_EREF] = e
     max_steps = K.max_steps_for(duration_s)
     summaries = np.zeros((n, K.NU))

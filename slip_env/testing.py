@@ -17,7 +17,7 @@ from numba import njit
 from slip_env.model import kernel as K
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.model.participants import PARTICIPANTS, get_participant
-from slip_env.simulate import make_params, make_state, set_gains
+from slip_env.simulate import make_params, make_state, set_tactics
 
 E_REF_SPAN_J = 300.0
 """Random batches draw E_ref uniform in [E_min, E_min + E_REF_SPAN_J] (as benchmarks/bench_sim.py)."""
@@ -44,7 +44,7 @@ def batch_arrays(who, weights, e_ref, options: ModelOptions = DEFAULT_OPTIONS,
         p = get_participant(name)
         params[i] = make_params(p, (1.0, 1.0, 1.0), p.table4_e_ref_j, options, duration_s)
         states[i] = make_state(p, params[i])
-        set_gains(params[i], p, weights[i], options)
+        set_tactics(params[i], p, weights[i], options)
     params[:, K.P_EREF] = e_ref
     return params, states
 

@@ -165,14 +165,14 @@ def test_nonfinite_control_in_kernel(control, bad):
 
 
 def test_nonfinite_gain_in_kernel():
-    """A non-finite gain (written unvalidated with simulate.set_gains) poisons the control
+    """A non-finite gain (written unvalidated with simulate.set_tactics) poisons the control
     after the first tactic update: the run ends 'nonfinite' at step 2."""
-    from slip_env.simulate import set_gains
+    from slip_env.simulate import set_tactics
 
     p = PARTICIPANTS["P1"]
     par = simulate(p, duration_s=0.1).params.copy()
     par[K.P_DUR] = 5.0
-    set_gains(par, p, (math.nan, 1.0, 1.0), DEFAULT_OPTIONS)
+    set_tactics(par, p, (math.nan, 1.0, 1.0), DEFAULT_OPTIONS)
     status, n, _ = _kernel_run(par, p.k_n_per_m, p.theta0_rad, 0.0, p)
     assert STATUS_NAMES[status] == "nonfinite" and n == 2
 

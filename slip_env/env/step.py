@@ -83,7 +83,7 @@ def pre_step(params, states, cfgs, acts, ctls, goal, active):
                     u[j] += c[C_FILTER] * (g[j] - u[j])
                 for j in range(3, nt):
                     u[j + 1] += c[C_FILTER] * (weight_from_action(acts[i, first + j - 3]) - u[j + 1])
-        for j in range(nt):  # same products as simulate.set_gains
+        for j in range(nt):  # same products as Tactic.kernel_row
             params[i, K.P_TACTICS + j * K.NTC + K.TC_GAIN] = u[control_index(j)] * c[C_KB + j]
         params[i, K.P_EREF] = u[3]
 

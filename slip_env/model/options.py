@@ -181,8 +181,8 @@ class ModelOptions:
 
     def as_dict(self) -> dict[str, Any]:
         """Every option, except the fourth tactic's while it is off, the stance scheme while it
-        is the default "exact" and the extra tactics while there are none (so that the JSON of every output of the default model is what it
-        was before these options existed)."""
+        is the default "exact" and the extra tactics while there are none (so that the JSON of
+        every output of the default model is what it was before these options existed)."""
         d = dataclasses.asdict(self)
         if self.potential_tactic == "off":
             del d["potential_tactic"], d["k_p_base"]
