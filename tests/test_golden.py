@@ -6,8 +6,9 @@
   grid row's note aside).
 
 **Under the locked versions** (``constraints.txt``: every installed package at its locked version)
-both are compared bit for bit. **Under any other versions** every float is compared within
-``REL_TOL = 1e-12`` relative, and the rest (integers, booleans, strings, list lengths) exactly. An
+both are compared bit for bit, except the ``cmaes`` row (below). **Under any other versions**, and
+for the ``cmaes`` row always, every float is compared within ``REL_TOL = 1e-12`` relative, and the
+rest (integers, booleans, strings, list lengths) exactly. An
 error column (``stride_error_m`` = stride - target, and so on) is the difference of two close
 numbers, so its tolerance is relative to the quantity it is the error of (``stride_m``,
 ``cadence_hz``, ``amplitude_mm``), not to the error itself.
@@ -15,8 +16,13 @@ numbers, so its tolerance is relative to the quantity it is the error of (``stri
 Which values depend on library arithmetic: the ``cmaes`` row. CMA-ES draws its samples with numpy's
 generator and adapts its covariance with numpy's eigendecomposition, and ``cma`` 4.0-4.6 and numpy
 2.2-2.4 move its best point in the 14th-15th digit (``e_ref_j`` 805.6396874935265 with cma 4.6.0,
-805.6396874935282 with cma 4.4.4-4.5.0). Every other golden value comes from SlipRun's own compiled
-kernel and has been identical under every version tried. Re-record the files with
+805.6396874935282 with cma 4.4.4-4.5.0). Its bits depend on the CPU too, under the very same
+versions: numpy's eigendecomposition runs in OpenBLAS, which picks its kernels for the CPU it starts
+on. On one AMD EPYC with the locked versions, OpenBLAS's Zen and Haswell kernels give
+805.6396874935298 and its Sandybridge kernels 805.6396874935265 (``OPENBLAS_CORETYPE``), so a bit
+for bit comparison of this row fails on a new machine; it is compared within ``REL_TOL`` on every
+install. Every other golden value comes from SlipRun's own compiled kernel and has been identical
+under every version and machine tried. Re-record the files with
 ``python -m pytest tests/test_golden.py --record-golden`` after updating the lock (CONTRIBUTING.md):
 it refuses unless every locked package is at its version, and keeps the PPO rows and the meta of
 the comparison file (they come from a 500 k-step training run). Review the diff: a change beyond
@@ -73,20 +79,25 @@ def version_mismatches(lock: Path = LOCK) -> list[str]:
 UNDER_LOCK = not version_mismatches()
 
 
-def assert_close(got, want, path="", scale=None):
-    """``got == want`` bit for bit under the lock, else within REL_TOL (see the module docstring)."""
-    if UNDER_LOCK:
+#: rows whose values come from library arithmetic, compared within REL_TOL on every install
+LIBRARY_ROWS = ("cmaes",)
+
+
+def assert_close(got, want, path="", scale=None, exact=None):
+    """``got == want`` bit for bit under the lock (``exact``, by default ``UNDER_LOCK``), else within
+    REL_TOL (see the module docstring)."""
+    if UNDER_LOCK if exact is None else exact:
         assert got == want, path
         return
     if isinstance(want, dict):
         assert isinstance(got, dict) and got.keys() == want.keys(), path
         for k in want:
             ref = want.get(ERROR_SCALE.get(k, k))
-            assert_close(got[k], want[k], f"{path}.{k}", ref if isinstance(ref, float) else None)
+            assert_close(got[k], want[k], f"{path}.{k}", ref if isinstance(ref, float) else None, False)
     elif isinstance(want, list):
         assert isinstance(got, list) and len(got) == len(want), path
         for i, (g, w) in enumerate(zip(got, want)):
-            assert_close(g, w, f"{path}[{i}]", scale)
+            assert_close(g, w, f"{path}[{i}]", scale, False)
     elif isinstance(want, float) and not isinstance(want, bool) and isinstance(got, float):
         ref = abs(scale) if scale is not None else abs(want)
         assert math.isclose(got, want, rel_tol=0.0, abs_tol=REL_TOL * ref) or got == want, (
@@ -138,7 +149,7 @@ def test_comparison_rows_of_train_py_are_the_golden_ones(tmp_path, record_golden
     for row in rows:
         want = {k: v for k, v in golden[row["method"]].items() if k not in IGNORED}
         got = {k: v for k, v in row.items() if k not in IGNORED}
-        assert_close(got, want, row["method"])
+        assert_close(got, want, row["method"], exact=UNDER_LOCK and row["method"] not in LIBRARY_ROWS)
     assert rows[2]["note"].startswith("coarse grid (w step 0.5, E_ref step 1 J, 37,625 runs) run here")
 
 
@@ -166,3 +177,16 @@ def test_the_tolerance_comparison_catches_a_change_beyond_it(monkeypatch):
         assert_close({**row, "stride_error_m": row["stride_error_m"] + 5e-12}, row)
     with pytest.raises(AssertionError):
         assert_close({**row, "n": 4}, row)
+
+
+def test_only_the_library_rows_are_compared_within_the_tolerance_under_the_lock():
+    """Under the lock a row of SlipRun's own arithmetic must match bit for bit; the cmaes row (numpy's
+    eigendecomposition, CPU-dependent in its last bits) within REL_TOL, and no further."""
+    row = {"e_ref_j": 805.6396874935265, "n": 3}
+    moved = {**row, "e_ref_j": 805.6396874935298}  # as OpenBLAS's Zen kernels give it
+    assert "cmaes" in LIBRARY_ROWS and "grid" not in LIBRARY_ROWS
+    with pytest.raises(AssertionError):
+        assert_close(moved, row, "grid", exact=True)
+    assert_close(moved, row, "cmaes", exact=False)
+    with pytest.raises(AssertionError):
+        assert_close({**row, "e_ref_j": row["e_ref_j"] * (1 + 2e-12)}, row, "cmaes", exact=False)
