@@ -55,6 +55,20 @@ def check_targets(ident, truth):
     assert abs(e.amplitude_mm - s["amplitude_mm"]) < 1.0
 
 
+# --------------------------------------------------------------------------- apex speed
+def test_impulse_apex_speed_recovers_the_simulators(trials):
+    """In the simulator's own trial the COG is the centre of mass, so ``apex_speed="impulse"`` (from
+    the horizontal GRF) and ``"cog"`` (the COG's mid-flight slope) both give the simulated apex speed."""
+    for noise in ((0.0, 0.0), NOISY):
+        cols, truth = trials("P1", noise=noise)
+        a = identify(cols)
+        b = identify(cols, config=IdentifyConfig(apex_speed="impulse"))
+        assert abs(b.vx0_mps - truth["apex_speed_mps"]) < 5e-4 and abs(a.vx0_mps - truth["apex_speed_mps"]) < 5e-4
+        assert b.k_n_per_m == a.k_n_per_m and b.y0_m == a.y0_m and b.vx0_mps != a.vx0_mps
+    with pytest.raises(ValueError, match="apex_speed must be one of cog, impulse"):
+        IdentifyConfig(apex_speed="pelvis")
+
+
 # --------------------------------------------------------------------------- recovery
 @pytest.mark.parametrize("name", ["P1", "P2", "P3", "P4"])
 def test_recovery_noise_free(trials, name):

@@ -462,6 +462,7 @@ def test_cli_identifies_a_real_runner(tmp_path, capsys, cog):
     (["--grf-map", "time=Time:s,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:inch"], "unit 'inch'"),
     (["--grf-map", "time=Time:frame@300,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:m"], "cop"),
     (["--markers-map", "time=Time:s,unit=m"], "check the unit"),
+    (["--apex-speed", "pelvis"], "--apex-speed"),
 ])
 def test_cli_bad_input_one_line_nothing_written(tmp_path, capsys, extra, needle):
     rc, out = _cli(tmp_path, "RBDS002runT45", "--plot", str(tmp_path / "fit.png"), *extra)
@@ -566,6 +567,58 @@ def test_base_gains_at_the_runners_speed_hold_a_real_runner(series):
     s = simulate(q, weights=(1.0, 1.0, 1.0), e_ref_j=q.table4_e_ref_j, duration_s=60.0).summary
     assert s.status == "ok" and s.settled and abs(s.speed_mps - 3.5) <= 0.002
     assert (q.k_k_base, q.k_theta_base, q.k_f_base) != (p.k_k_base, p.k_theta_base, p.k_f_base)
+
+
+def test_impulse_apex_speed_lets_runner2_pelvis_run(series):
+    """Runner 2 (4.5 m/s, shipped excerpt, pelvis COG): the pelvis centroid's mid-flight speed is below
+    the mean speed, which no centre of mass can be when stance brakes, then propels; no base gains of
+    the search then settle. With ``apex_speed="impulse"`` (the centre of mass's flight speed from the
+    horizontal GRF) the apex speed is above the mean speed, the two COG methods give nearly the same
+    one, and the search finds gains with which the default strategy (weights 1, E_ref = the measured
+    flight energy) runs 60 s from the measured apex and settles at v_ref (docs/MODEL.md, "Real
+    runners")."""
+    from agents.base_gains import search, with_gains
+    from slip_env import simulate
+    from slip_env.identify import to_participant
+
+    f, m = series["RBDS002runT45"]
+    ids = {}
+    for cog in ("pelvis", "grf"):
+        cols, _ = assemble_trial(f, m, cog)
+        for rule in ("cog", "impulse"):
+            ids[cog, rule] = identify(cols, belt_speed_mps=4.5, v_ref_mps=4.5, config=IdentifyConfig(apex_speed=rule))
+    assert ids["pelvis", "cog"].vx0_mps < ids["pelvis", "cog"].speed_mps < ids["pelvis", "impulse"].vx0_mps
+    assert ids["grf", "impulse"].vx0_mps > ids["grf", "impulse"].speed_mps
+    gap = {r: abs(ids["pelvis", r].vx0_mps - ids["grf", r].vx0_mps) for r in ("cog", "impulse")}
+    assert gap["impulse"] < 0.01 < 0.05 < gap["cog"], gap
+    for k in ("k_n_per_m", "l0_m", "theta0_deg", "y0_m"):  # only the apex speed and the energy move
+        assert getattr(ids["pelvis", "impulse"], k) == getattr(ids["pelvis", "cog"], k)
+    grid = dict(kk=(-8000.0, 0.0, 500.0), kth=(0.0, 0.6, 0.04), kf=(0.0, 80.0, 4.0), progress=False)
+    runs = {}
+    for rule in ("cog", "impulse"):
+        p = to_participant(ids["pelvis", rule], name=f"r2_{rule}")
+        runs[rule] = p, search(p, **grid)
+    assert runs["cog"][1].best is None
+    p, res = runs["impulse"]
+    assert res.best is not None
+    q = with_gains(p, res)
+    assert q.vx0_mps == ids["pelvis", "impulse"].vx0_mps and q.table4_e_ref_j == ids["pelvis", "impulse"].flight_energy_j
+    s = simulate(q, weights=(1.0, 1.0, 1.0), e_ref_j=q.table4_e_ref_j, duration_s=60.0).summary
+    assert s.status == "ok" and s.settled and abs(s.speed_mps - 4.5) <= 0.002
+
+
+def test_cli_apex_speed_in_the_header_only_when_asked(tmp_path, capsys):
+    rc, out = _cli(tmp_path, "RBDS002runT45", "--bootstrap", "0")
+    assert rc == 0 and "apex speed" not in out.read_text()
+    from slip_env import load_participant
+
+    default = load_participant(out)
+    (tmp_path / "b").mkdir()
+    rc, out2 = _cli(tmp_path / "b", "RBDS002runT45", "--bootstrap", "0", "--apex-speed", "impulse")
+    text = capsys.readouterr().out
+    assert rc == 0 and "(apex speed: impulse)" in text and "apex speed (vx0_mps" in out2.read_text()
+    q = load_participant(out2)
+    assert q.vx0_mps > default.vx0_mps and q.table4_e_ref_j > default.table4_e_ref_j and q.k_n_per_m == default.k_n_per_m
 
 
 def test_c3d_that_is_not_one_is_a_one_line_error(tmp_path):

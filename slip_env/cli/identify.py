@@ -20,7 +20,7 @@ from ..checks import check_name
 from ..files import write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
 from ..identify.cog import COG_METHODS, PELVIS_MARKERS
-from ..identify.config import FIT_METHODS, fit_config
+from ..identify.config import APEX_SPEEDS, FIT_METHODS, fit_config
 from ..identify.simfit import MAX_EVALS_DEFAULT, MAX_EVALS_RANGE, REFINE_METHODS
 from ..model.participants import V_REF_MPS, save_participant
 from .args import add_flags, check_settings, flag_of, from_flags, setting
@@ -62,6 +62,11 @@ class IdentifyArgs:
                                   "reported); lstsq = unconstrained, a non-physical fit is refused; eq11 = the "
                                   "literal Eq. 11 (no push term, unfiltered model, 50 N contact)",
                        choices=tuple(FIT_METHODS))
+    apex_speed: str = setting("cog", "horizontal speed at the apex (vx0, and the flight energy E_ref): cog = a line "
+                                     "fitted to the COG's x over each flight's middle; impulse = the centre of "
+                                     "mass's flight speed from the horizontal GRF (constant in flight, changed by the "
+                                     "impulse in stance, its mean over an apex-to-apex cycle the COG's)",
+                              choices=APEX_SPEEDS)
     refine: str = setting("none", "refine the fit by simulation: none = the --fit result as it is; simulate = "
                                   "from it, k, c, L0, f_push and theta0 whose simulated step (apex to apex, "
                                   "tactics off, from the measured apex) reproduces the measured stride, cadence, "
@@ -120,7 +125,7 @@ def run_identify(args: IdentifyArgs) -> int:
         raise IdentificationError("--refine-evals goes with --refine simulate")
     data, source, cog_info = read_input(args)
     v_ref = args.v_ref if args.v_ref is not None else (args.belt_speed if args.belt_speed else V_REF_MPS)
-    config = fit_config(args.fit, bootstrap=args.bootstrap)
+    config = fit_config(args.fit, bootstrap=args.bootstrap, apex_speed=args.apex_speed)
     ident = identify(data, mass_kg=args.mass, v_ref_mps=v_ref, belt_speed_mps=args.belt_speed, config=config)
     refined, fitted = None, ident  # (the figure shows the least-squares fit's diagnostics)
     if args.refine == "simulate":
@@ -200,7 +205,8 @@ def _report(ident, p, args: IdentifyArgs, out: Path, source: str, cog_info, refi
     for line in refine_lines(refined) if refined is not None else ():
         print(f"  {line}")
     print(f"  apex: theta0 = {ident.theta0_deg:.4f} deg, vx0 = {ident.vx0_mps:.4f} m/s, y0 = {ident.y0_m:.4f} m; "
-          f"E_ref = {ident.flight_energy_j:.2f} J")
+          f"E_ref = {ident.flight_energy_j:.2f} J"
+          + ("" if ident.config.apex_speed == "cog" else f" (apex speed: {ident.config.apex_speed})"))
     print(f"  targets: stride {e.stride_m:.4f} m (SD {e.stride_sd_m:.3g}), cadence {e.cadence_hz:.4f} steps/s "
           f"(SD {e.cadence_sd_hz:.3g}), amplitude {e.amplitude_mm:.2f} mm (SD {e.amplitude_sd_mm:.3g})")
     print(f"  base gains: {p.base_gains_source}")

@@ -56,7 +56,10 @@ Pipeline (:func:`identify`; the stages are :mod:`.stances`, :mod:`.fit`, :mod:`.
 6. Mass: ``--mass`` or the mean filtered vertical GRF over whole cycles (first to last complete
    touchdown) / g.
 7. Initial apex state: theta0 from touchdown geometry (the leg angle where l falls to the fitted
-   L0, else at the 50 N crossing), vx0 and y0 the mean apex speed and height of the flights.
+   L0, else at the 50 N crossing), vx0 and y0 the mean apex speed and height of the flights. The apex
+   speed per ``config.apex_speed``: ``cog`` (default) the slope of the COG's x over the flight's
+   middle, ``impulse`` the centre of mass's flight speed from the horizontal GRF
+   (:func:`.gait.impulse_speeds`; a marker COG is not the centre of mass in flight).
 8. Targets, with the simulator's definitions (``slip_env.model.kernel.post_stance``): stride = distance
    between consecutive landing points (belt frame), cadence = 1 / time between consecutive
    touchdowns, amplitude per ``ModelOptions.amplitude`` (default half the highest-minus-lowest COG
@@ -75,11 +78,11 @@ k, c, L0, f_push and theta0 whose simulated step reproduces the measured stride,
 and stance GRF curve.
 """
 
-from .config import CONTACT_RULES, DEFAULT_CONFIG, IdentificationError, IdentifyConfig
+from .config import APEX_SPEEDS, CONTACT_RULES, DEFAULT_CONFIG, IdentificationError, IdentifyConfig
 from .fit import check_physical
 from .pipeline import Diagnostics, Identification, identify, nearest_participant, to_participant, toml_comment
 from .trial import MIN_RATE_HZ, REQUIRED_COLUMNS, read_trial, validate_trial
 
-__all__ = ["CONTACT_RULES", "DEFAULT_CONFIG", "IdentificationError", "IdentifyConfig", "check_physical", "Diagnostics",
+__all__ = ["APEX_SPEEDS", "CONTACT_RULES", "DEFAULT_CONFIG", "IdentificationError", "IdentifyConfig", "check_physical", "Diagnostics",
            "Identification", "identify", "nearest_participant", "to_participant", "toml_comment", "MIN_RATE_HZ",
            "REQUIRED_COLUMNS", "read_trial", "validate_trial"]

@@ -13,6 +13,17 @@ by ``scipy.optimize.lsq_linear``, used only when the unconstrained solution brea
 inside the bounds is bit for bit the unconstrained one); ``lstsq`` = unconstrained
 (``numpy.linalg.lstsq``), a fit outside the bounds is refused (the behaviour before the option)."""
 
+APEX_SPEEDS = ("cog", "impulse")
+"""How the horizontal speed at each flight's apex (vx0 and the flight energy E_ref) is measured:
+``cog`` (default, the behaviour before the option) = the slope of a line fitted to the COG's x over
+the flight's middle; ``impulse`` = the centre of mass's flight speed from the horizontal GRF (in flight
+the centre of mass moves at a constant horizontal speed, in stance it changes by the horizontal
+impulse / m; over the cycle between two consecutive apexes its mean speed is the COG's mean speed
+there), so the COG enters only through its mean speed over a cycle (see ``gait.flights_between``).
+A marker COG such as the pelvis centroid is not the centre of mass in flight: on runner 2 of
+Fukuchi et al. 2017 (4.5 m/s) its mid-flight speed is 4.4798 m/s, below the mean speed 4.4999 m/s,
+against 4.5935 m/s by ``impulse`` (docs, "Real runners")."""
+
 CONTACT_RULES = ("leg_length", "threshold")
 """Contact (foot on the belt) in the model force: where l <= the fitted L0 (iterated), or the 50 N stance."""
 
@@ -41,6 +52,7 @@ class IdentifyConfig:
         solver: one of :data:`SOLVERS`.
         bootstrap: number of bootstrap resamplings over stances for the confidence intervals (0: none).
         bootstrap_seed: seed of the bootstrap resampling.
+        apex_speed: how the apex horizontal speed is measured, one of :data:`APEX_SPEEDS`.
     """
 
     cutoff_hz: float = 20.0
@@ -57,6 +69,7 @@ class IdentifyConfig:
     solver: str = "bounded"
     bootstrap: int = 0
     bootstrap_seed: int = 0
+    apex_speed: str = "cog"
 
     def __post_init__(self) -> None:
         check_choice("solver", self.solver, SOLVERS)
@@ -71,6 +84,7 @@ class IdentifyConfig:
         check_range("time_jitter", self.time_jitter, 0.0, 0.5)
         check_choice("contact_rule", self.contact_rule, CONTACT_RULES)
         check_choice("amplitude", self.amplitude, AMPLITUDES)
+        check_choice("apex_speed", self.apex_speed, APEX_SPEEDS)
 
 
 DEFAULT_CONFIG = IdentifyConfig()

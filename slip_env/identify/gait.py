@@ -78,24 +78,51 @@ def touchdown_geometry(sig: Signals, stances: list[Stance], l0_m: float, config:
         s.y_min_m = peak(t, gy, i_min)[1]
 
 
+def impulse_speeds(sig: Signals, i_ap: list[int], mass_kg: float) -> list[float]:
+    """The centre of mass's horizontal speed in each flight (``config.apex_speed = "impulse"``), from
+    the horizontal GRF. In flight the centre of mass moves at a constant horizontal speed v; over the
+    cycle from one apex (sample ``i_ap[j]``) to the next its speed is v_j + I(t), I(t) the integral of
+    F_x / m from the first apex (trapezoid rule), and its mean speed over the cycle is taken as the
+    COG's there, (x(end) - x(start)) / T. So v_j = (x(end) - x(start)) / T - mean(I) and the next
+    flight's v_(j+1) = v_j + I(end). A flight between two cycles gets the mean of its two values."""
+    t, fx, gx = sig.t, sig.fx, sig.gx
+    if len(i_ap) < 2:
+        raise IdentificationError(f"the impulse apex speed needs at least 2 flights, got {len(i_ap)}")
+    est: list[list[float]] = [[] for _ in i_ap]
+    for j, (i0, i1) in enumerate(zip(i_ap[:-1], i_ap[1:])):
+        tt, a = t[i0:i1 + 1], fx[i0:i1 + 1] / mass_kg
+        dt = np.diff(tt)
+        dv = np.concatenate(([0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * dt)))
+        T = float(tt[-1] - tt[0])
+        mean_dv = float(np.sum(0.5 * (dv[1:] + dv[:-1]) * dt)) / T
+        v0 = float(gx[i1] - gx[i0]) / T - mean_dv
+        est[j].append(v0)
+        est[j + 1].append(v0 + float(dv[-1]))
+    return [float(np.mean(e)) for e in est]
+
+
 def flights_between(sig: Signals, stances: list[Stance], mass_kg: float, config: IdentifyConfig) -> list[Flight]:
     """Step 7 (apex state): the apex and horizontal speed of each flight between consecutive
-    complete stances (speed: a line fitted to x over the flight's middle)."""
+    complete stances (speed per ``config.apex_speed``: ``cog`` = a line fitted to x over the
+    flight's middle; ``impulse`` = :func:`impulse_speeds`)."""
     t, gx, gy = sig.t, sig.gx, sig.gy
     n_trim = edge_trim_samples(sig, config)
     m = mass_kg
-    flights = []
+    apexes, speeds, i_aps = [], [], []
     for s0, s1 in zip(stances[:-1], stances[1:]):
         a, b = s0.b, s1.a
         if b - a < 3:
             raise IdentificationError(f"flight at t = {t[a]:.3f} s has {b - a} sample(s); stance detection failed")
         i_ap = a + int(np.argmax(gy[a:b]))
-        t_ap, y_ap = peak(t, gy, i_ap)
+        apexes.append(peak(t, gy, i_ap))
+        i_aps.append(i_ap)
         lo, hi = a + min(n_trim, (b - a) // 4), b - min(n_trim, (b - a) // 4)
-        vx = float(np.polyfit(t[lo:hi] - t[lo], gx[lo:hi], 1)[0]) if hi - lo >= 2 \
-            else float(np.gradient(gx, sig.dt)[i_ap])
-        flights.append(Flight(t_ap_s=t_ap, y_ap_m=y_ap, vx_mps=vx, energy_j=0.5 * m * vx * vx + m * G_MPS2 * y_ap))
-    return flights
+        speeds.append(float(np.polyfit(t[lo:hi] - t[lo], gx[lo:hi], 1)[0]) if hi - lo >= 2
+                      else float(np.gradient(gx, sig.dt)[i_ap]))
+    if config.apex_speed == "impulse":
+        speeds = impulse_speeds(sig, i_aps, m)
+    return [Flight(t_ap_s=t_ap, y_ap_m=y_ap, vx_mps=vx, energy_j=0.5 * m * vx * vx + m * G_MPS2 * y_ap)
+            for (t_ap, y_ap), vx in zip(apexes, speeds)]
 
 
 def gait_targets(stances: list[Stance], flights: list[Flight], belt_speed_mps: float,

@@ -223,6 +223,10 @@ def toml_comment(ident: Identification, csv: str = "") -> str:
         f"(SD {e.cadence_sd_hz:.3g}), amplitude ({c.amplitude}) {e.amplitude_mm:.2f} mm (SD {e.amplitude_sd_mm:.3g})",
         "table4_e_ref_j = the measured mean flight energy 1/2 m vx^2 + m g y at the apex; "
         "table4_weights = (1, 1, 1); e_min_j = m g L0 cos(theta0) + m v_ref^2 / 2",
+        *(() if c.apex_speed == "cog" else (
+            "apex speed (vx0_mps, and vx in table4_e_ref_j): impulse = the centre of mass's flight speed from the "
+            "horizontal GRF (constant in flight, changed by the impulse in stance; mean over each apex-to-apex "
+            "cycle = the COG's)",)),
         "height_m: not measured by the trial: --height if given, else the nearest participant's (Table 1); "
         "stored only, unused by the simulator",
     ])
