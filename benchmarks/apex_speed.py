@@ -1,7 +1,7 @@
 """The apex speed of the real runners by both rules of ``identify --apex-speed`` (docs/MODEL.md,
 "Real runners", "The apex speed of a marker COG").
 
-    python -m benchmarks.apex_speed --data DIR [--search]
+    python -m benchmarks.apex_speed --data DIR [--search] [--swap]
 
 ``--data`` holds the Fukuchi et al. 2017 trials (PeerJ 5:e3298; ``RBDS008runT35forces.txt``,
 ``RBDS008runT35markers.txt``, ``RBDS002runT45forces.txt``, ``RBDS002runT45markers.txt``). For each
@@ -11,7 +11,9 @@ first and the second half of each flight (a line fitted to each half, mean over 
 centre of mass keeps one speed in flight), the flight energy E_ref and its margin over E_min (the
 energy of standing at the touchdown height at v_ref). With ``--search`` it also runs the base-gain
 search of ``benchmarks/real_runners.py`` (41,943 runs) and 60 s with the default strategy (weights 1,
-E_ref = the measured flight energy) from the measured apex, with the gains found.
+E_ref = the measured flight energy) from the measured apex, with the gains found. With ``--swap``,
+for runner 2 with the pelvis COG, the same search and run with one quantity of ``impulse`` at a
+time: its E_ref with the ``cog`` vx0, and its vx0 with the ``cog`` E_ref.
 """
 
 from __future__ import annotations
@@ -43,12 +45,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", required=True, help="directory of the Fukuchi et al. 2017 trials")
     ap.add_argument("--search", action="store_true", help="also search base gains and run 60 s with them")
+    ap.add_argument("--swap", action="store_true", help="runner 2, pelvis: the impulse E_ref or vx0 alone")
     a = ap.parse_args(argv)
     from slip_env.identify import IdentifyConfig, identify, to_participant
     from slip_env.identify.cog import PELVIS_MARKERS, assemble_trial
     from slip_env.identify.readers import read_forces, read_markers
 
     data = Path(a.data)
+    made = {}
     print("| trial | COG | apex speed | vx0 m/s (SD) | mean speed m/s | COG speed, 1st / 2nd half of flight m/s | "
           "E_ref J | E_ref - E_min J |" + (" gains found K_k/K_theta/K_f (runs without a fall) | 60 s |"
                                           if a.search else ""))
@@ -61,6 +65,7 @@ def main(argv=None) -> int:
             for rule in ("cog", "impulse"):
                 ident = identify(cols, belt_speed_mps=v, v_ref_mps=v, config=IdentifyConfig(apex_speed=rule))
                 p = to_participant(ident, name=f"{trial}_{cog}_{rule}")
+                made[trial, cog, rule] = p
                 e1, e2 = half_flight_speeds(ident)
                 sd = float(np.std([fl.vx_mps for fl in ident.diagnostics.flights], ddof=1))
                 line = (f"| {trial} | {cog} | {rule} | {ident.vx0_mps:.4f} ({sd:.4f}) | {ident.speed_mps:.4f} | {e1:.4f} / {e2:.4f} "
@@ -68,6 +73,13 @@ def main(argv=None) -> int:
                 if a.search:
                     line += search_and_run(p)
                 print(line, flush=True)
+    if a.swap:
+        c, i = made["RBDS002runT45", "pelvis", "cog"], made["RBDS002runT45", "pelvis", "impulse"]
+        print("\n| runner 2, pelvis, cog with | vx0 m/s | E_ref J | gains found (runs without a fall) | 60 s |")
+        print("|---|---|---|---|---|")
+        for label, q in (("the impulse E_ref", c.replace(table4_e_ref_j=i.table4_e_ref_j)),
+                         ("the impulse vx0", c.replace(vx0_mps=i.vx0_mps))):
+            print(f"| {label} | {q.vx0_mps:.4f} | {q.table4_e_ref_j:.2f} |" + search_and_run(q), flush=True)
     return 0
 
 
