@@ -22,7 +22,7 @@ impulse / m; over the cycle between two consecutive apexes its mean speed is the
 there), so the COG enters only through its mean speed over a cycle (see ``gait.flights_between``).
 A marker COG such as the pelvis centroid is not the centre of mass in flight: on runner 2 of
 Fukuchi et al. 2017 (4.5 m/s) its mid-flight speed is 4.4798 m/s, below the mean speed 4.4999 m/s,
-against 4.5935 m/s by ``impulse`` (docs, "Real runners")."""
+against 4.5962 m/s by ``impulse`` (docs, "Real runners")."""
 
 CONTACT_RULES = ("leg_length", "threshold")
 """Contact (foot on the belt) in the model force: where l <= the fitted L0 (iterated), or the 50 N stance."""
