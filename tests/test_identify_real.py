@@ -607,6 +607,17 @@ def test_impulse_apex_speed_lets_runner2_pelvis_run(series):
     assert s.status == "ok" and s.settled and abs(s.speed_mps - 4.5) <= 0.002
 
 
+@pytest.mark.parametrize("cog, rule, hint", [("pelvis", "cog", True), ("grf", "cog", False),
+                                             ("pelvis", "impulse", False)])
+def test_cli_says_when_the_cog_apex_speed_is_below_the_mean_speed(tmp_path, capsys, cog, rule, hint):
+    """Runner 2's pelvis centroid has an apex speed below its mean speed (no centre of mass does): the
+    report says so and names --apex-speed impulse; with the grf COG, or with impulse, it does not."""
+    rc, _ = _cli(tmp_path, "RBDS002runT45", "--bootstrap", "0", "--cog", cog, "--apex-speed", rule)
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert ("is below its mean speed" in text and "--apex-speed impulse" in text) is hint, text
+
+
 def test_cli_apex_speed_in_the_header_only_when_asked(tmp_path, capsys):
     rc, out = _cli(tmp_path, "RBDS002runT45", "--bootstrap", "0")
     assert rc == 0 and "apex speed" not in out.read_text()
