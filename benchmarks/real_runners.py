@@ -3,7 +3,7 @@
 "Real runners").
 
     python -m benchmarks.real_runners --data DIR [--out OUT] [--timesteps 20000] [--runs 10000]
-        [--cmaes-start middle|table4] [--apex-speed cog|impulse] [--trials T,...] [--cogs C,...]
+        [--cmaes-start middle|table4] [--apex-speed auto|cog|impulse] [--trials T,...] [--cogs C,...]
 
 ``--data`` holds the Fukuchi et al. 2017 trials (PeerJ 5:e3298; the files
 ``RBDS008runT35forces.txt``, ``RBDS008runT35markers.txt``, ``RBDS002runT45forces.txt``,
@@ -11,7 +11,7 @@
 applies (``pelvis``, ``grf``; the files have no COG columns):
 
 1. ``python -m slip_env identify --grf ... --markers ... --belt-speed V --cog C`` (timed, start-up
-   included; ``--apex-speed impulse`` is passed on when given); the reported body mass (participants.csv of the data set) beside the identified one;
+   included; ``--apex-speed`` is passed on when given); the reported body mass (participants.csv of the data set) beside the identified one;
 2. 60 s with the default strategy (weights 1, E_ref = the measured flight energy) and the base gains
    ``identify`` writes (Table 3 of the paper's participant nearest in mass);
 3. ``agents.base_gains.search`` at the runner's own v_ref (= belt speed) on a grid of K_k in
@@ -103,8 +103,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=10000, help="strategies of the reachable region [10000]")
     ap.add_argument("--cmaes-start", default="middle", choices=("middle", "table4"),
                     help="train.py --cmaes-start: middle (its default) or table4 (weights 1, the measured E_ref)")
-    ap.add_argument("--apex-speed", default="cog", choices=("cog", "impulse"),
-                    help="identify --apex-speed: cog (its default) or impulse (from the horizontal GRF)")
+    ap.add_argument("--apex-speed", default="auto", choices=("auto", "cog", "impulse"),
+                    help="identify --apex-speed: auto (its default), cog or impulse (from the horizontal GRF)")
     ap.add_argument("--trials", default=",".join(t for t, _, _ in TRIALS))
     ap.add_argument("--cogs", default=",".join(COGS))
     a = ap.parse_args(argv)
@@ -123,7 +123,7 @@ def main(argv=None) -> int:
             toml = out / f"{name}.toml"
             r, wall = sh([py, "-m", "slip_env", "identify", "--grf", str(data / f"{trial}forces.txt"), "--markers",
                           str(data / f"{trial}markers.txt"), "--belt-speed", str(v), "--cog", cog, "--out", str(toml),
-                          "--name", name] + ([] if a.apex_speed == "cog" else ["--apex-speed", a.apex_speed]))
+                          "--name", name] + ([] if a.apex_speed == "auto" else ["--apex-speed", a.apex_speed]))
             print(r.stdout, r.stderr, end="", flush=True)
             row = dict(trial=trial, cog=cog, apex_speed=a.apex_speed, belt_speed_mps=v, identify_rc=r.returncode,
                        identify_wall_s=wall,

@@ -62,10 +62,14 @@ def test_impulse_apex_speed_recovers_the_simulators(trials):
     for noise in ((0.0, 0.0), NOISY):
         cols, truth = trials("P1", noise=noise)
         a = identify(cols)
+        assert a.apex_speed == "cog" and a.cog_apex_speed_mps == a.vx0_mps  # auto: a centre of mass's COG
+        c = identify(cols, config=IdentifyConfig(apex_speed="cog"))
+        assert (c.vx0_mps, c.flight_energy_j, c.k_n_per_m, c.apex_speed) == (a.vx0_mps, a.flight_energy_j,
+                                                                              a.k_n_per_m, "cog")
         b = identify(cols, config=IdentifyConfig(apex_speed="impulse"))
         assert abs(b.vx0_mps - truth["apex_speed_mps"]) < 5e-4 and abs(a.vx0_mps - truth["apex_speed_mps"]) < 5e-4
         assert b.k_n_per_m == a.k_n_per_m and b.y0_m == a.y0_m and b.vx0_mps != a.vx0_mps
-    with pytest.raises(ValueError, match="apex_speed must be one of cog, impulse"):
+    with pytest.raises(ValueError, match="apex_speed must be one of auto, cog, impulse"):
         IdentifyConfig(apex_speed="pelvis")
 
 

@@ -618,18 +618,32 @@ def test_cli_says_when_the_cog_apex_speed_is_below_the_mean_speed(tmp_path, caps
     assert ("is below its mean speed" in text and "--apex-speed impulse" in text) is hint, text
 
 
-def test_cli_apex_speed_in_the_header_only_when_asked(tmp_path, capsys):
-    rc, out = _cli(tmp_path, "RBDS002runT45", "--bootstrap", "0")
-    assert rc == 0 and "apex speed" not in out.read_text()
+def test_cli_apex_speed_in_the_header_only_when_impulse(tmp_path, capsys):
+    """Runner 2's excerpt: ``--apex-speed cog`` writes no apex-speed line; ``impulse`` does, with a
+    higher apex speed and flight energy and the same leg; the default ``auto`` chooses ``impulse`` for
+    the pelvis COG (its apex speed is below its mean speed) and says why, and ``cog`` for the grf COG,
+    whose TOML is then the same bytes as with ``--apex-speed cog``."""
     from slip_env import load_participant
 
-    default = load_participant(out)
-    (tmp_path / "b").mkdir()
-    rc, out2 = _cli(tmp_path / "b", "RBDS002runT45", "--bootstrap", "0", "--apex-speed", "impulse")
-    text = capsys.readouterr().out
-    assert rc == 0 and "(apex speed: impulse)" in text and "apex speed (vx0_mps" in out2.read_text()
-    q = load_participant(out2)
-    assert q.vx0_mps > default.vx0_mps and q.table4_e_ref_j > default.table4_e_ref_j and q.k_n_per_m == default.k_n_per_m
+    outs = {}
+    for cog in ("pelvis", "grf"):
+        for rule in ("cog", "impulse", None):
+            d = tmp_path / f"{cog}_{rule}"
+            d.mkdir()
+            extra = () if rule is None else ("--apex-speed", rule)
+            rc, out = _cli(d, "RBDS002runT45", "--bootstrap", "0", "--cog", cog, "--name", "r2", *extra)
+            outs[cog, rule] = capsys.readouterr().out, out.read_text(), load_participant(out)
+            assert rc == 0, outs[cog, rule][0]
+    text, head, cog_p = outs["pelvis", "cog"]
+    assert "apex speed" not in head
+    text, head, imp = outs["pelvis", "impulse"]
+    assert "(apex speed: impulse)" in text and "apex speed (vx0_mps" in head and "auto" not in head
+    assert imp.vx0_mps > cog_p.vx0_mps and imp.table4_e_ref_j > cog_p.table4_e_ref_j
+    assert imp.k_n_per_m == cog_p.k_n_per_m
+    text, head, auto = outs["pelvis", None]
+    assert "(apex speed: impulse; chosen by --apex-speed auto: the COG's apex speed" in text
+    assert "chosen by --apex-speed auto" in head and auto.vx0_mps == imp.vx0_mps
+    assert outs["grf", None][1] == outs["grf", "cog"][1] and "apex speed" not in outs["grf", None][1]
 
 
 def test_c3d_that_is_not_one_is_a_one_line_error(tmp_path):

@@ -19,6 +19,7 @@ from typing import Sequence
 from ..checks import check_name
 from ..files import write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
+from ..identify.pipeline import auto_reason
 from ..identify.cog import COG_METHODS, PELVIS_MARKERS
 from ..identify.config import APEX_SPEEDS, FIT_METHODS, fit_config
 from ..identify.simfit import MAX_EVALS_DEFAULT, MAX_EVALS_RANGE, REFINE_METHODS
@@ -62,10 +63,12 @@ class IdentifyArgs:
                                   "reported); lstsq = unconstrained, a non-physical fit is refused; eq11 = the "
                                   "literal Eq. 11 (no push term, unfiltered model, 50 N contact)",
                        choices=tuple(FIT_METHODS))
-    apex_speed: str = setting("cog", "horizontal speed at the apex (vx0, and the flight energy E_ref): cog = a line "
-                                     "fitted to the COG's x over each flight's middle; impulse = the centre of "
-                                     "mass's flight speed from the horizontal GRF (constant in flight, changed by the "
-                                     "impulse in stance, its mean over an apex-to-apex cycle the COG's)",
+    apex_speed: str = setting("auto", "horizontal speed at the apex (vx0, and the flight energy E_ref): cog = a line "
+                                      "fitted to the COG's x over each flight's middle; impulse = the centre of "
+                                      "mass's flight speed from the horizontal GRF (constant in flight, changed by "
+                                      "the impulse in stance, its mean over an apex-to-apex cycle the COG's); auto = "
+                                      "cog, unless its apex speed is below the COG's mean speed (no centre of mass "
+                                      "does that), then impulse",
                               choices=APEX_SPEEDS)
     refine: str = setting("none", "refine the fit by simulation: none = the --fit result as it is; simulate = "
                                   "from it, k, c, L0, f_push and theta0 whose simulated step (apex to apex, "
@@ -206,8 +209,8 @@ def _report(ident, p, args: IdentifyArgs, out: Path, source: str, cog_info, refi
         print(f"  {line}")
     print(f"  apex: theta0 = {ident.theta0_deg:.4f} deg, vx0 = {ident.vx0_mps:.4f} m/s, y0 = {ident.y0_m:.4f} m; "
           f"E_ref = {ident.flight_energy_j:.2f} J"
-          + ("" if ident.config.apex_speed == "cog" else f" (apex speed: {ident.config.apex_speed})"))
-    if ident.config.apex_speed == "cog" and ident.vx0_mps < ident.speed_mps:
+          + ("" if ident.apex_speed == "cog" else f" (apex speed: {ident.apex_speed}{auto_reason(ident)})"))
+    if ident.apex_speed == "cog" and ident.vx0_mps < ident.speed_mps:
         print(f"  note: the COG's apex speed {ident.vx0_mps:.4f} m/s is below its mean speed {ident.speed_mps:.4f} m/s, "
               "which a centre of mass is not (stance brakes, then propels): this COG is not the centre of mass in "
               "flight; --apex-speed impulse takes the apex speed from the horizontal force")

@@ -57,9 +57,10 @@ Pipeline (:func:`identify`; the stages are :mod:`.stances`, :mod:`.fit`, :mod:`.
    touchdown) / g.
 7. Initial apex state: theta0 from touchdown geometry (the leg angle where l falls to the fitted
    L0, else at the 50 N crossing), vx0 and y0 the mean apex speed and height of the flights. The apex
-   speed per ``config.apex_speed``: ``cog`` (default) the slope of the COG's x over the flight's
-   middle, ``impulse`` the centre of mass's flight speed from the horizontal GRF
-   (:func:`.gait.impulse_speeds`; a marker COG is not the centre of mass in flight).
+   speed per ``config.apex_speed``: ``cog`` the slope of the COG's x over the flight's middle,
+   ``impulse`` the centre of mass's flight speed from the horizontal GRF
+   (:func:`.gait.impulse_speeds`; a marker COG is not the centre of mass in flight), ``auto``
+   (default) ``cog`` unless its apex speed is below the COG's mean speed, then ``impulse``.
 8. Targets, with the simulator's definitions (``slip_env.model.kernel.post_stance``): stride = distance
    between consecutive landing points (belt frame), cadence = 1 / time between consecutive
    touchdowns, amplitude per ``ModelOptions.amplitude`` (default half the highest-minus-lowest COG

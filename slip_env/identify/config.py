@@ -13,10 +13,13 @@ by ``scipy.optimize.lsq_linear``, used only when the unconstrained solution brea
 inside the bounds is bit for bit the unconstrained one); ``lstsq`` = unconstrained
 (``numpy.linalg.lstsq``), a fit outside the bounds is refused (the behaviour before the option)."""
 
-APEX_SPEEDS = ("cog", "impulse")
+APEX_SPEEDS = ("auto", "cog", "impulse")
 """How the horizontal speed at each flight's apex (vx0 and the flight energy E_ref) is measured:
-``cog`` (default, the behaviour before the option) = the slope of a line fitted to the COG's x over
-the flight's middle; ``impulse`` = the centre of mass's flight speed from the horizontal GRF (in flight
+``cog`` (the behaviour before the option) = the slope of a line fitted to the COG's x over the
+flight's middle; ``auto`` (default) = ``cog``, unless its mean apex speed is below the COG's mean
+speed over the trial (``Identification.speed_mps``), which no centre of mass does (in flight it keeps
+its speed, in stance the horizontal force brakes, then propels), and then ``impulse``;
+``impulse`` = the centre of mass's flight speed from the horizontal GRF (in flight
 the centre of mass moves at a constant horizontal speed, in stance it changes by the horizontal
 impulse / m; over the cycle between two consecutive apexes its mean speed is the COG's mean speed
 there), so the COG enters only through its mean speed over a cycle (see ``gait.flights_between``).
@@ -52,7 +55,8 @@ class IdentifyConfig:
         solver: one of :data:`SOLVERS`.
         bootstrap: number of bootstrap resamplings over stances for the confidence intervals (0: none).
         bootstrap_seed: seed of the bootstrap resampling.
-        apex_speed: how the apex horizontal speed is measured, one of :data:`APEX_SPEEDS`.
+        apex_speed: how the apex horizontal speed is measured, one of :data:`APEX_SPEEDS`
+            (``Identification.apex_speed`` is the rule ``auto`` chose).
     """
 
     cutoff_hz: float = 20.0
@@ -69,7 +73,7 @@ class IdentifyConfig:
     solver: str = "bounded"
     bootstrap: int = 0
     bootstrap_seed: int = 0
-    apex_speed: str = "cog"
+    apex_speed: str = "auto"
 
     def __post_init__(self) -> None:
         check_choice("solver", self.solver, SOLVERS)

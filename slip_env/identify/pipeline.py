@@ -59,6 +59,10 @@ class Identification:
     config: IdentifyConfig
     speed_mps: float
     n_regression_samples: int
+    apex_speed: str = "cog"
+    """the apex-speed rule used (``config.apex_speed``, with ``auto`` resolved to ``cog`` or ``impulse``)"""
+    cog_apex_speed_mps: float = float("nan")
+    """the mean apex speed by the ``cog`` rule (what ``auto`` compares with ``speed_mps``)"""
     active_bounds: tuple[str, ...] = ()
     ci: dict[str, tuple[float, float]] = field(default_factory=dict)
     residual_phase: list[tuple[float, float, float]] = field(default_factory=list)
@@ -140,7 +144,15 @@ def identify(data: dict[str, np.ndarray], mass_kg: float | None = None, v_ref_mp
     m, mass_source = estimate_mass(sig, complete, mass_kg)
     touchdown_geometry(sig, stances, l0, config)
     flights = flights_between(sig, stances, m, config)
-    gait = gait_targets(stances, flights, v_b, config)
+    gait = gait_targets(stances, flights, v_b, config)  # its speed and targets do not use the flight speeds
+    cog_vx0 = float(np.mean([f.vx_mps for f in flights]))
+    rule = config.apex_speed
+    if rule == "auto":
+        rule = "impulse" if cog_vx0 < gait.speed_mps else "cog"
+        if rule == "impulse":
+            flights = flights_between(sig, stances, m, dataclasses.replace(config, apex_speed="impulse"))
+    elif rule == "impulse":
+        cog_vx0 = float("nan")  # (not measured)
     return Identification(
         mass_kg=m, mass_source=mass_source, k_n_per_m=k, c_ns_per_m=c, l0_m=l0, f_push_n=fit.f_push_n(config),
         theta0_deg=float(np.mean([s.theta_deg for s in stances])),
@@ -148,7 +160,7 @@ def identify(data: dict[str, np.ndarray], mass_kg: float | None = None, v_ref_mp
         flight_energy_j=float(np.mean([f.energy_j for f in flights])), experiment=gait.experiment,
         n_steps=len(stances), r2=r2, rms_n=rms, rate_hz=rate, belt_speed_mps=v_b, v_ref_mps=v_ref, config=config,
         speed_mps=gait.speed_mps, n_regression_samples=int(fit.f_leg_n.size), active_bounds=fit.active,
-        ci=bootstrap_ci(fit, config), residual_phase=residual_by_phase(fit),
+        ci=bootstrap_ci(fit, config), residual_phase=residual_by_phase(fit), apex_speed=rule, cog_apex_speed_mps=cog_vx0,
         diagnostics=Diagnostics(signals=sig, stances=stances, flights=flights, fit=fit, contact_iterations=n_iter),
     )
 
@@ -201,6 +213,14 @@ def fit_diagnostics_lines(ident: Identification) -> list[str]:
     return lines
 
 
+def auto_reason(ident: Identification) -> str:
+    """Why ``apex_speed = "auto"`` chose ``impulse`` (empty otherwise)."""
+    if ident.config.apex_speed != "auto" or ident.apex_speed != "impulse":
+        return ""
+    return (f"; chosen by --apex-speed auto: the COG's apex speed {ident.cog_apex_speed_mps:.4f} m/s is below its "
+            f"mean speed {ident.speed_mps:.4f} m/s, which a centre of mass is not (this COG is not one in flight)")
+
+
 def toml_comment(ident: Identification, csv: str = "") -> str:
     """Header comment of the participant TOML: provenance, goodness of fit, assumptions."""
     c = ident.config
@@ -223,10 +243,10 @@ def toml_comment(ident: Identification, csv: str = "") -> str:
         f"(SD {e.cadence_sd_hz:.3g}), amplitude ({c.amplitude}) {e.amplitude_mm:.2f} mm (SD {e.amplitude_sd_mm:.3g})",
         "table4_e_ref_j = the measured mean flight energy 1/2 m vx^2 + m g y at the apex; "
         "table4_weights = (1, 1, 1); e_min_j = m g L0 cos(theta0) + m v_ref^2 / 2",
-        *(() if c.apex_speed == "cog" else (
+        *(() if ident.apex_speed == "cog" else (
             "apex speed (vx0_mps, and vx in table4_e_ref_j): impulse = the centre of mass's flight speed from the "
             "horizontal GRF (constant in flight, changed by the impulse in stance; mean over each apex-to-apex "
-            "cycle = the COG's)",)),
+            "cycle = the COG's)" + auto_reason(ident),)),
         "height_m: not measured by the trial: --height if given, else the nearest participant's (Table 1); "
         "stored only, unused by the simulator",
     ])
