@@ -210,7 +210,7 @@ def _report(ident, p, args: IdentifyArgs, out: Path, source: str, cog_info, refi
     print(f"  apex: theta0 = {ident.theta0_deg:.4f} deg, vx0 = {ident.vx0_mps:.4f} m/s, y0 = {ident.y0_m:.4f} m; "
           f"E_ref = {ident.flight_energy_j:.2f} J"
           + ("" if ident.apex_speed == "cog" else f" (apex speed: {ident.apex_speed}{auto_reason(ident)})"))
-    if ident.apex_speed == "cog" and ident.vx0_mps < ident.speed_mps:
+    if ident.apex_speed == "cog" and ident.cog_apex_below_mean_speed:
         print(f"  note: the COG's apex speed {ident.vx0_mps:.4f} m/s is below its mean speed {ident.speed_mps:.4f} m/s, "
               "which a centre of mass is not (stance brakes, then propels): this COG is not the centre of mass in "
               "flight; --apex-speed impulse takes the apex speed from the horizontal force")

@@ -68,11 +68,24 @@ class Identification:
     residual_phase: list[tuple[float, float, float]] = field(default_factory=list)
     diagnostics: Diagnostics | None = field(default=None, repr=False)
 
+    @property
+    def cog_apex_below_mean_speed(self) -> bool:
+        """The COG's apex speed (``cog`` rule) is below its mean speed: it is not the centre of mass in
+        flight (:func:`not_a_centre_of_mass`); False when the ``cog`` rule was not measured."""
+        return not_a_centre_of_mass(self.cog_apex_speed_mps, self.speed_mps)
+
     def summary_dict(self) -> dict[str, Any]:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "diagnostics"}
         d["experiment"] = self.experiment.as_dict()
         d["config"] = dataclasses.asdict(self.config)
         return d
+
+
+def not_a_centre_of_mass(cog_apex_speed_mps: float, speed_mps: float) -> bool:
+    """A COG whose mean apex speed is below its mean speed over the trial is not the centre of mass in
+    flight: the centre of mass keeps its horizontal speed in flight, and the horizontal force brakes,
+    then propels, in stance, so its apex speed is above its mean speed (``apex_speed = "auto"``)."""
+    return bool(cog_apex_speed_mps < speed_mps)
 
 
 FRAME_DRIFT_MPS = 0.25
@@ -148,7 +161,7 @@ def identify(data: dict[str, np.ndarray], mass_kg: float | None = None, v_ref_mp
     cog_vx0 = float(np.mean([f.vx_mps for f in flights]))
     rule = config.apex_speed
     if rule == "auto":
-        rule = "impulse" if cog_vx0 < gait.speed_mps else "cog"
+        rule = "impulse" if not_a_centre_of_mass(cog_vx0, gait.speed_mps) else "cog"
         if rule == "impulse":
             flights = flights_between(sig, stances, m, dataclasses.replace(config, apex_speed="impulse"))
     elif rule == "impulse":
