@@ -151,8 +151,11 @@ class Evaluation:
         }
 
 
-def _run_episodes(model: Any, venv: SlipRunVectorEnv, seed: int, deterministic: bool) -> list[np.ndarray]:
-    """Step all rows until each has ended once; per row, its episode's info rows (steps, NI)."""
+def _run_episodes(model: Any, venv: SlipRunVectorEnv, seed: int, deterministic: bool,
+                  action_filter: Any = None) -> list[np.ndarray]:
+    """Step all rows until each has ended once; per row, its episode's info rows (steps, NI).
+    ``action_filter(venv, obs, actions, done) -> actions``, if given, may change each step's
+    actions before they run (:class:`agents.lookahead.LookaheadFilter`)."""
     obs, _ = venv.reset(seed=seed)
     n = venv.num_envs
     done = np.zeros(n, dtype=np.bool_)
@@ -160,6 +163,8 @@ def _run_episodes(model: Any, venv: SlipRunVectorEnv, seed: int, deterministic: 
     state, starts = None, np.ones(n, dtype=np.bool_)
     while not done.all():
         actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=deterministic)
+        if action_filter is not None:
+            actions = action_filter(venv, obs, actions, done)
         obs, info, stepped, _ = venv.step_arrays(actions)
         starts = np.zeros(n, dtype=np.bool_)
         for i in np.flatnonzero(stepped & ~done):
@@ -273,16 +278,17 @@ def evaluate_policy(model: Any, participant: str | Participant = "P1", *, n_epis
 
 def evaluate_runners(model: Any, participants: Sequence[str | Participant], *, seed: int = 0,
                      init_noise: float = 0.0, deterministic: bool = True, options: ModelOptions = DEFAULT_OPTIONS,
-                     env_id: str = "SlipRun-v1", **env_kwargs: Any) -> list[Evaluation]:
+                     env_id: str = "SlipRun-v1", action_filter: Any = None, **env_kwargs: Any) -> list[Evaluation]:
     """One deterministic episode of ``env_id`` for each runner of ``participants`` (one row each of
     one vector env; row i seeded with seed + i, so its initial state is the one
     ``evaluate_policy(model, participants[i], seed=seed + i, init_noise=init_noise)`` starts
-    from), with ``model.predict`` over all rows at once; one :class:`Evaluation` per runner, in order."""
+    from), with ``model.predict`` over all rows at once; one :class:`Evaluation` per runner, in order.
+    ``action_filter``: see :func:`_run_episodes` (none by default: the policy's actions as they are)."""
     if len(participants) == 0:
         raise ValueError("participants must name at least one runner")
     venv = _vector_env(env_id)(len(participants), participant=list(participants), init_noise=init_noise,
                                options=options, **env_kwargs)
-    eps = _run_episodes(model, venv, seed, deterministic)
+    eps = _run_episodes(model, venv, seed, deterministic, action_filter)
     return [_evaluation(cfg, [episode_stats(ep, options.window_s, cfg.target_stride_m, cfg.options.n_tactics)])
             for cfg, ep in zip(venv.configs, eps)]
 

@@ -390,13 +390,17 @@ def runnable_starts(runners: Sequence[Any], init_noise: float, seed: int = 0) ->
 
 
 def run_generalist(policy: "GeneralistPolicy", participants: Sequence[Any], *, seed: int = 0,
-                   init_noise: float = 0.0) -> list[Any]:
+                   init_noise: float = 0.0, lookahead: Any = None) -> list[Any]:
     """One deterministic run of SlipRun-v1 per runner with the generalist, in the env settings it
-    was trained with (:attr:`GeneralistPolicy.env_kwargs`); row i seeded with seed + i."""
+    was trained with (:attr:`GeneralistPolicy.env_kwargs`); row i seeded with seed + i.
+    ``lookahead``: an :class:`agents.lookahead.LookaheadFilter` of ``policy`` (its
+    ``strides_simulated`` then holds each row's look-ahead cost), or None (the policy alone)."""
     from .evaluate import evaluate_runners
 
+    if lookahead is not None and lookahead.model is not policy:
+        raise ValueError("run_generalist: the look-ahead filter must be of the policy that runs")
     return evaluate_runners(policy, list(participants), seed=seed, init_noise=init_noise, env_id=ENV_ID,
-                            **policy.env_kwargs)
+                            action_filter=lookahead, **policy.env_kwargs)
 
 
 __all__ = ["ADULT_DIR", "ENTRY", "ENTRIES", "RUNNER_KWARGS", "runnable_starts", "run_generalist", "VALIDATION", "SHIPPED_DIR", "SetResult", "GeneralistPolicy", "met_in_run", "summarize",

@@ -10,8 +10,14 @@ which every stride stays within 2 mm of the target; ``-`` if never) and the cost
 simulated). ``--json`` writes the same as a JSON object: ``status`` (``met``: no fall and the
 steady window within the target, ``not_met``, or the fall's reason), ``participant``, ``weights``,
 ``e_ref_j``, ``stride_m``, ``cadence_hz``, ``amplitude_mm``, the targets and errors,
-``time_to_target_s`` (null if never reached), ``strides_simulated``, ``wall_s``, ``policy`` and
-``out_of_distribution``.
+``time_to_target_s`` (null if never reached), ``strides_simulated`` (the run's strides plus the
+look-ahead's), ``lookahead_strides``, ``lookahead_strides_simulated``, ``lookahead_replaced`` (steps
+that ran a fallback action), ``wall_s``, ``policy`` and ``out_of_distribution``.
+
+``--lookahead-strides N`` (default 8; 0 = off, the policy's actions as they are): before each step
+the run is simulated N strides ahead from a copy of its state, with the policy in the loop; where it
+would fall, the step runs the first fallback action whose look-ahead does not
+(:mod:`agents.lookahead`). Off, the run and its output are those of the policy alone.
 
 A runner whose parameters lie outside the population the generalist was trained on
 (:func:`slip_env.population.outside_support`: mass, leg length, stiffness, damping, base gains,
@@ -38,6 +44,8 @@ from slip_env.cli.common import Parser, check_output, run
 from slip_env.model.participants import get_participant
 from slip_env.population import outside_support, population_support
 
+from .lookahead import LOOKAHEAD_STRIDES, MAX_LOOKAHEAD_STRIDES
+
 LABEL = "tune: "
 
 
@@ -51,6 +59,8 @@ class Args:
     json: str | None = setting(None, "write the result as JSON here", metavar="FILE")
     init_noise: float = setting(0.0, "initial-state perturbation", low=0.0, high=1.0)
     seed: int = setting(0, "seed of the initial-state perturbation", low=0, high=2**32 - 1)
+    lookahead_strides: int = setting(LOOKAHEAD_STRIDES, "look-ahead of the safety filter in strides (0 = off)",
+                                     low=0, high=MAX_LOOKAHEAD_STRIDES)
 
     def __post_init__(self) -> None:
         check_settings(self, label=flag_of)
@@ -62,17 +72,23 @@ def parse_args(argv: Sequence[str] | None) -> Args:
     return from_flags(Args, ap.parse_args(argv))
 
 
-def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed: int = 0) -> dict[str, Any]:
-    """The generalist's run on ``participant`` as the JSON-ready result (see the module docstring)."""
+def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed: int = 0,
+         lookahead_strides: int = 0) -> dict[str, Any]:
+    """The generalist's run on ``participant`` as the JSON-ready result (see the module docstring);
+    ``lookahead_strides`` > 0 runs it with the look-ahead filter (:mod:`agents.lookahead`)."""
     from .generalist import GeneralistPolicy, met_in_run, run_generalist
+    from .lookahead import LookaheadFilter
 
     pol = policy if policy is not None else GeneralistPolicy()
     p = get_participant(participant)
     target = p.targets()
     outside = [o.as_dict() for o in outside_support(p, population_support(getattr(pol, "population", "paper")))]
+    la = LookaheadFilter(pol, lookahead_strides) if lookahead_strides else None
     t0 = time.perf_counter()
-    ev = run_generalist(pol, [p], seed=seed, init_noise=init_noise)[0]
+    ev = run_generalist(pol, [p], seed=seed, init_noise=init_noise, lookahead=la)[0]
     wall = time.perf_counter() - t0
+    la_steps = 0 if la is None or la.strides_simulated is None else int(la.strides_simulated[0])
+    la_replaced = 0 if la is None or la.replaced is None else int(la.replaced[0])
     ep = ev.episodes[0]
 
     def num(x: float) -> float | None:
@@ -86,7 +102,9 @@ def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed:
         "target_amplitude_mm": target.amplitude_mm, "stride_error_m": num(ev.stride_error_m),
         "cadence_error_hz": num(ev.cadence_error_hz), "amplitude_error_mm": num(ev.amplitude_error_mm),
         "time_to_target_s": ep.time_to_target_s, "steps_to_target": ep.steps_to_target,
-        "strides_simulated": int(ep.steps), "wall_s": round(wall, 4), "init_noise": init_noise, "seed": seed,
+        "strides_simulated": int(ep.steps) + la_steps, "lookahead_strides": lookahead_strides,
+        "lookahead_strides_simulated": la_steps, "lookahead_replaced": la_replaced,
+        "wall_s": round(wall, 4), "init_noise": init_noise, "seed": seed,
         "policy": str(getattr(pol, "path", pol)), "out_of_distribution": outside,
     }
 
@@ -118,7 +136,10 @@ def report(r: dict[str, Any]) -> str:
         f"{'amplitude (mm)':16}{f(r['amplitude_mm'], '9.1f')}{r['target_amplitude_mm']:9.1f}"
         f"{f(r['amplitude_error_mm'], '+10.1f'):>10}",
         f"time to target: {tt}",
-        f"cost: {r['strides_simulated']} strides simulated, {r['wall_s']:.3f} s",
+        f"cost: {r['strides_simulated']} strides simulated, {r['wall_s']:.3f} s" + (
+            "" if not r["lookahead_strides"] else
+            f" (look-ahead {r['lookahead_strides']} strides: {r['lookahead_strides_simulated']} of them; "
+            f"{r['lookahead_replaced']} steps ran a fallback action)"),
         f"status: {r['status']}",
     ])
 
@@ -135,7 +156,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         line = out_of_distribution_line(p, pol.population)
         if line is not None:
             print(line, flush=True)
-        r = tune(p, pol, init_noise=a.init_noise, seed=a.seed)
+        r = tune(p, pol, init_noise=a.init_noise, seed=a.seed, lookahead_strides=a.lookahead_strides)
         print(report(r))
         if a.json is not None:
             from slip_env.files import atomic_write_json

@@ -1,6 +1,7 @@
 """The generalist on held-out runners, against the simplest tuners that could do the job.
 
     python -m benchmarks.bench_generalist [--policy DIR] [--out DIR] [--n-test 200] [--n-cmaes 20]
+        [--population paper|adult] [--real TOML ...] [--lookahead-strides 8]
 
 Runners (the same for every method, with the same initial states):
   * ``test``: test-population runners 0..n-1 (:func:`slip_env.population.test_runners`, never
@@ -10,6 +11,9 @@ Runners (the same for every method, with the same initial states):
 
 Methods, each one run of 60 s per runner unless said otherwise:
   * ``generalist``: the shipped generalist (or ``--policy``), SlipRun-v1;
+  * ``lookahead``: the same with the look-ahead safety filter of ``python -m agents.tune``
+    (:mod:`agents.lookahead`, ``--lookahead-strides``, default 8; 0 leaves this row out); its cost
+    counts the look-ahead's strides;
   * ``integral``: the online integral tuner on E_ref (:class:`agents.baseline.IntegralTuner`,
     SlipRun-v0 step mode), its gain chosen on training-population runners (the best share met,
     then the shortest median time to target, over :data:`GAINS_J_PER_M`);
@@ -174,8 +178,24 @@ SPEED_BINS = ((2.0, 3.0), (3.0, 4.0), (4.0, 5.0))
 MASS_BINS = ((45.0, 60.0), (60.0, 70.0), (70.0, 90.0))
 
 
+def lookahead_evals(gen: Any, runners: list[Any], seeds: list[int], noise: float, strides: int) -> tuple[list[Any], int]:
+    """The generalist with the look-ahead filter on each runner: (evaluations, look-ahead strides)."""
+    from agents.generalist import run_generalist
+    from agents.lookahead import LookaheadFilter
+
+    if noise > 0:
+        la = LookaheadFilter(gen, strides)
+        return run_generalist(gen, runners, seed=0, init_noise=noise, lookahead=la), int(la.strides_simulated.sum())
+    evals, cost = [], 0
+    for p, s in zip(runners, seeds):
+        la = LookaheadFilter(gen, strides)
+        evals.append(run_generalist(gen, [p], seed=s, init_noise=noise, lookahead=la)[0])
+        cost += int(la.strides_simulated.sum())
+    return evals, cost
+
+
 def methods_on(runners: list[Any], seeds: list[int], noise: float, gen: Any, gain: float,
-               k_cmaes: int) -> dict[str, tuple[list[Any], float, int]]:
+               k_cmaes: int, lookahead_strides: int = 0) -> dict[str, tuple[list[Any], float, int]]:
     """Every method on one set of runners: {method: (evaluations, wall s, extra steps)}."""
     from agents.evaluate import evaluate_runners
     from agents.generalist import run_generalist
@@ -185,6 +205,10 @@ def methods_on(runners: list[Any], seeds: list[int], noise: float, gen: Any, gai
     methods["generalist"] = (run_generalist(gen, runners, seed=0, init_noise=noise) if noise > 0 else
                              [run_generalist(gen, [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
                              time.perf_counter() - t, 0)
+    if lookahead_strides:
+        t = time.perf_counter()
+        ev, cost = lookahead_evals(gen, runners, seeds, noise, lookahead_strides)
+        methods["lookahead"] = (ev, time.perf_counter() - t, cost)
     t = time.perf_counter()
     methods["integral"] = (integral_evals(runners, gain, seeds, noise), time.perf_counter() - t, 0)
     t = time.perf_counter()
@@ -251,7 +275,7 @@ def main_adult(a: argparse.Namespace) -> int:
         sets["real"] = (real, [0] * len(real), 0.0, gains["adult"], len(real))
     rows, bins, per_runner, runnable = [], [], {}, {}
     for set_name, (runners, seeds, noise, gain, k) in sets.items():
-        methods = methods_on(runners, seeds, noise, gen, gain, k)
+        methods = methods_on(runners, seeds, noise, gen, gain, k, a.lookahead_strides)
         ok = np.ones(len(runners), dtype=bool)
         if noise > 0:
             t = time.perf_counter()
@@ -295,7 +319,11 @@ def main(argv: list[str] | None = None) -> int:
                          "and mass bin, the real runners (--real), then the paper's population and P1-P4")
     ap.add_argument("--real", nargs="+", default=None, metavar="TOML",
                     help="with --population adult: identified runners (with their base gains) to run too")
+    ap.add_argument("--lookahead-strides", type=int, default=8,
+                    help="the lookahead row's look-ahead in strides (1..100; 0 = no lookahead row)")
     a = ap.parse_args(argv)
+    if not 0 <= a.lookahead_strides <= 100:
+        ap.error("--lookahead-strides must be in [0, 100]")
     if not 1 <= a.n_test <= 10_000 or not 0 <= a.n_cmaes <= a.n_test:
         ap.error("--n-test must be in [1, 10000] and --n-cmaes in [0, n-test]")
     if a.real and a.population != "adult":
@@ -329,9 +357,11 @@ def main(argv: list[str] | None = None) -> int:
     rows, curves, per_runner, rows_extra = [], {}, {}, []
     for set_name, (runners, seeds, noise) in sets.items():
         k = a.n_cmaes if set_name == "test" else len(runners)
-        methods = methods_on(runners, seeds, noise, gen, gain, k)
+        methods = methods_on(runners, seeds, noise, gen, gain, k, a.lookahead_strides)
         if k:
-            sub = {m: (v[0][:k], v[1] * k / len(runners), 0) for m, v in methods.items() if m != "cmaes"}
+            # (the lookahead row is left out here: its cost is known for the whole set only)
+            sub = {m: (v[0][:k], v[1] * k / len(runners), 0) for m, v in methods.items()
+                   if m not in ("cmaes", "lookahead")}
         for m, (ev, wall, extra) in methods.items():
             rows.append({"runners": set_name, **row_of(m, ev, wall, extra)})
         if set_name == "test" and k:
@@ -348,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     surv = survivable(sets["test"][0], 1.0)
     print(f"test runners some constant strategy runs without a fall: {int(surv.sum())}/{len(surv)} "
           f"({time.perf_counter() - t:.0f} s)", flush=True)
-    for m in ("generalist", "integral", "tactics"):
+    for m in [m for m in ("generalist", "lookahead", "integral", "tactics") if m in per_runner["test"]]:
         recs = per_runner["test"][m]
         fell_surv = sum(1 for r, sv in zip(recs, surv) if sv and r["status"] != "ok")
         met_surv = sum(1 for r, sv in zip(recs, surv) if sv and r["met"] and r["time_to_target_s"] is not None)
