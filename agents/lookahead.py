@@ -30,9 +30,11 @@ import numpy as np
 
 from slip_env.checks import check_int
 
-LOOKAHEAD_STRIDES = 8
-"""Default look-ahead of ``python -m agents.tune`` (strides). With 4 the adult runners' falls on
-runnable starts were 1 (of 176), with 8 none; docs/TUNING.md, "The look-ahead safety filter"."""
+LOOKAHEAD_STRIDES = 16
+"""Default look-ahead of ``python -m agents.tune`` (strides): with 8, none of the held-out adult and
+paper runners fell from a start some constant strategy runs, but one real runner (Fukuchi et al.
+2017, runner 8, grf COG) still fell; with 16 none of them did (docs/TUNING.md, "The look-ahead
+safety filter")."""
 
 MAX_LOOKAHEAD_STRIDES = 100
 """Largest look-ahead accepted (strides)."""

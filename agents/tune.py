@@ -1,9 +1,8 @@
 """Tune one runner with the generalist in a single run.
 
-    python -m agents.tune --participant runner.toml [--policy DIR] [--json FILE]
+    python -m agents.tune --participant runner.toml [--policy auto|paper|adult|DIR] [--json FILE]
 
-One run of SlipRun-v1 (60 s) with the generalist policy (default: the shipped one,
-``agents/models/generalist/``; :mod:`agents.generalist`) on the runner, whose ``[experiment]``
+One run of SlipRun-v1 (60 s) with a generalist policy (:mod:`agents.generalist`) on the runner, whose ``[experiment]
 table gives the targets. Prints the steady strategy (weights and E_ref, the means over the steady
 window), stride, cadence and amplitude against the targets, the time to target (the apex time from
 which every stride stays within 2 mm of the target; ``-`` if never) and the cost (strides
@@ -18,6 +17,12 @@ that ran a fallback action), ``wall_s``, ``policy`` and ``out_of_distribution``.
 the run is simulated N strides ahead from a copy of its state, with the policy in the loop; where it
 would fall, the step runs the first fallback action whose look-ahead does not
 (:mod:`agents.lookahead`). Off, the run and its output are those of the policy alone.
+
+``--policy``: ``auto`` (the default) takes the shipped generalist (``paper``, trained on the
+paper's population, ``agents/models/generalist/``) for a runner inside that population's ranges,
+and the adult generalist (``adult``, ``agents/models/generalist_adult/``, trained on the adult
+population over 2-5 m/s) for any other runner, and says which in one line; ``paper``, ``adult`` or
+a directory with ``policy.npz`` and ``policy.json`` take that policy.
 
 A runner whose parameters lie outside the population the generalist was trained on
 (:func:`slip_env.population.outside_support`: mass, leg length, stiffness, damping, base gains,
@@ -54,8 +59,8 @@ class Args:
     """The command line (one flag per field, generated) and its defaults."""
 
     participant: str = participant_setting(extra=" (with [experiment] targets)")
-    policy: str | None = setting(None, "a generalist directory (policy.npz, policy.json); none = the shipped one",
-                                 metavar="DIR")
+    policy: str = setting("auto", "auto (the paper's generalist for a runner inside its population, else the adult "
+                          "one), paper, adult, or a generalist directory (policy.npz, policy.json)", metavar="POLICY")
     json: str | None = setting(None, "write the result as JSON here", metavar="FILE")
     init_noise: float = setting(0.0, "initial-state perturbation", low=0.0, high=1.0)
     seed: int = setting(0, "seed of the initial-state perturbation", low=0, high=2**32 - 1)
@@ -72,15 +77,38 @@ def parse_args(argv: Sequence[str] | None) -> Args:
     return from_flags(Args, ap.parse_args(argv))
 
 
+POLICY_NAMES = ("auto", "paper", "adult")
+"""``--policy`` keywords (any other value is a generalist directory)."""
+
+
+def choose_policy(p: Any, policy: str = "auto") -> tuple[Any, str | None]:
+    """The generalist for runner ``p`` (see the module docstring) and, for ``auto``, the line that
+    says which it took and why (None otherwise)."""
+    from .generalist import ADULT_DIR, GeneralistPolicy
+
+    if policy == "paper":
+        return GeneralistPolicy(), None
+    if policy == "adult":
+        return GeneralistPolicy(ADULT_DIR), None
+    if policy != "auto":
+        return GeneralistPolicy(policy), None
+    outside = outside_support(p, population_support("paper"))
+    if not outside:
+        return GeneralistPolicy(), "policy: the paper's generalist (the runner lies inside the paper's population)"
+    names = ", ".join(o.parameter for o in outside)
+    return (GeneralistPolicy(ADULT_DIR),
+            f"policy: the adult generalist (the runner lies outside the paper's population in {names})")
+
+
 def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed: int = 0,
          lookahead_strides: int = 0) -> dict[str, Any]:
     """The generalist's run on ``participant`` as the JSON-ready result (see the module docstring);
     ``lookahead_strides`` > 0 runs it with the look-ahead filter (:mod:`agents.lookahead`)."""
-    from .generalist import GeneralistPolicy, met_in_run, run_generalist
+    from .generalist import met_in_run, run_generalist
     from .lookahead import LookaheadFilter
 
-    pol = policy if policy is not None else GeneralistPolicy()
     p = get_participant(participant)
+    pol = policy if policy is not None else choose_policy(p)[0]
     target = p.targets()
     outside = [o.as_dict() for o in outside_support(p, population_support(getattr(pol, "population", "paper")))]
     la = LookaheadFilter(pol, lookahead_strides) if lookahead_strides else None
@@ -150,9 +178,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_output("--json", a.json)
         p = get_participant(a.participant)
         p.targets()  # (the runner needs [experiment] targets)
-        from .generalist import GeneralistPolicy
-
-        pol = GeneralistPolicy(a.policy)
+        pol, why = choose_policy(p, a.policy)
+        if why is not None:
+            print(why, flush=True)
         line = out_of_distribution_line(p, pol.population)
         if line is not None:
             print(line, flush=True)

@@ -1,7 +1,7 @@
 """The generalist on held-out runners, against the simplest tuners that could do the job.
 
     python -m benchmarks.bench_generalist [--policy DIR] [--out DIR] [--n-test 200] [--n-cmaes 20]
-        [--population paper|adult] [--real TOML ...] [--lookahead-strides 8]
+        [--population paper|adult] [--real TOML ...] [--lookahead-strides N]
 
 Runners (the same for every method, with the same initial states):
   * ``test``: test-population runners 0..n-1 (:func:`slip_env.population.test_runners`, never
@@ -12,7 +12,7 @@ Runners (the same for every method, with the same initial states):
 Methods, each one run of 60 s per runner unless said otherwise:
   * ``generalist``: the shipped generalist (or ``--policy``), SlipRun-v1;
   * ``lookahead``: the same with the look-ahead safety filter of ``python -m agents.tune``
-    (:mod:`agents.lookahead`, ``--lookahead-strides``, default 8; 0 leaves this row out); its cost
+    (:mod:`agents.lookahead`, ``--lookahead-strides``, default that of agents.tune; 0 leaves this row out); its cost
     counts the look-ahead's strides;
   * ``integral``: the online integral tuner on E_ref (:class:`agents.baseline.IntegralTuner`,
     SlipRun-v0 step mode), its gain chosen on training-population runners (the best share met,
@@ -319,7 +319,9 @@ def main(argv: list[str] | None = None) -> int:
                          "and mass bin, the real runners (--real), then the paper's population and P1-P4")
     ap.add_argument("--real", nargs="+", default=None, metavar="TOML",
                     help="with --population adult: identified runners (with their base gains) to run too")
-    ap.add_argument("--lookahead-strides", type=int, default=8,
+    from agents.lookahead import LOOKAHEAD_STRIDES
+
+    ap.add_argument("--lookahead-strides", type=int, default=LOOKAHEAD_STRIDES,
                     help="the lookahead row's look-ahead in strides (1..100; 0 = no lookahead row)")
     a = ap.parse_args(argv)
     if not 0 <= a.lookahead_strides <= 100:

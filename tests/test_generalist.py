@@ -125,13 +125,41 @@ def test_tune_names_a_runner_outside_the_population_before_the_run(tmp_path, cap
     toml = tmp_path / "heavy.toml"
     toml.write_text(tomli_w.dumps({**PARTICIPANTS["P3"].to_toml_dict(), "name": "heavy", "mass_kg": 95.0}))
     js = tmp_path / "t.json"
-    assert main(["--participant", str(toml), "--json", str(js)]) == 0
+    assert main(["--participant", str(toml), "--policy", "paper", "--json", str(js)]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("out of distribution: mass_kg 95 (") and "above the trained" in lines[0]
     assert lines[1].startswith("runner heavy:") and lines[-1].startswith("status: ")
     (o,) = json.loads(js.read_text())["out_of_distribution"]
     assert o["parameter"] == "mass_kg" and o["value"] == 95.0 and o["high"] == hi
     assert abs(o["beyond"] - (95.0 - hi)) < 1e-12 and abs(o["beyond_relative"] - (95.0 - hi) / hi) < 1e-12
+
+
+def test_tune_auto_takes_the_adult_policy_outside_the_papers_population(tmp_path, capsys):
+    """``--policy auto`` (the default): P3 lies inside the paper's population and gets the shipped
+    generalist; a 95 kg runner lies outside it and gets the adult one, and the out-of-distribution
+    line is then against the adult population's ranges."""
+    import tomli_w
+
+    from agents.generalist import ADULT_DIR, SHIPPED_DIR
+    from agents.tune import main
+    from slip_env.model.participants import PARTICIPANTS
+    from slip_env.population import population_support
+
+    js = tmp_path / "p3.json"
+    assert main(["--participant", "P3", "--json", str(js), "--lookahead-strides", "0"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "policy: the paper's generalist (the runner lies inside the paper's population)"
+    assert json.loads(js.read_text())["policy"] == str(SHIPPED_DIR)
+    toml = tmp_path / "heavy.toml"
+    toml.write_text(tomli_w.dumps({**PARTICIPANTS["P3"].to_toml_dict(), "name": "heavy", "mass_kg": 95.0}))
+    assert main(["--participant", str(toml), "--json", str(js), "--lookahead-strides", "0"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("policy: the adult generalist (the runner lies outside the paper's population in ")
+    assert "mass_kg" in out[0]
+    r = json.loads(js.read_text())
+    assert r["policy"] == str(ADULT_DIR)
+    hi = population_support("adult")["mass_kg"][1]
+    assert [o["high"] for o in r["out_of_distribution"] if o["parameter"] == "mass_kg"] == [hi]
 
 
 @pytest.mark.parametrize("argv, needle", [
