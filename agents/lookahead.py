@@ -16,9 +16,9 @@ The filter needs a policy without recurrent state (the generalist, a trained SB3
 look-ahead calls ``predict`` on observations of the copy, which would advance a recurrent state.
 
 Measured on 200 held-out adult runners and 200 of the paper's population at init_noise 1, with
-``strides=8`` (docs/TUNING.md, "The look-ahead safety filter"): the falls on the starts some
-constant strategy runs went from 10 and 6 to 0 and 0, at about 1,300 simulated strides per runner
-against about 140 without the filter.
+``strides=16`` (docs/TUNING.md, "The look-ahead safety filter"): the falls on the starts some
+constant strategy runs went from 10 and 6 to 0 and 0, at about 2,300-2,400 simulated strides per
+runner against about 140 without the filter.
 """
 
 from __future__ import annotations
