@@ -22,7 +22,8 @@ would fall, the step runs the first fallback action whose look-ahead does not
 paper's population, ``agents/models/generalist/``) for a runner inside that population's ranges,
 and the adult generalist (``adult``, ``agents/models/generalist_adult/``, trained on the adult
 population over 2-5 m/s) for any other runner, and says which in one line; ``paper``, ``adult`` or
-a directory with ``policy.npz`` and ``policy.json`` take that policy.
+a directory with ``policy.npz`` and ``policy.json`` take that policy (a directory named like one of
+these words is given as a path, ``./auto``).
 
 A runner whose parameters lie outside the population the generalist was trained on
 (:func:`slip_env.population.outside_support`: mass, leg length, stiffness, damping, base gains,
