@@ -23,6 +23,7 @@ runner against about 140 without the filter.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from typing import Any
 
@@ -40,11 +41,18 @@ MAX_LOOKAHEAD_STRIDES = 100
 """Largest look-ahead accepted (strides)."""
 
 
+@functools.lru_cache(maxsize=None)
+def _fallbacks(act_dim: int) -> np.ndarray:
+    grid = sorted(itertools.product((-1.0, 0.0, 1.0), repeat=act_dim), key=lambda g: (sum(x * x for x in g), g))
+    out = np.array(grid, dtype=np.float32)
+    out.setflags(write=False)
+    return out
+
+
 def fallback_actions(act_dim: int) -> np.ndarray:
     """The fallback first actions, in the order they are tried: every action with entries in
-    {-1, 0, +1}, by squared size, then lexicographically (all zeros first)."""
-    grid = sorted(itertools.product((-1.0, 0.0, 1.0), repeat=act_dim), key=lambda g: (sum(x * x for x in g), g))
-    return np.array(grid, dtype=np.float32)
+    {-1, 0, +1}, by squared size, then lexicographically (all zeros first); read-only."""
+    return _fallbacks(act_dim)
 
 
 class LookaheadFilter:
