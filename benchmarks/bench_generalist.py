@@ -276,12 +276,10 @@ def main_adult(a: argparse.Namespace) -> int:
     rows, bins, per_runner, runnable = [], [], {}, {}
     for set_name, (runners, seeds, noise, gain, k) in sets.items():
         methods = methods_on(runners, seeds, noise, gen, gain, k, a.lookahead_strides)
-        ok = np.ones(len(runners), dtype=bool)
-        if noise > 0:
-            t = time.perf_counter()
-            ok = survivable(runners, noise)
-            print(f"{set_name}: starts some constant strategy runs: {int(ok.sum())}/{len(ok)} "
-                  f"({time.perf_counter() - t:.0f} s)", flush=True)
+        t = time.perf_counter()
+        ok = survivable(runners, noise)  # (at init_noise 0 every row starts from the runner's own apex)
+        print(f"{set_name}: starts some constant strategy runs: {int(ok.sum())}/{len(ok)} "
+              f"({time.perf_counter() - t:.0f} s)", flush=True)
         runnable[set_name] = ok.tolist()
         for m, (ev, wall, extra) in methods.items():
             rows.append({"runners": set_name, **row_of(m, ev, wall, extra)})
