@@ -77,7 +77,7 @@ class LookaheadFilter:
         actions, state = self.model.predict(obs, deterministic=self.deterministic)
         if state is not None:
             raise ValueError("the look-ahead filter needs a policy without recurrent state")
-        return np.asarray(actions, dtype=np.float32)
+        return np.asarray(actions)
 
     def _falls(self, venv: Any, saved: Any, first: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Whether each of ``rows`` falls within :attr:`strides` strides from the saved state, with
@@ -106,7 +106,7 @@ class LookaheadFilter:
         if self.strides_simulated is None:
             self.strides_simulated = np.zeros(n, dtype=np.int64)
             self.replaced = np.zeros(n, dtype=np.int64)
-        actions = np.array(actions, dtype=np.float32)
+        actions = np.array(actions)  # (a copy, in the policy's own dtype)
         live = np.flatnonzero(~done)
         saved = venv.get_state()
         bad = live[self._falls(venv, saved, actions, live)]

@@ -91,3 +91,17 @@ def test_tune_refuses_a_bad_lookahead(capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--lookahead-strides" in err[0] and "100" in err[0]
+
+
+def test_the_filter_keeps_the_policys_own_actions_and_dtype():
+    """A constant float64 action (the paper's Table 4 strategy on SlipRun-v0) runs the same with
+    the filter as without: the filter copies the actions, it does not round them to float32."""
+    from agents.baseline import TacticsPolicy
+    from agents.evaluate import evaluate_runners
+
+    pol = TacticsPolicy.table4("P1")
+    assert pol.action.dtype == np.float64
+    (plain,) = evaluate_runners(pol, ["P1"], env_id="SlipRun-v0")
+    la = LookaheadFilter(pol, 2)
+    (filtered,) = evaluate_runners(pol, ["P1"], env_id="SlipRun-v0", action_filter=la)
+    assert same_run(plain, filtered) and la.replaced[0] == 0
