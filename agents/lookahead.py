@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from slip_env.checks import check_int
+from slip_env.env.indices import I_STATUS, I_TERM, I_TRUNC
 
 LOOKAHEAD_STRIDES = 16
 """Default look-ahead of ``python -m agents.tune`` (strides): with 8, none of the held-out adult and
@@ -82,8 +83,6 @@ class LookaheadFilter:
     def _falls(self, venv: Any, saved: Any, first: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """Whether each of ``rows`` falls within :attr:`strides` strides from the saved state, with
         ``first`` as its next action and the policy after it (the state is left changed)."""
-        from slip_env.env.indices import I_STATUS, I_TERM, I_TRUNC
-
         venv.set_state(saved, "look-ahead")
         fell = np.zeros(len(rows), dtype=bool)
         ended = np.zeros(len(rows), dtype=bool)

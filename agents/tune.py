@@ -2,8 +2,8 @@
 
     python -m agents.tune --participant runner.toml [--policy auto|paper|adult|DIR] [--json FILE]
 
-One run of SlipRun-v1 (60 s) with a generalist policy (:mod:`agents.generalist`) on the runner, whose ``[experiment]
-table gives the targets. Prints the steady strategy (weights and E_ref, the means over the steady
+One run of SlipRun-v1 (60 s) with a generalist policy (:mod:`agents.generalist`) on the runner,
+whose ``[experiment]`` table gives the targets. Prints the steady strategy (weights and E_ref, the means over the steady
 window), stride, cadence and amplitude against the targets, the time to target (the apex time from
 which every stride stays within 2 mm of the target; ``-`` if never) and the cost (strides
 simulated). ``--json`` writes the same as a JSON object: ``status`` (``met``: no fall and the
@@ -13,7 +13,7 @@ steady window within the target, ``not_met``, or the fall's reason), ``participa
 look-ahead's), ``lookahead_strides``, ``lookahead_strides_simulated``, ``lookahead_replaced`` (steps
 that ran a fallback action), ``wall_s``, ``policy`` and ``out_of_distribution``.
 
-``--lookahead-strides N`` (default 8; 0 = off, the policy's actions as they are): before each step
+``--lookahead-strides N`` (default 16; 0 = off, the policy's actions as they are): before each step
 the run is simulated N strides ahead from a copy of its state, with the policy in the loop; where it
 would fall, the step runs the first fallback action whose look-ahead does not
 (:mod:`agents.lookahead`). Off, the run and its output are those of the policy alone.
@@ -78,10 +78,6 @@ def parse_args(argv: Sequence[str] | None) -> Args:
     return from_flags(Args, ap.parse_args(argv))
 
 
-POLICY_NAMES = ("auto", "paper", "adult")
-"""``--policy`` keywords (any other value is a generalist directory)."""
-
-
 def choose_policy(p: Any, policy: str = "auto") -> tuple[Any, str | None]:
     """The generalist for runner ``p`` (see the module docstring) and, for ``auto``, the line that
     says which it took and why (None otherwise)."""
@@ -102,9 +98,10 @@ def choose_policy(p: Any, policy: str = "auto") -> tuple[Any, str | None]:
 
 
 def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed: int = 0,
-         lookahead_strides: int = 0) -> dict[str, Any]:
-    """The generalist's run on ``participant`` as the JSON-ready result (see the module docstring);
-    ``lookahead_strides`` > 0 runs it with the look-ahead filter (:mod:`agents.lookahead`)."""
+         lookahead_strides: int = LOOKAHEAD_STRIDES) -> dict[str, Any]:
+    """The generalist's run on ``participant`` as the JSON-ready result (see the module docstring),
+    with the command's defaults: ``policy`` None is ``--policy auto``, and the run has the look-ahead
+    filter of ``lookahead_strides`` strides (0 = off; :mod:`agents.lookahead`)."""
     from .generalist import met_in_run, run_generalist
     from .lookahead import LookaheadFilter
 

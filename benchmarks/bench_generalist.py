@@ -317,13 +317,13 @@ def main(argv: list[str] | None = None) -> int:
                          "and mass bin, the real runners (--real), then the paper's population and P1-P4")
     ap.add_argument("--real", nargs="+", default=None, metavar="TOML",
                     help="with --population adult: identified runners (with their base gains) to run too")
-    from agents.lookahead import LOOKAHEAD_STRIDES
+    from agents.lookahead import LOOKAHEAD_STRIDES, MAX_LOOKAHEAD_STRIDES
 
     ap.add_argument("--lookahead-strides", type=int, default=LOOKAHEAD_STRIDES,
-                    help="the lookahead row's look-ahead in strides (1..100; 0 = no lookahead row)")
+                    help=f"the lookahead row's look-ahead in strides (1..{MAX_LOOKAHEAD_STRIDES}; 0 = no lookahead row)")
     a = ap.parse_args(argv)
-    if not 0 <= a.lookahead_strides <= 100:
-        ap.error("--lookahead-strides must be in [0, 100]")
+    if not 0 <= a.lookahead_strides <= MAX_LOOKAHEAD_STRIDES:
+        ap.error(f"--lookahead-strides must be in [0, {MAX_LOOKAHEAD_STRIDES}]")
     if not 1 <= a.n_test <= 10_000 or not 0 <= a.n_cmaes <= a.n_test:
         ap.error("--n-test must be in [1, 10000] and --n-cmaes in [0, n-test]")
     if a.real and a.population != "adult":
