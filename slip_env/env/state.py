@@ -63,6 +63,15 @@ def generator_from_state(state: Mapping[str, Any] | None, source: str) -> np.ran
     return np.random.Generator(bit)
 
 
+def copy_generator(g: np.random.Generator | None) -> np.random.Generator | None:
+    """An independent generator in ``g``'s state (``None`` for no generator)."""
+    if g is None:
+        return None
+    bit = type(g.bit_generator)()
+    bit.state = g.bit_generator.state
+    return np.random.Generator(bit)
+
+
 def check_arrays(live: Mapping[str, np.ndarray], saved: Mapping[str, np.ndarray], source: str, what: str) -> None:
     """ValueError naming ``source`` unless ``saved`` has exactly ``live``'s names, each with the
     same shape and dtype."""
@@ -102,5 +111,5 @@ def set_arrays_and_flags(batch: Any, flag_name: str, flags: np.ndarray, arrays: 
     flags[...] = arrays[flag_name]
 
 
-__all__ = ["BIT_GENERATORS", "State", "generator_state", "generator_from_state", "check_arrays", "batch_arrays",
+__all__ = ["BIT_GENERATORS", "State", "generator_state", "generator_from_state", "copy_generator", "check_arrays", "batch_arrays",
            "set_batch_arrays", "arrays_and_flags", "set_arrays_and_flags"]

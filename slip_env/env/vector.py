@@ -19,6 +19,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..checks import shown
 from ..model.options import STATUS_NAMES
 from ..model.participants import Participant
 from .batch import RowUpdate, RunnerBatch
@@ -27,7 +28,8 @@ from .runner import RunnerConfig
 from .schema import INFO_KEYS, INFO_KEYS_P, action_space_for
 from .versions import settings_from_kwargs, observation_space
 from .sliprun import RENDER_HISTORY_STEPS, RESET_OPTIONS
-from .state import State, arrays_and_flags, generator_from_state, generator_state, set_arrays_and_flags
+from .state import (State, arrays_and_flags, copy_generator, generator_from_state, generator_state, set_arrays_and_flags,
+                    set_batch_arrays)
 from .validation import check_actions, check_init_noise, check_render_mode, check_reset_options, check_row_seeds
 
 
@@ -139,7 +141,13 @@ class SlipRunVectorEnv(VectorEnv):
         settings, reward = settings_from_kwargs(kwargs, self.version)
         configs = [RunnerConfig.build(p, settings, reward, self.version) for p in _per_row(participant, n, "participant")]
         check_episode_steps(max_episode_steps, settings.duration_s)
-        self._batch = RunnerBatch(configs, _per_row(init_noise, n, "init_noise"))
+        self._setup(configs, _per_row(init_noise, n, "init_noise"), mode, render_mode)
+
+    def _setup(self, configs: list[RunnerConfig], init_noise: list[float], mode: AutoresetMode,
+               render_mode: str | None) -> None:
+        """The env's rows from their configs (:meth:`__init__` and :meth:`copy_rows`)."""
+        n = len(configs)
+        self._batch = RunnerBatch(configs, init_noise)
         self.num_envs = n
         self.autoreset_mode = mode
         self.metadata = dict(type(self).metadata, autoreset_mode=mode)
@@ -200,6 +208,41 @@ class SlipRunVectorEnv(VectorEnv):
         set_arrays_and_flags(self._batch, "ended", self._ended, arrays, source)
         self._rngs, self._np_random, self._np_random_seed = rngs, np_random, meta["np_random_seed"]
         self._has_reset = bool(meta["has_reset"])
+
+    def copy_rows(self, rows: Sequence[int]) -> "SlipRunVectorEnv":
+        """A new env of this class whose row j is a copy of this env's row ``rows[j]`` (repeats
+        allowed): its settings and its current state (kernel arrays, generator, ended flag), with no
+        render mode. Stepping the copy leaves this env as it is, and row j of the copy steps as row
+        ``rows[j]`` would. :meth:`load_rows` brings a copy up to date later (the look-ahead of
+        :mod:`agents.lookahead` steps such copies). ValueError on a row outside 0..N-1."""
+        idx = self._check_rows(rows)
+        new = type(self).__new__(type(self))
+        new._setup([self._batch.configs[i] for i in idx], [float(x) for x in self._batch.init_noise[idx]],
+                   self.autoreset_mode, None)
+        new.load_rows(self, idx)
+        return new
+
+    def load_rows(self, source: "SlipRunVectorEnv", rows: Sequence[int]) -> None:
+        """Set every row j of this env to the current state of ``source``'s row ``rows[j]``: this env
+        must be ``source.copy_rows(rows)`` (the same rows, whose settings ``source`` has kept);
+        ValueError otherwise, before anything changes."""
+        idx = source._check_rows(rows)
+        if type(source) is not type(self) or len(idx) != self.num_envs \
+                or any(self._batch.configs[j] is not source._batch.configs[i] for j, i in enumerate(idx)):
+            raise ValueError("load_rows: this env is not source.copy_rows(rows) (other rows, or their settings changed)")
+        set_batch_arrays(self._batch, {k: v[idx] for k, v in vars(source._batch).items() if isinstance(v, np.ndarray)},
+                         "load_rows")
+        self._ended[...] = source._ended[idx]
+        self._rngs = [copy_generator(source._rngs[i]) for i in idx]
+        self._np_random = copy_generator(source._np_random)
+        self._np_random_seed = source._np_random_seed
+        self._has_reset = source._has_reset
+
+    def _check_rows(self, rows: Sequence[int]) -> np.ndarray:
+        idx = np.asarray(rows)
+        if idx.ndim != 1 or len(idx) == 0 or idx.dtype.kind not in "iu" or idx.min() < 0 or idx.max() >= self.num_envs:
+            raise ValueError(f"rows must be a non-empty list of row indices in 0..{self.num_envs - 1}, got {shown(rows)}")
+        return idx.astype(np.int64)
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
