@@ -1,24 +1,33 @@
-"""A look-ahead safety filter: a step whose policy would fall within a few strides is replaced.
+"""Look-ahead filters for a policy's run: each step is checked, or chosen, by simulating ahead.
 
-Before each step of a run, the filter copies the env's state (:meth:`SlipRunVectorEnv.get_state`)
-and simulates the next ``strides`` strides with the policy in the loop: the step's action, then the
-policy's own actions. Where that look-ahead falls (a termination other than the time limit), it
-tries fallback first actions, each followed by the policy, in a fixed order: the 81 actions with
-every entry in {-1, 0, +1}, smallest first (all zeros first: with ``action_increment`` that holds the
-controls in effect; at the episode's first step it is the neutral strategy, weights 1 at E*). The
-first fallback whose look-ahead does not fall replaces the policy's action for that step; if none,
-the policy's action stands. Then the env's state is restored and the chosen action is run.
+Two filters, both with the policy in the loop of their look-ahead (:data:`LOOKAHEAD_MODES`):
+
+- :class:`LookaheadFilter`, ``safety``: before each step the filter copies the env's state
+  (:meth:`SlipRunVectorEnv.get_state`) and simulates the next ``strides`` strides: the step's
+  action, then the policy's own actions. Where that look-ahead falls (a termination other than the
+  time limit), it tries fallback first actions, each followed by the policy, in a fixed order: the
+  81 actions with every entry in {-1, 0, +1}, smallest first (all zeros first: with
+  ``action_increment`` that holds the controls in effect; at the episode's first step it is the
+  neutral strategy, weights 1 at E*). The first fallback whose look-ahead does not fall replaces
+  the policy's action for that step; if none, the policy's action stands. Then the env's state is
+  restored and the chosen action is run.
+- :class:`RolloutFilter`, ``rollout`` (``python -m agents.tune``'s default): the policy's action and
+  nudged ones are each looked ahead on a copy of the run's rows
+  (:meth:`SlipRunVectorEnv.copy_rows`), and the step runs the one whose look-ahead stays nearest
+  the target stride and cadence; the safety filter's fallbacks serve where every candidate falls.
+  This is a rollout algorithm in the sense of Bertsekas (one step of policy improvement by
+  simulation, with the policy as the base).
 
 Every look-ahead stride is a simulated stride: :attr:`LookaheadFilter.strides_simulated` counts
 them per row, so that the cost of a filtered run is its own strides plus these.
 
-The filter needs a policy without recurrent state (the generalist, a trained SB3 model): the
+The filters need a policy without recurrent state (the generalist, a trained SB3 model): the
 look-ahead calls ``predict`` on observations of the copy, which would advance a recurrent state.
 
 Measured on 200 held-out adult runners and 200 of the paper's population at init_noise 1, with
-``strides=16`` (docs/TUNING.md, "The look-ahead safety filter"): the falls on the starts some
-constant strategy runs went from 10 and 6 to 0 and 0, at about 2,300-2,400 simulated strides per
-runner against about 140 without the filter.
+``strides=16`` (docs/TUNING.md, "The look-ahead"): with the safety filter the falls on the starts
+some constant strategy runs went from 10 and 6 to 0 and 0, at about 2,300-2,400 simulated strides
+per runner against about 140 without it; the rollout filter's figures are in that section.
 """
 
 from __future__ import annotations
@@ -30,7 +39,8 @@ from typing import Any
 import numpy as np
 
 from slip_env.checks import check_int
-from slip_env.env.indices import I_STATUS, I_TERM, I_TRUNC
+from slip_env.env.indices import I_CAD, I_STATUS, I_STRIDE, I_TERM, I_TRUNC
+from slip_env.measure import CADENCE_TOL_HZ, STRIDE_TOL_M
 
 LOOKAHEAD_STRIDES = 16
 """Default look-ahead of ``python -m agents.tune`` (strides): with 8, none of the held-out adult and
@@ -40,6 +50,10 @@ safety filter")."""
 
 MAX_LOOKAHEAD_STRIDES = 100
 """Largest look-ahead accepted (strides)."""
+
+ROLLOUT_DELTAS = (0.25,)
+"""Default nudges of :class:`RolloutFilter` (action units; with ``action_increment`` 0.1 a nudge
+of 0.25 moves a weight by 0.025 more or less than the policy's step)."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -108,7 +122,13 @@ class LookaheadFilter:
         actions = np.array(actions)  # (a copy, in the policy's own dtype)
         live = np.flatnonzero(~done)
         saved = venv.get_state()
-        bad = live[self._falls(venv, saved, actions, live)]
+        actions = self._fallback(venv, saved, actions, live[self._falls(venv, saved, actions, live)])
+        venv.set_state(saved, "look-ahead")
+        return actions
+
+    def _fallback(self, venv: Any, saved: Any, actions: np.ndarray, bad: np.ndarray) -> np.ndarray:
+        """``actions`` with the first fallback whose look-ahead does not fall in each row of ``bad``
+        (rows whose step would fall; the policy's action stands where every fallback falls)."""
         for alt in fallback_actions(actions.shape[1]):
             if len(bad) == 0:
                 break
@@ -119,8 +139,123 @@ class LookaheadFilter:
             actions[good] = alt
             self.replaced[good] += 1
             bad = bad[fell]
-        venv.set_state(saved, "look-ahead")
         return actions
 
 
-__all__ = ["LOOKAHEAD_STRIDES", "LookaheadFilter", "fallback_actions"]
+def rollout_candidates(actions: np.ndarray, deltas: tuple[float, ...]) -> np.ndarray:
+    """The first actions a :class:`RolloutFilter` compares, (K, N, d): the policy's ``actions``
+    (N, d) first, then for each step size in ``deltas`` and each entry i, the actions with entry i
+    raised and then lowered by it, clipped to [-1, 1]; K = 1 + 2 d len(deltas)."""
+    cands = [actions]
+    for step in deltas:
+        for i in range(actions.shape[1]):
+            for sign in (1.0, -1.0):
+                a = actions.copy()
+                a[:, i] = np.clip(a[:, i] + sign * step, -1.0, 1.0)
+                cands.append(a)
+    return np.stack(cands)
+
+
+class RolloutFilter(LookaheadFilter):
+    """Rollout improvement of the policy, with the safety filter behind it.
+
+    Before each step, :func:`rollout_candidates` (the policy's action and 2 d len(``deltas``)
+    nudged ones) are each simulated ``strides`` strides ahead, the policy in the loop after the
+    first action, on a copy of the run (:meth:`SlipRunVectorEnv.copy_rows`). Each look-ahead costs
+    the sum over its strides of ``|stride - stride*| / 2 mm + |cadence - cadence*| / 0.01 steps/s``
+    (the accuracy target's tolerances, :mod:`slip_env.measure`), infinity if it falls. The step
+    runs the cheapest candidate, the policy's own on a tie. Where every candidate falls, the
+    safety filter's fallbacks are tried (:class:`LookaheadFilter`).
+
+    The policy is the base of the rollout, so the chosen first action, followed by the policy,
+    does at least as well over the look-ahead as the policy's own (the model is deterministic).
+
+    Args:
+        model, strides, deterministic: as :class:`LookaheadFilter`.
+        deltas: the nudges' sizes, in action units (each in (0, 2]).
+    """
+
+    def __init__(self, model: Any, strides: int = LOOKAHEAD_STRIDES, deterministic: bool = True,
+                 deltas: tuple[float, ...] = ROLLOUT_DELTAS):
+        super().__init__(model, strides, deterministic)
+        if not deltas or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0.0 < x <= 2.0 for x in deltas):
+            raise ValueError(f"rollout deltas must be one or more numbers in (0, 2], got {deltas!r}")
+        self.deltas = tuple(float(x) for x in deltas)
+        self._copy: Any = None
+        self._targets: tuple[np.ndarray, np.ndarray] | None = None
+
+    @staticmethod
+    def _stride_cost(info: np.ndarray, stride_m: np.ndarray, cadence_hz: np.ndarray) -> np.ndarray:
+        """One look-ahead stride's cost per row: its stride and cadence errors in tolerances."""
+        return (np.abs(info[:, I_STRIDE] - stride_m) / STRIDE_TOL_M
+                + np.abs(info[:, I_CAD] - cadence_hz) / CADENCE_TOL_HZ)
+
+    def _costs(self, venv: Any, cands: np.ndarray, live: np.ndarray) -> np.ndarray:
+        """Each candidate's look-ahead cost for every row, (K, N) (infinity where it falls; 0 for
+        rows not in ``live``)."""
+        k, n, d = cands.shape
+        copy = self._copy
+        copy.load_rows(venv, np.tile(np.arange(n), k))
+        stride_m, cadence_hz = self._targets
+        live_mask = np.zeros(n, dtype=bool)
+        live_mask[live] = True
+        ended = ~np.tile(live_mask, k)
+        fell = np.zeros(k * n, dtype=bool)
+        cost = np.zeros(k * n)
+        actions = cands.reshape(k * n, d)
+        for h in range(self.strides):
+            np.add.at(self.strides_simulated, np.tile(np.arange(n), k)[~ended], 1)
+            obs, info, _, _ = copy.step_arrays(actions)
+            term, trunc = info[:, I_TERM] == 1.0, info[:, I_TRUNC] == 1.0
+            fell |= term & ~ended & (info[:, I_STATUS] != 0.0)
+            err = self._stride_cost(info, stride_m, cadence_hz)
+            cost += np.where(ended | ~np.isfinite(err), 0.0, err)
+            ended |= term | trunc
+            if ended.all() or h == self.strides - 1:
+                break
+            actions = self._policy(obs)
+        cost[fell] = np.inf
+        return cost.reshape(k, n)
+
+    def __call__(self, venv: Any, obs: np.ndarray, actions: np.ndarray, done: np.ndarray) -> np.ndarray:
+        n = len(done)
+        if self.strides_simulated is None:
+            self.strides_simulated = np.zeros(n, dtype=np.int64)
+            self.replaced = np.zeros(n, dtype=np.int64)
+            cands_k = 1 + 2 * np.asarray(actions).shape[1] * len(self.deltas)
+            self._copy = venv.copy_rows(np.tile(np.arange(n), cands_k))
+            configs = venv.configs
+            self._targets = (np.tile([c.target_stride_m for c in configs], cands_k),
+                             np.tile([c.target_cadence_hz for c in configs], cands_k))
+        actions = np.array(actions)  # (a copy, in the policy's own dtype)
+        live = np.flatnonzero(~done)
+        cands = rollout_candidates(actions, self.deltas)
+        costs = self._costs(venv, cands, live)
+        best = np.argmin(costs, axis=0)  # (the first of equal costs: the policy's on a tie)
+        rows = live[best[live] != 0]
+        actions[rows] = cands[best[rows], rows]
+        self.replaced[rows] += 1
+        falls = live[~np.isfinite(costs[:, live].min(axis=0))]  # every candidate falls
+        if len(falls):
+            saved = venv.get_state()
+            actions = self._fallback(venv, saved, actions, falls)
+            venv.set_state(saved, "look-ahead")
+        return actions
+
+
+LOOKAHEAD_MODES = ("rollout", "safety")
+"""The look-ahead filters by name: :class:`RolloutFilter`, :class:`LookaheadFilter`."""
+
+
+def make_filter(model: Any, mode: str, strides: int) -> LookaheadFilter | None:
+    """The look-ahead filter ``mode`` (:data:`LOOKAHEAD_MODES`) of ``strides`` strides on ``model``;
+    None for 0 strides (no filter)."""
+    if mode not in LOOKAHEAD_MODES:
+        raise ValueError(f"look-ahead must be one of {', '.join(LOOKAHEAD_MODES)}; got {mode!r}")
+    if strides == 0:
+        return None
+    return RolloutFilter(model, strides) if mode == "rollout" else LookaheadFilter(model, strides)
+
+
+__all__ = ["LOOKAHEAD_MODES", "LOOKAHEAD_STRIDES", "ROLLOUT_DELTAS", "make_filter", "LookaheadFilter", "RolloutFilter", "fallback_actions",
+           "rollout_candidates"]

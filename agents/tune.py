@@ -10,13 +10,19 @@ simulated). ``--json`` writes the same as a JSON object: ``status`` (``met``: no
 steady window within the target, ``not_met``, or the fall's reason), ``participant``, ``weights``,
 ``e_ref_j``, ``stride_m``, ``cadence_hz``, ``amplitude_mm``, the targets and errors,
 ``time_to_target_s`` (null if never reached), ``strides_simulated`` (the run's strides plus the
-look-ahead's), ``lookahead_strides``, ``lookahead_strides_simulated``, ``lookahead_replaced`` (steps
-that ran a fallback action), ``wall_s``, ``policy`` and ``out_of_distribution``.
+look-ahead's), ``lookahead``, ``lookahead_strides``, ``lookahead_strides_simulated``,
+``lookahead_replaced`` (steps that ran another action than the policy's), ``wall_s``, ``policy`` and
+``out_of_distribution``.
 
-``--lookahead-strides N`` (default 16; 0 = off, the policy's actions as they are): before each step
-the run is simulated N strides ahead from a copy of its state, with the policy in the loop; where it
-would fall, the step runs the first fallback action whose look-ahead does not
-(:mod:`agents.lookahead`). Off, the run and its output are those of the policy alone.
+``--lookahead rollout|safety`` and ``--lookahead-strides N`` (default 16; 0 = off, the policy's
+actions as they are): before each step the run is simulated N strides ahead from a copy of its
+state, with the policy in the loop (:mod:`agents.lookahead`).
+- ``rollout`` (the default): the policy's action and 8 nudged ones are each looked ahead, and the
+  step runs the one that stays nearest the target stride and cadence over the N strides (the
+  policy's on a tie); where every one of them falls, as ``safety``.
+- ``safety``: where the policy's look-ahead would fall, the step runs the first fallback action
+  whose look-ahead does not; elsewhere the policy's action.
+Off, the run and its output are those of the policy alone.
 
 ``--policy``: ``auto`` (the default) takes the shipped generalist (``paper``, trained on the
 paper's population, ``agents/models/generalist/``) for a runner inside that population's ranges,
@@ -50,7 +56,7 @@ from slip_env.cli.common import Parser, check_output, run
 from slip_env.model.participants import get_participant
 from slip_env.population import outside_support, population_support
 
-from .lookahead import LOOKAHEAD_STRIDES, MAX_LOOKAHEAD_STRIDES
+from .lookahead import LOOKAHEAD_MODES, LOOKAHEAD_STRIDES, MAX_LOOKAHEAD_STRIDES
 
 LABEL = "tune: "
 
@@ -65,7 +71,10 @@ class Args:
     json: str | None = setting(None, "write the result as JSON here", metavar="FILE")
     init_noise: float = setting(0.0, "initial-state perturbation", low=0.0, high=1.0)
     seed: int = setting(0, "seed of the initial-state perturbation", low=0, high=2**32 - 1)
-    lookahead_strides: int = setting(LOOKAHEAD_STRIDES, "look-ahead of the safety filter in strides (0 = off)",
+    lookahead: str = setting("rollout", "rollout (the nudged action nearest the target over the look-ahead, "
+                             "with the safety fallback) or safety (only the fallback where the policy would fall)",
+                             choices=LOOKAHEAD_MODES)
+    lookahead_strides: int = setting(LOOKAHEAD_STRIDES, "look-ahead in strides (0 = off)",
                                      low=0, high=MAX_LOOKAHEAD_STRIDES)
 
     def __post_init__(self) -> None:
@@ -98,18 +107,18 @@ def choose_policy(p: Any, policy: str = "auto") -> tuple[Any, str | None]:
 
 
 def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed: int = 0,
-         lookahead_strides: int = LOOKAHEAD_STRIDES) -> dict[str, Any]:
+         lookahead: str = "rollout", lookahead_strides: int = LOOKAHEAD_STRIDES) -> dict[str, Any]:
     """The generalist's run on ``participant`` as the JSON-ready result (see the module docstring),
-    with the command's defaults: ``policy`` None is ``--policy auto``, and the run has the look-ahead
-    filter of ``lookahead_strides`` strides (0 = off; :mod:`agents.lookahead`)."""
+    with the command's defaults: ``policy`` None is ``--policy auto``, and the run has the
+    ``lookahead`` filter of ``lookahead_strides`` strides (0 = off; :mod:`agents.lookahead`)."""
     from .generalist import met_in_run, run_generalist
-    from .lookahead import LookaheadFilter
+    from .lookahead import make_filter
 
     p = get_participant(participant)
     pol = policy if policy is not None else choose_policy(p)[0]
     target = p.targets()
     outside = [o.as_dict() for o in outside_support(p, population_support(getattr(pol, "population", "paper")))]
-    la = LookaheadFilter(pol, lookahead_strides) if lookahead_strides else None
+    la = make_filter(pol, lookahead, lookahead_strides)
     t0 = time.perf_counter()
     ev = run_generalist(pol, [p], seed=seed, init_noise=init_noise, lookahead=la)[0]
     wall = time.perf_counter() - t0
@@ -128,7 +137,8 @@ def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed:
         "target_amplitude_mm": target.amplitude_mm, "stride_error_m": num(ev.stride_error_m),
         "cadence_error_hz": num(ev.cadence_error_hz), "amplitude_error_mm": num(ev.amplitude_error_mm),
         "time_to_target_s": ep.time_to_target_s, "steps_to_target": ep.steps_to_target,
-        "strides_simulated": int(ep.steps) + la_steps, "lookahead_strides": lookahead_strides,
+        "strides_simulated": int(ep.steps) + la_steps, "lookahead": lookahead if lookahead_strides else None,
+        "lookahead_strides": lookahead_strides,
         "lookahead_strides_simulated": la_steps, "lookahead_replaced": la_replaced,
         "wall_s": round(wall, 4), "init_noise": init_noise, "seed": seed,
         "policy": str(getattr(pol, "path", pol)), "out_of_distribution": outside,
@@ -164,8 +174,8 @@ def report(r: dict[str, Any]) -> str:
         f"time to target: {tt}",
         f"cost: {r['strides_simulated']} strides simulated, {r['wall_s']:.3f} s" + (
             "" if not r["lookahead_strides"] else
-            f" (look-ahead {r['lookahead_strides']} strides: {r['lookahead_strides_simulated']} of them; "
-            f"{r['lookahead_replaced']} steps ran a fallback action)"),
+            f" (look-ahead, {r['lookahead']}, {r['lookahead_strides']} strides: {r['lookahead_strides_simulated']} "
+            f"of them; {r['lookahead_replaced']} steps ran another action than the policy's)"),
         f"status: {r['status']}",
     ])
 
@@ -182,7 +192,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         line = out_of_distribution_line(p, pol.population)
         if line is not None:
             print(line, flush=True)
-        r = tune(p, pol, init_noise=a.init_noise, seed=a.seed, lookahead_strides=a.lookahead_strides)
+        r = tune(p, pol, init_noise=a.init_noise, seed=a.seed, lookahead=a.lookahead,
+                 lookahead_strides=a.lookahead_strides)
         print(report(r))
         if a.json is not None:
             from slip_env.files import atomic_write_json

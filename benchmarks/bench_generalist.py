@@ -11,9 +11,11 @@ Runners (the same for every method, with the same initial states):
 
 Methods, each one run of 60 s per runner unless said otherwise:
   * ``generalist``: the shipped generalist (or ``--policy``), SlipRun-v1;
-  * ``lookahead``: the same with the look-ahead safety filter of ``python -m agents.tune``
-    (:mod:`agents.lookahead`, ``--lookahead-strides``, default that of agents.tune; 0 leaves this row out); its cost
-    counts the look-ahead's strides;
+  * ``lookahead``: the same with the look-ahead safety filter (``python -m agents.tune --lookahead
+    safety``; :mod:`agents.lookahead`, ``--lookahead-strides``, default that of agents.tune; 0 leaves
+    this row and the next out); its cost counts the look-ahead's strides;
+  * ``rollout``: the same with the rollout look-ahead, agents.tune's default (``--lookahead rollout``),
+    its cost counted in the same way;
   * ``integral``: the online integral tuner on E_ref (:class:`agents.baseline.IntegralTuner`,
     SlipRun-v0 step mode), its gain chosen on training-population runners (the best share met,
     then the shortest median time to target, over :data:`GAINS_J_PER_M`);
@@ -178,17 +180,19 @@ SPEED_BINS = ((2.0, 3.0), (3.0, 4.0), (4.0, 5.0))
 MASS_BINS = ((45.0, 60.0), (60.0, 70.0), (70.0, 90.0))
 
 
-def lookahead_evals(gen: Any, runners: list[Any], seeds: list[int], noise: float, strides: int) -> tuple[list[Any], int]:
-    """The generalist with the look-ahead filter on each runner: (evaluations, look-ahead strides)."""
+def lookahead_evals(gen: Any, runners: list[Any], seeds: list[int], noise: float, strides: int,
+                    mode: str = "safety") -> tuple[list[Any], int]:
+    """The generalist with the look-ahead filter ``mode`` (``safety`` or ``rollout``) on each runner:
+    (evaluations, look-ahead strides)."""
     from agents.generalist import run_generalist
-    from agents.lookahead import LookaheadFilter
+    from agents.lookahead import make_filter
 
     if noise > 0:
-        la = LookaheadFilter(gen, strides)
+        la = make_filter(gen, mode, strides)
         return run_generalist(gen, runners, seed=0, init_noise=noise, lookahead=la), int(la.strides_simulated.sum())
     evals, cost = [], 0
     for p, s in zip(runners, seeds):
-        la = LookaheadFilter(gen, strides)
+        la = make_filter(gen, mode, strides)
         evals.append(run_generalist(gen, [p], seed=s, init_noise=noise, lookahead=la)[0])
         cost += int(la.strides_simulated.sum())
     return evals, cost
@@ -205,10 +209,11 @@ def methods_on(runners: list[Any], seeds: list[int], noise: float, gen: Any, gai
     methods["generalist"] = (run_generalist(gen, runners, seed=0, init_noise=noise) if noise > 0 else
                              [run_generalist(gen, [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
                              time.perf_counter() - t, 0)
-    if lookahead_strides:
-        t = time.perf_counter()
-        ev, cost = lookahead_evals(gen, runners, seeds, noise, lookahead_strides)
-        methods["lookahead"] = (ev, time.perf_counter() - t, cost)
+    for name, mode in (("lookahead", "safety"), ("rollout", "rollout")):
+        if lookahead_strides:
+            t = time.perf_counter()
+            ev, cost = lookahead_evals(gen, runners, seeds, noise, lookahead_strides, mode)
+            methods[name] = (ev, time.perf_counter() - t, cost)
     t = time.perf_counter()
     methods["integral"] = (integral_evals(runners, gain, seeds, noise), time.perf_counter() - t, 0)
     t = time.perf_counter()
@@ -320,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
     from agents.lookahead import LOOKAHEAD_STRIDES, MAX_LOOKAHEAD_STRIDES
 
     ap.add_argument("--lookahead-strides", type=int, default=LOOKAHEAD_STRIDES,
-                    help=f"the lookahead row's look-ahead in strides (1..{MAX_LOOKAHEAD_STRIDES}; 0 = no lookahead row)")
+                    help=f"the look-ahead rows' look-ahead in strides (1..{MAX_LOOKAHEAD_STRIDES}; 0 = no look-ahead rows)")
     a = ap.parse_args(argv)
     if not 0 <= a.lookahead_strides <= MAX_LOOKAHEAD_STRIDES:
         ap.error(f"--lookahead-strides must be in [0, {MAX_LOOKAHEAD_STRIDES}]")
@@ -359,9 +364,9 @@ def main(argv: list[str] | None = None) -> int:
         k = a.n_cmaes if set_name == "test" else len(runners)
         methods = methods_on(runners, seeds, noise, gen, gain, k, a.lookahead_strides)
         if k:
-            # (the lookahead row is left out here: its cost is known for the whole set only)
+            # (the look-ahead rows are left out here: their cost is known for the whole set only)
             sub = {m: (v[0][:k], v[1] * k / len(runners), 0) for m, v in methods.items()
-                   if m not in ("cmaes", "lookahead")}
+                   if m not in ("cmaes", "lookahead", "rollout")}
         for m, (ev, wall, extra) in methods.items():
             rows.append({"runners": set_name, **row_of(m, ev, wall, extra)})
         if set_name == "test" and k:
@@ -378,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
     surv = survivable(sets["test"][0], 1.0)
     print(f"test runners some constant strategy runs without a fall: {int(surv.sum())}/{len(surv)} "
           f"({time.perf_counter() - t:.0f} s)", flush=True)
-    for m in [m for m in ("generalist", "lookahead", "integral", "tactics") if m in per_runner["test"]]:
+    for m in [m for m in ("generalist", "lookahead", "rollout", "integral", "tactics") if m in per_runner["test"]]:
         recs = per_runner["test"][m]
         fell_surv = sum(1 for r, sv in zip(recs, surv) if sv and r["status"] != "ok")
         met_surv = sum(1 for r, sv in zip(recs, surv) if sv and r["met"] and r["time_to_target_s"] is not None)
