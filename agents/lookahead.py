@@ -182,6 +182,7 @@ class RolloutFilter(LookaheadFilter):
             raise ValueError(f"rollout deltas must be one or more numbers in (0, 2], got {deltas!r}")
         self.deltas = tuple(float(x) for x in deltas)
         self._copy: Any = None
+        self._copy_rows: np.ndarray | None = None
         self._targets: tuple[np.ndarray, np.ndarray] | None = None
 
     @staticmethod
@@ -195,7 +196,7 @@ class RolloutFilter(LookaheadFilter):
         rows not in ``live``)."""
         k, n, d = cands.shape
         copy = self._copy
-        copy.load_rows(venv, np.tile(np.arange(n), k))
+        copy.load_rows(venv, self._copy_rows)
         stride_m, cadence_hz = self._targets
         live_mask = np.zeros(n, dtype=bool)
         live_mask[live] = True
@@ -204,7 +205,7 @@ class RolloutFilter(LookaheadFilter):
         cost = np.zeros(k * n)
         actions = cands.reshape(k * n, d)
         for h in range(self.strides):
-            np.add.at(self.strides_simulated, np.tile(np.arange(n), k)[~ended], 1)
+            self.strides_simulated += (~ended).reshape(k, n).sum(axis=0)
             obs, info, _, _ = copy.step_arrays(actions)
             term, trunc = info[:, I_TERM] == 1.0, info[:, I_TRUNC] == 1.0
             fell |= term & ~ended & (info[:, I_STATUS] != 0.0)
@@ -223,7 +224,8 @@ class RolloutFilter(LookaheadFilter):
             self.strides_simulated = np.zeros(n, dtype=np.int64)
             self.replaced = np.zeros(n, dtype=np.int64)
             cands_k = 1 + 2 * np.asarray(actions).shape[1] * len(self.deltas)
-            self._copy = venv.copy_rows(np.tile(np.arange(n), cands_k))
+            self._copy_rows = np.tile(np.arange(n), cands_k)  # (copy row j is row j % n)
+            self._copy = venv.copy_rows(self._copy_rows)
             configs = venv.configs
             self._targets = (np.tile([c.target_stride_m for c in configs], cands_k),
                              np.tile([c.target_cadence_hz for c in configs], cands_k))
