@@ -45,15 +45,18 @@ from slip_env.measure import CADENCE_TOL_HZ, STRIDE_TOL_M
 LOOKAHEAD_STRIDES = 16
 """Default look-ahead of ``python -m agents.tune`` (strides): with 8, none of the held-out adult and
 paper runners fell from a start some constant strategy runs, but one real runner (Fukuchi et al.
-2017, runner 8, grf COG) still fell; with 16 none of them did (docs/TUNING.md, "The look-ahead
-safety filter")."""
+2017, runner 8, grf COG) still fell; with 16 none of them did (docs/TUNING.md, "The look-ahead",
+"The safety filter"). The rollout filter keeps 16: 12 strides met as many held-out adult runners at
+a longer median time to target, 24 let one fall (same section, "Settings tried")."""
 
 MAX_LOOKAHEAD_STRIDES = 100
 """Largest look-ahead accepted (strides)."""
 
 ROLLOUT_DELTAS = (0.25,)
 """Default nudges of :class:`RolloutFilter` (action units; with ``action_increment`` 0.1 a nudge
-of 0.25 moves a weight by 0.025 more or less than the policy's step)."""
+of 0.25 moves a weight by 0.025 more or less than the policy's step). Of 0.125, 0.25, 0.5, 0.75 and
+0.25 with 1.0, measured on held-out adult runners, 0.25 met the most at a median time to target
+within 1 s of the fastest (docs/TUNING.md, "The look-ahead", "Settings tried")."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -178,7 +181,8 @@ class RolloutFilter(LookaheadFilter):
     def __init__(self, model: Any, strides: int = LOOKAHEAD_STRIDES, deterministic: bool = True,
                  deltas: tuple[float, ...] = ROLLOUT_DELTAS):
         super().__init__(model, strides, deterministic)
-        if not deltas or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0.0 < x <= 2.0 for x in deltas):
+        if not deltas or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0.0 < x <= 2.0
+                                 for x in deltas):
             raise ValueError(f"rollout deltas must be one or more numbers in (0, 2], got {deltas!r}")
         self.deltas = tuple(float(x) for x in deltas)
         self._copy: Any = None
@@ -259,5 +263,5 @@ def make_filter(model: Any, mode: str, strides: int) -> LookaheadFilter | None:
     return RolloutFilter(model, strides) if mode == "rollout" else LookaheadFilter(model, strides)
 
 
-__all__ = ["LOOKAHEAD_MODES", "LOOKAHEAD_STRIDES", "ROLLOUT_DELTAS", "make_filter", "LookaheadFilter", "RolloutFilter", "fallback_actions",
-           "rollout_candidates"]
+__all__ = ["LOOKAHEAD_MODES", "LOOKAHEAD_STRIDES", "MAX_LOOKAHEAD_STRIDES", "ROLLOUT_DELTAS", "LookaheadFilter",
+           "RolloutFilter", "fallback_actions", "make_filter", "rollout_candidates"]

@@ -213,8 +213,8 @@ class SlipRunVectorEnv(VectorEnv):
         """A new env of this class whose row j is a copy of this env's row ``rows[j]`` (repeats
         allowed): its settings and its current state (kernel arrays, generator, ended flag), with no
         render mode. Stepping the copy leaves this env as it is, and row j of the copy steps as row
-        ``rows[j]`` would. :meth:`load_rows` brings a copy up to date later (the look-ahead of
-        :mod:`agents.lookahead` steps such copies). ValueError on a row outside 0..N-1."""
+        ``rows[j]`` would. :meth:`load_rows` brings a copy up to date later (a look-ahead, say, steps
+        such copies from each state of a run). ValueError on a row outside 0..N-1."""
         idx = self._check_rows(rows)
         new = type(self).__new__(type(self))
         new._setup([self._batch.configs[i] for i in idx], [float(x) for x in self._batch.init_noise[idx]],
