@@ -55,7 +55,7 @@ MAX_LOOKAHEAD_STRIDES = 100
 ROLLOUT_DELTAS = (0.25,)
 """Default nudges of :class:`RolloutFilter` (action units; with ``action_increment`` 0.1 a nudge
 of 0.25 moves a weight by 0.025 more or less than the policy's step). Of 0.125, 0.25, 0.5, 0.75 and
-0.25 with 1.0, measured on held-out adult runners, 0.25 met the most at a median time to target
+0.25 with 1.0, measured on held-out adult runners, 0.25 met as many as any, at a median time to target
 within 1 s of the fastest (docs/TUNING.md, "The look-ahead", "Settings tried")."""
 
 
