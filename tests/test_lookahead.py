@@ -192,3 +192,19 @@ def test_the_rollout_refuses_bad_nudges_and_make_filter_a_bad_mode():
     with pytest.raises(ValueError, match="look-ahead must be one of rollout, safety"):
         make_filter(GeneralistPolicy(), "greedy", 4)
     assert make_filter(GeneralistPolicy(), "rollout", 0) is None
+
+
+def test_tune_takes_the_rollout_by_default(tmp_path):
+    """P1 with agents.tune's defaults: the rollout look-ahead, named in the JSON, its strides counted
+    in the run's cost; the target met, no later than the policy alone meets it."""
+    from agents.tune import main
+
+    on, off = tmp_path / "on.json", tmp_path / "off.json"
+    assert main(["--participant", "P1", "--json", str(on)]) == 0
+    assert main(["--participant", "P1", "--lookahead-strides", "0", "--json", str(off)]) == 0
+    a, b = json.loads(on.read_text()), json.loads(off.read_text())
+    assert a["lookahead"] == "rollout" and a["lookahead_strides"] == LOOKAHEAD_STRIDES
+    own = a["strides_simulated"] - a["lookahead_strides_simulated"]
+    assert 9 * 16 * (own - 16) < a["lookahead_strides_simulated"] <= 9 * 16 * own
+    assert a["status"] == b["status"] == "met" and a["time_to_target_s"] <= b["time_to_target_s"]
+    assert a["lookahead_replaced"] >= 1
