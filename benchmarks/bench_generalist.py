@@ -54,12 +54,14 @@ def one_thread() -> None:
     torch.set_num_threads(1)
 
 
-def row_of(name: str, evals: list[Any], wall_s: float, extra_steps: int = 0) -> dict[str, Any]:
+def row_of(name: str, evals: list[Any], wall_s: float, extra_steps: Any = 0) -> dict[str, Any]:
+    """One table row; ``extra_steps``: the steps simulated beside the runs, in all or per runner."""
     from agents.generalist import summarize
 
     r = summarize(evals).as_dict()
     n = len(evals)
-    return {"method": name, **r, "steps_per_runner": (r["steps"] + extra_steps) / n, "wall_per_runner_s": wall_s / n}
+    extra = int(np.sum(extra_steps))
+    return {"method": name, **r, "steps_per_runner": (r["steps"] + extra) / n, "wall_per_runner_s": wall_s / n}
 
 
 def integral_evals(runners: list[Any], gain: float, seeds: list[int], init_noise: float) -> list[Any]:
@@ -181,26 +183,27 @@ MASS_BINS = ((45.0, 60.0), (60.0, 70.0), (70.0, 90.0))
 
 
 def lookahead_evals(gen: Any, runners: list[Any], seeds: list[int], noise: float, strides: int,
-                    mode: str = "safety") -> tuple[list[Any], int]:
+                    mode: str = "safety") -> tuple[list[Any], np.ndarray]:
     """The generalist with the look-ahead filter ``mode`` (``safety`` or ``rollout``) on each runner:
-    (evaluations, look-ahead strides)."""
+    (evaluations, look-ahead strides per runner)."""
     from agents.generalist import run_generalist
     from agents.lookahead import make_filter
 
     if noise > 0:
         la = make_filter(gen, mode, strides)
-        return run_generalist(gen, runners, seed=0, init_noise=noise, lookahead=la), int(la.strides_simulated.sum())
-    evals, cost = [], 0
+        return run_generalist(gen, runners, seed=0, init_noise=noise, lookahead=la), la.strides_simulated.copy()
+    evals, cost = [], []
     for p, s in zip(runners, seeds):
         la = make_filter(gen, mode, strides)
         evals.append(run_generalist(gen, [p], seed=s, init_noise=noise, lookahead=la)[0])
-        cost += int(la.strides_simulated.sum())
-    return evals, cost
+        cost.append(int(la.strides_simulated[0]))
+    return evals, np.array(cost, dtype=np.int64)
 
 
 def methods_on(runners: list[Any], seeds: list[int], noise: float, gen: Any, gain: float,
                k_cmaes: int, lookahead_strides: int = 0) -> dict[str, tuple[list[Any], float, int]]:
-    """Every method on one set of runners: {method: (evaluations, wall s, extra steps)}."""
+    """Every method on one set of runners: {method: (evaluations, wall s, extra steps: in all, or per
+    runner for the look-ahead rows)}."""
     from agents.evaluate import evaluate_runners
     from agents.generalist import run_generalist
 
@@ -364,9 +367,8 @@ def main(argv: list[str] | None = None) -> int:
         k = a.n_cmaes if set_name == "test" else len(runners)
         methods = methods_on(runners, seeds, noise, gen, gain, k, a.lookahead_strides)
         if k:
-            # (the look-ahead rows are left out here: their cost is known for the whole set only)
-            sub = {m: (v[0][:k], v[1] * k / len(runners), 0) for m, v in methods.items()
-                   if m not in ("cmaes", "lookahead", "rollout")}
+            sub = {m: (v[0][:k], v[1] * k / len(runners), v[2][:k] if m in ("lookahead", "rollout") else 0)
+                   for m, v in methods.items() if m != "cmaes"}
         for m, (ev, wall, extra) in methods.items():
             rows.append({"runners": set_name, **row_of(m, ev, wall, extra)})
         if set_name == "test" and k:
