@@ -53,12 +53,15 @@ class RunnerBatch:
 
     ``step(actions, active)`` runs: ``pre_step`` (action -> gains, E_ref), one
     ``kernel.step_batch_serial`` call (update_controls then simulate_step for every active
-    row, as ``kernel.run_one`` does), ``post_step`` (reward, flags, info, observation).
+    row, as ``kernel.run_one`` does; ``kernel.step_batch``, the same over numba's threads, where
+    :attr:`threaded`), ``post_step`` (reward, flags, info, observation).
     """
 
     def __init__(self, configs: Sequence[RunnerConfig], init_noise: Sequence[float]):
         n = len(configs)
         self.n = n
+        self.threaded = False
+        """Step the rows over numba's threads (the rows are independent: the same results)."""
         self.configs = list(configs)
         self.init_noise = np.array([check_init_noise(x) for x in init_noise], dtype=np.float64)
         self.params = np.zeros((n, K.NP))
@@ -166,7 +169,7 @@ class RunnerBatch:
         ``info`` (N, NI) output. Observations are left in ``self.obs``."""
         self.acts[:, : actions.shape[1]] = actions
         pre_step(self.params, self.states, self.cfgs, self.acts, self.ctls, self.goal, active)
-        status = K.step_batch_serial(self.params, self.states, self.records, active)
+        status = (K.step_batch if self.threaded else K.step_batch_serial)(self.params, self.states, self.records, active)
         post_step(self.params, self.states, self.records, self.cfgs, self.ctls, status, active, self.obs, info)
         self._normalize(np.flatnonzero(active))
 

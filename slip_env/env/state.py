@@ -72,6 +72,18 @@ def copy_generator(g: np.random.Generator | None) -> np.random.Generator | None:
     return np.random.Generator(bit)
 
 
+def load_generator(dst: np.random.Generator | None, src: np.random.Generator | None,
+                   state: Any = None) -> np.random.Generator | None:
+    """``dst`` put in ``src``'s state (``state``: ``src.bit_generator.state``, if already read), in
+    place where it is another generator of the same kind, else :func:`copy_generator` of ``src``."""
+    if src is None:
+        return None
+    if dst is None or dst is src or type(dst.bit_generator) is not type(src.bit_generator):
+        return copy_generator(src)
+    dst.bit_generator.state = src.bit_generator.state if state is None else state
+    return dst
+
+
 def check_arrays(live: Mapping[str, np.ndarray], saved: Mapping[str, np.ndarray], source: str, what: str) -> None:
     """ValueError naming ``source`` unless ``saved`` has exactly ``live``'s names, each with the
     same shape and dtype."""
@@ -111,5 +123,5 @@ def set_arrays_and_flags(batch: Any, flag_name: str, flags: np.ndarray, arrays: 
     flags[...] = arrays[flag_name]
 
 
-__all__ = ["BIT_GENERATORS", "State", "generator_state", "generator_from_state", "copy_generator", "check_arrays", "batch_arrays",
+__all__ = ["BIT_GENERATORS", "State", "generator_state", "generator_from_state", "copy_generator", "load_generator", "check_arrays", "batch_arrays",
            "set_batch_arrays", "arrays_and_flags", "set_arrays_and_flags"]

@@ -28,8 +28,8 @@ from .runner import RunnerConfig
 from .schema import INFO_KEYS, INFO_KEYS_P, action_space_for
 from .versions import settings_from_kwargs, observation_space
 from .sliprun import RENDER_HISTORY_STEPS, RESET_OPTIONS
-from .state import (State, arrays_and_flags, copy_generator, generator_from_state, generator_state, set_arrays_and_flags,
-                    set_batch_arrays)
+from .state import (State, arrays_and_flags, copy_generator, generator_from_state, generator_state, load_generator,
+                    set_arrays_and_flags, set_batch_arrays)
 from .validation import check_actions, check_init_noise, check_render_mode, check_reset_options, check_row_seeds
 
 
@@ -78,6 +78,12 @@ def check_episode_steps(max_episode_steps: Any, duration_s: float) -> None:
         raise ValueError(f"max_episode_steps must be None or an integer >= {bound} (the most steps a run of "
                          f"duration_s={duration_s:g} can take; episodes end by simulated time: set duration_s), "
                          f"got {max_episode_steps!r}")
+
+
+THREADED_COPY_ROWS = 16
+"""Rows from which :meth:`SlipRunVectorEnv.copy_rows` makes a copy that steps over numba's threads:
+the rollout look-ahead's 27 copies of one runner stepped in 0.77 s a run of ``python -m
+agents.tune`` threaded, against 0.87 s serially, with the same results (2 cores)."""
 
 
 class SlipRunVectorEnv(VectorEnv):
@@ -214,11 +220,13 @@ class SlipRunVectorEnv(VectorEnv):
         allowed): its settings and its current state (kernel arrays, generator, ended flag), with no
         render mode. Stepping the copy leaves this env as it is, and row j of the copy steps as row
         ``rows[j]`` would. :meth:`load_rows` brings a copy up to date later (a look-ahead, say, steps
-        such copies from each state of a run). ValueError on a row outside 0..N-1."""
+        such copies from each state of a run). A copy of :data:`THREADED_COPY_ROWS` rows or more
+        steps its rows over numba's threads (the same results). ValueError on a row outside 0..N-1."""
         idx = self._check_rows(rows)
         new = type(self).__new__(type(self))
         new._setup([self._batch.configs[i] for i in idx], [float(x) for x in self._batch.init_noise[idx]],
                    self.autoreset_mode, None)
+        new._batch.threaded = len(idx) >= THREADED_COPY_ROWS
         new.load_rows(self, idx)
         return new
 
@@ -233,8 +241,9 @@ class SlipRunVectorEnv(VectorEnv):
         set_batch_arrays(self._batch, {k: v[idx] for k, v in vars(source._batch).items() if isinstance(v, np.ndarray)},
                          "load_rows")
         self._ended[...] = source._ended[idx]
-        self._rngs = [copy_generator(source._rngs[i]) for i in idx]
-        self._np_random = copy_generator(source._np_random)
+        states = {i: g.bit_generator.state for i in set(idx.tolist()) if (g := source._rngs[i]) is not None}
+        self._rngs = [load_generator(self._rngs[j], source._rngs[i], states.get(i)) for j, i in enumerate(idx.tolist())]
+        self._np_random = load_generator(self._np_random, source._np_random)
         self._np_random_seed = source._np_random_seed
         self._has_reset = source._has_reset
 
@@ -410,4 +419,4 @@ class SlipRunV1VectorEnv(SlipRunVectorEnv):
     version = 1
 
 
-__all__ = ["SlipRunVectorEnv", "SlipRunV1VectorEnv"]
+__all__ = ["THREADED_COPY_ROWS", "SlipRunVectorEnv", "SlipRunV1VectorEnv"]
