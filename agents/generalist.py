@@ -19,6 +19,7 @@ to the action box) on the normalised observation.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -244,13 +245,30 @@ def check_record(record: Any, path: Path) -> dict[str, Any]:
     if owned:
         raise ValueError(f"{where}: env_kwargs.{owned[0]} is set by the run (the runner's targets, --seed), "
                          "not by the policy")
+    from slip_env.population import POPULATIONS
+
+    population = kw.get("population", "paper")
+    if population not in POPULATIONS:
+        raise ValueError(f"{where}: env_kwargs.population must be one of {', '.join(POPULATIONS)}, got {population!r}")
+    noise = kw.get("init_noise", 0.0)
+    if isinstance(noise, bool) or not isinstance(noise, (int, float)) or not 0.0 <= noise <= 1.0:
+        raise ValueError(f"{where}: env_kwargs.init_noise must be a number in [0, 1], got {noise!r}")
+    try:
+        _check_env_kwargs(json.dumps({k: v for k, v in kw.items() if k not in RUNNER_KWARGS}, sort_keys=True))
+    except ValueError as e:
+        raise ValueError(f"{where}: {str(e).removeprefix('hyperparameter step.')}") from None
+    return record
+
+
+@functools.lru_cache(maxsize=16)
+def _check_env_kwargs(kw_json: str) -> None:
+    """The settings every run of the policy uses (its ``env_kwargs`` but the runner's, JSON text),
+    checked as :func:`agents.ppo.hyperparams.check_env_kwargs` checks a SlipRun-v1 phase's (an env
+    built on P1, nothing simulated), once per distinct value: a policy's distilled rounds carry its
+    own. (Built on a drawn runner instead, the check would draw one, which takes longer than a run.)"""
     from .ppo.hyperparams import check_env_kwargs
 
-    try:
-        check_env_kwargs("population", {k: v for k, v in kw.items() if k != "participant"})
-    except ValueError as e:
-        raise ValueError(f"{where}: {str(e).removeprefix('hyperparameter population.')}") from None
-    return record
+    check_env_kwargs("step", json.loads(kw_json))
 
 
 def check_arrays(a: Mapping[str, np.ndarray], path: Path) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray,
@@ -326,6 +344,8 @@ class GeneralistPolicy:
             raise ValueError(f"--policy: {str(npz)!r} is not a generalist policy ({type(e).__name__}: {e})") from None
         self.record = check_record(record, js)
         self.layers, self.obs_mean, self.obs_var, self.clip_obs, self.epsilon = check_arrays(a, npz)
+        self.layer_names: list[str] = [str(x) for x in a["layers"]]
+        """The actor's layer names, in order (policy.npz's ``layers``)."""
         self.path = d
         kw = self.record["env_kwargs"]
         self.env_kwargs: dict[str, Any] = {k: v for k, v in kw.items() if k not in RUNNER_KWARGS}
@@ -351,6 +371,35 @@ class GeneralistPolicy:
 
     def __repr__(self) -> str:
         return f"GeneralistPolicy({str(self.path)!r})"
+
+
+class StackedPolicies:
+    """Exported generalists of equal layer shapes evaluated in one pass: ``actions(obs)`` of
+    ``len(policies)`` equal blocks of rows, block b by policy b (what each policy's
+    :meth:`GeneralistPolicy.actions` gives on its block, computed as batched products)."""
+
+    def __init__(self, policies: Sequence[GeneralistPolicy]):
+        shapes = {tuple(w.shape for w, _ in p.layers) for p in policies}
+        if len(shapes) != 1:
+            raise ValueError("stacked policies must have the same layer shapes")
+        self.n = len(policies)
+        self.mean = np.stack([p.obs_mean for p in policies])[:, None, :]
+        self.scale = np.sqrt(np.stack([p.obs_var + p.epsilon for p in policies]))[:, None, :]
+        self.clip = np.array([p.clip_obs for p in policies])[:, None, None]
+        # (float32 weights widened once: exact, so the products are those of GeneralistPolicy.actions)
+        self.layers = [(np.ascontiguousarray(np.stack([p.layers[i][0] for p in policies]).transpose(0, 2, 1),
+                                             dtype=np.float64),
+                        np.stack([p.layers[i][1] for p in policies]).astype(np.float64)[:, None, :])
+                       for i in range(len(policies[0].layers))]
+
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float64).reshape(self.n, -1, obs.shape[-1])
+        x = np.minimum(np.maximum((x - self.mean) / self.scale, -self.clip), self.clip)
+        *hidden, (w_out, b_out) = self.layers
+        for w, b in hidden:
+            x = np.tanh(np.matmul(x, w) + b)
+        out = np.minimum(np.maximum(np.matmul(x, w_out) + b_out, -1.0), 1.0).astype(np.float32)
+        return out.reshape(-1, out.shape[-1])
 
 
 class _PerRow:
@@ -403,5 +452,5 @@ def run_generalist(policy: "GeneralistPolicy", participants: Sequence[Any], *, s
                             action_filter=lookahead, **policy.env_kwargs)
 
 
-__all__ = ["ADULT_DIR", "ENTRY", "ENTRIES", "RUNNER_KWARGS", "runnable_starts", "run_generalist", "VALIDATION", "SHIPPED_DIR", "SetResult", "GeneralistPolicy", "met_in_run", "summarize",
+__all__ = ["StackedPolicies", "ADULT_DIR", "ENTRY", "ENTRIES", "RUNNER_KWARGS", "runnable_starts", "run_generalist", "VALIDATION", "SHIPPED_DIR", "SetResult", "GeneralistPolicy", "met_in_run", "summarize",
            "validation_row", "generalist_phase", "train_generalist", "export_policy"]
