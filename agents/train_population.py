@@ -3,6 +3,7 @@
     python train.py --population                       # defaults: 3M steps, ~15 minutes on 2 cores
     python train.py --population --seed 1 --timesteps 1000000
     python train.py --population --population-name adult   # the adult population (docs/MODEL.md)
+    python train.py --population --population-name adult --distill-rounds 2   # the shipped adult one
     python train.py --population --resume logs/ppo/SlipRun-v1-population_1
 
 One PPO policy (Stable-Baselines3), trained from scratch, step mode, on ``SlipRun-v1`` with
@@ -16,7 +17,8 @@ Everything lands in ``<log-folder>/ppo/SlipRun-v1-population_<n>/`` (RL Zoo's la
     config.json        resolved settings (arguments, hyperparameters, the command)
     generalist/        the PPO phase (progress.json, checkpoint/, model.zip, best_*, evaluations.*)
     policy/            the exported best policy: policy.npz, policy.json (agents.generalist.export_policy;
-                       what ``python -m agents.tune --policy <run>/policy`` reads)
+                       what ``python -m agents.tune --policy <run>/policy`` reads); with
+                       ``--distill-rounds N``, policy/distilled/round_1..N/ (agents.distill)
 
 ``--resume DIR`` continues an interrupted run with DIR's settings and gives what the uninterrupted
 run gives (the checkpoints of :mod:`agents.ppo`). The shipped policy (``agents/models/generalist``)
@@ -60,6 +62,9 @@ class Args:
     hyperparam_overrides: tuple[str, ...] = setting((), "override hyperparameters of the SlipRun-v1-population "
                                                         "entry: key:value ...", flag="--hyperparams", nargs="+",
                                                     metavar="KEY:VALUE")
+    distill_rounds: int = setting(0, "after PPO, rounds of rollout distillation of the exported policy into "
+                                     "policy/distilled/round_<r>/ (agents.distill; the adult generalist's 2); 0 = none",
+                                  low=0, high=8)
     hyperparams: dict[str, Any] = setting(default_factory=dict, cli=False, help="resolved hyperparameters")
 
     def __post_init__(self) -> None:
@@ -146,6 +151,8 @@ def config_of(args: Args) -> dict[str, Any]:
     d = asdict(args)
     if d.get("population_name") == "paper":
         del d["population_name"]
+    if not d.get("distill_rounds"):
+        del d["distill_rounds"]  # (a run without distillation logs what it always did)
     return d
 
 
@@ -160,6 +167,8 @@ def command_line(args: Args) -> str:
         parts += ["--eval-freq", str(args.eval_freq)]
     if args.hyperparam_overrides:
         parts += ["--hyperparams", *args.hyperparam_overrides]
+    if args.distill_rounds:
+        parts += ["--distill-rounds", str(args.distill_rounds)]
     return " ".join(parts)
 
 
@@ -194,6 +203,13 @@ def _run(args: Args) -> int:
     print(f"validation ({f['met']} of {VALIDATION['n']} runners met "
           f"the target, {f['falls']} fell, median time to target {t}) at {f['env_steps']:,} steps; "
           f"{res.strides_simulated:,} strides simulated in {time.perf_counter() - t0:.0f} s", flush=True)
+    if args.distill_rounds:
+        from .distill import distill
+
+        t1 = time.perf_counter()
+        distill(run_dir / "policy", rounds=args.distill_rounds, seed=args.seed)
+        print(f"distilled {args.distill_rounds} round(s) in {time.perf_counter() - t1:.0f} s; "
+              f"{time.perf_counter() - t0:.0f} s in all", flush=True)
     print(f"policy: {run_dir / 'policy'} (python -m agents.tune --participant P3 --policy {run_dir / 'policy'})")
     return 0
 
