@@ -159,6 +159,19 @@ def rollout_candidates(actions: np.ndarray, deltas: tuple[float, ...]) -> np.nda
     return np.stack(cands)
 
 
+def _stack(bases: tuple[Any, ...]) -> Any:
+    """The bases as one :class:`agents.generalist.StackedPolicies` where they are exported
+    generalists of one shape (their look-ahead actions in one pass), else None."""
+    from .generalist import GeneralistPolicy, StackedPolicies
+
+    if len(bases) < 2 or not all(type(b) is GeneralistPolicy for b in bases):
+        return None
+    try:
+        return StackedPolicies(bases)
+    except ValueError:
+        return None
+
+
 class RolloutFilter(LookaheadFilter):
     """Rollout improvement of the policy, with the safety filter behind it.
 
@@ -173,18 +186,39 @@ class RolloutFilter(LookaheadFilter):
     The policy is the base of the rollout, so the chosen first action, followed by the policy,
     does at least as well over the look-ahead as the policy's own (the model is deterministic).
 
+    With ``bases`` (more policies, e.g. :func:`agents.distill.rollout_bases`), each base b proposes
+    its own action for the step, and its candidates are that action and its nudges, each looked
+    ahead with b in the loop: a rollout with several base policies (Bertsekas, "Rollout,
+    Policy Iteration, and Distributed Reinforcement Learning", 2020, section 2.4.1). The policy's
+    own candidates come first, so ties go to them; the chosen first action does at least as well
+    over the look-ahead as each base alone.
+
     Args:
         model, strides, deterministic: as :class:`LookaheadFilter`.
         deltas: the nudges' sizes, in action units (each in (0, 2]).
+        bases: more base policies (SB3's ``predict``, without recurrent state); () for the policy alone.
     """
 
     def __init__(self, model: Any, strides: int = LOOKAHEAD_STRIDES, deterministic: bool = True,
-                 deltas: tuple[float, ...] = ROLLOUT_DELTAS):
+                 deltas: tuple[float, ...] = ROLLOUT_DELTAS, bases: tuple[Any, ...] = (),
+                 base_deltas: tuple[float, ...] | None = None):
         super().__init__(model, strides, deterministic)
-        if not deltas or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0.0 < x <= 2.0
-                                 for x in deltas):
-            raise ValueError(f"rollout deltas must be one or more numbers in (0, 2], got {deltas!r}")
-        self.deltas = tuple(float(x) for x in deltas)
+
+        def nudges(x: Any, empty: bool) -> tuple[float, ...]:
+            ok = isinstance(x, tuple) and (empty or x) and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 < v <= 2.0 for v in x)
+            if not ok:
+                raise ValueError(f"rollout deltas must be {'zero' if empty else 'one'} or more numbers in (0, 2], "
+                                 f"got {x!r}")
+            return tuple(float(v) for v in x)
+
+        self.deltas = nudges(tuple(deltas) if isinstance(deltas, list) else deltas, False)
+        self.bases = (model, *bases)
+        """The base policies, the policy first."""
+        self.base_deltas = self.deltas if base_deltas is None else nudges(base_deltas, True)
+        """The nudges of the other bases' actions (() for their own action alone)."""
+        self._base_of: np.ndarray | None = None
+        self._stacked: Any = None
         self._copy: Any = None
         self._copy_rows: np.ndarray | None = None
         self._targets: tuple[np.ndarray, np.ndarray] | None = None
@@ -218,24 +252,50 @@ class RolloutFilter(LookaheadFilter):
             ended |= term | trunc
             if ended.all() or h == self.strides - 1:
                 break
-            actions = self._policy(obs)
+            actions = self._base_actions(obs)
         cost[fell] = np.inf
         return cost.reshape(k, n)
+
+    def _base_actions(self, obs: np.ndarray) -> np.ndarray:
+        """The look-ahead's next actions: each copy row's own base policy on its observation."""
+        if len(self.bases) == 1:
+            return self._policy(obs)
+        if self._stacked is not None:
+            return self._stacked.actions(obs)
+        out: np.ndarray | None = None
+        for b, base in enumerate(self.bases):
+            rows = self._base_of == b
+            acts, state = base.predict(obs[rows], deterministic=self.deterministic)
+            if state is not None:
+                raise ValueError("the look-ahead filter needs base policies without recurrent state")
+            acts = np.asarray(acts)
+            if out is None:
+                out = np.empty((len(obs), acts.shape[1]), dtype=acts.dtype)
+            out[rows] = acts
+        return out
 
     def __call__(self, venv: Any, obs: np.ndarray, actions: np.ndarray, done: np.ndarray) -> np.ndarray:
         n = len(done)
         if self.strides_simulated is None:
             self.strides_simulated = np.zeros(n, dtype=np.int64)
             self.replaced = np.zeros(n, dtype=np.int64)
-            cands_k = 1 + 2 * np.asarray(actions).shape[1] * len(self.deltas)
+            d = np.asarray(actions).shape[1]
+            per_base = [1 + 2 * d * len(self.deltas)] + [1 + 2 * d * len(self.base_deltas)] * (len(self.bases) - 1)
+            cands_k = sum(per_base)
             self._copy_rows = np.tile(np.arange(n), cands_k)  # (copy row j is row j % n)
             self._copy = venv.copy_rows(self._copy_rows)
+            self._base_of = np.repeat(np.arange(len(self.bases)), np.array(per_base) * n)
+            self._stacked = _stack(self.bases) if len(set(per_base)) == 1 and self.deterministic else None
             configs = venv.configs
             self._targets = (np.tile([c.target_stride_m for c in configs], cands_k),
                              np.tile([c.target_cadence_hz for c in configs], cands_k))
         actions = np.array(actions)  # (a copy, in the policy's own dtype)
         live = np.flatnonzero(~done)
         cands = rollout_candidates(actions, self.deltas)
+        if len(self.bases) > 1:
+            own = [np.asarray(b.predict(obs, deterministic=self.deterministic)[0], dtype=actions.dtype)
+                   for b in self.bases[1:]]
+            cands = np.concatenate([cands, *(rollout_candidates(a, self.base_deltas) for a in own)])
         costs = self._costs(venv, cands, live)
         best = np.argmin(costs, axis=0)  # (the first of equal costs: the policy's on a tie)
         rows = live[best[live] != 0]
@@ -253,14 +313,18 @@ LOOKAHEAD_MODES = ("rollout", "safety")
 """The look-ahead filters by name: :class:`RolloutFilter`, :class:`LookaheadFilter`."""
 
 
-def make_filter(model: Any, mode: str, strides: int) -> LookaheadFilter | None:
-    """The look-ahead filter ``mode`` (:data:`LOOKAHEAD_MODES`) of ``strides`` strides on ``model``;
-    None for 0 strides (no filter)."""
+def make_filter(model: Any, mode: str, strides: int, bases: tuple[Any, ...] = ()) -> LookaheadFilter | None:
+    """The look-ahead filter ``mode`` (:data:`LOOKAHEAD_MODES`) of ``strides`` strides on ``model``
+    (the rollout with the more base policies ``bases``); None for 0 strides (no filter)."""
     if mode not in LOOKAHEAD_MODES:
         raise ValueError(f"look-ahead must be one of {', '.join(LOOKAHEAD_MODES)}; got {mode!r}")
     if strides == 0:
         return None
-    return RolloutFilter(model, strides) if mode == "rollout" else LookaheadFilter(model, strides)
+    if mode == "rollout":
+        return RolloutFilter(model, strides, bases=tuple(bases))
+    if bases:
+        raise ValueError("more rollout bases need the rollout look-ahead")
+    return LookaheadFilter(model, strides)
 
 
 __all__ = ["LOOKAHEAD_MODES", "LOOKAHEAD_STRIDES", "MAX_LOOKAHEAD_STRIDES", "ROLLOUT_DELTAS", "LookaheadFilter",

@@ -11,8 +11,8 @@ steady window within the target, ``not_met``, or the fall's reason), ``participa
 ``e_ref_j``, ``stride_m``, ``cadence_hz``, ``amplitude_mm``, the targets and errors,
 ``time_to_target_s`` (null if never reached), ``strides_simulated`` (the run's strides plus the
 look-ahead's), ``lookahead``, ``lookahead_strides``, ``lookahead_strides_simulated``,
-``lookahead_replaced`` (steps that ran another action than the policy's), ``wall_s``, ``policy`` and
-``out_of_distribution``.
+``lookahead_replaced`` (steps that ran another action than the policy's), ``rollout_bases``,
+``wall_s``, ``policy`` and ``out_of_distribution``.
 
 ``--lookahead rollout|safety`` and ``--lookahead-strides N`` (default 16; 0 = off, the policy's
 actions as they are): before each step the run is simulated N strides ahead from a copy of its
@@ -23,6 +23,12 @@ state, with the policy in the loop (:mod:`agents.lookahead`).
 - ``safety``: where the policy's look-ahead would fall, the step runs the first fallback action
   whose look-ahead does not; elsewhere the policy's action.
 Off, the run and its output are those of the policy alone.
+
+``--rollout-bases distilled|none``: where the policy's directory holds distilled rounds
+(``distilled/round_<r>/``, :mod:`agents.distill`; the adult generalist has two), the rollout also
+takes each round as a base: its own action and 8 nudges, looked ahead with that round in the loop
+(27 candidates for two rounds), and the cheapest of all runs. ``none`` looks ahead with the policy
+alone. The JSON's ``rollout_bases`` lists the rounds taken.
 
 ``--policy``: ``auto`` (the default) takes the shipped generalist (``paper``, trained on the
 paper's population, ``agents/models/generalist/``) for a runner inside that population's ranges,
@@ -56,6 +62,7 @@ from slip_env.cli.common import Parser, check_output, run
 from slip_env.model.participants import get_participant
 from slip_env.population import outside_support, population_support
 
+from .distill import ROLLOUT_BASES
 from .lookahead import LOOKAHEAD_MODES, LOOKAHEAD_STRIDES, MAX_LOOKAHEAD_STRIDES
 
 LABEL = "tune: "
@@ -76,6 +83,9 @@ class Args:
                              choices=LOOKAHEAD_MODES)
     lookahead_strides: int = setting(LOOKAHEAD_STRIDES, "look-ahead in strides (0 = off)",
                                      low=0, high=MAX_LOOKAHEAD_STRIDES)
+    rollout_bases: str = setting("distilled", "distilled (the rollout also looks ahead with the policy's distilled "
+                                 "rounds, <policy>/distilled/round_<r>/, where it has them) or none (the policy alone)",
+                                 choices=ROLLOUT_BASES)
 
     def __post_init__(self) -> None:
         check_settings(self, label=flag_of)
@@ -107,18 +117,25 @@ def choose_policy(p: Any, policy: str = "auto") -> tuple[Any, str | None]:
 
 
 def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed: int = 0,
-         lookahead: str = "rollout", lookahead_strides: int = LOOKAHEAD_STRIDES) -> dict[str, Any]:
+         lookahead: str = "rollout", lookahead_strides: int = LOOKAHEAD_STRIDES,
+         rollout_bases: str = "distilled") -> dict[str, Any]:
     """The generalist's run on ``participant`` as the JSON-ready result (see the module docstring),
     with the command's defaults: ``policy`` None is ``--policy auto``, and the run has the
-    ``lookahead`` filter of ``lookahead_strides`` strides (0 = off; :mod:`agents.lookahead`)."""
+    ``lookahead`` filter of ``lookahead_strides`` strides (0 = off; :mod:`agents.lookahead`), the
+    rollout with the policy's distilled rounds as more bases unless ``rollout_bases`` is ``"none"``
+    (:func:`agents.distill.rollout_bases`)."""
+    from .distill import rollout_bases as distilled_rounds
     from .generalist import met_in_run, run_generalist
     from .lookahead import make_filter
 
+    if rollout_bases not in ROLLOUT_BASES:
+        raise ValueError(f"rollout bases must be one of {', '.join(ROLLOUT_BASES)}; got {rollout_bases!r}")
     p = get_participant(participant)
     pol = policy if policy is not None else choose_policy(p)[0]
     target = p.targets()
     outside = [o.as_dict() for o in outside_support(p, population_support(getattr(pol, "population", "paper")))]
-    la = make_filter(pol, lookahead, lookahead_strides)
+    bases = distilled_rounds(pol) if lookahead == "rollout" and lookahead_strides and rollout_bases == "distilled" else []
+    la = make_filter(pol, lookahead, lookahead_strides, tuple(bases))
     t0 = time.perf_counter()
     ev = run_generalist(pol, [p], seed=seed, init_noise=init_noise, lookahead=la)[0]
     wall = time.perf_counter() - t0
@@ -138,7 +155,7 @@ def tune(participant: Any, policy: Any = None, *, init_noise: float = 0.0, seed:
         "cadence_error_hz": num(ev.cadence_error_hz), "amplitude_error_mm": num(ev.amplitude_error_mm),
         "time_to_target_s": ep.time_to_target_s, "steps_to_target": ep.steps_to_target,
         "strides_simulated": int(ep.steps) + la_steps, "lookahead": lookahead if lookahead_strides else None,
-        "lookahead_strides": lookahead_strides,
+        "lookahead_strides": lookahead_strides, "rollout_bases": [str(b.path) for b in bases],
         "lookahead_strides_simulated": la_steps, "lookahead_replaced": la_replaced,
         "wall_s": round(wall, 4), "init_noise": init_noise, "seed": seed,
         "policy": str(getattr(pol, "path", pol)), "out_of_distribution": outside,
@@ -174,7 +191,9 @@ def report(r: dict[str, Any]) -> str:
         f"time to target: {tt}",
         f"cost: {r['strides_simulated']} strides simulated, {r['wall_s']:.3f} s" + (
             "" if not r["lookahead_strides"] else
-            f" (look-ahead, {r['lookahead']}, {r['lookahead_strides']} strides: {r['lookahead_strides_simulated']} "
+            f" (look-ahead, {r['lookahead']}"
+            + (f" with {len(r['rollout_bases'])} distilled bases" if r["rollout_bases"] else "")
+            + f", {r['lookahead_strides']} strides: {r['lookahead_strides_simulated']} "
             f"of them; {r['lookahead_replaced']} steps ran another action than the policy's)"),
         f"status: {r['status']}",
     ])
@@ -193,7 +212,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if line is not None:
             print(line, flush=True)
         r = tune(p, pol, init_noise=a.init_noise, seed=a.seed, lookahead=a.lookahead,
-                 lookahead_strides=a.lookahead_strides)
+                 lookahead_strides=a.lookahead_strides, rollout_bases=a.rollout_bases)
         print(report(r))
         if a.json is not None:
             from slip_env.files import atomic_write_json

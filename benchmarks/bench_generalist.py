@@ -14,8 +14,10 @@ Methods, each one run of 60 s per runner unless said otherwise:
   * ``lookahead``: the same with the look-ahead safety filter (``python -m agents.tune --lookahead
     safety``; :mod:`agents.lookahead`, ``--lookahead-strides``, default that of agents.tune; 0 leaves
     this row and the next out); its cost counts the look-ahead's strides;
-  * ``rollout``: the same with the rollout look-ahead, agents.tune's default (``--lookahead rollout``),
+  * ``rollout``: the same with the rollout look-ahead (``--lookahead rollout --rollout-bases none``),
     its cost counted in the same way;
+  * ``distilled``: where the policy has distilled rounds (:mod:`agents.distill`), the rollout with
+    them as more bases, agents.tune's default for such a policy; its cost counted in the same way;
   * ``integral``: the online integral tuner on E_ref (:class:`agents.baseline.IntegralTuner`,
     SlipRun-v0 step mode), its gain chosen on training-population runners (the best share met,
     then the shortest median time to target, over :data:`GAINS_J_PER_M`);
@@ -178,23 +180,26 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+LOOKAHEAD_ROWS = ("lookahead", "rollout", "distilled")
+"""The rows whose cost counts look-ahead strides per runner."""
+
 SPEED_BINS = ((2.0, 3.0), (3.0, 4.0), (4.0, 5.0))
 MASS_BINS = ((45.0, 60.0), (60.0, 70.0), (70.0, 90.0))
 
 
 def lookahead_evals(gen: Any, runners: list[Any], seeds: list[int], noise: float, strides: int,
-                    mode: str = "safety") -> tuple[list[Any], np.ndarray]:
-    """The generalist with the look-ahead filter ``mode`` (``safety`` or ``rollout``) on each runner:
-    (evaluations, look-ahead strides per runner)."""
+                    mode: str = "safety", bases: tuple[Any, ...] = ()) -> tuple[list[Any], np.ndarray]:
+    """The generalist with the look-ahead filter ``mode`` (``safety`` or ``rollout``, with the more
+    rollout ``bases``) on each runner: (evaluations, look-ahead strides per runner)."""
     from agents.generalist import run_generalist
     from agents.lookahead import make_filter
 
     if noise > 0:
-        la = make_filter(gen, mode, strides)
+        la = make_filter(gen, mode, strides, bases)
         return run_generalist(gen, runners, seed=0, init_noise=noise, lookahead=la), la.strides_simulated.copy()
     evals, cost = [], []
     for p, s in zip(runners, seeds):
-        la = make_filter(gen, mode, strides)
+        la = make_filter(gen, mode, strides, bases)
         evals.append(run_generalist(gen, [p], seed=s, init_noise=noise, lookahead=la)[0])
         cost.append(int(la.strides_simulated[0]))
     return evals, np.array(cost, dtype=np.int64)
@@ -212,10 +217,13 @@ def methods_on(runners: list[Any], seeds: list[int], noise: float, gen: Any, gai
     methods["generalist"] = (run_generalist(gen, runners, seed=0, init_noise=noise) if noise > 0 else
                              [run_generalist(gen, [p], seed=s, init_noise=noise)[0] for p, s in zip(runners, seeds)],
                              time.perf_counter() - t, 0)
-    for name, mode in (("lookahead", "safety"), ("rollout", "rollout")):
-        if lookahead_strides:
+    from agents.distill import rollout_bases
+
+    bases = tuple(rollout_bases(gen))
+    for name, mode, more in (("lookahead", "safety", ()), ("rollout", "rollout", ()), ("distilled", "rollout", bases)):
+        if lookahead_strides and (name != "distilled" or bases):
             t = time.perf_counter()
-            ev, cost = lookahead_evals(gen, runners, seeds, noise, lookahead_strides, mode)
+            ev, cost = lookahead_evals(gen, runners, seeds, noise, lookahead_strides, mode, more)
             methods[name] = (ev, time.perf_counter() - t, cost)
     t = time.perf_counter()
     methods["integral"] = (integral_evals(runners, gain, seeds, noise), time.perf_counter() - t, 0)
@@ -367,7 +375,7 @@ def main(argv: list[str] | None = None) -> int:
         k = a.n_cmaes if set_name == "test" else len(runners)
         methods = methods_on(runners, seeds, noise, gen, gain, k, a.lookahead_strides)
         if k:
-            sub = {m: (v[0][:k], v[1] * k / len(runners), v[2][:k] if m in ("lookahead", "rollout") else 0)
+            sub = {m: (v[0][:k], v[1] * k / len(runners), v[2][:k] if m in LOOKAHEAD_ROWS else 0)
                    for m, v in methods.items() if m != "cmaes"}
         for m, (ev, wall, extra) in methods.items():
             rows.append({"runners": set_name, **row_of(m, ev, wall, extra)})
@@ -385,7 +393,7 @@ def main(argv: list[str] | None = None) -> int:
     surv = survivable(sets["test"][0], 1.0)
     print(f"test runners some constant strategy runs without a fall: {int(surv.sum())}/{len(surv)} "
           f"({time.perf_counter() - t:.0f} s)", flush=True)
-    for m in [m for m in ("generalist", "lookahead", "rollout", "integral", "tactics") if m in per_runner["test"]]:
+    for m in [m for m in ("generalist", *LOOKAHEAD_ROWS, "integral", "tactics") if m in per_runner["test"]]:
         recs = per_runner["test"][m]
         fell_surv = sum(1 for r, sv in zip(recs, surv) if sv and r["status"] != "ok")
         met_surv = sum(1 for r, sv in zip(recs, surv) if sv and r["met"] and r["time_to_target_s"] is not None)

@@ -114,3 +114,12 @@ def pytest_addoption(parser):
 def record_golden(request) -> bool:
     """True when the run was asked to re-record the golden files (``--record-golden``)."""
     return bool(request.config.getoption("--record-golden"))
+
+
+def same_run(a, b) -> bool:
+    """Two one-episode evaluations of a runner are the same run: status, steps, stride, cadence,
+    weights, E_ref, time to target and return, bit for bit."""
+    ea, eb = a.episodes[0], b.episodes[0]
+    return (a.status == b.status and ea.steps == eb.steps and a.stride_m == b.stride_m
+            and a.cadence_hz == b.cadence_hz and a.weights == b.weights and a.e_ref_j == b.e_ref_j
+            and ea.time_to_target_s == eb.time_to_target_s and a.mean_return == b.mean_return)

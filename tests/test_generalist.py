@@ -212,5 +212,5 @@ def test_adult_policy_ships_beside_the_default():
     assert a.population == "adult" and d.population == "paper"
     assert a.env_kwargs == {"normalize_obs": True, "action_increment": 0.1}
     assert d.env_kwargs == {"action_increment": 0.1}
-    assert sum(f.stat().st_size for f in ADULT_DIR.iterdir()) < 2_000_000
+    assert sum(f.stat().st_size for f in ADULT_DIR.rglob("*") if f.is_file()) < 2_000_000  # (its distilled rounds too)
     assert SHIPPED_DIR != ADULT_DIR and a.obs_mean.shape == d.obs_mean.shape == (19,)

@@ -258,6 +258,9 @@ def _edit_npz(d, **arrays):
     (lambda r: {**r, "env_kwargs": 5}, "env_kwargs must be an object"),
     (lambda r: {**r, "env_kwargs": {**r["env_kwargs"], "action_increment": "0.1"}}, "action_increment must be a number"),
     (lambda r: {**r, "env_id": "SlipRun-v0"}, "env_id must be 'SlipRun-v1'"),
+    (lambda r: {**r, "env_kwargs": {**r["env_kwargs"], "population": "martian"}}, "env_kwargs.population must be one of"),
+    (lambda r: {**r, "env_kwargs": {**r["env_kwargs"], "init_noise": 3}}, "env_kwargs.init_noise must be a number in [0, 1]"),
+    (lambda r: {**r, "env_kwargs": {**r["env_kwargs"], "no_such_setting": 1}}, "no_such_setting"),
 ])
 def test_policy_json_is_checked(policy_dir, edit, words):
     from agents.tune import main

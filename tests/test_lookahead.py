@@ -11,13 +11,7 @@ import pytest
 from agents.generalist import ADULT_DIR, GeneralistPolicy, run_generalist
 from agents.lookahead import (LOOKAHEAD_STRIDES, LookaheadFilter, RolloutFilter, fallback_actions, make_filter,
                               rollout_candidates)
-
-
-def same_run(a, b) -> bool:
-    ea, eb = a.episodes[0], b.episodes[0]
-    return (a.status == b.status and ea.steps == eb.steps and a.stride_m == b.stride_m
-            and a.cadence_hz == b.cadence_hz and a.weights == b.weights and a.e_ref_j == b.e_ref_j
-            and ea.time_to_target_s == eb.time_to_target_s and a.mean_return == b.mean_return)
+from conftest import same_run
 
 
 def test_fallback_actions_are_the_81_smallest_first():
@@ -141,6 +135,27 @@ def test_a_copy_of_rows_steps_as_those_rows_do_and_leaves_the_env_alone():
     obs_c, info_c, _, _ = copy.step_arrays(_actions(3, 9)[rows])
     obs, info, _, _ = env.step_arrays(_actions(3, 9))
     assert np.array_equal(obs_c, obs[rows]) and np.array_equal(info_c, info[rows], equal_nan=True)
+
+
+def test_a_copy_of_many_rows_steps_over_threads_as_those_rows_do():
+    """A copy of THREADED_COPY_ROWS rows or more steps over numba's threads, bit for bit as its rows;
+    its generators are its own (loading it again leaves the source's alone)."""
+    from slip_env.env.vector import THREADED_COPY_ROWS
+
+    env = _env()
+    env.step_arrays(_actions(3, 0))
+    rows = [i % 3 for i in range(THREADED_COPY_ROWS + 2)]
+    copy = env.copy_rows(rows)
+    assert copy._batch.threaded and not env._batch.threaded and not env.copy_rows([0, 1])._batch.threaded
+    for s in range(1, 4):
+        obs_c, info_c, _, _ = copy.step_arrays(_actions(3, s)[rows])
+    for s in range(1, 4):
+        obs, info, _, _ = env.step_arrays(_actions(3, s))
+    assert np.array_equal(obs_c, obs[rows]) and np.array_equal(info_c, info[rows], equal_nan=True)
+    copy.load_rows(env, rows)
+    assert all(copy._rngs[j] is not env._rngs[i] for j, i in enumerate(rows))
+    assert len({id(g) for g in copy._rngs}) == len(rows)
+    assert all(copy._rngs[j].bit_generator.state == env._rngs[i].bit_generator.state for j, i in enumerate(rows))
 
 
 def test_copy_rows_and_load_rows_refuse_what_does_not_fit():
