@@ -188,6 +188,21 @@ def test_tune_cli_runner_without_targets(tmp_path):
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "experimental targets" in r.stderr
 
 
+def test_distill_rounds_flag_and_its_record():
+    """--distill-rounds N is logged and in the command only when given (a run without it logs what
+    it always did); out of range it is refused before any work."""
+    from agents.train_population import command_line, config_of, parse_args
+    from slip_env.cli.common import CLIError
+
+    a = parse_args(["--population-name", "adult", "--distill-rounds", "2", "--timesteps", "100"])
+    assert command_line(a).endswith("--distill-rounds 2") and config_of(a)["distill_rounds"] == 2
+    b = parse_args(["--timesteps", "100"])
+    assert "distill_rounds" not in config_of(b) and "--distill-rounds" not in command_line(b)
+    for bad in ("9", "-1", "x"):
+        with pytest.raises((CLIError, ValueError), match="--distill-rounds"):
+            parse_args(["--distill-rounds", bad])
+
+
 def test_population_name_flag_and_its_record():
     from agents.generalist import GeneralistPolicy, generalist_hyperparams
     from agents.train_population import command_line, config_of, parse_args
