@@ -16,7 +16,9 @@ Two filters, both with the policy in the loop of their look-ahead (:data:`LOOKAH
   (:meth:`SlipRunVectorEnv.copy_rows`), and the step runs the one whose look-ahead stays nearest
   the target stride and cadence; the safety filter's fallbacks serve where every candidate falls.
   This is a rollout algorithm in the sense of Bertsekas (one step of policy improvement by
-  simulation, with the policy as the base).
+  simulation, with the policy as the base). With ``bases`` (the policy's distilled rounds,
+  :func:`agents.distill.rollout_bases`), each base proposes its own action and nudges, looked ahead
+  with that base in the loop: a rollout with several base policies.
 
 Every look-ahead stride is a simulated stride: :attr:`LookaheadFilter.strides_simulated` counts
 them per row, so that the cost of a filtered run is its own strides plus these.
