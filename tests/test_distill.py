@@ -157,3 +157,21 @@ def test_distill_refuses_bad_input_before_any_work(tmp_path, capsys):
         err = capsys.readouterr().err
         assert e.value.code == 2 and words in err and err.count("\n") == 1, err
     assert not (tmp_path / "distilled").exists()
+
+
+def test_the_distilled_bases_meet_where_the_policys_rollout_misses():
+    """Adult test runner 114 from its init_noise-1 start (seed 114, as in the benchmark): the
+    adult generalist's rollout alone runs the 60 s but misses the target; with its two distilled
+    rounds as more bases the run meets it, and its look-ahead costs three times the strides."""
+    from slip_env.population import draw_runner
+
+    pol = GeneralistPolicy(ADULT_DIR)
+    p = draw_runner("test", 114, population="adult").participant
+    one = make_filter(pol, "rollout", 16)
+    (alone,) = run_generalist(pol, [p], seed=114, init_noise=1.0, lookahead=one)
+    assert alone.n_falls == 0 and not met_in_run(alone)
+    more = make_filter(pol, "rollout", 16, tuple(rollout_bases(pol)))
+    (run,) = run_generalist(pol, [p], seed=114, init_noise=1.0, lookahead=more)
+    assert run.n_falls == 0 and met_in_run(run)
+    steps = run.episodes[0].steps
+    assert 27 * 16 * (steps - 16) < more.strides_simulated[0] <= 27 * 16 * steps
