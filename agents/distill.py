@@ -1,6 +1,6 @@
 """Rollout distillation: policies fitted to the rollout look-ahead's choices, to serve it as more bases.
 
-    python -m agents.distill --policy agents/models/generalist_adult            # 2 rounds, ~5 minutes
+    python -m agents.distill --policy agents/models/generalist_adult            # 2 rounds, ~4 minutes
     python -m agents.distill --policy logs/ppo/SlipRun-v1-adult_1/policy --rounds 1
 
 The rollout look-ahead (:class:`agents.lookahead.RolloutFilter`) improves a policy by one step of
@@ -23,7 +23,7 @@ A finished round is kept: a run that is interrupted and run again starts at the 
 is not written, and gives what an uninterrupted run gives.
 
 A distilled policy alone runs worse than the policy it came from (on held-out adult runners it met
-fewer, docs/TUNING.md "Rollout bases"): it is made to serve the look-ahead. ``python -m agents.tune``
+fewer, docs/TUNING.md "Distilled bases"): it is made to serve the look-ahead. ``python -m agents.tune``
 looks ahead with the policy and every distilled round in its directory, each continued by itself,
 and runs the first action whose look-ahead costs least (``--rollout-bases``, :func:`rollout_bases`).
 """

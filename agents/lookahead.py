@@ -199,6 +199,8 @@ class RolloutFilter(LookaheadFilter):
         model, strides, deterministic: as :class:`LookaheadFilter`.
         deltas: the nudges' sizes, in action units (each in (0, 2]).
         bases: more base policies (SB3's ``predict``, without recurrent state); () for the policy alone.
+        base_deltas: the nudges of the other bases' actions (None: ``deltas``; (): their own action
+            alone, which met fewer held-out adult runners, docs/TUNING.md "Distilled bases").
     """
 
     def __init__(self, model: Any, strides: int = LOOKAHEAD_STRIDES, deterministic: bool = True,
