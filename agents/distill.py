@@ -113,9 +113,8 @@ class _Recorder:
 def collect(policy: Any, runners: Sequence[Any], seed: int, strides: int) -> tuple[np.ndarray, np.ndarray, int]:
     """The observations and the rollout look-ahead's actions of one run of ``policy`` on each of
     ``runners`` (init_noise 1), and how many of the runs met their target."""
-    from .generalist import met_in_run
     from .evaluate import evaluate_runners
-    from .generalist import ENV_ID
+    from .generalist import ENV_ID, met_in_run
 
     rec = _Recorder(policy, strides)
     evs = evaluate_runners(policy, list(runners), seed=seed, init_noise=1.0, env_id=ENV_ID, action_filter=rec,
@@ -156,8 +155,6 @@ def fit(policy: Any, obs: np.ndarray, act: np.ndarray, *, epochs: int, seed: int
             mse = float(((actor(x) - y) ** 2).mean())
     finally:
         torch.set_num_threads(threads)
-    from .generalist import actor_layers
-
     arrays: dict[str, np.ndarray] = {}
     names = list(policy.layer_names)
     arrays["layers"] = np.array(names)
@@ -166,7 +163,6 @@ def fit(policy: Any, obs: np.ndarray, act: np.ndarray, *, epochs: int, seed: int
         arrays[f"{name}.bias"] = b.detach().numpy().astype(np.float32)
     arrays["obs_mean"], arrays["obs_var"] = policy.obs_mean.copy(), policy.obs_var.copy()
     arrays["clip_obs"], arrays["epsilon"] = np.asarray(policy.clip_obs), np.asarray(policy.epsilon)
-    assert actor_layers(arrays) == names
     return arrays, mse
 
 
@@ -194,7 +190,7 @@ def distill(policy_dir: str | Path, *, rounds: int = DISTILL_ROUNDS, runners: in
     from slip_env.files import json_text, read_input_json, write_together
     from slip_env.population import train_runners
 
-    from .generalist import GeneralistPolicy
+    from .generalist import POLICY_JSON_MAX_BYTES, GeneralistPolicy
     from .ppo.checkpoint import npz_bytes
 
     if log is None:
@@ -207,7 +203,9 @@ def distill(policy_dir: str | Path, *, rounds: int = DISTILL_ROUNDS, runners: in
     for r in range(1, rounds + 1):
         out = round_dir(policy_dir, r)
         if (out / "policy.npz").exists():
-            got = read_input_json(out / "policy.json", "--policy", 1024 * 1024).get("distilled", {})
+            doc = read_input_json(out / "policy.json", "--policy", POLICY_JSON_MAX_BYTES)
+            got = doc.get("distilled") if isinstance(doc, dict) else None
+            got = got if isinstance(got, dict) else {}
             if {k: got.get(k) for k in settings} != settings or got.get("round") != r:
                 raise ValueError(f"--policy: {str(out)!r} was distilled with other settings "
                                  f"({ {k: got.get(k) for k in settings} }); remove it or give those")

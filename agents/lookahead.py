@@ -216,7 +216,7 @@ class RolloutFilter(LookaheadFilter):
                                  f"got {x!r}")
             return tuple(float(v) for v in x)
 
-        self.deltas = nudges(tuple(deltas) if isinstance(deltas, list) else deltas, False)
+        self.deltas = nudges(tuple(deltas) if isinstance(deltas, list) else deltas, False)  # (a list as a tuple)
         self.bases = (model, *bases)
         """The base policies, the policy first."""
         self.base_deltas = self.deltas if base_deltas is None else nudges(base_deltas, True)

@@ -124,6 +124,9 @@ def test_distill_keeps_finished_rounds_and_refuses_other_settings(tmp_path):
     assert len(rollout_bases(GeneralistPolicy(d))) == 2
     with pytest.raises(ValueError, match="was distilled with other settings"):
         distill(d, rounds=1, **{**kw, "epochs": 2})
+    (r1 / "policy.json").write_text("[1, 2]")  # (not a round's record: refused in one line too)
+    with pytest.raises(ValueError, match="was distilled with other settings"):
+        distill(d, rounds=1, **kw)
 
 
 def test_tune_takes_the_distilled_bases_of_the_adult_generalist(tmp_path):
