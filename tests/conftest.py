@@ -103,6 +103,15 @@ def check_fuzz_run(env, seed: int, scale: float, special: float | None,
             obs, _ = env.reset()
 
 
+def pytest_collection_modifyitems(config, items):
+    """The slow tests (a Ray cluster emulated on this machine, its nodes killed mid-grid) run one
+    after another in one test process when pytest-xdist spreads the suite over several
+    (``-n 2 --dist loadgroup``, the default options in pyproject.toml)."""
+    for item in items:
+        if item.get_closest_marker("slow"):
+            item.add_marker(pytest.mark.xdist_group("slow"))
+
+
 def pytest_addoption(parser):
     parser.addoption(
         "--record-golden", action="store_true", default=False,
