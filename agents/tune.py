@@ -171,6 +171,11 @@ def out_of_distribution_line(p: Any, population: str = "paper") -> str | None:
     return "out of distribution: " + "; ".join(o.describe() for o in outside)
 
 
+def _count(n: int, noun: str) -> str:
+    """``n`` and the noun, plural unless n is 1 (``1 stride``, ``16 strides``)."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def report(r: dict[str, Any]) -> str:
     def f(x: float | None, fmt: str) -> str:
         return "-" if x is None else format(x, fmt)
@@ -189,12 +194,12 @@ def report(r: dict[str, Any]) -> str:
         f"{'amplitude (mm)':16}{f(r['amplitude_mm'], '9.1f')}{r['target_amplitude_mm']:9.1f}"
         f"{f(r['amplitude_error_mm'], '+10.1f'):>10}",
         f"time to target: {tt}",
-        f"cost: {r['strides_simulated']} strides simulated, {r['wall_s']:.3f} s" + (
+        f"cost: {_count(r['strides_simulated'], 'stride')} simulated, {r['wall_s']:.3f} s" + (
             "" if not r["lookahead_strides"] else
             f" (look-ahead, {r['lookahead']}"
-            + (f" with {len(r['rollout_bases'])} distilled bases" if r["rollout_bases"] else "")
-            + f", {r['lookahead_strides']} strides: {r['lookahead_strides_simulated']} "
-            f"of them; {r['lookahead_replaced']} steps ran another action than the policy's)"),
+            + (f" with {_count(len(r['rollout_bases']), 'distilled base')}" if r["rollout_bases"] else "")
+            + f", {_count(r['lookahead_strides'], 'stride')}: {r['lookahead_strides_simulated']} "
+            f"of them; {_count(r['lookahead_replaced'], 'step')} ran another action than the policy's)"),
         f"status: {r['status']}",
     ])
 

@@ -114,6 +114,20 @@ def test_tune_cli_reports_and_writes_json(tmp_path, capsys):
     assert r["out_of_distribution"] == [] and "out of distribution" not in out  # P3 is a base of the population
 
 
+def test_tune_report_counts_one_of_a_kind_in_the_singular(tmp_path):
+    """The cost line says "1 stride" and "1 step", not "1 strides" (a one-stride look-ahead)."""
+    from agents.tune import main, report
+
+    js = tmp_path / "t.json"
+    assert main(["--participant", "P3", "--lookahead-strides", "1", "--json", str(js)]) == 0
+    r = json.loads(js.read_text())
+    cost = next(line for line in report(r).splitlines() if line.startswith("cost: "))
+    assert ", 1 stride: " in cost and "1 strides" not in cost, cost
+    assert f"{r['strides_simulated']} strides simulated" in cost and r["strides_simulated"] > 1
+    one = next(line for line in report({**r, "lookahead_replaced": 1}).splitlines() if line.startswith("cost: "))
+    assert "; 1 step ran another action" in one, one
+
+
 def test_tune_names_a_runner_outside_the_population_before_the_run(tmp_path, capsys):
     import tomli_w
 
