@@ -9,7 +9,7 @@ resume remove them on start).
 
 :func:`write_together` writes all of a command's outputs as one (none of them is left behind when
 one fails); :func:`writable_error` is the check a command runs on each output path before any
-work. JSON (:func:`json_text`, :func:`atomic_write_json`) is always valid JSON: a non-finite number
+work. Neither replaces a device, a pipe or a socket at the path (:func:`replace_error`). JSON (:func:`json_text`, :func:`atomic_write_json`) is always valid JSON: a non-finite number
 (NaN, +-inf), which JSON cannot express, is written as ``null``.
 """
 
@@ -115,6 +115,10 @@ def write_together(files: list[tuple[str | Path, Content]], *, make_parents: boo
     made: list[Path] = []
     path = Path(".")
     ok = False
+    for target, _ in files:  # before anything is written
+        reason = replace_error(target)
+        if reason is not None:
+            raise ValueError(f"cannot write {str(target)!r}: {reason}")
     try:
         if make_parents:
             for target, _ in files:
@@ -143,14 +147,35 @@ def write_together(files: list[tuple[str | Path, Content]], *, make_parents: boo
     return [p for _, p in done]
 
 
+def replace_error(path: str | Path) -> str | None:
+    """Why a written file must not take the place of what is at ``path`` (None: nothing is there,
+    or a regular file or a directory). A write renames its temporary file onto the path, which
+    would replace a symbolic link (``/dev/stdout``) instead of writing where it leads, or a device,
+    a pipe or a socket (``/dev/null``: root may rename onto ``/dev``)."""
+    path = Path(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        return None  # nothing there (or nothing that can be looked at: the write itself will say)
+    if stat.S_ISLNK(mode):
+        return "it is a symbolic link, which a written file would replace (give the path it leads to)"
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return None
+    return "it is not a regular file (a device, a pipe or a socket), which a written file would replace"
+
+
 def writable_error(path: str | Path) -> str | None:
     """Why a file could not be written at ``path`` (None: it can). Checks what a write would meet:
-    the name's length, the directory (``path.parent``, or its nearest existing ancestor if it is to
-    be created) and, by creating and removing a temporary file there, that it accepts a new file
-    (``os.access`` is not enough: root passes it on /proc or a read-only mount)."""
+    the name's length, what is at the path (:func:`replace_error`), the directory (``path.parent``,
+    or its nearest existing ancestor if it is to be created) and, by creating and removing a
+    temporary file there, that it accepts a new file (``os.access`` is not enough: root passes it
+    on /proc or a read-only mount)."""
     path = Path(path)
     if len(path.name.encode()) > NAME_MAX_BYTES:
         return f"the file name is longer than {NAME_MAX_BYTES} bytes"
+    reason = replace_error(path)
+    if reason is not None:
+        return reason
     parent = path.parent
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent

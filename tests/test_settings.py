@@ -4,6 +4,7 @@ generated from settings dataclasses, and the one atomic write."""
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import MISSING, dataclass
 
 import pytest
@@ -127,7 +128,9 @@ def test_flags_are_generated_from_the_fields():
     with pytest.raises(ValueError, match=r"--rate must be finite and in \(0, inf\]"):
         from_flags(_Demo, ap.parse_args(["--path", "y", "--rate", "0"]))
     for argv, words in ((["--count", "1"], "required: --path"), (["--path", "y", "--mode", "c"], "invalid choice"),
-                        (["--path", "y", "--count", "x"], "invalid int value")):
+                        (["--path", "y", "--count", "x"], r"argument --count: must be an integer in \[1, 9\], got 'x'"),
+                        (["--path", "y", "--count", "2.5"], r"must be an integer in \[1, 9\], got '2.5'"),
+                        (["--path", "y", "--rate", "fast"], r"argument --rate: must be a number in \(0, inf\], got 'fast'")):
         with pytest.raises(ValueError, match=words):
             ap.parse_args(argv)
 
@@ -190,6 +193,31 @@ def test_writable_error_tries_the_directory(tmp_path):
 
     if Path("/proc/self").is_dir():  # Linux: root passes os.access on /proc, a write does not
         assert "does not accept new files" in writable_error("/proc/x.json")
+
+
+def test_no_write_replaces_a_device_a_pipe_or_a_link(tmp_path, capsys):
+    """An output path at a FIFO, a symbolic link (``/dev/stdout``) or a device (``/dev/null``,
+    which root may rename onto) is refused, by the commands' check before any work and by the
+    write itself, and is left as it was; before, the write renamed a regular file onto it."""
+    import stat
+
+    from agents.tune import main as tune_main
+
+    fifo, link, target = tmp_path / "fifo", tmp_path / "link.json", tmp_path / "real.json"
+    os.mkfifo(fifo)
+    target.write_text("{}")
+    link.symlink_to(target)
+    for path, words in ((fifo, "not a regular file"), (link, "symbolic link"), ("/dev/null", "not a regular file")):
+        assert words in writable_error(path)
+        with pytest.raises(ValueError, match=f"cannot write '{path}': it is .*{words}"):
+            atomic_write(path, "x")
+        with pytest.raises(SystemExit) as e:
+            tune_main(["--participant", "P3", "--json", str(path)])
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and words in err and err.count("\n") == 1, err
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode) and link.is_symlink() and target.read_text() == "{}"
+    assert stat.S_ISCHR(os.lstat("/dev/null").st_mode)
+    assert writable_error(target) is None and writable_error(tmp_path) is None  # a file, or a directory
 
 
 def test_json_is_always_valid_json_with_null_for_non_finite_numbers(tmp_path):
