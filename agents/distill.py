@@ -72,22 +72,97 @@ def round_dir(policy_dir: str | Path, r: int) -> Path:
     return Path(policy_dir) / DISTILLED_DIR / f"round_{r}"
 
 
+ROUND_SETTINGS = ("runners", "epochs", "strides", "seed")
+"""The settings a round's record keeps (its ``distilled`` entry), checked when the round is kept."""
+
+
+def _present(d: Path) -> bool:
+    """Is a round written at ``d`` (or something else in its place)? An empty directory is not:
+    a round's two files are written together, and a failed write leaves at most the directory."""
+    if not d.is_dir() or d.is_symlink():
+        return d.exists() or d.is_symlink()
+    return any(True for _ in d.iterdir())
+
+
+def round_count(policy_dir: str | Path) -> int:
+    """How many distilled rounds the policy in ``policy_dir`` has: round_1 .. round_k present, and
+    none after a missing one. ValueError (one line, naming the directory) for a ``distilled``
+    that is not a directory, or a round present after a missing one (each round is fitted from
+    the one before it, so a later round without its predecessors is not this policy's)."""
+    root = Path(policy_dir) / DISTILLED_DIR
+    if not root.exists() and not root.is_symlink():
+        return 0
+    if root.is_symlink() or not root.is_dir():
+        raise ValueError(f"--policy: {str(root)!r} is not a directory (it holds a policy's distilled rounds)")
+    k = 0
+    while k < MAX_ROUNDS and _present(round_dir(policy_dir, k + 1)):
+        k += 1
+    later = [r for r in range(k + 2, MAX_ROUNDS + 1) if _present(round_dir(policy_dir, r))]
+    if later:
+        raise ValueError(f"--policy: {str(round_dir(policy_dir, later[0]))!r} is there without "
+                         f"{str(round_dir(policy_dir, k + 1))!r}: a round is fitted from the one before it; "
+                         "remove the later rounds")
+    return k
+
+
+def load_round(policy: Any, r: int, settings: dict[str, int] | None = None) -> Any:
+    """Round ``r`` of ``policy`` (a :class:`agents.generalist.GeneralistPolicy`), checked: its
+    directory holds a generalist policy (policy.npz and policy.json, with their checks) with the
+    policy's layers and observation statistics, whose record is the policy's own (its training
+    command, config, env settings and validation) with a ``distilled`` entry of round ``r`` whose
+    settings are integers (with ``settings``: those).
+    ValueError (one line, naming the round's directory) otherwise."""
+    from .generalist import GeneralistPolicy
+
+    d = round_dir(policy.path, r)
+    if d.is_symlink() or not d.is_dir():
+        raise ValueError(f"--policy: {str(d)!r} is not a directory (a distilled round: policy.npz, policy.json)")
+    for name in ("policy.npz", "policy.json"):
+        if not (d / name).is_file() and not (d / name).is_symlink():
+            raise ValueError(f"--policy: {str(d)!r} has no {name} (a round's two files are written together; "
+                             "remove the round to make it again)")
+    out = GeneralistPolicy(d)
+    got = out.record.get("distilled")
+    if not isinstance(got, dict):
+        raise ValueError(f"--policy: {str(d)!r} is not a distilled round (its policy.json has no 'distilled' object)")
+    keys = ("round", *ROUND_SETTINGS)
+    bad = [k for k in keys if type(got.get(k)) is not int]
+    if bad:
+        raise ValueError(f"--policy: {str(d)!r}: its policy.json's distilled.{bad[0]} must be an integer, "
+                         f"got {got.get(bad[0])!r}")
+    if got["round"] != r:
+        raise ValueError(f"--policy: {str(d)!r} holds round {got['round']}, not round {r}")
+    own = {k: v for k, v in policy.record.items() if k != "distilled"}
+    theirs = {k: v for k, v in out.record.items() if k != "distilled"}
+    if theirs != own:
+        diff = sorted(k for k in set(own) | set(theirs) if own.get(k) != theirs.get(k))
+        raise ValueError(f"--policy: {str(d)!r} is not a round of {str(policy.path)!r} (its policy.json differs "
+                         f"from the policy's in {', '.join(diff)})")
+    same_net = ([(w.shape, b.shape) for w, b in out.layers] == [(w.shape, b.shape) for w, b in policy.layers]
+                and out.layer_names == policy.layer_names)
+    same_obs = (np.array_equal(out.obs_mean, policy.obs_mean) and np.array_equal(out.obs_var, policy.obs_var)
+                and out.clip_obs == policy.clip_obs and out.epsilon == policy.epsilon)
+    if not (same_net and same_obs):
+        raise ValueError(f"--policy: {str(d)!r} is not a round of {str(policy.path)!r} (its "
+                         f"{'network has other layers' if not same_net else 'observation statistics differ'}: "
+                         "a round is a copy of the policy's network, fitted)")
+    if settings is not None and {k: got[k] for k in ROUND_SETTINGS} != settings:
+        raise ValueError(f"--policy: {str(d)!r} was distilled with other settings "
+                         f"({ {k: got[k] for k in ROUND_SETTINGS} }); remove it or give those")
+    return out
+
+
 def rollout_bases(policy: Any) -> list[Any]:
     """The distilled rounds of ``policy`` (a :class:`agents.generalist.GeneralistPolicy`), in
-    order: ``round_1``, ``round_2``, ... of its directory, up to the first one missing; [] for any
-    other policy or a directory without them."""
+    order: ``round_1``, ``round_2``, ... of its directory (:func:`round_count`), each checked
+    (:func:`load_round`); [] for any other policy or a directory without them. A damaged round is
+    a one-line ValueError, not left out."""
     from .generalist import GeneralistPolicy
 
     path = getattr(policy, "path", None)
     if not isinstance(policy, GeneralistPolicy) or path is None:
         return []
-    out = []
-    for r in range(1, MAX_ROUNDS + 1):
-        d = round_dir(path, r)
-        if not (d / "policy.npz").exists():
-            break
-        out.append(GeneralistPolicy(d))
-    return out
+    return [load_round(policy, r) for r in range(1, round_count(path) + 1)]
 
 
 class _Recorder:
@@ -187,30 +262,33 @@ def distill(policy_dir: str | Path, *, rounds: int = DISTILL_ROUNDS, runners: in
             log: Any = None) -> list[Path]:
     """Rounds 1 .. ``rounds`` of the policy in ``policy_dir`` (module docstring); the rounds'
     directories. Rounds already written are kept (and must have been made with these settings)."""
-    from slip_env.files import json_text, read_input_json, write_together
+    from slip_env.files import json_text, writable_error, write_together
     from slip_env.population import train_runners
 
-    from .generalist import POLICY_JSON_MAX_BYTES, GeneralistPolicy
+    from .generalist import GeneralistPolicy
     from .ppo.checkpoint import npz_bytes
 
     if log is None:
         def log(line: str) -> None:
             print(line, flush=True)
     settings = {"runners": runners, "epochs": epochs, "strides": strides, "seed": seed}
-    base = GeneralistPolicy(policy_dir)
+    policy = GeneralistPolicy(policy_dir)
+    # every round already written, checked before any work (a bad one is refused, not redone)
+    kept = [load_round(policy, r, settings) for r in range(1, min(round_count(policy_dir), rounds) + 1)]
+    for r in range(len(kept) + 1, rounds + 1):  # and where the others go
+        out = round_dir(policy_dir, r)
+        bad = out.is_symlink() or (out.exists() and not out.is_dir())  # (an empty directory is fine)
+        reason = "it is not a directory" if bad else writable_error(out / "policy.npz")
+        if reason is not None:
+            raise ValueError(f"cannot write round {r} to {str(out)!r}: {reason}")
+    base = policy
     done: list[Path] = []
     pool: list[Any] | None = None
     for r in range(1, rounds + 1):
         out = round_dir(policy_dir, r)
-        if (out / "policy.npz").exists():
-            doc = read_input_json(out / "policy.json", "--policy", POLICY_JSON_MAX_BYTES)
-            got = doc.get("distilled") if isinstance(doc, dict) else None
-            got = got if isinstance(got, dict) else {}
-            if {k: got.get(k) for k in settings} != settings or got.get("round") != r:
-                raise ValueError(f"--policy: {str(out)!r} was distilled with other settings "
-                                 f"({ {k: got.get(k) for k in settings} }); remove it or give those")
+        if r <= len(kept):
             log(f"round {r}: kept ({out})")
-            base = GeneralistPolicy(out)
+            base = kept[r - 1]
             done.append(out)
             continue
         t0 = time.perf_counter()
@@ -218,6 +296,8 @@ def distill(policy_dir: str | Path, *, rounds: int = DISTILL_ROUNDS, runners: in
             pool = train_runners(runners, start=0, population=base.population)
         obs, act, met = collect(base, pool, seed, strides)
         arrays, mse = fit(base, obs, act, epochs=epochs, seed=seed + r)
+        if not (np.isfinite(mse) and all(np.all(np.isfinite(a)) for a in arrays.values() if a.dtype.kind == "f")):
+            raise ValueError(f"round {r}: the fit diverged (fit error {mse}); nothing is written for it")
         record = dict(base.record)
         record["distilled"] = {"round": r, **settings, "samples": int(len(obs)), "teacher_met": int(met),
                                "mse": mse, "wall_s": round(time.perf_counter() - t0, 1)}
@@ -251,4 +331,4 @@ if __name__ == "__main__":
 
 
 __all__ = ["ROLLOUT_BASES", "DISTILLED_DIR", "DISTILL_ROUNDS", "DISTILL_RUNNERS", "DISTILL_EPOCHS", "DISTILL_LR", "DISTILL_BATCH",
-           "MAX_ROUNDS", "round_dir", "rollout_bases", "collect", "fit", "distill", "Args", "main"]
+           "MAX_ROUNDS", "ROUND_SETTINGS", "round_dir", "round_count", "load_round", "rollout_bases", "collect", "fit", "distill", "Args", "main"]

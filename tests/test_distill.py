@@ -125,7 +125,7 @@ def test_distill_keeps_finished_rounds_and_refuses_other_settings(tmp_path):
     with pytest.raises(ValueError, match="was distilled with other settings"):
         distill(d, rounds=1, **{**kw, "epochs": 2})
     (r1 / "policy.json").write_text("[1, 2]")  # (not a round's record: refused in one line too)
-    with pytest.raises(ValueError, match="was distilled with other settings"):
+    with pytest.raises(ValueError, match="must hold a JSON object"):
         distill(d, rounds=1, **kw)
 
 
@@ -160,6 +160,104 @@ def test_distill_refuses_bad_input_before_any_work(tmp_path, capsys):
         err = capsys.readouterr().err
         assert e.value.code == 2 and words in err and err.count("\n") == 1, err
     assert not (tmp_path / "distilled").exists()
+
+
+def _adult_copy(tmp_path):
+    """A copy of the adult generalist's directory, its two shipped rounds included."""
+    d = tmp_path / "adult"
+    shutil.copytree(ADULT_DIR, d)
+    return d
+
+
+def _damage(d, how):
+    r1, r2 = round_dir(d, 1), round_dir(d, 2)
+    if how == "round is a file":
+        shutil.rmtree(r2)
+        shutil.rmtree(r1)
+        r1.write_text("x")
+    elif how == "npz missing":
+        (r1 / "policy.npz").unlink()
+    elif how == "later round without its predecessor":
+        shutil.rmtree(r1)
+    elif how == "foreign round":
+        for f in ("policy.npz", "policy.json"):  # the paper generalist's files, with a round's record
+            shutil.copy(ADULT_DIR.parent / "generalist" / f, r1 / f)
+        rec = json.loads((r1 / "policy.json").read_text())
+        rec["distilled"] = json.loads((round_dir(ADULT_DIR, 1) / "policy.json").read_text())["distilled"]
+        (r1 / "policy.json").write_text(json.dumps(rec))
+    elif how in ("no distilled entry", "round as text", "other env settings"):
+        rec = json.loads((r1 / "policy.json").read_text())
+        if how == "no distilled entry":
+            del rec["distilled"]
+        elif how == "round as text":
+            rec["distilled"]["round"] = "1"
+        else:
+            rec["env_kwargs"]["action_increment"] = 0.5
+        (r1 / "policy.json").write_text(json.dumps(rec))
+    elif how == "other observation statistics":
+        from agents.ppo.checkpoint import npz_bytes
+
+        with np.load(r1 / "policy.npz") as z:
+            a = {k: z[k] for k in z.files}
+        a["obs_var"] = a["obs_var"] * 2.0
+        (r1 / "policy.npz").write_bytes(npz_bytes(a))
+
+
+DAMAGE = {"round is a file": "is not a directory", "npz missing": "has no policy.npz",
+          "later round without its predecessor": "is there without",
+          "foreign round": "is not a round of", "no distilled entry": "is not a distilled round",
+          "round as text": "distilled.round must be an integer, got '1'",
+          "other env settings": "differs from the policy's in env_kwargs",
+          "other observation statistics": "observation statistics differ"}
+
+
+@pytest.mark.parametrize("how", list(DAMAGE))
+def test_a_damaged_or_foreign_round_is_refused_not_left_out(tmp_path, how, monkeypatch, capsys):
+    """agents.tune and agents.distill refuse, in one line and before any work, a round that is
+    damaged, not distilled, not this policy's, or present after a missing one; before, tune left
+    such rounds out without a word, and distill redid or kept them."""
+    import agents.distill as D
+    from agents.tune import main as tune_main
+
+    d = _adult_copy(tmp_path)
+    _damage(d, how)
+    with pytest.raises(ValueError, match=DAMAGE[how]):
+        rollout_bases(GeneralistPolicy(d))
+    out = tmp_path / "t.json"
+    with pytest.raises(SystemExit) as e:
+        tune_main(["--participant", "P3", "--policy", str(d), "--json", str(out)])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and DAMAGE[how] in err and err.count("\n") == 1 and not out.exists(), err
+
+    def no_work(*a, **k):
+        raise AssertionError("a round's work started")
+
+    monkeypatch.setattr("slip_env.population.train_runners", no_work)
+    before = sorted(p.relative_to(d) for p in d.rglob("*"))
+    with pytest.raises(SystemExit) as e:
+        D.main(["--policy", str(d), "--runners", "300"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.startswith("distill: error: ") and err.count("\n") == 1, err
+    assert sorted(p.relative_to(d) for p in d.rglob("*")) == before
+
+
+def test_a_diverged_fit_writes_no_round(tmp_path, monkeypatch):
+    """A fit whose error is not finite (weights that overflow float32) is a one-line error, and
+    its round is not written."""
+    import agents.distill as D
+
+    d = tmp_path / "pol"
+    d.mkdir()
+    for f in ("policy.npz", "policy.json"):
+        shutil.copy(ADULT_DIR / f, d / f)
+    monkeypatch.setattr(D, "collect", lambda policy, runners, seed, strides: (
+        np.zeros((4, policy.obs_mean.shape[0])), np.zeros((4, 4), dtype=np.float32), 0))
+    monkeypatch.setattr("slip_env.population.train_runners", lambda n, start, population: [])
+    real_fit = D.fit
+    monkeypatch.setattr(D, "fit", lambda *a, **k: (real_fit(*a, **k)[0], float("nan")))
+    with pytest.raises(ValueError, match="round 1: the fit diverged"):
+        distill(d, rounds=1, runners=2, epochs=1, strides=2, log=lambda line: None)
+    assert not (d / "distilled" / "round_1" / "policy.npz").exists()
 
 
 def test_the_distilled_bases_meet_where_the_policys_rollout_misses():
