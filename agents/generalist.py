@@ -329,6 +329,8 @@ class GeneralistPolicy:
 
         from slip_env.files import read_input_file, read_input_json
 
+        if path is not None and not str(path):
+            raise ValueError("--policy: give a generalist directory (policy.npz, policy.json), not an empty name")
         d = SHIPPED_DIR if path is None else Path(path)
         npz, js = d / "policy.npz", d / "policy.json"
         for f in (npz, js):
@@ -341,7 +343,9 @@ class GeneralistPolicy:
             with np.load(io.BytesIO(raw), allow_pickle=False) as z:
                 a = {k: z[k] for k in z.files}
         except Exception as e:  # noqa: BLE001 (zip and format errors alike: the file cannot be used)
-            raise ValueError(f"--policy: {str(npz)!r} is not a generalist policy ({type(e).__name__}: {e})") from None
+            why = (f"{type(e).__name__}: {e}" if "allow_pickle" not in str(e) else
+                   "it holds pickled objects, which are never loaded: a policy is plain arrays")
+            raise ValueError(f"--policy: {str(npz)!r} is not a generalist policy ({why})") from None
         self.record = check_record(record, js)
         self.layers, self.obs_mean, self.obs_var, self.clip_obs, self.epsilon = check_arrays(a, npz)
         self.layer_names: list[str] = [str(x) for x in a["layers"]]

@@ -89,8 +89,12 @@ def check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
         v = int(value)
         if v >= lo and (hi is None or v <= hi):
             return v
-    bound = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
-    raise ValueError(f"{name} must be {bound}, got {shown(value)}")
+    raise ValueError(f"{name} must be {int_bound(lo, hi)}, got {shown(value)}")
+
+
+def int_bound(lo: int, hi: int | None = None) -> str:
+    """``an integer in [lo, hi]`` (hi = None: ``an integer >= lo``), as :func:`check_int` says it."""
+    return f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
 
 
 def check_choice(name: str, value: Any, allowed: Sequence[str]) -> str:

@@ -252,3 +252,36 @@ def test_cli_bad_toml_and_paths(capsys, tmp_path):
     assert "does not exist" in _cli_error(capsys, ["simulate", "--participant", str(tmp_path / "no.toml")])
     line = _cli_error(capsys, ["simulate", "--duration", "1", "--json", str(tmp_path / "no" / "dir" / "x.json")])
     assert "cannot write" in line
+
+
+@pytest.mark.parametrize("cmd, argv, words", [
+    ("agents.tune", ["--participant", "P3", "--policy", ""], "--policy: give a generalist directory"),
+    ("agents.tune", ["--participant", "P3", "--json", ""], "cannot write --json '': give a file name"),
+    ("agents.grid.cli", ["--participant", "P1", "--out", ""], "cannot write --out '': give a directory name"),
+    ("agents.train", ["--participant", "P3", "--log-folder", ""], "cannot write --log-folder '': give a directory name"),
+])
+def test_an_empty_path_is_refused_before_any_work(cmd, argv, words, capsys, tmp_path, monkeypatch):
+    """An empty output or policy path is a one-line error; before, it was taken as the working
+    directory (``--out ''`` wrote a whole grid there)."""
+    import importlib
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as e:
+        importlib.import_module(cmd).main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and words in err and err.count("\n") == 1, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_policy_with_pickled_objects_is_refused_without_numpys_advice(tmp_path):
+    """numpy's refusal of pickled data suggests loading it unsafely; the policy's error says why
+    it is refused instead."""
+    import shutil
+
+    from agents.generalist import ADULT_DIR, GeneralistPolicy
+
+    np.savez(tmp_path / "policy.npz", layers=np.array([{"a": 1}], dtype=object))
+    shutil.copy(ADULT_DIR / "policy.json", tmp_path / "policy.json")
+    with pytest.raises(ValueError, match="it holds pickled objects, which are never loaded") as e:
+        GeneralistPolicy(tmp_path)
+    assert "allow_pickle" not in str(e.value)

@@ -118,6 +118,7 @@ def run_command(argv: Sequence[str] | None) -> int:
     check_backend(args.backend, args.workers, args.address)
     check_range("speed_tol", args.speed_tol, 0.0, 10.0, True, True)
     check_output("--json", args.json)
+    check_output_dir("--out", args.out)
     root = spec.root(args.out)
     check_output_dir("--out", root)
     check_outputs([("--json", args.json)], owned_dirs=[("the grid store", root)])

@@ -23,7 +23,7 @@ import numbers
 from dataclasses import MISSING, Field
 from typing import Any, Callable, Sequence, TypeVar
 
-from ..checks import check_choice, check_int, check_range
+from ..checks import check_choice, check_int, check_range, int_bound, range_text, shown
 
 T = TypeVar("T")
 
@@ -118,8 +118,29 @@ def add_flags(parser: argparse.ArgumentParser | Any, cls: type, *, dest_prefix: 
         if meta.get("choices"):
             kw["choices"] = meta["choices"]
         if kind in (int, float):
-            kw["type"] = kind
+            kw["type"] = _number_type(kind, meta)
         parser.add_argument(*names, **kw)
+
+
+def _number_type(kind: type, meta: Any) -> Callable[[str], Any]:
+    """``kind`` (int or float) as an argparse type whose error for text that is not such a number
+    names the field's allowed range, as :func:`check_settings` does for a number outside it."""
+    lo, hi = meta.get("low"), meta.get("high")
+
+    def convert(text: str) -> Any:
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+        if kind is int:
+            bound = int_bound(int(lo) if lo is not None else -(2**63), None if hi is None else int(hi))
+        else:
+            bound = "a number in " + range_text(-math.inf if lo is None else lo, math.inf if hi is None else hi,
+                                                meta["low_inclusive"], meta["high_inclusive"])
+        raise argparse.ArgumentTypeError(f"must be {bound}, got {shown(text)}")
+
+    convert.__name__ = kind.__name__  # (argparse names the type in its own messages)
+    return convert
 
 
 def from_flags(cls: type[T], ns: argparse.Namespace, *, dest_prefix: str = "", **extra: Any) -> T:

@@ -220,6 +220,8 @@ def check_output(label: str, path: str | Path | None) -> Path | None:
     once."""
     if path is None:
         return None
+    if not str(path):
+        raise ValueError(f"cannot write {label} '': give a file name")
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
     reason = writable_error(p)  # first: a name too long for the file system fails every other check too
@@ -238,6 +240,8 @@ def check_output_dir(label: str, path: str | Path | None) -> Path | None:
     passes. Called before any work; the directory itself is created only when written to."""
     if path is None:
         return None
+    if not str(path):
+        raise ValueError(f"cannot write {label} '': give a directory name")
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ValueError(f"cannot write {label} {str(p)!r}: it is a file, not a directory")
