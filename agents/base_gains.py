@@ -41,10 +41,10 @@ import pandas as pd
 
 from slip_env.cli.args import add_flags, from_flags, participant_setting, setting
 from slip_env.cli.common import Parser, check_output, run
-from slip_env.files import atomic_write, atomic_write_json
+from slip_env.files import atomic_write, atomic_write_json, check_outputs
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
-from slip_env.model.participants import RANGES, Participant, get_participant, save_participant
+from slip_env.model.participants import RANGES, Participant, get_participant, is_participant_path, save_participant
 from slip_env.simulate import DEFAULT_DURATION_S, E_REF_RANGE, check_duration, simulate, simulate_batch
 
 from slip_env.measure import SPEED_TOL_MPS, speed_objective_met
@@ -273,6 +273,8 @@ def run_command(argv: Sequence[str] | None) -> int:
     p = get_participant(args.participant)
     check_output("--json", args.json)
     check_output("--out", args.out)
+    check_outputs([("--json", args.json), ("--out", args.out)],
+                  inputs=[("--participant", args.participant if is_participant_path(args.participant) else None)])
     res = search(p, kk=args.kk, kth=args.kth, kf=args.kf, e_ref_j=args.e_ref, duration_s=args.duration,
                  workers=args.workers, progress=args.progress)
     b, t = res.best, res.table3

@@ -59,7 +59,8 @@ from typing import Any, Sequence
 
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, participant_setting, setting
 from slip_env.cli.common import Parser, check_output, run
-from slip_env.model.participants import get_participant
+from slip_env.files import check_outputs
+from slip_env.model.participants import get_participant, is_participant_path
 from slip_env.population import outside_support, population_support
 
 from .distill import ROLLOUT_BASES
@@ -208,6 +209,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     def command() -> int:
         a = parse_args(argv)
         check_output("--json", a.json)
+        check_outputs([("--json", a.json)],
+                      inputs=[("--participant", a.participant if is_participant_path(a.participant) else None)])
         p = get_participant(a.participant)
         p.targets()  # (the runner needs [experiment] targets)
         pol, why = choose_policy(p, a.policy)

@@ -5,6 +5,7 @@ silent clip."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -285,3 +286,57 @@ def test_a_policy_with_pickled_objects_is_refused_without_numpys_advice(tmp_path
     with pytest.raises(ValueError, match="it holds pickled objects, which are never loaded") as e:
         GeneralistPolicy(tmp_path)
     assert "allow_pickle" not in str(e.value)
+
+
+@pytest.mark.parametrize("cmd", ["grid", "tune", "base_gains", "base_gains_out", "identify_plot"])
+def test_an_output_onto_an_input_file_is_refused_before_any_work(cmd, tmp_path, capsys):
+    """An output path that is one of the command's input files (the participant TOML, a trial
+    file) is a one-line error before any work; before, these commands replaced the input."""
+    import importlib
+    import shutil
+
+    import tomli_w
+
+    from slip_env.model.participants import PARTICIPANTS
+
+    toml = tmp_path / "runner.toml"
+    toml.write_text(tomli_w.dumps(PARTICIPANTS["P3"].to_toml_dict()))
+    data = Path(__file__).resolve().parents[1] / "slip_env" / "data" / "fukuchi2017"
+    forces, markers = tmp_path / "forces.txt", tmp_path / "markers.txt"
+    shutil.copy(data / "RBDS002runT45forces_6s.txt", forces)
+    shutil.copy(data / "RBDS002runT45markers_6s.txt", markers)
+    gains = ["--kk", "-1100", "-900", "100", "--kth", "0.14", "0.16", "0.01", "--kf", "10", "12", "1"]
+    module, argv, victim, words = {
+        "grid": ("agents.grid.cli", ["--participant", str(toml), "--out", str(tmp_path / "g"), "--json", str(toml)],
+                 toml, "is the input --participant"),
+        "tune": ("agents.tune", ["--participant", str(toml), "--json", str(toml)], toml, "is the input --participant"),
+        "base_gains": ("agents.base_gains", ["--participant", str(toml), *gains, "--json", str(toml)], toml,
+                       "is the input --participant"),
+        "base_gains_out": ("agents.base_gains", ["--participant", "P1", *gains, "--json", str(tmp_path / "b.toml"),
+                                                 "--out", str(tmp_path / "b.toml")], None, "are the same file"),
+        "identify_plot": ("slip_env.cli", ["identify", "--grf", str(forces), "--markers", str(markers),
+                                           "--belt-speed", "4.5", "--out", str(tmp_path / "r.toml"), "--plot",
+                                           str(forces)], forces, "is the input --grf"),
+    }[cmd]
+    before = {p: p.read_bytes() for p in (toml, forces, markers)}
+    try:
+        code = importlib.import_module(module).main(argv)  # (slip_env.cli returns its exit status)
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and err.count("\n") == 1, err
+    assert {p: p.read_bytes() for p in before} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["forces.txt", "markers.txt", "runner.toml"]
+
+
+@pytest.mark.parametrize("name, words", [("fig.bogus", "got .bogus"), ("fig", "got no suffix"), ("fig.txt", "got .txt")])
+def test_a_plot_name_matplotlib_cannot_write_is_refused_before_the_run(name, words, tmp_path, capsys, monkeypatch):
+    """``--plot`` with a suffix that is no image format is refused before the run (before, after
+    it: an hour-long run, then an error naming neither the flag nor, without a suffix, the format)."""
+    import slip_env.cli.simulate as S
+
+    monkeypatch.setattr(S, "simulate", lambda *a, **k: pytest.fail("the run started"))
+    code = main(["simulate", "--participant", "P1", "--duration", "3600", "--plot", str(tmp_path / name)])
+    err = capsys.readouterr().err
+    assert code == 2 and f"--plot '{tmp_path / name}': the file name must end in one of" in err and words in err
+    assert err.count("\n") == 1 and list(tmp_path.iterdir()) == []

@@ -21,6 +21,7 @@ from slip_env.cli.common import (Parser, add_option_flags, check_output, check_o
                                  run)
 from slip_env.files import atomic_write_json
 from slip_env.measure import SPEED_TOL_MPS
+from slip_env.model.participants import is_participant_path
 from slip_env.simulate import DEFAULT_DURATION_S
 
 from .run import BACKENDS, ClusterLostError, check_backend, run_grid
@@ -121,7 +122,8 @@ def run_command(argv: Sequence[str] | None) -> int:
     check_output_dir("--out", args.out)
     root = spec.root(args.out)
     check_output_dir("--out", root)
-    check_outputs([("--json", args.json)], owned_dirs=[("the grid store", root)])
+    check_outputs([("--json", args.json)], owned_dirs=[("the grid store", root)],
+                  inputs=[("--participant", args.participant if is_participant_path(args.participant) else None)])
     t0 = time.perf_counter()
     try:
         with _store_reports_one_line():

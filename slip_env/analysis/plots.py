@@ -108,8 +108,22 @@ def figure3(run: "RunResult", t_max_s: float | None = None, title: str | None = 
     return fig
 
 
+def plot_format(label: str, path: str | Path) -> str:
+    """The image format of a plot written to ``path``: its suffix, which must be one that
+    matplotlib writes (png, pdf, svg, ...); ValueError naming ``label`` otherwise. Called before
+    any work; the figure is then saved with this format, whatever the temporary file's name."""
+    fmt = Path(path).suffix[1:].lower()
+    formats = FigureCanvasAgg.get_supported_filetypes()
+    if fmt not in formats:
+        raise ValueError(f"{label} {str(path)!r}: the file name must end in one of "
+                         f"{', '.join('.' + f for f in sorted(formats))} (the image format), got "
+                         f"{'.' + fmt if fmt else 'no suffix'}")
+    return fmt
+
+
 def plot_run(run: "RunResult", path: str | Path, t_max_s: float | None = None, title: str | None = None,
              dpi: int = PLOT_DPI) -> Path:
     """Write :func:`figure3` of ``run`` to ``path`` atomically (PNG; ValueError if it cannot be written)."""
+    fmt = plot_format("plot", path)
     fig = figure3(run, t_max_s, title)
-    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi))
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt))

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ..checks import check_name
-from ..files import write_together
+from ..files import check_outputs, write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
 from ..identify.pipeline import auto_reason
 from ..identify.cog import COG_METHODS, PELVIS_MARKERS
@@ -123,6 +123,12 @@ def run_identify(args: IdentifyArgs) -> int:
         if p is not None and not p.parent.resolve().is_dir():
             raise IdentificationError(f"{label}: directory {str(p.parent)!r} does not exist")
         check_output(label, p)
+    check_outputs([("--out", out), ("--plot", args.plot or None)],
+                  inputs=[("--csv", args.csv), ("--grf", args.grf), ("--markers", args.markers)])
+    if args.plot:
+        from ..analysis.plots import plot_format
+
+        plot_fmt = plot_format("--plot", args.plot)
     name = check_name("--name" if args.name else "--name (default: the --out file's stem)", args.name or out.stem)
     if args.refine_evals is not None and args.refine != "simulate":
         raise IdentificationError("--refine-evals goes with --refine simulate")
@@ -146,7 +152,7 @@ def run_identify(args: IdentifyArgs) -> int:
         from ..identify.plot import figure_identification
 
         fig = figure_identification(fitted)
-        outputs.append((args.plot, lambda tmp: fig.savefig(tmp, dpi=110)))
+        outputs.append((args.plot, lambda tmp: fig.savefig(tmp, dpi=110, format=plot_fmt)))
     write_together(outputs)
     _report(ident, p, args, out, source, cog_info, refined)
     return 0

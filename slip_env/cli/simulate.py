@@ -49,6 +49,10 @@ def run(args: argparse.Namespace) -> int:
         check_output(f"--{label}", getattr(args, label))
     check_outputs([(f"--{label}", getattr(args, label)) for label in ("json", "csv", "plot")],
                   inputs=[("--participant", args.participant if is_participant_path(args.participant) else None)])
+    if args.plot:
+        from ..analysis.plots import plot_format
+
+        plot_fmt = plot_format("--plot", args.plot)
     result = simulate(p, weights=weights, e_ref_j=e_ref, duration_s=duration, options=opts, integrator=args.integrator)
     s = result.summary
     comparison = table5_comparison(result) if p.experiment is not None and s.n_window >= 2 else None
@@ -67,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         from ..analysis.plots import figure3
 
         fig = figure3(result)
-        outputs.append((args.plot, lambda tmp: fig.savefig(tmp, dpi=PLOT_DPI)))
+        outputs.append((args.plot, lambda tmp: fig.savefig(tmp, dpi=PLOT_DPI, format=plot_fmt)))
     write_together(outputs)
     return 0
 
