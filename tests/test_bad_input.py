@@ -340,3 +340,17 @@ def test_a_plot_name_matplotlib_cannot_write_is_refused_before_the_run(name, wor
     err = capsys.readouterr().err
     assert code == 2 and f"--plot '{tmp_path / name}': the file name must end in one of" in err and words in err
     assert err.count("\n") == 1 and list(tmp_path.iterdir()) == []
+
+
+def test_an_error_that_quotes_a_huge_input_stays_a_short_line(capsys):
+    """An error line is cut at ERROR_MAX_CHARS (before, a 100,000-character participant name or a
+    2 MB cell of a trial file was echoed whole)."""
+    from slip_env.cli.common import ERROR_MAX_CHARS, fail
+
+    assert main(["simulate", "--participant", "P" * 100_000]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: unknown participant 'PPP") and "..." in err and len(err) < 400
+    with pytest.raises(SystemExit):
+        fail("x: ", "a" * 3_000_000)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and len(err) == len("x: error: ") + ERROR_MAX_CHARS + 1 and err.endswith("...\n")

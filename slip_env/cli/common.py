@@ -81,9 +81,18 @@ class Parser(argparse.ArgumentParser):
         raise CLIError(message)
 
 
+ERROR_MAX_CHARS = 2000
+"""Longest error line a command prints: a message that quotes a huge input (a 2 MB cell of a
+trial file, a 100,000-character name) is cut there, with "..."."""
+
+
 def fail(label: str, message: object) -> NoReturn:
-    """Print ``<label>error: <message>`` as one line on stderr and exit with status 2."""
-    print(f"{as_typed(label)}error: {one_line(message)}", file=sys.stderr)
+    """Print ``<label>error: <message>`` as one line (at most :data:`ERROR_MAX_CHARS` characters of
+    message) on stderr and exit with status 2."""
+    text = one_line(message)
+    if len(text) > ERROR_MAX_CHARS:
+        text = text[: ERROR_MAX_CHARS - 3] + "..."
+    print(f"{as_typed(label)}error: {text}", file=sys.stderr)
     raise SystemExit(EXIT_USAGE)
 
 

@@ -468,7 +468,7 @@ def get_participant(name: str | Participant, **overrides: Any) -> Participant:
     else:
         key = str(name).upper()
         if key not in PARTICIPANTS:
-            raise ValueError(f"unknown participant {name!r}; known: {', '.join(PARTICIPANTS)} or a path to a .toml file")
+            raise ValueError(f"unknown participant {shown(name)}; known: {', '.join(PARTICIPANTS)} or a path to a .toml file")
         p = PARTICIPANTS[key]
     return p.replace(**overrides) if overrides else p
 
