@@ -354,3 +354,16 @@ def test_an_error_that_quotes_a_huge_input_stays_a_short_line(capsys):
         fail("x: ", "a" * 3_000_000)
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and len(err) == len("x: error: ") + ERROR_MAX_CHARS + 1 and err.endswith("...\n")
+
+
+def test_text_for_a_number_flag_without_a_declared_range_claims_none(capsys):
+    """A numeric flag whose range is checked elsewhere says only what it must be, not a range it
+    does not have (``[-inf, inf]``, ``>= -9223372036854775808``)."""
+    from agents.grid.cli import main as grid_main
+
+    for argv, words in ((["--w-step", "abc"], "argument --w-step: must be a number, got 'abc'"),
+                        (["--workers", "1.5"], "argument --workers: must be an integer, got '1.5'")):
+        with pytest.raises(SystemExit) as e:
+            grid_main(["--participant", "P1", *argv])
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and words in err and "inf" not in err and err.count("\n") == 1, err

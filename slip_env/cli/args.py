@@ -132,7 +132,9 @@ def _number_type(kind: type, meta: Any) -> Callable[[str], Any]:
             return kind(text)
         except ValueError:
             pass
-        if kind is int:
+        if lo is None and hi is None:  # (a range checked elsewhere, or none)
+            bound = "an integer" if kind is int else "a number"
+        elif kind is int:
             bound = int_bound(int(lo) if lo is not None else -(2**63), None if hi is None else int(hi))
         else:
             bound = "a number in " + range_text(-math.inf if lo is None else lo, math.inf if hi is None else hi,
