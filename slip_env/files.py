@@ -9,8 +9,9 @@ resume remove them on start).
 
 :func:`write_together` writes all of a command's outputs as one (none of them is left behind when
 one fails); :func:`writable_error` is the check a command runs on each output path before any
-work. Neither replaces a device, a pipe or a socket at the path (:func:`replace_error`). JSON (:func:`json_text`, :func:`atomic_write_json`) is always valid JSON: a non-finite number
-(NaN, +-inf), which JSON cannot express, is written as ``null``.
+work. Neither replaces a device, a pipe, a socket or a symbolic link at the path
+(:func:`replace_error`). JSON (:func:`json_text`, :func:`atomic_write_json`) is always valid JSON: a
+non-finite number (NaN, +-inf), which JSON cannot express, is written as ``null``.
 """
 
 from __future__ import annotations
