@@ -362,7 +362,7 @@ def _run(args: Args, participant: Participant) -> int:
     """The run after its checks; a failure is one line (:func:`slip_env.cli.common.run`): a fresh run
     that fails before its first costly row (the grid's) leaves no run directory behind, a later
     failure keeps it and says how to continue."""
-    from agents.grid.store import StoreLockedError
+    from slip_env.sweep.store import StoreLockedError
 
     check_grid_lock(args, participant)
     fresh = args.resume is None
@@ -393,7 +393,7 @@ def check_grid_lock(args: Args, participant: Participant) -> None:
     """ValueError, before any work, if another process is writing the coarse grid this run would
     run (two runs sharing ``--grid-dir``): the grid CLI's one-line refusal, and no run directory."""
     from agents import grid
-    from agents.grid.store import lock_holder
+    from slip_env.sweep.store import lock_holder
 
     if args.resume is not None and (Path(args.resume) / "rows" / "grid.json").is_file():
         return

@@ -1,7 +1,7 @@
 """Bytes a grid store writes per shard for its checksums, at 100, 1,000 and 14,292 shards (the
 four-tactic grid of P1 at the paper's steps), side by side in one run:
 
-* ``log``: this store (``agents.grid.store.ShardStore``): each shard appends one line to
+* ``log``: this store (``slip_env.sweep.store.ShardStore``): each shard appends one line to
   ``checksums.jsonl``; the manifest is written twice (when the sweep starts and when it is sealed).
   Measured: every shard is really written (a 2-row table), and the manifest and log sizes are
   read from the disk after each write.
@@ -28,7 +28,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from agents.grid import GridSpec, ShardStore
-from agents.grid.store import CHECKSUM_KEY
+from slip_env.sweep.store import CHECKSUM_KEY
 from slip_env.model.options import ModelOptions
 
 

@@ -34,7 +34,7 @@ def assert_one_line(rc, err, *words):
 
 def small_store(tmp_path, table):
     """A 4-shard grid store whose manifest holds ``table`` as its checksum table (``...``: none)."""
-    from agents.grid.store import ShardStore
+    from slip_env.sweep.store import ShardStore
 
     root = tmp_path / "store"
     root.mkdir(exist_ok=True)

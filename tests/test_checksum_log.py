@@ -1,5 +1,5 @@
 """The grid store's append-only checksum log: constant bytes per shard, crash-safe, folded into
-the manifest when the sweep finishes (agents.grid.checksum_log, ShardStore.write/seal)."""
+the manifest when the sweep finishes (slip_env.sweep.checksum_log, ShardStore.write/seal)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import warnings
 import pyarrow as pa
 import pytest
 
-from agents.grid.checksum_log import NAME, ChecksumLog, record_line
-from agents.grid.store import CHECKSUM_KEY, ShardStore, ShardWarning, shard_digest, encode_shard
+from slip_env.sweep.checksum_log import NAME, ChecksumLog, record_line
+from slip_env.sweep.store import CHECKSUM_KEY, ShardStore, ShardWarning, shard_digest, encode_shard
 
 
 def _store(root, n=6):
@@ -98,7 +98,7 @@ def test_a_damaged_line_is_an_error_naming_the_file_and_the_line(tmp_path, line)
 
 
 def test_the_log_is_bounded_and_a_regular_file(tmp_path, monkeypatch):
-    import agents.grid.checksum_log as L
+    import slip_env.sweep.checksum_log as L
 
     (tmp_path / NAME).mkdir()
     with pytest.raises(ValueError, match="not a regular file"):

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from agents import grid as G
-from agents.grid.store import CHECKSUM_KEY, ShardStore, ShardWarning, StoreLockedError, shard_digest
+from slip_env.sweep.store import CHECKSUM_KEY, ShardStore, ShardWarning, StoreLockedError, shard_digest
 from slip_env import DEFAULT_OPTIONS, PARTICIPANTS, simulate
 
 # tiny grid: weights {0, 1, 2}, E_ref in {E_min, E_min + 20, E_min + 40} -> 81 runs
@@ -236,7 +236,7 @@ def _flip_undecoded_byte(path: Path) -> None:
     can see. (Which byte that is depends on the shard's content; a fixed offset may land in a
     plain-encoded float, whose flip re-encodes to the same bytes and is undetectable without a
     checksum, or in the footer, whose flips can crash the reader.)"""
-    from agents.grid.store import encode_shard
+    from slip_env.sweep.store import encode_shard
 
     data = path.read_bytes()
     original = pq.read_table(pa.BufferReader(data))

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from agents import grid as G
-from agents.grid.store import ShardStore
+from slip_env.sweep.store import ShardStore
 from slip_env import PARTICIPANTS, get_participant
 
 TINY = dict(w_step=1.0, e_step=20.0, e_span=40.0, shard_runs=10)

@@ -82,7 +82,7 @@ def test_resume_config_naming_a_device_is_refused(run_dir):
 def test_two_runs_sharing_a_grid_dir(tmp_path):
     """The second run is refused in one line, before it makes a run directory."""
     from agents.grid import GridSpec
-    from agents.grid.store import ShardStore
+    from slip_env.sweep.store import ShardStore
     from agents.train import main
 
     spec = GridSpec.build("P3", w_step=0.5, e_step=1.0)  # train.py's default coarse grid
@@ -145,7 +145,7 @@ def test_failures_after_the_checks_are_one_line(tmp_path, monkeypatch):
     import errno
 
     from agents import train
-    from agents.grid.store import StoreLockedError
+    from slip_env.sweep.store import StoreLockedError
 
     argv = ["--log-folder", str(tmp_path / "logs"), "--grid-dir", str(tmp_path / "g"), "--no-progress"]
     monkeypatch.setattr(train, "paper_rows", lambda study: [])
@@ -171,7 +171,7 @@ def test_failures_after_the_checks_are_one_line(tmp_path, monkeypatch):
 # --------------------------------------------------------------------------- store, checkpoint and hyperparameter files
 def test_a_shard_that_is_a_fifo_is_reported_not_read(tmp_path):
     """A shard swapped for a FIFO is reported as unreadable at once (no blocking read)."""
-    from agents.grid.store import ShardWarning
+    from slip_env.sweep.store import ShardWarning
 
     store = _store(tmp_path, {"shard-000000.parquet": "0" * 64})
     os.mkfifo(store.root / "shard-000000.parquet")

@@ -22,7 +22,7 @@ pytestmark = pytest.mark.slow
 
 from agents import grid as G
 from agents.grid import run as grid_run
-from agents.grid.store import ShardWarning
+from slip_env.sweep.store import ShardWarning
 
 from agents.grid import testing as bench_ray
 from agents.grid.testing import EmulatedCluster

@@ -32,7 +32,7 @@ participant's name is a safe path component (:func:`slip_env.checks.check_name`)
 written outside ``<out>``. The signature is a hash of everything that changes a result
 (participant parameters, axes, duration, model options, shard size, package version), so
 different settings never mix. Shards are written atomically together with their checksum
-(:mod:`agents.grid.store`), so an interrupted run (Ctrl-C, SIGTERM, ``kill -9``) restarted with
+(:mod:`slip_env.sweep.store`), so an interrupted run (Ctrl-C, SIGTERM, ``kill -9``) restarted with
 the same arguments loses and recomputes nothing, and a shard damaged or altered later is
 reported and recomputed instead of trusted.
 
@@ -54,7 +54,7 @@ from .select import (REDUCER_COLUMNS, reducer_columns, BestMatch, GridReducer, G
 from .spec import (CODE_FILES, DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GRID_COLUMNS,
                    WEIGHT_COLUMNS, WEIGHT_COLUMNS_P, GridSpec, as_spec, code_fingerprint, combos, grid_axes,
                    grid_columns, weight_columns)
-from .store import ShardStore, ShardWarning, StoreLockedError
+from slip_env.sweep.store import ShardStore, ShardWarning, StoreLockedError
 from .stored import find_complete_grids, grid_dir, grid_store, load_grid, read_complete, stored_wall_s
 
 __all__ = ["SPEED_TOL_MPS", "main", "BACKENDS", "GridRun", "ShardTask", "check_backend", "default_workers", "run_grid", "run_shard", "BestMatch",

@@ -27,7 +27,7 @@ from slip_env.simulate import DEFAULT_DURATION_S
 from .run import BACKENDS, ClusterLostError, check_backend, run_grid
 from .select import GridSummary
 from .spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_SHARD_RUNS, DEFAULT_W_STEP, GridSpec
-from .store import ShardWarning, StoreLockedError
+from slip_env.sweep.store import ShardWarning, StoreLockedError
 from .stored import grid_store
 
 PROG = "python -m agents.grid"
@@ -95,7 +95,7 @@ def print_summary(s: GridSummary, wall_s: float, root: object) -> None:
 
 @contextlib.contextmanager
 def _store_reports_one_line() -> Iterator[None]:
-    """Show the store's reports (:class:`agents.grid.store.ShardWarning`) as one line each,
+    """Show the store's reports (:class:`slip_env.sweep.store.ShardWarning`) as one line each,
     ``python -m agents.grid: warning: ...``; other warnings as usual."""
     with warnings.catch_warnings():
         default = warnings.showwarning

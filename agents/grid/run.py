@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import functools
 import importlib.util
-import json
 import multiprocessing as mp
 import os
 import queue
@@ -27,7 +27,6 @@ import pyarrow as pa
 
 import slip_env
 from slip_env.checks import check_choice, check_int, one_line
-from slip_env.files import atomic_write_json
 from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS
 from slip_env.model.options import STATUS_NAMES, ModelOptions
 from slip_env.model.participants import Participant
@@ -35,8 +34,9 @@ from slip_env.simulate import simulate_batch
 
 from .select import BestMatch, GridReducer, GridSummary, reducer_columns
 from .spec import GridSpec, as_spec, code_fingerprint, combos, grid_columns, weight_columns
-from .store import ShardWarning
 from .stored import grid_store, load_grid
+from slip_env.sweep.run import ShardResult, raise_interrupt, run_sweep
+from slip_env.sweep.store import ShardWarning
 
 BACKENDS = ("local", "processes", "ray")
 """Where the shards run: this process (one shard at a time over ``workers`` numba threads), local
@@ -132,28 +132,7 @@ def worker_init() -> None:
     threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """Turn SIGTERM into KeyboardInterrupt in the main thread (restored on exit)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGTERM, _raise_interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
 # --------------------------------------------------------------------------- backends
-ShardResult = tuple[int, pa.Table, float, float, "str | None"]
-"""``(shard index, table, wall seconds, CPU seconds, node IP or None)`` as a backend yields it."""
-
-
 LOCAL_IN_FLIGHT_PER_WORKER = 2
 """Shards submitted to the local pool per worker and not yet consumed by the driver: enough to
 keep every worker busy while the driver writes, and a bound on the results waiting in memory
@@ -339,7 +318,7 @@ def _iter_ray(tasks: list[ShardTask], workers: int | None, address: str | None) 
                 ray.init(address=address, log_to_driver=False, logging_level=RAY_LOGGING_LEVEL)
             session.callback(ray.shutdown)  # before _ray_on_loopback's restore
             if threading.current_thread() is threading.main_thread():
-                signal.signal(signal.SIGTERM, _raise_interrupt)  # ray.init installs its own
+                signal.signal(signal.SIGTERM, raise_interrupt)  # ray.init installs its own
         yield from _ray_results(ray, tasks, workers)
 
 
@@ -437,12 +416,16 @@ class GridRun:
 
     spec: GridSpec
     out_dir: Path
-    summary: GridSummary
-    """:func:`agents.grid.summarize_grid` of every run (counts, best match, Table 4, ...)."""
     reducer: GridReducer
+    """The running summary, updated with every shard."""
     shards_computed: int
     """Shards computed by this call (the others were stored already)."""
     wall_s: float
+
+    @functools.cached_property
+    def summary(self) -> GridSummary:
+        """:func:`agents.grid.summarize_grid` of every run (counts, best match, Table 4, ...)."""
+        return self.reducer.summary()
 
     @property
     def root(self) -> Path:
@@ -506,73 +489,29 @@ def run_grid(spec_or_participant: GridSpec | str | Participant, out_dir: str | P
     With Ray, a lost worker or node costs only its shards' recomputation (:func:`_iter_ray`);
     :class:`ClusterLostError` if the cluster cannot go on (finished shards stay stored).
     Raises ``ValueError`` on bad arguments (an unwritable ``out_dir`` included) and
-    :class:`agents.grid.store.StoreLockedError` if another process is writing the same grid.
+    :class:`slip_env.sweep.store.StoreLockedError` if another process is writing the same grid.
     """
     spec = as_spec(spec_or_participant, *spec_args, **spec_kwargs)
     workers = check_backend(backend, workers, address)
     reducer = GridReducer(spec.participant, speed_tol_mps, match=match)
-    red_cols = reducer_columns(spec.weight_columns)
-    root = spec.root(out_dir)
+    columns = reducer_columns(spec.weight_columns)
+    manifest, signature = spec.manifest(), spec.signature()
     store = grid_store(spec, out_dir)
-    with _sigterm_as_interrupt(), store:
-        old = store.read_manifest()
-        if old is not None:
-            if {k: old.get(k) for k in spec.signature()} != json.loads(json.dumps(spec.signature(), default=str)):
-                raise ValueError(f"{root} holds a different grid (manifest mismatch); remove it or change --out")
-        else:
-            store.create(spec.manifest())
-        done = store.finished()  # checksums verified; a damaged or altered shard is reported
-        todo = [i for i in range(spec.n_shards) if i not in done]
-        if todo:
-            store.mark_incomplete()  # until its last shard is stored (again)
-        session = {"session": uuid.uuid4().hex[:12], "pid": os.getpid(),
-                   "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "backend": backend}
+    n_workers = workers or (None if backend == "ray" else default_workers())
+
+    def compute(todo: list[int]) -> Iterator[ShardResult]:
         tasks = [ShardTask.of(spec, i) for i in todo]
-        n_workers = workers or (None if backend == "ray" else default_workers())
-        bar = _progress_bar(spec, sum(spec.rows_of(i) for i in done), progress)
-        t0 = time.perf_counter()
-        n_new = 0
-        try:
-            if tasks:
-                it = (_iter_local(tasks, n_workers) if backend == "local" else
-                      _iter_processes(tasks, n_workers) if backend == "processes" else
-                      _iter_ray(tasks, n_workers, address))
-                with contextlib.closing(it), open(root / "log.jsonl", "a") as log:
-                    for i, table, wall, cpu, node in it:
-                        store.write(i, table)
-                        n_new += 1
-                        reducer.update(table.select(list(red_cols)))
-                        where = {} if node is None else {"node": node}
-                        log.write(json.dumps({**session, "shard": i, "rows": table.num_rows,
-                                              "steps": int(np.sum(table.column("n_steps").to_numpy())),
-                                              "wall_s": round(wall, 4), "cpu_s": round(cpu, 4), **where}) + "\n")
-                        log.flush()
-                        if bar is not None:
-                            bar.update(table.num_rows)
-                        del table  # the driver keeps no shard
-        finally:
-            if bar is not None:
-                bar.close()
-        for _, table in store.iter_tables(sorted(done), columns=red_cols):  # stored before: one at a time
-            reducer.update(table)
-        if reducer.n_runs != spec.n_runs:  # pragma: no cover (every shard is either done or computed)
-            raise RuntimeError(f"{root}: {reducer.n_runs} runs summarized, expected {spec.n_runs}")
-        wall_s = time.perf_counter() - t0
-        store.seal()  # the checksum log folded into the manifest: the finished store's files
-        if not store.complete_path.exists() or n_new:
-            atomic_write_json(store.complete_path, {
-                "n_runs": spec.n_runs, "n_shards": spec.n_shards,
-                "status_counts": dict(reducer.status_counts), "total_steps": reducer.total_steps,
-                "last_session": {**session, "shards_computed": n_new, "wall_s": round(wall_s, 3),
-                                 "workers": n_workers},
-            })
-    return GridRun(spec, Path(out_dir), reducer.summary(), reducer, n_new, wall_s)
+        return (_iter_local(tasks, n_workers) if backend == "local" else
+                _iter_processes(tasks, n_workers) if backend == "processes" else
+                _iter_ray(tasks, n_workers, address))
 
-
-def _progress_bar(spec: GridSpec, initial: int, enabled: bool) -> Any:
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=spec.n_runs, initial=initial, unit="run", unit_scale=True, dynamic_ncols=True,
-                desc=f"grid {spec.participant.name}", mininterval=0.5, smoothing=0.05)
+    outcome = run_sweep(
+        store, manifest, signature, compute=compute, reduce=reducer.update, columns=columns,
+        log_fields=lambda table: {"steps": int(np.sum(table.column("n_steps").to_numpy()))},
+        totals=lambda: {"n_runs": spec.n_runs, "n_shards": spec.n_shards,
+                        "status_counts": dict(reducer.status_counts), "total_steps": reducer.total_steps},
+        session={"session": uuid.uuid4().hex[:12], "pid": os.getpid(),
+                 "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "backend": backend},
+        session_end={"workers": n_workers}, progress=f"grid {spec.participant.name}" if progress else None,
+        what="grid")
+    return GridRun(spec, Path(out_dir), reducer, outcome.n_new, outcome.wall_s)

@@ -1,4 +1,4 @@
-"""Grids in a :class:`~agents.grid.store.ShardStore`: a grid's store and its table check, loading
+"""Grids in a :class:`~slip_env.sweep.store.ShardStore`: a grid's store and its table check, loading
 a complete grid (all rows, a sample, or some statuses), and finding the complete grids of a
 participant. The store itself (shards, checksums, locking, resume) knows nothing of grids."""
 
@@ -17,7 +17,7 @@ from slip_env.model.participants import get_participant
 
 from . import spec as _spec
 from .spec import GRID_COLUMNS, GridSpec, as_spec, participant_dir
-from .store import CHECKSUM_KEY, ShardStore, TableCheck, _read_bytes
+from slip_env.sweep.store import CHECKSUM_KEY, ShardStore, TableCheck, read_store_file
 
 
 def _check_sample(sample: int | float | None) -> int | float | None:
@@ -154,7 +154,9 @@ def grid_table_check(shard_runs: int, columns: tuple[str, ...] = GRID_COLUMNS) -
 
 def grid_store(spec: GridSpec, out_dir: str | Path) -> ShardStore:
     """The :class:`ShardStore` of a grid."""
-    return ShardStore(spec.root(out_dir), spec.n_shards, spec.rows_of, grid_table_check(spec.shard_runs, spec.columns))
+    check = grid_table_check(spec.shard_runs, spec.columns)
+    root = spec.root(out_dir)
+    return ShardStore(root, spec.n_shards, spec.rows_of, check)
 
 
 def _manifest_store(root: str | Path, m: Mapping[str, Any]) -> ShardStore:
@@ -236,7 +238,7 @@ def stored_wall_s(root: str | Path) -> float:
     workers."""
     root = Path(root)
     try:
-        c = json.loads(_read_bytes(root / "complete.json").decode())
+        c = json.loads(read_store_file(root / "complete.json").decode())
         last = c.get("last_session", {})
         if int(last.get("shards_computed", -1)) == int(c.get("n_shards", -2)):
             return float(last["wall_s"])
@@ -244,10 +246,10 @@ def stored_wall_s(root: str | Path) -> float:
         pass
     total, workers = 0.0, 1
     try:
-        for line in _read_bytes(root / "log.jsonl").decode().splitlines():
+        for line in read_store_file(root / "log.jsonl").decode().splitlines():
             rec = json.loads(line)
             total += float(rec.get("wall_s", 0.0))
-        workers = max(int(json.loads(_read_bytes(root / "complete.json").decode())["last_session"].get("workers", 1)), 1)
+        workers = max(int(json.loads(read_store_file(root / "complete.json").decode())["last_session"].get("workers", 1)), 1)
     except (OSError, ValueError, KeyError):
         pass
     return total / workers

@@ -22,7 +22,7 @@ Crash safety (``kill -9`` at any point):
 
 When a sweep finishes, the store folds the log into the manifest (sorted by shard name, the format
 of a manifest written in one piece) and removes the log (:meth:`ShardStore.seal
-<agents.grid.store.ShardStore.seal>`), so a finished store's files do not depend on the order in
+<slip_env.sweep.store.ShardStore.seal>`), so a finished store's files do not depend on the order in
 which its shards finished, or on whether the sweep was interrupted and resumed.
 """
 

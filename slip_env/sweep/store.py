@@ -12,7 +12,7 @@ A sweep of ``n_shards`` shards lives in one directory::
 Durability and integrity contract (what makes resume safe):
 
 * A shard is written to a hidden temporary name and ``fsync``-ed; its checksum (SHA-256 of the
-  file's bytes) is appended to ``checksums.jsonl`` and ``fsync``-ed (:mod:`agents.grid.checksum_log`:
+  file's bytes) is appended to ``checksums.jsonl`` and ``fsync``-ed (:mod:`slip_env.sweep.checksum_log`:
   constant bytes per shard, a torn last line ignored); then the shard is renamed onto its final
   name with :func:`os.replace` (atomic on POSIX) and the directory ``fsync``-ed. A run killed
   mid-write leaves only temporary files, which are never read and are removed on restart, or a
@@ -62,7 +62,7 @@ from slip_env.files import atomic_write_json, fsync_dir, is_temp, read_input_jso
 from .checksum_log import NAME as CHECKSUM_LOG_NAME, ChecksumLog
 
 
-def _read_bytes(path: Path) -> bytes:
+def read_store_file(path: Path) -> bytes:
     """A store file's bytes, bounded (:func:`slip_env.files.read_input_file`: a regular file of at most
     100 MB, never blocking on a FIFO); OSError (as the callers handle) otherwise."""
     from slip_env.files import read_input_file
@@ -336,7 +336,7 @@ class ShardStore:
                 self._report(i, "has no checksum in the manifest")
             else:
                 try:
-                    digest = shard_digest(_read_bytes(present[i]))
+                    digest = shard_digest(read_store_file(present[i]))
                 except OSError as e:
                     self._report(i, f"is unreadable ({e.strerror or e})")
                     continue
@@ -366,7 +366,7 @@ class ShardStore:
         sums: dict[int, str] = {}
         for i in sorted(present):
             try:
-                data = _read_bytes(present[i])
+                data = read_store_file(present[i])
             except OSError as e:
                 self._report(i, f"is unreadable ({e.strerror or e})")
                 continue
@@ -458,7 +458,7 @@ class ShardStore:
             listed = self.checksums() or {}
         for i in idx:
             try:
-                data = _read_bytes(self.path(i))
+                data = read_store_file(self.path(i))
             except OSError as e:
                 raise ValueError(f"cannot read shard {str(self.path(i))!r}: {e.strerror or e}") from None
             if listed.get(i) != shard_digest(data):
