@@ -22,8 +22,9 @@ Python API (used by the comparison in ``train.py``)::
     best_match(df_of_all_runs, "P1")           # the whole-DataFrame criterion (what the streamed summary equals)
 
 Modules: :mod:`.spec` (axes, settings, signature), :mod:`.run` (shards on local workers or
-Ray), :mod:`.store` (the crash-safe Parquet store), :mod:`.select` (best match, Table 4,
-summary), :mod:`.cli` (the command line).
+Ray), :mod:`.stored` (a grid's store, loading), :mod:`.select` (best match, Table 4, summary),
+:mod:`.cli` (the command line). The crash-safe Parquet store and the run-and-resume loop are
+:mod:`slip_env.sweep`'s.
 
 Storage (see docs/GRID.md): ``<out>/<participant>/<signature>/shard-NNNNNN.parquet``, one table
 per shard of ``shard_runs`` consecutive runs, plus ``manifest.json`` (all arguments and each

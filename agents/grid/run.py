@@ -1,6 +1,7 @@
 """Running a grid: one shard per task, in this process over numba threads, on local worker
-processes or on Ray, written by the driver alone into the crash-safe store (:mod:`.store`),
-resumable after any interruption."""
+processes or on Ray, written by the driver alone into the crash-safe store and resumable after any interruption
+(:func:`slip_env.sweep.run_sweep`: the grid gives it its manifest, the computation of its shards
+and its running summary)."""
 
 from __future__ import annotations
 
