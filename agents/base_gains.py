@@ -40,7 +40,7 @@ import numpy as np
 import pandas as pd
 
 from slip_env.cli.args import add_flags, from_flags, participant_setting, setting
-from slip_env.cli.common import Parser, check_output, run
+from slip_env.cli.common import Parser, check_output, resolve_participant, run
 from slip_env.files import atomic_write, atomic_write_json, check_outputs
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
@@ -270,7 +270,7 @@ def run_command(argv: Sequence[str] | None) -> int:
     ap = Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     add_flags(ap, BaseGainsArgs)
     args = from_flags(BaseGainsArgs, ap.parse_args(argv))
-    p = get_participant(args.participant)
+    p = resolve_participant(args.participant)
     check_output("--json", args.json)
     check_output("--out", args.out)
     check_outputs([("--json", args.json), ("--out", args.out)],

@@ -50,7 +50,7 @@ from typing import Any, Sequence
 
 from agents.grid.spec import DEFAULT_E_SPAN_J, DEFAULT_E_STEP_J, DEFAULT_W_STEP, W_MAX
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, participant_setting, setting
-from slip_env.cli.common import Parser, check_output, check_output_dir, run
+from slip_env.cli.common import Parser, check_output, check_output_dir, resolve_participant, run
 from slip_env.files import atomic_write, atomic_write_json, check_outputs
 from slip_env.model.options import POTENTIAL_TACTICS, ModelOptions
 from slip_env.model.participants import Participant, get_participant, is_participant_path
@@ -249,6 +249,7 @@ def validate(args: Args) -> None:
         get_participant(args.participant).targets()
     except ValueError as e:
         raise ValueError(f"--participant: {e}") from None
+    resolve_participant(args.participant)  # a runner whose run can start (its apex above the touchdown height)
     from .ppo.learn import check_device
 
     check_device("--device", args.device)

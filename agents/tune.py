@@ -58,7 +58,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from slip_env.cli.args import add_flags, check_settings, flag_of, from_flags, participant_setting, setting
-from slip_env.cli.common import Parser, check_output, run
+from slip_env.cli.common import Parser, check_output, resolve_participant, run
 from slip_env.files import check_outputs
 from slip_env.model.participants import get_participant, is_participant_path
 from slip_env.population import outside_support, population_support
@@ -211,7 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_output("--json", a.json)
         check_outputs([("--json", a.json)],
                       inputs=[("--participant", a.participant if is_participant_path(a.participant) else None)])
-        p = get_participant(a.participant)
+        p = resolve_participant(a.participant)
         p.targets()  # (the runner needs [experiment] targets)
         pol, why = choose_policy(p, a.policy)
         if why is not None:

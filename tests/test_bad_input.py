@@ -367,3 +367,45 @@ def test_text_for_a_number_flag_without_a_declared_range_claims_none(capsys):
             grid_main(["--participant", "P1", *argv])
         err = capsys.readouterr().err
         assert e.value.code == 2 and words in err and "inf" not in err and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("cmd", ["simulate", "simulate_set", "grid", "tune", "base_gains", "train"])
+def test_an_apex_below_the_touchdown_height_is_refused_before_any_work(cmd, tmp_path):
+    """A runner whose apex is not above its touchdown height L0 cos(theta0) (the model cannot
+    place its leg) is refused by every command that takes one, naming the file or --set and the
+    parameter; before, they ran (every run apex_below_touchdown) and wrote their outputs."""
+    import importlib
+
+    import tomli_w
+
+    from cli_capture import assert_one_line, call_main
+    from slip_env.model.participants import PARTICIPANTS
+
+    low = tmp_path / "low.toml"
+    low.write_text(tomli_w.dumps({**PARTICIPANTS["P3"].to_toml_dict(), "name": "low", "y0_m": 0.5}))
+    module, argv, where = {
+        "simulate": ("slip_env.cli", ["simulate", "--participant", str(low), "--json", str(tmp_path / "o.json")],
+                     f"--participant '{low}'"),
+        "simulate_set": ("slip_env.cli", ["simulate", "--set", "k=20000", "--set", "y0=0.1", "--json",
+                                          str(tmp_path / "o.json")], "--set y0=0.1"),
+        "grid": ("agents.grid.cli", ["--participant", str(low), "--out", str(tmp_path / "g")], f"--participant '{low}'"),
+        "tune": ("agents.tune", ["--participant", str(low), "--json", str(tmp_path / "o.json")],
+                 f"--participant '{low}'"),
+        "base_gains": ("agents.base_gains", ["--participant", str(low), "--json", str(tmp_path / "o.json")],
+                       f"--participant '{low}'"),
+        "train": ("agents.train", ["--participant", str(low), "--log-folder", str(tmp_path / "L"), "--grid-dir",
+                                   str(tmp_path / "G")], f"--participant '{low}'"),
+    }[cmd]
+    rc, err = call_main(importlib.import_module(module).main, argv)
+    assert_one_line(rc, err, where, "apex height y0_m = ", "is not above the touchdown height L0 cos(theta0)")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["low.toml"]
+
+
+def test_the_apex_rule_is_identifys_and_leaves_the_library_alone():
+    """The rule is one function (identify's check of the runner it writes); a Participant and the
+    simulator still take such a start (the fall statuses are tested through it)."""
+    from slip_env.model.participants import apex_error
+
+    assert apex_error(1.10, 1.03, 10.7) is None
+    assert "y0_m = 1.012 m is not above" in apex_error(1.012, 1.03, 10.7)
+    assert simulate(get_participant("P1", y0=0.9), duration_s=1.0).summary.status == "apex_below_touchdown"

@@ -18,7 +18,7 @@ from slip_env.checks import check_range
 from slip_env.files import check_outputs
 from slip_env.cli.args import add_flags, from_flags, participant_setting, setting
 from slip_env.cli.common import (Parser, add_option_flags, check_output, check_output_dir, one_line, options_from_args,
-                                 run)
+                                 resolve_participant, run)
 from slip_env.files import atomic_write_json
 from slip_env.measure import SPEED_TOL_MPS
 from slip_env.model.participants import is_participant_path
@@ -114,6 +114,7 @@ def _store_reports_one_line() -> Iterator[None]:
 def run_command(argv: Sequence[str] | None) -> int:
     ns = build_parser().parse_args(argv)
     args = from_flags(GridArgs, ns)
+    resolve_participant(args.participant)  # a runner whose run can start (its apex above the touchdown height)
     spec = GridSpec.build(args.participant, w_step=args.w_step, e_step=args.e_step, e_span=args.e_span,
                           duration_s=args.duration, options=options_from_args(ns), shard_runs=args.shard_runs)
     check_backend(args.backend, args.workers, args.address)

@@ -26,7 +26,8 @@ from ..files import json_text as _json_text
 from ..model import options as _options_mod
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..checks import check_range_text
-from ..model.participants import WEIGHT_LABELS, Participant, check_weights, get_participant, parse_set
+from ..model.participants import (APEX_FIELDS, WEIGHT_LABELS, Participant, apex_error, check_weights, get_participant,
+                                  is_participant_path, parse_set, resolve_field)
 
 EXIT_USAGE = 2
 
@@ -216,9 +217,20 @@ def parse_weights(text: str, labels: Sequence[str] = WEIGHT_LABELS[:3]) -> tuple
                          "weights", labels=labels)
 
 
-def resolve_participant(name: str, sets: Sequence[str] | None) -> Participant:
-    """``--participant`` (P1-P4 or a .toml path) with ``--set name=value`` overrides applied."""
-    return get_participant(name, **parse_set(list(sets or [])))
+def resolve_participant(name: str, sets: Sequence[str] | None = None) -> Participant:
+    """``--participant`` (P1-P4 or a .toml path) with ``--set name=value`` overrides applied, as a
+    command takes it: a runner a run can start from. ValueError naming ``--set`` (when it set the
+    apex, the leg length or the landing angle) or the ``--participant`` file, and the parameter,
+    if the apex is not above the touchdown height (:func:`~slip_env.model.participants.apex_error`)."""
+    overrides = parse_set(list(sets or []))
+    p = get_participant(name, **overrides)
+    low = apex_error(p.y0_m, p.l0_m, p.theta0_deg)
+    if low is not None:
+        apex_sets = [item for item in sets or [] if resolve_field(item.partition("=")[0].strip()) in APEX_FIELDS]
+        where = (f"--set {', '.join(apex_sets)}" if apex_sets else
+                 f"--participant {name!r}" if is_participant_path(name) else f"--participant {p.name}")
+        raise ValueError(f"{where}: {low}")
+    return p
 
 
 # --------------------------------------------------------------------------- outputs

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import check_range
-from ..model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant, e_min_j
+from ..model.participants import PARTICIPANTS, V_REF_MPS, GaitStats, Participant, apex_error, e_min_j
 from .config import DEFAULT_CONFIG, IdentificationError, IdentifyConfig
 from .fit import LegFit, bootstrap_ci, check_physical, fit_with_contact, residual_by_phase
 from .gait import Flight, estimate_mass, flights_between, gait_targets, touchdown_geometry
@@ -188,10 +188,9 @@ def to_participant(ident: Identification, name: str = "runner", height_m: float 
     """
     near = nearest_participant(ident.mass_kg)
     theta = math.radians(ident.theta0_deg)
-    y_td = ident.l0_m * math.cos(theta)
-    if not ident.y0_m > y_td:
-        raise IdentificationError(f"apex height y0 = {ident.y0_m:.4g} m is not above the touchdown height "
-                                  f"L0 cos(theta0) = {y_td:.4g} m: the model could not place its leg")
+    low = apex_error(ident.y0_m, ident.l0_m, ident.theta0_deg)
+    if low is not None:
+        raise IdentificationError(low)
     e_min = e_min_j(ident.mass_kg, ident.l0_m, theta, ident.v_ref_mps)  # section 3.2.3
     try:
         return Participant(

@@ -54,6 +54,7 @@ import numpy as np
 
 from ..checks import check_range
 from ..measure import AMPLITUDE_TOL_M, CADENCE_TOL_HZ, SPEED_TOL_MPS, STRIDE_TOL_M
+from ..model.participants import apex_error
 from .config import IdentificationError
 
 REFINE_METHODS = ("none", "simulate")
@@ -219,7 +220,7 @@ class RefineProblem:
             p = self.p.replace(k_n_per_m=k, c_ns_per_m=c, l0_m=l0, f_in0_n=f, theta0_deg=th)
         except ValueError as ex:
             return fail, SimGait(f"invalid: {ex}", None, None, None, None)
-        if not self.p.y0_m > l0 * math.cos(math.radians(th)):  # the leg cannot be placed
+        if apex_error(self.p.y0_m, l0, th) is not None:  # the leg cannot be placed
             return fail, SimGait("apex_below_touchdown", None, None, None, None)
         tr = sample_trajectory(p, weights=(0.0, 0.0, 0.0), duration_s=SIM_DURATION_S, rate_hz=self.ident.rate_hz)
         run = tr["run"]

@@ -258,6 +258,26 @@ def validate_participant(p: Participant) -> None:
                 check_range(f"{label}.{f.name}", getattr(stats, f.name), *_gait_range(f.name))
 
 
+APEX_FIELDS = ("y0_m", "l0_m", "theta0_deg")
+"""The fields that decide whether a run can start from the initial apex (:func:`apex_error`)."""
+
+
+def apex_error(y0_m: float, l0_m: float, theta0_deg: float) -> str | None:
+    """Why a run cannot start from the apex at height ``y0_m`` with leg ``l0_m`` placed at
+    ``theta0_deg`` (None: it can): the apex must be above the touchdown height L0 cos(theta0), or
+    the model cannot place its leg (the run would end at once with status ``apex_below_touchdown``).
+
+    The one rule that identify applies to the runner it writes and every command applies to the
+    runner it is given (:func:`slip_env.cli.common.command_participant`), before any work. A
+    :class:`Participant` may hold such a start: the library simulates it on purpose (the fall
+    statuses, the envs' perturbed starts)."""
+    y_td = l0_m * math.cos(math.radians(theta0_deg))
+    if y0_m > y_td:
+        return None
+    return (f"apex height y0_m = {y0_m:.6g} m is not above the touchdown height L0 cos(theta0) = {y_td:.6g} m "
+            f"(l0_m = {l0_m:.6g} m, theta0_deg = {theta0_deg:.6g}): the model could not place its leg")
+
+
 def _check_once(resolved: Mapping[str, Any], name: str, key: str, given: Mapping[str, Any]) -> None:
     """ValueError if ``name`` was already set under another key (``k`` and ``k_n_per_m`` both)."""
     if name in resolved:
