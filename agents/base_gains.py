@@ -45,7 +45,7 @@ from slip_env.files import atomic_write, atomic_write_json, check_outputs
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
 from slip_env.model.participants import RANGES, Participant, get_participant, is_participant_path, save_participant
-from slip_env.simulate import DEFAULT_DURATION_S, E_REF_RANGE, check_duration, simulate, simulate_batch
+from slip_env.simulate import DEFAULT_DURATION_S, E_REF_RANGE, check_duration, check_threads, simulate, simulate_batch
 
 from slip_env.measure import SPEED_TOL_MPS, speed_objective_met
 from slip_env.records import Record
@@ -271,6 +271,8 @@ def run_command(argv: Sequence[str] | None) -> int:
     add_flags(ap, BaseGainsArgs)
     args = from_flags(BaseGainsArgs, ap.parse_args(argv))
     p = resolve_participant(args.participant)
+    if args.workers is not None:
+        check_threads("--workers", args.workers)
     check_output("--json", args.json)
     check_output("--out", args.out)
     check_outputs([("--json", args.json), ("--out", args.out)],

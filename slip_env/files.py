@@ -228,6 +228,45 @@ SMALL_INPUT_MAX_BYTES = 1024 * 1024
 """Cap of a small settings file (participant TOML, config.json, policy.json, --strategies): 1 MB."""
 
 
+def _cap_text(max_bytes: int) -> str:
+    return f"{max_bytes / 2**20:g} MB" if max_bytes >= 2**20 else f"{max_bytes} bytes"
+
+
+def _not_a_file(mode: int) -> str | None:
+    """What is wrong with an input of this ``st_mode`` (None: a regular file)."""
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "is a directory, not a file"
+    return "is not a regular file (a device, FIFO or socket)"
+
+
+def check_input_file(path: str | Path, label: str, max_bytes: int = INPUT_MAX_BYTES) -> int:
+    """The size (bytes) of the input file ``path``, checked without opening it; ValueError (one
+    line naming ``label`` and the path) if the name is empty, or it does not exist, is reached
+    through a symlink loop, is not a regular file (a directory, a device such as /dev/zero, a FIFO
+    or a socket) or is larger than ``max_bytes``. What :func:`read_input_file` checks first, for
+    readers that open the file themselves."""
+    p = str(path)
+    where = f"{label} {p!r}"
+    if not p:
+        raise ValueError(f"{label} '': the file name is empty; give a file")
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise ValueError(f"{where} does not exist") from None
+    except OSError as e:
+        if e.errno == errno.ELOOP:
+            raise ValueError(f"{where}: too many levels of symbolic links (a symlink loop)") from None
+        raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
+    problem = _not_a_file(st.st_mode)
+    if problem:
+        raise ValueError(f"{where} {problem}")
+    if st.st_size > max_bytes:
+        raise ValueError(f"{where} is {st.st_size} bytes, more than the {_cap_text(max_bytes)} allowed")
+    return st.st_size
+
+
 def read_input_file(path: str | Path, label: str, max_bytes: int = INPUT_MAX_BYTES) -> bytes:
     """The bytes of the input file ``path``; ValueError (one line naming ``label`` and the path)
     unless it is a regular file (not a directory, a device such as /dev/zero, a FIFO or a socket)
@@ -238,34 +277,14 @@ def read_input_file(path: str | Path, label: str, max_bytes: int = INPUT_MAX_BYT
     does not hang) and checked again on the open descriptor."""
     p = str(path)
     where = f"{label} {p!r}"
-    cap = f"{max_bytes / 2**20:g} MB" if max_bytes >= 2**20 else f"{max_bytes} bytes"
-
-    def kind(mode: int) -> str | None:
-        if stat.S_ISREG(mode):
-            return None
-        if stat.S_ISDIR(mode):
-            return "is a directory, not a file"
-        return "is not a regular file (a device, FIFO or socket)"
-
-    try:
-        st = os.stat(p)
-    except FileNotFoundError:
-        raise ValueError(f"{where} does not exist") from None
-    except OSError as e:
-        if e.errno == errno.ELOOP:
-            raise ValueError(f"{where}: too many levels of symbolic links (a symlink loop)") from None
-        raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
-    problem = kind(st.st_mode)
-    if problem:
-        raise ValueError(f"{where} {problem}")
-    if st.st_size > max_bytes:
-        raise ValueError(f"{where} is {st.st_size} bytes, more than the {cap} allowed")
+    cap = _cap_text(max_bytes)
+    check_input_file(path, label, max_bytes)
     try:
         fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError as e:
         raise ValueError(f"{where} cannot be read: {e.strerror or e}") from None
     try:
-        problem = kind(os.fstat(fd).st_mode)
+        problem = _not_a_file(os.fstat(fd).st_mode)
         if problem:
             raise ValueError(f"{where} {problem}")
         chunks, n = [], 0
@@ -384,6 +403,9 @@ def check_csv_input(path: str | Path, label: str, max_bytes: int = CSV_MAX_BYTES
     it) and, with ``unique_header``, that no column name of the first line is given twice (a parser
     would silently use one of them); ValueError naming the file, the line and the limit."""
     data = read_input_file(path, label, max_bytes)
+    if b"\r" in data and b"\n" not in data:
+        raise ValueError(f"{label} {str(path)!r}: its lines end in CR alone (classic Mac OS line ends), which a CSV "
+                         "reader does not take; save it with LF or CR LF line ends")
     if unique_header:
         head = data.split(b"\n", 1)[0][:max_line_bytes + 1].decode("utf-8", errors="replace")
         names = [c.strip().strip('"').strip() for c in head.split(",")]
@@ -391,15 +413,34 @@ def check_csv_input(path: str | Path, label: str, max_bytes: int = CSV_MAX_BYTES
         if dup:
             raise ValueError(f"{label} {str(path)!r}: column(s) {', '.join(map(repr, dup))} appear more than once "
                              "in the header")
+    check_lines(data, label, path, max_fields, max_line_bytes=max_line_bytes)
+    return data
+
+
+def check_lines(data: bytes, label: str, path: str | Path, max_fields: int, *, sep: bytes | None = b",",
+                max_line_bytes: int | None = None, skip_lines: int = 0, why: str = "") -> None:
+    """The per-line limits of a text table: ValueError naming the file and the first line (from 1)
+    longer than ``max_line_bytes`` (None: no limit) or with more than ``max_fields`` fields
+    separated by ``sep`` (None: runs of whitespace), the first ``skip_lines`` lines not counted.
+    With ``why`` (what the limit is, e.g. the header's column count) the message gives the line's
+    field count and ``why``, and empty fields at a line's end are not counted (a trailing
+    separator drops no value). Lines end at LF, or at CR in a file without LF."""
     start, n = 0, 1
     size = len(data)
+    nl = b"\n" if b"\n" in data else b"\r"
     while start < size:
-        end = data.find(b"\n", start)
+        end = data.find(nl, start)
         end = size if end < 0 else end
-        if end - start > max_line_bytes:
-            raise ValueError(f"{label} {str(path)!r}: line {n} is {end - start} bytes, more than the "
-                             f"{max_line_bytes} allowed")
-        if data.count(b",", start, end) + 1 > max_fields:
-            raise ValueError(f"{label} {str(path)!r}: line {n} has more than {max_fields} fields")
+        if n > skip_lines:
+            if max_line_bytes is not None and end - start > max_line_bytes:
+                raise ValueError(f"{label} {str(path)!r}: line {n} is {end - start} bytes, more than the "
+                                 f"{max_line_bytes} allowed")
+            if not why:
+                count = data.count(sep, start, end) + 1 if sep is not None else len(data[start:end].split())
+            else:
+                line = data[start:end].rstrip(b" \t\r" + (sep or b""))
+                count = line.count(sep) + 1 if sep is not None else len(line.split())
+            if count > max_fields:
+                raise ValueError(f"{label} {str(path)!r}: line {n} has more than {max_fields} fields"
+                                 + (f" ({count}: {why})" if why else ""))
         start, n = end + 1, n + 1
-    return data

@@ -34,6 +34,27 @@ DURATION_RANGE = (0.0, 3600.0)
 """Allowed simulated duration (s): (0, 3600]."""
 
 
+def max_threads() -> int:
+    """Most numba threads a batch runs on: ``numba.config.NUMBA_NUM_THREADS`` (this machine's cores,
+    unless the environment variable sets it). A batch asked for more runs on this many."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def check_threads(name: str, value: Any) -> int:
+    """``value`` as a thread count in [1, :func:`max_threads`], else ValueError naming ``name`` and
+    the range: what a command checks before any work, instead of running on fewer threads than
+    it was given."""
+    from .checks import check_int
+
+    try:
+        return check_int(name, value, 1, max_threads())
+    except ValueError as e:
+        raise ValueError(f"{e} (the numba threads of this machine; the NUMBA_NUM_THREADS environment variable "
+                         "sets them)") from None
+
+
 def check_duration(value: Any, name: str = "duration_s", *, text: bool = False) -> float:
     """A simulated duration (s) checked against :data:`DURATION_RANGE` ((0, 3600]): the rule every
     entry point applies (ValueError naming ``name`` and the range). ``text``: a command-line value,
@@ -336,7 +357,7 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
     stop = np.zeros(1, dtype=np.uint8)
     result: dict[str, Any] = {}
     # numba's thread count is a per-thread setting: the caller's (or ``threads``), set where the kernel runs
-    n_threads = numba.get_num_threads() if threads is None else max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    n_threads = numba.get_num_threads() if threads is None else max(1, min(int(threads), max_threads()))
 
     def work() -> None:
         try:

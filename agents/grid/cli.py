@@ -22,7 +22,7 @@ from slip_env.cli.common import (Parser, add_option_flags, check_output, check_o
 from slip_env.files import atomic_write_json
 from slip_env.measure import SPEED_TOL_MPS
 from slip_env.model.participants import is_participant_path
-from slip_env.simulate import DEFAULT_DURATION_S
+from slip_env.simulate import DEFAULT_DURATION_S, check_threads
 
 from .run import BACKENDS, ClusterLostError, check_backend, run_grid
 from .select import GridSummary
@@ -118,6 +118,8 @@ def run_command(argv: Sequence[str] | None) -> int:
     spec = GridSpec.build(args.participant, w_step=args.w_step, e_step=args.e_step, e_span=args.e_span,
                           duration_s=args.duration, options=options_from_args(ns), shard_runs=args.shard_runs)
     check_backend(args.backend, args.workers, args.address)
+    if args.backend == "local" and args.workers is not None:  # (the workers are numba threads of this process)
+        check_threads("--workers", args.workers)
     check_range("speed_tol", args.speed_tol, 0.0, 10.0, True, True)
     check_output("--json", args.json)
     check_output_dir("--out", args.out)

@@ -168,7 +168,7 @@ def refine_lines(refined) -> list[str]:
 def read_input(args: IdentifyArgs):
     """(trial columns, source text, COG info or None) from --csv or --grf/--markers."""
     from ..identify.cog import assemble_trial
-    from ..identify.readers import read_forces, read_markers
+    from ..identify.readers import parse_axes, read_forces, read_markers
 
     if (args.csv is None) == (args.grf is None):
         raise IdentificationError("give either --csv TRIAL.csv or --grf FORCES (with --markers MARKERS)")
@@ -182,8 +182,12 @@ def read_input(args: IdentifyArgs):
     names = [n.strip() for n in args.pelvis_markers.split(",") if n.strip()]
     if not 1 <= len(names) <= 16:
         raise IdentificationError(f"--pelvis-markers must name 1-16 markers, got {args.pelvis_markers!r}")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise IdentificationError(f"--pelvis-markers names {twice[0]!r} more than once; name each marker once")
+    parse_axes(args.axes)  # (before the files are read)
     forces = read_forces(args.grf, args.grf_map, args.axes)
-    markers = read_markers(args.markers, args.markers_map, args.axes) if args.markers else None
+    markers = read_markers(args.markers, args.markers_map, args.axes) if args.markers is not None else None
     data, info = assemble_trial(forces, markers, args.cog, names, args.mass)
     source = f"{args.grf} ({forces.meta.get('layout', '')})"
     if markers is not None:

@@ -104,13 +104,13 @@ class TimeSeries:
 # --------------------------------------------------------------------------- helpers
 def check_file(path: str | Path, label: str) -> Path:
     """The path, if it is a readable file within :data:`MAX_INPUT_BYTES`."""
+    from ..files import check_input_file
+
+    try:  # (the words of every input file: a FIFO or a directory is not a regular file, '' an empty name)
+        size = check_input_file(path, label, MAX_INPUT_BYTES)
+    except ValueError as e:
+        raise IdentificationError(str(e)) from None
     p = Path(path)
-    if not p.is_file():
-        raise IdentificationError(f"{label}: file {str(p)!r} does not exist")
-    size = p.stat().st_size
-    if size > MAX_INPUT_BYTES:
-        raise IdentificationError(f"{label}: file {str(p)!r} is {size / 2**20:.0f} MiB; at most "
-                                  f"{MAX_INPUT_BYTES // 2**20} MiB is read")
     if size == 0:
         raise IdentificationError(f"{label}: file {str(p)!r} is empty")
     return p
@@ -151,6 +151,14 @@ def _read_numeric(p: Path, label: str, skiprows: int, sep: str, names: Sequence[
     number is an error naming its row and column (an empty cell is NaN: a marker not seen)."""
     import pandas as pd
 
+    from ..files import check_lines, read_input_file
+
+    try:  # a row with more fields than the header: pandas would drop the values beyond it
+        check_lines(read_input_file(p, label, MAX_INPUT_BYTES), label, p, len(names),
+                    sep=None if sep == r"\s+" else sep.encode(), skip_lines=skiprows,
+                    why=f"the table has {len(names)} columns; a value beyond them would be dropped")
+    except ValueError as e:
+        raise IdentificationError(str(e)) from None
     engine = "c" if sep != r"\s+" else "python"
     try:  # fast path: every cell a number or one of EMPTY_CELLS (the slow path's empties, unstripped)
         fast = pd.read_csv(p, sep=sep, skiprows=skiprows, header=None, names=list(names), engine=engine,
@@ -218,10 +226,10 @@ def regular_clock(t: np.ndarray, label: str, column: str, jitter: float = CLOCK_
 def parse_axes(axes: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unit vectors (in the file's frame) of the project's x (forward), y (up) and z (lateral)
     from ``"+x,+y"``-style text (forward, up)."""
-    m = re.fullmatch(r"\s*([+-]?)([xyzXYZ])\s*,\s*([+-]?)([xyzXYZ])\s*", axes or "")
+    m = re.fullmatch(r"\s*([+-])([xyzXYZ])\s*,\s*([+-])([xyzXYZ])\s*", axes or "")
     if not m or m.group(2).lower() == m.group(4).lower():
-        raise IdentificationError(f"axes must be 'FORWARD,UP' with two different axes, e.g. '+x,+y' or '-y,+z'; "
-                                  f"got {axes!r}")
+        raise IdentificationError(f"--axes must be 'FORWARD,UP': two different axes, each with its sign (+x, -x, +y, "
+                                  f"-y, +z or -z), e.g. '+x,+y' or '-y,+z'; got {axes!r}")
     def unit(sign: str, ax: str) -> np.ndarray:
         e = np.zeros(3)
         e["xyz".index(ax.lower())] = -1.0 if sign == "-" else 1.0
@@ -256,6 +264,8 @@ def parse_column_map(spec: str, label: str, markers: bool = False) -> dict[str, 
         key = key.strip()
         if not eq:
             raise IdentificationError(f"{label}: column map item {item!r} is not CHANNEL=COLUMN:UNIT")
+        if key in out:  # (a second mapping would silently replace the first)
+            raise IdentificationError(f"{label}: the column map gives {key!r} twice; give each channel once")
         if markers:
             if key == "unit":
                 if rest.strip() not in LENGTH_UNITS:

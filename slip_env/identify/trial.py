@@ -41,15 +41,16 @@ def read_trial(path: str | Path) -> dict[str, np.ndarray]:
     :func:`validate_trial`). Raises :class:`IdentificationError`."""
     import pandas as pd
 
-    from ..files import check_csv_input
+    from ..files import check_csv_input, check_lines
 
-    path = Path(path)
-    if not path.is_file():
-        raise IdentificationError(f"--csv: file {str(path)!r} does not exist")
     try:
-        check_csv_input(path, "--csv")  # bounded: size, line length and field count, before pandas
+        raw = check_csv_input(path, "--csv")  # bounded: size, line length and field count, before pandas
+        n_header = raw.split(b"\n", 1)[0].count(b",") + 1  # a longer row would shift its values into an index
+        check_lines(raw, "--csv", path, n_header, skip_lines=1,
+                    why=f"the header names {n_header} columns; a row may not have more")
     except ValueError as e:
         raise IdentificationError(str(e)) from None
+    path = Path(path)
     try:
         df = pd.read_csv(path)
     except Exception as e:  # pandas raises several kinds (EmptyDataError, ParserError, ...)
