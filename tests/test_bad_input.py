@@ -535,3 +535,31 @@ def test_a_csv_with_cr_line_ends_says_so(tmp_path, capsys):
     csv.write_bytes(b"time_s,grf_x_n,grf_y_n,cop_x_m,cog_x_m,cog_y_m\r" + b"0.0,0.0,0.0,0.0,0.0,1.0\r" * 5)
     err = _identify_error(capsys, ["--csv", str(csv), "--out", str(tmp_path / "r.toml")])
     assert "cr.csv': its lines end in CR alone" in err and "more than once" not in err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["identify", "--plot", ""], "cannot write --plot '': give a file name"),
+    (["identify", "--name", ""], "--name '' is empty: give a name"),
+    (["identify", "--grf-map", ""], "--grf-map '' is empty: give a column map"),
+    (["identify", "--markers-map", ""], "--markers-map '' is empty: give a column map"),
+    (["reproduce", "--tactics", "4", "--strategies", ""], "--strategies '' is empty: give a JSON file"),
+    (["simulate", "--extra-tactics", ","], "--extra-tactics must be comma-separated names of registered tactics, "
+                                           "got ','"),
+    (["simulate", "--extra-tactics", ""], "--extra-tactics must be comma-separated names"),
+])
+def test_an_empty_value_is_refused_not_taken_as_the_flag_left_out(argv, words, tmp_path, capsys, monkeypatch):
+    """An empty value was taken as the flag not given: no plot, the file's stem as the name, the
+    file's own layout, the default tuning, no extra tactic."""
+    import slip_env.analysis.reproduce as R
+    import slip_env.cli.simulate as S
+
+    monkeypatch.setattr(S, "simulate", lambda *a, **k: pytest.fail("the run started"))
+    monkeypatch.setattr(R, "reproduce_four_tactic_runs", lambda *a, **k: pytest.fail("the runs started"))
+    if argv[0] == "identify":
+        forces, markers = _trial_files(tmp_path)
+        argv = [*argv, "--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5",
+                "--out", str(tmp_path / "r.toml")]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and words in err, err
+    assert not (tmp_path / "r.toml").exists()

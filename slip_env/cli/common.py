@@ -182,7 +182,11 @@ def options_from_args(args: argparse.Namespace) -> ModelOptions:
         if isinstance(default, str):
             kw[f.name] = raw
         elif isinstance(default, tuple):
-            kw[f.name] = tuple(x.strip() for x in str(raw).split(",") if x.strip())
+            names = [x.strip() for x in str(raw).split(",")]
+            if not all(names):  # ('' or ',' is not "none": the flag was given)
+                raise ValueError(f"{option_flag(f.name)} must be comma-separated names of registered tactics, "
+                                 f"got {raw!r}")
+            kw[f.name] = tuple(names)
         else:
             try:
                 kw[f.name] = float(raw) if default is None else type(default)(raw)
@@ -200,6 +204,16 @@ def changed_options(opts: ModelOptions) -> dict[str, Any]:
     """The options that differ from the defaults."""
     return {f.name: getattr(opts, f.name) for f in dataclasses.fields(ModelOptions)
             if getattr(opts, f.name) != getattr(DEFAULT_OPTIONS, f.name)}
+
+
+def check_given(flag: str, value: str | None, what: str) -> str | None:
+    """``value``, unless it is empty (or blank): ValueError ``<flag> '': give <what>``. An empty
+    value is the flag given with nothing in it, never the flag left out; None (left out) passes.
+    (An empty output path is :func:`check_output`'s, an empty input file's
+    :func:`slip_env.files.check_input_file`'s.)"""
+    if value is not None and not value.strip():
+        raise ValueError(f"{flag} {value!r} is empty: give {what}")
+    return value
 
 
 # --------------------------------------------------------------------------- participant, weights

@@ -16,7 +16,7 @@ from dataclasses import MISSING, dataclass
 from pathlib import Path
 from typing import Sequence
 
-from ..checks import check_name
+from ..checks import NAME_RULE, check_name
 from ..files import check_outputs, write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
 from ..identify.pipeline import auto_reason
@@ -25,7 +25,7 @@ from ..identify.config import APEX_SPEEDS, FIT_METHODS, fit_config
 from ..identify.simfit import MAX_EVALS_DEFAULT, MAX_EVALS_RANGE, REFINE_METHODS
 from ..model.participants import V_REF_MPS, save_participant
 from .args import add_flags, check_settings, flag_of, from_flags, setting
-from .common import Parser, check_output, exit_status, run
+from .common import Parser, check_given, check_output, exit_status, run
 
 LABEL = "identify: "
 """Prefix of this command's error line (``identify: error: ...``)."""
@@ -116,9 +116,13 @@ def run_args(ns: argparse.Namespace) -> int:
 
 def run_identify(args: IdentifyArgs) -> int:
     """Identify and write; raises ValueError (IdentificationError) on bad input, before writing."""
+    check_given("--name", args.name, "a name (" + NAME_RULE + "), or leave --name out for the --out file's stem")
+    check_given("--grf-map", args.grf_map, "a column map such as 'time=Time:frame@300,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:mm'")
+    check_given("--markers-map", args.markers_map, "a column map such as 'time=Time:s,unit=mm'")
     out = Path(args.out)
     if out.suffix != ".toml":
         raise IdentificationError(f"--out must be a .toml path, got {args.out!r}")
+    check_output("--plot", args.plot)  # ('' is refused, not taken as no plot)
     for label, p in (("--out", out), ("--plot", Path(args.plot) if args.plot else None)):
         if p is not None and not p.parent.resolve().is_dir():
             raise IdentificationError(f"{label}: directory {str(p.parent)!r} does not exist")
@@ -129,7 +133,8 @@ def run_identify(args: IdentifyArgs) -> int:
         from ..analysis.plots import plot_format
 
         plot_fmt = plot_format("--plot", args.plot)
-    name = check_name("--name" if args.name else "--name (default: the --out file's stem)", args.name or out.stem)
+    name = check_name("--name" if args.name is not None else "--name (default: the --out file's stem)",
+                      args.name if args.name is not None else out.stem)
     if args.refine_evals is not None and args.refine != "simulate":
         raise IdentificationError("--refine-evals goes with --refine simulate")
     data, source, cog_info = read_input(args)

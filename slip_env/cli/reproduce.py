@@ -12,7 +12,8 @@ from ..analysis.reproduce import (FOUR_TACTICS_DEFAULT, format_reproduce_table, 
 from ..files import check_outputs
 from ..simulate import DEFAULT_DURATION_S, INTEGRATORS, check_duration
 from ..files import write_together
-from .common import add_option_flags, changed_options, check_output, check_output_dir, json_text, options_from_args
+from .common import (add_option_flags, changed_options, check_given, check_output, check_output_dir, json_text,
+                     options_from_args)
 
 HELP = "Table 5 and Fig. 3a/3b for P1-P4"
 DESCRIPTION = ("Table 5 for P1-P4 under base gains (weights 1, Table 4 E_ref) and Table 4 weights, beside the "
@@ -36,6 +37,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     duration = check_duration(args.duration, text=True)
+    check_given("--strategies", args.strategies, "a JSON file of tuned strategies, or leave --strategies out")
     if args.tactics == "4" and getattr(args, "opt_potential_tactic", None) is None:
         args.opt_potential_tactic = FOUR_TACTICS_DEFAULT
     opts = options_from_args(args)
@@ -45,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     four = args.tactics == "4"
     if args.strategies is not None and not four:
         raise ValueError("--strategies is used only with --tactics 4")
-    strategies = read_strategies(args.strategies, opts.potential_tactic) if args.strategies else None
+    strategies = read_strategies(args.strategies, opts.potential_tactic) if args.strategies is not None else None
     if four:
         runs = reproduce_four_tactic_runs(duration, opts, args.integrator, strategies)
         opts = next(iter(runs.values()))["table4"].options
