@@ -165,6 +165,18 @@ def replace_error(path: str | Path) -> str | None:
     return "it is not a regular file (a device, a pipe or a socket), which a written file would replace"
 
 
+def name_too_long(path: str | Path) -> str | None:
+    """Why the file system would refuse ``path`` for its length (None: it would not): its file
+    name, or the name of a directory on the way, is longer than :data:`NAME_MAX_BYTES`. Checked
+    first: every other look at such a path fails with "File name too long"."""
+    path = Path(path)
+    if len(path.name.encode()) > NAME_MAX_BYTES:
+        return f"the file name is longer than {NAME_MAX_BYTES} bytes"
+    if any(len(part.encode()) > NAME_MAX_BYTES for part in path.parent.parts):
+        return f"a directory name in it is longer than {NAME_MAX_BYTES} bytes"
+    return None
+
+
 def writable_error(path: str | Path) -> str | None:
     """Why a file could not be written at ``path`` (None: it can). Checks what a write would meet:
     the name's length, what is at the path (:func:`replace_error`), the directory (``path.parent``,
@@ -172,8 +184,9 @@ def writable_error(path: str | Path) -> str | None:
     temporary file there, that it accepts a new file (``os.access`` is not enough: root passes it
     on /proc or a read-only mount)."""
     path = Path(path)
-    if len(path.name.encode()) > NAME_MAX_BYTES:
-        return f"the file name is longer than {NAME_MAX_BYTES} bytes"
+    reason = name_too_long(path)
+    if reason is not None:
+        return reason
     reason = replace_error(path)
     if reason is not None:
         return reason

@@ -563,3 +563,37 @@ def test_an_empty_value_is_refused_not_taken_as_the_flag_left_out(argv, words, t
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and words in err, err
     assert not (tmp_path / "r.toml").exists()
+
+
+@pytest.mark.parametrize("cmd, flag", [("grid", "--out"), ("grid_json", "--json"), ("reproduce", "--plots"),
+                                       ("identify", "--out"), ("train", "--log-folder")])
+def test_an_output_name_too_long_for_the_file_system_is_named_as_an_output(cmd, flag, tmp_path):
+    """A 300-character output name said "cannot read '...': File name too long"; it says which
+    output cannot be written, and why."""
+    import importlib
+
+    from cli_capture import assert_one_line, call_main
+
+    long = tmp_path / ("c" * 300)
+    module, argv = {
+        "grid": ("agents.grid.cli", ["--participant", "P1", "--out", str(long)]),
+        "grid_json": ("agents.grid.cli", ["--participant", "P1", "--out", str(tmp_path / "g"), "--json",
+                                          str(long / "x.json")]),
+        "reproduce": ("slip_env.cli", ["reproduce", "--plots", str(long)]),
+        "identify": ("slip_env.cli", ["identify", "--csv", str(tmp_path / "t.csv"), "--out", str(long / "r.toml")]),
+        "train": ("agents.train", ["--log-folder", str(long)]),
+    }[cmd]
+    rc, err = call_main(importlib.import_module(module).main, argv)
+    assert_one_line(rc, err, f"cannot write {flag} '{tmp_path}/ccc", "name", "is longer than 255 bytes")
+    assert "cannot read" not in err and "File name too long" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_participant_file_with_a_byte_order_mark_says_so(tmp_path, capsys):
+    """A UTF-8 byte-order mark before the TOML was reported as "Invalid statement (at line 1,
+    column 1)"."""
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbfbase = \"P1\"\n")
+    line = _cli_error(capsys, ["simulate", "--participant", str(bom)])
+    assert f"participant file '{bom}' starts with a UTF-8 byte-order mark, which TOML does not allow" in line
+    assert "Invalid statement" not in line

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, NoReturn, Sequence
 
 from ..checks import one_line
-from ..files import atomic_write, writable_error
+from ..files import atomic_write, name_too_long, writable_error
 from ..files import json_text as _json_text
 from ..model import options as _options_mod
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
@@ -278,6 +278,9 @@ def check_output_dir(label: str, path: str | Path | None) -> Path | None:
     if not str(path):
         raise ValueError(f"cannot write {label} '': give a directory name")
     p = Path(path)
+    reason = name_too_long(p)  # (before anything looks at the path: that fails with "File name too long")
+    if reason is not None:
+        raise ValueError(f"cannot write {label} {str(p)!r}: {reason.replace('file name', 'directory name')}")
     if p.exists() and not p.is_dir():
         raise ValueError(f"cannot write {label} {str(p)!r}: it is a file, not a directory")
     reason = writable_error(p / "probe")

@@ -124,9 +124,9 @@ def run_identify(args: IdentifyArgs) -> int:
         raise IdentificationError(f"--out must be a .toml path, got {args.out!r}")
     check_output("--plot", args.plot)  # ('' is refused, not taken as no plot)
     for label, p in (("--out", out), ("--plot", Path(args.plot) if args.plot else None)):
+        check_output(label, p)  # (first: a name too long for the file system fails every other look at it)
         if p is not None and not p.parent.resolve().is_dir():
             raise IdentificationError(f"{label}: directory {str(p.parent)!r} does not exist")
-        check_output(label, p)
     check_outputs([("--out", out), ("--plot", args.plot or None)],
                   inputs=[("--csv", args.csv), ("--grf", args.grf), ("--markers", args.markers)])
     if args.plot:

@@ -398,6 +398,9 @@ def load_participant(path: str | Path, base: Participant | None = None, *,
         raise ValueError(f"participant file {str(_chain[0])!r}: its base chain is longer than {BASE_CHAIN_MAX} files "
                          f"(the next would be {str(path)!r})")
     text = read_input_text(path, "participant file", PARTICIPANT_FILE_MAX_BYTES)
+    if text.startswith("\ufeff"):  # (TOML's parser reports "Invalid statement" at line 1, column 1)
+        raise ValueError(f"participant file {str(path)!r} starts with a UTF-8 byte-order mark, which TOML does not "
+                         "allow: save it as UTF-8 without the mark")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
