@@ -40,7 +40,7 @@ import numpy as np
 import pandas as pd
 
 from slip_env.cli.args import add_flags, from_flags, participant_setting, setting
-from slip_env.cli.common import Parser, check_output, resolve_participant, run
+from slip_env.cli.common import Parser, check_output, check_participant_output, resolve_participant, run
 from slip_env.files import atomic_write, atomic_write_json, check_outputs
 from slip_env.model.options import DEFAULT_OPTIONS, ModelOptions
 from slip_env.checks import check_range
@@ -274,7 +274,7 @@ def run_command(argv: Sequence[str] | None) -> int:
     if args.workers is not None:
         check_threads("--workers", args.workers)
     check_output("--json", args.json)
-    check_output("--out", args.out)
+    check_participant_output("--out", args.out)
     check_outputs([("--json", args.json), ("--out", args.out)],
                   inputs=[("--participant", args.participant if is_participant_path(args.participant) else None)])
     res = search(p, kk=args.kk, kth=args.kth, kf=args.kf, e_ref_j=args.e_ref, duration_s=args.duration,

@@ -76,13 +76,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:
-        print(usage(), file=sys.stderr)
+        print(f"{PROG}: error: a command is required (usage: {PROG} <command> [flags]; commands: "
+              f"{', '.join(COMMANDS)}; {PROG} --help)", file=sys.stderr)
         return 2
     if argv[0] in ("-h", "--help"):
         print(usage())
         return 0
     if argv[0] == "--version":
         import slip_env
+
+        if argv[1:]:
+            print(f"{PROG}: error: --version takes no arguments, got {' '.join(argv[1:])!r}", file=sys.stderr)
+            return 2
 
         print(f"{PROG} {slip_env.__version__}")
         return 0

@@ -597,3 +597,28 @@ def test_a_participant_file_with_a_byte_order_mark_says_so(tmp_path, capsys):
     line = _cli_error(capsys, ["simulate", "--participant", str(bom)])
     assert f"participant file '{bom}' starts with a UTF-8 byte-order mark, which TOML does not allow" in line
     assert "Invalid statement" not in line
+
+
+def test_sliprun_alone_or_with_extra_version_arguments_is_one_line(capsys):
+    """``sliprun`` alone printed an 18-line usage; ``sliprun --version extra`` ignored the extra
+    argument."""
+    from agents import cli
+
+    assert cli.main([]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("sliprun: error: a command is required") and "sliprun --help" in err
+    assert cli.main(["--version", "extra"]) == 2
+    err = capsys.readouterr().err
+    assert err == "sliprun: error: --version takes no arguments, got 'extra'\n"
+
+
+def test_base_gains_out_must_be_a_participant_toml(tmp_path, capsys):
+    """``base_gains --out x.txt`` wrote a participant TOML under a name --participant does not read
+    as a file; refused before the search, as identify's --out is."""
+    from agents.base_gains import main as bg_main
+
+    with pytest.raises(SystemExit) as e:
+        bg_main(["--participant", "P1", "--out", str(tmp_path / "x.txt")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.count("\n") == 1 and f"--out must be a .toml path, got '{tmp_path}/x.txt'" in err
+    assert list(tmp_path.iterdir()) == []

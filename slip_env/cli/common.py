@@ -269,6 +269,14 @@ def check_output(label: str, path: str | Path | None) -> Path | None:
     return p
 
 
+def check_participant_output(label: str, path: str | Path | None) -> Path | None:
+    """:func:`check_output` of an output that is a participant TOML: its name must end in
+    ``.toml`` (what ``--participant`` reads as a file), else ValueError naming ``label``."""
+    if path is not None and Path(path).suffix != ".toml":
+        raise ValueError(f"{label} must be a .toml path, got {str(path)!r}")
+    return check_output(label, path)
+
+
 def check_output_dir(label: str, path: str | Path | None) -> Path | None:
     """``path`` if it is an output directory that exists or can be created (it is not a file, and
     it or its nearest existing ancestor accepts new files), else ValueError naming ``label``; None

@@ -25,7 +25,7 @@ from ..identify.config import APEX_SPEEDS, FIT_METHODS, fit_config
 from ..identify.simfit import MAX_EVALS_DEFAULT, MAX_EVALS_RANGE, REFINE_METHODS
 from ..model.participants import V_REF_MPS, save_participant
 from .args import add_flags, check_settings, flag_of, from_flags, setting
-from .common import Parser, check_given, check_output, exit_status, run
+from .common import Parser, check_given, check_output, check_participant_output, exit_status, run
 
 LABEL = "identify: "
 """Prefix of this command's error line (``identify: error: ...``)."""
@@ -120,8 +120,7 @@ def run_identify(args: IdentifyArgs) -> int:
     check_given("--grf-map", args.grf_map, "a column map such as 'time=Time:frame@300,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:mm'")
     check_given("--markers-map", args.markers_map, "a column map such as 'time=Time:s,unit=mm'")
     out = Path(args.out)
-    if out.suffix != ".toml":
-        raise IdentificationError(f"--out must be a .toml path, got {args.out!r}")
+    check_participant_output("--out", args.out)
     check_output("--plot", args.plot)  # ('' is refused, not taken as no plot)
     for label, p in (("--out", out), ("--plot", Path(args.plot) if args.plot else None)):
         check_output(label, p)  # (first: a name too long for the file system fails every other look at it)
