@@ -622,3 +622,24 @@ def test_base_gains_out_must_be_a_participant_toml(tmp_path, capsys):
     err = capsys.readouterr().err
     assert e.value.code == 2 and err.count("\n") == 1 and f"--out must be a .toml path, got '{tmp_path}/x.txt'" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_says_a_duration_shorter_than_one_step_ran_that_step(capsys):
+    """``simulate --duration 1e-300`` reported a "1e-300 s" run that ran to t = 0.40 s (a run ends
+    at its first apex at or after the duration); normal durations print as before."""
+    assert main(["simulate", "--duration", "1e-300"]) == 0
+    head = capsys.readouterr().out.splitlines()[0]
+    assert "1e-300 s (shorter than one step: ran to the step's apex, t = 0.40 s), fast integrator" in head
+    assert main(["simulate", "--duration", "2"]) == 0
+    head = capsys.readouterr().out.splitlines()[0]
+    assert head == "P1: weights (0.6, 1.2, 0.6), E_ref 936 J, 2 s, fast integrator, options default"
+
+
+def test_an_identify_message_prints_plain_numbers_not_numpy_reprs(tmp_path, capsys):
+    """A time column that goes back said "(data row 2: np.float64(9.997999999999998) after
+    np.float64(10.0))"."""
+    csv = tmp_path / "back.csv"
+    csv.write_text("time_s,grf_x_n,grf_y_n,cop_x_m,cog_x_m,cog_y_m\n10.0,0,0,0,0,1\n9.998,0,0,0,0,1\n"
+                   "9.996,0,0,0,0,1\n")
+    err = _identify_error(capsys, ["--csv", str(csv), "--out", str(tmp_path / "r.toml")])
+    assert "time_s is not strictly increasing (data row 2: 9.998 after 10.0)" in err and "np." not in err

@@ -80,7 +80,10 @@ def print_summary(result: Any, comparison: Any, window_s: float, duration: float
     """The run's summary beside the paper's simulation and the experiment (Table 5)."""
     p, s = result.participant, result.summary
     values = s.as_dict()  # None where the steady window holds no step
-    print(f"{p.name}: weights {tuple(result.weights)}, E_ref {result.e_ref_j:g} J, {duration:g} s, "
+    # a run ends at its first apex at or after the duration: one shorter than the first step ran that whole step
+    ran = (f" (shorter than one step: ran to the step's apex, t = {s.t_end_s:.2f} s)"
+           if s.n_steps == 1 and s.t_end_s > duration else "")
+    print(f"{p.name}: weights {tuple(result.weights)}, E_ref {result.e_ref_j:g} J, {duration:g} s{ran}, "
           f"{result.integrator} integrator, options {changed_options(result.options) or 'default'}")
     print(f"status {s.status}: {s.n_steps} steps to t = {s.t_end_s:.2f} s, steady window {s.n_window} steps "
           f"(last {window_s:g} s), {'settled' if s.settled else 'NOT settled'}, wall {result.wall_s:.4f} s")

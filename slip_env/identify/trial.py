@@ -99,7 +99,7 @@ def validate_trial(data: dict[str, np.ndarray], config: IdentifyConfig = DEFAULT
     if np.any(dt <= 0.0):
         i = int(np.flatnonzero(dt <= 0.0)[0])
         raise IdentificationError(f"time_s is not strictly increasing (data row {i + 2}: "
-                                  f"{data['time_s'][i + 1]!r} after {data['time_s'][i]!r})")
+                                  f"{float(data['time_s'][i + 1])!r} after {float(data['time_s'][i])!r})")  # (plain numbers, not numpy's repr)
     med = float(np.median(dt))
     dev = np.abs(dt - med)
     if dev.max() > config.time_jitter * med:
