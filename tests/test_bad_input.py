@@ -643,3 +643,13 @@ def test_an_identify_message_prints_plain_numbers_not_numpy_reprs(tmp_path, caps
                    "9.996,0,0,0,0,1\n")
     err = _identify_error(capsys, ["--csv", str(csv), "--out", str(tmp_path / "r.toml")])
     assert "time_s is not strictly increasing (data row 2: 9.998 after 10.0)" in err and "np." not in err
+
+
+def test_a_markers_file_shorter_than_the_forces_is_named_when_identify_fails(tmp_path, capsys):
+    """A markers file of a few rows cut the trial to them and said only "no stance found"; the
+    failure says how much of the forces the markers cover."""
+    forces, markers = _trial_files(tmp_path)
+    markers.write_text("".join(markers.read_text().splitlines(keepends=True)[:5]))
+    err = _identify_error(capsys, ["--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5",
+                                   "--out", str(tmp_path / "r.toml")])
+    assert f"(the trial is the 0.020 s that --markers '{markers}' covers (4 rows) of the 5.997 s of --grf)" in err, err

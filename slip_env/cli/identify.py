@@ -136,10 +136,13 @@ def run_identify(args: IdentifyArgs) -> int:
                       args.name if args.name is not None else out.stem)
     if args.refine_evals is not None and args.refine != "simulate":
         raise IdentificationError("--refine-evals goes with --refine simulate")
-    data, source, cog_info = read_input(args)
+    data, source, cog_info, cut = read_input(args)
     v_ref = args.v_ref if args.v_ref is not None else (args.belt_speed if args.belt_speed else V_REF_MPS)
     config = fit_config(args.fit, bootstrap=args.bootstrap, apex_speed=args.apex_speed)
-    ident = identify(data, mass_kg=args.mass, v_ref_mps=v_ref, belt_speed_mps=args.belt_speed, config=config)
+    try:
+        ident = identify(data, mass_kg=args.mass, v_ref_mps=v_ref, belt_speed_mps=args.belt_speed, config=config)
+    except IdentificationError as e:
+        raise IdentificationError(f"{e}{cut}") from None
     refined, fitted = None, ident  # (the figure shows the least-squares fit's diagnostics)
     if args.refine == "simulate":
         from ..identify.simfit import apply, refine_by_simulation
@@ -170,7 +173,8 @@ def refine_lines(refined) -> list[str]:
 
 
 def read_input(args: IdentifyArgs):
-    """(trial columns, source text, COG info or None) from --csv or --grf/--markers."""
+    """(trial columns, source text, COG info or None, what a failed identification adds: where the
+    markers cut the trial short, else "") from --csv or --grf/--markers."""
     from ..identify.cog import assemble_trial
     from ..identify.readers import parse_axes, read_forces, read_markers
 
@@ -180,7 +184,7 @@ def read_input(args: IdentifyArgs):
         for flag in ("markers", "grf_map", "markers_map"):
             if getattr(args, flag) is not None:
                 raise IdentificationError(f"--{flag.replace('_', '-')} goes with --grf, not --csv")
-        return read_trial(args.csv), str(args.csv), None
+        return read_trial(args.csv), str(args.csv), None, ""
     if args.belt_speed is None:
         raise IdentificationError("--grf needs --belt-speed (the treadmill belt speed, m/s; 0 over ground)")
     names = [n.strip() for n in args.pelvis_markers.split(",") if n.strip()]
@@ -194,9 +198,14 @@ def read_input(args: IdentifyArgs):
     markers = read_markers(args.markers, args.markers_map, args.axes) if args.markers is not None else None
     data, info = assemble_trial(forces, markers, args.cog, names, args.mass)
     source = f"{args.grf} ({forces.meta.get('layout', '')})"
+    cut = ""
     if markers is not None:
         source += f" + {args.markers} ({markers.meta.get('layout', '')}, {markers.rate_hz:.6g} Hz on the forces clock)"
-    return data, source, info
+        both_s = float(min(markers.time[-1], forces.time[-1]) - max(markers.time[0], forces.time[0]))
+        if both_s < forces.duration_s - 1.5 / forces.rate_hz:  # (the trial is what both files cover)
+            cut = (f" (the trial is the {max(both_s, 0.0):.3f} s that --markers {str(args.markers)!r} covers "
+                   f"({markers.n} rows) of the {forces.duration_s:.3f} s of --grf)")
+    return data, source, info, cut
 
 
 def cog_line(info) -> str:
