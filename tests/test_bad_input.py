@@ -367,3 +367,289 @@ def test_text_for_a_number_flag_without_a_declared_range_claims_none(capsys):
             grid_main(["--participant", "P1", *argv])
         err = capsys.readouterr().err
         assert e.value.code == 2 and words in err and "inf" not in err and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("cmd", ["simulate", "simulate_set", "grid", "tune", "base_gains", "train"])
+def test_an_apex_below_the_touchdown_height_is_refused_before_any_work(cmd, tmp_path):
+    """A runner whose apex is not above its touchdown height L0 cos(theta0) (the model cannot
+    place its leg) is refused by every command that takes one, naming the file or --set and the
+    parameter; before, they ran (every run apex_below_touchdown) and wrote their outputs."""
+    import importlib
+
+    import tomli_w
+
+    from cli_capture import assert_one_line, call_main
+    from slip_env.model.participants import PARTICIPANTS
+
+    low = tmp_path / "low.toml"
+    low.write_text(tomli_w.dumps({**PARTICIPANTS["P3"].to_toml_dict(), "name": "low", "y0_m": 0.5}))
+    module, argv, where = {
+        "simulate": ("slip_env.cli", ["simulate", "--participant", str(low), "--json", str(tmp_path / "o.json")],
+                     f"--participant '{low}'"),
+        "simulate_set": ("slip_env.cli", ["simulate", "--set", "k=20000", "--set", "y0=0.1", "--json",
+                                          str(tmp_path / "o.json")], "--set y0=0.1"),
+        "grid": ("agents.grid.cli", ["--participant", str(low), "--out", str(tmp_path / "g")], f"--participant '{low}'"),
+        "tune": ("agents.tune", ["--participant", str(low), "--json", str(tmp_path / "o.json")],
+                 f"--participant '{low}'"),
+        "base_gains": ("agents.base_gains", ["--participant", str(low), "--json", str(tmp_path / "o.json")],
+                       f"--participant '{low}'"),
+        "train": ("agents.train", ["--participant", str(low), "--log-folder", str(tmp_path / "L"), "--grid-dir",
+                                   str(tmp_path / "G")], f"--participant '{low}'"),
+    }[cmd]
+    rc, err = call_main(importlib.import_module(module).main, argv)
+    assert_one_line(rc, err, where, "apex height y0_m = ", "is not above the touchdown height L0 cos(theta0)")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["low.toml"]
+
+
+def test_the_apex_rule_is_identifys_and_leaves_the_library_alone():
+    """The rule is one function (identify's check of the runner it writes); a Participant and the
+    simulator still take such a start (the fall statuses are tested through it)."""
+    from slip_env.model.participants import apex_error
+
+    assert apex_error(1.10, 1.03, 10.7) is None
+    assert "y0_m = 1.012 m is not above" in apex_error(1.012, 1.03, 10.7)
+    assert simulate(get_participant("P1", y0=0.9), duration_s=1.0).summary.status == "apex_below_touchdown"
+
+
+# --------------------------------------------------------------------------- identify's input files
+FUKUCHI = Path(__file__).resolve().parents[1] / "slip_env" / "data" / "fukuchi2017"
+
+
+def _trial_files(tmp_path):
+    """Copies of a Fukuchi 2017 forces and markers file."""
+    import shutil
+
+    forces, markers = tmp_path / "forces.txt", tmp_path / "markers.txt"
+    shutil.copy(FUKUCHI / "RBDS002runT45forces_6s.txt", forces)
+    shutil.copy(FUKUCHI / "RBDS002runT45markers_6s.txt", markers)
+    return forces, markers
+
+
+def _identify_error(capsys, argv):
+    """The one error line of ``identify argv`` (exit status 2, nothing written)."""
+    rc = main(["identify", *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "Traceback" not in err and "Warning" not in err, err
+    return err
+
+
+def _with_long_row(path, extra):
+    lines = path.read_text().splitlines(keepends=True)
+    lines[3] = lines[3].rstrip("\r\n") + extra + "\n"
+    path.write_text("".join(lines))
+
+
+@pytest.mark.parametrize("which, words", [
+    ("grf", "forces.txt': line 4 has more than 8 fields (5008: the table has 8 columns"),
+    ("markers", "markers.txt': line 4 has more than 19 fields (20: the table has 19 columns"),
+    ("csv", "trial.csv': line 4 has more than 6 fields (900: the header names 6 columns"),
+])
+def test_a_row_with_more_fields_than_its_table_is_refused(which, words, tmp_path, capsys):
+    """A row of a forces, markers or trial file with more fields than the table's columns is
+    refused naming the file, the line and the count; before, pandas dropped the values beyond
+    them with a two-line warning (forces, markers), or the trial failed on a column of NaN."""
+    forces, markers = _trial_files(tmp_path)
+    out = tmp_path / "r.toml"
+    if which == "csv":
+        csv = tmp_path / "trial.csv"
+        csv.write_text("time_s,grf_x_n,grf_y_n,cop_x_m,cog_x_m,cog_y_m\n" + "0,0,0,0,0,1\n" * 2
+                       + ",".join(["1"] * 900) + "\n" + "0,0,0,0,0,1\n")
+        argv = ["--csv", str(csv), "--out", str(out)]
+    else:
+        _with_long_row(forces if which == "grf" else markers, "\t1" * (5000 if which == "grf" else 1))
+        argv = ["--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5", "--out", str(out)]
+    assert words in _identify_error(capsys, argv)
+    assert not out.exists()
+
+
+def test_a_trailing_separator_is_no_extra_field(tmp_path):
+    """Empty fields at a line's end drop no value: such a file reads as before."""
+    from slip_env.identify.readers import read_forces
+
+    forces, _ = _trial_files(tmp_path)
+    before = read_forces(forces)
+    head, *rows = forces.read_text().splitlines()
+    forces.write_text(head + "\n" + "".join(row + "\t\n" for row in rows))
+    after = read_forces(forces)
+    assert np.array_equal(before.data["force"], after.data["force"]) and np.array_equal(before.time, after.time)
+
+
+@pytest.mark.parametrize("flag, value, words", [
+    ("--grf-map", "time=Time:frame@300,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:mm,grf_x=Fz:N",
+     "the column map gives 'grf_x' twice; give each channel once"),
+    ("--markers-map", "time=Time:s,unit=mm,time=Time:s", "the column map gives 'time' twice"),
+    ("--pelvis-markers", "R.ASIS,L.ASIS,R.ASIS", "--pelvis-markers names 'R.ASIS' more than once"),
+    ("--axes", "x,y", "--axes must be 'FORWARD,UP': two different axes, each with its sign"),
+    ("--axes", "+x,y", "got '+x,y'"),
+])
+def test_a_column_map_marker_list_or_axes_that_would_be_misread_is_refused(flag, value, words, tmp_path, capsys):
+    """A channel mapped twice (the last won), a pelvis marker named twice, and axes without their
+    signs (taken as '+') are refused."""
+    forces, markers = _trial_files(tmp_path)
+    argv = ["--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5", "--out", str(tmp_path / "r.toml"),
+            flag, value]
+    assert words in _identify_error(capsys, argv)
+
+
+@pytest.mark.parametrize("module", ["agents.grid.cli", "agents.base_gains"])
+def test_more_workers_than_numba_threads_is_refused_with_the_range(module, tmp_path, capsys):
+    """``--workers`` beyond the numba threads of the machine was silently clipped to them."""
+    import importlib
+
+    from slip_env.simulate import max_threads
+
+    with pytest.raises(SystemExit) as e:
+        importlib.import_module(module).main(["--participant", "P1", "--workers", str(max_threads() + 1),
+                                              "--json", str(tmp_path / "o.json")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.count("\n") == 1, err
+    assert f"--workers must be an integer in [1, {max_threads()}], got {max_threads() + 1}" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("flag", ["--csv", "--grf", "--markers"])
+@pytest.mark.parametrize("kind, words", [("fifo", "is not a regular file (a device, FIFO or socket)"),
+                                         ("dir", "is a directory, not a file"),
+                                         ("zero", "'/dev/zero' is not a regular file"),
+                                         ("empty", "'': the file name is empty")])
+def test_an_input_that_is_no_regular_file_says_so(flag, kind, words, tmp_path, capsys):
+    """A FIFO, a directory or a device as a trial file said it 'does not exist' (and '' named the
+    file '.'); it says what it is, as every other input file does."""
+    import os
+
+    forces, markers = _trial_files(tmp_path)
+    bad = {"fifo": tmp_path / "fifo.txt", "dir": tmp_path, "zero": Path("/dev/zero"), "empty": ""}[kind]
+    if kind == "fifo":
+        os.mkfifo(bad)
+    files = {"--csv": ["--csv", str(bad)], "--grf": ["--grf", str(bad), "--markers", str(markers)],
+             "--markers": ["--grf", str(forces), "--markers", str(bad)]}[flag]
+    err = _identify_error(capsys, [*files, "--belt-speed", "4.5", "--out", str(tmp_path / "r.toml")]
+                          if flag != "--csv" else [*files, "--out", str(tmp_path / "r.toml")])
+    assert f"{flag} " in err and words in err and "does not exist" not in err
+
+
+def test_a_csv_with_cr_line_ends_says_so(tmp_path, capsys):
+    """CR-only line ends read as one line: the header check reported the first row's values as
+    duplicated column names."""
+    csv = tmp_path / "cr.csv"
+    csv.write_bytes(b"time_s,grf_x_n,grf_y_n,cop_x_m,cog_x_m,cog_y_m\r" + b"0.0,0.0,0.0,0.0,0.0,1.0\r" * 5)
+    err = _identify_error(capsys, ["--csv", str(csv), "--out", str(tmp_path / "r.toml")])
+    assert "cr.csv': its lines end in CR alone" in err and "more than once" not in err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["identify", "--plot", ""], "cannot write --plot '': give a file name"),
+    (["identify", "--name", ""], "--name '' is empty: give a name"),
+    (["identify", "--grf-map", ""], "--grf-map '' is empty: give a column map"),
+    (["identify", "--markers-map", ""], "--markers-map '' is empty: give a column map"),
+    (["reproduce", "--tactics", "4", "--strategies", ""], "--strategies '' is empty: give a JSON file"),
+    (["simulate", "--extra-tactics", ","], "--extra-tactics must be comma-separated names of registered tactics, "
+                                           "got ','"),
+    (["simulate", "--extra-tactics", ""], "--extra-tactics must be comma-separated names"),
+])
+def test_an_empty_value_is_refused_not_taken_as_the_flag_left_out(argv, words, tmp_path, capsys, monkeypatch):
+    """An empty value was taken as the flag not given: no plot, the file's stem as the name, the
+    file's own layout, the default tuning, no extra tactic."""
+    import slip_env.analysis.reproduce as R
+    import slip_env.cli.simulate as S
+
+    monkeypatch.setattr(S, "simulate", lambda *a, **k: pytest.fail("the run started"))
+    monkeypatch.setattr(R, "reproduce_four_tactic_runs", lambda *a, **k: pytest.fail("the runs started"))
+    if argv[0] == "identify":
+        forces, markers = _trial_files(tmp_path)
+        argv = [*argv, "--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5",
+                "--out", str(tmp_path / "r.toml")]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and words in err, err
+    assert not (tmp_path / "r.toml").exists()
+
+
+@pytest.mark.parametrize("cmd, flag", [("grid", "--out"), ("grid_json", "--json"), ("reproduce", "--plots"),
+                                       ("identify", "--out"), ("train", "--log-folder")])
+def test_an_output_name_too_long_for_the_file_system_is_named_as_an_output(cmd, flag, tmp_path):
+    """A 300-character output name said "cannot read '...': File name too long"; it says which
+    output cannot be written, and why."""
+    import importlib
+
+    from cli_capture import assert_one_line, call_main
+
+    long = tmp_path / ("c" * 300)
+    module, argv = {
+        "grid": ("agents.grid.cli", ["--participant", "P1", "--out", str(long)]),
+        "grid_json": ("agents.grid.cli", ["--participant", "P1", "--out", str(tmp_path / "g"), "--json",
+                                          str(long / "x.json")]),
+        "reproduce": ("slip_env.cli", ["reproduce", "--plots", str(long)]),
+        "identify": ("slip_env.cli", ["identify", "--csv", str(tmp_path / "t.csv"), "--out", str(long / "r.toml")]),
+        "train": ("agents.train", ["--log-folder", str(long)]),
+    }[cmd]
+    rc, err = call_main(importlib.import_module(module).main, argv)
+    assert_one_line(rc, err, f"cannot write {flag} '{tmp_path}/ccc", "name", "is longer than 255 bytes")
+    assert "cannot read" not in err and "File name too long" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_participant_file_with_a_byte_order_mark_says_so(tmp_path, capsys):
+    """A UTF-8 byte-order mark before the TOML was reported as "Invalid statement (at line 1,
+    column 1)"."""
+    bom = tmp_path / "bom.toml"
+    bom.write_bytes(b"\xef\xbb\xbfbase = \"P1\"\n")
+    line = _cli_error(capsys, ["simulate", "--participant", str(bom)])
+    assert f"participant file '{bom}' starts with a UTF-8 byte-order mark, which TOML does not allow" in line
+    assert "Invalid statement" not in line
+
+
+def test_sliprun_alone_or_with_extra_version_arguments_is_one_line(capsys):
+    """``sliprun`` alone printed an 18-line usage; ``sliprun --version extra`` ignored the extra
+    argument."""
+    from agents import cli
+
+    assert cli.main([]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("sliprun: error: a command is required") and "sliprun --help" in err
+    assert cli.main(["--version", "extra"]) == 2
+    err = capsys.readouterr().err
+    assert err == "sliprun: error: --version takes no arguments, got 'extra'\n"
+
+
+def test_base_gains_out_must_be_a_participant_toml(tmp_path, capsys):
+    """``base_gains --out x.txt`` wrote a participant TOML under a name --participant does not read
+    as a file; refused before the search, as identify's --out is."""
+    from agents.base_gains import main as bg_main
+
+    with pytest.raises(SystemExit) as e:
+        bg_main(["--participant", "P1", "--out", str(tmp_path / "x.txt")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.count("\n") == 1 and f"--out must be a .toml path, got '{tmp_path}/x.txt'" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_says_a_duration_shorter_than_one_step_ran_that_step(capsys):
+    """``simulate --duration 1e-300`` reported a "1e-300 s" run that ran to t = 0.40 s (a run ends
+    at its first apex at or after the duration); normal durations print as before."""
+    assert main(["simulate", "--duration", "1e-300"]) == 0
+    head = capsys.readouterr().out.splitlines()[0]
+    assert "1e-300 s (shorter than one step: ran to the step's apex, t = 0.40 s), fast integrator" in head
+    assert main(["simulate", "--duration", "2"]) == 0
+    head = capsys.readouterr().out.splitlines()[0]
+    assert head == "P1: weights (0.6, 1.2, 0.6), E_ref 936 J, 2 s, fast integrator, options default"
+
+
+def test_an_identify_message_prints_plain_numbers_not_numpy_reprs(tmp_path, capsys):
+    """A time column that goes back said "(data row 2: np.float64(9.997999999999998) after
+    np.float64(10.0))"."""
+    csv = tmp_path / "back.csv"
+    csv.write_text("time_s,grf_x_n,grf_y_n,cop_x_m,cog_x_m,cog_y_m\n10.0,0,0,0,0,1\n9.998,0,0,0,0,1\n"
+                   "9.996,0,0,0,0,1\n")
+    err = _identify_error(capsys, ["--csv", str(csv), "--out", str(tmp_path / "r.toml")])
+    assert "time_s is not strictly increasing (data row 2: 9.998 after 10.0)" in err and "np." not in err
+
+
+def test_a_markers_file_shorter_than_the_forces_is_named_when_identify_fails(tmp_path, capsys):
+    """A markers file of a few rows cut the trial to them and said only "no stance found"; the
+    failure says how much of the forces the markers cover."""
+    forces, markers = _trial_files(tmp_path)
+    markers.write_text("".join(markers.read_text().splitlines(keepends=True)[:5]))
+    err = _identify_error(capsys, ["--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5",
+                                   "--out", str(tmp_path / "r.toml")])
+    assert f"(the trial is the 0.020 s that --markers '{markers}' covers (4 rows) of the 5.997 s of --grf)" in err, err

@@ -21,12 +21,13 @@ from pathlib import Path
 from typing import Any, Callable, NoReturn, Sequence
 
 from ..checks import one_line
-from ..files import atomic_write, writable_error
+from ..files import atomic_write, name_too_long, writable_error
 from ..files import json_text as _json_text
 from ..model import options as _options_mod
 from ..model.options import DEFAULT_OPTIONS, ModelOptions
 from ..checks import check_range_text
-from ..model.participants import WEIGHT_LABELS, Participant, check_weights, get_participant, parse_set
+from ..model.participants import (APEX_FIELDS, WEIGHT_LABELS, Participant, apex_error, check_weights, get_participant,
+                                  is_participant_path, parse_set, resolve_field)
 
 EXIT_USAGE = 2
 
@@ -181,7 +182,11 @@ def options_from_args(args: argparse.Namespace) -> ModelOptions:
         if isinstance(default, str):
             kw[f.name] = raw
         elif isinstance(default, tuple):
-            kw[f.name] = tuple(x.strip() for x in str(raw).split(",") if x.strip())
+            names = [x.strip() for x in str(raw).split(",")]
+            if not all(names):  # ('' or ',' is not "none": the flag was given)
+                raise ValueError(f"{option_flag(f.name)} must be comma-separated names of registered tactics, "
+                                 f"got {raw!r}")
+            kw[f.name] = tuple(names)
         else:
             try:
                 kw[f.name] = float(raw) if default is None else type(default)(raw)
@@ -201,6 +206,16 @@ def changed_options(opts: ModelOptions) -> dict[str, Any]:
             if getattr(opts, f.name) != getattr(DEFAULT_OPTIONS, f.name)}
 
 
+def check_given(flag: str, value: str | None, what: str) -> str | None:
+    """``value``, unless it is empty (or blank): ValueError ``<flag> '': give <what>``. An empty
+    value is the flag given with nothing in it, never the flag left out; None (left out) passes.
+    (An empty output path is :func:`check_output`'s, an empty input file's
+    :func:`slip_env.files.check_input_file`'s.)"""
+    if value is not None and not value.strip():
+        raise ValueError(f"{flag} {value!r} is empty: give {what}")
+    return value
+
+
 # --------------------------------------------------------------------------- participant, weights
 def parse_weights(text: str, labels: Sequence[str] = WEIGHT_LABELS[:3]) -> tuple[float, ...]:
     """``"0.6,1.2,0.6"`` -> (w_k, w_theta, w_f), each in [0, 2]; ``labels``: the run's weights
@@ -216,9 +231,20 @@ def parse_weights(text: str, labels: Sequence[str] = WEIGHT_LABELS[:3]) -> tuple
                          "weights", labels=labels)
 
 
-def resolve_participant(name: str, sets: Sequence[str] | None) -> Participant:
-    """``--participant`` (P1-P4 or a .toml path) with ``--set name=value`` overrides applied."""
-    return get_participant(name, **parse_set(list(sets or [])))
+def resolve_participant(name: str, sets: Sequence[str] | None = None) -> Participant:
+    """``--participant`` (P1-P4 or a .toml path) with ``--set name=value`` overrides applied, as a
+    command takes it: a runner a run can start from. ValueError naming ``--set`` (when it set the
+    apex, the leg length or the landing angle) or the ``--participant`` file, and the parameter,
+    if the apex is not above the touchdown height (:func:`~slip_env.model.participants.apex_error`)."""
+    overrides = parse_set(list(sets or []))
+    p = get_participant(name, **overrides)
+    low = apex_error(p.y0_m, p.l0_m, p.theta0_deg)
+    if low is not None:
+        apex_sets = [item for item in sets or [] if resolve_field(item.partition("=")[0].strip()) in APEX_FIELDS]
+        where = (f"--set {', '.join(apex_sets)}" if apex_sets else
+                 f"--participant {name!r}" if is_participant_path(name) else f"--participant {p.name}")
+        raise ValueError(f"{where}: {low}")
+    return p
 
 
 # --------------------------------------------------------------------------- outputs
@@ -243,6 +269,14 @@ def check_output(label: str, path: str | Path | None) -> Path | None:
     return p
 
 
+def check_participant_output(label: str, path: str | Path | None) -> Path | None:
+    """:func:`check_output` of an output that is a participant TOML: its name must end in
+    ``.toml`` (what ``--participant`` reads as a file), else ValueError naming ``label``."""
+    if path is not None and Path(path).suffix != ".toml":
+        raise ValueError(f"{label} must be a .toml path, got {str(path)!r}")
+    return check_output(label, path)
+
+
 def check_output_dir(label: str, path: str | Path | None) -> Path | None:
     """``path`` if it is an output directory that exists or can be created (it is not a file, and
     it or its nearest existing ancestor accepts new files), else ValueError naming ``label``; None
@@ -252,6 +286,9 @@ def check_output_dir(label: str, path: str | Path | None) -> Path | None:
     if not str(path):
         raise ValueError(f"cannot write {label} '': give a directory name")
     p = Path(path)
+    reason = name_too_long(p)  # (before anything looks at the path: that fails with "File name too long")
+    if reason is not None:
+        raise ValueError(f"cannot write {label} {str(p)!r}: {reason.replace('file name', 'directory name')}")
     if p.exists() and not p.is_dir():
         raise ValueError(f"cannot write {label} {str(p)!r}: it is a file, not a directory")
     reason = writable_error(p / "probe")

@@ -16,7 +16,7 @@ from dataclasses import MISSING, dataclass
 from pathlib import Path
 from typing import Sequence
 
-from ..checks import check_name
+from ..checks import NAME_RULE, check_name
 from ..files import check_outputs, write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
 from ..identify.pipeline import auto_reason
@@ -25,7 +25,7 @@ from ..identify.config import APEX_SPEEDS, FIT_METHODS, fit_config
 from ..identify.simfit import MAX_EVALS_DEFAULT, MAX_EVALS_RANGE, REFINE_METHODS
 from ..model.participants import V_REF_MPS, save_participant
 from .args import add_flags, check_settings, flag_of, from_flags, setting
-from .common import Parser, check_output, exit_status, run
+from .common import Parser, check_given, check_output, check_participant_output, exit_status, run
 
 LABEL = "identify: "
 """Prefix of this command's error line (``identify: error: ...``)."""
@@ -116,26 +116,33 @@ def run_args(ns: argparse.Namespace) -> int:
 
 def run_identify(args: IdentifyArgs) -> int:
     """Identify and write; raises ValueError (IdentificationError) on bad input, before writing."""
+    check_given("--name", args.name, "a name (" + NAME_RULE + "), or leave --name out for the --out file's stem")
+    check_given("--grf-map", args.grf_map, "a column map such as 'time=Time:frame@300,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:mm'")
+    check_given("--markers-map", args.markers_map, "a column map such as 'time=Time:s,unit=mm'")
     out = Path(args.out)
-    if out.suffix != ".toml":
-        raise IdentificationError(f"--out must be a .toml path, got {args.out!r}")
+    check_participant_output("--out", args.out)
+    check_output("--plot", args.plot)  # ('' is refused, not taken as no plot)
     for label, p in (("--out", out), ("--plot", Path(args.plot) if args.plot else None)):
+        check_output(label, p)  # (first: a name too long for the file system fails every other look at it)
         if p is not None and not p.parent.resolve().is_dir():
             raise IdentificationError(f"{label}: directory {str(p.parent)!r} does not exist")
-        check_output(label, p)
     check_outputs([("--out", out), ("--plot", args.plot or None)],
                   inputs=[("--csv", args.csv), ("--grf", args.grf), ("--markers", args.markers)])
     if args.plot:
         from ..analysis.plots import plot_format
 
         plot_fmt = plot_format("--plot", args.plot)
-    name = check_name("--name" if args.name else "--name (default: the --out file's stem)", args.name or out.stem)
+    name = check_name("--name" if args.name is not None else "--name (default: the --out file's stem)",
+                      args.name if args.name is not None else out.stem)
     if args.refine_evals is not None and args.refine != "simulate":
         raise IdentificationError("--refine-evals goes with --refine simulate")
-    data, source, cog_info = read_input(args)
+    data, source, cog_info, cut = read_input(args)
     v_ref = args.v_ref if args.v_ref is not None else (args.belt_speed if args.belt_speed else V_REF_MPS)
     config = fit_config(args.fit, bootstrap=args.bootstrap, apex_speed=args.apex_speed)
-    ident = identify(data, mass_kg=args.mass, v_ref_mps=v_ref, belt_speed_mps=args.belt_speed, config=config)
+    try:
+        ident = identify(data, mass_kg=args.mass, v_ref_mps=v_ref, belt_speed_mps=args.belt_speed, config=config)
+    except IdentificationError as e:
+        raise IdentificationError(f"{e}{cut}") from None
     refined, fitted = None, ident  # (the figure shows the least-squares fit's diagnostics)
     if args.refine == "simulate":
         from ..identify.simfit import apply, refine_by_simulation
@@ -166,9 +173,10 @@ def refine_lines(refined) -> list[str]:
 
 
 def read_input(args: IdentifyArgs):
-    """(trial columns, source text, COG info or None) from --csv or --grf/--markers."""
+    """(trial columns, source text, COG info or None, what a failed identification adds: where the
+    markers cut the trial short, else "") from --csv or --grf/--markers."""
     from ..identify.cog import assemble_trial
-    from ..identify.readers import read_forces, read_markers
+    from ..identify.readers import parse_axes, read_forces, read_markers
 
     if (args.csv is None) == (args.grf is None):
         raise IdentificationError("give either --csv TRIAL.csv or --grf FORCES (with --markers MARKERS)")
@@ -176,19 +184,28 @@ def read_input(args: IdentifyArgs):
         for flag in ("markers", "grf_map", "markers_map"):
             if getattr(args, flag) is not None:
                 raise IdentificationError(f"--{flag.replace('_', '-')} goes with --grf, not --csv")
-        return read_trial(args.csv), str(args.csv), None
+        return read_trial(args.csv), str(args.csv), None, ""
     if args.belt_speed is None:
         raise IdentificationError("--grf needs --belt-speed (the treadmill belt speed, m/s; 0 over ground)")
     names = [n.strip() for n in args.pelvis_markers.split(",") if n.strip()]
     if not 1 <= len(names) <= 16:
         raise IdentificationError(f"--pelvis-markers must name 1-16 markers, got {args.pelvis_markers!r}")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise IdentificationError(f"--pelvis-markers names {twice[0]!r} more than once; name each marker once")
+    parse_axes(args.axes)  # (before the files are read)
     forces = read_forces(args.grf, args.grf_map, args.axes)
-    markers = read_markers(args.markers, args.markers_map, args.axes) if args.markers else None
+    markers = read_markers(args.markers, args.markers_map, args.axes) if args.markers is not None else None
     data, info = assemble_trial(forces, markers, args.cog, names, args.mass)
     source = f"{args.grf} ({forces.meta.get('layout', '')})"
+    cut = ""
     if markers is not None:
         source += f" + {args.markers} ({markers.meta.get('layout', '')}, {markers.rate_hz:.6g} Hz on the forces clock)"
-    return data, source, info
+        both_s = float(min(markers.time[-1], forces.time[-1]) - max(markers.time[0], forces.time[0]))
+        if both_s < forces.duration_s - 1.5 / forces.rate_hz:  # (the trial is what both files cover)
+            cut = (f" (the trial is the {max(both_s, 0.0):.3f} s that --markers {str(args.markers)!r} covers "
+                   f"({markers.n} rows) of the {forces.duration_s:.3f} s of --grf)")
+    return data, source, info, cut
 
 
 def cog_line(info) -> str:

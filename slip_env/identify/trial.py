@@ -41,15 +41,16 @@ def read_trial(path: str | Path) -> dict[str, np.ndarray]:
     :func:`validate_trial`). Raises :class:`IdentificationError`."""
     import pandas as pd
 
-    from ..files import check_csv_input
+    from ..files import check_csv_input, check_lines
 
-    path = Path(path)
-    if not path.is_file():
-        raise IdentificationError(f"--csv: file {str(path)!r} does not exist")
     try:
-        check_csv_input(path, "--csv")  # bounded: size, line length and field count, before pandas
+        raw = check_csv_input(path, "--csv")  # bounded: size, line length and field count, before pandas
+        n_header = raw.split(b"\n", 1)[0].count(b",") + 1  # a longer row would shift its values into an index
+        check_lines(raw, "--csv", path, n_header, skip_lines=1,
+                    why=f"the header names {n_header} columns; a row may not have more")
     except ValueError as e:
         raise IdentificationError(str(e)) from None
+    path = Path(path)
     try:
         df = pd.read_csv(path)
     except Exception as e:  # pandas raises several kinds (EmptyDataError, ParserError, ...)
@@ -98,7 +99,7 @@ def validate_trial(data: dict[str, np.ndarray], config: IdentifyConfig = DEFAULT
     if np.any(dt <= 0.0):
         i = int(np.flatnonzero(dt <= 0.0)[0])
         raise IdentificationError(f"time_s is not strictly increasing (data row {i + 2}: "
-                                  f"{data['time_s'][i + 1]!r} after {data['time_s'][i]!r})")
+                                  f"{float(data['time_s'][i + 1])!r} after {float(data['time_s'][i])!r})")  # (plain numbers, not numpy's repr)
     med = float(np.median(dt))
     dev = np.abs(dt - med)
     if dev.max() > config.time_jitter * med:
