@@ -28,7 +28,8 @@ Off, the run and its output are those of the policy alone.
 (``distilled/round_<r>/``, :mod:`agents.distill`; the adult generalist has two), the rollout also
 takes each round as a base: its own action and 8 nudges, looked ahead with that round in the loop
 (27 candidates for two rounds), and the cheapest of all runs. ``none`` looks ahead with the policy
-alone. The JSON's ``rollout_bases`` lists the rounds taken.
+alone. The JSON's ``rollout_bases`` lists the rounds taken. The flag goes with the rollout
+look-ahead: given with ``--lookahead safety`` or ``--lookahead-strides 0`` it is refused.
 
 ``--policy``: ``auto`` (the default) takes the shipped generalist (``paper``, trained on the
 paper's population, ``agents/models/generalist/``) for a runner inside that population's ranges,
@@ -95,7 +96,14 @@ class Args:
 def parse_args(argv: Sequence[str] | None) -> Args:
     ap = Parser(prog="python -m agents.tune", description=__doc__.split("\n\n")[0] if __doc__ else None)
     add_flags(ap, Args)
-    return from_flags(Args, ap.parse_args(argv))
+    a = from_flags(Args, ap.parse_args(argv))
+    words = list(sys.argv[1:] if argv is None else argv)
+    given = any(w == "--rollout-bases" or w.startswith("--rollout-bases=") for w in words)  # (whole flag names only)
+    if given and (a.lookahead != "rollout" or not a.lookahead_strides):
+        why = f"--lookahead {a.lookahead}" if a.lookahead != "rollout" else "--lookahead-strides 0"
+        raise ValueError(f"--rollout-bases goes with --lookahead rollout and --lookahead-strides of 1 or more; "
+                         f"with {why} it would have no effect")
+    return a
 
 
 def choose_policy(p: Any, policy: str = "auto") -> tuple[Any, str | None]:

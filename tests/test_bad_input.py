@@ -255,6 +255,25 @@ def test_cli_bad_toml_and_paths(capsys, tmp_path):
     assert "cannot write" in line
 
 
+@pytest.mark.parametrize("extra, why", [
+    (["--lookahead", "safety", "--rollout-bases", "distilled"], "with --lookahead safety"),
+    (["--lookahead-strides", "0", "--rollout-bases=none"], "with --lookahead-strides 0"),
+])
+def test_tune_refuses_rollout_bases_that_would_have_no_effect(extra, why, tmp_path):
+    """An explicit ``--rollout-bases`` with a look-ahead that takes no bases was accepted and did
+    nothing (the JSON listed no base); it is refused before any work. Left to its default it is
+    not."""
+    from cli_capture import assert_one_line, call_main
+
+    from agents.tune import main, parse_args
+
+    out = tmp_path / "t.json"
+    rc, err = call_main(main, ["--participant", "P3", *extra, "--json", str(out)])
+    assert_one_line(rc, err, "--rollout-bases goes with --lookahead rollout", why)
+    assert not out.exists()
+    assert parse_args(["--participant", "P3", "--lookahead", "safety"]).rollout_bases == "distilled"
+
+
 @pytest.mark.parametrize("cmd, argv, words", [
     ("agents.tune", ["--participant", "P3", "--policy", ""], "--policy: give a generalist directory"),
     ("agents.tune", ["--participant", "P3", "--json", ""], "cannot write --json '': give a file name"),

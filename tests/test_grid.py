@@ -22,6 +22,7 @@ import pytest
 from agents import grid as G
 from slip_env.sweep.store import CHECKSUM_KEY, ShardStore, ShardWarning, StoreLockedError, shard_digest
 from slip_env import DEFAULT_OPTIONS, PARTICIPANTS, simulate
+from slip_env.simulate import max_threads
 
 # tiny grid: weights {0, 1, 2}, E_ref in {E_min, E_min + 20, E_min + 40} -> 81 runs
 TINY = dict(w_step=1.0, e_step=20.0, e_span=40.0)
@@ -446,7 +447,7 @@ def test_signal_then_resume_loses_and_repeats_nothing(tmp_path, sig, repo):
     # ~6,500 runs of 60 s (seconds of work even on an idle machine), so the signal, sent once 3 shards
     # exist, always lands mid-grid (a smaller grid could finish before the signal on a fast machine)
     args = ["--participant", "P2", "--w-step", "0.25", "--e-step", "5", "--e-span", "40", "--duration", "60",
-            "--shard-runs", "20", "--workers", "2", "--out", str(tmp_path), "--no-progress"]
+            "--shard-runs", "20", "--workers", str(min(2, max_threads())), "--out", str(tmp_path), "--no-progress"]
     spec = G.GridSpec.build("P2", 0.25, 5.0, 40.0, 60.0, shard_runs=20)
     root = spec.root(tmp_path)
     # preexec: SIGINT at its default, as in a terminal (a job started in the background by a

@@ -114,8 +114,8 @@ def _store_reports_one_line() -> Iterator[None]:
 def run_command(argv: Sequence[str] | None) -> int:
     ns = build_parser().parse_args(argv)
     args = from_flags(GridArgs, ns)
-    resolve_participant(args.participant)  # a runner whose run can start (its apex above the touchdown height)
-    spec = GridSpec.build(args.participant, w_step=args.w_step, e_step=args.e_step, e_span=args.e_span,
+    participant = resolve_participant(args.participant)  # a runner whose run can start (apex above touchdown)
+    spec = GridSpec.build(participant, w_step=args.w_step, e_step=args.e_step, e_span=args.e_span,
                           duration_s=args.duration, options=options_from_args(ns), shard_runs=args.shard_runs)
     check_backend(args.backend, args.workers, args.address)
     if args.backend == "local" and args.workers is not None:  # (the workers are numba threads of this process)

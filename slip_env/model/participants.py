@@ -268,7 +268,7 @@ def apex_error(y0_m: float, l0_m: float, theta0_deg: float) -> str | None:
     the model cannot place its leg (the run would end at once with status ``apex_below_touchdown``).
 
     The one rule that identify applies to the runner it writes and every command applies to the
-    runner it is given (:func:`slip_env.cli.common.command_participant`), before any work. A
+    runner it is given (:func:`slip_env.cli.common.resolve_participant`), before any work. A
     :class:`Participant` may hold such a start: the library simulates it on purpose (the fall
     statuses, the envs' perturbed starts)."""
     y_td = l0_m * math.cos(math.radians(theta0_deg))
