@@ -300,6 +300,7 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | S
         w = check_weights(weights, labels=options.weight_labels)
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}; got {integrator!r}")
+    K.COMPILE_NOTICE.before(K.run_until if integrator == "fast" else K.summarize)  # (a cold cache: one line)
     par = make_params(p, w, e_ref_j, options, duration_s, amplitude_ref_m)
     state = make_state(p, par)
     recs = np.zeros((K.max_steps_for(duration_s), K.NR))
@@ -441,6 +442,7 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         plist = [get_participant(q) for q in participants]
         if len(plist) != n:
             raise ValueError(f"{len(plist)} participants for {n} rows")
+    K.COMPILE_NOTICE.before(K.run_batch)  # (a cold cache: one line)
     params = np.empty((n, K.NP))
     states = np.empty((n, K.NS))
     bases = np.empty((n, nt))

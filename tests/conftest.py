@@ -11,6 +11,15 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
+def pytest_configure(config) -> None:
+    """The compile notice is a message for users (its tests run commands in subprocesses): in the
+    test processes it never prints, so what a test captures does not depend on what numba's cache
+    holds when the test happens to be the first to run the simulator."""
+    from slip_env.model.kernel import COMPILE_NOTICE
+
+    COMPILE_NOTICE.enabled = False
+
+
 @pytest.fixture(scope="session")
 def repo() -> Path:
     """The repository's root (where ``train.py`` and ``agents/`` are)."""

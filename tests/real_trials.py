@@ -21,6 +21,16 @@ def files(trial):
     return DATA / f"{trial}forces_6s.txt", DATA / f"{trial}markers_6s.txt"
 
 
+def copied_files(tmp_path, trial="RBDS002runT45"):
+    """Copies of ``trial``'s forces and markers excerpt in ``tmp_path`` (to alter them)."""
+    import shutil
+
+    forces, markers = tmp_path / "forces.txt", tmp_path / "markers.txt"
+    shutil.copy(files(trial)[0], forces)
+    shutil.copy(files(trial)[1], markers)
+    return forces, markers
+
+
 @pytest.fixture(scope="module")
 def series():
     """Each trial's forces and markers, read once per test module."""

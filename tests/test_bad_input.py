@@ -14,6 +14,8 @@ from slip_env import ModelOptions, get_participant, load_participant, simulate, 
 from slip_env.cli import main
 from slip_env.model.participants import parse_set
 
+from real_trials import copied_files
+
 NONFINITE = [math.nan, math.inf, -math.inf]
 
 
@@ -430,86 +432,6 @@ def test_the_apex_rule_is_identifys_and_leaves_the_library_alone():
     assert simulate(get_participant("P1", y0=0.9), duration_s=1.0).summary.status == "apex_below_touchdown"
 
 
-# --------------------------------------------------------------------------- identify's input files
-FUKUCHI = Path(__file__).resolve().parents[1] / "slip_env" / "data" / "fukuchi2017"
-
-
-def _trial_files(tmp_path):
-    """Copies of a Fukuchi 2017 forces and markers file."""
-    import shutil
-
-    forces, markers = tmp_path / "forces.txt", tmp_path / "markers.txt"
-    shutil.copy(FUKUCHI / "RBDS002runT45forces_6s.txt", forces)
-    shutil.copy(FUKUCHI / "RBDS002runT45markers_6s.txt", markers)
-    return forces, markers
-
-
-def _identify_error(capsys, argv):
-    """The one error line of ``identify argv`` (exit status 2, nothing written)."""
-    rc = main(["identify", *argv])
-    err = capsys.readouterr().err
-    assert rc == 2 and err.count("\n") == 1 and "Traceback" not in err and "Warning" not in err, err
-    return err
-
-
-def _with_long_row(path, extra):
-    lines = path.read_text().splitlines(keepends=True)
-    lines[3] = lines[3].rstrip("\r\n") + extra + "\n"
-    path.write_text("".join(lines))
-
-
-@pytest.mark.parametrize("which, words", [
-    ("grf", "forces.txt': line 4 has more than 8 fields (5008: the table has 8 columns"),
-    ("markers", "markers.txt': line 4 has more than 19 fields (20: the table has 19 columns"),
-    ("csv", "trial.csv': line 4 has more than 6 fields (900: the header names 6 columns"),
-])
-def test_a_row_with_more_fields_than_its_table_is_refused(which, words, tmp_path, capsys):
-    """A row of a forces, markers or trial file with more fields than the table's columns is
-    refused naming the file, the line and the count; before, pandas dropped the values beyond
-    them with a two-line warning (forces, markers), or the trial failed on a column of NaN."""
-    forces, markers = _trial_files(tmp_path)
-    out = tmp_path / "r.toml"
-    if which == "csv":
-        csv = tmp_path / "trial.csv"
-        csv.write_text("time_s,grf_x_n,grf_y_n,cop_x_m,cog_x_m,cog_y_m\n" + "0,0,0,0,0,1\n" * 2
-                       + ",".join(["1"] * 900) + "\n" + "0,0,0,0,0,1\n")
-        argv = ["--csv", str(csv), "--out", str(out)]
-    else:
-        _with_long_row(forces if which == "grf" else markers, "\t1" * (5000 if which == "grf" else 1))
-        argv = ["--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5", "--out", str(out)]
-    assert words in _identify_error(capsys, argv)
-    assert not out.exists()
-
-
-def test_a_trailing_separator_is_no_extra_field(tmp_path):
-    """Empty fields at a line's end drop no value: such a file reads as before."""
-    from slip_env.identify.readers import read_forces
-
-    forces, _ = _trial_files(tmp_path)
-    before = read_forces(forces)
-    head, *rows = forces.read_text().splitlines()
-    forces.write_text(head + "\n" + "".join(row + "\t\n" for row in rows))
-    after = read_forces(forces)
-    assert np.array_equal(before.data["force"], after.data["force"]) and np.array_equal(before.time, after.time)
-
-
-@pytest.mark.parametrize("flag, value, words", [
-    ("--grf-map", "time=Time:frame@300,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:mm,grf_x=Fz:N",
-     "the column map gives 'grf_x' twice; give each channel once"),
-    ("--markers-map", "time=Time:s,unit=mm,time=Time:s", "the column map gives 'time' twice"),
-    ("--pelvis-markers", "R.ASIS,L.ASIS,R.ASIS", "--pelvis-markers names 'R.ASIS' more than once"),
-    ("--axes", "x,y", "--axes must be 'FORWARD,UP': two different axes, each with its sign"),
-    ("--axes", "+x,y", "got '+x,y'"),
-])
-def test_a_column_map_marker_list_or_axes_that_would_be_misread_is_refused(flag, value, words, tmp_path, capsys):
-    """A channel mapped twice (the last won), a pelvis marker named twice, and axes without their
-    signs (taken as '+') are refused."""
-    forces, markers = _trial_files(tmp_path)
-    argv = ["--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5", "--out", str(tmp_path / "r.toml"),
-            flag, value]
-    assert words in _identify_error(capsys, argv)
-
-
 @pytest.mark.parametrize("module", ["agents.grid.cli", "agents.base_gains"])
 def test_more_workers_than_numba_threads_is_refused_with_the_range(module, tmp_path, capsys):
     """``--workers`` beyond the numba threads of the machine was silently clipped to them."""
@@ -524,36 +446,6 @@ def test_more_workers_than_numba_threads_is_refused_with_the_range(module, tmp_p
     assert e.value.code == 2 and err.count("\n") == 1, err
     assert f"--workers must be an integer in [1, {max_threads()}], got {max_threads() + 1}" in err
     assert list(tmp_path.iterdir()) == []
-
-
-@pytest.mark.parametrize("flag", ["--csv", "--grf", "--markers"])
-@pytest.mark.parametrize("kind, words", [("fifo", "is not a regular file (a device, FIFO or socket)"),
-                                         ("dir", "is a directory, not a file"),
-                                         ("zero", "'/dev/zero' is not a regular file"),
-                                         ("empty", "'': the file name is empty")])
-def test_an_input_that_is_no_regular_file_says_so(flag, kind, words, tmp_path, capsys):
-    """A FIFO, a directory or a device as a trial file said it 'does not exist' (and '' named the
-    file '.'); it says what it is, as every other input file does."""
-    import os
-
-    forces, markers = _trial_files(tmp_path)
-    bad = {"fifo": tmp_path / "fifo.txt", "dir": tmp_path, "zero": Path("/dev/zero"), "empty": ""}[kind]
-    if kind == "fifo":
-        os.mkfifo(bad)
-    files = {"--csv": ["--csv", str(bad)], "--grf": ["--grf", str(bad), "--markers", str(markers)],
-             "--markers": ["--grf", str(forces), "--markers", str(bad)]}[flag]
-    err = _identify_error(capsys, [*files, "--belt-speed", "4.5", "--out", str(tmp_path / "r.toml")]
-                          if flag != "--csv" else [*files, "--out", str(tmp_path / "r.toml")])
-    assert f"{flag} " in err and words in err and "does not exist" not in err
-
-
-def test_a_csv_with_cr_line_ends_says_so(tmp_path, capsys):
-    """CR-only line ends read as one line: the header check reported the first row's values as
-    duplicated column names."""
-    csv = tmp_path / "cr.csv"
-    csv.write_bytes(b"time_s,grf_x_n,grf_y_n,cop_x_m,cog_x_m,cog_y_m\r" + b"0.0,0.0,0.0,0.0,0.0,1.0\r" * 5)
-    err = _identify_error(capsys, ["--csv", str(csv), "--out", str(tmp_path / "r.toml")])
-    assert "cr.csv': its lines end in CR alone" in err and "more than once" not in err
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -575,7 +467,7 @@ def test_an_empty_value_is_refused_not_taken_as_the_flag_left_out(argv, words, t
     monkeypatch.setattr(S, "simulate", lambda *a, **k: pytest.fail("the run started"))
     monkeypatch.setattr(R, "reproduce_four_tactic_runs", lambda *a, **k: pytest.fail("the runs started"))
     if argv[0] == "identify":
-        forces, markers = _trial_files(tmp_path)
+        forces, markers = copied_files(tmp_path)
         argv = [*argv, "--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5",
                 "--out", str(tmp_path / "r.toml")]
     rc = main(argv)
@@ -652,23 +544,3 @@ def test_simulate_says_a_duration_shorter_than_one_step_ran_that_step(capsys):
     assert main(["simulate", "--duration", "2"]) == 0
     head = capsys.readouterr().out.splitlines()[0]
     assert head == "P1: weights (0.6, 1.2, 0.6), E_ref 936 J, 2 s, fast integrator, options default"
-
-
-def test_an_identify_message_prints_plain_numbers_not_numpy_reprs(tmp_path, capsys):
-    """A time column that goes back said "(data row 2: np.float64(9.997999999999998) after
-    np.float64(10.0))"."""
-    csv = tmp_path / "back.csv"
-    csv.write_text("time_s,grf_x_n,grf_y_n,cop_x_m,cog_x_m,cog_y_m\n10.0,0,0,0,0,1\n9.998,0,0,0,0,1\n"
-                   "9.996,0,0,0,0,1\n")
-    err = _identify_error(capsys, ["--csv", str(csv), "--out", str(tmp_path / "r.toml")])
-    assert "time_s is not strictly increasing (data row 2: 9.998 after 10.0)" in err and "np." not in err
-
-
-def test_a_markers_file_shorter_than_the_forces_is_named_when_identify_fails(tmp_path, capsys):
-    """A markers file of a few rows cut the trial to them and said only "no stance found"; the
-    failure says how much of the forces the markers cover."""
-    forces, markers = _trial_files(tmp_path)
-    markers.write_text("".join(markers.read_text().splitlines(keepends=True)[:5]))
-    err = _identify_error(capsys, ["--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5",
-                                   "--out", str(tmp_path / "r.toml")])
-    assert f"(the trial is the 0.020 s that --markers '{markers}' covers (4 rows) of the 5.997 s of --grf)" in err, err

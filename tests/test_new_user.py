@@ -277,25 +277,42 @@ def test_evaluate_policy_uses_the_env_the_policy_acts_on_and_has_a_short_repr():
 
 
 # --------------------------------------------------------------------------- first-run compilation
-def _import_kernel_stderr(env_extra):
+def _python_stderr(env_extra, code):
     import os
     import subprocess
     import sys
 
     env = {**os.environ, **env_extra}
-    r = subprocess.run([sys.executable, "-c", "import slip_env.model.kernel"], capture_output=True, text=True,
-                       timeout=120, env=env)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 0, r.stderr
     return r.stderr
 
 
 def test_first_run_compilation_is_announced_in_one_line_and_only_then(tmp_path):
+    """Importing the simulator says nothing; the first call of an entry point numba will compile
+    says so in one line, once per process; an entry point whose machine code is cached says
+    nothing (a single run used to say it compiled at every start, since the check looked at the
+    batch's entry points only)."""
     from slip_env import simulate
     from slip_env.model.jit import COMPILING_MESSAGE
 
-    assert _import_kernel_stderr({"NUMBA_CACHE_DIR": str(tmp_path)}) == COMPILING_MESSAGE + "\n"  # an empty cache
-    simulate("P1", duration_s=1.0)  # (compiled and cached in this process, if it was not)
-    assert _import_kernel_stderr({}) == ""
+    cold = {"NUMBA_CACHE_DIR": str(tmp_path)}  # an empty cache
+    assert _python_stderr(cold, "import slip_env.model.kernel") == ""
+    both = "import slip_env.model.kernel as K; K.COMPILE_NOTICE.before(K.run_until); K.COMPILE_NOTICE.before(K.run_batch)"
+    assert _python_stderr(cold, both) == COMPILING_MESSAGE + "\n"
+    simulate("P1", duration_s=1.0)  # (run_until compiled or loaded, and cached, in this process)
+    assert _python_stderr({}, "import slip_env.model.kernel as K; K.COMPILE_NOTICE.before(K.run_until)") == ""
+
+
+def test_a_refused_input_is_one_line_on_a_cold_cache(tmp_path):
+    """On a fresh install the compile notice came before every error line (two lines)."""
+    import os
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "slip_env", "simulate", "--duration", "-1"], capture_output=True,
+                       text=True, timeout=120, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "duration_s" in r.stderr, r.stderr
 
 
 def test_comparison_zoom_panel_shows_every_marker_it_lists():

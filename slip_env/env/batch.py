@@ -83,6 +83,7 @@ class RunnerBatch:
         self.acts = np.zeros((n, NCTL))
         self.goal = np.zeros((n, NCTL))
         self.obs_scale: np.ndarray | None = None
+        self._compiled = False  # (the compile notice checked: see _before_first_run)
         for i, cfg in enumerate(self.configs):
             self.set_config(i, cfg)
 
@@ -149,10 +150,19 @@ class RunnerBatch:
         if update.init_noise is not None:
             self.init_noise[rows] = update.init_noise
 
+    def _before_first_run(self) -> None:
+        """The one line that says numba compiles the step (a cold cache), before the first reset or
+        step: constructing a batch compiles little, so a command that checks its settings by
+        making an env says nothing."""
+        if not self._compiled:
+            K.COMPILE_NOTICE.before(K.step_batch if self.threaded else K.step_batch_serial)
+            self._compiled = True
+
     def reset_rows(self, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """Put ``rows`` at their initial apex (Table 2, perturbed by init_noise with the rows'
         generators ``rngs``, one per row in order) with nominal controls; fills their obs. A
         population row (``participant="population"``) first draws its new runner from its generator."""
+        self._before_first_run()
         rows = np.asarray(rows, dtype=np.int64)
         for i, rng in zip(rows, rngs):
             if self.configs[i].population:  # a new runner first, from the row's generator
@@ -167,6 +177,8 @@ class RunnerBatch:
     def step(self, actions: np.ndarray, active: np.ndarray, info: np.ndarray) -> None:
         """Advance the active rows by one running step; ``actions`` (N, 3 or 4) float64 (finite),
         ``info`` (N, NI) output. Observations are left in ``self.obs``."""
+        if not self._compiled:
+            self._before_first_run()
         self.acts[:, : actions.shape[1]] = actions
         pre_step(self.params, self.states, self.cfgs, self.acts, self.ctls, self.goal, active)
         status = (K.step_batch if self.threaded else K.step_batch_serial)(self.params, self.states, self.records, active)

@@ -17,8 +17,10 @@ that source file is unchanged. Globals the code reads (the layout constants of
 so that a cache compiled against other versions of those files is recompiled on import.
 
 The first run after an install (or after an edit) compiles the simulator, which takes about 15 s;
-:func:`announce_compilation` says so in one line on stderr (:data:`COMPILING_MESSAGE`) when the
-cache holds no machine code for this machine. Where the package directory is not writable, numba
+:class:`CompileNotice` says so in one line on stderr (:data:`COMPILING_MESSAGE`), once per process,
+just before the first call of an entry point (``run_until`` for one run, ``run_batch`` for a batch,
+``step_batch`` for the envs) whose machine code the cache does not hold for this machine. Importing
+the simulator says nothing, so a command that refuses its input prints its one error line alone. Where the package directory is not writable, numba
 keeps the cache in the user's cache directory, or in ``NUMBA_CACHE_DIR`` if that is set.
 """
 
@@ -55,7 +57,7 @@ def refresh_stale_cache(baked_stamp: Any, namespace: Mapping[str, Any], live_sta
 
 
 COMPILING_MESSAGE = "compiling the simulator once, about 15 s (numba caches it for later runs)"
-"""What :func:`announce_compilation` prints."""
+"""What :class:`CompileNotice` prints."""
 
 
 def has_cached_code(dispatcher: Any) -> bool:
@@ -70,11 +72,30 @@ def has_cached_code(dispatcher: Any) -> bool:
         return True
 
 
-def announce_compilation(dispatchers: Any, stale: bool = False) -> bool:
-    """Print :data:`COMPILING_MESSAGE` once on stderr if none of ``dispatchers`` (a module's
-    entry points: one of them runs whatever the user runs) has cached machine code, or the cache
-    was ``stale``; returns whether it printed."""
-    if not stale and any(has_cached_code(d) for d in dispatchers):
-        return False
-    print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
-    return True
+class CompileNotice:
+    """:data:`COMPILING_MESSAGE` on stderr, at most once per process: :meth:`before` the first call
+    of an entry point that numba will compile (no machine code in this process, none cached for
+    this machine, or a cache found ``stale`` on import). An entry point already checked costs one
+    set lookup."""
+
+    def __init__(self, stale: bool = False):
+        self.stale = stale
+        self.said = False
+        self.enabled = True
+        """False: never print (the test suite's processes, whose output must not depend on what the
+        numba cache holds)."""
+        self._checked: set[int] = set()
+
+    def before(self, dispatcher: Any) -> bool:
+        """Say it now if calling ``dispatcher`` (a ``@njit(cache=True)`` function) will compile
+        it; returns whether it printed."""
+        if self.said or not self.enabled or id(dispatcher) in self._checked:
+            return False
+        self._checked.add(id(dispatcher))
+        if dispatcher.signatures and not self.stale:  # compiled or loaded in this process already
+            return False
+        if not self.stale and has_cached_code(dispatcher):
+            return False
+        print(COMPILING_MESSAGE, file=sys.stderr, flush=True)
+        self.said = True
+        return True

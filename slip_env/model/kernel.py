@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import dop853, indices, integrator, integrator_dense, layout, options, tactics
-from .jit import announce_compilation, refresh_stale_cache, source_stamp
+from .jit import CompileNotice, refresh_stale_cache, source_stamp
 # the index constants of the layouts (slip_env.model.layout; also read as kernel.P_M etc. outside)
 from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_DT, P_SPEED, P_EVINIT, P_TAKEOFF,
                       P_AMP, P_DUR, P_WINDOW, P_SETTLE, P_PMODE, P_AREF, P_SCHEME, P_NTAC, P_TACTICS, TC_SIG, TC_ACT,
@@ -512,4 +512,6 @@ def dependency_stamp():
 
 
 _STALE = refresh_stale_cache(dependency_stamp, globals(), DEPENDENCY_STAMP)
-announce_compilation((run_batch, step_batch, step_batch_serial), _STALE)  # (first run after an install: one line while numba compiles)
+COMPILE_NOTICE = CompileNotice(_STALE)
+"""Says, before an entry point (run_until, run_batch, step_batch, step_batch_serial) is first
+called, that numba compiles it (the first run after an install: one line)."""
