@@ -127,3 +127,22 @@ def test_a_markers_file_shorter_than_the_forces_is_named_when_identify_fails(tmp
     err = _identify_error(capsys, ["--grf", str(forces), "--markers", str(markers), "--belt-speed", "4.5",
                                    "--out", str(tmp_path / "r.toml")])
     assert f"(the trial is the 0.020 s that --markers '{markers}' covers (4 rows) of the 5.997 s of --grf)" in err, err
+
+
+@pytest.mark.parametrize("which, rows", [("forces", "header"), ("forces", "every"), ("markers", "header")])
+def test_a_separator_at_the_end_of_the_lines_is_read_as_the_file_without_it(which, rows, tmp_path):
+    """A Fukuchi file saved with a tab at the end of its header (as a spreadsheet may write it) was
+    "layout not recognised"; it now reads as the same series as the file without it."""
+    from slip_env.identify.readers import read_forces, read_markers
+
+    forces, markers = copied_files(tmp_path)
+    path = forces if which == "forces" else markers
+    original = path.read_text()
+    lines = original.splitlines(keepends=True)
+    upto = 1 if rows == "header" else len(lines)
+    altered = tmp_path / f"tab_{path.name}"
+    altered.write_text("".join(ln.rstrip("\r\n") + "\t\n" if i < upto else ln for i, ln in enumerate(lines)))
+    read = read_forces if which == "forces" else read_markers
+    a, b = read(path), read(altered)
+    assert np.array_equal(a.time, b.time) and a.data.keys() == b.data.keys()
+    assert all(np.array_equal(a.data[k], b.data[k], equal_nan=True) for k in a.data)

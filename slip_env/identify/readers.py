@@ -138,7 +138,12 @@ def _delimiter(header: str) -> str:
 
 
 def _split(header: str, sep: str) -> list[str]:
-    return [c.strip() for c in (re.split(sep, header.strip()) if sep == r"\s+" else header.split(sep))]
+    """The header's column names; empty names after the last one (a separator at the line's end, as
+    a spreadsheet may save it) are no columns."""
+    cells = [c.strip() for c in (re.split(sep, header.strip()) if sep == r"\s+" else header.split(sep))]
+    while len(cells) > 1 and cells[-1] == "":
+        cells.pop()
+    return cells
 
 
 EMPTY_CELLS = ("", "nan", "NaN", "NA")
