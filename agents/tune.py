@@ -29,7 +29,7 @@ Off, the run and its output are those of the policy alone.
 takes each round as a base: its own action and 8 nudges, looked ahead with that round in the loop
 (27 candidates for two rounds), and the cheapest of all runs. ``none`` looks ahead with the policy
 alone. The JSON's ``rollout_bases`` lists the rounds taken. The flag goes with the rollout
-look-ahead: given with ``--lookahead safety`` or ``--lookahead-strides 0`` it is refused.
+look-ahead: ``distilled`` given with ``--lookahead safety`` or ``--lookahead-strides 0`` is refused.
 
 ``--policy``: ``auto`` (the default) takes the shipped generalist (``paper``, trained on the
 paper's population, ``agents/models/generalist/``) for a runner inside that population's ranges,
@@ -99,7 +99,7 @@ def parse_args(argv: Sequence[str] | None) -> Args:
     a = from_flags(Args, ap.parse_args(argv))
     words = list(sys.argv[1:] if argv is None else argv)
     given = any(w == "--rollout-bases" or w.startswith("--rollout-bases=") for w in words)  # (whole flag names only)
-    if given and (a.lookahead != "rollout" or not a.lookahead_strides):
+    if given and a.rollout_bases == "distilled" and (a.lookahead != "rollout" or not a.lookahead_strides):
         why = f"--lookahead {a.lookahead}" if a.lookahead != "rollout" else "--lookahead-strides 0"
         raise ValueError(f"--rollout-bases goes with --lookahead rollout and --lookahead-strides of 1 or more; "
                          f"with {why} it would have no effect")

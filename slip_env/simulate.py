@@ -300,8 +300,8 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | S
         w = check_weights(weights, labels=options.weight_labels)
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}; got {integrator!r}")
+    par = make_params(p, w, e_ref_j, options, duration_s, amplitude_ref_m)  # (checks the duration and E_ref)
     K.COMPILE_NOTICE.before(K.run_until if integrator == "fast" else K.summarize)  # (a cold cache: one line)
-    par = make_params(p, w, e_ref_j, options, duration_s, amplitude_ref_m)
     state = make_state(p, par)
     recs = np.zeros((K.max_steps_for(duration_s), K.NR))
     t0 = time.perf_counter()
@@ -442,7 +442,6 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         plist = [get_participant(q) for q in participants]
         if len(plist) != n:
             raise ValueError(f"{len(plist)} participants for {n} rows")
-    K.COMPILE_NOTICE.before(K.run_batch)  # (a cold cache: one line)
     params = np.empty((n, K.NP))
     states = np.empty((n, K.NS))
     bases = np.empty((n, nt))
@@ -455,6 +454,7 @@ def simulate_batch(participants: Participant | str | Sequence[Participant | str]
         params[i], states[i], bases[i] = cache[key]
     params[:, K.P_TACTICS + K.TC_GAIN: K.P_TACTICS + nt * K.NTC: K.NTC] = w * bases  # K_j = w_j K_j_base (Tactic.kernel_row)
     params[:, K.P_EREF] = e
+    K.COMPILE_NOTICE.before(K.run_batch)  # (a cold cache: one line, once the arguments are checked)
     max_steps = K.max_steps_for(duration_s)
     summaries = np.zeros((n, K.NU))
     summaries[:, K.U_STATUS] = -1.0  # written by the kernel when a row's run is complete

@@ -259,7 +259,7 @@ def test_cli_bad_toml_and_paths(capsys, tmp_path):
 
 @pytest.mark.parametrize("extra, why", [
     (["--lookahead", "safety", "--rollout-bases", "distilled"], "with --lookahead safety"),
-    (["--lookahead-strides", "0", "--rollout-bases=none"], "with --lookahead-strides 0"),
+    (["--lookahead-strides", "0", "--rollout-bases=distilled"], "with --lookahead-strides 0"),
 ])
 def test_tune_refuses_rollout_bases_that_would_have_no_effect(extra, why, tmp_path):
     """An explicit ``--rollout-bases`` with a look-ahead that takes no bases was accepted and did
@@ -274,6 +274,7 @@ def test_tune_refuses_rollout_bases_that_would_have_no_effect(extra, why, tmp_pa
     assert_one_line(rc, err, "--rollout-bases goes with --lookahead rollout", why)
     assert not out.exists()
     assert parse_args(["--participant", "P3", "--lookahead", "safety"]).rollout_bases == "distilled"
+    assert parse_args(["--participant", "P3", "--lookahead", "safety", "--rollout-bases", "none"]).lookahead == "safety"
 
 
 @pytest.mark.parametrize("cmd, argv, words", [
@@ -429,6 +430,8 @@ def test_the_apex_rule_is_identifys_and_leaves_the_library_alone():
 
     assert apex_error(1.10, 1.03, 10.7) is None
     assert "y0_m = 1.012 m is not above" in apex_error(1.012, 1.03, 10.7)
+    close = apex_error(1.01209, 1.03, 10.7)  # (1.0120906... m: six digits would print the same height twice)
+    assert "y0_m = 1.01209 m is not above the touchdown height L0 cos(theta0) = 1.012091 m" in close, close
     assert simulate(get_participant("P1", y0=0.9), duration_s=1.0).summary.status == "apex_below_touchdown"
 
 

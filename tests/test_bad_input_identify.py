@@ -146,3 +146,23 @@ def test_a_separator_at_the_end_of_the_lines_is_read_as_the_file_without_it(whic
     a, b = read(path), read(altered)
     assert np.array_equal(a.time, b.time) and a.data.keys() == b.data.keys()
     assert all(np.array_equal(a.data[k], b.data[k], equal_nan=True) for k in a.data)
+
+
+def test_a_quoted_cell_with_a_comma_is_one_field(tmp_path, trial_csv, capsys):
+    """A trial with a quoted note column ("a, b") was refused as a row longer than its header; a
+    row that is longer, quotes or not, still is."""
+    from slip_env.identify import read_trial
+
+    src = trial_csv("P1").read_text().splitlines()
+    noted = [src[0] + ",note"] + [line + ',"a, b"' for line in src[1:]]
+    ok = tmp_path / "noted.csv"
+    ok.write_text("\n".join(noted) + "\n")
+    plain = read_trial(trial_csv("P1"))
+    got = read_trial(ok)
+    assert all(np.array_equal(plain[k], got[k]) for k in plain)
+    noted[3] += ',"x, y"'
+    long = tmp_path / "long.csv"
+    long.write_text("\n".join(noted) + "\n")
+    err = _identify_error(capsys, ["--csv", str(long), "--out", str(tmp_path / "r.toml")])
+    n = len(src[0].split(",")) + 1
+    assert f"line 4 has more than {n} fields ({n + 1}: the header names {n} columns" in err, err

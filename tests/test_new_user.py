@@ -313,6 +313,11 @@ def test_a_refused_input_is_one_line_on_a_cold_cache(tmp_path):
     r = subprocess.run([sys.executable, "-m", "slip_env", "simulate", "--duration", "-1"], capture_output=True,
                        text=True, timeout=120, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "duration_s" in r.stderr, r.stderr
+    from slip_env.model.jit import COMPILING_MESSAGE
+
+    lib = subprocess.run([sys.executable, "-c", "import slip_env; slip_env.simulate('P1', duration_s=-1)"],
+                         capture_output=True, text=True, timeout=120, env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})
+    assert "duration_s must be" in lib.stderr and COMPILING_MESSAGE not in lib.stderr, lib.stderr  # (checked first)
 
 
 def test_comparison_zoom_panel_shows_every_marker_it_lists():

@@ -30,6 +30,7 @@ import slip_env
 from slip_env.checks import check_choice, check_int, one_line
 from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS
 from slip_env.model.options import STATUS_NAMES, ModelOptions
+from slip_env.model import kernel
 from slip_env.model.participants import Participant
 from slip_env.simulate import simulate_batch
 
@@ -121,6 +122,7 @@ def timed_shard(task: ShardTask, threads: int = 1) -> tuple[int, pa.Table, float
 def worker_init() -> None:
     # Ctrl-C goes to the whole process group: only the driver handles it (and stops workers).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    kernel.COMPILE_NOTICE.enabled = False  # (the driver says it once, for every worker)
     # If the driver is killed outright (kill -9) nobody terminates the pool: exit as soon as
     # this process is re-parented, instead of lingering on a shared machine.
     parent = os.getppid()
@@ -173,6 +175,7 @@ def _iter_processes(tasks: list[ShardTask], workers: int) -> Iterator[ShardResul
         for t in tasks:
             yield (*timed_shard(t), None)
         return
+    kernel.COMPILE_NOTICE.before(kernel.run_batch)  # (once here, not once per worker)
     ctx = mp.get_context("spawn")  # numba's threading layer is not fork-safe
     done: queue.SimpleQueue = queue.SimpleQueue()
     todo = iter(tasks)

@@ -36,6 +36,24 @@ Generous (a force of 100 kN, 10 km along the belt, a COG up to 5 m above it) but
 wrong unit (positions in mm) and values whose products overflow (the fit would be noise)."""
 
 
+def _check_quoted_rows(raw: bytes, path: str | Path) -> None:
+    """:func:`slip_env.files.check_lines`' rule for a CSV with quoted cells: ValueError naming the
+    first row with more fields than the header (empty fields at a row's end not counted), the
+    fields counted by Python's CSV reader, so a comma inside quotes is no separator."""
+    import csv
+    import io
+
+    rows = csv.reader(io.StringIO(raw.decode("utf-8", errors="replace"), newline=""))
+    header = next(rows, [])
+    n_header = len(header)
+    for row in rows:
+        while row and row[-1].strip() == "":
+            row = row[:-1]
+        if len(row) > n_header:
+            raise ValueError(f"--csv {str(path)!r}: line {rows.line_num} has more than {n_header} fields ({len(row)}: "
+                             f"the header names {n_header} columns; a row may not have more)")
+
+
 def read_trial(path: str | Path) -> dict[str, np.ndarray]:
     """Read a trial CSV into float64 arrays keyed by :data:`REQUIRED_COLUMNS` (validated by
     :func:`validate_trial`). Raises :class:`IdentificationError`."""
@@ -45,9 +63,12 @@ def read_trial(path: str | Path) -> dict[str, np.ndarray]:
 
     try:
         raw = check_csv_input(path, "--csv")  # bounded: size, line length and field count, before pandas
-        n_header = raw.split(b"\n", 1)[0].count(b",") + 1  # a longer row would shift its values into an index
-        check_lines(raw, "--csv", path, n_header, skip_lines=1,
-                    why=f"the header names {n_header} columns; a row may not have more")
+        if b'"' in raw:  # quoted cells may hold commas: count the fields as a CSV reader does
+            _check_quoted_rows(raw, path)
+        else:
+            n_header = raw.split(b"\n", 1)[0].count(b",") + 1  # a longer row would shift its values into an index
+            check_lines(raw, "--csv", path, n_header, skip_lines=1,
+                        why=f"the header names {n_header} columns; a row may not have more")
     except ValueError as e:
         raise IdentificationError(str(e)) from None
     path = Path(path)

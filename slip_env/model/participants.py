@@ -274,8 +274,9 @@ def apex_error(y0_m: float, l0_m: float, theta0_deg: float) -> str | None:
     y_td = l0_m * math.cos(math.radians(theta0_deg))
     if y0_m > y_td:
         return None
-    return (f"apex height y0_m = {y0_m:.6g} m is not above the touchdown height L0 cos(theta0) = {y_td:.6g} m "
-            f"(l0_m = {l0_m:.6g} m, theta0_deg = {theta0_deg:.6g}): the model could not place its leg")
+    digits = next((d for d in range(6, 18) if f"{y0_m:.{d}g}" != f"{y_td:.{d}g}"), 17)  # (two heights that differ look it)
+    return (f"apex height y0_m = {y0_m:.{digits}g} m is not above the touchdown height L0 cos(theta0) = "
+            f"{y_td:.{digits}g} m (l0_m = {l0_m:.6g} m, theta0_deg = {theta0_deg:.6g}): the model could not place its leg")
 
 
 def _check_once(resolved: Mapping[str, Any], name: str, key: str, given: Mapping[str, Any]) -> None:

@@ -19,7 +19,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import pyarrow as pa
 
-from slip_env.files import atomic_write_json
+from slip_env.files import atomic_write_json, json_text, replace_error
 
 from .store import ShardStore
 
@@ -63,6 +63,26 @@ def _progress_bar(total: int, initial: int, label: str | None) -> Any:
                 desc=label, mininterval=0.5, smoothing=0.05)
 
 
+def _check_signature(manifest: Mapping[str, Any], signature: Mapping[str, Any], what: str) -> Any:
+    """The signature as a resume compares it (its JSON form), after checking, before any work, that
+    the store can ever be resumed: every entry of ``signature`` is an entry of ``manifest`` that
+    comes back from the manifest's JSON as it is (not a NaN, which JSON writes as null), and the
+    manifest can be written as JSON. ValueError otherwise."""
+    missing = [k for k in signature if k not in manifest]
+    if missing:
+        raise ValueError(f"the {what}'s signature names {missing[0]!r}, which is not in its manifest")
+    try:
+        written = json.loads(json_text(dict(manifest)))  # what the store's manifest will hold
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"the {what}'s manifest cannot be written as JSON: {e}") from None
+    wanted = json.loads(json.dumps(signature, default=str))
+    for k in signature:
+        if written[k] != wanted[k]:
+            raise ValueError(f"the {what}'s signature entry {k!r} does not come back from JSON as it is "
+                             f"({signature[k]!r}); a store made with it could never be resumed")
+    return wanted
+
+
 def run_sweep(store: ShardStore, manifest: Mapping[str, Any], signature: Mapping[str, Any], *,
               compute: Callable[[list[int]], Iterator[ShardResult]],
               reduce: Callable[[pa.Table], None], columns: Sequence[str],
@@ -94,10 +114,16 @@ def run_sweep(store: ShardStore, manifest: Mapping[str, Any], signature: Mapping
     kept and not recomputed on restart.
     """
     session = dict(session or {})
+    wanted = _check_signature(manifest, signature, what)
     with sigterm_as_interrupt(), store:
+        log_path = store.root / "log.jsonl"
+        for path in (log_path, store.complete_path):  # (a FIFO would block the open, a link lead elsewhere)
+            problem = "it is a directory" if path.is_dir() else replace_error(path)
+            if problem is not None:
+                raise ValueError(f"cannot write the {what}'s {path.name} at {str(path)!r}: {problem}; remove it")
         old = store.read_manifest()
         if old is not None:
-            if {k: old.get(k) for k in signature} != json.loads(json.dumps(signature, default=str)):
+            if {k: old.get(k) for k in signature} != wanted:
                 raise ValueError(f"{store.root} holds a different {what} (manifest mismatch); remove it or change --out")
         else:
             store.create(manifest)
@@ -111,26 +137,34 @@ def run_sweep(store: ShardStore, manifest: Mapping[str, Any], signature: Mapping
         n_new = n_rows = 0
         try:
             if todo:
-                with contextlib.closing(compute(todo)) as it, open(store.root / "log.jsonl", "a") as log:
+                pending = set(todo)
+                with contextlib.closing(compute(todo)) as it, open(log_path, "a") as log:
                     for i, table, wall, cpu, node in it:
+                        if i not in pending:  # (before it is stored or reduced: a store stays resumable)
+                            raise RuntimeError(f"{store.root}: the computation gave shard {i!r}, which "
+                                               + ("it had given already" if i in todo else "it was not asked for"))
+                        pending.discard(i)
                         store.write(i, table)
                         n_new += 1
-                        reduce(table.select(list(columns)))
-                        n_rows += table.num_rows
                         where = {} if node is None else {"node": node}
                         log.write(json.dumps({**session, "shard": i, "rows": table.num_rows, **log_fields(table),
                                               "wall_s": round(wall, 4), "cpu_s": round(cpu, 4), **where}) + "\n")
                         log.flush()
+                        reduce(table.select(list(columns)))
+                        n_rows += table.num_rows
                         if bar is not None:
                             bar.update(table.num_rows)
                         del table  # the driver keeps no shard
+                if pending:
+                    raise RuntimeError(f"{store.root}: the computation ended without {len(pending)} of the shards it "
+                                       f"was asked for (first: {min(pending)}); run again to compute them")
         finally:
             if bar is not None:
                 bar.close()
         for _, table in store.iter_tables(sorted(done), columns=columns):  # stored before: one at a time
             reduce(table)
             n_rows += table.num_rows
-        if n_rows != n_total:  # pragma: no cover (every shard is either done or computed)
+        if n_rows != n_total:  # pragma: no cover (every shard is stored once, with its rows_of rows)
             raise RuntimeError(f"{store.root}: {n_rows} rows reduced, expected {n_total}")
         wall_s = time.perf_counter() - t0
         store.seal()  # the checksum log folded into the manifest: the finished store's files

@@ -397,6 +397,9 @@ class ShardStore:
     def write(self, i: int, table: pa.Table | pd.DataFrame) -> Path:
         """Store shard ``i`` atomically, then append its checksum to the log (the module docstring);
         constant work per shard. Needs the manifest (:meth:`create`) and the writer lock."""
+        if not (isinstance(i, (int, np.integer)) and not isinstance(i, bool) and 0 <= i < self.n_shards):
+            # (a name outside the store's would damage its checksum log)
+            raise ValueError(f"shard index must be an integer in [0, {self.n_shards - 1}], got {i!r}")
         if isinstance(table, pd.DataFrame):
             table = pa.Table.from_pandas(table, preserve_index=False)
         if table.num_rows != self.rows_of(i):
