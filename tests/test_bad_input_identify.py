@@ -166,3 +166,13 @@ def test_a_quoted_cell_with_a_comma_is_one_field(tmp_path, trial_csv, capsys):
     err = _identify_error(capsys, ["--csv", str(long), "--out", str(tmp_path / "r.toml")])
     n = len(src[0].split(",")) + 1
     assert f"line 4 has more than {n} fields ({n + 1}: the header names {n} columns" in err, err
+
+
+@pytest.mark.parametrize("flag, value", [("--axes", "+y,+z"), ("--cog", "grf"), ("--pelvis-markers", "RASI,LASI"),
+                                         ("--grf-map", "time=Time:s,grf_x=Fx:N,grf_y=Fy:N,cop_x=COPx:mm")])
+def test_a_flag_of_grf_trials_given_with_csv_is_refused(flag, value, tmp_path, trial_csv, capsys):
+    """``--axes``, ``--cog`` and ``--pelvis-markers`` were silently ignored with ``--csv`` (a trial
+    CSV has its own axes and COG columns); they are refused as ``--grf-map`` was."""
+    err = _identify_error(capsys, ["--csv", str(trial_csv("P1")), flag, value, "--out", str(tmp_path / "r.toml")])
+    assert f"{flag} goes with --grf, not --csv" in err, err
+    assert not (tmp_path / "r.toml").exists()

@@ -21,6 +21,7 @@ from ..files import check_outputs, write_together
 from ..identify import REQUIRED_COLUMNS, IdentificationError, identify, read_trial, to_participant, toml_comment
 from ..identify.pipeline import auto_reason
 from ..identify.cog import COG_METHODS, PELVIS_MARKERS
+from ..identify.readers import DEFAULT_AXES
 from ..identify.config import APEX_SPEEDS, FIT_METHODS, fit_config
 from ..identify.simfit import MAX_EVALS_DEFAULT, MAX_EVALS_RANGE, REFINE_METHODS
 from ..model.participants import V_REF_MPS, save_participant
@@ -52,13 +53,14 @@ class IdentifyArgs:
                                   metavar="MAP")
     markers_map: str | None = setting(None, "column map of a delimited markers file: 'time=COLUMN:s,unit=mm' "
                                             "(markers as NAMEX NAMEY NAMEZ)", metavar="MAP")
-    axes: str = setting("+x,+y", "the files' forward and up axes (e.g. '+x,+y': Fukuchi 2017 and OpenSim; '+y,+z' "
-                                 "for a z-up lab)", metavar="FWD,UP")
-    cog: str = setting("pelvis", "centre of gravity: pelvis = centroid of --pelvis-markers; grf = the GRF "
-                                 "integrated twice, drift removed per stride, anchored by the pelvis markers; "
-                                 "columns = the file's COG columns", choices=COG_METHODS)
-    pelvis_markers: str = setting(",".join(PELVIS_MARKERS), "the pelvis markers of --cog pelvis/grf (comma-separated)",
-                                  metavar="NAMES")
+    axes: str | None = setting(None, f"the --grf files' forward and up axes, e.g. '+y,+z' for a z-up lab (none: "
+                                     f"{DEFAULT_AXES}, Fukuchi 2017's and OpenSim's)", metavar="FWD,UP")
+    cog: str | None = setting(None, "centre of gravity of a --grf trial: pelvis = centroid of --pelvis-markers; grf = "
+                                    "the GRF integrated twice, drift removed per stride, anchored by the pelvis "
+                                    f"markers; columns = the file's COG columns (none: {COG_METHODS[0]})",
+                              choices=COG_METHODS)
+    pelvis_markers: str | None = setting(None, "the pelvis markers of --cog pelvis/grf, comma-separated (none: "
+                                               f"{','.join(PELVIS_MARKERS)})", metavar="NAMES")
     fit: str = setting("bounded", "leg-force fit: bounded = least squares with k, c, k L0 >= 0 (active bounds are "
                                   "reported); lstsq = unconstrained, a non-physical fit is refused; eq11 = the "
                                   "literal Eq. 11 (no push term, unfiltered model, 50 N contact)",
@@ -181,22 +183,25 @@ def read_input(args: IdentifyArgs):
     if (args.csv is None) == (args.grf is None):
         raise IdentificationError("give either --csv TRIAL.csv or --grf FORCES (with --markers MARKERS)")
     if args.csv is not None:
-        for flag in ("markers", "grf_map", "markers_map"):
-            if getattr(args, flag) is not None:
+        for flag in ("markers", "grf_map", "markers_map", "axes", "cog", "pelvis_markers"):
+            if getattr(args, flag) is not None:  # (a trial CSV has its own axes and COG columns)
                 raise IdentificationError(f"--{flag.replace('_', '-')} goes with --grf, not --csv")
         return read_trial(args.csv), str(args.csv), None, ""
     if args.belt_speed is None:
         raise IdentificationError("--grf needs --belt-speed (the treadmill belt speed, m/s; 0 over ground)")
-    names = [n.strip() for n in args.pelvis_markers.split(",") if n.strip()]
+    axes = DEFAULT_AXES if args.axes is None else args.axes
+    cog = COG_METHODS[0] if args.cog is None else args.cog
+    pelvis_markers = ",".join(PELVIS_MARKERS) if args.pelvis_markers is None else args.pelvis_markers
+    names = [n.strip() for n in pelvis_markers.split(",") if n.strip()]
     if not 1 <= len(names) <= 16:
-        raise IdentificationError(f"--pelvis-markers must name 1-16 markers, got {args.pelvis_markers!r}")
+        raise IdentificationError(f"--pelvis-markers must name 1-16 markers, got {pelvis_markers!r}")
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise IdentificationError(f"--pelvis-markers names {twice[0]!r} more than once; name each marker once")
-    parse_axes(args.axes)  # (before the files are read)
-    forces = read_forces(args.grf, args.grf_map, args.axes)
-    markers = read_markers(args.markers, args.markers_map, args.axes) if args.markers is not None else None
-    data, info = assemble_trial(forces, markers, args.cog, names, args.mass)
+    parse_axes(axes)  # (before the files are read)
+    forces = read_forces(args.grf, args.grf_map, axes)
+    markers = read_markers(args.markers, args.markers_map, axes) if args.markers is not None else None
+    data, info = assemble_trial(forces, markers, cog, names, args.mass)
     source = f"{args.grf} ({forces.meta.get('layout', '')})"
     cut = ""
     if markers is not None:

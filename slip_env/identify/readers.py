@@ -53,6 +53,9 @@ import numpy as np
 
 from .config import IdentificationError
 
+DEFAULT_AXES = "+x,+y"
+"""The files' forward and up axes unless given: Fukuchi et al. 2017's and OpenSim's (x forward, y up)."""
+
 MAX_INPUT_BYTES = 256 * 1024 * 1024
 """Largest input file read (bytes): 256 MiB, 70x a 30 s Fukuchi marker file (3.4 MB)."""
 MAX_DURATION_S = 3600.0
@@ -343,7 +346,7 @@ def _forces_series(path: Path, label: str, t: np.ndarray, force: np.ndarray, cop
 
 
 # --------------------------------------------------------------------------- forces
-def read_delimited_forces(path: str | Path, column_map: str | dict, axes: str = "+x,+y",
+def read_delimited_forces(path: str | Path, column_map: str | dict, axes: str = DEFAULT_AXES,
                           label: str = "--grf") -> TimeSeries:
     """Forces from delimited text with a column map (:func:`parse_column_map`)."""
     p = check_file(path, label)
@@ -390,7 +393,7 @@ def read_fukuchi_forces(path: str | Path, label: str = "--grf") -> TimeSeries:
     """A Fukuchi et al. 2017 forces file (layout in the module docstring; y up, x forward)."""
     cmap = {"time": ("Time", f"frame@{FUKUCHI_FORCE_RATE_HZ:g}"), "grf_x": ("Fx", "N"), "grf_y": ("Fy", "N"),
             "grf_z": ("Fz", "N"), "cop_x": ("COPx", "mm"), "cop_y": ("COPy", "mm"), "cop_z": ("COPz", "mm")}
-    ts = read_delimited_forces(path, cmap, "+x,+y", label)
+    ts = read_delimited_forces(path, cmap, DEFAULT_AXES, label)
     return TimeSeries(ts.time, ts.data, ts.units, ts.source, ts.rate_hz,
                       {"layout": "Fukuchi et al. 2017 forces (frame numbers at 300 Hz, N, COP in mm)"})
 
@@ -406,7 +409,7 @@ def _mot_header(p: Path, label: str) -> tuple[int, list[str]]:
                               "in its first 200 lines)")
 
 
-def read_mot(path: str | Path, axes: str = "+x,+y", label: str = "--grf") -> TimeSeries:
+def read_mot(path: str | Path, axes: str = DEFAULT_AXES, label: str = "--grf") -> TimeSeries:
     """An OpenSim ``.mot`` GRF file: every plate ``P_vx P_vy P_vz`` (N) and ``P_px P_py P_pz`` (m) is
     summed; the COP of the sum is weighted by the vertical (``axes`` up) force of each plate."""
     p = check_file(path, label)
@@ -437,7 +440,7 @@ def read_mot(path: str | Path, axes: str = "+x,+y", label: str = "--grf") -> Tim
                           {"layout": f"OpenSim .mot ({len(prefixes)} plate(s): {', '.join(prefixes)})"})
 
 
-def read_forces(path: str | Path, column_map: str | None = None, axes: str = "+x,+y",
+def read_forces(path: str | Path, column_map: str | None = None, axes: str = DEFAULT_AXES,
                 label: str = "--grf") -> TimeSeries:
     """Forces from any supported file (module docstring): by suffix (``.mot``, ``.c3d``), else by
     header (Fukuchi 2017), else through ``column_map``."""
@@ -498,7 +501,7 @@ def _markers_series(p: Path, label: str, t: np.ndarray, names: list[str], xyz: l
     return TimeSeries(time=clock, data=data, units=units, source=str(p), rate_hz=r, meta=meta)
 
 
-def read_marker_table(path: str | Path, column_map: str | dict | None = None, axes: str = "+x,+y",
+def read_marker_table(path: str | Path, column_map: str | dict | None = None, axes: str = DEFAULT_AXES,
                       label: str = "--markers") -> TimeSeries:
     """Markers from delimited text: a time column, then ``NAMEX NAMEY NAMEZ`` triplets. Without a
     column map the header must be the Fukuchi 2017 layout (``Time`` in s, mm)."""
@@ -531,7 +534,7 @@ def read_marker_table(path: str | Path, column_map: str | dict | None = None, ax
     return _markers_series(p, label, t, names, xyz, LENGTH_UNITS[unit], axes, tcol, {"layout": layout}, rate)
 
 
-def read_trc(path: str | Path, axes: str = "+x,+y", label: str = "--markers") -> TimeSeries:
+def read_trc(path: str | Path, axes: str = DEFAULT_AXES, label: str = "--markers") -> TimeSeries:
     """An OpenSim ``.trc`` marker file (``DataRate`` and ``Units`` from its header; OpenSim: y up)."""
     p = check_file(path, label)
     lines = _first_lines(p, label, 6)
@@ -563,7 +566,7 @@ def read_trc(path: str | Path, axes: str = "+x,+y", label: str = "--markers") ->
     return ts
 
 
-def read_markers(path: str | Path, column_map: str | None = None, axes: str = "+x,+y",
+def read_markers(path: str | Path, column_map: str | None = None, axes: str = DEFAULT_AXES,
                  label: str = "--markers") -> TimeSeries:
     """Markers from any supported file (module docstring)."""
     p = check_file(path, label)

@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from .config import IdentificationError
-from .readers import LENGTH_UNITS, TimeSeries, _forces_series, _markers_series, check_file, parse_axes
+from .readers import (DEFAULT_AXES, LENGTH_UNITS, TimeSeries, _forces_series, _markers_series, check_file,
+                      parse_axes)
 
 
-def read_c3d_forces(path: str | Path, axes: str = "+x,+y", label: str = "--grf") -> TimeSeries:
+def read_c3d_forces(path: str | Path, axes: str = DEFAULT_AXES, label: str = "--grf") -> TimeSeries:
     """Forces of a C3D file's force platforms through ezc3d (optional extra ``sliprun[c3d]``),
     summed over plates, COP weighted by vertical force; ezc3d gives them in the file's point unit.
 
@@ -71,7 +72,7 @@ def _ezc3d(label: str):
     return ezc3d
 
 
-def read_c3d_markers(path: str | Path, axes: str = "+x,+y", label: str = "--markers") -> TimeSeries:
+def read_c3d_markers(path: str | Path, axes: str = DEFAULT_AXES, label: str = "--markers") -> TimeSeries:
     """C3D POINT data through ezc3d (``POINT:LABELS``, ``POINT:UNITS``, ``POINT:RATE``)."""
     p = check_file(path, label)
     ez = _ezc3d(label)
