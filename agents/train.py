@@ -253,6 +253,9 @@ def validate(args: Args) -> None:
     from .ppo.learn import check_device
 
     check_device("--device", args.device)
+    from .grid import check_backend
+
+    check_backend("local", args.grid_workers, None, name="--grid-workers")  # (the coarse grid's numba threads)
     if args.tensorboard:
         try:
             import tensorboard  # noqa: F401

@@ -451,6 +451,32 @@ def test_more_workers_than_numba_threads_is_refused_with_the_range(module, tmp_p
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_process_pool_larger_than_the_machine_is_refused_before_any_work(tmp_path, capsys):
+    """``--backend processes --workers 1000`` started up to 1,000 processes of about 250 MB each
+    (one per shard in flight); a local Ray claimed as many CPUs; train.py's ``--grid-workers`` was
+    clipped. Each is refused with the machine's range."""
+    from agents.grid import default_workers, run_grid
+    from agents.grid.cli import main as grid_main
+    from agents.train import main as train_main
+    from slip_env.simulate import max_threads
+
+    n = default_workers()
+    with pytest.raises(ValueError, match=rf"workers must be an integer in \[1, {n}\], got {n + 1} \(one process each"):
+        run_grid("P1", tmp_path / "lib", backend="processes", workers=n + 1, progress=False)
+    with pytest.raises(ValueError, match=rf"workers must be an integer in \[1, {n}\]"):
+        run_grid("P1", tmp_path / "lib", backend="ray", workers=n + 1, progress=False)
+    for command, argv, words in (
+            (grid_main, ["--participant", "P1", "--backend", "processes", "--workers", str(n + 1),
+                         "--out", str(tmp_path / "g")], f"--workers must be an integer in [1, {n}], got {n + 1}"),
+            (train_main, ["--participant", "P3", "--grid-workers", str(max_threads() + 1),
+                          "--log-folder", str(tmp_path / "t")], f"--grid-workers must be an integer in [1, {max_threads()}]")):
+        with pytest.raises(SystemExit) as e:
+            command(argv)
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and err.count("\n") == 1 and words in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("argv, words", [
     (["identify", "--plot", ""], "cannot write --plot '': give a file name"),
     (["identify", "--name", ""], "--name '' is empty: give a name"),

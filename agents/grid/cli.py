@@ -22,7 +22,7 @@ from slip_env.cli.common import (Parser, add_option_flags, check_output, check_o
 from slip_env.files import atomic_write_json
 from slip_env.measure import SPEED_TOL_MPS
 from slip_env.model.participants import is_participant_path
-from slip_env.simulate import DEFAULT_DURATION_S, check_threads
+from slip_env.simulate import DEFAULT_DURATION_S
 
 from .run import BACKENDS, ClusterLostError, check_backend, run_grid
 from .select import GridSummary
@@ -44,7 +44,8 @@ class GridArgs:
     e_step: float = setting(DEFAULT_E_STEP_J, "E_ref step in J, > 0")
     e_span: float = setting(DEFAULT_E_SPAN_J, "E_ref span above E_min in J, >= 0")
     duration: float = setting(DEFAULT_DURATION_S, "seconds per run, (0, 3600]")
-    workers: int | None = setting(None, "parallel workers, >= 1 (none: the cores; with Ray: the cluster's CPUs)")
+    workers: int | None = setting(None, "parallel workers, from 1 to this machine's cores (on a Ray cluster: >= 1) "
+                                        "(none: the cores; with Ray: the cluster's CPUs)")
     backend: str = setting("local", "where the shards run", choices=BACKENDS)
     address: str | None = setting(None, "Ray cluster address (--backend ray; none: a private local Ray)")
     out: str = setting("grid_out", "output root")
@@ -117,9 +118,7 @@ def run_command(argv: Sequence[str] | None) -> int:
     participant = resolve_participant(args.participant)  # a runner whose run can start (apex above touchdown)
     spec = GridSpec.build(participant, w_step=args.w_step, e_step=args.e_step, e_span=args.e_span,
                           duration_s=args.duration, options=options_from_args(ns), shard_runs=args.shard_runs)
-    check_backend(args.backend, args.workers, args.address)
-    if args.backend == "local" and args.workers is not None:  # (the workers are numba threads of this process)
-        check_threads("--workers", args.workers)
+    check_backend(args.backend, args.workers, args.address, name="--workers")  # (bounded by this machine)
     check_range("speed_tol", args.speed_tol, 0.0, 10.0, True, True)
     check_output("--json", args.json)
     check_output_dir("--out", args.out)

@@ -32,7 +32,7 @@ from slip_env.measure import DEFAULT_MATCH, SPEED_TOL_MPS
 from slip_env.model.options import STATUS_NAMES, ModelOptions
 from slip_env.model import kernel
 from slip_env.model.participants import Participant
-from slip_env.simulate import simulate_batch
+from slip_env.simulate import check_threads, simulate_batch
 
 from .select import BestMatch, GridReducer, GridSummary, reducer_columns
 from .spec import GridSpec, as_spec, code_fingerprint, combos, grid_columns, weight_columns
@@ -388,13 +388,29 @@ def _ray_results(ray: Any, tasks: list[ShardTask], workers: int | None) -> Itera
 
 
 # --------------------------------------------------------------------------- run / load
-def check_backend(backend: str, workers: int | None, address: str | None) -> int | None:
+def check_backend(backend: str, workers: int | None, address: str | None, *, name: str = "workers") -> int | None:
     """Validate the execution settings; returns ``workers`` as an int (or None). With
     ``backend="ray"``: Ray must be installed, and an ``address`` must answer
-    (:func:`check_ray_address`)."""
+    (:func:`check_ray_address`).
+
+    ``workers`` is bounded by this machine, except on a Ray cluster (whose scheduler bounds it):
+    ``local``, by numba's threads (:func:`slip_env.simulate.check_threads`); ``processes`` and a
+    local Ray, by the cores available (:func:`default_workers`), since each worker is a process
+    that imports the whole stack (about 250 MB) and a 1,000-worker pool would exhaust the memory.
+    ``name`` is what an error calls the setting (``--workers`` on the command line)."""
     check_choice("backend", backend, BACKENDS)
     if workers is not None:
-        workers = check_int("workers", workers, 1)
+        if backend == "local":
+            workers = check_threads(name, workers)
+        elif backend == "processes" or address is None:
+            cores = default_workers()
+            try:
+                workers = check_int(name, workers, 1, cores)
+            except ValueError as e:
+                raise ValueError(f"{e} (one process each, on this machine's {cores} cores: more would only add "
+                                 "memory)") from None
+        else:
+            workers = check_int(name, workers, 1)
     if address is not None and backend != "ray":
         raise ValueError("address is only used with backend='ray'")
     if backend == "ray":
