@@ -6,8 +6,12 @@ background load hits all alike, and reported as medians:
 
 * ``exact``: today's kernel, default options (``stance_scheme="exact"``: bit for bit the results of the
   kernel before the unrolled step, whose recorded outputs tests/test_kernel_speed.py compares with; that
-  kernel's speed is in docs/BENCHMARKS.md as measured when it was replaced);
-* ``dense``: today's kernel with ``ModelOptions(stance_scheme="dense")``;
+  kernel's speed is in docs/BENCHMARKS.md as measured when it was replaced), ``kernel.LANES`` runs at
+  a time, their stances' DOP853 steps in one SIMD loop;
+* ``one_lane``: the same kernel one run at a time (``kernel.run_batch_rows``, the kernel before the
+  lanes; the same bits);
+* ``dense``: today's kernel with ``ModelOptions(stance_scheme="dense")`` (its stances are not in the
+  lanes);
 * ``rk4``: :func:`slip_env.testing.rk4_run_batch`, a naive numba RK4 at a fixed 2 ms step (events at the
   cubic Hermite root of the last step, reached by one more RK4 step: no iteration), with the kernel's
   flight, tactics and measurements.
@@ -59,13 +63,15 @@ def _run(kind: str, params: np.ndarray, states: np.ndarray, store: bool = False)
     t0 = time.perf_counter()
     if kind == "rk4":
         nsteps = rk4_run_batch(params, st, max_steps, summaries, recs, store)
+    elif kind == "one_lane":
+        nsteps = K.run_batch_rows(params, st, max_steps, summaries, recs, store, stop)
     else:
         nsteps = K.run_batch(params, st, max_steps, summaries, recs, store, stop)
     wall = time.perf_counter() - t0
     return wall, int(nsteps.sum()), summaries, recs
 
 
-KINDS = ("exact", "dense", "rk4")
+KINDS = ("exact", "one_lane", "dense", "rk4")
 """The kernels measured (see the module docstring)."""
 
 
@@ -89,7 +95,7 @@ def _max_diff_vs_reference(kind: str, params, states, refs):
 
 def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int = 24,
                  duration_s: float = DURATION_S) -> dict:
-    """us per running step of the four kernels (:data:`KINDS`) on one numba thread, measured in turn
+    """us per running step of the kernels (:data:`KINDS`) on one numba thread, measured in turn
     ``repeats`` times over one random batch of ``n_runs`` runs (medians), the ratios, and each
     kernel's largest difference from the reference integrator over the first ``n_ref`` runs."""
     prev_threads = numba.get_num_threads()
@@ -100,7 +106,7 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
             "exact": batch_arrays(who, weights, e_ref, DEFAULT_OPTIONS, duration_s),
             "dense": batch_arrays(who, weights, e_ref, DEFAULT_OPTIONS.replace(stance_scheme="dense"), duration_s),
         }
-        arrays["rk4"] = arrays["exact"]
+        arrays["rk4"] = arrays["one_lane"] = arrays["exact"]
         warm = min(n_runs, 16)
         for kind in KINDS:  # compile / load the caches
             p, s = arrays[kind]
@@ -129,9 +135,10 @@ def kernel_speed(n_runs: int = 2000, repeats: int = 5, seed: int = 0, n_ref: int
     def ratio(a: str, b: str) -> float:  # median over the repetitions of each one's a / b (same load)
         return float(statistics.median(x / y for x, y in zip(samples[a], samples[b])))
 
-    ratios = {f"{a}_over_{b}": ratio(a, b) for a, b in (("rk4", "exact"), ("rk4", "dense"))}
+    ratios = {f"{a}_over_{b}": ratio(a, b) for a, b in (("rk4", "exact"), ("rk4", "one_lane"), ("rk4", "dense"),
+                                                         ("one_lane", "exact"))}
     targets = {}
-    for kind in ("exact", "dense"):
+    for kind in ("exact", "one_lane", "dense"):
         targets[kind] = {
             f"le_{TARGET_US}_us": us[kind] <= TARGET_US,
             f"ge_{TARGET_VS_RK4:g}x_rk4": ratios[f"rk4_over_{kind}"] >= TARGET_VS_RK4,
@@ -160,6 +167,7 @@ def format_table(r: dict) -> str:
         lines.append(f"{kind:8s} {us[kind]:8.3f} {r['steps'][kind]:8d} "
                      f"{rat[f'rk4_over_{kind}']:9.2f}  {a['max_diff_m']:.2e} m over {a['steps_compared']} steps, "
                      f"{a['status_mismatches']} status mismatches")
+    lines.append(f"lanes: one_lane/exact {r['ratios']['one_lane_over_exact']:.3f} x (median of the repetitions' ratios)")
     lines.append("samples (us/step): " + "; ".join(
         f"{k} " + ", ".join(f"{x:.3f}" for x in v) for k, v in r["samples_us_per_step"].items()))
     lines.append(f"targets (<= {TARGET_US} us/step, >= {TARGET_VS_RK4:g} x rk4, within 1e-6 m): {r['targets']}")

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from slip_env import PARTICIPANTS, ModelOptions, simulate, simulate_batch
+from slip_env.model import integrator
 from slip_env.model import kernel as K
 from slip_env.model.dop853 import unrolled_source
 from slip_env.model.options import DEFAULT_OPTIONS
@@ -104,7 +105,7 @@ def _normalized(src: str) -> str:
     return "\n".join(lines)
 
 
-@pytest.mark.parametrize("fn, with_stages", [(K.dop853_step, False), (K.dop853_step_stages, True)])
+@pytest.mark.parametrize("fn, with_stages", [(integrator.dop853_core, False), (K.dop853_step_stages, True)])
 def test_unrolled_steps_are_generated_from_the_tableau(fn, with_stages):
     src = _normalized(inspect.getsource(fn.py_func))
     assert unrolled_source(with_stages) in src

@@ -126,7 +126,7 @@ def dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
 
     The same IEEE operations in the same order as the loop (bit for bit: tests/test_kernel_speed.py),
     with the tableau's zero entries of A skipped at compile time instead of at run time and the
-    stages in registers instead of a (12, 4) array.
+    stages in registers instead of a (12, 4) array (:func:`dop853_core`).
     """
     if not (h > TINY_STEP):  # also NaN and h <= 0: the loop, exactly
         s = np.empty(4)
@@ -138,6 +138,13 @@ def dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
         out = np.empty(4)
         rk_step(s, h, kst, out, k, c, l0, m, g, push, pperp)
         return out[0], out[1], out[2], out[3]
+    return dop853_core(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp)
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
+def dop853_core(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
+    """The straight-line DOP853 step of :func:`dop853_step` for h > TINY_STEP (no branch, so that
+    :func:`dop853_lanes` compiles to SIMD instructions over its lanes)."""
     # stage 1 (c = 0.0526002): the nonzero A[1, j] of the tableau, j in order
     a0 = h * 0.05260015195876773
     x1 = x + a0 * vx
@@ -281,7 +288,8 @@ EV_MAXCOMP, EV_TAKEOFF_LEN, EV_TAKEOFF_FORCE, EV_VY = 0, 1, 2, 3
 
 @njit(**INTEGRATOR_JIT)
 def stance_event(kind, x, y, vx, vy, k, c, l0, m, g, push, pperp):
-    """(g, dg/dt, ax, ay) at state (x, y, vx, vy): :func:`event_value` and the acceleration there."""
+    """(g, dg/dt, ax, ay) at state (x, y, vx, vy): the event function of ``kind`` (EV_*; the event
+    fires when g crosses 0 upwards), its time derivative, and the acceleration there."""
     ax, ay, l, ld, f = stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp)
     if kind == EV_VY:
         return vy, ay, ax, ay
@@ -296,13 +304,6 @@ def stance_event(kind, x, y, vx, vy, k, c, l0, m, g, push, pperp):
     if g_f > g_len:
         return g_f, k * ld + c * ldd, ax, ay
     return g_len, ld, ax, ay
-
-
-@njit(**INTEGRATOR_JIT)
-def event_value(kind, s, k, c, l0, m, g, push, pperp):
-    """(g, dg/dt) of an event function at state s; the event fires when g crosses 0 upwards."""
-    gv, dg, _, _ = stance_event(kind, s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)
-    return gv, dg
 
 
 @njit(**INTEGRATOR_JIT)
@@ -332,7 +333,8 @@ def hermite_root(h, g0, d0, g1, d1):
 
 @njit(**INTEGRATOR_JIT)
 def _nudge(x, y, vx, vy, a1x, a1y, d, k, c, l0, m, g, push, pperp):
-    """:func:`rk4_nudge` from (x, y, vx, vy), whose acceleration (a1x, a1y) the caller has."""
+    """Advance (x, y, vx, vy), whose acceleration (a1x, a1y) the caller has, by a tiny time d
+    (|d| << dt) with one classical RK4 step; returns the new state."""
     h2 = 0.5 * d
     a2x, a2y, _, _, _ = stance_accel(x + h2 * vx, y + h2 * vy, vx + h2 * a1x, vy + h2 * a1y, k, c, l0, m, g, push, pperp)
     v2x = vx + h2 * a1x
@@ -350,18 +352,25 @@ def _nudge(x, y, vx, vy, a1x, a1y, d, k, c, l0, m, g, push, pperp):
 
 
 @njit(**INTEGRATOR_JIT)
-def rk4_nudge(s, d, k, c, l0, m, g, push, pperp):
-    """Advance s in place by a tiny time d (|d| << dt) with one classical RK4 step."""
-    a1x, a1y, _, _, _ = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)
-    s[0], s[1], s[2], s[3] = _nudge(s[0], s[1], s[2], s[3], a1x, a1y, d, k, c, l0, m, g, push, pperp)
+def _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g, push, pperp):
+    """Length tau in [0, h] of the step from (x, y, vx, vy) (acceleration (ax, ay)) at which the event
+    function of ``kind`` is 0: returns tau, the state there and the acceleration at that state (the
+    event function's last evaluation).
+
+    One DOP853 step to the cubic Hermite root (accurate to ~1e-6 s), then Newton corrections
+    applied as RK4 micro-steps of the correction's length (:func:`_nudge`; local error
+    ~ (omega d)^5, below 1e-20 for d ~ 1e-6 s), until the correction is below 1e-13 s. Falls back to
+    Newton with full steps, safeguarded by bisection, if a correction leaves [0, h]
+    (:func:`locate_refine`)."""
+    tau = hermite_root(h, g0, d0, g1, d1)
+    ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
+    return locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
 
 
 @njit(**INTEGRATOR_JIT)
-def _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g, push, pperp):
-    """:func:`locate_event` from (x, y, vx, vy) with acceleration (ax, ay): returns tau, the state
-    there and the acceleration at that state (the event function's last evaluation)."""
-    tau = hermite_root(h, g0, d0, g1, d1)
-    ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
+def locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp):
+    """The rest of :func:`_locate` once the step of length tau (the Hermite root) from (x, y, vx, vy)
+    has reached (ox, oy, ovx, ovy): the Newton corrections, or the safeguarded fallback."""
     oax = 0.0
     oay = 0.0
     for _ in range(6):
@@ -393,22 +402,6 @@ def _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g, push,
     return tau, ox, oy, ovx, ovy, oax, oay
 
 
-@njit(**INTEGRATOR_JIT)
-def locate_event(kind, s, h, g0, d0, g1, d1, kst, out, k, c, l0, m, g, push, pperp):
-    """Length tau in [0, h] of the step from s at which the event function is 0; ``out`` holds
-    the state there (``kst``: unused, kept for callers).
-
-    One DOP853 step to the cubic Hermite root (accurate to ~1e-6 s), then Newton corrections
-    applied as RK4 micro-steps of the correction's length (local error ~ (omega d)^5, below
-    1e-20 for d ~ 1e-6 s), until the correction is below 1e-13 s. Falls back to Newton with
-    full steps, safeguarded by bisection, if a correction leaves [0, h].
-    """
-    ax, ay, _, _, _ = stance_accel(s[0], s[1], s[2], s[3], k, c, l0, m, g, push, pperp)
-    tau, out[0], out[1], out[2], out[3], _, _ = _locate(kind, s[0], s[1], s[2], s[3], ax, ay, h, g0, d0, g1, d1,
-                                                        k, c, l0, m, g, push, pperp)
-    return tau
-
-
 @njit(cache=True, inline="always")
 def stance_result(res, t, x, y, vx, vy, t_mc, ymin):
     """A finished stance into ``res``: its duration ``t``, the take-off state, the time of maximum
@@ -423,6 +416,107 @@ def stance_result(res, t, x, y, vx, vy, t_mc, ymin):
     return ST_OK
 
 
+STANCE_GOES_ON = -1
+"""What :func:`stance_advance` returns while the stance goes on (the ``ST_*`` codes are >= 0)."""
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
+def stance_begin(x, y, vx, vy, k, c, l0, m, g, f_in, takeoff_rule, push_angle):
+    """The start of :func:`stance` at touchdown state (x, y, vx, vy): returns (phase, push, pperp,
+    f_along, f_perp, to_kind, g0, d0, ax, ay): the phase (0 compressing, 1 pushing), the push-off
+    along and perpendicular to the leg now and from maximum compression on, the take-off event's
+    kind, the current event function's value and slope, and the acceleration."""
+    phase = 0
+    push = 0.0
+    pperp = 0.0
+    f_along = f_in
+    f_perp = 0.0
+    if push_angle != 0.0:
+        f_along = f_in * math.cos(push_angle)
+        f_perp = f_in * math.sin(push_angle)
+    to_kind = EV_TAKEOFF_LEN if takeoff_rule == 0 else EV_TAKEOFF_FORCE
+    g0, d0, ax, ay = stance_event(EV_MAXCOMP, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    if g0 >= 0.0:  # not compressing at touchdown: push from the start
+        phase = 1
+        push = f_along
+        pperp = f_perp
+        g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    return phase, push, pperp, f_along, f_perp, to_kind, g0, d0, ax, ay
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
+def stance_step_event(xn, yn, vxn, vyn, phase, to_kind, k, c, l0, m, g, push, pperp):
+    """The event function of the current phase after a step, at its end (xn, yn, vxn, vyn): returns
+    (kind, g1, d1, axn, ayn, fired), the acceleration there too; fired: the event happened in the step."""
+    kind = EV_MAXCOMP if phase == 0 else to_kind
+    g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
+    return kind, g1, d1, axn, ayn, g1 >= 0.0
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
+def lowest_point_in_step(vy, vyn, h):
+    """Does the lowest COG point (vy crossing zero upwards) fall inside this step of length h?"""
+    return vy < 0.0 and vyn >= 0.0 and h > 0.0
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
+def stance_finish(xn, yn, vxn, vyn, axn, ayn, h, fired, t, phase, push, pperp, f_along, f_perp, to_kind, g0, d0,
+                  g1, d1, ymin, t_mc, k, c, l0, m, g, floor_y, max_st):
+    """The end of one step of :func:`stance` (its event located, its lowest point in ``ymin``): the new
+    state, the phase change and the checks. Returns (status, x, y, vx, vy, ax, ay, t, phase, push,
+    pperp, g0, d0, ymin, t_mc); status STANCE_GOES_ON, ST_OK (take-off) or the status that ends the run."""
+    if yn < ymin:
+        ymin = yn
+    x = xn
+    y = yn
+    vx = vxn
+    vy = vyn
+    ax = axn
+    ay = ayn
+    t += h
+    status = STANCE_GOES_ON
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
+        status = ST_NONFINITE
+    elif ymin < floor_y:
+        status = ST_FLOOR
+    elif fired and phase != 0:
+        status = ST_OK
+    else:
+        if fired:
+            phase = 1
+            push = f_along
+            pperp = f_perp
+            t_mc = t
+            g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+        else:
+            g0 = g1
+            d0 = d1
+        if t > max_st:
+            status = ST_NOLIFT
+    return status, x, y, vx, vy, ax, ay, t, phase, push, pperp, g0, d0, ymin, t_mc
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
+def stance_advance(x, y, vx, vy, ax, ay, xn, yn, vxn, vyn, h, t, phase, push, pperp, f_along, f_perp, to_kind,
+                   g0, d0, ymin, t_mc, k, c, l0, m, g, floor_y, max_st):
+    """One step of :func:`stance` after its DOP853 step of length h from (x, y, vx, vy) to
+    (xn, yn, vxn, vyn): the event located if it fired in the step (:func:`_locate`), the lowest
+    point, then :func:`stance_finish` (whose result it returns)."""
+    kind, g1, d1, axn, ayn, fired = stance_step_event(xn, yn, vxn, vyn, phase, to_kind, k, c, l0, m, g, push, pperp)
+    if fired:
+        h, xn, yn, vxn, vyn, axn, ayn = _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g,
+                                                push, pperp)
+    # lowest COG point: vy crosses zero upwards inside this step. The Hermite root of vy is
+    # accurate to ~1e-9 s and y is stationary there, so one RK step to it gives y_min.
+    if lowest_point_in_step(vy, vyn, h):
+        tv = hermite_root(h, vy, ay, vyn, ayn)
+        ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
+        if ty < ymin:
+            ymin = ty
+    return stance_finish(xn, yn, vxn, vyn, axn, ayn, h, fired, t, phase, push, pperp, f_along, f_perp, to_kind,
+                         g0, d0, g1, d1, ymin, t_mc, k, c, l0, m, g, floor_y, max_st)
+
+
 @njit(**INTEGRATOR_JIT)
 def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, max_st, res, work, push_angle=0.0):
     """Integrate one stance from touchdown (foot at the origin) to take-off.
@@ -435,73 +529,54 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
     The acceleration at the current state is evaluated once and reused: it is the first stage of
     the next step, of a located event's step and of the lowest point's step, and the ``vy`` slope
     of the lowest point's Hermite root (each was a separate evaluation, with the same result).
+    The stance is :func:`stance_begin`, then DOP853 steps of length dt, each followed by
+    :func:`stance_advance` (a batch of runs takes the steps of several stances at once:
+    :func:`dop853_lanes`).
     """
     x = x0
     y = y0
     vx = vx0
     vy = vy0
     t = 0.0
-    phase = 0
-    push = 0.0
-    pperp = 0.0
-    f_along = f_in
-    f_perp = 0.0
-    if push_angle != 0.0:
-        f_along = f_in * math.cos(push_angle)
-        f_perp = f_in * math.sin(push_angle)
     ymin = y0
     t_mc = 0.0
-    to_kind = EV_TAKEOFF_LEN if takeoff_rule == 0 else EV_TAKEOFF_FORCE
-    g0, d0, ax, ay = stance_event(EV_MAXCOMP, x, y, vx, vy, k, c, l0, m, g, push, pperp)
-    if g0 >= 0.0:  # not compressing at touchdown: push from the start
-        phase = 1
-        push = f_along
-        pperp = f_perp
-        g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    phase, push, pperp, f_along, f_perp, to_kind, g0, d0, ax, ay = stance_begin(x, y, vx, vy, k, c, l0, m, g, f_in,
+                                                                              takeoff_rule, push_angle)
     while True:
-        kind = EV_MAXCOMP if phase == 0 else to_kind
-        h = dt
-        xn, yn, vxn, vyn = dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp)
-        g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
-        fired = g1 >= 0.0
-        if fired:
-            h, xn, yn, vxn, vyn, axn, ayn = _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g,
-                                                    push, pperp)
-        # lowest COG point: vy crosses zero upwards inside this step. The Hermite root of vy is
-        # accurate to ~1e-9 s and y is stationary there, so one RK step to it gives y_min.
-        if vy < 0.0 and vyn >= 0.0 and h > 0.0:
-            tv = hermite_root(h, vy, ay, vyn, ayn)
-            ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
-            if ty < ymin:
-                ymin = ty
-        if yn < ymin:
-            ymin = yn
-        x = xn
-        y = yn
-        vx = vxn
-        vy = vyn
-        ax = axn
-        ay = ayn
-        t += h
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
-            return ST_NONFINITE
-        if ymin < floor_y:
-            return ST_FLOOR
-        if fired:
-            if phase == 0:
-                phase = 1
-                push = f_along
-                pperp = f_perp
-                t_mc = t
-                g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
-            else:
-                break
-        else:
-            g0 = g1
-            d0 = d1
-        if t > max_st:
-            return ST_NOLIFT
+        xn, yn, vxn, vyn = dop853_step(x, y, vx, vy, ax, ay, dt, k, c, l0, m, g, push, pperp)
+        status, x, y, vx, vy, ax, ay, t, phase, push, pperp, g0, d0, ymin, t_mc = stance_advance(
+            x, y, vx, vy, ax, ay, xn, yn, vxn, vyn, dt, t, phase, push, pperp, f_along, f_perp, to_kind, g0, d0,
+            ymin, t_mc, k, c, l0, m, g, floor_y, max_st)
+        if status != STANCE_GOES_ON:
+            break
+    if status != ST_OK:
+        return status
     return stance_result(res, t, x, y, vx, vy, t_mc, ymin)
+
+
+LANE_ROWS = 14
+"""Rows of :func:`dop853_lanes`'s input: x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp."""
+LN_X, LN_Y, LN_VX, LN_VY, LN_AX, LN_AY, LN_H, LN_K, LN_C, LN_L0, LN_M, LN_G, LN_PUSH, LN_PPERP = range(LANE_ROWS)
+
+
+@njit(**INTEGRATOR_JIT)
+def dop853_lanes(lanes, out):
+    """:func:`dop853_core` for every column of ``lanes`` (LANE_ROWS, n), the steps of n stances at
+    once, into ``out`` (4, n): the new x, y, vx, vy. One loop over the columns with no branch the
+    compiler keeps, so that it becomes SIMD instructions (4 columns per instruction with AVX2); each
+    column's result is that of :func:`dop853_step`, bit for bit, for h > TINY_STEP.
+
+    Tried and measured slower: :func:`stance_event` at each step's end in a second such loop (it
+    is needed only after a lane's regular step; in the lane's own code it overlaps other work)."""
+    for j in range(lanes.shape[1]):
+        xn, yn, vxn, vyn = dop853_core(lanes[LN_X, j], lanes[LN_Y, j], lanes[LN_VX, j], lanes[LN_VY, j],
+                                       lanes[LN_AX, j], lanes[LN_AY, j], lanes[LN_H, j], lanes[LN_K, j],
+                                       lanes[LN_C, j], lanes[LN_L0, j], lanes[LN_M, j], lanes[LN_G, j],
+                                       lanes[LN_PUSH, j], lanes[LN_PPERP, j])
+        out[0, j] = xn
+        out[1, j] = yn
+        out[2, j] = vxn
+        out[3, j] = vyn
 
 
 # --------------------------------------------------------------------------- cache guard

@@ -20,9 +20,10 @@ Model (Kitagawa et al. 2025, Eq. 4-10; see docs/MODEL.md):
   events and the lowest point found on each step's 7th-order dense output (``stance_dense``).
 
 Modules: the stance with the default scheme (tableau, dynamics, events) is
-:mod:`slip_env.model.integrator`, the dense scheme :mod:`slip_env.model.integrator_dense`; this
-module holds the flight, the tactics, one step and the runs, and re-exports the integrators' names
-(``kernel.stance``, ``kernel.dop853_step``, ...).
+:mod:`slip_env.model.integrator`, the dense scheme :mod:`slip_env.model.integrator_dense`; the
+flight, the tactics and one running step are :mod:`slip_env.model.step`; this module holds the
+runs (one run, a batch LANES runs at a time per thread, the summary), and re-exports the other
+modules' names (``kernel.stance``, ``kernel.dop853_step``, ``kernel.pre_stance``, ...).
 
 Array layouts (``P_*`` parameters, ``S_*`` runner state, ``R_*`` per-step record, ``U_*`` run
 summary, ``TD_*`` touchdown, ``TO_*`` take-off, ``ST_*`` status codes) are declared in
@@ -44,7 +45,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import dop853, indices, integrator, integrator_dense, layout, options, tactics
+from . import dop853, indices, integrator, integrator_dense, layout, options, step, tactics
 from .jit import CompileNotice, refresh_stale_cache, source_stamp
 # the index constants of the layouts (slip_env.model.layout; also read as kernel.P_M etc. outside)
 from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_DT, P_SPEED, P_EVINIT, P_TAKEOFF,
@@ -60,286 +61,19 @@ from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_D
 # the stance (re-exported: also read as kernel.<name> outside)
 from .integrator import (N_STAGES, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DENSE_STEP_FACTOR, MAX_CADENCE_HZ,
                          STEP_ALLOWANCE, stance_accel, rk_step, dop853_step, EV_MAXCOMP, EV_TAKEOFF_LEN,
-                         EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result)
+                         EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result, STANCE_GOES_ON,
+                         LANE_ROWS, LN_X, LN_Y, LN_VX, LN_VY, LN_AX, LN_AY, LN_H, LN_K, LN_C, LN_L0, LN_M, LN_G,
+                         LN_PUSH, LN_PPERP, TINY_STEP, stance_begin, stance_step_event, locate_refine,
+                         lowest_point_in_step, stance_finish, dop853_lanes)
 from .integrator_dense import (dop853_step_stages, stance_dense)
 
 
-# --------------------------------------------------------------------------- one step
-PM_OFF, PM_LANDING_ANGLE, PM_REST_LENGTH, PM_PUSH_ANGLE = 0.0, 1.0, 2.0, 3.0
-"""Codes of ``ModelOptions.potential_tactic`` (``par[P_PMODE]``): what T_p's control p offsets."""
+# the one running step (re-exported: also read as kernel.<name> outside)
+from .step import (PM_OFF, PM_LANDING_ANGLE, PM_REST_LENGTH, PM_PUSH_ANGLE, SIG_SPEED, SIG_SPEED_CHANGE, SIG_ENERGY,
+                   SIG_POTENTIAL, ACT_STIFFNESS, ACT_LANDING_ANGLE, ACT_PUSH_OFF, ACT_POTENTIAL, init_state,
+                   update_controls, max_run_steps, leg_rate, landing_angle, rest_length, push_angle, pre_stance,
+                   post_stance, stance_dt, simulate_step, simulate_step_with, stance_inputs, step_stance)
 
-
-@njit(cache=True)
-def init_state(par, k0, theta0_rad, f_in0, x0, y0, vx0, state):
-    """Fill ``state`` for a run starting at a flight apex (vy = 0)."""
-    state[:] = 0.0
-    state[S_X] = x0
-    state[S_Y] = y0
-    state[S_VX] = vx0
-    state[S_K] = k0
-    state[S_TH] = theta0_rad
-    state[S_F] = f_in0
-    if par[P_EVINIT] == 2.0:  # "initial": e_v(-1) = v_ref - vx0
-        state[S_EVP] = par[P_VREF] - vx0
-
-
-SIG_SPEED, SIG_SPEED_CHANGE, SIG_ENERGY, SIG_POTENTIAL = 0.0, 1.0, 2.0, 3.0
-"""Codes of ``tactics.SIGNALS`` (a tactic row's ``TC_SIG``)."""
-ACT_STIFFNESS, ACT_LANDING_ANGLE, ACT_PUSH_OFF, ACT_POTENTIAL = 0.0, 1.0, 2.0, 3.0
-"""Codes of ``tactics.ACTUATORS`` (a tactic row's ``TC_ACT``)."""
-assert tactics.SIGNALS == ("speed_error", "speed_error_change", "energy_error", "potential_error")
-assert tactics.ACTUATORS == ("stiffness", "landing_angle", "push_off_force", "potential_control")
-
-
-@njit(cache=True)
-def update_controls(state, par):
-    """Apply the run's tactics once (``u += K e`` per row of ``par``'s tactic table, in order;
-    :mod:`slip_env.model.tactics`: the paper's Eq. 5-10 with K_j = w_j K_j_base, and the fourth,
-    potential-energy tactic T_p), using the measurements of the last simulated step. No-op
-    before the first step; a row acts from its ``first_update`` on."""
-    n = state[S_N]
-    if n < 1.0:
-        return
-    ev = state[S_EVL]
-    evp = state[S_EVP]
-    if n == 1.0 and par[P_EVINIT] == 1.0:  # "first": e_v(-1) = e_v(0)
-        evp = ev
-    for j in range(int(par[P_NTAC])):
-        row = P_TACTICS + j * NTC
-        if n < par[row + TC_FROM]:  # T_p waits a step: the first step's amplitude is measured from
-            continue  # the initial apex (Table 2's y0), and would make its first correction an artifact
-        sig = par[row + TC_SIG]
-        if sig == SIG_SPEED:
-            e = ev
-        elif sig == SIG_SPEED_CHANGE:
-            e = ev - evp
-        elif sig == SIG_ENERGY:
-            e = par[P_EREF] - state[S_EL]
-        else:  # e_P(i) = m g (A_ref - A(i)) (J)
-            e = par[P_M] * par[P_G] * (par[P_AREF] - state[S_AL])
-        d = par[row + TC_GAIN] * e * par[row + TC_SCALE]
-        act = par[row + TC_ACT]
-        if act == ACT_STIFFNESS:
-            state[S_K] += d
-        elif act == ACT_LANDING_ANGLE:
-            state[S_TH] += d
-        elif act == ACT_PUSH_OFF:
-            state[S_F] += d
-        else:
-            state[S_P] += d
-    state[S_EVP] = ev
-
-
-@njit(cache=True)
-def max_run_steps(duration_s):
-    """Running steps a run of ``duration_s`` may take: MAX_CADENCE_HZ * duration + STEP_ALLOWANCE;
-    the step after them ends the run as ``step_limit`` (a runner whose steps take almost no time)."""
-    return int(duration_s * MAX_CADENCE_HZ) + STEP_ALLOWANCE
-
-
-@njit(cache=True, inline="always")
-def leg_rate(par, k):
-    """The leg's rate sqrt(|k|/m) + c/m (rad/s) with stiffness k (see STIFF_STEP)."""
-    m = par[P_M]
-    return math.sqrt(abs(k) / m) + par[P_C] / m
-
-
-@njit(cache=True, inline="always")
-def landing_angle(state, par):
-    """The landing angle of the next step (rad): theta, plus T_p's control p when T_p drives the
-    landing angle."""
-    if par[P_PMODE] == PM_LANDING_ANGLE:
-        return state[S_TH] + state[S_P]
-    return state[S_TH]
-
-
-@njit(cache=True, inline="always")
-def rest_length(state, par):
-    """The leg's rest length for the next step (m): L0, plus T_p's control p when T_p drives the
-    rest length."""
-    if par[P_PMODE] == PM_REST_LENGTH:
-        return par[P_L0] + state[S_P]
-    return par[P_L0]
-
-
-@njit(cache=True, inline="always")
-def push_angle(state, par):
-    """The push-off's forward angle from the leg's axis for the next step (rad): T_p's control p
-    when T_p drives the push-off's direction, else 0 (the paper's push along the leg)."""
-    if par[P_PMODE] == PM_PUSH_ANGLE:
-        return state[S_P]
-    return 0.0
-
-
-@njit(cache=True)
-def pre_stance(state, par, rec, td):
-    """Flight from the current apex to touchdown. Fills ``td`` (see TD_*) and the step's
-    control entries of ``rec``. Returns a status (ST_OK to go on with the stance): besides the
-    falls, ``step_limit`` once the run has taken :func:`max_run_steps` steps and ``too_stiff``
-    if the leg's rate exceeds MAX_LEG_RATE_RAD_S (checked last, so that every other status is
-    decided before it)."""
-    k = state[S_K]
-    th = landing_angle(state, par)
-    f_in = state[S_F]
-    vy = state[S_VY]
-    g = par[P_G]
-    l0 = rest_length(state, par)
-    rec[:] = 0.0
-    rec[R_K] = k
-    rec[R_TH] = th
-    rec[R_F] = f_in
-    rec[R_START_Y] = state[S_Y]
-    if state[S_N] >= max_run_steps(par[P_DUR]):
-        state[S_STATUS] = ST_STEP_LIMIT
-        return ST_STEP_LIMIT
-    if not (math.isfinite(k) and math.isfinite(th) and math.isfinite(f_in)):
-        state[S_STATUS] = ST_NONFINITE
-        return ST_NONFINITE
-    y_td = l0 * math.cos(th)
-    rec[R_TD_Y] = y_td
-    disc = vy * vy + 2.0 * g * (state[S_Y] - y_td)
-    if state[S_Y] < y_td or disc < 0.0 or y_td <= 0.0:
-        state[S_STATUS] = ST_APEX_LOW
-        return ST_APEX_LOW
-    tf = (vy + math.sqrt(disc)) / g
-    td[TD_T] = state[S_T] + tf
-    td[TD_X] = state[S_X] + state[S_VX] * tf
-    td[TD_FOOT] = td[TD_X] + l0 * math.sin(th)
-    td[TD_XREL] = td[TD_X] - td[TD_FOOT]
-    td[TD_Y] = y_td
-    td[TD_VX] = state[S_VX]
-    td[TD_VY] = vy - g * tf
-    rec[R_TD_T] = td[TD_T]
-    rec[R_TD_X] = td[TD_X]
-    if not (leg_rate(par, k) <= MAX_LEG_RATE_RAD_S):
-        state[S_STATUS] = ST_TOO_STIFF
-        return ST_TOO_STIFF
-    return ST_OK
-
-
-@njit(cache=True)
-def post_stance(state, par, rec, td, res):
-    """From the take-off state ``res`` (see :func:`stance`) to the next apex: measurements
-    (speed v_ave, energy E, stride, period, amplitude), the record, and the new state. Returns a
-    status: ``backwards``, ``zero_time_step`` (the step, or the time since the last touchdown,
-    took no time), ``nonfinite`` or ST_OK."""
-    m = par[P_M]
-    g = par[P_G]
-    t0 = state[S_T]
-    x0 = state[S_X]
-    y0 = state[S_Y]
-    n = state[S_N]
-    t_td = td[TD_T]
-    x_td = td[TD_X]
-    t_lo = t_td + res[TO_DUR]
-    x_lo = td[TD_FOOT] + res[TO_X]
-    y_lo = res[TO_Y]
-    vx_lo = res[TO_VX]
-    vy_lo = res[TO_VY]
-    if vx_lo <= 0.0:
-        state[S_STATUS] = ST_BACK
-        return ST_BACK
-    if vy_lo > 0.0:
-        ta = vy_lo / g
-        y_ap = y_lo + vy_lo * vy_lo / (2.0 * g)
-        vy_ap = 0.0
-    else:  # leaves the ground descending: the highest point of this flight is the take-off
-        ta = 0.0
-        y_ap = y_lo
-        vy_ap = vy_lo
-    t_ap = t_lo + ta
-    x_ap = x_lo + vx_lo * ta
-    energy = 0.5 * m * (vx_lo * vx_lo + vy_lo * vy_lo) + m * g * y_lo
-    # a step that takes no time (touchdown at the apex, take-off at once, no flight up) has no
-    # speed, and a period of 0 no cadence: both denominators are checked before they are used
-    if t_ap - t0 <= 0.0 or (n >= 1.0 and t_td - state[S_TDT] <= 0.0):
-        state[S_STATUS] = ST_ZERO_TIME
-        return ST_ZERO_TIME
-    if par[P_SPEED] == 0.0 or n < 1.0:  # apex to apex (touchdown mode: first step likewise)
-        speed = (x_ap - x0) / (t_ap - t0)
-    else:  # touchdown to touchdown
-        speed = (x_td - state[S_TDX]) / (t_td - state[S_TDT])
-    if speed <= 0.0:
-        state[S_STATUS] = ST_BACK
-        return ST_BACK
-    ymin = res[TO_Y_MIN]
-    top = y0 if y0 > y_ap else y_ap
-    amp_mode = par[P_AMP]
-    if amp_mode == 0.0:
-        amp = 0.5 * (top - ymin)
-    elif amp_mode == 1.0:
-        amp = top - ymin
-    else:
-        amp = y_ap - rec[R_TD_Y]
-    rec[R_LO_T] = t_lo
-    rec[R_APEX_T] = t_ap
-    rec[R_APEX_X] = x_ap
-    rec[R_APEX_Y] = y_ap
-    rec[R_APEX_VX] = vx_lo
-    rec[R_MIN_Y] = ymin
-    rec[R_SPEED] = speed
-    rec[R_E] = energy
-    rec[R_AMP] = amp
-    rec[R_MC_T] = t_td + res[TO_T_MC]
-    if n >= 1.0:
-        rec[R_STRIDE] = x_td - state[S_TDX]
-        rec[R_PERIOD] = t_td - state[S_TDT]
-    for i in range(NR):
-        if not math.isfinite(rec[i]):
-            state[S_STATUS] = ST_NONFINITE
-            return ST_NONFINITE
-    state[S_T] = t_ap
-    state[S_X] = x_ap
-    state[S_Y] = y_ap
-    state[S_VX] = vx_lo
-    state[S_VY] = vy_ap
-    state[S_EVL] = par[P_VREF] - speed
-    state[S_EL] = energy
-    state[S_N] = n + 1.0
-    state[S_TDT] = t_td
-    state[S_TDX] = x_td
-    if par[P_PMODE] != PM_OFF:  # the fourth tactic's measurement (the state is unchanged without it)
-        state[S_AL] = amp
-    return ST_OK
-
-
-@njit(cache=True)
-def stance_dt(par, k):
-    """Step of the fast integrator for a stance with stiffness k (see STIFF_STEP); at least
-    MIN_STEP_S, since :func:`pre_stance` ends a run whose leg rate exceeds MAX_LEG_RATE_RAD_S."""
-    rate = leg_rate(par, k)
-    h = STIFF_STEP / rate if rate > 0.0 else par[P_DT]
-    return h if h < par[P_DT] else par[P_DT]
-
-
-@njit(cache=True)
-def simulate_step(state, par, rec):
-    """Simulate one running step from the current apex to the next with the current controls
-    (k, theta, f_in); write its record into ``rec`` and advance ``state``. Returns a status."""
-    return _simulate_step(state, par, rec, np.empty((WORK_ROWS, 4)), np.empty(NTD + NTO))
-
-
-@njit(cache=True)
-def _simulate_step(state, par, rec, work, buf):
-    """:func:`simulate_step` with its scratch arrays (``work`` (WORK_ROWS, 4), ``buf`` NTD + NTO)
-    given, so that a run allocates them once (:func:`run_until`)."""
-    td = buf[:NTD]
-    res = buf[NTD:]
-    st = pre_stance(state, par, rec, td)
-    if st != ST_OK:
-        return st
-    if par[P_SCHEME] == 1.0:
-        st = stance_dense(td[TD_XREL], td[TD_Y], td[TD_VX], td[TD_VY], state[S_K], par[P_C], rest_length(state, par), par[P_M],
-                          par[P_G], state[S_F], DENSE_STEP_FACTOR * stance_dt(par, state[S_K]), int(par[P_TAKEOFF]),
-                          par[P_FLOOR], par[P_MAXST], res, work)
-    else:
-        st = stance(td[TD_XREL], td[TD_Y], td[TD_VX], td[TD_VY], state[S_K], par[P_C], rest_length(state, par), par[P_M],
-                    par[P_G], state[S_F], stance_dt(par, state[S_K]), int(par[P_TAKEOFF]), par[P_FLOOR],
-                    par[P_MAXST], res, work, push_angle(state, par))
-    if st != ST_OK:
-        state[S_STATUS] = st
-        return st
-    return post_stance(state, par, rec, td, res)
 
 
 # --------------------------------------------------------------------------- runs
@@ -357,7 +91,7 @@ def run_until(par, state, recs, n, t_stop_s, stop):
     buf = np.empty(NTD + NTO)
     while n < max_steps and state[S_T] < par[P_DUR] and state[S_T] < t_stop_s and stop[0] == 0:
         update_controls(state, par)
-        status = _simulate_step(state, par, recs[n], work, buf)
+        status = simulate_step_with(state, par, recs[n], work, buf)
         n += 1
         if status != ST_OK:
             break
@@ -452,6 +186,261 @@ def max_steps_for(duration_s: float) -> int:
     return int(max_run_steps(duration_s)) + 1
 
 
+LANES = 4
+"""Runs of a batch that one thread advances together (:func:`run_group`): their stances' DOP853
+steps are taken by one :func:`dop853_lanes` call, which compiles to SIMD instructions (4 float64
+per AVX2 instruction). Scheduling only: each run's result is the same bits as alone."""
+
+GROUP_RUNS = 64
+"""Most rows of a batch in one group (:func:`run_group`), which one thread runs. A batch is split
+into MIN_GROUPS groups or more (of LANES rows at least), so that up to MIN_GROUPS threads all get
+work; rows run in lanes freed by rows that ended, so fewer, longer groups waste fewer lanes."""
+
+MIN_GROUPS = 16
+"""Groups a batch of 16 * LANES rows or more is split into, at least (see GROUP_RUNS)."""
+
+# a lane's stance state besides its dop853_lanes columns (rows of run_group's ``ls``): the stance's
+# time, push-offs, event function at the step's start, lowest point, time of maximum compression,
+# bounds and step dt; the step under way's length h, end state (XN..AYN) and event function there
+(LS_T, LS_F_ALONG, LS_F_PERP, LS_G0, LS_D0, LS_YMIN, LS_T_MC, LS_FLOOR, LS_MAXST, LS_DT, LS_H, LS_XN, LS_YN, LS_VXN,
+ LS_VYN, LS_AXN, LS_AYN, LS_G1, LS_D1) = range(19)
+NLS = 19
+# a lane's integers (rows of run_group's ``li``): its row (-1: none), steps, status, the stance's
+# phase and take-off kind; the step under way's event kind, whether it fired, and what the lane's
+# dop853_lanes column computes (LANE_STEP, LANE_EVENT or LANE_LOWEST)
+LI_ROW, LI_N, LI_STATUS, LI_PHASE, LI_TO_KIND, LI_KIND, LI_FIRED, LI_STAGE = range(8)
+NLI = 8
+LANE_STEP, LANE_EVENT, LANE_LOWEST = 0, 1, 2
+"""What a lane's column of dop853_lanes computes: the stance's next step of length dt, the step of
+length tau to the located event (:func:`locate_refine` then follows), or the step to the lowest point."""
+
+
+@njit(cache=True)
+def _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop, nsteps, next_row, recs_j,
+                    buf_j, work, lanes, ls, li, ended, st_end):
+    """Advance lane ``j`` of a group to its next stance of the exact scheme and set it up in
+    ``lanes``/``ls``/``li``; ``ended``: its stance has just ended with status ``st_end`` (the
+    take-off in ``buf_j``). Between stances it does what :func:`run_until` does (the step's end,
+    the tactics, the flight; a dense-scheme stance whole), finishes runs (their summary, as
+    :func:`run_batch`) and takes the group's next row. Returns False once the group has no row left."""
+    td = buf_j[:NTD]
+    res = buf_j[NTD:]
+    while True:
+        i = li[LI_ROW, j]
+        if i < 0:
+            if next_row[0] >= hi:
+                return False
+            i = next_row[0]
+            next_row[0] += 1
+            li[LI_ROW, j] = i
+            li[LI_N, j] = 0
+            li[LI_STATUS, j] = ST_OK
+            ended = False
+        par = params[i]
+        state = states[i]
+        recs = records[i] if store else recs_j
+        n = li[LI_N, j]
+        status = li[LI_STATUS, j]
+        done = False
+        if ended:  # the rest of simulate_step_with
+            ended = False
+            status = st_end
+            if status == ST_OK:
+                status = post_stance(state, par, recs[n], td, res)
+            else:
+                state[S_STATUS] = status
+            n += 1
+            done = status != ST_OK
+        if not done and n < max_steps and state[S_T] < par[P_DUR] and stop[0] == 0:  # run_until's next step
+            update_controls(state, par)
+            status = pre_stance(state, par, recs[n], td)
+            li[LI_N, j] = n
+            li[LI_STATUS, j] = status
+            if status != ST_OK:
+                li[LI_N, j] = n + 1
+                done = True
+            else:
+                x, y, vx, vy, k, c, l0, m, g, f_in, dt, rule, floor_y, max_st, angle = stance_inputs(state, par, td)
+                if par[P_SCHEME] == 1.0 or not (dt > TINY_STEP):  # one stance alone
+                    st_end = step_stance(state, par, td, res, work)
+                    ended = True
+                    continue
+                phase, push, pperp, f_along, f_perp, to_kind, g0, d0, ax, ay = stance_begin(
+                    x, y, vx, vy, k, c, l0, m, g, f_in, rule, angle)
+                lanes[LN_X, j] = x
+                lanes[LN_Y, j] = y
+                lanes[LN_VX, j] = vx
+                lanes[LN_VY, j] = vy
+                lanes[LN_AX, j] = ax
+                lanes[LN_AY, j] = ay
+                lanes[LN_H, j] = dt
+                lanes[LN_K, j] = k
+                lanes[LN_C, j] = c
+                lanes[LN_L0, j] = l0
+                lanes[LN_M, j] = m
+                lanes[LN_G, j] = g
+                lanes[LN_PUSH, j] = push
+                lanes[LN_PPERP, j] = pperp
+                ls[LS_T, j] = 0.0
+                ls[LS_F_ALONG, j] = f_along
+                ls[LS_F_PERP, j] = f_perp
+                ls[LS_G0, j] = g0
+                ls[LS_D0, j] = d0
+                ls[LS_YMIN, j] = y
+                ls[LS_T_MC, j] = 0.0
+                ls[LS_FLOOR, j] = floor_y
+                ls[LS_MAXST, j] = max_st
+                ls[LS_DT, j] = dt
+                li[LI_PHASE, j] = phase
+                li[LI_STAGE, j] = LANE_STEP
+                li[LI_TO_KIND, j] = to_kind
+                return True
+        else:
+            li[LI_N, j] = n
+            li[LI_STATUS, j] = status
+            done = True
+        if done:  # run_batch's end of a run
+            n = li[LI_N, j]
+            nsteps[i] = n
+            if stop[0] == 0:
+                summarize(recs, n, li[LI_STATUS, j], par, state, summaries[i])
+            li[LI_ROW, j] = -1
+
+
+@njit(cache=True, nogil=True)
+def run_group(params, states, lo, hi, max_steps, summaries, records, store, stop, nsteps):
+    """:func:`run_until` to the duration for rows lo..hi-1, LANES runs at a time: each lane goes
+    from stance to stance, and the DOP853 steps of the LANES stances under way are taken together
+    (:func:`dop853_lanes`); after each, every lane's :func:`stance_advance`. Each run's steps,
+    records and summary are those of :func:`run_until` alone, bit for bit."""
+    lanes = np.zeros((LANE_ROWS, LANES))
+    out = np.empty((4, LANES))
+    ls = np.zeros((NLS, LANES))
+    li = np.full((NLI, LANES), -1, dtype=np.int64)
+    bufs = np.zeros((LANES, NTD + NTO))
+    work = np.empty((WORK_ROWS, 4))
+    scratch = np.empty((LANES if not store else 1, max_steps, NR))
+    next_row = np.array([lo], dtype=np.int64)
+    active = np.zeros(LANES, dtype=np.bool_)
+    n_active = 0
+    for j in range(LANES):
+        active[j] = _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop, nsteps,
+                                    next_row, scratch[j if not store else 0], bufs[j], work, lanes, ls, li, False,
+                                    ST_OK)
+        n_active += active[j]
+    while n_active > 0:
+        dop853_lanes(lanes, out)
+        for j in range(LANES):
+            if active[j]:
+                status = _lane_after_steps(j, lanes, out, ls, li)
+                if status == STANCE_GOES_ON:
+                    continue
+                if status == ST_OK:
+                    stance_result(bufs[j, NTD:], ls[LS_T, j], lanes[LN_X, j], lanes[LN_Y, j], lanes[LN_VX, j],
+                                  lanes[LN_VY, j], ls[LS_T_MC, j], ls[LS_YMIN, j])
+                active[j] = _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop,
+                                            nsteps, next_row, scratch[j if not store else 0], bufs[j], work, lanes,
+                                            ls, li, True, status)
+                if not active[j]:
+                    n_active -= 1
+
+
+@njit(cache=True, inline="always")
+def _lane_after_steps(j, lanes, out, ls, li):
+    """Lane ``j``'s part of :func:`integrator.stance_advance` after dop853_lanes has computed its
+    column ``out[:, j]`` (the step its stage asked for). Either asks for the next DOP853 step in
+    ``lanes`` (the step to the located event or to the lowest point, or the stance's next step) and
+    returns STANCE_GOES_ON, or returns the stance's end: ST_OK (take-off: the state in ``lanes``, its
+    time, lowest point and time of maximum compression in ``ls``) or the status that ends the run."""
+    x = lanes[LN_X, j]
+    y = lanes[LN_Y, j]
+    vx = lanes[LN_VX, j]
+    vy = lanes[LN_VY, j]
+    ax = lanes[LN_AX, j]
+    ay = lanes[LN_AY, j]
+    k = lanes[LN_K, j]
+    c = lanes[LN_C, j]
+    l0 = lanes[LN_L0, j]
+    m = lanes[LN_M, j]
+    g = lanes[LN_G, j]
+    push = lanes[LN_PUSH, j]
+    pperp = lanes[LN_PPERP, j]
+    stage = li[LI_STAGE, j]
+    if stage == LANE_STEP:
+        h = ls[LS_DT, j]
+        xn = out[0, j]
+        yn = out[1, j]
+        vxn = out[2, j]
+        vyn = out[3, j]
+        kind, g1, d1, axn, ayn, fired = stance_step_event(xn, yn, vxn, vyn, li[LI_PHASE, j], li[LI_TO_KIND, j],
+                                                          k, c, l0, m, g, push, pperp)
+        li[LI_KIND, j] = kind
+        li[LI_FIRED, j] = fired
+        ls[LS_G1, j] = g1
+        ls[LS_D1, j] = d1
+        if fired:  # _locate: the Hermite root, the step to it (in the lanes unless tiny), the refinement
+            tau = hermite_root(h, ls[LS_G0, j], ls[LS_D0, j], g1, d1)
+            ls[LS_H, j] = h
+            if tau > TINY_STEP:
+                lanes[LN_H, j] = tau
+                li[LI_STAGE, j] = LANE_EVENT
+                return STANCE_GOES_ON
+            ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
+            h, xn, yn, vxn, vyn, axn, ayn = locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy,
+                                                          k, c, l0, m, g, push, pperp)
+    elif stage == LANE_EVENT:
+        h, xn, yn, vxn, vyn, axn, ayn = locate_refine(li[LI_KIND, j], x, y, vx, vy, ax, ay, ls[LS_H, j],
+                                                      lanes[LN_H, j], out[0, j], out[1, j], out[2, j], out[3, j],
+                                                      k, c, l0, m, g, push, pperp)
+    else:  # LANE_LOWEST: the step's end as it was; the lowest point's y from the lanes
+        h = ls[LS_H, j]
+        xn = ls[LS_XN, j]
+        yn = ls[LS_YN, j]
+        vxn = ls[LS_VXN, j]
+        vyn = ls[LS_VYN, j]
+        axn = ls[LS_AXN, j]
+        ayn = ls[LS_AYN, j]
+        if out[1, j] < ls[LS_YMIN, j]:
+            ls[LS_YMIN, j] = out[1, j]
+    if stage != LANE_LOWEST and lowest_point_in_step(vy, vyn, h):
+        tv = hermite_root(h, vy, ay, vyn, ayn)
+        if tv > TINY_STEP:
+            ls[LS_H, j] = h
+            ls[LS_XN, j] = xn
+            ls[LS_YN, j] = yn
+            ls[LS_VXN, j] = vxn
+            ls[LS_VYN, j] = vyn
+            ls[LS_AXN, j] = axn
+            ls[LS_AYN, j] = ayn
+            lanes[LN_H, j] = tv
+            li[LI_STAGE, j] = LANE_LOWEST
+            return STANCE_GOES_ON
+        ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
+        if ty < ls[LS_YMIN, j]:
+            ls[LS_YMIN, j] = ty
+    status, x, y, vx, vy, ax, ay, t, phase, push, pperp, g0, d0, ymin, t_mc = stance_finish(
+        xn, yn, vxn, vyn, axn, ayn, h, li[LI_FIRED, j] != 0, ls[LS_T, j], li[LI_PHASE, j], push, pperp,
+        ls[LS_F_ALONG, j], ls[LS_F_PERP, j], li[LI_TO_KIND, j], ls[LS_G0, j], ls[LS_D0, j], ls[LS_G1, j],
+        ls[LS_D1, j], ls[LS_YMIN, j], ls[LS_T_MC, j], k, c, l0, m, g, ls[LS_FLOOR, j], ls[LS_MAXST, j])
+    lanes[LN_X, j] = x
+    lanes[LN_Y, j] = y
+    lanes[LN_VX, j] = vx
+    lanes[LN_VY, j] = vy
+    lanes[LN_AX, j] = ax
+    lanes[LN_AY, j] = ay
+    lanes[LN_H, j] = ls[LS_DT, j]
+    lanes[LN_PUSH, j] = push
+    lanes[LN_PPERP, j] = pperp
+    ls[LS_T, j] = t
+    ls[LS_G0, j] = g0
+    ls[LS_D0, j] = d0
+    ls[LS_YMIN, j] = ymin
+    ls[LS_T_MC, j] = t_mc
+    li[LI_PHASE, j] = phase
+    li[LI_STAGE, j] = LANE_STEP
+    return status
+
+
 @njit(cache=True, parallel=True, nogil=True)
 def run_batch(params, states, max_steps, summaries, records, store, stop):
     """Run every row of ``params`` from ``states`` (modified in place) to its duration.
@@ -459,9 +448,27 @@ def run_batch(params, states, max_steps, summaries, records, store, stop):
     summaries: (N, NU) output; a row's summary is written only when its run is complete, so a
     row whose U_STATUS the caller preset to -1 and still finds there did not run (interrupted by
     ``stop[0] != 0``, or lost to an exception inside a thread). records: (N, max_steps, NR)
-    output when ``store`` else any (1, 1, NR) array. Rows run in parallel over numba's threads
-    (``numba.set_num_threads``); the GIL is released, so another thread can set ``stop``.
+    output when ``store`` else any (1, 1, NR) array. Groups of rows (:func:`run_group`, LANES runs
+    at a time) run in parallel over numba's threads (``numba.set_num_threads``); the GIL is
+    released, so another thread can set ``stop``. Each row's result is that of :func:`run_until`.
     """
+    n_runs = params.shape[0]
+    nsteps = np.zeros(n_runs, dtype=np.int64)
+    per_group = n_runs // MIN_GROUPS
+    per_group = GROUP_RUNS if per_group > GROUP_RUNS else (LANES if per_group < LANES else per_group)
+    n_groups = (n_runs + per_group - 1) // per_group
+    for g in prange(n_groups):
+        lo = g * per_group
+        hi = lo + per_group if lo + per_group < n_runs else n_runs
+        run_group(params, states, lo, hi, max_steps, summaries, records, store, stop, nsteps)
+    return nsteps
+
+
+@njit(cache=True, parallel=True, nogil=True)
+def run_batch_rows(params, states, max_steps, summaries, records, store, stop):
+    """:func:`run_batch` one run at a time per thread (each row's :func:`run_until`, no lanes): the
+    same results, bit for bit; the kernel before the lanes, kept to compare them with
+    (benchmarks/scale_kernels.py, tests/test_kernel_speed.py)."""
     n_runs = params.shape[0]
     nsteps = np.zeros(n_runs, dtype=np.int64)
     for i in prange(n_runs):
@@ -502,7 +509,7 @@ def step_batch_serial(params, states, records, active):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, integrator, integrator_dense)
+DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, integrator, integrator_dense, step)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 
