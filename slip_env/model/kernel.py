@@ -216,13 +216,17 @@ length tau to the located event (:func:`locate_refine` then follows), or the ste
 
 
 @njit(cache=True)
-def _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop, nsteps, next_row, recs_j,
-                    buf_j, work, lanes, ls, li, ended, st_end):
+def _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop, nsteps, next_row, par_j,
+                    state_j, recs_j, buf_j, work, lanes, ls, li, ended, st_end):
     """Advance lane ``j`` of a group to its next stance of the exact scheme and set it up in
     ``lanes``/``ls``/``li``; ``ended``: its stance has just ended with status ``st_end`` (the
     take-off in ``buf_j``). Between stances it does what :func:`run_until` does (the step's end,
     the tactics, the flight; a dense-scheme stance whole), finishes runs (their summary, as
-    :func:`run_batch`) and takes the group's next row. Returns False once the group has no row left."""
+    :func:`run_batch`) and takes the group's next row. Returns False once the group has no row left.
+
+    The lane runs its row on copies of the row's parameters and state and on records of its own
+    (``par_j``, ``state_j``, ``recs_j``), copied back when the run ends: views of the batch's shared
+    arrays at every step made the threads contend for their reference counts (the same results)."""
     td = buf_j[:NTD]
     res = buf_j[NTD:]
     while True:
@@ -236,9 +240,11 @@ def _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store,
             li[LI_N, j] = 0
             li[LI_STATUS, j] = ST_OK
             ended = False
-        par = params[i]
-        state = states[i]
-        recs = records[i] if store else recs_j
+            par_j[:] = params[i]
+            state_j[:] = states[i]
+        par = par_j
+        state = state_j
+        recs = recs_j
         n = li[LI_N, j]
         status = li[LI_STATUS, j]
         done = False
@@ -302,6 +308,9 @@ def _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store,
         if done:  # run_batch's end of a run
             n = li[LI_N, j]
             nsteps[i] = n
+            states[i, :] = state
+            if store:
+                records[i, :n, :] = recs[:n]
             if stop[0] == 0:
                 summarize(recs, n, li[LI_STATUS, j], par, state, summaries[i])
             li[LI_ROW, j] = -1
@@ -319,13 +328,15 @@ def run_group(params, states, lo, hi, max_steps, summaries, records, store, stop
     li = np.full((NLI, LANES), -1, dtype=np.int64)
     bufs = np.zeros((LANES, NTD + NTO))
     work = np.empty((WORK_ROWS, 4))
-    scratch = np.empty((LANES if not store else 1, max_steps, NR))
+    scratch = np.empty((LANES, max_steps, NR))
+    lpar = np.empty((LANES, params.shape[1]))
+    lstate = np.empty((LANES, states.shape[1]))
     next_row = np.array([lo], dtype=np.int64)
     active = np.zeros(LANES, dtype=np.bool_)
     n_active = 0
     for j in range(LANES):
         active[j] = _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop, nsteps,
-                                    next_row, scratch[j if not store else 0], bufs[j], work, lanes, ls, li, False,
+                                    next_row, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls, li, False,
                                     ST_OK)
         n_active += active[j]
     while n_active > 0:
@@ -339,7 +350,7 @@ def run_group(params, states, lo, hi, max_steps, summaries, records, store, stop
                     stance_result(bufs[j, NTD:], ls[LS_T, j], lanes[LN_X, j], lanes[LN_Y, j], lanes[LN_VX, j],
                                   lanes[LN_VY, j], ls[LS_T_MC, j], ls[LS_YMIN, j])
                 active[j] = _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop,
-                                            nsteps, next_row, scratch[j if not store else 0], bufs[j], work, lanes,
+                                            nsteps, next_row, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes,
                                             ls, li, True, status)
                 if not active[j]:
                     n_active -= 1
