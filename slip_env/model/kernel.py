@@ -194,7 +194,11 @@ per AVX2 instruction). Scheduling only: each run's result is the same bits as al
 GROUP_RUNS = 64
 """Most rows of a batch in one group (:func:`run_group`), which one thread runs. A batch is split
 into MIN_GROUPS groups or more (of LANES rows at least), so that up to MIN_GROUPS threads all get
-work; rows run in lanes freed by rows that ended, so fewer, longer groups waste fewer lanes."""
+work; rows run in lanes freed by rows that ended, so fewer, longer groups waste fewer lanes. A
+group's rows are every n_groups-th row of the batch, not a block: numba hands the groups to its
+threads in blocks whatever ``numba.set_parallel_chunksize`` says (measured), and a grid shard's
+rows in order run from falls in 3 steps to 60 s runs, so blocks of rows left one of 2 threads with
+7 % of the work (2 threads 1.03 x one on such a shard; 1.84 x with its rows shuffled)."""
 
 MIN_GROUPS = 16
 """Groups a batch of 16 * LANES rows or more is split into, at least (see GROUP_RUNS)."""
@@ -216,7 +220,7 @@ length tau to the located event (:func:`locate_refine` then follows), or the ste
 
 
 @njit(cache=True)
-def _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop, nsteps, next_row, par_j,
+def _lane_to_stance(j, params, states, stride, max_steps, summaries, records, store, stop, nsteps, next_row, par_j,
                     state_j, recs_j, buf_j, work, lanes, ls, li, ended, st_end):
     """Advance lane ``j`` of a group to its next stance of the exact scheme and set it up in
     ``lanes``/``ls``/``li``; ``ended``: its stance has just ended with status ``st_end`` (the
@@ -232,10 +236,10 @@ def _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store,
     while True:
         i = li[LI_ROW, j]
         if i < 0:
-            if next_row[0] >= hi:
+            if next_row[0] >= params.shape[0]:
                 return False
             i = next_row[0]
-            next_row[0] += 1
+            next_row[0] += stride
             li[LI_ROW, j] = i
             li[LI_N, j] = 0
             li[LI_STATUS, j] = ST_OK
@@ -317,8 +321,9 @@ def _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store,
 
 
 @njit(cache=True, nogil=True)
-def run_group(params, states, lo, hi, max_steps, summaries, records, store, stop, nsteps):
-    """:func:`run_until` to the duration for rows lo..hi-1, LANES runs at a time: each lane goes
+def run_group(params, states, first, stride, max_steps, summaries, records, store, stop, nsteps):
+    """:func:`run_until` to the duration for rows first, first + stride, first + 2 stride, ... of the
+    batch, LANES runs at a time: each lane goes
     from stance to stance, and the DOP853 steps of the LANES stances under way are taken together
     (:func:`dop853_lanes`); after each, every lane's :func:`stance_advance`. Each run's steps,
     records and summary are those of :func:`run_until` alone, bit for bit."""
@@ -331,11 +336,11 @@ def run_group(params, states, lo, hi, max_steps, summaries, records, store, stop
     scratch = np.empty((LANES, max_steps, NR))
     lpar = np.empty((LANES, params.shape[1]))
     lstate = np.empty((LANES, states.shape[1]))
-    next_row = np.array([lo], dtype=np.int64)
+    next_row = np.array([first], dtype=np.int64)
     active = np.zeros(LANES, dtype=np.bool_)
     n_active = 0
     for j in range(LANES):
-        active[j] = _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop, nsteps,
+        active[j] = _lane_to_stance(j, params, states, stride, max_steps, summaries, records, store, stop, nsteps,
                                     next_row, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls, li, False,
                                     ST_OK)
         n_active += active[j]
@@ -349,7 +354,7 @@ def run_group(params, states, lo, hi, max_steps, summaries, records, store, stop
                 if status == ST_OK:
                     stance_result(bufs[j, NTD:], ls[LS_T, j], lanes[LN_X, j], lanes[LN_Y, j], lanes[LN_VX, j],
                                   lanes[LN_VY, j], ls[LS_T_MC, j], ls[LS_YMIN, j])
-                active[j] = _lane_to_stance(j, params, states, hi, max_steps, summaries, records, store, stop,
+                active[j] = _lane_to_stance(j, params, states, stride, max_steps, summaries, records, store, stop,
                                             nsteps, next_row, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes,
                                             ls, li, True, status)
                 if not active[j]:
@@ -459,8 +464,8 @@ def run_batch(params, states, max_steps, summaries, records, store, stop):
     summaries: (N, NU) output; a row's summary is written only when its run is complete, so a
     row whose U_STATUS the caller preset to -1 and still finds there did not run (interrupted by
     ``stop[0] != 0``, or lost to an exception inside a thread). records: (N, max_steps, NR)
-    output when ``store`` else any (1, 1, NR) array. Groups of rows (:func:`run_group`, LANES runs
-    at a time) run in parallel over numba's threads (``numba.set_num_threads``); the GIL is
+    output when ``store`` else any (1, 1, NR) array. Groups of rows (:func:`run_group`, every
+    n_groups-th row, LANES runs at a time) run in parallel over numba's threads (``numba.set_num_threads``); the GIL is
     released, so another thread can set ``stop``. Each row's result is that of :func:`run_until`.
     """
     n_runs = params.shape[0]
@@ -469,9 +474,7 @@ def run_batch(params, states, max_steps, summaries, records, store, stop):
     per_group = GROUP_RUNS if per_group > GROUP_RUNS else (LANES if per_group < LANES else per_group)
     n_groups = (n_runs + per_group - 1) // per_group
     for g in prange(n_groups):
-        lo = g * per_group
-        hi = lo + per_group if lo + per_group < n_runs else n_runs
-        run_group(params, states, lo, hi, max_steps, summaries, records, store, stop, nsteps)
+        run_group(params, states, g, n_groups, max_steps, summaries, records, store, stop, nsteps)
     return nsteps
 
 
