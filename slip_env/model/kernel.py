@@ -277,33 +277,18 @@ def _lane_to_stance(j, params, states, stride, max_steps, summaries, records, st
                     continue
                 phase, push, pperp, f_along, f_perp, to_kind, g0, d0, ax, ay = stance_begin(
                     x, y, vx, vy, k, c, l0, m, g, f_in, rule, angle)
-                lanes[LN_X, j] = x
-                lanes[LN_Y, j] = y
-                lanes[LN_VX, j] = vx
-                lanes[LN_VY, j] = vy
-                lanes[LN_AX, j] = ax
-                lanes[LN_AY, j] = ay
-                lanes[LN_H, j] = dt
                 lanes[LN_K, j] = k
                 lanes[LN_C, j] = c
                 lanes[LN_L0, j] = l0
                 lanes[LN_M, j] = m
                 lanes[LN_G, j] = g
-                lanes[LN_PUSH, j] = push
-                lanes[LN_PPERP, j] = pperp
-                ls[LS_T, j] = 0.0
                 ls[LS_F_ALONG, j] = f_along
                 ls[LS_F_PERP, j] = f_perp
-                ls[LS_G0, j] = g0
-                ls[LS_D0, j] = d0
-                ls[LS_YMIN, j] = y
-                ls[LS_T_MC, j] = 0.0
                 ls[LS_FLOOR, j] = floor_y
                 ls[LS_MAXST, j] = max_st
                 ls[LS_DT, j] = dt
-                li[LI_PHASE, j] = phase
-                li[LI_STAGE, j] = LANE_STEP
                 li[LI_TO_KIND, j] = to_kind
+                _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, 0.0, g0, d0, y, 0.0, phase)
                 return True
         else:
             li[LI_N, j] = n
@@ -438,6 +423,14 @@ def _lane_after_steps(j, lanes, out, ls, li):
         xn, yn, vxn, vyn, axn, ayn, h, li[LI_FIRED, j] != 0, ls[LS_T, j], li[LI_PHASE, j], push, pperp,
         ls[LS_F_ALONG, j], ls[LS_F_PERP, j], li[LI_TO_KIND, j], ls[LS_G0, j], ls[LS_D0, j], ls[LS_G1, j],
         ls[LS_D1, j], ls[LS_YMIN, j], ls[LS_T_MC, j], k, c, l0, m, g, ls[LS_FLOOR, j], ls[LS_MAXST, j])
+    _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, t, g0, d0, ymin, t_mc, phase)
+    return status
+
+
+@njit(cache=True, inline="always")
+def _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, t, g0, d0, ymin, t_mc, phase):
+    """Lane ``j``'s stance state at the start of a step (:func:`stance_advance`'s result, or
+    :func:`stance_begin`'s), its next column of dop853_lanes the step of length dt."""
     lanes[LN_X, j] = x
     lanes[LN_Y, j] = y
     lanes[LN_VX, j] = vx
@@ -454,7 +447,6 @@ def _lane_after_steps(j, lanes, out, ls, li):
     ls[LS_T_MC, j] = t_mc
     li[LI_PHASE, j] = phase
     li[LI_STAGE, j] = LANE_STEP
-    return status
 
 
 @njit(cache=True, parallel=True, nogil=True)
