@@ -324,14 +324,6 @@ def simulate(participant: str | Participant = "P1", weights: Sequence[float] | S
 
 _NEVER_STOP = np.zeros(1, dtype=np.uint8)
 
-PARALLEL_CHUNK_GROUPS = 1
-"""Groups of runs (``kernel.run_batch`` splits a batch into groups of up to ``kernel.GROUP_RUNS``
-rows, LANES at a time) that a batch over several numba threads hands out to a free thread at a time
-(``numba.set_parallel_chunksize``; numba's default splits the groups into one block per thread up
-front, and a block of runs that fall within a few steps leaves its thread idle). Scheduling only:
-each run's result is the same bits whatever thread runs it."""
-
-
 def _run_chunked(par: np.ndarray, state: np.ndarray, recs: np.ndarray) -> tuple[int, int]:
     """``kernel.run_one`` in calls of RUN_CHUNK_S simulated seconds each (same result)."""
     n = 0
@@ -364,8 +356,6 @@ def _run_batch_interruptibly(params: np.ndarray, states: np.ndarray, max_steps: 
     def work() -> None:
         try:
             numba.set_num_threads(n_threads)
-            if n_threads > 1:  # runs take from 1 to thousands of steps: hand out one group at a time
-                numba.set_parallel_chunksize(PARALLEL_CHUNK_GROUPS)
             result["nsteps"] = K.run_batch(params, states, max_steps, summaries, recs, store, stop)
         except BaseException as e:  # re-raised in the calling thread
             result["error"] = e
