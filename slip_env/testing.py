@@ -9,7 +9,6 @@ private names and import nothing from each other.
 from __future__ import annotations
 
 import hashlib
-import math
 
 import numpy as np
 from numba import njit
@@ -106,16 +105,10 @@ def rk4_stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y
     ``kernel.stance``."""
     x, y, vx, vy = x0, y0, vx0, vy0
     t = 0.0
-    phase = 0
-    push = 0.0
     ymin = y0
     t_mc = 0.0
-    to_kind = K.EV_TAKEOFF_LEN if takeoff_rule == 0 else K.EV_TAKEOFF_FORCE
-    g0, d0, _, ay = K.stance_event(K.EV_MAXCOMP, x, y, vx, vy, k, c, l0, m, g, push, 0.0)
-    if g0 >= 0.0:
-        phase = 1
-        push = f_in
-        g0, d0, _, ay = K.stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, 0.0)
+    phase, push, _, f_along, _, to_kind, g0, d0, _, ay = K.stance_begin(x, y, vx, vy, k, c, l0, m, g, f_in,
+                                                                        takeoff_rule, 0.0)
     while True:
         kind = K.EV_MAXCOMP if phase == 0 else to_kind
         h = dt
@@ -126,30 +119,17 @@ def rk4_stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y
             h = K.hermite_root(h, g0, d0, g1, d1)
             xn, yn, vxn, vyn = _rk4(x, y, vx, vy, h, k, c, l0, m, g, push)
             _, _, _, ayn = K.stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, 0.0)
-        if vy < 0.0 and vyn >= 0.0 and h > 0.0:
+        if K.lowest_point_in_step(vy, vyn, h):
             tv = K.hermite_root(h, vy, ay, vyn, ayn)
-            ty = _rk4(x, y, vx, vy, tv, k, c, l0, m, g, push)[1]
-            ymin = min(ymin, ty)
-        ymin = min(ymin, yn)
-        x, y, vx, vy, ay = xn, yn, vxn, vyn, ayn
-        t += h
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
-            return K.ST_NONFINITE
-        if ymin < floor_y:
-            return K.ST_FLOOR
-        if fired:
-            if phase == 0:
-                phase = 1
-                push = f_in
-                t_mc = t
-                g0, d0, _, ay = K.stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, 0.0)
-            else:
-                break
-        else:
-            g0 = g1
-            d0 = d1
-        if t > max_st:
-            return K.ST_NOLIFT
+            ymin = min(ymin, _rk4(x, y, vx, vy, tv, k, c, l0, m, g, push)[1])
+        # the new state, the phase change and the checks: the exact scheme's rules
+        status, x, y, vx, vy, _, ay, t, phase, push, _, g0, d0, ymin, t_mc = K.stance_finish(
+            xn, yn, vxn, vyn, 0.0, ayn, h, fired, t, phase, push, 0.0, f_along, 0.0, to_kind, g0, d0, g1, d1,
+            ymin, t_mc, k, c, l0, m, g, floor_y, max_st)
+        if status != K.STANCE_GOES_ON:
+            break
+    if status != K.ST_OK:
+        return status
     return K.stance_result(res, t, x, y, vx, vy, t_mc, ymin)
 
 

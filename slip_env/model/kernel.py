@@ -106,6 +106,44 @@ def run_one(par, state, recs):
     return run_until(par, state, recs, 0, par[P_DUR], np.zeros(1, dtype=np.uint8))
 
 
+WINDOW_MEAN_COLS = (U_STRIDE, U_CAD, U_SPEED, U_AMP, U_E_MEAN)
+"""Summary columns of the window's means, channel by channel (:func:`_window_value`)."""
+WINDOW_SD_COLS = (U_STRIDE_SD, U_CAD_SD, U_SPEED_SD, U_AMP_SD)
+"""Summary columns of the window's standard deviations (the energy has none)."""
+
+
+@njit(cache=True, inline="always")
+def _window_value(recs, i, ch):
+    """Channel ``ch`` of step i's record: 0 stride, 1 cadence (1 / period), 2 speed, 3 amplitude,
+    4 energy."""
+    if ch == 0:
+        return recs[i, R_STRIDE]
+    if ch == 1:
+        return 1.0 / recs[i, R_PERIOD]
+    if ch == 2:
+        return recs[i, R_SPEED]
+    if ch == 3:
+        return recs[i, R_AMP]
+    return recs[i, R_E]
+
+
+@njit(cache=True, inline="always")
+def _window_mean_sd(recs, n_ok, t_start, cnt, ch):
+    """Mean and sample SD (n - 1; 0 for one step) of channel ``ch`` over the ``cnt`` steps of the
+    summary's window (steps 1..n_ok - 1 whose apex time is >= t_start), summed in step order."""
+    s = 0.0
+    for i in range(1, n_ok):
+        if recs[i, R_APEX_T] >= t_start:
+            s += _window_value(recs, i, ch)
+    mean = s / cnt
+    q = 0.0
+    for i in range(1, n_ok):
+        if recs[i, R_APEX_T] >= t_start:
+            q += (_window_value(recs, i, ch) - mean) ** 2
+    dd = cnt - 1 if cnt > 1 else 1
+    return mean, math.sqrt(q / dd)
+
+
 @njit(cache=True)
 def summarize(recs, n, status, par, state, out):
     """Steady-state summary over the last ``window_s`` of the run (steps with a stride, i.e.
@@ -121,46 +159,18 @@ def summarize(recs, n, status, par, state, out):
     out[U_F_END] = state[S_F]
     t_start = t_end - par[P_WINDOW]
     cnt = 0
-    s_str = 0.0
-    s_cad = 0.0
-    s_spd = 0.0
-    s_amp = 0.0
-    s_e = 0.0
     for i in range(1, n_ok):
         if recs[i, R_APEX_T] >= t_start:
             cnt += 1
-            s_str += recs[i, R_STRIDE]
-            s_cad += 1.0 / recs[i, R_PERIOD]
-            s_spd += recs[i, R_SPEED]
-            s_amp += recs[i, R_AMP]
-            s_e += recs[i, R_E]
     out[U_NWIN] = cnt
     if cnt == 0:
         return
-    m_str = s_str / cnt
-    m_cad = s_cad / cnt
-    m_spd = s_spd / cnt
-    m_amp = s_amp / cnt
-    q_str = 0.0
-    q_cad = 0.0
-    q_spd = 0.0
-    q_amp = 0.0
-    for i in range(1, n_ok):
-        if recs[i, R_APEX_T] >= t_start:
-            q_str += (recs[i, R_STRIDE] - m_str) ** 2
-            q_cad += (1.0 / recs[i, R_PERIOD] - m_cad) ** 2
-            q_spd += (recs[i, R_SPEED] - m_spd) ** 2
-            q_amp += (recs[i, R_AMP] - m_amp) ** 2
-    dd = cnt - 1 if cnt > 1 else 1
-    out[U_STRIDE] = m_str
-    out[U_STRIDE_SD] = math.sqrt(q_str / dd)
-    out[U_CAD] = m_cad
-    out[U_CAD_SD] = math.sqrt(q_cad / dd)
-    out[U_SPEED] = m_spd
-    out[U_SPEED_SD] = math.sqrt(q_spd / dd)
-    out[U_AMP] = m_amp
-    out[U_AMP_SD] = math.sqrt(q_amp / dd)
-    out[U_E_MEAN] = s_e / cnt
+    for ch in range(len(WINDOW_MEAN_COLS)):
+        mean, sd = _window_mean_sd(recs, n_ok, t_start, cnt, ch)
+        out[WINDOW_MEAN_COLS[ch]] = mean
+        if ch < len(WINDOW_SD_COLS):
+            out[WINDOW_SD_COLS[ch]] = sd
+    m_str = out[U_STRIDE]
     # settling: the apex time of the last step outside the band (speed vs v_ref, stride vs mean)
     tol = par[P_SETTLE]
     vref = par[P_VREF]
@@ -489,28 +499,30 @@ def run_batch_rows(params, states, max_steps, summaries, records, store, stop):
     return nsteps
 
 
+@njit(cache=True, inline="always")
+def _step_row(params, states, records, active, status, i):
+    """Row i of :func:`step_batch`: if active, the tactic update, then one simulated step."""
+    if active[i]:
+        update_controls(states[i], params[i])
+        status[i] = simulate_step(states[i], params[i], records[i])
+
+
 @njit(cache=True, parallel=True)
 def step_batch(params, states, records, active):
     """Advance every active runner by one step (tactic update, then one simulated step).
     Returns the status of each row; inactive rows are left unchanged with status -1."""
-    n_runs = params.shape[0]
-    status = np.full(n_runs, -1, dtype=np.int64)
-    for i in prange(n_runs):
-        if active[i]:
-            update_controls(states[i], params[i])
-            status[i] = simulate_step(states[i], params[i], records[i])
+    status = np.full(params.shape[0], -1, dtype=np.int64)
+    for i in prange(params.shape[0]):
+        _step_row(params, states, records, active, status, i)
     return status
 
 
 @njit(cache=True)
 def step_batch_serial(params, states, records, active):
     """Serial twin of :func:`step_batch` (cheaper for small batches: no thread launch)."""
-    n_runs = params.shape[0]
-    status = np.full(n_runs, -1, dtype=np.int64)
-    for i in range(n_runs):
-        if active[i]:
-            update_controls(states[i], params[i])
-            status[i] = simulate_step(states[i], params[i], records[i])
+    status = np.full(params.shape[0], -1, dtype=np.int64)
+    for i in range(params.shape[0]):
+        _step_row(params, states, records, active, status, i)
     return status
 
 
