@@ -17,7 +17,7 @@ from slip_env.env import indices as env_indices
 from slip_env.env.core import CFG, INFO, OBS, OBS_HIGH, OBS_LOW, OBS_SPEC, OBS_SPEC_P, OBS_SPEC_V1
 from slip_env.measure import amplitude_m, mean_sd, record_amplitude_m, window_mask
 from slip_env.model import kernel as K
-from slip_env.model import dop853, integrator, integrator_dense, tactics
+from slip_env.model import dop853, dop853_steps, dynamics, integrator, integrator_dense, tactics
 from slip_env.model import step as model_step
 from slip_env.model import indices as model_indices
 from slip_env.model import layout as L
@@ -89,12 +89,15 @@ def test_cache_guard_recompiles_only_a_stale_module():
     assert refresh_stale_cache(lambda: 7, {"__name__": "m"}, 8) is True
     # the kernel's machine code freezes the layout's constants, options.MIN_STEP_S, the tactics'
     # signal and actuator codes and the DOP853 tableau
-    assert K.dependency_stamp() == K.DEPENDENCY_STAMP == source_stamp(L, model_indices, O, tactics, dop853,
-                                                                      integrator, integrator_dense, model_step)
-    assert model_step.dependency_stamp() == source_stamp(L, model_indices, O, tactics, dop853, integrator,
-                                                         integrator_dense)
-    assert integrator.dependency_stamp() == source_stamp(L, model_indices, O, dop853)
-    assert integrator_dense.dependency_stamp() == source_stamp(L, model_indices, O, dop853, integrator)
+    assert K.dependency_stamp() == K.DEPENDENCY_STAMP == source_stamp(L, model_indices, O, tactics, dop853, dynamics,
+                                                                      dop853_steps, integrator, integrator_dense,
+                                                                      model_step)
+    assert model_step.dependency_stamp() == source_stamp(L, model_indices, O, tactics, dop853, dynamics, dop853_steps,
+                                                         integrator, integrator_dense)
+    assert integrator.dependency_stamp() == source_stamp(L, model_indices, O, dop853, dynamics, dop853_steps)
+    assert integrator_dense.dependency_stamp() == source_stamp(L, model_indices, O, dop853, dynamics, dop853_steps,
+                                                               integrator)
+    assert dop853_steps.dependency_stamp() == source_stamp(dynamics)
     # the env's step freezes the layouts' constants and observation bounds, the action map and the
     # versions' reward rules
     assert step.dependency_stamp() == step.DEPENDENCY_STAMP == source_stamp(L, model_indices, strategy, schema,

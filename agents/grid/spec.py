@@ -110,8 +110,8 @@ def _axes(e_min_j: float, w_step: float, e_step: float, e_span: float, n_weights
 
 # --------------------------------------------------------------------------- spec
 CODE_FILES = ("model/kernel.py", "model/step.py", "model/integrator.py", "model/integrator_dense.py",
-              "model/dop853.py", "model/layout.py", "model/indices.py", "model/options.py", "model/tactics.py",
-              "simulate.py")
+              "model/dynamics.py", "model/dop853.py", "model/dop853_steps.py", "model/layout.py", "model/indices.py",
+              "model/options.py", "model/tactics.py", "simulate.py")
 """Simulator sources whose bytes enter a grid's signature (:func:`code_fingerprint`)."""
 
 

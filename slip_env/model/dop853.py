@@ -8,9 +8,12 @@ the values are those of SciPy's ``scipy.integrate.DOP853`` (its class attributes
 evaluates them to, so that the kernel needs no private SciPy module. tests/test_dop853.py checks them
 against SciPy's public attributes and against the order conditions.
 
-:func:`unrolled_source` writes the step as straight-line code from this tableau (zero entries of A
-skipped); tests/test_dop853.py checks that the kernel's ``dop853_step`` and ``dop853_step_stages``
-contain it.
+:func:`steps_module_source` writes the unrolled steps the kernel runs, straight-line code from this
+tableau (zero entries of A skipped), as the module :mod:`slip_env.model.dop853_steps`: the exact
+scheme's step (:func:`unrolled_lines`), the dense scheme's step with its stages, and the dense output
+(:func:`dense_coefficient_lines`). ``python -m slip_env.regenerate`` rewrites that module;
+tests/test_layouts.py checks that this changes nothing, and tests/test_kernel_speed.py that the
+unrolled step is the loop ``integrator.rk_step``, bit for bit.
 """
 
 from __future__ import annotations
@@ -96,28 +99,146 @@ D = np.array(D_ROWS)
 """D_ROWS as a 4 x 16 matrix."""
 
 
-def unrolled_source(with_stages: bool) -> str:
-    """The DOP853 step as straight-line code (``x1 = x + a0 * vx + ...``, then the stage's
-    acceleration), as the kernel spells it out: with ``with_stages`` (``dop853_step_stages``) the
-    stages are also kept in ``kst`` and the acceleration is ``stance_accel_dense``'s, else
-    (``dop853_step``) ``stance_accel``'s."""
+NAMES = ("vx", "vy", "ax", "ay")
+"""The stage's derivative components k_j, d = 0..3 (stage j > 0 adds its number: vx3)."""
+COMPONENTS = ("x", "y", "vx", "vy")
+"""The state's components, d = 0..3."""
+
+
+def _stage(d: int, j: int) -> str:
+    return NAMES[d] if j == 0 else f"{NAMES[d]}{j}"
+
+
+def unrolled_lines(with_stages: bool) -> list[str]:
+    """The DOP853 step as straight-line code, one logical line each, comments included
+    (``x1 = x + a0 * vx + ...``, then the stage's acceleration): with ``with_stages``
+    (``dop853_step_stages``) the stages are also kept in ``kst`` and the acceleration is
+    ``stance_accel_dense``'s, else (``dop853_core``) ``stance_accel``'s."""
     accel = "stance_accel_dense({s}, al, bk, cc, g)" if with_stages else "stance_accel({s}, k, c, l0, m, g, push, pperp)"
     out = []
-    names = ("vx", "vy", "ax", "ay")
     if with_stages:
-        out += [f"kst[{d}] = {v}" for d, v in enumerate(names)]
+        out += [f"kst[{d}] = {v}" for d, v in enumerate(NAMES)]
     for i in range(1, N_STAGES):
         js = [j for j in range(i) if A[i, j] != 0.0]
+        out.append(f"# stage {i} (c = {C[i]:.6g}): the nonzero A[{i}, j] of the tableau, j in order")
         out += [f"a{j} = h * {float(A[i, j])!r}" for j in js]
-        for d, comp in enumerate(("x", "y", "vx", "vy")):
-            terms = [f"a{j} * {names[d] if j == 0 else names[d] + str(j)}" for j in js]
-            out.append(f"{comp}{i} = {comp} + " + " + ".join(terms))
+        for d, comp in enumerate(COMPONENTS):
+            out.append(f"{comp}{i} = {comp} + " + " + ".join(f"a{j} * {_stage(d, j)}" for j in js))
         args = f"x{i}, y{i}, vx{i}, vy{i}"
         lhs = f"ax{i}, ay{i}" if with_stages else f"ax{i}, ay{i}, _, _, _"
         out.append(f"{lhs} = " + accel.format(s=args))
         if with_stages:
-            out += [f"kst[{4 * i + d}] = {v}{i}" for d, v in enumerate(names)]
-    for d, comp in enumerate(("x", "y", "vx", "vy")):
-        terms = [f"{float(B[i])!r} * {names[d] if i == 0 else names[d] + str(i)}" for i in range(N_STAGES)]
+            out += [f"kst[{4 * i + d}] = {v}{i}" for d, v in enumerate(NAMES)]
+    out.append("# s + h * sum_i B_i k_i: every term in order from 0.0, the zero weights too (as rk_step's loop)")
+    for d, comp in enumerate(COMPONENTS):
+        terms = [f"{float(B[i])!r} * {_stage(d, i)}" for i in range(N_STAGES)]
         out.append(f"{comp}n = {comp} + h * (0.0 + " + " + ".join(terms) + ")")
-    return "\n".join(out)
+    out.append("return xn, yn, vxn, vyn")
+    return out
+
+
+def unrolled_source(with_stages: bool) -> str:
+    """:func:`unrolled_lines` without its comments and its ``return``, one line each."""
+    return "\n".join(line for line in unrolled_lines(with_stages) if not line.startswith(("#", "return")))
+
+
+def _sum_of_stages(coefficients, d: int) -> str:
+    """sum_j c_j kst[4 j + d] over the nonzero c_j, j in order, as one parenthesised expression."""
+    return "(" + " + ".join(f"{float(a)!r} * kst[{4 * j + d}]" for j, a in enumerate(coefficients) if a != 0.0) + ")"
+
+
+def dense_coefficient_lines() -> list[str]:
+    """The dense output's straight-line code (``dense_coefficients``): the derivative at the step's end
+    into ``kst``, the three extra stages, then the interpolant's coefficients ``dense[4 i + d]``."""
+    n = N_STAGES
+    out = [f"kst[{4 * n + d}] = {v}n" for d, v in enumerate(NAMES)]
+    for i in range(n + 1, N_STAGES_EXTENDED):
+        out.append(f"# stage {i} (c = {C[i]:.6g})")
+        for d, comp in enumerate(COMPONENTS):
+            out.append(f"s{comp} = {comp} + h * " + _sum_of_stages(A_EXTENDED[i], d))
+        out.append("sax, say = stance_accel_dense(sx, sy, svx, svy, al, bk, cc, g)")
+        out += [f"kst[{4 * i + d}] = s{v}" for d, v in enumerate(NAMES)]
+    out.append("# the interpolant's coefficients (SciPy's Dop853DenseOutput: F[0..2] from the ends, F[3:] = h D K)")
+    for d, comp in enumerate(COMPONENTS):
+        out += [f"dlt = {comp}n - {comp}", f"dense[{d}] = dlt", f"dense[{4 + d}] = h * kst[{d}] - dlt",
+                f"dense[{8 + d}] = 2.0 * dlt - h * (kst[{4 * n + d}] + kst[{d}])"]
+        out += [f"dense[{12 + 4 * r + d}] = h * " + _sum_of_stages(D[r], d) for r in range(len(D))]
+    return out
+
+
+WIDTH = 120
+"""Longest line of the generated module."""
+
+
+def _wrapped(line: str, indent: str) -> list[str]:
+    """A generated line, broken before its ``+`` terms inside the first parenthesis so that no line
+    is longer than WIDTH."""
+    if len(indent + line) <= WIDTH or "(" not in line:
+        return [indent + line]
+    cut = line.index("(") + 1
+    cont = " " * (len(indent) + cut)
+    terms = line[cut:].split(" + ")
+    lines = [indent + line[:cut] + terms[0]]
+    for t in terms[1:]:
+        if len(lines[-1] + " + " + t) <= WIDTH:
+            lines[-1] += " + " + t
+        else:
+            lines.append(cont + "+ " + t)
+    return lines
+
+
+STEPS_HEADER = '''"""The unrolled DOP853 steps of the compiled kernel, written out from the tableau of
+:mod:`slip_env.model.dop853` (its zero entries skipped). GENERATED by ``python -m slip_env.regenerate``;
+do not edit by hand: tests/test_layouts.py checks that regenerating it changes nothing."""
+
+from __future__ import annotations
+
+from numba import njit
+
+from . import dynamics
+from .dynamics import INTEGRATOR_JIT, stance_accel, stance_accel_dense
+from .jit import refresh_stale_cache, source_stamp
+'''
+
+STEPS_FUNCTIONS = (
+    ("dop853_core", '@njit(inline="always", **INTEGRATOR_JIT)', "x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp",
+     "One DOP853 step of size h > 0 from (x, y, vx, vy), whose acceleration (ax, ay) (the first stage)\n"
+     "    the caller has, with :func:`stance_accel`; returns the new (x, y, vx, vy). ``integrator.dop853_step``\n"
+     "    calls it for h > TINY_STEP.", lambda: unrolled_lines(False)),
+    ("dop853_step_stages", "@njit(**INTEGRATOR_JIT)", "x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst",
+     "One DOP853 step (as :func:`dop853_core`, with :func:`stance_accel_dense`) that also leaves its\n"
+     "    stages (vx, vy, ax, ay) in ``kst[4 j:4 j + 4]``, j < 12, for the dense output.",
+     lambda: unrolled_lines(True)),
+    ("dense_coefficients", "@njit(**INTEGRATOR_JIT)",
+     "x, y, vx, vy, xn, yn, vxn, vyn, axn, ayn, h, al, bk, cc, g, kst, dense",
+     "The 7th-order interpolant of the step of size h from (x, y, vx, vy) to (xn, yn, vxn, vyn),\n"
+     "    whose stages :func:`dop853_step_stages` left in ``kst`` and whose end has acceleration (axn, ayn):\n"
+     "    three more stages (the tableau's nonzero entries), then ``dense[4 i + d]``, i < INTERPOLATOR_POWER\n"
+     "    (SciPy's DOP853 dense output).", dense_coefficient_lines),
+)
+"""The generated module's functions: name, decorator, arguments, docstring, body."""
+
+STEPS_FOOTER = '''
+
+# --------------------------------------------------------------------------- cache guard
+DEPENDENCY_STAMP = source_stamp(dynamics)
+"""Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
+
+
+@njit(cache=True)
+def dependency_stamp():
+    return DEPENDENCY_STAMP
+
+
+refresh_stale_cache(dependency_stamp, globals(), DEPENDENCY_STAMP)
+'''
+
+
+def steps_module_source() -> str:
+    """The text of :mod:`slip_env.model.dop853_steps` (see :mod:`slip_env.regenerate`)."""
+    parts = [STEPS_HEADER]
+    for name, decorator, args, doc, body in STEPS_FUNCTIONS:
+        parts.append(f"\n\n{decorator}\ndef {name}({args}):\n    \"\"\"{doc}\"\"\"\n")
+        parts += [w + "\n" for line in body() for w in _wrapped(line, "    ")]
+    parts.append(STEPS_FOOTER)
+    return "".join(parts)

@@ -1,7 +1,8 @@
 """The stance phase of the compiled kernel (:mod:`slip_env.model.kernel`), default scheme: the
-DOP853 tableau as arrays, the bounds of the work, the stance dynamics, the unrolled DOP853 step
-(``dop853_step``, the loop ``rk_step`` operation for operation), the events located by Newton
-iteration and ``stance``, one stance from touchdown to take-off at the fixed step ``dt_s``.
+DOP853 tableau as arrays, the bounds of the work, the DOP853 step (``rk_step``, the loop, and
+``dop853_step``, the same operations unrolled: :mod:`slip_env.model.dop853_steps`), the events located
+by Newton iteration and ``stance``, one stance from touchdown to take-off at the fixed step ``dt_s``.
+The dynamics (``stance_accel``) are in :mod:`slip_env.model.dynamics`.
 """
 
 from __future__ import annotations
@@ -11,7 +12,9 @@ import math
 import numpy as np
 from numba import njit
 
-from . import dop853, indices, layout, options
+from . import dop853, dop853_steps, dynamics, indices, layout, options
+from .dop853_steps import dop853_core
+from .dynamics import INTEGRATOR_JIT, stance_accel
 from .jit import refresh_stale_cache, source_stamp
 from .indices import (TO_DUR, TO_X, TO_Y, TO_VX, TO_VY, TO_T_MC, TO_Y_MIN, ST_OK, ST_FLOOR, ST_NOLIFT, ST_NONFINITE)
 from .options import MIN_STEP_S
@@ -31,11 +34,6 @@ N_INTERP = dop853.INTERPOLATOR_POWER
 WORK_ROWS = N_DENSE + N_INTERP
 """Rows (of 4) of :func:`stance`'s scratch ``work``: the dense scheme's stages and interpolant."""
 
-INTEGRATOR_JIT = dict(cache=True, error_model="numpy")
-"""numba options of the stance integrator's functions: ``error_model="numpy"`` makes a division by
-zero give inf/NaN (caught by the finiteness check after each step, status ``nonfinite``) instead
-of raising ZeroDivisionError, which a parallel batch cannot report (numba issue #2811). The
-arithmetic is the same IEEE operations either way."""
 
 # --------------------------------------------------------------------------- bounds of the work
 STIFF_STEP = 0.6
@@ -74,19 +72,6 @@ STEP_ALLOWANCE = 16
 
 
 # --------------------------------------------------------------------------- dynamics
-@njit(cache=True, inline="always")
-def stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp):
-    """Acceleration in stance (foot at the origin); returns (ax, ay, l, l_dot, leg_force)."""
-    l = math.sqrt(x * x + y * y)
-    ld = (x * vx + y * vy) / l
-    f = k * (l0 - l) - c * ld + push
-    s = f / (l * m)
-    if pperp == 0.0:
-        return s * x, s * y - g, l, ld, f
-    q = pperp / (l * m)  # a push-off perpendicular to the leg, forward (the fourth tactic's push_angle)
-    return s * x + q * y, s * y - q * x - g, l, ld, f
-
-
 @njit(**INTEGRATOR_JIT)
 def rk_step(s, h, kst, out, k, c, l0, m, g, push, pperp):
     """One DOP853 step of size h from s (x, y, vx, vy) into out; kst is (12, 4) work space."""
@@ -141,146 +126,6 @@ def dop853_step(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
     return dop853_core(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp)
 
 
-@njit(inline="always", **INTEGRATOR_JIT)
-def dop853_core(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
-    """The straight-line DOP853 step of :func:`dop853_step` for h > TINY_STEP (no branch, so that
-    :func:`dop853_lanes` compiles to SIMD instructions over its lanes)."""
-    # stage 1 (c = 0.0526002): the nonzero A[1, j] of the tableau, j in order
-    a0 = h * 0.05260015195876773
-    x1 = x + a0 * vx
-    y1 = y + a0 * vy
-    vx1 = vx + a0 * ax
-    vy1 = vy + a0 * ay
-    ax1, ay1, _, _, _ = stance_accel(x1, y1, vx1, vy1, k, c, l0, m, g, push, pperp)
-    # stage 2 (c = 0.0789002): the nonzero A[2, j] of the tableau, j in order
-    a0 = h * 0.0197250569845379
-    a1 = h * 0.0591751709536137
-    x2 = x + a0 * vx + a1 * vx1
-    y2 = y + a0 * vy + a1 * vy1
-    vx2 = vx + a0 * ax + a1 * ax1
-    vy2 = vy + a0 * ay + a1 * ay1
-    ax2, ay2, _, _, _ = stance_accel(x2, y2, vx2, vy2, k, c, l0, m, g, push, pperp)
-    # stage 3 (c = 0.11835): the nonzero A[3, j] of the tableau, j in order
-    a0 = h * 0.02958758547680685
-    a2 = h * 0.08876275643042054
-    x3 = x + a0 * vx + a2 * vx2
-    y3 = y + a0 * vy + a2 * vy2
-    vx3 = vx + a0 * ax + a2 * ax2
-    vy3 = vy + a0 * ay + a2 * ay2
-    ax3, ay3, _, _, _ = stance_accel(x3, y3, vx3, vy3, k, c, l0, m, g, push, pperp)
-    # stage 4 (c = 0.28165): the nonzero A[4, j] of the tableau, j in order
-    a0 = h * 0.2413651341592667
-    a2 = h * -0.8845494793282861
-    a3 = h * 0.924834003261792
-    x4 = x + a0 * vx + a2 * vx2 + a3 * vx3
-    y4 = y + a0 * vy + a2 * vy2 + a3 * vy3
-    vx4 = vx + a0 * ax + a2 * ax2 + a3 * ax3
-    vy4 = vy + a0 * ay + a2 * ay2 + a3 * ay3
-    ax4, ay4, _, _, _ = stance_accel(x4, y4, vx4, vy4, k, c, l0, m, g, push, pperp)
-    # stage 5 (c = 0.333333): the nonzero A[5, j] of the tableau, j in order
-    a0 = h * 0.037037037037037035
-    a3 = h * 0.17082860872947386
-    a4 = h * 0.12546768756682242
-    x5 = x + a0 * vx + a3 * vx3 + a4 * vx4
-    y5 = y + a0 * vy + a3 * vy3 + a4 * vy4
-    vx5 = vx + a0 * ax + a3 * ax3 + a4 * ax4
-    vy5 = vy + a0 * ay + a3 * ay3 + a4 * ay4
-    ax5, ay5, _, _, _ = stance_accel(x5, y5, vx5, vy5, k, c, l0, m, g, push, pperp)
-    # stage 6 (c = 0.25): the nonzero A[6, j] of the tableau, j in order
-    a0 = h * 0.037109375
-    a3 = h * 0.17025221101954405
-    a4 = h * 0.06021653898045596
-    a5 = h * -0.017578125
-    x6 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5
-    y6 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5
-    vx6 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5
-    vy6 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5
-    ax6, ay6, _, _, _ = stance_accel(x6, y6, vx6, vy6, k, c, l0, m, g, push, pperp)
-    # stage 7 (c = 0.307692): the nonzero A[7, j] of the tableau, j in order
-    a0 = h * 0.03709200011850479
-    a3 = h * 0.17038392571223998
-    a4 = h * 0.10726203044637328
-    a5 = h * -0.015319437748624402
-    a6 = h * 0.008273789163814023
-    x7 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6
-    y7 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6
-    vx7 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6
-    vy7 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6
-    ax7, ay7, _, _, _ = stance_accel(x7, y7, vx7, vy7, k, c, l0, m, g, push, pperp)
-    # stage 8 (c = 0.651282): the nonzero A[8, j] of the tableau, j in order
-    a0 = h * 0.6241109587160757
-    a3 = h * -3.3608926294469414
-    a4 = h * -0.868219346841726
-    a5 = h * 27.59209969944671
-    a6 = h * 20.154067550477894
-    a7 = h * -43.48988418106996
-    x8 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6 + a7 * vx7
-    y8 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6 + a7 * vy7
-    vx8 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6 + a7 * ax7
-    vy8 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6 + a7 * ay7
-    ax8, ay8, _, _, _ = stance_accel(x8, y8, vx8, vy8, k, c, l0, m, g, push, pperp)
-    # stage 9 (c = 0.6): the nonzero A[9, j] of the tableau, j in order
-    a0 = h * 0.47766253643826434
-    a3 = h * -2.4881146199716677
-    a4 = h * -0.590290826836843
-    a5 = h * 21.230051448181193
-    a6 = h * 15.279233632882423
-    a7 = h * -33.28821096898486
-    a8 = h * -0.020331201708508627
-    x9 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6 + a7 * vx7 + a8 * vx8
-    y9 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6 + a7 * vy7 + a8 * vy8
-    vx9 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6 + a7 * ax7 + a8 * ax8
-    vy9 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6 + a7 * ay7 + a8 * ay8
-    ax9, ay9, _, _, _ = stance_accel(x9, y9, vx9, vy9, k, c, l0, m, g, push, pperp)
-    # stage 10 (c = 0.857143): the nonzero A[10, j] of the tableau, j in order
-    a0 = h * -0.9371424300859873
-    a3 = h * 5.186372428844064
-    a4 = h * 1.0914373489967295
-    a5 = h * -8.149787010746927
-    a6 = h * -18.52006565999696
-    a7 = h * 22.739487099350505
-    a8 = h * 2.4936055526796523
-    a9 = h * -3.0467644718982196
-    x10 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6 + a7 * vx7 + a8 * vx8 + a9 * vx9
-    y10 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6 + a7 * vy7 + a8 * vy8 + a9 * vy9
-    vx10 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6 + a7 * ax7 + a8 * ax8 + a9 * ax9
-    vy10 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6 + a7 * ay7 + a8 * ay8 + a9 * ay9
-    ax10, ay10, _, _, _ = stance_accel(x10, y10, vx10, vy10, k, c, l0, m, g, push, pperp)
-    # stage 11 (c = 1): the nonzero A[11, j] of the tableau, j in order
-    a0 = h * 2.273310147516538
-    a3 = h * -10.53449546673725
-    a4 = h * -2.0008720582248625
-    a5 = h * -17.9589318631188
-    a6 = h * 27.94888452941996
-    a7 = h * -2.8589982771350235
-    a8 = h * -8.87285693353063
-    a9 = h * 12.360567175794303
-    a10 = h * 0.6433927460157636
-    x11 = x + a0 * vx + a3 * vx3 + a4 * vx4 + a5 * vx5 + a6 * vx6 + a7 * vx7 + a8 * vx8 + a9 * vx9 + a10 * vx10
-    y11 = y + a0 * vy + a3 * vy3 + a4 * vy4 + a5 * vy5 + a6 * vy6 + a7 * vy7 + a8 * vy8 + a9 * vy9 + a10 * vy10
-    vx11 = vx + a0 * ax + a3 * ax3 + a4 * ax4 + a5 * ax5 + a6 * ax6 + a7 * ax7 + a8 * ax8 + a9 * ax9 + a10 * ax10
-    vy11 = vy + a0 * ay + a3 * ay3 + a4 * ay4 + a5 * ay5 + a6 * ay6 + a7 * ay7 + a8 * ay8 + a9 * ay9 + a10 * ay10
-    ax11, ay11, _, _, _ = stance_accel(x11, y11, vx11, vy11, k, c, l0, m, g, push, pperp)
-    # s + h * sum_i B_i k_i: every term in order from 0.0, the zero weights too (as rk_step's loop)
-    xn = x + h * (0.0 + 0.054293734116568765 * vx + 0.0 * vx1 + 0.0 * vx2 + 0.0 * vx3 + 0.0 * vx4
-                  + 4.450312892752409 * vx5 + 1.8915178993145003 * vx6 + -5.801203960010585 * vx7
-                  + 0.3111643669578199 * vx8 + -0.1521609496625161 * vx9 + 0.20136540080403034 * vx10
-                  + 0.04471061572777259 * vx11)
-    yn = y + h * (0.0 + 0.054293734116568765 * vy + 0.0 * vy1 + 0.0 * vy2 + 0.0 * vy3 + 0.0 * vy4
-                  + 4.450312892752409 * vy5 + 1.8915178993145003 * vy6 + -5.801203960010585 * vy7
-                  + 0.3111643669578199 * vy8 + -0.1521609496625161 * vy9 + 0.20136540080403034 * vy10
-                  + 0.04471061572777259 * vy11)
-    vxn = vx + h * (0.0 + 0.054293734116568765 * ax + 0.0 * ax1 + 0.0 * ax2 + 0.0 * ax3 + 0.0 * ax4
-                    + 4.450312892752409 * ax5 + 1.8915178993145003 * ax6 + -5.801203960010585 * ax7
-                    + 0.3111643669578199 * ax8 + -0.1521609496625161 * ax9 + 0.20136540080403034 * ax10
-                    + 0.04471061572777259 * ax11)
-    vyn = vy + h * (0.0 + 0.054293734116568765 * ay + 0.0 * ay1 + 0.0 * ay2 + 0.0 * ay3 + 0.0 * ay4
-                    + 4.450312892752409 * ay5 + 1.8915178993145003 * ay6 + -5.801203960010585 * ay7
-                    + 0.3111643669578199 * ay8 + -0.1521609496625161 * ay9 + 0.20136540080403034 * ay10
-                    + 0.04471061572777259 * ay11)
-    return xn, yn, vxn, vyn
-
-
 
 # event kinds
 EV_MAXCOMP, EV_TAKEOFF_LEN, EV_TAKEOFF_FORCE, EV_VY = 0, 1, 2, 3
@@ -293,13 +138,20 @@ def stance_event(kind, x, y, vx, vy, k, c, l0, m, g, push, pperp):
     ax, ay, l, ld, f = stance_accel(x, y, vx, vy, k, c, l0, m, g, push, pperp)
     if kind == EV_VY:
         return vy, ay, ax, ay
+    return leg_event(kind, x, y, vx, vy, ax, ay, l, ld, f, k, c, l0)
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
+def leg_event(kind, x, y, vx, vy, ax, ay, l, ld, f, k, c, l0):
+    """The leg's events for :func:`stance_event` (every scheme's), from the state, its acceleration, the
+    leg's length l, its rate ld and its force f: (g, dg/dt, ax, ay) of maximum compression (g = l'),
+    take-off at l = L0, or, by the force rule, the first of zero leg force (g = -f) and l = L0."""
     ldd = (vx * vx + vy * vy + x * ax + y * ay) / l - ld * ld / l
     if kind == EV_MAXCOMP:
         return ld, ldd, ax, ay
     g_len = l - l0
     if kind == EV_TAKEOFF_LEN:
         return g_len, ld, ax, ay
-    # force rule: first of zero leg force (g = -f >= 0) and l = L0
     g_f = -f
     if g_f > g_len:
         return g_f, k * ld + c * ldd, ax, ay
@@ -460,39 +312,44 @@ def lowest_point_in_step(vy, vyn, h):
 
 
 @njit(inline="always", **INTEGRATOR_JIT)
+def stance_step_end(xn, yn, vxn, vyn, h, t, ymin, floor_y):
+    """The checks at the end (xn, yn, vxn, vyn) of one step of length h of any stance scheme (its event
+    located, its lowest point in ``ymin``): returns (status, t + h, ymin), with the step's end in ymin
+    too; status STANCE_GOES_ON, ST_NONFINITE or ST_FLOOR."""
+    if yn < ymin:
+        ymin = yn
+    t += h
+    status = STANCE_GOES_ON
+    if not (math.isfinite(xn) and math.isfinite(yn) and math.isfinite(vxn) and math.isfinite(vyn)):
+        status = ST_NONFINITE
+    elif ymin < floor_y:
+        status = ST_FLOOR
+    return status, t, ymin
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
 def stance_finish(xn, yn, vxn, vyn, axn, ayn, h, fired, t, phase, push, pperp, f_along, f_perp, to_kind, g0, d0,
                   g1, d1, ymin, t_mc, k, c, l0, m, g, floor_y, max_st):
     """The end of one step of :func:`stance` (its event located, its lowest point in ``ymin``): the new
     state, the phase change and the checks. Returns (status, x, y, vx, vy, ax, ay, t, phase, push,
     pperp, g0, d0, ymin, t_mc); status STANCE_GOES_ON, ST_OK (take-off) or the status that ends the run."""
-    if yn < ymin:
-        ymin = yn
-    x = xn
-    y = yn
-    vx = vxn
-    vy = vyn
-    ax = axn
-    ay = ayn
-    t += h
-    status = STANCE_GOES_ON
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(vx) and math.isfinite(vy)):
-        status = ST_NONFINITE
-    elif ymin < floor_y:
-        status = ST_FLOOR
-    elif fired and phase != 0:
-        status = ST_OK
-    else:
-        if fired:
-            phase = 1
-            push = f_along
-            pperp = f_perp
-            t_mc = t
-            g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+    status, t, ymin = stance_step_end(xn, yn, vxn, vyn, h, t, ymin, floor_y)
+    x, y, vx, vy, ax, ay = xn, yn, vxn, vyn, axn, ayn
+    if status == STANCE_GOES_ON:
+        if fired and phase != 0:
+            status = ST_OK
         else:
-            g0 = g1
-            d0 = d1
-        if t > max_st:
-            status = ST_NOLIFT
+            if fired:
+                phase = 1
+                push = f_along
+                pperp = f_perp
+                t_mc = t
+                g0, d0, ax, ay = stance_event(to_kind, x, y, vx, vy, k, c, l0, m, g, push, pperp)
+            else:
+                g0 = g1
+                d0 = d1
+            if t > max_st:
+                status = ST_NOLIFT
     return status, x, y, vx, vy, ax, ay, t, phase, push, pperp, g0, d0, ymin, t_mc
 
 
@@ -580,7 +437,7 @@ def dop853_lanes(lanes, out):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, indices, options, dop853)
+DEPENDENCY_STAMP = source_stamp(layout, indices, options, dop853, dynamics, dop853_steps)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 

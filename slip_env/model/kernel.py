@@ -45,7 +45,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import dop853, indices, integrator, integrator_dense, layout, options, step, tactics
+from . import dop853, dop853_steps, dynamics, indices, integrator, integrator_dense, layout, options, step, tactics
 from .jit import CompileNotice, refresh_stale_cache, source_stamp
 # the index constants of the layouts (slip_env.model.layout; also read as kernel.P_M etc. outside)
 from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_DT, P_SPEED, P_EVINIT, P_TAKEOFF,
@@ -527,7 +527,8 @@ def step_batch_serial(params, states, records, active):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, integrator, integrator_dense, step)
+DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, dynamics, dop853_steps, integrator,
+                                integrator_dense, step)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from . import dop853, indices, integrator, integrator_dense, layout, options, tactics
+from . import dop853, dop853_steps, dynamics, indices, integrator, integrator_dense, layout, options, tactics
 from .jit import refresh_stale_cache, source_stamp
 # the index constants this module uses (slip_env.model.layout)
 from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_DT, P_SPEED, P_EVINIT,
@@ -324,7 +324,8 @@ def simulate_step_with(state, par, rec, work, buf):
 
 
 # --------------------------------------------------------------------------- cache guard
-DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, integrator, integrator_dense)
+DEPENDENCY_STAMP = source_stamp(layout, indices, options, tactics, dop853, dynamics, dop853_steps, integrator,
+                                integrator_dense)
 """Fingerprint of the sources this module's machine code depends on (:mod:`slip_env.model.jit`)."""
 
 
