@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from slip_env.files import atomic_write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 
 TRIALS = (("RBDS008runT35", 3.5, 69.0), ("RBDS002runT45", 4.5, 80.0))
@@ -161,7 +163,7 @@ def main(argv=None) -> int:
             print(r.stdout, end="", flush=True)
             if r.returncode == 0:
                 row["tune"] = json.loads(uj.read_text())
-    (out / "real_runners.json").write_text(json.dumps(rows, indent=1, default=str))
+    atomic_write_json(out / "real_runners.json", rows, indent=1, default=str)
     report(rows)
     return 0
 

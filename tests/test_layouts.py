@@ -49,6 +49,18 @@ def test_no_generated_globals_or_star_imports_in_the_package():
                     f"{path}:{node.lineno}: globals().update"
 
 
+def test_the_grid_library_imports_no_command_line():
+    """Importing ``agents.grid`` (the library) loads no command-line module; ``agents.grid.main``
+    imports its command line only when called."""
+    import subprocess
+    import sys
+
+    code = ("import sys, agents.grid; "
+            "print(sorted(m for m in sys.modules if m.startswith(('slip_env.cli', 'agents.grid.cli'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
 def _scripts() -> list[Path]:
     root = Path(__file__).resolve().parents[1]
     return sorted([*(root / "benchmarks").rglob("*.py"), *(root / "tests").rglob("*.py")])

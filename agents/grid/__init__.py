@@ -40,14 +40,14 @@ reported and recomputed instead of trusted.
 Runs are flattened in C order over (w_k, w_theta, w_f, e_ref_j): run index
 ``r = ((i_k * n_w + i_theta) * n_w + i_f) * n_e + i_e``.
 
-Execution: local multiprocessing (spawned workers, one core each, ``simulate_batch(...,
-threads=1)``) by default; ``backend="ray"`` runs the same shard function as Ray tasks (Ray is
+Execution: by default (``backend="local"``) every shard runs in the driver's process over numba's
+threads, the next shard computed while the one before is stored; ``backend="processes"`` uses
+spawned worker processes, and ``backend="ray"`` runs the same shard function as Ray tasks (Ray is
 imported only then). Either way the driver alone writes shards, so workers need no shared disk.
 """
 
 from slip_env.measure import SPEED_TOL_MPS
 
-from .cli import main
 from .run import BACKENDS, GridRun, ShardTask, check_backend, default_workers, run_grid, run_shard
 from .select import (REDUCER_COLUMNS, reducer_columns, BestMatch, GridReducer, GridSummary, MatchTarget, Table4Comparison, best_match,
                      match_target, nearest_table4, speed_objective, status_counts, summarize_grid, summarize_stored,
@@ -65,3 +65,11 @@ __all__ = ["SPEED_TOL_MPS", "main", "BACKENDS", "GridRun", "ShardTask", "check_b
            "DEFAULT_E_STEP_J", "DEFAULT_SHARD_RUNS", "DEFAULT_W_STEP", "GRID_COLUMNS", "GridSpec", "as_spec",
            "code_fingerprint", "combos", "grid_axes", "ShardStore", "ShardWarning", "StoreLockedError", "find_complete_grids",
            "grid_dir", "grid_store", "load_grid", "read_complete", "stored_wall_s"]
+
+
+def main(argv=None) -> int:
+    """``python -m agents.grid`` (:func:`agents.grid.cli.main`); the command line is imported only
+    when called, so that importing the grid's library imports no command-line code."""
+    from .cli import main as cli_main
+
+    return cli_main(argv)
