@@ -58,6 +58,26 @@ def test_delimited_reader_with_a_column_map_gives_the_same_series(tmp_path, seri
     np.testing.assert_allclose(g.data["cop"][:, 0], f.data["cop"][:, 0], atol=1e-12)
 
 
+@pytest.mark.parametrize("edit", ["byte_order_mark", "quoted_header"])
+def test_a_spreadsheet_saved_header_reads_as_the_original(tmp_path, series, edit):
+    """A UTF-8 byte-order mark before the header, or double quotes around each column name (as a
+    spreadsheet saves CSV), change nothing in the series read (the Fukuchi et al. 2017 excerpts)."""
+    trial = "RBDS002runT45"
+    f, m = series[trial]
+    for src, reader, ref in ((files(trial)[0], read_forces, f), (files(trial)[1], read_markers, m)):
+        head, rest = src.read_text().split("\n", 1)
+        if edit == "byte_order_mark":
+            head = "\ufeff" + head
+        else:
+            head = "\t".join(f'"{c}"' for c in head.split("\t"))
+        path = tmp_path / src.name
+        path.write_text(head + "\n" + rest, encoding="utf-8")
+        got = reader(path)
+        assert np.array_equal(got.time, ref.time)
+        assert set(got.data) == set(ref.data)
+        assert all(np.array_equal(got.data[k], ref.data[k], equal_nan=True) for k in ref.data)
+
+
 def _write_mot(path, f):
     n = f.n
     cols = {"time": f.time, "ground_force_vx": f.data["force"][:, 0], "ground_force_vy": f.data["force"][:, 1],

@@ -130,6 +130,8 @@ def _first_lines(p: Path, label: str, n: int = 60) -> list[str]:
                 lines.append(line.rstrip("\r\n"))
     except OSError as e:
         raise IdentificationError(f"{label}: cannot read {str(p)!r}: {e.strerror or e}") from None
+    if lines and lines[0].startswith("\ufeff"):  # a UTF-8 byte-order mark, as spreadsheets save CSV
+        lines[0] = lines[0][1:]
     return lines
 
 
@@ -141,9 +143,11 @@ def _delimiter(header: str) -> str:
 
 
 def _split(header: str, sep: str) -> list[str]:
-    """The header's column names; empty names after the last one (a separator at the line's end, as
-    a spreadsheet may save it) are no columns."""
+    """The header's column names, without the double quotes a spreadsheet may put around each; empty
+    names after the last one (a separator at the line's end, as a spreadsheet may save it) are no
+    columns."""
     cells = [c.strip() for c in (re.split(sep, header.strip()) if sep == r"\s+" else header.split(sep))]
+    cells = [c[1:-1].strip() if len(c) >= 2 and c[0] == c[-1] == '"' else c for c in cells]
     while len(cells) > 1 and cells[-1] == "":
         cells.pop()
     return cells
