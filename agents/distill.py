@@ -323,7 +323,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         distill(a.policy, rounds=a.rounds, runners=a.runners, epochs=a.epochs, strides=a.strides, seed=a.seed)
         return 0
 
-    return run("distill: ", command)
+    return run("python -m agents.distill: ", command)
 
 
 if __name__ == "__main__":

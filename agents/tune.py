@@ -67,7 +67,7 @@ from slip_env.population import outside_support, population_support
 from .distill import ROLLOUT_BASES
 from .lookahead import LOOKAHEAD_MODES, LOOKAHEAD_STRIDES, MAX_LOOKAHEAD_STRIDES
 
-LABEL = "tune: "
+LABEL = "python -m agents.tune: "
 
 
 @dataclass

@@ -207,7 +207,8 @@ def _cli_error(capsys, argv):
     lines = cap.err.strip().splitlines()
     assert rc == 2, (rc, cap.err)
     assert len(lines) == 1, cap.err
-    assert lines[0].startswith("error: ")
+    command = f" {argv[0]}" if argv and argv[0] in ("simulate", "reproduce", "identify", "calibrate") else ""
+    assert lines[0].startswith(f"python -m slip_env{command}: error: "), lines[0]
     return lines[0]
 
 
@@ -371,7 +372,7 @@ def test_an_error_that_quotes_a_huge_input_stays_a_short_line(capsys):
 
     assert main(["simulate", "--participant", "P" * 100_000]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: unknown participant 'PPP") and "..." in err and len(err) < 400
+    assert err.startswith("python -m slip_env simulate: error: unknown participant 'PPP") and "..." in err and len(err) < 400
     with pytest.raises(SystemExit):
         fail("x: ", "a" * 3_000_000)
     err = capsys.readouterr().err

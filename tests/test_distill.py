@@ -237,7 +237,7 @@ def test_a_damaged_or_foreign_round_is_refused_not_left_out(tmp_path, how, monke
     with pytest.raises(SystemExit) as e:
         D.main(["--policy", str(d), "--runners", "300"])
     err = capsys.readouterr().err
-    assert e.value.code == 2 and err.startswith("distill: error: ") and err.count("\n") == 1, err
+    assert e.value.code == 2 and err.startswith("python -m agents.distill: error: ") and err.count("\n") == 1, err
     assert sorted(p.relative_to(d) for p in d.rglob("*")) == before
 
 

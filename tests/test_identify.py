@@ -230,7 +230,7 @@ def _bad(tmp_path, capsys, cols=None, text=None, extra=(), name="bad.csv"):
     assert rc == 2
     assert not out.exists() and not png.exists()
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("identify: error: ")
+    assert len(lines) == 1 and lines[0].startswith("python -m slip_env identify: error: ")
     return lines[0]
 
 

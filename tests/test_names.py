@@ -86,7 +86,7 @@ def test_identify_rejects_unsafe_names_before_reading(tmp_path, capsys, extra, l
     rc = cli_identify(["--csv", str(missing_csv), "--out", str(out), *extra])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1, err
-    assert err.startswith(f"identify: error: {label}") and NAME_RULE in err
+    assert err.startswith(f"python -m slip_env identify: error: {label}") and NAME_RULE in err
     assert not any(tmp_path.iterdir())
 
 

@@ -137,6 +137,10 @@ def test_sliprun_errors_say_sliprun(capsys):
     assert capsys.readouterr().err.startswith("sliprun train: error: ")
     assert cli.main(["grid", "--participant", "P3", "--w-step", "0"]) == 2
     assert capsys.readouterr().err.startswith("sliprun grid: error: ")
+    for argv in (["simulate", "--participant", "P9"], ["tune", "--participant", "P9"], ["identify"],
+                 ["calibrate", "--bogus"], ["reproduce", "--bogus"]):
+        assert cli.main(argv) == 2
+        assert capsys.readouterr().err.startswith(f"sliprun {argv[0]}: error: "), argv
 
 
 def test_a_closed_pipe_ends_the_output_quietly():

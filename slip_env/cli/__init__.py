@@ -31,9 +31,9 @@ from .common import EXIT_USAGE, CLIError, Parser, add_option_flags, exit_status,
 
 COMMANDS = {"simulate": "run", "reproduce": "run", "identify": "run_args", "calibrate": "run_calibrate"}
 """command -> the function of its module ``slip_env.cli.<command>`` that runs it on the parsed
-arguments (the module's ``LABEL``, if it has one, prefixes its error line). The modules are imported
-when a command runs, not with this package, so that ``python -m slip_env.cli.<command>`` runs its
-module once (no runpy warning on stderr)."""
+arguments (its error line starts with the command, ``python -m slip_env <command>: error:``, or with
+the module's ``LABEL``). The modules are imported when a command runs, not with this package, so
+that ``python -m slip_env.cli.<command>`` runs its module once (no runpy warning on stderr)."""
 
 
 def command_module(name: str) -> ModuleType:
@@ -56,7 +56,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 def _main(argv: list[str]) -> int:
     command = argv[0] if argv and argv[0] in COMMANDS else None
-    label = getattr(command_module(command), "LABEL", "") if command else ""
+    label = getattr(command_module(command), "LABEL", f"python -m slip_env {command}: ") if command else \
+        "python -m slip_env: "
 
     def go() -> int:
         args = build_parser(command).parse_args(argv)

@@ -49,7 +49,7 @@ def cli_calibrate(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = Parser(prog="python -m slip_env calibrate", description=DESCRIPTION)
     add_arguments(ap)
-    return exit_status(lambda: run("", lambda: run_calibrate(ap.parse_args(argv))))
+    return exit_status(lambda: run("python -m slip_env calibrate: ", lambda: run_calibrate(ap.parse_args(argv))))
 
 
 if __name__ == "__main__":

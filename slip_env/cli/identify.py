@@ -28,7 +28,7 @@ from ..model.participants import V_REF_MPS, save_participant
 from .args import add_flags, check_settings, flag_of, from_flags, setting
 from .common import Parser, check_given, check_output, check_participant_output, exit_status, run
 
-LABEL = "identify: "
+LABEL = "python -m slip_env identify: "
 """Prefix of this command's error line (``identify: error: ...``)."""
 HELP = "identify participant parameters from a treadmill trial"
 DESCRIPTION = ("Identify SLIP parameters (k, c, L0, mass, initial apex state) and gait targets from a treadmill trial "
