@@ -76,7 +76,8 @@ def test_a_listed_shard_that_was_never_renamed_is_reported_and_recomputed(tmp_pa
     s = _store(tmp_path / "a")
     s.write(0, _table(0))
     s.log.append(s.name(3), shard_digest(encode_shard(_table(3))))  # killed after the line, before the rename
-    with pytest.warns(ShardWarning, match=r"shard-000003.parquet is missing"):
+    with pytest.warns(ShardWarning, match=r"shard-000003.parquet was not stored: the run stopped after its checksum "
+                                          r"went into the checksum log \(checksums.jsonl\); it will be recomputed"):
         assert s.finished() == {0}
     s.write(3, _table(3))
     with warnings.catch_warnings():

@@ -290,9 +290,14 @@ class ShardStore:
         """``{shard index: SHA-256}`` as the manifest lists them, updated by the checksum log (an
         upgrade's if not written back; empty without a manifest); None for a manifest without
         checksums not yet upgraded."""
+        sums = self._checksums_and_logged()
+        return None if sums is None else sums[0]
+
+    def _checksums_and_logged(self) -> tuple[dict[int, str], set[int]] | None:
+        """:meth:`checksums`, and the shards whose checksum comes from the checksum log."""
         m = self.read_manifest()
         if m is None:
-            return {}
+            return {}, set()
         listed = m.get(CHECKSUM_KEY)
         if listed is None and self._upgraded is None:
             return None
@@ -301,8 +306,9 @@ class ShardStore:
             mm = SHARD_RE.match(name)
             if mm and int(mm.group(1)) < self.n_shards:
                 out[int(mm.group(1))] = str(digest)
-        out.update({i: d for i, d in self.log.read().items() if i < self.n_shards})
-        return out
+        logged = {i: d for i, d in self.log.read().items() if i < self.n_shards}
+        out.update(logged)
+        return out, set(logged)
 
     # ------------------------------------------------------------------ shards
     def _present(self) -> dict[int, Path]:
@@ -325,12 +331,16 @@ class ShardStore:
         present = self._present()
         if not verify:
             return set(present)
-        listed = self.checksums()
-        if listed is None:
+        sums = self._checksums_and_logged()
+        if sums is None:
             return self._upgrade(present)
+        listed, logged = sums
         done: set[int] = set()
         for i in sorted(set(present) | set(listed)):
-            if i not in present:
+            where = f"the checksum log ({self.log.path.name})" if i in logged else "the manifest"
+            if i not in present and i in logged:
+                self._report(i, f"was not stored: the run stopped after its checksum went into {where}")
+            elif i not in present:
                 self._report(i, "is missing (the manifest lists its checksum)")
             elif i not in listed:
                 self._report(i, "has no checksum in the manifest")
@@ -341,7 +351,7 @@ class ShardStore:
                     self._report(i, f"is unreadable ({e.strerror or e})")
                     continue
                 if digest != listed[i]:
-                    self._report(i, "does not match its checksum in the manifest (damaged or altered)")
+                    self._report(i, f"does not match its checksum in {where} (damaged or altered)")
                 else:
                     done.add(i)
         return done
