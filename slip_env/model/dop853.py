@@ -204,7 +204,8 @@ STEPS_FUNCTIONS = (
     ("dop853_core", '@njit(inline="always", **INTEGRATOR_JIT)', "x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp",
      "One DOP853 step of size h > 0 from (x, y, vx, vy), whose acceleration (ax, ay) (the first stage)\n"
      "    the caller has, with :func:`stance_accel`; returns the new (x, y, vx, vy). ``integrator.dop853_step``\n"
-     "    calls it for h > TINY_STEP.", lambda: unrolled_lines(False)),
+     "    calls it for h > TINY_STEP. Straight-line code with no branch, so that ``integrator.dop853_lanes``\n"
+     "    compiles to SIMD instructions over its lanes.", lambda: unrolled_lines(False)),
     ("dop853_step_stages", "@njit(**INTEGRATOR_JIT)", "x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst",
      "One DOP853 step (as :func:`dop853_core`, with :func:`stance_accel_dense`) that also leaves its\n"
      "    stages (vx, vy, ax, ay) in ``kst[4 j:4 j + 4]``, j < 12, for the dense output.",

@@ -15,7 +15,8 @@ from .jit import refresh_stale_cache, source_stamp
 def dop853_core(x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp):
     """One DOP853 step of size h > 0 from (x, y, vx, vy), whose acceleration (ax, ay) (the first stage)
     the caller has, with :func:`stance_accel`; returns the new (x, y, vx, vy). ``integrator.dop853_step``
-    calls it for h > TINY_STEP."""
+    calls it for h > TINY_STEP. Straight-line code with no branch, so that ``integrator.dop853_lanes``
+    compiles to SIMD instructions over its lanes."""
     # stage 1 (c = 0.0526002): the nonzero A[1, j] of the tableau, j in order
     a0 = h * 0.05260015195876773
     x1 = x + a0 * vx
