@@ -128,20 +128,25 @@ def _window_value(recs, i, ch):
 
 
 @njit(cache=True, inline="always")
-def _window_mean_sd(recs, n_ok, t_start, cnt, ch):
-    """Mean and sample SD (n - 1; 0 for one step) of channel ``ch`` over the ``cnt`` steps of the
-    summary's window (steps 1..n_ok - 1 whose apex time is >= t_start), summed in step order."""
+def _window_mean(recs, n_ok, t_start, cnt, ch):
+    """Mean of channel ``ch`` over the ``cnt`` steps of the summary's window (steps 1..n_ok - 1 whose
+    apex time is >= t_start), summed in step order."""
     s = 0.0
     for i in range(1, n_ok):
         if recs[i, R_APEX_T] >= t_start:
             s += _window_value(recs, i, ch)
-    mean = s / cnt
+    return s / cnt
+
+
+@njit(cache=True, inline="always")
+def _window_sd(recs, n_ok, t_start, cnt, ch, mean):
+    """Sample SD (n - 1; 0 for one step) of channel ``ch`` over the window, about its ``mean``."""
     q = 0.0
     for i in range(1, n_ok):
         if recs[i, R_APEX_T] >= t_start:
             q += (_window_value(recs, i, ch) - mean) ** 2
     dd = cnt - 1 if cnt > 1 else 1
-    return mean, math.sqrt(q / dd)
+    return math.sqrt(q / dd)
 
 
 @njit(cache=True)
@@ -166,10 +171,10 @@ def summarize(recs, n, status, par, state, out):
     if cnt == 0:
         return
     for ch in range(len(WINDOW_MEAN_COLS)):
-        mean, sd = _window_mean_sd(recs, n_ok, t_start, cnt, ch)
+        mean = _window_mean(recs, n_ok, t_start, cnt, ch)
         out[WINDOW_MEAN_COLS[ch]] = mean
         if ch < len(WINDOW_SD_COLS):
-            out[WINDOW_SD_COLS[ch]] = sd
+            out[WINDOW_SD_COLS[ch]] = _window_sd(recs, n_ok, t_start, cnt, ch, mean)
     m_str = out[U_STRIDE]
     # settling: the apex time of the last step outside the band (speed vs v_ref, stride vs mean)
     tol = par[P_SETTLE]
