@@ -85,10 +85,11 @@ def test_a_preset_stop_runs_nothing():
     assert not n.any() and np.all(summaries == -1.0) and st.tobytes() == states.tobytes()
 
 
-def test_dop853_lanes_is_dop853_step_column_by_column():
-    rng = np.random.default_rng(0)
-    n = 13  # not a multiple of the SIMD width: the loop's remainder too
-    lanes = np.empty((I.LANE_ROWS, n))
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_dop853_lanes_is_dop853_step_and_stance_accel_lane_by_lane(seed):
+    rng = np.random.default_rng(seed)
+    n = I.LANES
+    lanes = np.full((I.LANE_BUF_ROWS, n), np.nan)
     lanes[I.LN_X] = rng.uniform(-0.5, 0.5, n)
     lanes[I.LN_Y] = rng.uniform(0.6, 1.0, n)
     lanes[I.LN_VX] = rng.uniform(1.0, 5.0, n)
@@ -103,8 +104,11 @@ def test_dop853_lanes_is_dop853_step_column_by_column():
     lanes[I.LN_G] = 9.81
     lanes[I.LN_PUSH] = rng.uniform(0.0, 300.0, n)
     lanes[I.LN_PPERP] = np.where(rng.random(n) < 0.5, 0.0, rng.uniform(-100.0, 100.0, n))
-    out = np.empty((4, n))
-    I.dop853_lanes(lanes, out)
+    buf = lanes.ravel().copy()  # the flat buffer: row r of lane j at r * LANES + j
+    I.dop853_lanes(buf)
+    out = buf.reshape(lanes.shape)
+    assert out[:I.LANE_ROWS].tobytes() == lanes[:I.LANE_ROWS].tobytes()  # the inputs untouched
     for j in range(n):
-        want = I.dop853_step(*lanes[:, j])
-        assert np.array(want).tobytes() == out[:, j].tobytes()
+        step = I.dop853_step(*lanes[:I.LANE_ROWS, j])
+        accel = I.stance_accel(*step, *lanes[I.LN_K:I.LANE_ROWS, j])
+        assert np.array(step + accel).tobytes() == out[I.LO_X:I.LANE_BUF_ROWS, j].tobytes()

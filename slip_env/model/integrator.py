@@ -223,10 +223,19 @@ def _locate(kind, x, y, vx, vy, ax, ay, h, g0, d0, g1, d1, k, c, l0, m, g, push,
 def locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp):
     """The rest of :func:`_locate` once the step of length tau (the Hermite root) from (x, y, vx, vy)
     has reached (ox, oy, ovx, ovy): the Newton corrections, or the safeguarded fallback."""
-    oax = 0.0
-    oay = 0.0
+    gv, dg, oax, oay = stance_event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
+    return locate_newton(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy, gv, dg, oax, oay,
+                         k, c, l0, m, g, push, pperp)
+
+
+@njit(**INTEGRATOR_JIT)
+def locate_newton(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy, gv, dg, oax, oay, k, c, l0, m, g, push, pperp):
+    """:func:`locate_refine` given the event function (gv, its slope dg) and the acceleration (oax, oay)
+    at (ox, oy, ovx, ovy), as :func:`stance_event` gives them (``kernel.run_group`` has them from
+    :func:`dop853_lanes`). Each Newton correction is followed by the event function at its result,
+    so the corrections and their order are those of an evaluation at the start of each iteration; the
+    evaluation after the sixth is not used (the fallback evaluates afresh)."""
     for _ in range(6):
-        gv, dg, oax, oay = stance_event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
         if dg == 0.0:
             break
         d = -gv / dg
@@ -236,6 +245,7 @@ def locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy, k, c, l0
             break
         ox, oy, ovx, ovy = _nudge(ox, oy, ovx, ovy, oax, oay, d, k, c, l0, m, g, push, pperp)
         tau += d
+        gv, dg, oax, oay = stance_event(kind, ox, oy, ovx, ovy, k, c, l0, m, g, push, pperp)
     lo = 0.0
     hi = h
     for _ in range(60):
@@ -300,8 +310,17 @@ def stance_begin(x, y, vx, vy, k, c, l0, m, g, f_in, takeoff_rule, push_angle):
 def stance_step_event(xn, yn, vxn, vyn, phase, to_kind, k, c, l0, m, g, push, pperp):
     """The event function of the current phase after a step, at its end (xn, yn, vxn, vyn): returns
     (kind, g1, d1, axn, ayn, fired), the acceleration there too; fired: the event happened in the step."""
+    axn, ayn, l, ld, f = stance_accel(xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
+    return step_event_at(xn, yn, vxn, vyn, axn, ayn, l, ld, f, phase, to_kind, k, c, l0)
+
+
+@njit(inline="always", **INTEGRATOR_JIT)
+def step_event_at(xn, yn, vxn, vyn, axn, ayn, l, ld, f, phase, to_kind, k, c, l0):
+    """:func:`stance_step_event` given :func:`stance_accel` at the step's end (as :func:`dop853_lanes`
+    computes it). The phase's event is maximum compression or take-off, never EV_VY, so
+    :func:`stance_event` is :func:`leg_event` of that acceleration: the same bits."""
     kind = EV_MAXCOMP if phase == 0 else to_kind
-    g1, d1, axn, ayn = stance_event(kind, xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
+    g1, d1, axn, ayn = leg_event(kind, xn, yn, vxn, vyn, axn, ayn, l, ld, f, k, c, l0)
     return kind, g1, d1, axn, ayn, g1 >= 0.0
 
 
@@ -411,29 +430,55 @@ def stance(x0, y0, vx0, vy0, k, c, l0, m, g, f_in, dt, takeoff_rule, floor_y, ma
     return stance_result(res, t, x, y, vx, vy, t_mc, ymin)
 
 
+LANES = 4
+"""Stances one :func:`dop853_lanes` call steps together (4 float64 per AVX2 instruction)."""
 LANE_ROWS = 14
-"""Rows of :func:`dop853_lanes`'s input: x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp."""
+"""Input rows of :func:`dop853_lanes`: x, y, vx, vy, ax, ay, h, k, c, l0, m, g, push, pperp."""
 LN_X, LN_Y, LN_VX, LN_VY, LN_AX, LN_AY, LN_H, LN_K, LN_C, LN_L0, LN_M, LN_G, LN_PUSH, LN_PPERP = range(LANE_ROWS)
+LO_X, LO_Y, LO_VX, LO_VY, LO_AX, LO_AY, LO_L, LO_LD, LO_F = range(LANE_ROWS, LANE_ROWS + 9)
+"""Output rows of :func:`dop853_lanes`: the step's end x, y, vx, vy and :func:`stance_accel` there
+(ax, ay, the leg's length, its rate and its force)."""
+LANE_BUF_ROWS = LANE_ROWS + 9
+"""Rows of a lane buffer: inputs, then outputs."""
 
 
 @njit(**INTEGRATOR_JIT)
-def dop853_lanes(lanes, out):
-    """:func:`dop853_core` for every column of ``lanes`` (LANE_ROWS, n), the steps of n stances at
-    once, into ``out`` (4, n): the new x, y, vx, vy. One loop over the columns with no branch the
-    compiler keeps, so that it becomes SIMD instructions (4 columns per instruction with AVX2); each
-    column's result is that of :func:`dop853_step`, bit for bit, for h > TINY_STEP.
+def dop853_lanes(lanes):
+    """:func:`dop853_core` for each of LANES stances at once, and :func:`stance_accel` at each step's
+    end. ``lanes`` is a flat lane buffer of LANE_BUF_ROWS * LANES floats, row r of lane j at
+    r * LANES + j: inputs in rows LN_*, outputs written to rows LO_*. Each lane's result is that of
+    :func:`dop853_step` and :func:`stance_accel` at its end, bit for bit, for h > TINY_STEP.
 
-    Tried and measured slower: :func:`stance_event` at each step's end in a second such loop (it
-    is needed only after a lane's regular step; in the lane's own code it overlaps other work)."""
-    for j in range(lanes.shape[1]):
-        xn, yn, vxn, vyn = dop853_core(lanes[LN_X, j], lanes[LN_Y, j], lanes[LN_VX, j], lanes[LN_VY, j],
-                                       lanes[LN_AX, j], lanes[LN_AY, j], lanes[LN_H, j], lanes[LN_K, j],
-                                       lanes[LN_C, j], lanes[LN_L0, j], lanes[LN_M, j], lanes[LN_G, j],
-                                       lanes[LN_PUSH, j], lanes[LN_PPERP, j])
-        out[0, j] = xn
-        out[1, j] = yn
-        out[2, j] = vxn
-        out[3, j] = vyn
+    One loop over the lanes with no branch the compiler keeps, so that it becomes SIMD instructions.
+    The row stride is the constant LANES, so the compiler sees that the output rows do not overlap the
+    input rows. With a (rows, n) array it could not: it checked every pair of rows at run time, and
+    past 4 output rows it gave up on SIMD instructions (measured: the step and the acceleration at its
+    end, 9 output rows, ran 1.7 x slower per running step than the step alone; in this buffer the two
+    together take about as long as the step alone did).
+
+    Tried and measured no faster: two groups of 4 lanes in one loop iteration, written out so that their
+    dependency chains interleave (each step is bound by the divider's throughput, not its latency)."""
+    for j in range(LANES):
+        k = lanes[LN_K * LANES + j]
+        c = lanes[LN_C * LANES + j]
+        l0 = lanes[LN_L0 * LANES + j]
+        m = lanes[LN_M * LANES + j]
+        g = lanes[LN_G * LANES + j]
+        push = lanes[LN_PUSH * LANES + j]
+        pperp = lanes[LN_PPERP * LANES + j]
+        xn, yn, vxn, vyn = dop853_core(lanes[LN_X * LANES + j], lanes[LN_Y * LANES + j], lanes[LN_VX * LANES + j],
+                                       lanes[LN_VY * LANES + j], lanes[LN_AX * LANES + j], lanes[LN_AY * LANES + j],
+                                       lanes[LN_H * LANES + j], k, c, l0, m, g, push, pperp)
+        axn, ayn, l, ld, f = stance_accel(xn, yn, vxn, vyn, k, c, l0, m, g, push, pperp)
+        lanes[LO_X * LANES + j] = xn
+        lanes[LO_Y * LANES + j] = yn
+        lanes[LO_VX * LANES + j] = vxn
+        lanes[LO_VY * LANES + j] = vyn
+        lanes[LO_AX * LANES + j] = axn
+        lanes[LO_AY * LANES + j] = ayn
+        lanes[LO_L * LANES + j] = l
+        lanes[LO_LD * LANES + j] = ld
+        lanes[LO_F * LANES + j] = f
 
 
 # --------------------------------------------------------------------------- cache guard

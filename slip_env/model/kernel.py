@@ -62,8 +62,9 @@ from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_D
 from .integrator import (N_STAGES, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DENSE_STEP_FACTOR, MAX_CADENCE_HZ,
                          STEP_ALLOWANCE, stance_accel, rk_step, dop853_step, EV_MAXCOMP, EV_TAKEOFF_LEN,
                          EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result, STANCE_GOES_ON,
-                         LANE_ROWS, LN_X, LN_Y, LN_VX, LN_VY, LN_AX, LN_AY, LN_H, LN_K, LN_C, LN_L0, LN_M, LN_G,
-                         LN_PUSH, LN_PPERP, TINY_STEP, stance_begin, stance_step_event, locate_refine,
+                         LANES, LANE_ROWS, LANE_BUF_ROWS, LN_X, LN_Y, LN_VX, LN_VY, LN_AX, LN_AY, LN_H, LN_K, LN_C,
+                         LN_L0, LN_M, LN_G, LN_PUSH, LN_PPERP, LO_X, LO_Y, LO_VX, LO_VY, LO_AX, LO_AY, LO_L, LO_LD,
+                         LO_F, TINY_STEP, stance_begin, stance_step_event, step_event_at, locate_refine, locate_newton, leg_event,
                          lowest_point_in_step, stance_finish, dop853_lanes)
 from .integrator_dense import (dop853_step_stages, stance_dense)
 
@@ -201,10 +202,9 @@ def max_steps_for(duration_s: float) -> int:
     return int(max_run_steps(duration_s)) + 1
 
 
-LANES = 4
-"""Runs of a batch that one thread advances together (:func:`run_group`): their stances' DOP853
-steps are taken by one :func:`dop853_lanes` call, which compiles to SIMD instructions (4 float64
-per AVX2 instruction). Scheduling only: each run's result is the same bits as alone."""
+# LANES (integrator.py): runs of a batch that one thread advances together (:func:`run_group`): their
+# stances' DOP853 steps are taken by one :func:`dop853_lanes` call, which compiles to SIMD
+# instructions. Scheduling only: each run's result is the same bits as alone.
 
 GROUP_RUNS = 64
 """Most rows of a batch in one group (:func:`run_group`), which one thread runs. A batch is split
@@ -327,8 +327,8 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
     from stance to stance, and the DOP853 steps of the LANES stances under way are taken together
     (:func:`dop853_lanes`); after each, every lane's :func:`stance_advance`. Each run's steps,
     records and summary are those of :func:`run_until` alone, bit for bit."""
-    lanes = np.zeros((LANE_ROWS, LANES))
-    out = np.empty((4, LANES))
+    lane_buf = np.zeros(LANE_BUF_ROWS * LANES)  # dop853_lanes's flat buffer
+    lanes = lane_buf.reshape((LANE_BUF_ROWS, LANES))  # the same memory, row by row, for the lanes' own code
     ls = np.zeros((NLS, LANES))
     li = np.full((NLI, LANES), -1, dtype=np.int64)
     bufs = np.zeros((LANES, NTD + NTO))
@@ -345,10 +345,93 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
                                     ST_OK)
         n_active += active[j]
     while n_active > 0:
-        dop853_lanes(lanes, out)
+        dop853_lanes(lane_buf)
         for j in range(LANES):
             if active[j]:
-                status = _lane_after_steps(j, lanes, out, ls, li)
+                x = lanes[LN_X, j]
+                y = lanes[LN_Y, j]
+                vx = lanes[LN_VX, j]
+                vy = lanes[LN_VY, j]
+                ax = lanes[LN_AX, j]
+                ay = lanes[LN_AY, j]
+                k = lanes[LN_K, j]
+                c = lanes[LN_C, j]
+                l0 = lanes[LN_L0, j]
+                m = lanes[LN_M, j]
+                g = lanes[LN_G, j]
+                push = lanes[LN_PUSH, j]
+                pperp = lanes[LN_PPERP, j]
+                stage = li[LI_STAGE, j]
+                waits = False  # the lane has asked for another step in ``lanes`` (one exit: see the docstring)
+                if stage == LANE_STEP:
+                    h = ls[LS_DT, j]
+                    xn = lanes[LO_X, j]
+                    yn = lanes[LO_Y, j]
+                    vxn = lanes[LO_VX, j]
+                    vyn = lanes[LO_VY, j]
+                    kind, g1, d1, axn, ayn, fired = step_event_at(xn, yn, vxn, vyn, lanes[LO_AX, j], lanes[LO_AY, j],
+                                                                  lanes[LO_L, j], lanes[LO_LD, j], lanes[LO_F, j],
+                                                                  li[LI_PHASE, j], li[LI_TO_KIND, j], k, c, l0)
+                    li[LI_KIND, j] = kind
+                    li[LI_FIRED, j] = fired
+                    ls[LS_G1, j] = g1
+                    ls[LS_D1, j] = d1
+                    if fired:  # _locate: the Hermite root, the step to it (in the lanes unless tiny), the refinement
+                        tau = hermite_root(h, ls[LS_G0, j], ls[LS_D0, j], g1, d1)
+                        ls[LS_H, j] = h
+                        if tau > TINY_STEP:
+                            lanes[LN_H, j] = tau
+                            li[LI_STAGE, j] = LANE_EVENT
+                            waits = True
+                        else:
+                            ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
+                            h, xn, yn, vxn, vyn, axn, ayn = locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy,
+                                                                          k, c, l0, m, g, push, pperp)
+                elif stage == LANE_EVENT:  # the event function at the step's end from the lanes' acceleration there
+                    ox = lanes[LO_X, j]
+                    oy = lanes[LO_Y, j]
+                    ovx = lanes[LO_VX, j]
+                    ovy = lanes[LO_VY, j]
+                    kind = li[LI_KIND, j]
+                    gv, dg, oax, oay = leg_event(kind, ox, oy, ovx, ovy, lanes[LO_AX, j], lanes[LO_AY, j],
+                                                 lanes[LO_L, j], lanes[LO_LD, j], lanes[LO_F, j], k, c, l0)
+                    h, xn, yn, vxn, vyn, axn, ayn = locate_newton(kind, x, y, vx, vy, ax, ay, ls[LS_H, j],
+                                                                  lanes[LN_H, j], ox, oy, ovx, ovy, gv, dg, oax, oay,
+                                                                  k, c, l0, m, g, push, pperp)
+                else:  # LANE_LOWEST: the step's end as it was; the lowest point's y from the lanes
+                    h = ls[LS_H, j]
+                    xn = ls[LS_XN, j]
+                    yn = ls[LS_YN, j]
+                    vxn = ls[LS_VXN, j]
+                    vyn = ls[LS_VYN, j]
+                    axn = ls[LS_AXN, j]
+                    ayn = ls[LS_AYN, j]
+                    if lanes[LO_Y, j] < ls[LS_YMIN, j]:
+                        ls[LS_YMIN, j] = lanes[LO_Y, j]
+                if not waits and stage != LANE_LOWEST and lowest_point_in_step(vy, vyn, h):
+                    tv = hermite_root(h, vy, ay, vyn, ayn)
+                    if tv > TINY_STEP:
+                        ls[LS_H, j] = h
+                        ls[LS_XN, j] = xn
+                        ls[LS_YN, j] = yn
+                        ls[LS_VXN, j] = vxn
+                        ls[LS_VYN, j] = vyn
+                        ls[LS_AXN, j] = axn
+                        ls[LS_AYN, j] = ayn
+                        lanes[LN_H, j] = tv
+                        li[LI_STAGE, j] = LANE_LOWEST
+                        waits = True
+                    else:
+                        ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
+                        if ty < ls[LS_YMIN, j]:
+                            ls[LS_YMIN, j] = ty
+                status = STANCE_GOES_ON
+                if not waits:
+                    status, x, y, vx, vy, ax, ay, t, phase, push, pperp, g0, d0, ymin, t_mc = stance_finish(
+                        xn, yn, vxn, vyn, axn, ayn, h, li[LI_FIRED, j] != 0, ls[LS_T, j], li[LI_PHASE, j], push, pperp,
+                        ls[LS_F_ALONG, j], ls[LS_F_PERP, j], li[LI_TO_KIND, j], ls[LS_G0, j], ls[LS_D0, j], ls[LS_G1, j],
+                        ls[LS_D1, j], ls[LS_YMIN, j], ls[LS_T_MC, j], k, c, l0, m, g, ls[LS_FLOOR, j], ls[LS_MAXST, j])
+                    _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, t, g0, d0, ymin, t_mc, phase)
                 if status == STANCE_GOES_ON:
                     continue
                 if status == ST_OK:
@@ -359,87 +442,6 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
                                             ls, li, True, status)
                 if not active[j]:
                     n_active -= 1
-
-
-@njit(cache=True, inline="always")
-def _lane_after_steps(j, lanes, out, ls, li):
-    """Lane ``j``'s part of :func:`integrator.stance_advance` after dop853_lanes has computed its
-    column ``out[:, j]`` (the step its stage asked for). Either asks for the next DOP853 step in
-    ``lanes`` (the step to the located event or to the lowest point, or the stance's next step) and
-    returns STANCE_GOES_ON, or returns the stance's end: ST_OK (take-off: the state in ``lanes``, its
-    time, lowest point and time of maximum compression in ``ls``) or the status that ends the run."""
-    x = lanes[LN_X, j]
-    y = lanes[LN_Y, j]
-    vx = lanes[LN_VX, j]
-    vy = lanes[LN_VY, j]
-    ax = lanes[LN_AX, j]
-    ay = lanes[LN_AY, j]
-    k = lanes[LN_K, j]
-    c = lanes[LN_C, j]
-    l0 = lanes[LN_L0, j]
-    m = lanes[LN_M, j]
-    g = lanes[LN_G, j]
-    push = lanes[LN_PUSH, j]
-    pperp = lanes[LN_PPERP, j]
-    stage = li[LI_STAGE, j]
-    if stage == LANE_STEP:
-        h = ls[LS_DT, j]
-        xn = out[0, j]
-        yn = out[1, j]
-        vxn = out[2, j]
-        vyn = out[3, j]
-        kind, g1, d1, axn, ayn, fired = stance_step_event(xn, yn, vxn, vyn, li[LI_PHASE, j], li[LI_TO_KIND, j],
-                                                          k, c, l0, m, g, push, pperp)
-        li[LI_KIND, j] = kind
-        li[LI_FIRED, j] = fired
-        ls[LS_G1, j] = g1
-        ls[LS_D1, j] = d1
-        if fired:  # _locate: the Hermite root, the step to it (in the lanes unless tiny), the refinement
-            tau = hermite_root(h, ls[LS_G0, j], ls[LS_D0, j], g1, d1)
-            ls[LS_H, j] = h
-            if tau > TINY_STEP:
-                lanes[LN_H, j] = tau
-                li[LI_STAGE, j] = LANE_EVENT
-                return STANCE_GOES_ON
-            ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
-            h, xn, yn, vxn, vyn, axn, ayn = locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy,
-                                                          k, c, l0, m, g, push, pperp)
-    elif stage == LANE_EVENT:
-        h, xn, yn, vxn, vyn, axn, ayn = locate_refine(li[LI_KIND, j], x, y, vx, vy, ax, ay, ls[LS_H, j],
-                                                      lanes[LN_H, j], out[0, j], out[1, j], out[2, j], out[3, j],
-                                                      k, c, l0, m, g, push, pperp)
-    else:  # LANE_LOWEST: the step's end as it was; the lowest point's y from the lanes
-        h = ls[LS_H, j]
-        xn = ls[LS_XN, j]
-        yn = ls[LS_YN, j]
-        vxn = ls[LS_VXN, j]
-        vyn = ls[LS_VYN, j]
-        axn = ls[LS_AXN, j]
-        ayn = ls[LS_AYN, j]
-        if out[1, j] < ls[LS_YMIN, j]:
-            ls[LS_YMIN, j] = out[1, j]
-    if stage != LANE_LOWEST and lowest_point_in_step(vy, vyn, h):
-        tv = hermite_root(h, vy, ay, vyn, ayn)
-        if tv > TINY_STEP:
-            ls[LS_H, j] = h
-            ls[LS_XN, j] = xn
-            ls[LS_YN, j] = yn
-            ls[LS_VXN, j] = vxn
-            ls[LS_VYN, j] = vyn
-            ls[LS_AXN, j] = axn
-            ls[LS_AYN, j] = ayn
-            lanes[LN_H, j] = tv
-            li[LI_STAGE, j] = LANE_LOWEST
-            return STANCE_GOES_ON
-        ty = dop853_step(x, y, vx, vy, ax, ay, tv, k, c, l0, m, g, push, pperp)[1]
-        if ty < ls[LS_YMIN, j]:
-            ls[LS_YMIN, j] = ty
-    status, x, y, vx, vy, ax, ay, t, phase, push, pperp, g0, d0, ymin, t_mc = stance_finish(
-        xn, yn, vxn, vyn, axn, ayn, h, li[LI_FIRED, j] != 0, ls[LS_T, j], li[LI_PHASE, j], push, pperp,
-        ls[LS_F_ALONG, j], ls[LS_F_PERP, j], li[LI_TO_KIND, j], ls[LS_G0, j], ls[LS_D0, j], ls[LS_G1, j],
-        ls[LS_D1, j], ls[LS_YMIN, j], ls[LS_T_MC, j], k, c, l0, m, g, ls[LS_FLOOR, j], ls[LS_MAXST, j])
-    _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, t, g0, d0, ymin, t_mc, phase)
-    return status
 
 
 @njit(cache=True, inline="always")
