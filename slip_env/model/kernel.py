@@ -235,38 +235,24 @@ length tau to the located event (:func:`locate_refine` then follows), or the ste
 
 
 @njit(cache=True)
-def _lane_to_stance(j, params, states, stride, max_steps, summaries, records, store, stop, nsteps, next_row, par_j,
-                    state_j, recs_j, buf_j, work, lanes, ls, li, ended, st_end):
-    """Advance lane ``j`` of a group to its next stance of the exact scheme and set it up in
-    ``lanes``/``ls``/``li``; ``ended``: its stance has just ended with status ``st_end`` (the
-    take-off in ``buf_j``). Between stances it does what :func:`run_until` does (the step's end,
-    the tactics, the flight; a dense-scheme stance whole), finishes runs (their summary, as
-    :func:`run_batch`) and takes the group's next row. Returns False once the group has no row left.
+def _lane_to_stance(j, max_steps, stop, par, state, recs, buf, work, lanes, ls, li, ended, st_end):
+    """Advance lane ``j`` of a group, which runs one row, to its next stance of the exact scheme and set
+    it up in ``lanes``/``ls``/``li``; ``ended``: its stance has just ended with status ``st_end`` (the
+    take-off in ``buf``). Between stances it does what :func:`run_until` does (the step's end, the
+    tactics, the flight; a dense-scheme stance whole). Returns True with a stance set up, or False
+    once the row's run has ended (its step count and status in ``li``: :func:`_lane_next_row`).
 
     The lane runs its row on copies of the row's parameters and state and on records of its own
-    (``par_j``, ``state_j``, ``recs_j``), copied back when the run ends: views of the batch's shared
-    arrays at every step made the threads contend for their reference counts (the same results)."""
-    td = buf_j[:NTD]
-    res = buf_j[NTD:]
+    (``par``, ``state``, ``recs``), copied back when the run ends: views of the batch's shared
+    arrays at every step made the threads contend for their reference counts (the same results).
+    The rows' own arrays are left to :func:`_lane_next_row`, called once per run: each array a
+    function takes costs an atomic increment and decrement of its reference count at every call
+    (about 6 ns), and this one is called once per running step."""
+    td = buf[:NTD]
+    res = buf[NTD:]
+    n = li[LI_N, j]
+    status = li[LI_STATUS, j]
     while True:
-        i = li[LI_ROW, j]
-        if i < 0:
-            if next_row[0] >= params.shape[0]:
-                return False
-            i = next_row[0]
-            next_row[0] += stride
-            li[LI_ROW, j] = i
-            li[LI_N, j] = 0
-            li[LI_STATUS, j] = ST_OK
-            ended = False
-            par_j[:] = params[i]
-            state_j[:] = states[i]
-        par = par_j
-        state = state_j
-        recs = recs_j
-        n = li[LI_N, j]
-        status = li[LI_STATUS, j]
-        done = False
         if ended:  # the rest of simulate_step_with
             ended = False
             status = st_end
@@ -275,49 +261,68 @@ def _lane_to_stance(j, params, states, stride, max_steps, summaries, records, st
             else:
                 state[S_STATUS] = status
             n += 1
-            done = status != ST_OK
-        if not done and n < max_steps and state[S_T] < par[P_DUR] and stop[0] == 0:  # run_until's next step
-            update_controls(state, par)
-            status = pre_stance(state, par, recs[n], td)
-            li[LI_N, j] = n
-            li[LI_STATUS, j] = status
             if status != ST_OK:
-                li[LI_N, j] = n + 1
-                done = True
-            else:
-                x, y, vx, vy, k, c, l0, m, g, f_in, dt, rule, floor_y, max_st, angle = stance_inputs(state, par, td)
-                if par[P_SCHEME] == 1.0 or not (dt > TINY_STEP):  # one stance alone
-                    st_end = step_stance(state, par, td, res, work)
-                    ended = True
-                    continue
-                phase, push, pperp, f_along, f_perp, to_kind, g0, d0, ax, ay = stance_begin(
-                    x, y, vx, vy, k, c, l0, m, g, f_in, rule, angle)
-                lanes[LN_K, j] = k
-                lanes[LN_C, j] = c
-                lanes[LN_L0, j] = l0
-                lanes[LN_M, j] = m
-                lanes[LN_G, j] = g
-                ls[LS_F_ALONG, j] = f_along
-                ls[LS_F_PERP, j] = f_perp
-                ls[LS_FLOOR, j] = floor_y
-                ls[LS_MAXST, j] = max_st
-                ls[LS_DT, j] = dt
-                li[LI_TO_KIND, j] = to_kind
-                _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, 0.0, g0, d0, y, 0.0, phase)
-                return True
-        else:
-            li[LI_N, j] = n
-            li[LI_STATUS, j] = status
-            done = True
-        if done:  # run_batch's end of a run
-            n = li[LI_N, j]
-            nsteps[i] = n
-            states[i, :] = state
-            if store:
-                records[i, :n, :] = recs[:n]
-            if stop[0] == 0:
-                summarize(recs, n, li[LI_STATUS, j], par, state, summaries[i])
-            li[LI_ROW, j] = -1
+                break
+        if not (n < max_steps and state[S_T] < par[P_DUR] and stop[0] == 0):  # run_until's loop ends
+            break
+        update_controls(state, par)  # run_until's next step
+        status = pre_stance(state, par, recs[n], td)
+        if status != ST_OK:
+            n += 1
+            break
+        x, y, vx, vy, k, c, l0, m, g, f_in, dt, rule, floor_y, max_st, angle = stance_inputs(state, par, td)
+        if par[P_SCHEME] == 1.0 or not (dt > TINY_STEP):  # one stance alone
+            st_end = step_stance(state, par, td, res, work)
+            ended = True
+            continue
+        li[LI_N, j] = n
+        li[LI_STATUS, j] = status
+        phase, push, pperp, f_along, f_perp, to_kind, g0, d0, ax, ay = stance_begin(
+            x, y, vx, vy, k, c, l0, m, g, f_in, rule, angle)
+        lanes[LN_K, j] = k
+        lanes[LN_C, j] = c
+        lanes[LN_L0, j] = l0
+        lanes[LN_M, j] = m
+        lanes[LN_G, j] = g
+        ls[LS_F_ALONG, j] = f_along
+        ls[LS_F_PERP, j] = f_perp
+        ls[LS_FLOOR, j] = floor_y
+        ls[LS_MAXST, j] = max_st
+        ls[LS_DT, j] = dt
+        li[LI_TO_KIND, j] = to_kind
+        _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, 0.0, g0, d0, y, 0.0, phase)
+        return True
+    li[LI_N, j] = n
+    li[LI_STATUS, j] = status
+    return False
+
+
+@njit(cache=True)
+def _lane_next_row(j, params, states, stride, summaries, records, store, stop, nsteps, next_row, par, state, recs,
+                   li):
+    """Finish lane ``j``'s run, if it has one (its steps, state, records and summary into the batch's
+    arrays, as :func:`run_batch`), and take the group's next row: its parameters and state into the
+    lane's ``par`` and ``state``. Returns False once the group has no row left."""
+    i = li[LI_ROW, j]
+    if i >= 0:
+        n = li[LI_N, j]
+        nsteps[i] = n
+        states[i, :] = state
+        if store:
+            records[i, :n, :] = recs[:n]
+        if stop[0] == 0:
+            summarize(recs, n, li[LI_STATUS, j], par, state, summaries[i])
+        li[LI_ROW, j] = -1
+    if next_row[0] >= params.shape[0]:
+        return False
+    i = next_row[0]
+    next_row[0] += stride
+    li[LI_ROW, j] = i
+    li[LI_N, j] = 0
+    li[LI_STATUS, j] = ST_OK
+    par[:] = params[i]
+    state[:] = states[i]
+    return True
 
 
 @njit(cache=True, nogil=True)
@@ -340,10 +345,13 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
     active = np.zeros(LANES, dtype=np.bool_)
     n_active = 0
     for j in range(LANES):
-        active[j] = _lane_to_stance(j, params, states, stride, max_steps, summaries, records, store, stop, nsteps,
-                                    next_row, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls, li, False,
-                                    ST_OK)
-        n_active += active[j]
+        while _lane_next_row(j, params, states, stride, summaries, records, store, stop, nsteps, next_row, lpar[j],
+                             lstate[j], scratch[j], li):
+            if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls, li,
+                               False, ST_OK):
+                active[j] = True
+                n_active += 1
+                break
     while n_active > 0:
         dop853_lanes(lane_buf)
         for j in range(LANES):
@@ -437,9 +445,16 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
                 if status == ST_OK:
                     stance_result(bufs[j, NTD:], ls[LS_T, j], lanes[LN_X, j], lanes[LN_Y, j], lanes[LN_VX, j],
                                   lanes[LN_VY, j], ls[LS_T_MC, j], ls[LS_YMIN, j])
-                active[j] = _lane_to_stance(j, params, states, stride, max_steps, summaries, records, store, stop,
-                                            nsteps, next_row, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes,
-                                            ls, li, True, status)
+                if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls, li,
+                                   True, status):
+                    continue
+                active[j] = False  # the run has ended: the lane's next row, to its first stance
+                while _lane_next_row(j, params, states, stride, summaries, records, store, stop, nsteps, next_row,
+                                     lpar[j], lstate[j], scratch[j], li):
+                    if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls,
+                                       li, False, ST_OK):
+                        active[j] = True
+                        break
                 if not active[j]:
                     n_active -= 1
 
