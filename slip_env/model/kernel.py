@@ -64,7 +64,8 @@ from .integrator import (N_STAGES, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DE
                          EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result, STANCE_GOES_ON,
                          LANES, LANE_ROWS, LANE_BUF_ROWS, LN_X, LN_Y, LN_VX, LN_VY, LN_AX, LN_AY, LN_H, LN_K, LN_C,
                          LN_L0, LN_M, LN_G, LN_PUSH, LN_PPERP, LO_X, LO_Y, LO_VX, LO_VY, LO_AX, LO_AY, LO_L, LO_LD,
-                         LO_F, TINY_STEP, stance_begin, stance_step_event, step_event_at, locate_refine, locate_newton, leg_event,
+                         LO_F, TINY_STEP, stance_begin, stance_step_event, step_event_at, locate_refine,
+                         locate_newton, leg_event,
                          lowest_point_in_step, stance_finish, dop853_lanes)
 from .integrator_dense import (dop853_step_stages, stance_dense)
 
@@ -331,7 +332,12 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
     batch, LANES runs at a time: each lane goes
     from stance to stance, and the DOP853 steps of the LANES stances under way are taken together
     (:func:`dop853_lanes`); after each, every lane's :func:`stance_advance`. Each run's steps,
-    records and summary are those of :func:`run_until` alone, bit for bit."""
+    records and summary are those of :func:`run_until` alone, bit for bit.
+
+    A lane's part of :func:`stance_advance` is written out in the loop, not called: numba increments
+    and decrements the reference count of every array a function takes, inlined or not, unless the
+    function is straight-line code, with an atomic instruction each, and a helper taking the lanes'
+    four arrays cost 13 % of the kernel's time (measured, 2,000 runs of 60 s)."""
     lane_buf = np.zeros(LANE_BUF_ROWS * LANES)  # dop853_lanes's flat buffer
     lanes = lane_buf.reshape((LANE_BUF_ROWS, LANES))  # the same memory, row by row, for the lanes' own code
     ls = np.zeros((NLS, LANES))
@@ -370,7 +376,7 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
                 push = lanes[LN_PUSH, j]
                 pperp = lanes[LN_PPERP, j]
                 stage = li[LI_STAGE, j]
-                waits = False  # the lane has asked for another step in ``lanes`` (one exit: see the docstring)
+                waits = False  # the lane has asked for another step in ``lanes``
                 if stage == LANE_STEP:
                     h = ls[LS_DT, j]
                     xn = lanes[LO_X, j]
@@ -393,8 +399,8 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
                             waits = True
                         else:
                             ox, oy, ovx, ovy = dop853_step(x, y, vx, vy, ax, ay, tau, k, c, l0, m, g, push, pperp)
-                            h, xn, yn, vxn, vyn, axn, ayn = locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy, ovx, ovy,
-                                                                          k, c, l0, m, g, push, pperp)
+                            h, xn, yn, vxn, vyn, axn, ayn = locate_refine(kind, x, y, vx, vy, ax, ay, h, tau, ox, oy,
+                                                                          ovx, ovy, k, c, l0, m, g, push, pperp)
                 elif stage == LANE_EVENT:  # the event function at the step's end from the lanes' acceleration there
                     ox = lanes[LO_X, j]
                     oy = lanes[LO_Y, j]
@@ -437,8 +443,9 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
                 if not waits:
                     status, x, y, vx, vy, ax, ay, t, phase, push, pperp, g0, d0, ymin, t_mc = stance_finish(
                         xn, yn, vxn, vyn, axn, ayn, h, li[LI_FIRED, j] != 0, ls[LS_T, j], li[LI_PHASE, j], push, pperp,
-                        ls[LS_F_ALONG, j], ls[LS_F_PERP, j], li[LI_TO_KIND, j], ls[LS_G0, j], ls[LS_D0, j], ls[LS_G1, j],
-                        ls[LS_D1, j], ls[LS_YMIN, j], ls[LS_T_MC, j], k, c, l0, m, g, ls[LS_FLOOR, j], ls[LS_MAXST, j])
+                        ls[LS_F_ALONG, j], ls[LS_F_PERP, j], li[LI_TO_KIND, j], ls[LS_G0, j], ls[LS_D0, j],
+                        ls[LS_G1, j], ls[LS_D1, j], ls[LS_YMIN, j], ls[LS_T_MC, j], k, c, l0, m, g, ls[LS_FLOOR, j],
+                        ls[LS_MAXST, j])
                     _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, t, g0, d0, ymin, t_mc, phase)
                 if status == STANCE_GOES_ON:
                     continue
