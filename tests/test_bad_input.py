@@ -491,8 +491,9 @@ def test_a_process_pool_larger_than_the_machine_is_refused_before_any_work(tmp_p
 def test_an_empty_value_is_refused_not_taken_as_the_flag_left_out(argv, words, tmp_path, capsys, monkeypatch):
     """An empty value was taken as the flag not given: no plot, the file's stem as the name, the
     file's own layout, the default tuning, no extra tactic."""
-    import slip_env.analysis.reproduce as R
-    import slip_env.cli.simulate as S
+    import slip_env.cli.reproduce as R  # patched where the command looks it up: patching it in
+    import slip_env.cli.simulate as S   # slip_env.analysis.reproduce while slip_env.cli.reproduce was
+    # first imported bound the stand-in there for good, and a later test in the process ran it
 
     monkeypatch.setattr(S, "simulate", lambda *a, **k: pytest.fail("the run started"))
     monkeypatch.setattr(R, "reproduce_four_tactic_runs", lambda *a, **k: pytest.fail("the runs started"))
