@@ -112,3 +112,38 @@ def test_dop853_lanes_is_dop853_step_and_stance_accel_lane_by_lane(seed):
         step = I.dop853_step(*lanes[:I.LANE_ROWS, j])
         accel = I.stance_accel(*step, *lanes[I.LN_K:I.LANE_ROWS, j])
         assert np.array(step + accel).tobytes() == out[I.LO_X:I.LANE_BUF_ROWS, j].tobytes()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_dense_lanes_is_the_dense_step_and_its_dense_output_lane_by_lane(seed):
+    from slip_env.model import integrator_dense as D
+
+    rng = np.random.default_rng(seed)
+    n = I.LANES
+    lanes = np.full((D.DENSE_BUF_ROWS, n), np.nan)
+    lanes[D.DN_X] = rng.uniform(-0.5, 0.5, n)
+    lanes[D.DN_Y] = rng.uniform(0.6, 1.0, n)
+    lanes[D.DN_VX] = rng.uniform(1.0, 5.0, n)
+    lanes[D.DN_VY] = rng.uniform(-1.0, 1.0, n)
+    lanes[D.DN_AX] = rng.uniform(-30.0, 30.0, n)
+    lanes[D.DN_AY] = rng.uniform(-30.0, 30.0, n)
+    lanes[D.DN_H] = rng.uniform(1e-6, 0.03, n)
+    lanes[D.DN_AL] = rng.uniform(200.0, 2000.0, n)
+    lanes[D.DN_BK] = rng.uniform(200.0, 2000.0, n)
+    lanes[D.DN_CC] = rng.uniform(0.0, 10.0, n)
+    lanes[D.DN_G] = 9.81
+    buf = lanes.ravel().copy()
+    D.dense_lanes(buf)
+    out = buf.reshape(lanes.shape)
+    assert out[:D.DENSE_IN_ROWS].tobytes() == lanes[:D.DENSE_IN_ROWS].tobytes()  # the inputs untouched
+    for j in range(n):
+        kst = np.full(4 * I.N_DENSE, np.nan)
+        want = D.dop853_step_stages(*lanes[:D.DENSE_IN_ROWS, j], kst, 0, 1)
+        assert np.array(want).tobytes() == out[D.DO_X:D.DO_VY + 1, j].tobytes()
+        al, bk, cc, g = lanes[D.DN_AL:D.DN_G + 1, j]
+        axn, ayn = D.stance_accel_dense(*want, al, bk, cc, g)
+        dense = np.full(4 * I.N_INTERP, np.nan)
+        D.dense_coefficients(*lanes[:4, j], *want, axn, ayn, lanes[D.DN_H, j], al, bk, cc, g, kst, dense, 0, 0, 1)
+        got = np.full(4 * I.N_INTERP, np.nan)
+        D.lane_dense(buf, j, got)
+        assert np.isfinite(dense).all() and got.tobytes() == dense.tobytes()

@@ -117,7 +117,7 @@ def unrolled_lines(with_stages: bool) -> list[str]:
     accel = "stance_accel_dense({s}, al, bk, cc, g)" if with_stages else "stance_accel({s}, k, c, l0, m, g, push, pperp)"
     out = []
     if with_stages:
-        out += [f"kst[{d}] = {v}" for d, v in enumerate(NAMES)]
+        out += [f"kst[o + {d} * s] = {v}" for d, v in enumerate(NAMES)]
     for i in range(1, N_STAGES):
         js = [j for j in range(i) if A[i, j] != 0.0]
         out.append(f"# stage {i} (c = {C[i]:.6g}): the nonzero A[{i}, j] of the tableau, j in order")
@@ -128,7 +128,7 @@ def unrolled_lines(with_stages: bool) -> list[str]:
         lhs = f"ax{i}, ay{i}" if with_stages else f"ax{i}, ay{i}, _, _, _"
         out.append(f"{lhs} = " + accel.format(s=args))
         if with_stages:
-            out += [f"kst[{4 * i + d}] = {v}{i}" for d, v in enumerate(NAMES)]
+            out += [f"kst[o + {4 * i + d} * s] = {v}{i}" for d, v in enumerate(NAMES)]
     out.append("# s + h * sum_i B_i k_i: every term in order from 0.0, the zero weights too (as rk_step's loop)")
     for d, comp in enumerate(COMPONENTS):
         terms = [f"{float(B[i])!r} * {_stage(d, i)}" for i in range(N_STAGES)]
@@ -144,25 +144,27 @@ def unrolled_source(with_stages: bool) -> str:
 
 def _sum_of_stages(coefficients, d: int) -> str:
     """sum_j c_j kst[4 j + d] over the nonzero c_j, j in order, as one parenthesised expression."""
-    return "(" + " + ".join(f"{float(a)!r} * kst[{4 * j + d}]" for j, a in enumerate(coefficients) if a != 0.0) + ")"
+    return "(" + " + ".join(f"{float(a)!r} * kst[o + {4 * j + d} * s]" for j, a in enumerate(coefficients)
+                            if a != 0.0) + ")"
 
 
 def dense_coefficient_lines() -> list[str]:
     """The dense output's straight-line code (``dense_coefficients``): the derivative at the step's end
     into ``kst``, the three extra stages, then the interpolant's coefficients ``dense[4 i + d]``."""
     n = N_STAGES
-    out = [f"kst[{4 * n + d}] = {v}n" for d, v in enumerate(NAMES)]
+    out = [f"kst[o + {4 * n + d} * s] = {v}n" for d, v in enumerate(NAMES)]
     for i in range(n + 1, N_STAGES_EXTENDED):
         out.append(f"# stage {i} (c = {C[i]:.6g})")
         for d, comp in enumerate(COMPONENTS):
             out.append(f"s{comp} = {comp} + h * " + _sum_of_stages(A_EXTENDED[i], d))
         out.append("sax, say = stance_accel_dense(sx, sy, svx, svy, al, bk, cc, g)")
-        out += [f"kst[{4 * i + d}] = s{v}" for d, v in enumerate(NAMES)]
+        out += [f"kst[o + {4 * i + d} * s] = s{v}" for d, v in enumerate(NAMES)]
     out.append("# the interpolant's coefficients (SciPy's Dop853DenseOutput: F[0..2] from the ends, F[3:] = h D K)")
     for d, comp in enumerate(COMPONENTS):
-        out += [f"dlt = {comp}n - {comp}", f"dense[{d}] = dlt", f"dense[{4 + d}] = h * kst[{d}] - dlt",
-                f"dense[{8 + d}] = 2.0 * dlt - h * (kst[{4 * n + d}] + kst[{d}])"]
-        out += [f"dense[{12 + 4 * r + d}] = h * " + _sum_of_stages(D[r], d) for r in range(len(D))]
+        out += [f"dlt = {comp}n - {comp}", f"dense[od + {d} * s] = dlt",
+                f"dense[od + {4 + d} * s] = h * kst[o + {d} * s] - dlt",
+                f"dense[od + {8 + d} * s] = 2.0 * dlt - h * (kst[o + {4 * n + d} * s] + kst[o + {d} * s])"]
+        out += [f"dense[od + {12 + 4 * r + d} * s] = h * " + _sum_of_stages(D[r], d) for r in range(len(D))]
     return out
 
 
@@ -206,16 +208,22 @@ STEPS_FUNCTIONS = (
      "    the caller has, with :func:`stance_accel`; returns the new (x, y, vx, vy). ``integrator.dop853_step``\n"
      "    calls it for h > TINY_STEP. Straight-line code with no branch, so that ``integrator.dop853_lanes``\n"
      "    compiles to SIMD instructions over its lanes.", lambda: unrolled_lines(False)),
-    ("dop853_step_stages", "@njit(**INTEGRATOR_JIT)", "x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst",
+    ("dop853_step_stages", '@njit(inline="always", **INTEGRATOR_JIT)',
+     "x, y, vx, vy, ax, ay, h, al, bk, cc, g, kst, o, s",
      "One DOP853 step (as :func:`dop853_core`, with :func:`stance_accel_dense`) that also leaves its\n"
-     "    stages (vx, vy, ax, ay) in ``kst[4 j:4 j + 4]``, j < 12, for the dense output.",
+     "    stages (vx, vy, ax, ay) for the dense output: component d of stage j < 12 in ``kst[o + (4 j + d) s]``\n"
+     "    (o = 0, s = 1: ``kst[4 j:4 j + 4]``; ``integrator_dense.dense_lanes`` passes a lane's column of\n"
+     "    its flat buffer). Straight-line code with no branch, so that ``dense_lanes`` compiles to SIMD\n"
+     "    instructions over its lanes.",
      lambda: unrolled_lines(True)),
-    ("dense_coefficients", "@njit(**INTEGRATOR_JIT)",
-     "x, y, vx, vy, xn, yn, vxn, vyn, axn, ayn, h, al, bk, cc, g, kst, dense",
+    ("dense_coefficients", '@njit(inline="always", **INTEGRATOR_JIT)',
+     "x, y, vx, vy, xn, yn, vxn, vyn, axn, ayn, h, al, bk, cc, g, kst, dense, o, od, s",
      "The 7th-order interpolant of the step of size h from (x, y, vx, vy) to (xn, yn, vxn, vyn),\n"
      "    whose stages :func:`dop853_step_stages` left in ``kst`` and whose end has acceleration (axn, ayn):\n"
-     "    three more stages (the tableau's nonzero entries), then ``dense[4 i + d]``, i < INTERPOLATOR_POWER\n"
-     "    (SciPy's DOP853 dense output).", dense_coefficient_lines),
+     "    three more stages (the tableau's nonzero entries), then ``dense[od + (4 i + d) s]``, i <\n"
+     "    INTERPOLATOR_POWER (SciPy's DOP853 dense output); the stages in ``kst[o + (4 j + d) s]``, as\n"
+     "    :func:`dop853_step_stages` leaves them. Straight-line code with no branch, as ``dense_lanes``\n"
+     "    needs.", dense_coefficient_lines),
 )
 """The generated module's functions: name, decorator, arguments, docstring, body."""
 

@@ -59,7 +59,8 @@ from .indices import (P_M, P_C, P_L0, P_G, P_VREF, P_EREF, P_FLOOR, P_MAXST, P_D
                       ST_APEX_LOW, ST_FLOOR, ST_BACK, ST_NOLIFT, ST_NONFINITE, ST_ZERO_TIME, ST_STEP_LIMIT,
                       ST_TOO_STIFF, NP, NS, NR, NU, NTD, NTO)
 # the stance (re-exported: also read as kernel.<name> outside)
-from .integrator import (N_STAGES, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DENSE_STEP_FACTOR, MAX_CADENCE_HZ,
+from .integrator import (N_STAGES, N_INTERP, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DENSE_STEP_FACTOR,
+                         MAX_CADENCE_HZ,
                          STEP_ALLOWANCE, stance_accel, rk_step, dop853_step, EV_MAXCOMP, EV_TAKEOFF_LEN,
                          EV_TAKEOFF_FORCE, stance_event, hermite_root, stance, stance_result, STANCE_GOES_ON,
                          LANES, LANE_ROWS, LANE_BUF_ROWS, LN_X, LN_Y, LN_VX, LN_VY, LN_AX, LN_AY, LN_H, LN_K, LN_C,
@@ -67,7 +68,9 @@ from .integrator import (N_STAGES, WORK_ROWS, STIFF_STEP, MAX_LEG_RATE_RAD_S, DE
                          LO_F, TINY_STEP, stance_begin, stance_step_event, step_event_at, locate_refine,
                          locate_newton, leg_event,
                          lowest_point_in_step, stance_finish, dop853_lanes)
-from .integrator_dense import (dop853_step_stages, stance_dense)
+from .integrator_dense import (dop853_step_stages, stance_dense, DENSE_BUF_ROWS, DN_X, DN_Y, DN_VX, DN_VY, DN_AX,
+                               DN_AY, DN_H, DN_AL, DN_BK, DN_CC, DN_G, DO_X, DO_Y, DO_VX, DO_VY, dense_lanes,
+                               lane_dense, dense_begin, dense_step_event, dense_step_located, dense_step_end)
 
 
 # the one running step (re-exported: also read as kernel.<name> outside)
@@ -227,20 +230,22 @@ MIN_GROUPS = 16
 NLS = 19
 # a lane's integers (rows of run_group's ``li``): its row (-1: none), steps, status, the stance's
 # phase and take-off kind; the step under way's event kind, whether it fired, and what the lane's
-# dop853_lanes column computes (LANE_STEP, LANE_EVENT or LANE_LOWEST)
-LI_ROW, LI_N, LI_STATUS, LI_PHASE, LI_TO_KIND, LI_KIND, LI_FIRED, LI_STAGE = range(8)
-NLI = 8
+# dop853_lanes column computes (LANE_STEP, LANE_EVENT or LANE_LOWEST); 1 if its stance is the dense
+# scheme's (in dense_lanes: its state there, its k, c, L0, m, push in ``lanes``, the rest as the exact's)
+LI_ROW, LI_N, LI_STATUS, LI_PHASE, LI_TO_KIND, LI_KIND, LI_FIRED, LI_STAGE, LI_DENSE = range(9)
+NLI = 9
 LANE_STEP, LANE_EVENT, LANE_LOWEST = 0, 1, 2
 """What a lane's column of dop853_lanes computes: the stance's next step of length dt, the step of
 length tau to the located event (:func:`locate_refine` then follows), or the step to the lowest point."""
 
 
 @njit(cache=True)
-def _lane_to_stance(j, max_steps, stop, par, state, recs, buf, work, lanes, ls, li, ended, st_end):
-    """Advance lane ``j`` of a group, which runs one row, to its next stance of the exact scheme and set
-    it up in ``lanes``/``ls``/``li``; ``ended``: its stance has just ended with status ``st_end`` (the
-    take-off in ``buf``). Between stances it does what :func:`run_until` does (the step's end, the
-    tactics, the flight; a dense-scheme stance whole). Returns True with a stance set up, or False
+def _lane_to_stance(j, max_steps, stop, par, state, recs, buf, work, lanes, dlanes, ls, li, ended, st_end):
+    """Advance lane ``j`` of a group, which runs one row, to its next stance and set it up in
+    ``lanes``/``ls``/``li`` (the dense scheme's in ``dlanes`` too); ``ended``: its stance has just ended
+    with status ``st_end`` (the take-off in ``buf``). Between stances it does what :func:`run_until`
+    does (the step's end, the tactics, the flight; an exact-scheme stance whose step is below
+    TINY_STEP whole). Returns True with a stance set up, or False
     once the row's run has ended (its step count and status in ``li``: :func:`_lane_next_row`).
 
     The lane runs its row on copies of the row's parameters and state and on records of its own
@@ -272,23 +277,48 @@ def _lane_to_stance(j, max_steps, stop, par, state, recs, buf, work, lanes, ls, 
             n += 1
             break
         x, y, vx, vy, k, c, l0, m, g, f_in, dt, rule, floor_y, max_st, angle = stance_inputs(state, par, td)
-        if par[P_SCHEME] == 1.0 or not (dt > TINY_STEP):  # one stance alone
+        if par[P_SCHEME] != 1.0 and not (dt > TINY_STEP):  # one stance alone
             st_end = step_stance(state, par, td, res, work)
             ended = True
             continue
         li[LI_N, j] = n
         li[LI_STATUS, j] = status
-        phase, push, pperp, f_along, f_perp, to_kind, g0, d0, ax, ay = stance_begin(
-            x, y, vx, vy, k, c, l0, m, g, f_in, rule, angle)
         lanes[LN_K, j] = k
         lanes[LN_C, j] = c
         lanes[LN_L0, j] = l0
         lanes[LN_M, j] = m
         lanes[LN_G, j] = g
-        ls[LS_F_ALONG, j] = f_along
-        ls[LS_F_PERP, j] = f_perp
         ls[LS_FLOOR, j] = floor_y
         ls[LS_MAXST, j] = max_st
+        if par[P_SCHEME] == 1.0:  # the dense scheme's stance (step_stance's arguments), in dense_lanes
+            phase, push, al, bk, cc, to_kind, g0, d0, ax, ay = dense_begin(x, y, vx, vy, k, c, l0, m, g, f_in, rule)
+            dlanes[DN_X, j] = x
+            dlanes[DN_Y, j] = y
+            dlanes[DN_VX, j] = vx
+            dlanes[DN_VY, j] = vy
+            dlanes[DN_AX, j] = ax
+            dlanes[DN_AY, j] = ay
+            dlanes[DN_H, j] = DENSE_STEP_FACTOR * dt
+            dlanes[DN_AL, j] = al
+            dlanes[DN_BK, j] = bk
+            dlanes[DN_CC, j] = cc
+            dlanes[DN_G, j] = g
+            lanes[LN_PUSH, j] = push
+            ls[LS_F_ALONG, j] = f_in
+            ls[LS_T, j] = 0.0
+            ls[LS_G0, j] = g0
+            ls[LS_D0, j] = d0
+            ls[LS_YMIN, j] = y
+            ls[LS_T_MC, j] = 0.0
+            li[LI_PHASE, j] = phase
+            li[LI_TO_KIND, j] = to_kind
+            li[LI_DENSE, j] = 1
+            return True
+        li[LI_DENSE, j] = 0
+        phase, push, pperp, f_along, f_perp, to_kind, g0, d0, ax, ay = stance_begin(
+            x, y, vx, vy, k, c, l0, m, g, f_in, rule, angle)
+        ls[LS_F_ALONG, j] = f_along
+        ls[LS_F_PERP, j] = f_perp
         ls[LS_DT, j] = dt
         li[LI_TO_KIND, j] = to_kind
         _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, 0.0, g0, d0, y, 0.0, phase)
@@ -331,8 +361,10 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
     """:func:`run_until` to the duration for rows first, first + stride, first + 2 stride, ... of the
     batch, LANES runs at a time: each lane goes
     from stance to stance, and the DOP853 steps of the LANES stances under way are taken together
-    (:func:`dop853_lanes`); after each, every lane's :func:`stance_advance`. Each run's steps,
-    records and summary are those of :func:`run_until` alone, bit for bit.
+    (:func:`dop853_lanes`; the dense scheme's, with their dense output, by :func:`dense_lanes`); after
+    each, every lane's :func:`stance_advance` (the dense scheme's: the steps of
+    ``integrator_dense.stance_dense``). Each run's steps, records and summary are those of
+    :func:`run_until` alone, bit for bit.
 
     A lane's part of :func:`stance_advance` is written out in the loop, not called: numba increments
     and decrements the reference count of every array a function takes, inlined or not, unless the
@@ -340,10 +372,13 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
     four arrays cost 13 % of the kernel's time (measured, 2,000 runs of 60 s)."""
     lane_buf = np.zeros(LANE_BUF_ROWS * LANES)  # dop853_lanes's flat buffer
     lanes = lane_buf.reshape((LANE_BUF_ROWS, LANES))  # the same memory, row by row, for the lanes' own code
+    dense_buf = np.zeros(DENSE_BUF_ROWS * LANES)  # dense_lanes's flat buffer
+    dlanes = dense_buf.reshape((DENSE_BUF_ROWS, LANES))
     ls = np.zeros((NLS, LANES))
     li = np.full((NLI, LANES), -1, dtype=np.int64)
     bufs = np.zeros((LANES, NTD + NTO))
     work = np.empty((WORK_ROWS, 4))
+    dense = np.empty(4 * N_INTERP)  # a dense lane's dense output, copied out of dense_buf
     scratch = np.empty((LANES, max_steps, NR))
     lpar = np.empty((LANES, params.shape[1]))
     lstate = np.empty((LANES, states.shape[1]))
@@ -353,15 +388,77 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
     for j in range(LANES):
         while _lane_next_row(j, params, states, stride, summaries, records, store, stop, nsteps, next_row, lpar[j],
                              lstate[j], scratch[j], li):
-            if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls, li,
+            if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, dlanes, ls, li,
                                False, ST_OK):
                 active[j] = True
                 n_active += 1
                 break
     while n_active > 0:
-        dop853_lanes(lane_buf)
+        n_dense = 0
         for j in range(LANES):
-            if active[j]:
+            if active[j] and li[LI_DENSE, j] == 1:
+                n_dense += 1
+        if n_dense < n_active:
+            dop853_lanes(lane_buf)
+        if n_dense > 0:
+            dense_lanes(dense_buf)
+        for j in range(LANES):
+            if active[j] and li[LI_DENSE, j] == 1:  # stance_dense's step after dop853_step_stages
+                x = dlanes[DN_X, j]
+                y = dlanes[DN_Y, j]
+                vx = dlanes[DN_VX, j]
+                vy = dlanes[DN_VY, j]
+                ax = dlanes[DN_AX, j]
+                ay = dlanes[DN_AY, j]
+                h = dlanes[DN_H, j]
+                al = dlanes[DN_AL, j]
+                bk = dlanes[DN_BK, j]
+                cc = dlanes[DN_CC, j]
+                g = dlanes[DN_G, j]
+                k = lanes[LN_K, j]
+                c = lanes[LN_C, j]
+                l0 = lanes[LN_L0, j]
+                m = lanes[LN_M, j]
+                push = lanes[LN_PUSH, j]
+                xn = dlanes[DO_X, j]
+                yn = dlanes[DO_Y, j]
+                vxn = dlanes[DO_VX, j]
+                vyn = dlanes[DO_VY, j]
+                phase = li[LI_PHASE, j]
+                to_kind = li[LI_TO_KIND, j]
+                g0 = ls[LS_G0, j]
+                d0 = ls[LS_D0, j]
+                ymin = ls[LS_YMIN, j]
+                kind, g1, d1, axn, ayn, fired, low, peaked = dense_step_event(xn, yn, vxn, vyn, vy, phase, to_kind, d0,
+                                                                              k, c, l0, m, g, push, al, bk, cc)
+                if fired or low or peaked:
+                    lane_dense(dense_buf, j, dense)
+                    h, xn, yn, vxn, vyn, axn, ayn, fired, ymin = dense_step_located(
+                        kind, x, y, vx, vy, ax, ay, xn, yn, vxn, vyn, axn, ayn, h, g0, d0, g1, d1, fired, low, peaked,
+                        ymin, k, c, l0, m, g, push, al, bk, cc, dense)
+                status, t, phase, push, al, g0, d0, ax, ay, ymin, t_mc = dense_step_end(
+                    xn, yn, vxn, vyn, axn, ayn, h, ls[LS_T, j], fired, phase, push, al, g0, d0, g1, d1, ymin,
+                    ls[LS_T_MC, j], k, c, l0, m, g, ls[LS_F_ALONG, j], to_kind, bk, cc, ls[LS_FLOOR, j],
+                    ls[LS_MAXST, j])
+                dlanes[DN_X, j] = xn
+                dlanes[DN_Y, j] = yn
+                dlanes[DN_VX, j] = vxn
+                dlanes[DN_VY, j] = vyn
+                dlanes[DN_AX, j] = ax
+                dlanes[DN_AY, j] = ay
+                dlanes[DN_AL, j] = al
+                lanes[LN_PUSH, j] = push
+                ls[LS_T, j] = t
+                ls[LS_G0, j] = g0
+                ls[LS_D0, j] = d0
+                ls[LS_YMIN, j] = ymin
+                ls[LS_T_MC, j] = t_mc
+                li[LI_PHASE, j] = phase
+                if status == STANCE_GOES_ON:
+                    continue
+                if status == ST_OK:
+                    stance_result(bufs[j, NTD:], t, xn, yn, vxn, vyn, t_mc, ymin)
+            elif active[j]:
                 x = lanes[LN_X, j]
                 y = lanes[LN_Y, j]
                 vx = lanes[LN_VX, j]
@@ -452,18 +549,20 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
                 if status == ST_OK:
                     stance_result(bufs[j, NTD:], ls[LS_T, j], lanes[LN_X, j], lanes[LN_Y, j], lanes[LN_VX, j],
                                   lanes[LN_VY, j], ls[LS_T_MC, j], ls[LS_YMIN, j])
-                if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls, li,
-                                   True, status):
-                    continue
-                active[j] = False  # the run has ended: the lane's next row, to its first stance
-                while _lane_next_row(j, params, states, stride, summaries, records, store, stop, nsteps, next_row,
-                                     lpar[j], lstate[j], scratch[j], li):
-                    if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, ls,
-                                       li, False, ST_OK):
-                        active[j] = True
-                        break
-                if not active[j]:
-                    n_active -= 1
+            else:
+                continue
+            if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, dlanes, ls, li,
+                               True, status):
+                continue
+            active[j] = False  # the run has ended: the lane's next row, to its first stance
+            while _lane_next_row(j, params, states, stride, summaries, records, store, stop, nsteps, next_row,
+                                 lpar[j], lstate[j], scratch[j], li):
+                if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes,
+                                   dlanes, ls, li, False, ST_OK):
+                    active[j] = True
+                    break
+            if not active[j]:
+                n_active -= 1
 
 
 @njit(cache=True, inline="always")

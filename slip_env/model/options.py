@@ -96,8 +96,8 @@ class ModelOptions:
             iterate one more integration; the calibrated default) or ``"dense"`` (DOP853 steps
             ``kernel.DENSE_STEP_FACTOR`` = 1.25 times as long, the events and the lowest point found
             on the step's 7th-order dense output, SciPy's DOP853 interpolant, with no further
-            integration: 1.5 x faster than "exact" one run at a time, slower than "exact" in a batch, whose
-            stances run 4 at a time in SIMD instructions). Measured against the reference integrator: <= 4e-8 m per
+            integration: 1.5 x faster than "exact" one run at a time, 1.1 x in a batch, where both run 4
+            stances at a time in SIMD instructions). Measured against the reference integrator: <= 4e-8 m per
             step over the first 50 steps of the Table 4 runs ("exact": <= 1.4e-9 m) and <= 5e-7 m
             over random 60 s runs ("exact": <= 2e-8 m); docs/MODEL.md, "Integrators".
     """
