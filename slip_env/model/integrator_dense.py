@@ -16,7 +16,7 @@ from .dynamics import INTEGRATOR_JIT, stance_accel_dense
 from .jit import refresh_stale_cache, source_stamp
 from .indices import ST_NOLIFT, ST_OK
 from .integrator import (DENSE_EVENT_TOL_S, EV_MAXCOMP, EV_TAKEOFF_FORCE, EV_TAKEOFF_LEN, EV_VY, LANES, N_DENSE,
-                         N_INTERP, N_STAGES, STANCE_GOES_ON, hermite_root, leg_event, stance_result, stance_step_end)
+                         N_INTERP, STANCE_GOES_ON, hermite_root, leg_event, stance_result, stance_step_end)
 
 
 # --------------------------------------------------------------------------- the dense scheme
