@@ -457,7 +457,7 @@ def dop853_lanes(lanes):
     together take about as long as the step alone did).
 
     Tried and measured no faster: two groups of 4 lanes in one loop iteration, written out so that their
-    dependency chains interleave (each step is bound by the divider's throughput, not its latency)."""
+    dependency chains interleave (so the step is not bound by its chain's latency)."""
     for j in range(LANES):
         k = lanes[LN_K * LANES + j]
         c = lanes[LN_C * LANES + j]
