@@ -292,26 +292,13 @@ def _lane_to_stance(j, max_steps, stop, par, state, recs, buf, work, lanes, dlan
         ls[LS_MAXST, j] = max_st
         if par[P_SCHEME] == 1.0:  # the dense scheme's stance (step_stance's arguments), in dense_lanes
             phase, push, al, bk, cc, to_kind, g0, d0, ax, ay = dense_begin(x, y, vx, vy, k, c, l0, m, g, f_in, rule)
-            dlanes[DN_X, j] = x
-            dlanes[DN_Y, j] = y
-            dlanes[DN_VX, j] = vx
-            dlanes[DN_VY, j] = vy
-            dlanes[DN_AX, j] = ax
-            dlanes[DN_AY, j] = ay
             dlanes[DN_H, j] = DENSE_STEP_FACTOR * dt
-            dlanes[DN_AL, j] = al
             dlanes[DN_BK, j] = bk
             dlanes[DN_CC, j] = cc
             dlanes[DN_G, j] = g
-            lanes[LN_PUSH, j] = push
             ls[LS_F_ALONG, j] = f_in
-            ls[LS_T, j] = 0.0
-            ls[LS_G0, j] = g0
-            ls[LS_D0, j] = d0
-            ls[LS_YMIN, j] = y
-            ls[LS_T_MC, j] = 0.0
-            li[LI_PHASE, j] = phase
             li[LI_TO_KIND, j] = to_kind
+            _dense_lane_state(j, dlanes, lanes, ls, li, x, y, vx, vy, ax, ay, al, push, 0.0, g0, d0, y, 0.0, phase)
             li[LI_DENSE, j] = 1
             return True
         li[LI_DENSE, j] = 0
@@ -440,20 +427,8 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
                     xn, yn, vxn, vyn, axn, ayn, h, ls[LS_T, j], fired, phase, push, al, g0, d0, g1, d1, ymin,
                     ls[LS_T_MC, j], k, c, l0, m, g, ls[LS_F_ALONG, j], to_kind, bk, cc, ls[LS_FLOOR, j],
                     ls[LS_MAXST, j])
-                dlanes[DN_X, j] = xn
-                dlanes[DN_Y, j] = yn
-                dlanes[DN_VX, j] = vxn
-                dlanes[DN_VY, j] = vyn
-                dlanes[DN_AX, j] = ax
-                dlanes[DN_AY, j] = ay
-                dlanes[DN_AL, j] = al
-                lanes[LN_PUSH, j] = push
-                ls[LS_T, j] = t
-                ls[LS_G0, j] = g0
-                ls[LS_D0, j] = d0
-                ls[LS_YMIN, j] = ymin
-                ls[LS_T_MC, j] = t_mc
-                li[LI_PHASE, j] = phase
+                _dense_lane_state(j, dlanes, lanes, ls, li, xn, yn, vxn, vyn, ax, ay, al, push, t, g0, d0, ymin, t_mc,
+                                  phase)
                 if status == STANCE_GOES_ON:
                     continue
                 if status == ST_OK:
@@ -576,15 +551,37 @@ def _lane_state(j, lanes, ls, li, x, y, vx, vy, ax, ay, push, pperp, t, g0, d0, 
     lanes[LN_AX, j] = ax
     lanes[LN_AY, j] = ay
     lanes[LN_H, j] = ls[LS_DT, j]
-    lanes[LN_PUSH, j] = push
     lanes[LN_PPERP, j] = pperp
+    li[LI_STAGE, j] = LANE_STEP
+    _lane_progress(j, lanes, ls, li, push, t, g0, d0, ymin, t_mc, phase)
+
+
+@njit(cache=True, inline="always")
+def _dense_lane_state(j, dlanes, lanes, ls, li, x, y, vx, vy, ax, ay, al, push, t, g0, d0, ymin, t_mc, phase):
+    """Lane ``j``'s dense-scheme stance state at the start of a step (``dense_step_end``'s result, or
+    ``dense_begin``'s), its next step in ``dlanes``."""
+    dlanes[DN_X, j] = x
+    dlanes[DN_Y, j] = y
+    dlanes[DN_VX, j] = vx
+    dlanes[DN_VY, j] = vy
+    dlanes[DN_AX, j] = ax
+    dlanes[DN_AY, j] = ay
+    dlanes[DN_AL, j] = al
+    _lane_progress(j, lanes, ls, li, push, t, g0, d0, ymin, t_mc, phase)
+
+
+@njit(cache=True, inline="always")
+def _lane_progress(j, lanes, ls, li, push, t, g0, d0, ymin, t_mc, phase):
+    """What both schemes' lanes keep of a stance under way: the push-off, the time, the event
+    function and its slope at the step's start, the lowest point, the time of maximum compression
+    and the phase (straight-line code: numba then drops its arrays' reference-count updates)."""
+    lanes[LN_PUSH, j] = push
     ls[LS_T, j] = t
     ls[LS_G0, j] = g0
     ls[LS_D0, j] = d0
     ls[LS_YMIN, j] = ymin
     ls[LS_T_MC, j] = t_mc
     li[LI_PHASE, j] = phase
-    li[LI_STAGE, j] = LANE_STEP
 
 
 @njit(cache=True, parallel=True, nogil=True)
