@@ -600,8 +600,8 @@ def run_batch(params, states, max_steps, summaries, records, store, stop):
     per_group = n_runs // MIN_GROUPS
     per_group = GROUP_RUNS if per_group > GROUP_RUNS else (LANES if per_group < LANES else per_group)
     n_groups = (n_runs + per_group - 1) // per_group
-    for g in prange(n_groups):
-        run_group(params, states, g, n_groups, max_steps, summaries, records, store, stop, nsteps)
+    for g in prange(n_groups):  # np.int64: numba's parfor makes g unsigned, which compiled run_group twice
+        run_group(params, states, np.int64(g), n_groups, max_steps, summaries, records, store, stop, nsteps)
     return nsteps
 
 
