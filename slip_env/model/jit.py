@@ -16,7 +16,8 @@ that source file is unchanged. Globals the code reads (the layout constants of
 
 so that a cache compiled against other versions of those files is recompiled on import.
 
-The first run after an install (or after an edit) compiles the simulator, which takes about 15 s;
+The first run after an install (or after an edit) compiles the simulator: about 30 s for one run
+(``kernel.run_until``) and about 70 s for a batch (``kernel.run_batch``), measured on 2 cores;
 :class:`CompileNotice` says so in one line on stderr (:data:`COMPILING_MESSAGE`), once per process,
 just before the first call of an entry point (``run_until`` for one run, ``run_batch`` for a batch,
 ``step_batch`` for the envs) whose machine code the cache does not hold for this machine. Importing
@@ -56,7 +57,7 @@ def refresh_stale_cache(baked_stamp: Any, namespace: Mapping[str, Any], live_sta
     return True
 
 
-COMPILING_MESSAGE = "compiling the simulator once, about 15 s (numba caches it for later runs)"
+COMPILING_MESSAGE = "compiling the simulator once, about 30 s, a batch about 70 s (numba caches it for later runs)"
 """What :class:`CompileNotice` prints."""
 
 
