@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
 from pathlib import Path
 from typing import Callable
 
@@ -14,10 +17,40 @@ REPO = Path(__file__).resolve().parents[1]
 def pytest_configure(config) -> None:
     """The compile notice is a message for users (its tests run commands in subprocesses): in the
     test processes it never prints, so what a test captures does not depend on what numba's cache
-    holds when the test happens to be the first to run the simulator."""
+    holds when the test happens to be the first to run the simulator.
+
+    With several pytest-xdist workers, numba's cache is filled first, by two processes at once
+    (``tests/warm_numba.py``), so that the workers do not each compile the simulator
+    (``SLIPRUN_TEST_WARM=0`` skips it)."""
     from slip_env.model.kernel import COMPILE_NOTICE
 
     COMPILE_NOTICE.enabled = False
+    controller = not hasattr(config, "workerinput")
+    if controller and _xdist_workers(config) >= 2 and os.environ.get("SLIPRUN_TEST_WARM") != "0":
+        from warm_numba import warm
+
+        with tempfile.TemporaryDirectory() as tmp:
+            _WARMED.extend(warm(Path(tmp)))
+        for line in _WARMED[1]:
+            print(f"tests/warm_numba.py: {line} (the tests compile what it did not cache)", file=sys.stderr)
+
+
+_WARMED: list = []
+"""(wall time, failed parts) of the cache warm-up, for the report header."""
+
+
+def _xdist_workers(config) -> int:
+    try:
+        return int(config.getoption("numprocesses", 0) or 0)
+    except (TypeError, ValueError):  # "auto", "logical": resolved by xdist later
+        return 2
+
+
+def pytest_report_header(config):
+    if _WARMED:
+        wall, failed = _WARMED
+        return [f"numba cache warmed in {wall:.1f} s" + (f" (not all: {'; '.join(failed)})" if failed else "")]
+    return []
 
 
 @pytest.fixture(scope="session")
