@@ -25,8 +25,9 @@ def pytest_configure(config) -> None:
     from slip_env.model.kernel import COMPILE_NOTICE
 
     COMPILE_NOTICE.enabled = False
+    runs_tests = not (config.getoption("help", False) or config.getoption("collectonly", False))
     controller = not hasattr(config, "workerinput")
-    if controller and _xdist_workers(config) >= 2 and os.environ.get("SLIPRUN_TEST_WARM") != "0":
+    if runs_tests and controller and _xdist_workers(config) >= 2 and os.environ.get("SLIPRUN_TEST_WARM") != "0":
         from warm_numba import warm
 
         with tempfile.TemporaryDirectory() as tmp:
