@@ -44,6 +44,8 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from . import dop853, dop853_steps, dynamics, indices, integrator, integrator_dense, layout, options, step, tactics
 from .jit import CompileNotice, refresh_stale_cache, source_stamp
@@ -214,10 +216,10 @@ GROUP_RUNS = 64
 """Most rows of a batch in one group (:func:`run_group`), which one thread runs. A batch is split
 into MIN_GROUPS groups or more (of LANES rows at least), so that up to MIN_GROUPS threads all get
 work; rows run in lanes freed by rows that ended, so fewer, longer groups waste fewer lanes. A
-group's rows are every n_groups-th row of the batch, not a block: numba hands the groups to its
-threads in blocks whatever ``numba.set_parallel_chunksize`` says (measured), and a grid shard's
-rows in order run from falls in 3 steps to 60 s runs, so blocks of rows left one of 2 threads with
-7 % of the work (2 threads 1.03 x one on such a shard; 1.84 x with its rows shuffled)."""
+group's rows are every n_groups-th row of the batch, not a block: a grid shard's rows in order run
+from falls in 3 steps to 60 s runs, so blocks of rows left one of 2 threads with 7 % of the work
+(2 threads 1.03 x one on such a shard; 1.84 x with its rows shuffled). The threads take the groups
+one at a time as they finish one (:func:`run_batch`), not in blocks fixed in advance."""
 
 MIN_GROUPS = 16
 """Groups a batch of 16 * LANES rows or more is split into, at least (see GROUP_RUNS)."""
@@ -584,6 +586,17 @@ def _lane_progress(j, lanes, ls, li, push, t, g0, d0, ymin, t_mc, phase):
     li[LI_PHASE, j] = phase
 
 
+@intrinsic
+def _take_next(typingctx, counter):
+    """``counter[0]``, incremented by one in the same atomic instruction (an int64 array of one
+    element shared by numba's threads): the threads of :func:`run_batch` take groups with it."""
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, signature.args[0], ary, [context.get_constant(types.intp, 0)])
+        return builder.atomic_rmw("add", ptr, context.get_constant(types.int64, 1), "monotonic")
+    return types.int64(counter), codegen
+
+
 @njit(cache=True, parallel=True, nogil=True)
 def run_batch(params, states, max_steps, summaries, records, store, stop):
     """Run every row of ``params`` from ``states`` (modified in place) to its duration.
@@ -594,14 +607,24 @@ def run_batch(params, states, max_steps, summaries, records, store, stop):
     output when ``store`` else any (1, 1, NR) array. Groups of rows (:func:`run_group`, every
     n_groups-th row, LANES runs at a time) run in parallel over numba's threads (``numba.set_num_threads``); the GIL is
     released, so another thread can set ``stop``. Each row's result is that of :func:`run_until`.
+
+    Each thread takes the next group from a shared counter (:func:`_take_next`, one atomic
+    increment) whenever it has finished one, so a thread that runs slower (its groups longer, or
+    its core shared with another process) takes fewer groups. numba's ``prange`` alone hands each
+    thread a fixed block of the iterations: on two shards of the paper grid the system's 2 cores
+    were idle 1.5-11 % of the run's time in 8 runs, and 0.7-1.5 % in 4 runs with the counter.
     """
     n_runs = params.shape[0]
     nsteps = np.zeros(n_runs, dtype=np.int64)
     per_group = n_runs // MIN_GROUPS
     per_group = GROUP_RUNS if per_group > GROUP_RUNS else (LANES if per_group < LANES else per_group)
     n_groups = (n_runs + per_group - 1) // per_group
-    for g in prange(n_groups):  # np.int64: numba's parfor makes g unsigned, which compiled run_group twice
-        run_group(params, states, np.int64(g), n_groups, max_steps, summaries, records, store, stop, nsteps)
+    next_group = np.zeros(1, dtype=np.int64)
+    for _ in prange(n_groups):  # a thread's first iteration takes the next group until none is left
+        g = _take_next(next_group)
+        while g < n_groups:
+            run_group(params, states, g, n_groups, max_steps, summaries, records, store, stop, nsteps)
+            g = _take_next(next_group)
     return nsteps
 
 
