@@ -147,3 +147,43 @@ def test_dense_lanes_is_the_dense_step_and_its_dense_output_lane_by_lane(seed):
         got = np.full(4 * I.N_INTERP, np.nan)
         D.lane_dense(buf, j, got)
         assert np.isfinite(dense).all() and got.tobytes() == dense.tobytes()
+
+
+def test_the_group_counter_hands_out_every_group_exactly_once():
+    """``run_batch``'s threads take groups with ``kernel._take_next`` (one atomic increment): with 2
+    threads racing for 200,000 values, each value is taken by exactly one call, and every loop
+    iteration's last call finds the counter past the end (a plain load and store would hand some
+    values out twice and skip none, or leave the counter short)."""
+    import numba
+    from numba import njit, prange
+
+    take = K._take_next
+
+    @njit(parallel=True)
+    def hand_out(n, n_loops, counter, hits):
+        for _ in prange(n_loops):
+            g = take(counter)
+            while g < n:
+                hits[g] += 1
+                g = take(counter)
+
+    n, n_loops = 200_000, 8
+    before = numba.get_num_threads()
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    try:
+        for _ in range(3):
+            counter = np.zeros(1, dtype=np.int64)
+            hits = np.zeros(n, dtype=np.int64)
+            hand_out(n, n_loops, counter, hits)
+            assert np.array_equal(hits, np.ones(n, dtype=np.int64))
+            assert counter[0] == n + n_loops
+    finally:
+        numba.set_num_threads(before)
+
+
+def test_run_batch_with_more_groups_than_threads_is_each_run_alone():
+    """Many more groups than threads (the counter's common case, each thread taking several): the same
+    bits as each row's run alone."""
+    params, states = batch_arrays(*random_batch(3 * K.MIN_GROUPS * I.LANES + 5, 7), duration_s=3.0)
+    lanes, rows = _both(params, states, store=False)
+    _assert_same(lanes, rows)
