@@ -6,20 +6,15 @@ from __future__ import annotations
 
 import time
 
+import pytest
 import warm_numba
 
 
-def test_a_wait_ends_when_the_other_part_has_failed(tmp_path, monkeypatch):
+@pytest.mark.parametrize("there", ["failed", "step_stance"])
+def test_a_wait_ends_when_its_flag_or_the_other_part_s_failure_is_there(tmp_path, monkeypatch, there):
+    """``failed``: the other part has failed; ``step_stance``: the flag waited for."""
     monkeypatch.setattr(warm_numba, "FLAG_WAIT_S", 60.0)
-    (tmp_path / "failed").write_text("batch")
-    t0 = time.monotonic()
-    warm_numba._wait(tmp_path / "stance_dense")
-    assert time.monotonic() - t0 < 5.0
-
-
-def test_a_wait_ends_when_its_flag_is_there(tmp_path, monkeypatch):
-    monkeypatch.setattr(warm_numba, "FLAG_WAIT_S", 60.0)
-    (tmp_path / "step_stance").write_text("cached")
+    (tmp_path / there).write_text("x")
     t0 = time.monotonic()
     warm_numba._wait(tmp_path / "step_stance")
     assert time.monotonic() - t0 < 5.0
