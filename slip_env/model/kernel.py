@@ -255,7 +255,11 @@ def _lane_to_stance(j, max_steps, stop, par, state, recs, buf, work, lanes, dlan
     arrays at every step made the threads contend for their reference counts (the same results).
     The rows' own arrays are left to :func:`_lane_next_row`, called once per run: each array a
     function takes costs an atomic increment and decrement of its reference count at every call
-    (about 6 ns), and this one is called once per running step."""
+    (about 6 ns), and this one is called once per running step.
+
+    Its callers pass ``ended`` and ``st_end`` as ``np.bool_`` and ``np.int64`` values: numba compiles
+    a function once for each set of literal arguments it is called with, and the literals ``False,
+    ST_OK`` and ``True`` made two copies (1.7 s more of a first compile, the same results)."""
     td = buf[:NTD]
     res = buf[NTD:]
     n = li[LI_N, j]
@@ -378,7 +382,7 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
         while _lane_next_row(j, params, states, stride, summaries, records, store, stop, nsteps, next_row, lpar[j],
                              lstate[j], scratch[j], li):
             if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, dlanes, ls, li,
-                               False, ST_OK):
+                               np.bool_(False), np.int64(ST_OK)):
                 active[j] = True
                 n_active += 1
                 break
@@ -529,13 +533,13 @@ def run_group(params, states, first, stride, max_steps, summaries, records, stor
             else:
                 continue
             if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes, dlanes, ls, li,
-                               True, status):
+                               np.bool_(True), status):
                 continue
             active[j] = False  # the run has ended: the lane's next row, to its first stance
             while _lane_next_row(j, params, states, stride, summaries, records, store, stop, nsteps, next_row,
                                  lpar[j], lstate[j], scratch[j], li):
                 if _lane_to_stance(j, max_steps, stop, lpar[j], lstate[j], scratch[j], bufs[j], work, lanes,
-                                   dlanes, ls, li, False, ST_OK):
+                                   dlanes, ls, li, np.bool_(False), np.int64(ST_OK)):
                     active[j] = True
                     break
             if not active[j]:
